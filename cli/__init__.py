@@ -1,0 +1,1 @@
+"""The ``fk`` command line: a thin front end over fkcore."""

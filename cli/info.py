@@ -1,0 +1,101 @@
+"""Describe a hierarchy: the joint tree (as the tutorial's Fig.8 draws it),
+the joint count, every joint's channels and values, roots and end effectors.
+
+examples:
+  fk info samples/humanoid/humanoid.json
+  fk info samples/arm4/arm4.json --json | jq '.end_effectors'
+"""
+
+from __future__ import annotations
+
+from . import common
+
+
+def add_arguments(parser) -> None:
+    common.add_hierarchy(parser)
+    parser.add_argument("--json", action="store_true", help="machine-readable JSON instead of the tree")
+
+
+def run(args) -> int:
+    import sys
+
+    scene = common.load_scene(args)
+    if args.json:
+        import orjson
+
+        sys.stdout.buffer.write(orjson.dumps(describe(scene), option=orjson.OPT_INDENT_2) + b"\n")
+    else:
+        sys.stdout.write(render_tree(scene))
+    return 0
+
+
+def describe(scene) -> dict:
+    """The hierarchy as a JSON-ready dict (the shape ``--json`` prints)."""
+    sk = scene.skeleton
+    labels = sk.value_labels()
+    joints = []
+    for j, name in enumerate(sk.names):
+        ch = sk.channels[j]
+        start = int(sk.value_start[j])
+        rot = ch.rotate if not isinstance(ch.rotate, tuple) else list(ch.rotate)
+        move = ch.translate if not isinstance(ch.translate, tuple) else list(ch.translate)
+        joints.append({
+            "name": name,
+            "parent": sk.names[sk.parents[j]] if sk.parents[j] >= 0 else None,
+            "children": [sk.names[k] for k in sk.children[j]],
+            "offset": [float(v) + 0.0 for v in sk.rest_local[j, 3, :3]],
+            "rotate": rot,
+            "translate": move,
+            "values": list(labels[start:start + ch.count]),
+            "value_names": list(ch.value_names()),
+        })
+    return {
+        "source": scene.source,
+        "format": scene.format,
+        "name": scene.name,
+        "length_unit": scene.length_unit,
+        "up": scene.up_axis,
+        "n_joints": sk.n_joints,
+        "n_values": sk.n_values,
+        "roots": [sk.names[j] for j in sk.roots],
+        "end_effectors": [sk.names[j] for j in sk.end_effectors()],
+        "joints": joints,
+    }
+
+
+def render_tree(scene) -> str:
+    sk = scene.skeleton
+    ends = set(sk.end_effectors())
+    unit = scene.length_unit or "unit not stated"
+    lines = [
+        f"{scene.source}: {scene.name + ', ' if scene.name else ''}{sk.n_joints} joints, "
+        f"{sk.n_values} values, {len(sk.roots)} root{'s' if len(sk.roots) != 1 else ''}, "
+        f"{len(ends)} end effector{'s' if len(ends) != 1 else ''} (lengths: {unit}; up: {scene.up_axis})",
+    ]
+
+    def label(j: int) -> str:
+        ch = sk.channels[j]
+        offset = ", ".join(f"{float(v) + 0.0:g}" for v in sk.rest_local[j, 3, :3])
+        parts = [sk.names[j], f"[{ch.describe()}]", f"offset ({offset})"]
+        if not sk.rest_is_translation[j]:
+            parts.append("rest-rotated")
+        if sk.parents[j] < 0:
+            parts.append("(root)")
+        if j in ends:
+            parts.append("(end effector)")
+        return "  ".join(parts)
+
+    # Iterative walk: deep chains must not hit Python's recursion limit.
+    pending = [(r, "", "", True) for r in reversed(sk.roots)]
+    while pending:
+        j, lead, branch, _ = pending.pop()
+        lines.append(f"{lead}{branch}{label(j)}")
+        kids = sk.children[j]
+        if sk.parents[j] < 0:
+            child_lead = ""
+        else:
+            child_lead = lead + ("    " if branch == "└── " else "│   ")
+        for i, k in reversed(list(enumerate(kids))):
+            last = i == len(kids) - 1
+            pending.append((k, child_lead, "└── " if last else "├── ", last))
+    return "\n".join(lines) + "\n"

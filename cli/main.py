@@ -1,0 +1,145 @@
+"""``fk``: forward kinematics for joint hierarchies, on a matrix stack.
+
+Subcommands are registered in COMMANDS and imported only when chosen, so
+``fk --help`` and ``fk pose x.json`` load nothing they do not use. This is
+the one place that turns errors into messages and exit codes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from . import exitcodes
+
+# name -> (module, one-line summary)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "pose": ("cli.pose", "compute joint positions for angle sets: write the joint coordinate table"),
+    "info": ("cli.info", "describe a hierarchy: the joint tree, channels, roots and end effectors"),
+}
+
+
+def _version() -> str:
+    from fkcore import __version__
+
+    return __version__
+
+
+def _top_help() -> str:
+    width = max(len(n) for n in COMMANDS)
+    lines = [
+        "usage: fk [--version] [--debug] <command> [options] HIERARCHY ...",
+        "",
+        "Forward kinematics on a matrix stack: joint hierarchies (JSON) and angle",
+        "sets in; joint coordinate tables out.",
+        "",
+        "commands:",
+        *(f"  {name:<{width}}  {summary}" for name, (_, summary) in COMMANDS.items()),
+        "",
+        "options:",
+        "  -h, --help   show this help (fk <command> --help: that command's options)",
+        "  --version    print the version",
+        "  --debug      show a traceback on errors",
+        "",
+        "exit codes:",
+        *(f"  {code}  {text}" for code, text in exitcodes.DESCRIPTIONS),
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def build_parser(name: str) -> tuple[argparse.ArgumentParser, object]:
+    """The parser of one subcommand, and its module."""
+    module = importlib.import_module(COMMANDS[name][0])
+    parser = argparse.ArgumentParser(
+        prog=f"fk {name}",
+        description=module.__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    module.add_arguments(parser)
+    parser.add_argument("--debug", action="store_true", help="show a traceback on errors")
+    return parser, module
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    front = [a for a in argv[: _command_position(argv)]]
+    if not argv or "-h" in front or "--help" in front:
+        sys.stdout.write(_top_help())
+        return exitcodes.OK if argv else exitcodes.BAD_INPUT
+    if "--version" in front:
+        sys.stdout.write(f"fk {_version()}\n")
+        return exitcodes.OK
+    position = _command_position(argv)
+    if position >= len(argv):
+        return _usage_error(f"no command given (choose from {', '.join(COMMANDS)})")
+    name = argv[position]
+    if name not in COMMANDS:
+        from fkcore.skeleton import did_you_mean
+
+        return _usage_error(f"unknown command {name!r}{did_you_mean(name, COMMANDS)} "
+                            f"(choose from {', '.join(COMMANDS)})")
+    unknown_front = [a for a in front if a != "--debug"]
+    if unknown_front:
+        return _usage_error(f"unknown option {unknown_front[0]!r} before the command")
+    parser, module = build_parser(name)
+    args = parser.parse_args(argv[position + 1:])
+    args.debug = args.debug or debug
+    return _run(module, args)
+
+
+def _command_position(argv: list[str]) -> int:
+    for i, arg in enumerate(argv):
+        if not arg.startswith("-"):
+            return i
+    return len(argv)
+
+
+def _usage_error(message: str) -> int:
+    sys.stderr.write(f"usage: fk [--version] [--debug] <command> ...\nfk: error: {message}\n")
+    return exitcodes.BAD_INPUT
+
+
+def _run(module, args) -> int:
+    from fkcore.errors import InputError
+
+    try:
+        return int(module.run(args) or exitcodes.OK)
+    except InputError as err:
+        if args.debug:
+            raise
+        where = f"{err.source}: " if err.source else ""
+        sys.stderr.write(f"fk: error: {where}{err}\n")
+        return exitcodes.BAD_INPUT
+    except BrokenPipeError:
+        # The reader went away (``fk pose ... | head``): not an error of ours.
+        _silence_stdout()
+        return exitcodes.OK
+    except KeyboardInterrupt:
+        sys.stderr.write("fk: interrupted\n")
+        return 130
+    except Exception as err:  # noqa: BLE001 - the one place that reports bugs
+        if args.debug:
+            raise
+        sys.stderr.write(f"fk: internal error: {type(err).__name__}: {err} "
+                         "(run again with --debug for a traceback)\n")
+        return exitcodes.INTERNAL
+
+
+def _silence_stdout() -> None:
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except OSError:
+        pass
+
+
+def entry() -> None:
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    entry()

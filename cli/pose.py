@@ -1,0 +1,77 @@
+"""Write the joint coordinate table: one row per frame per joint.
+
+The table is CSV on stdout unless -o or --format say otherwise. Columns:
+frame, joint, x, y, z (world positions), then time when the frames have
+times, then what --columns adds: parent; quat (qw, qx, qy, qz of the
+rotation); matrix (m00 ... m33, row-major, row vectors). Numbers keep full
+round-trip precision unless --precision is given.
+
+examples:
+  fk pose samples/arm4/arm4.json -a samples/arm4/arm4.angles.csv
+  fk pose arm.json --set link1=30 --columns parent,quat -o pose.tsv
+  fk pose humanoid.json -a walk.json --format json -o walk.table.json
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from . import common
+
+EXTENSION_FORMATS = {".csv": "csv", ".tsv": "tsv", ".json": "json", ".jsonl": "jsonl", ".ndjson": "jsonl"}
+
+
+def add_arguments(parser) -> None:
+    common.add_hierarchy(parser)
+    common.add_angles(parser)
+    out = parser.add_argument_group("output")
+    out.add_argument("-o", "--output", metavar="OUT",
+                     help="output file, written whole or not at all (default: stdout)")
+    out.add_argument("--format", choices=("csv", "tsv", "json", "jsonl"),
+                     help="table format (default: from OUT's extension, else csv)")
+    out.add_argument("--columns", metavar="LIST", default="",
+                     help="more columns, comma-separated: parent, quat, matrix")
+    out.add_argument("--joints", metavar="LIST",
+                     help="only these joints, comma-separated (default: all, in skeleton order)")
+    out.add_argument("--space", choices=("world", "local"), default="world",
+                     help="world matrices, or each joint's local matrix relative to its parent")
+    out.add_argument("--precision", type=int, metavar="DIGITS",
+                     help="significant digits (default: the shortest text that reads back exactly)")
+    out.add_argument("-q", "--quiet", action="store_true", help="no note on stderr after writing OUT")
+
+
+def run(args) -> int:
+    import sys
+
+    import fkcore
+    from fkcore.errors import InputError
+    from fkcore.tables import EXTRA_COLUMNS, TableSpec, write_table
+
+    from .output import open_output
+
+    columns = tuple(common.comma_list(args.columns))
+    for col in columns:
+        if col not in EXTRA_COLUMNS:
+            raise InputError(f"unknown column set {col!r} (choose from {', '.join(EXTRA_COLUMNS)})", "--columns")
+    if args.precision is not None and not 1 <= args.precision <= 17:
+        raise InputError("digits must be between 1 and 17", "--precision")
+    fmt = args.format or EXTENSION_FORMATS.get(Path(args.output or "").suffix.lower(), "csv")
+
+    scene = common.load_scene(args)
+    skeleton = scene.skeleton
+    joints = None
+    if args.joints:
+        joints = [skeleton.resolve(name, "--joints") for name in common.comma_list(args.joints)]
+    poses = common.load_poses(args, skeleton)
+    if args.space == "world":
+        matrices = fkcore.forward(skeleton, poses)
+    else:
+        matrices = fkcore.local_transforms(skeleton, poses)
+    spec = TableSpec(fmt=fmt, columns=columns, joints=joints, precision=args.precision, space=args.space)
+    meta = {"source": scene.source, "length_unit": scene.length_unit}
+    with open_output(args.output) as out:
+        write_table(out, skeleton, matrices, spec, times=poses.times, meta=meta)
+    if args.output and args.output != "-" and not args.quiet:
+        n_joints = skeleton.n_joints if joints is None else len(joints)
+        sys.stderr.write(f"fk: wrote {args.output} ({poses.n_frames} frame(s) x {n_joints} joint(s), {fmt})\n")
+    return 0

@@ -1,0 +1,32 @@
+"""Exceptions raised by fkcore.
+
+The library never prints or exits; the command line (``cli.main``) is the one
+place that turns these into ``fk: error: FILE: message`` and exit code 2.
+"""
+
+from __future__ import annotations
+
+
+class FkError(Exception):
+    """Base class of every error fkcore raises on purpose."""
+
+
+class InputError(FkError, ValueError):
+    """A file or value given to fk is unusable.
+
+    ``source`` names the file (or ``<stdin>``, ``--set``) the problem is in, so
+    the message can say where to look; ``str(error)`` is the problem itself.
+    """
+
+    def __init__(self, message: str, source: str | None = None):
+        super().__init__(message)
+        self.source = source
+
+    def with_source(self, source: str) -> "InputError":
+        if self.source is None:
+            self.source = source
+        return self
+
+
+class StackUnderflowError(FkError, IndexError):
+    """``MatrixStack.pop`` on a stack holding only its last entry."""

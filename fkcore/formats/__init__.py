@@ -1,0 +1,36 @@
+"""File formats, registered by extension in one table.
+
+Each entry names a module and the function in it; modules are imported only
+when a file of theirs is read, so reading JSON never imports pxr, trimesh or
+OpenImageIO.
+"""
+
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+
+from ..errors import InputError
+
+# extension -> (module, function, format name)
+READERS: dict[str, tuple[str, str, str]] = {
+    ".json": ("fkcore.formats.json_hierarchy", "read", "json"),
+}
+
+
+def reader_for(path) -> tuple[object, str]:
+    """The reading function for ``path``'s extension, and the format's name."""
+    suffix = Path(str(path)).suffix.lower()
+    try:
+        module_name, function, name = READERS[suffix]
+    except KeyError:
+        known = ", ".join(sorted(READERS))
+        what = f"'{suffix}'" if suffix else "a file with no extension"
+        raise InputError(f"cannot read {what} (fk reads: {known})", str(path)) from None
+    return getattr(importlib.import_module(module_name), function), name
+
+
+def load(path, **options):
+    """Read the hierarchy in ``path`` into a ``Scene``."""
+    read, _ = reader_for(path)
+    return read(path, **options)

@@ -1,0 +1,183 @@
+"""fk's own JSON hierarchy format, version 1.
+
+The shipped JSON Schema (``fkcore/schemas/hierarchy-v1.json``) checks the
+shape of the document; this module checks what a schema cannot (names,
+parents, cycles, finite numbers, limits that fit the channels) and builds the
+Skeleton. The README's "JSON hierarchy format" section documents every key.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .. import transforms
+from ..errors import InputError
+from ..scene import Scene
+from ..skeleton import Channels, JointSpec, Skeleton
+
+SCHEMA_FILE = "hierarchy-v1.json"
+# A hierarchy is a small text file; refuse anything absurdly large up front.
+MAX_BYTES = 64 << 20
+
+
+def schema() -> dict:
+    """The JSON Schema of the format, as shipped in the package."""
+    return json.loads(resources.files("fkcore").joinpath("schemas", SCHEMA_FILE).read_text("utf-8"))
+
+
+@lru_cache(maxsize=1)
+def _validator():
+    import fastjsonschema  # compiled once per process, only when JSON is read
+
+    return fastjsonschema.compile(schema())
+
+
+def read(path, **_options) -> Scene:
+    source = str(path)
+    try:
+        p = Path(path)
+        if p.stat().st_size > MAX_BYTES:
+            raise InputError(f"file is larger than {MAX_BYTES >> 20} MiB; not a joint hierarchy", source)
+        data = p.read_bytes()
+    except FileNotFoundError:
+        raise InputError("no such file", source) from None
+    except IsADirectoryError:
+        raise InputError("is a directory, not a hierarchy file", source) from None
+    except OSError as err:
+        raise InputError(f"cannot read: {err.strerror}", source) from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise InputError(f"not UTF-8 text (byte {err.start}); not a JSON hierarchy", source) from None
+    try:
+        doc = json.loads(text, parse_constant=_constant, object_pairs_hook=_no_duplicate_keys)
+    except json.JSONDecodeError as err:
+        raise InputError(f"invalid JSON: {err.msg} (line {err.lineno}, column {err.colno})", source) from None
+    except InputError as err:
+        raise err.with_source(source)
+    return parse(doc, source)
+
+
+def parse(doc, source: str = "<hierarchy>") -> Scene:
+    """Build a Scene from an already-parsed JSON document."""
+    import fastjsonschema
+
+    try:
+        _validator()(doc)
+    except fastjsonschema.JsonSchemaValueException as err:
+        raise InputError(_schema_message(err, doc), source) from None
+    angle_scale = math.pi / 180.0 if doc.get("angle_unit", "deg") == "deg" else 1.0
+    specs = [_joint(j, angle_scale, source) for j in doc["joints"]]
+    skeleton = Skeleton.from_joints(specs, source)
+    return Scene(skeleton=skeleton, source=source, format="json", name=doc.get("name"),
+                 length_unit=doc.get("length_unit"), up_axis=doc.get("up", "y"))
+
+
+def _joint(raw: dict, angle_scale: float, source: str) -> JointSpec:
+    name = raw["name"]
+
+    def fail(message: str):
+        raise InputError(f"joint {name!r}: {message}", source)
+
+    offset = np.array(raw.get("offset", [0.0, 0.0, 0.0]), dtype=np.float64)
+    if not np.all(np.isfinite(offset)):
+        fail("offset holds a non-finite number")
+    channels = Channels(rotate=_rotation_spec(raw.get("rotate"), fail),
+                        translate=_translation_spec(raw.get("translate"), fail))
+    rest = transforms.translation(offset)
+    if "rest_rotation" in raw:
+        rr = np.array(raw["rest_rotation"], dtype=np.float64)
+        if not np.all(np.isfinite(rr)):
+            fail("rest_rotation holds a non-finite number")
+        if rr.size == 3:
+            rot = transforms.rotation_yaw_pitch_roll(*(rr * angle_scale))
+        else:
+            if not np.any(rr):
+                fail("rest_rotation quaternion [w, x, y, z] has zero length")
+            rot = transforms.matrix_from_quat_wxyz(rr)
+        rest = rot @ rest  # rotate in the joint's frame, then offset in the parent's
+    limits = None
+    if "limits" in raw:
+        pairs = raw["limits"]
+        if len(pairs) != channels.count:
+            fail(f"limits has {len(pairs)} pair(s); the joint has {channels.count} value(s) ({channels.describe()})")
+        limits = []
+        for k, (lo, hi) in enumerate(pairs):
+            if not (math.isfinite(lo) and math.isfinite(hi)):
+                fail(f"limits[{k}] holds a non-finite number")
+            if lo > hi:
+                fail(f"limits[{k}] has min {lo:g} above max {hi:g}")
+            scale = angle_scale if k < channels.rotation_count else 1.0
+            limits.append((lo * scale, hi * scale))
+    return JointSpec(name=name, parent=raw.get("parent"), rest_local=rest, channels=channels,
+                     limits=tuple(limits) if limits is not None else None)
+
+
+def _rotation_spec(value, fail):
+    if value is None:
+        return None
+    if isinstance(value, str):
+        if value != "ypr" and re.search(r"(.)\1", value):
+            fail(f"rotate {value!r} turns twice in a row about the same axis")
+        return value
+    return _unit_axis(value, "rotate", fail)
+
+
+def _translation_spec(value, fail):
+    if value is None:
+        return None
+    if isinstance(value, str):
+        if len(set(value)) != len(value):
+            fail(f"translate {value!r} names an axis twice")
+        return value
+    return _unit_axis(value, "translate", fail)
+
+
+def _unit_axis(value, key, fail) -> tuple[float, float, float]:
+    axis = np.array(value, dtype=np.float64)
+    if not np.all(np.isfinite(axis)):
+        fail(f"{key} axis holds a non-finite number")
+    norm = float(np.linalg.norm(axis))
+    if norm == 0.0:
+        fail(f"{key} axis [0, 0, 0] has no direction")
+    return tuple(float(v) for v in axis / norm)
+
+
+def _constant(name: str):
+    raise InputError(f"{name} is not a number (JSON has no {name})")
+
+
+def _no_duplicate_keys(pairs):
+    obj = {}
+    for key, value in pairs:
+        if key in obj:
+            raise InputError(f"key {key!r} appears twice in one object")
+        obj[key] = value
+    return obj
+
+
+_JOINT_PATH = re.compile(r"^data\.joints\[(\d+)\]")
+
+
+def _schema_message(err, doc) -> str:
+    """Say which joint a schema error is in, by name where it has one."""
+    message = err.message
+    match = _JOINT_PATH.match(err.name or "")
+    if match:
+        index = int(match.group(1))
+        try:
+            label = f"joint {doc['joints'][index]['name']!r}"
+        except (KeyError, TypeError, IndexError):
+            label = f"joint {index}"
+        rest = (err.name or "")[match.end():].lstrip(".")
+        message = message.replace(err.name, f"{label}: {rest}" if rest else label, 1)
+    else:
+        message = message.replace("data", "hierarchy", 1)
+    return message

@@ -1,0 +1,238 @@
+"""Forward kinematics: one depth-first walk of the tree on the matrix stack.
+
+For joint j with parent p (row vectors, see ``fkcore.skeleton``):
+
+    World_j = Motion_j(values) @ Rest_j @ World_p
+
+The walk is the tutorial's GetLinkTipPosition made general: push before a
+joint, compose its rest transform and motion with the ``*_local`` operations
+(TranslateLocal, RotateYawPitchRollLocal, ...), read the top as the joint's
+world matrices, recurse into its children, pop after its subtree. The stack is
+batched, so each operation runs over all frames at once.
+
+Two ways to drive the same walk, chosen by the number of frames:
+
+* few frames: the local matrices of all joints are built at once
+  (vectorised over joints and frames), and the walk multiplies each on with
+  one ``multiply_local``; per-call overhead, not arithmetic, is the cost here.
+* many frames: frames are cut into chunks that stay in cache, and the walk
+  applies each joint's operations in place on element-major arrays that live
+  in the result array itself; chunks run on a thread pool (numpy releases the
+  GIL inside its loops), which is how both cores get used.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from . import transforms
+from .poses import Poses
+from .skeleton import Channels, Skeleton
+from .stack import SMALL_BATCH, MatrixStack
+
+# Frames per chunk of the batched walk: large enough that numpy's per-call
+# overhead is small, small enough that a chunk's working set stays in cache.
+CHUNK_FRAMES = 8192
+
+
+def local_transforms(skeleton: Skeleton, poses: Poses | None = None) -> np.ndarray:
+    """Each joint's local matrix ``Motion_j @ Rest_j``, shape (F, J, 4, 4)."""
+    values = _values(skeleton, poses)
+    n_frames = values.shape[0]
+    local = np.broadcast_to(skeleton.rest_local, (n_frames,) + skeleton.rest_local.shape).copy()
+    for channels, joints in _group_by_channels(skeleton).items():
+        if channels.count == 0:
+            continue
+        idx = skeleton.value_start[joints][:, None] + np.arange(channels.count)
+        motion = motion_matrices(channels, values[:, idx])             # (F, k, 4, 4)
+        local[:, joints] = motion @ skeleton.rest_local[joints]
+    return local
+
+
+def motion_matrices(channels: Channels, values: np.ndarray) -> np.ndarray:
+    """``R(rotation values) @ T(translation values)``, shape values.shape[:-1] + (4, 4)."""
+    n_rot = channels.rotation_count
+    rot, move = values[..., :n_rot], values[..., n_rot:]
+    spec = channels.rotate
+    if spec is None:
+        m = transforms.identity(values.shape[:-1])
+    elif spec == "ypr":
+        m = transforms.rotation_yaw_pitch_roll(rot[..., 0], rot[..., 1], rot[..., 2])
+    elif isinstance(spec, tuple):
+        m = transforms.rotation_axis(spec, rot[..., 0])
+    else:
+        m = transforms.rotation_euler(spec, rot)
+    if channels.translate is not None:
+        m[..., 3, :3] = _translation_vector(channels.translate, move)
+    return m
+
+
+def forward(skeleton: Skeleton, poses: Poses | None = None, *, threads: int | None = None) -> np.ndarray:
+    """World matrices of every joint in every frame.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    poses : Poses, optional
+        Values of shape (F, skeleton.n_values); None is the rest pose (F = 1).
+    threads : int, optional
+        Worker threads for many frames; default: all cores.
+
+    Returns
+    -------
+    world : ndarray, shape (F, J, 4, 4)
+        Row-vector matrices; a joint's position is ``world[f, j, 3, :3]``.
+        For many frames this is a strided view of frame-minor storage; use
+        ``np.ascontiguousarray`` where C order matters.
+    """
+    values = _values(skeleton, poses)
+    if values.shape[0] <= SMALL_BATCH:
+        return _forward_few(skeleton, values)
+    return _forward_chunked(skeleton, values, threads)
+
+
+def _forward_few(skeleton: Skeleton, values: np.ndarray) -> np.ndarray:
+    local = local_transforms(skeleton, Poses(values))
+    world = np.empty_like(local)
+    stack = MatrixStack(values.shape[0])
+    for j, pops in skeleton.depth_first():
+        stack.push()
+        stack.multiply_local(local[:, j])
+        world[:, j] = stack._entries[-1]
+        for _ in range(pops):
+            stack.pop()
+    return world
+
+
+def _forward_chunked(skeleton: Skeleton, values: np.ndarray, threads: int | None) -> np.ndarray:
+    n_frames = values.shape[0]
+    storage = np.empty((skeleton.n_joints, 4, 4, n_frames))
+    by_joint = storage.transpose(0, 3, 1, 2)                          # (J, F, 4, 4) view
+    plan = _plan(skeleton)
+    bounds = [(s, min(s + CHUNK_FRAMES, n_frames)) for s in range(0, n_frames, CHUNK_FRAMES)]
+    workers = min(len(bounds), threads or os.cpu_count() or 1)
+
+    def run(bound):
+        _walk_chunk(skeleton, plan, values, by_joint, *bound)
+
+    if workers <= 1:
+        for bound in bounds:
+            run(bound)
+    else:
+        with ThreadPoolExecutor(workers) as pool:
+            for _ in pool.map(run, bounds):
+                pass
+    return storage.transpose(3, 0, 1, 2)
+
+
+def _walk_chunk(skeleton, plan, values, by_joint, start, stop):
+    n = stop - start
+    chunk = values[start:stop]
+    # Cosines and sines of every angle of the chunk, value-major: one pass.
+    angles = np.ascontiguousarray(chunk[:, skeleton.value_is_angle].T)
+    cos_all, sin_all = transforms.sincos(angles)
+    angle_row = np.cumsum(skeleton.value_is_angle) - 1
+    moves = chunk.T                                                    # (V, n) view
+    stack = MatrixStack(n)
+    rest = skeleton.rest_local
+    for j, pops, ops in plan:
+        stack.push()
+        out = by_joint[j, start:stop]
+        stack._detach(out)
+        if skeleton.rest_is_translation[j]:
+            stack.translate_local(*rest[j, 3, :3])
+        else:
+            stack.multiply_local(rest[j])
+        for kind, arg, value in ops:
+            if kind == "principal":
+                row = angle_row[value]
+                stack.rotate_principal(arg, cos_all[row], sin_all[row], local=True)
+            elif kind == "axis":
+                stack.rotate_axis_local(arg, moves[value])
+            else:  # "translate": arg is a list of (axis vector, value index)
+                offset = np.zeros((3, n))
+                for vec, v in arg:
+                    offset += np.multiply.outer(vec, moves[v])
+                stack.translate_local(*offset)
+        if stack._entries[-1] is not out:
+            stack._detach(out)
+        for _ in range(pops):
+            stack.pop()
+
+
+def _plan(skeleton: Skeleton):
+    """Per joint in walk order: (joint, pops, stack operations after Rest).
+
+    Left-multiplication builds the product from the right, so the operations
+    run in reverse order of the motion's factors: first the translation (the
+    rightmost factor of R @ T), then the rotations, last letter first.
+    """
+    plan = []
+    for j, pops in skeleton.depth_first():
+        ch = skeleton.channels[j]
+        start = int(skeleton.value_start[j])
+        ops = []
+        if ch.translate is not None:
+            first = start + ch.rotation_count
+            if isinstance(ch.translate, tuple):
+                pairs = [(np.array(ch.translate), first)]
+            else:
+                pairs = [(np.eye(3)[transforms.AXIS_INDEX[c]], first + i) for i, c in enumerate(ch.translate)]
+            ops.append(("translate", pairs, None))
+        spec = ch.rotate
+        if spec == "ypr":
+            # R_z(roll) R_x(pitch) R_y(yaw): yaw goes on first.
+            ops += [("principal", 1, start), ("principal", 0, start + 1), ("principal", 2, start + 2)]
+        elif isinstance(spec, tuple):
+            principal = _principal_of(spec)
+            if principal is None:
+                ops.append(("axis", spec, start))
+            else:
+                ops.append(("principal", principal, start) if principal >= 0 else ("axis", spec, start))
+        elif spec:
+            for i in reversed(range(len(spec))):
+                ops.append(("principal", transforms.AXIS_INDEX[spec[i]], start + i))
+        plan.append((j, pops, ops))
+    return plan
+
+
+def _principal_of(axis) -> int | None:
+    """0, 1, 2 for +X, +Y, +Z; -1 for a negative principal axis; else None."""
+    for k in range(3):
+        unit = [0.0, 0.0, 0.0]
+        unit[k] = 1.0
+        if tuple(axis) == tuple(unit):
+            return k
+        if tuple(-v for v in axis) == tuple(unit):
+            return -1
+    return None
+
+
+def _translation_vector(spec, move: np.ndarray) -> np.ndarray:
+    if isinstance(spec, tuple):
+        return move[..., :1] * np.asarray(spec)
+    vec = np.zeros(move.shape[:-1] + (3,))
+    for i, letter in enumerate(spec):
+        vec[..., transforms.AXIS_INDEX[letter]] = move[..., i]
+    return vec
+
+
+def _group_by_channels(skeleton: Skeleton) -> dict[Channels, np.ndarray]:
+    groups: dict[Channels, list[int]] = {}
+    for j, ch in enumerate(skeleton.channels):
+        groups.setdefault(ch, []).append(j)
+    return {ch: np.array(js) for ch, js in groups.items()}
+
+
+def _values(skeleton: Skeleton, poses: Poses | None) -> np.ndarray:
+    if poses is None:
+        return np.zeros((1, skeleton.n_values))
+    values = np.asarray(poses.values, dtype=np.float64)
+    if values.ndim != 2 or values.shape[1] != skeleton.n_values:
+        raise ValueError(f"poses have shape {values.shape}; the skeleton takes (frames, {skeleton.n_values})")
+    if values.shape[0] == 0:
+        raise ValueError("poses hold no frames")
+    return values

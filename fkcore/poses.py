@@ -1,0 +1,366 @@
+"""Angle sets: one pose or many frames of joint values.
+
+Formats (the README's "Angle sets" section is the reference):
+
+* JSON, one pose: ``{"j1": [30, 45, 0], "root": 90}``; many frames:
+  ``{"frames": [{...}, {...}], "units": "rad", "times": [0.0, 0.5]}``.
+* JSON Lines: one pose object per line (``.jsonl``, ``.ndjson``).
+* CSV/TSV, wide: header ``frame,<joint>,<joint>.<i>,...``; a one-value joint
+  is a column ``<joint>``, a joint with several values has ``<joint>.0``,
+  ``<joint>.1``, ... (or ``<joint>.yaw``, ``<joint>.tx``, ...). Optional
+  ``frame`` and ``time`` columns.
+* ``--set joint=v[,v...]`` on the command line, over every frame.
+
+Angles are degrees unless the file says ``"units": "rad"`` (or the caller
+passes ``angle_unit="rad"``); they are converted to radians here, once.
+Translations are lengths in the hierarchy's unit. Joints not mentioned stay
+at rest (value 0).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .errors import InputError
+from .skeleton import Skeleton, did_you_mean
+
+ANGLE_UNITS = {"deg": math.pi / 180.0, "degrees": math.pi / 180.0, "rad": 1.0, "radians": 1.0}
+
+# Refuse angle-set files larger than this before reading them whole.
+MAX_ANGLE_FILE_BYTES = 2 << 30
+
+
+@dataclass
+class Poses:
+    """Joint values per frame.
+
+    values : ndarray, shape (F, skeleton.n_values); radians for angles,
+        lengths for translations, in the skeleton's value order
+    times : ndarray, shape (F,), or None; seconds, when the frames have times
+    """
+
+    values: np.ndarray
+    times: np.ndarray | None = None
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.values.shape[0])
+
+
+def rest(skeleton: Skeleton, n_frames: int = 1) -> Poses:
+    return Poses(np.zeros((n_frames, skeleton.n_values)))
+
+
+def read_angles(path, skeleton: Skeleton, *, angle_unit: str | None = None,
+                sets: Sequence[str] = (), clamp: bool = False) -> Poses:
+    """Read an angle set from ``path`` (``"-"`` is stdin) for ``skeleton``.
+
+    ``angle_unit`` ("deg" or "rad") applies where the file states none;
+    ``sets`` are ``joint=v[,v...]`` overrides applied to every frame.
+    Values outside a joint's limits are an error unless ``clamp``.
+    """
+    source = "<stdin>" if str(path) == "-" else str(path)
+    text = _read_text(path, source)
+    poses = parse_angles(text, skeleton, fmt=_guess_format(path, text), source=source,
+                         angle_unit=angle_unit)
+    if sets:
+        poses = apply_sets(poses, skeleton, sets, angle_unit=angle_unit)
+    return check_limits(poses, skeleton, clamp=clamp, source=source)
+
+
+def parse_angles(text: str, skeleton: Skeleton, *, fmt: str, source: str,
+                 angle_unit: str | None = None) -> Poses:
+    """Parse angle-set text in format ``fmt`` ("json", "jsonl", "csv", "tsv")."""
+    default_scale = _unit_scale(angle_unit or "deg", source)
+    try:
+        if fmt == "json":
+            return _from_json(_load_json(text, source), skeleton, source, default_scale)
+        if fmt == "jsonl":
+            return _from_jsonl(text, skeleton, source, default_scale)
+        return _from_table(text, skeleton, source, default_scale, "\t" if fmt == "tsv" else ",")
+    except InputError as err:
+        raise err.with_source(source)
+
+
+def apply_sets(poses: Poses, skeleton: Skeleton, sets: Sequence[str], *,
+               angle_unit: str | None = None) -> Poses:
+    """Apply ``joint=v[,v...]`` to every frame (over what a file says)."""
+    scale = _unit_scale(angle_unit or "deg", "--set")
+    values = poses.values.copy()
+    for item in sets:
+        name, sep, raw = item.partition("=")
+        if not sep or not name:
+            raise InputError(f"expected JOINT=VALUE[,VALUE...], got {item!r}", "--set")
+        j = skeleton.resolve(name.strip(), "--set")
+        try:
+            numbers = [float(v) for v in raw.split(",")]
+        except ValueError:
+            raise InputError(f"joint {name!r}: values must be numbers, got {raw!r}", "--set") from None
+        row = _joint_row(skeleton, j, numbers, scale, "--set")
+        values[:, _slice(skeleton, j)] = row
+    return Poses(values, poses.times)
+
+
+def sets_only(skeleton: Skeleton, sets: Sequence[str], *, angle_unit: str | None = None,
+              clamp: bool = False) -> Poses:
+    """One frame from ``--set`` items alone (no angle-set file)."""
+    poses = apply_sets(rest(skeleton), skeleton, sets, angle_unit=angle_unit)
+    return check_limits(poses, skeleton, clamp=clamp, source="--set")
+
+
+def check_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str) -> Poses:
+    lo, hi = skeleton.limits[:, 0], skeleton.limits[:, 1]
+    if not np.all(np.isfinite(poses.values)):
+        f, v = np.argwhere(~np.isfinite(poses.values))[0]
+        joint, k = _value_owner(skeleton, v)
+        raise InputError(f"joint {joint!r}: value {k} is not finite (frame {f})", source)
+    outside = (poses.values < lo) | (poses.values > hi)
+    if not outside.any():
+        return poses
+    if clamp:
+        return Poses(np.clip(poses.values, lo, hi), poses.times)
+    f, v = np.argwhere(outside)[0]
+    joint, k = _value_owner(skeleton, v)
+    unit, scale = ("deg", 180.0 / math.pi) if skeleton.value_is_angle[v] else ("", 1.0)
+    shown = f"{poses.values[f, v] * scale:g}{' ' + unit if unit else ''}"
+    raise InputError(
+        f"joint {joint!r}: value {k} = {shown} is outside its limits "
+        f"[{lo[v] * scale:g}, {hi[v] * scale:g}] (frame {f}; --clamp clamps instead)", source)
+
+
+# -- reading -------------------------------------------------------------------
+
+def _read_text(path, source: str) -> str:
+    try:
+        if str(path) == "-":
+            data = sys.stdin.buffer.read()
+        else:
+            p = Path(path)
+            if p.stat().st_size > MAX_ANGLE_FILE_BYTES:
+                raise InputError(f"file is larger than {MAX_ANGLE_FILE_BYTES >> 20} MiB", source)
+            data = p.read_bytes()
+    except FileNotFoundError:
+        raise InputError("no such file", source) from None
+    except IsADirectoryError:
+        raise InputError("is a directory, not an angle set", source) from None
+    except OSError as err:
+        raise InputError(f"cannot read: {err.strerror}", source) from None
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise InputError(f"not UTF-8 text (byte {err.start})", source) from None
+
+
+def _guess_format(path, text: str) -> str:
+    suffix = Path(str(path)).suffix.lower()
+    if suffix in (".json",):
+        return "json"
+    if suffix in (".jsonl", ".ndjson"):
+        return "jsonl"
+    if suffix == ".tsv":
+        return "tsv"
+    if suffix == ".csv":
+        return "csv"
+    head = text.lstrip()[:1]
+    if head in ("{", "["):
+        # A JSON document, or JSON Lines when it holds several lines of objects.
+        try:
+            json.loads(text)
+            return "json"
+        except ValueError:
+            return "jsonl"
+    first = text.split("\n", 1)[0]
+    return "tsv" if "\t" in first else "csv"
+
+
+def _reject_constant(name: str):
+    raise InputError(f"{name} is not a number (JSON has no {name})")
+
+
+def _load_json(text: str, source: str):
+    try:
+        return json.loads(text, parse_constant=_reject_constant)
+    except json.JSONDecodeError as err:
+        raise InputError(f"invalid JSON: {err.msg} (line {err.lineno}, column {err.colno})", source) from None
+
+
+def _from_json(doc, skeleton: Skeleton, source: str, default_scale: float) -> Poses:
+    if not isinstance(doc, dict):
+        raise InputError("an angle set is a JSON object (one pose, or {\"frames\": [...]})", source)
+    if "frames" in doc:
+        unknown = set(doc) - {"frames", "units", "times", "format", "version"}
+        if unknown:
+            raise InputError(f"unknown key(s) beside \"frames\": {', '.join(sorted(unknown))}", source)
+        frames = doc["frames"]
+        if not isinstance(frames, list) or not frames:
+            raise InputError("\"frames\" must be a non-empty list of pose objects", source)
+        scale = _unit_scale(doc.get("units"), source) if "units" in doc else default_scale
+        times = _times(doc.get("times"), len(frames), source)
+    else:
+        frames = [{k: v for k, v in doc.items() if k != "units"}]
+        scale = _unit_scale(doc.get("units"), source) if "units" in doc else default_scale
+        times = None
+    values = np.zeros((len(frames), skeleton.n_values))
+    for f, frame in enumerate(frames):
+        if not isinstance(frame, dict):
+            raise InputError(f"frame {f}: a pose is an object of joint: value(s)", source)
+        _fill_row(values[f], frame, skeleton, scale, source, f)
+    return Poses(values, times)
+
+
+def _from_jsonl(text: str, skeleton: Skeleton, source: str, default_scale: float) -> Poses:
+    rows, times = [], []
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            obj = json.loads(line, parse_constant=_reject_constant)
+        except json.JSONDecodeError as err:
+            raise InputError(f"line {lineno}: invalid JSON: {err.msg}", source) from None
+        if not isinstance(obj, dict):
+            raise InputError(f"line {lineno}: each line is one pose object", source)
+        scale = _unit_scale(obj.pop("units"), source) if "units" in obj else default_scale
+        if "time" in obj:
+            times.append(obj.pop("time"))
+        obj.pop("frame", None)
+        row = np.zeros(skeleton.n_values)
+        _fill_row(row, obj, skeleton, scale, source, len(rows))
+        rows.append(row)
+    if not rows:
+        raise InputError("the angle set holds no frames", source)
+    t = _times(times, len(rows), source) if times else None
+    return Poses(np.array(rows), t)
+
+
+def _fill_row(row: np.ndarray, frame: dict, skeleton: Skeleton, scale: float, source: str, f: int):
+    for name, value in frame.items():
+        if name not in skeleton.index:
+            raise InputError(f"frame {f}: unknown joint {name!r}{did_you_mean(name, skeleton.names)}", source)
+        j = skeleton.index[name]
+        numbers = value if isinstance(value, list) else [value]
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in numbers):
+            raise InputError(f"frame {f}: joint {name!r}: values must be numbers", source)
+        row[_slice(skeleton, j)] = _joint_row(skeleton, j, numbers, scale, source, f)
+
+
+def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimiter: str) -> Poses:
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    if not lines:
+        raise InputError("the angle set is empty", source)
+    header = next(csv.reader([lines[0]], delimiter=delimiter))
+    header = [h.strip() for h in header]
+    targets = []                       # column -> value index, "time", or None (ignored)
+    seen: dict[int, str] = {}
+    for col in header:
+        if col == "frame":
+            targets.append(None)
+            continue
+        if col == "time":
+            targets.append("time")
+            continue
+        v = _column_value(col, skeleton, source)
+        if v in seen:
+            raise InputError(f"columns {seen[v]!r} and {col!r} set the same value", source)
+        seen[v] = col
+        targets.append(v)
+    body = "\n".join(lines[1:])
+    if not body:
+        raise InputError("the angle set has a header but no frames", source)
+    rows = list(csv.reader(io.StringIO(body), delimiter=delimiter))
+    for r, row in enumerate(rows):
+        if len(row) != len(header):
+            raise InputError(f"row {r + 1}: {len(row)} fields, the header has {len(header)}", source)
+    try:
+        table = np.array(rows, dtype=np.float64) if rows else np.zeros((0, len(header)))
+    except ValueError:
+        for r, row in enumerate(rows):
+            for c, cell in enumerate(row):
+                try:
+                    float(cell)
+                except ValueError:
+                    raise InputError(f"row {r + 1}, column {header[c]!r}: not a number: {cell!r}", source) from None
+        raise
+    values = np.zeros((len(rows), skeleton.n_values))
+    times = None
+    for c, target in enumerate(targets):
+        if target == "time":
+            times = table[:, c].copy()
+        elif target is not None:
+            values[:, target] = table[:, c] * (scale if skeleton.value_is_angle[target] else 1.0)
+    return Poses(values, times)
+
+
+def _column_value(col: str, skeleton: Skeleton, source: str) -> int:
+    """The pose-vector index a CSV column sets."""
+    if col in skeleton.index:
+        j = skeleton.index[col]
+        count = skeleton.channels[j].count
+        if count == 1:
+            return int(skeleton.value_start[j])
+        if count == 0:
+            raise InputError(f"column {col!r}: joint {col!r} is fixed (it has no values)", source)
+        raise InputError(f"column {col!r}: joint {col!r} has {count} values: name them "
+                         f"{col}.0 ... {col}.{count - 1}", source)
+    name, dot, suffix = col.rpartition(".")
+    if not dot or name not in skeleton.index:
+        raise InputError(f"column {col!r}: unknown joint{did_you_mean(name or col, skeleton.names)}", source)
+    j = skeleton.index[name]
+    ch = skeleton.channels[j]
+    names = ch.value_names()
+    if suffix.isdigit() and int(suffix) < ch.count:
+        k = int(suffix)
+    elif suffix in names:
+        k = names.index(suffix)
+    else:
+        hint = ", ".join(f"{name}.{i}" for i in range(ch.count)) or "none: the joint is fixed"
+        raise InputError(f"column {col!r}: joint {name!r} has no value {suffix!r} (its columns: {hint})", source)
+    return int(skeleton.value_start[j]) + k
+
+
+def _joint_row(skeleton: Skeleton, j: int, numbers: Sequence[float], scale: float, source: str, f=None):
+    ch = skeleton.channels[j]
+    where = f"frame {f}: " if f is not None else ""
+    if len(numbers) != ch.count:
+        what = "is fixed (no values)" if ch.count == 0 else f"takes {ch.count} value{'s' if ch.count > 1 else ''} ({ch.describe()})"
+        raise InputError(f"{where}joint {skeleton.names[j]!r} {what}, got {len(numbers)}", source)
+    row = np.array(numbers, dtype=np.float64)
+    row[: ch.rotation_count] *= scale
+    return row
+
+
+def _slice(skeleton: Skeleton, j: int) -> slice:
+    s = int(skeleton.value_start[j])
+    return slice(s, s + skeleton.channels[j].count)
+
+
+def _value_owner(skeleton: Skeleton, v: int) -> tuple[str, int]:
+    # The last joint starting at or before v owns it (fixed joints own none).
+    j = int(np.searchsorted(skeleton.value_start, v, side="right") - 1)
+    return skeleton.names[j], int(v - skeleton.value_start[j])
+
+
+def _unit_scale(unit, source: str) -> float:
+    if unit not in ANGLE_UNITS:
+        raise InputError(f"unknown angle unit {unit!r} (use \"deg\" or \"rad\")", source)
+    return ANGLE_UNITS[unit]
+
+
+def _times(raw, n: int, source: str) -> np.ndarray | None:
+    if raw is None:
+        return None
+    if not isinstance(raw, list) or len(raw) != n or not all(
+            isinstance(t, (int, float)) and not isinstance(t, bool) for t in raw):
+        raise InputError(f"\"times\" must be a list of {n} numbers, one per frame", source)
+    times = np.array(raw, dtype=np.float64)
+    if not np.all(np.isfinite(times)):
+        raise InputError("\"times\" holds a non-finite number", source)
+    return times

@@ -1,0 +1,28 @@
+"""``Scene``: what every reader returns, whatever the file format."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .skeleton import Skeleton
+
+
+@dataclass
+class Scene:
+    """A hierarchy as read from one file.
+
+    skeleton : the joints, parents first
+    source : the file it came from
+    format : the reader's name ("json", ...)
+    name : the hierarchy's own name, if it has one
+    length_unit : the unit of offsets and positions, if the file states one
+    up_axis : "x", "y" or "z": the file's up direction (for plots)
+    """
+
+    skeleton: Skeleton
+    source: str
+    format: str
+    name: str | None = None
+    length_unit: str | None = None
+    up_axis: str = "y"
+    metadata: dict = field(default_factory=dict)

@@ -1,0 +1,227 @@
+"""Joint coordinate tables: CSV, TSV, JSON and JSON Lines.
+
+Long format, one row per frame per joint, frames in order, joints in skeleton
+order. Columns (the README's "Joint tables" section is the reference):
+
+    frame, joint, x, y, z              always, in this order
+    time                               when the frames have times
+    <attribute>                        per-joint columns a format adds (glTF node)
+    parent                             --columns parent
+    qw, qx, qy, qz                     --columns quat (rotation part, w >= 0)
+    m00 ... m33                        --columns matrix (row-major, row vectors)
+
+Numbers are written with the shortest text that reads back as the same
+float64 (full round-trip precision) unless a precision is asked for; -0.0 is
+written as 0.0.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import BinaryIO, Sequence
+
+import numpy as np
+
+from . import transforms
+from .skeleton import Skeleton
+
+FORMATS = ("csv", "tsv", "json", "jsonl")
+EXTRA_COLUMNS = ("parent", "quat", "matrix")
+# Rows formatted per batch: bounds memory for long animations.
+ROWS_PER_BATCH = 65536
+
+
+@dataclass
+class TableSpec:
+    fmt: str = "csv"
+    columns: tuple[str, ...] = ()
+    joints: Sequence[int] | None = None        # subset, skeleton indices
+    precision: int | None = None               # significant digits; None = round trip
+    space: str = "world"
+
+
+def header(skeleton: Skeleton, spec: TableSpec, has_times: bool) -> list[str]:
+    cols = ["frame", "joint", "x", "y", "z"]
+    if has_times:
+        cols.append("time")
+    cols += list(skeleton.attributes)
+    if "parent" in spec.columns:
+        cols.append("parent")
+    if "quat" in spec.columns:
+        cols += ["qw", "qx", "qy", "qz"]
+    if "matrix" in spec.columns:
+        cols += [f"m{i}{j}" for i in range(4) for j in range(4)]
+    return cols
+
+
+def write_table(out: BinaryIO, skeleton: Skeleton, matrices: np.ndarray, spec: TableSpec,
+                times: np.ndarray | None = None, meta: dict | None = None,
+                frame_offset: int = 0, with_header: bool = True) -> None:
+    """Write ``matrices`` (F, J, 4, 4) as a table in ``spec.fmt`` to ``out``.
+
+    ``frame_offset`` numbers the first frame (for tables written in batches);
+    ``with_header`` writes the CSV/TSV header line.
+    """
+    joints = np.arange(skeleton.n_joints) if spec.joints is None else np.asarray(spec.joints)
+    if spec.fmt == "json":
+        _write_json(out, skeleton, matrices, spec, joints, times, meta or {})
+        return
+    n_frames = matrices.shape[0]
+    frames_per_batch = max(1, ROWS_PER_BATCH // max(1, len(joints)))
+    if spec.fmt in ("csv", "tsv"):
+        sep = b"," if spec.fmt == "csv" else b"\t"
+        if with_header:
+            out.write(sep.join(c.encode() for c in header(skeleton, spec, times is not None)) + b"\n")
+        for start in range(0, n_frames, frames_per_batch):
+            stop = min(n_frames, start + frames_per_batch)
+            out.write(_delimited_rows(skeleton, matrices[start:stop], spec, joints,
+                                      None if times is None else times[start:stop],
+                                      start + frame_offset, sep))
+    elif spec.fmt == "jsonl":
+        for start in range(0, n_frames, frames_per_batch):
+            stop = min(n_frames, start + frames_per_batch)
+            out.write(_jsonl_rows(skeleton, matrices[start:stop], spec, joints,
+                                  None if times is None else times[start:stop], start + frame_offset))
+    else:
+        raise ValueError(f"unknown table format {spec.fmt!r}")
+
+
+def _blocks(matrices: np.ndarray, spec: TableSpec, joints: np.ndarray):
+    """Positions (rows, 3) and the optional numeric tail (rows, K) or None."""
+    sel = matrices[:, joints]                                   # (F, k, 4, 4)
+    positions = sel[..., 3, :3].reshape(-1, 3) + 0.0            # + 0.0: -0.0 -> 0.0
+    tail = []
+    if "quat" in spec.columns:
+        tail.append(transforms.quat_wxyz_from_matrix(sel).reshape(-1, 4))
+    if "matrix" in spec.columns:
+        tail.append(sel.reshape(-1, 16))
+    return positions, (np.concatenate(tail, axis=1) + 0.0 if tail else None)
+
+
+def _format_numbers(block: np.ndarray, precision: int | None, sep: bytes) -> list[bytes]:
+    """One byte string per row of ``block``, values joined by ``sep``."""
+    if precision is None:
+        import orjson  # shortest round-trip float text, in C, ~20 ns a value
+
+        body = orjson.dumps(np.ascontiguousarray(block), option=orjson.OPT_SERIALIZE_NUMPY)
+        rows = body[2:-2].split(b"],[")
+        return rows if sep == b"," else [r.replace(b",", sep) for r in rows]
+    fmt = sep.join([b"%.*g"] * block.shape[1])
+    p = int(precision)
+    return [fmt % tuple(itertools.chain.from_iterable((p, v) for v in row)) for row in block.tolist()]
+
+
+def _text_cells(skeleton: Skeleton, spec: TableSpec, joints: np.ndarray) -> list[list]:
+    """Per selected joint: its attribute values, then its parent's name."""
+    cells = []
+    for j in joints.tolist():
+        row = [skeleton.attributes[k][j] for k in skeleton.attributes]
+        if "parent" in spec.columns:
+            p = int(skeleton.parents[j])
+            row.append(skeleton.names[p] if p >= 0 else None)
+        cells.append(row)
+    return cells
+
+
+def _delimited_rows(skeleton, matrices, spec, joints, times, first_frame, sep) -> bytes:
+    n_frames, k = matrices.shape[0], len(joints)
+    positions, tail = _blocks(matrices, spec, joints)
+    xyz = _format_numbers(positions, spec.precision, sep)
+    names = [_quote(str(skeleton.names[j]), sep) for j in joints.tolist()]
+    prefixes = [b"%d" % (first_frame + f) + sep + name + sep for f in range(n_frames) for name in names]
+    text = _text_cells(skeleton, spec, joints)
+    if times is None and tail is None and not any(text):
+        # The common case: one C-level join over (prefix, numbers, newline).
+        return b"".join(itertools.chain.from_iterable(zip(prefixes, xyz, itertools.repeat(b"\n"))))
+    time_cells = (None if times is None else
+                  _format_numbers(np.asarray(times, dtype=np.float64)[:, None] + 0.0, spec.precision, sep))
+    text_cells = [[_quote("" if v is None else str(v), sep) for v in row] for row in text]
+    tail_cells = None if tail is None else _format_numbers(tail, spec.precision, sep)
+    lines = []
+    for r in range(n_frames * k):
+        f, jj = divmod(r, k)
+        cells = [prefixes[r] + xyz[r]]
+        if time_cells is not None:
+            cells.append(time_cells[f])
+        cells += text_cells[jj]
+        if tail_cells is not None:
+            cells.append(tail_cells[r])
+        lines.append(sep.join(cells))
+    return b"\n".join(lines) + b"\n"
+
+
+def _quote(cell: str, sep: bytes) -> bytes:
+    """CSV quoting (RFC 4180) for cells holding the separator, quotes or newlines."""
+    raw = cell.encode()
+    if sep in raw or b'"' in raw or b"\n" in raw or b"\r" in raw:
+        return b'"' + raw.replace(b'"', b'""') + b'"'
+    return raw
+
+
+def _rounded(values: list, precision: int | None) -> list:
+    if precision is None:
+        return values
+    return [float(f"{v:.{precision}g}") for v in values]
+
+
+def _jsonl_rows(skeleton, matrices, spec, joints, times, first_frame) -> bytes:
+    import orjson
+
+    positions, tail = _blocks(matrices, spec, joints)
+    cols = header(skeleton, spec, times is not None)
+    text_names = cols[5 + (times is not None):len(cols) - (0 if tail is None else tail.shape[1])]
+    tail_names = cols[len(cols) - tail.shape[1]:] if tail is not None else []
+    text = _text_cells(skeleton, spec, joints)
+    tail_rows = tail.tolist() if tail is not None else None
+    k = len(joints)
+    lines = []
+    for r, (x, y, z) in enumerate(positions.tolist()):
+        f, jj = divmod(r, k)
+        obj = {"frame": first_frame + f, "joint": skeleton.names[int(joints[jj])]}
+        obj.update(zip("xyz", _rounded([x, y, z], spec.precision)))
+        if times is not None:
+            obj["time"] = _rounded([float(times[f]) + 0.0], spec.precision)[0]
+        obj.update(zip(text_names, text[jj]))
+        if tail_rows is not None:
+            obj.update(zip(tail_names, _rounded(tail_rows[r], spec.precision)))
+        lines.append(orjson.dumps(obj))
+    return b"\n".join(lines) + b"\n"
+
+
+def _write_json(out, skeleton, matrices, spec, joints, times, meta):
+    import orjson
+
+    sel = matrices[:, joints]
+    idx = joints.tolist()
+
+    def numbers(a):
+        a = np.ascontiguousarray(a + 0.0)
+        if spec.precision is not None:
+            return [[float(f"{v:.{spec.precision}g}") for v in row] for row in a.reshape(a.shape[0], -1).tolist()]
+        return a
+
+    frames = []
+    for f in range(sel.shape[0]):
+        frame = {"frame": f}
+        if times is not None:
+            frame["time"] = float(times[f]) + 0.0
+        frame["positions"] = numbers(sel[f, :, 3, :3])
+        if "quat" in spec.columns:
+            frame["quat_wxyz"] = numbers(transforms.quat_wxyz_from_matrix(sel[f]))
+        if "matrix" in spec.columns:
+            frame["matrices"] = numbers(sel[f].reshape(-1, 16))
+        frames.append(frame)
+    doc = {
+        "format": "fk-table",
+        "version": 1,
+        **meta,
+        "space": spec.space,
+        "joints": [skeleton.names[j] for j in idx],
+        "parents": [skeleton.names[int(skeleton.parents[j])] if skeleton.parents[j] >= 0 else None for j in idx],
+    }
+    for name, values in skeleton.attributes.items():
+        doc[name] = [values[j] for j in idx]
+    doc["frames"] = frames
+    out.write(orjson.dumps(doc, option=orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_INDENT_2))
+    out.write(b"\n")

@@ -1,0 +1,213 @@
+"""Affine transform matrices, batched, in fk's one convention.
+
+The convention (stated once here and in the README, pinned by
+``tests/test_transforms.py``):
+
+* Row vectors, as in DirectX and USD's GfMatrix4d: ``v' = v @ M``; the
+  translation sits in the fourth row; ``v @ M1 @ M2`` applies ``M1`` first.
+* ``rotation_x/y/z`` are the tutorial's R_x, R_y, R_z: positive angles turn
+  clockwise seen from the axis tip in DirectX's left-handed frame, which is the
+  ordinary counter-clockwise rotation of a right-handed frame
+  (``(1, 1, 1) @ R_x(90 deg) == (1, -1, 1)``). They equal USD's
+  ``Gf.Matrix4d().SetRotate(Gf.Rotation(axis, degrees))``.
+* Yaw-pitch-roll is D3DXMatrixRotationYawPitchRoll: roll about Z first, then
+  pitch about X, then yaw about Y: ``R_z(roll) @ R_x(pitch) @ R_y(yaw)``.
+* An Euler order names the axes in the order applied: ``"xyz"`` with angles
+  (a, b, c) is ``R_x(a) @ R_y(b) @ R_z(c)``.
+* Quaternions are (w, x, y, z), scalar first; ``q = (cos(t/2), sin(t/2) * axis)``
+  is the rotation ``rotation_axis(axis, t)``.
+* Angles are radians everywhere in fkcore (``*_rad`` in names).
+
+Every function takes arrays with any leading batch shape and returns float64
+arrays of shape ``(..., 4, 4)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# The plane each principal rotation turns: for axis k, (a, b) = PLANES[k] and
+# R[a, a] = R[b, b] = cos, R[a, b] = sin, R[b, a] = -sin. This one table lets
+# the matrix stack rotate two rows (or columns) in place instead of
+# multiplying whole matrices.
+PLANES = {0: (1, 2), 1: (2, 0), 2: (0, 1)}
+AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
+
+
+def sincos(angle_rad):
+    """``(cos, sin)`` of angles, from one tangent of the half angle.
+
+    numpy's float64 sin and cos run an order of magnitude slower than its
+    vectorised tangent on the machines fk targets; the half-angle identities
+    ``cos = (1 - t^2) / (1 + t^2)``, ``sin = 2 t / (1 + t^2)`` with
+    ``t = tan(angle / 2)`` give both from one call, within a few units in the
+    last place of 1 (checked in the tests against ``np.sin``/``np.cos``).
+    """
+    t = np.tan(np.multiply(angle_rad, 0.5))
+    t2 = t * t
+    inv = 1.0 / (1.0 + t2)
+    return (1.0 - t2) * inv, (t + t) * inv
+
+
+def _identity(shape) -> np.ndarray:
+    m = np.zeros(tuple(shape) + (4, 4))
+    m[..., 0, 0] = m[..., 1, 1] = m[..., 2, 2] = m[..., 3, 3] = 1.0
+    return m
+
+
+def identity(shape=()) -> np.ndarray:
+    """Identity matrices, shape ``shape + (4, 4)``."""
+    return _identity(shape)
+
+
+def principal_rotation(axis_index: int, angle_rad) -> np.ndarray:
+    """Rotation about X (0), Y (1) or Z (2), shape ``angle.shape + (4, 4)``."""
+    angle_rad = np.asarray(angle_rad, dtype=np.float64)
+    c, s = sincos(angle_rad)
+    m = _identity(angle_rad.shape)
+    a, b = PLANES[axis_index]
+    m[..., a, a] = c
+    m[..., b, b] = c
+    m[..., a, b] = s
+    m[..., b, a] = -s
+    return m
+
+
+def rotation_x(angle_rad) -> np.ndarray:
+    """The tutorial's R_x(angle)."""
+    return principal_rotation(0, angle_rad)
+
+
+def rotation_y(angle_rad) -> np.ndarray:
+    """The tutorial's R_y(angle)."""
+    return principal_rotation(1, angle_rad)
+
+
+def rotation_z(angle_rad) -> np.ndarray:
+    """The tutorial's R_z(angle)."""
+    return principal_rotation(2, angle_rad)
+
+
+def rotation_axis(axis, angle_rad) -> np.ndarray:
+    """Rotation by ``angle`` about ``axis`` (shape (..., 3), normalised here).
+
+    ``rotation_axis((1, 0, 0), t) == rotation_x(t)``; like
+    D3DXMatrixRotationAxis but in the right-handed sense of ``rotation_x``.
+    """
+    axis = np.asarray(axis, dtype=np.float64)
+    norm = np.linalg.norm(axis, axis=-1, keepdims=True)
+    if np.any(norm == 0):
+        raise ValueError("rotation axis has zero length")
+    k = axis / norm
+    angle_rad = np.asarray(angle_rad, dtype=np.float64)
+    shape = np.broadcast_shapes(k.shape[:-1], angle_rad.shape)
+    k = np.broadcast_to(k, shape + (3,))
+    c, s = sincos(np.broadcast_to(angle_rad, shape))
+    c = c[..., None, None]
+    s = s[..., None, None]
+    kx, ky, kz = k[..., 0], k[..., 1], k[..., 2]
+    cross = np.zeros(shape + (3, 3))  # [k]x of the column-vector form
+    cross[..., 0, 1], cross[..., 0, 2] = -kz, ky
+    cross[..., 1, 0], cross[..., 1, 2] = kz, -kx
+    cross[..., 2, 0], cross[..., 2, 1] = -ky, kx
+    outer = k[..., :, None] * k[..., None, :]
+    # Row-vector matrix = transpose of Rodrigues' c I + s [k]x + (1 - c) k k^T.
+    r3 = c * np.eye(3) - s * cross + (1.0 - c) * outer
+    m = _identity(shape)
+    m[..., :3, :3] = r3
+    return m
+
+
+def rotation_euler(order: str, angles_rad) -> np.ndarray:
+    """Product of principal rotations in the order applied.
+
+    ``order`` is one to three of "x", "y", "z"; ``angles_rad`` has shape
+    ``(..., len(order))``. ``rotation_euler("xyz", (a, b, c)) ==
+    rotation_x(a) @ rotation_y(b) @ rotation_z(c)``.
+    """
+    angles_rad = np.asarray(angles_rad, dtype=np.float64)
+    if angles_rad.shape[-1:] != (len(order),):
+        raise ValueError(f"Euler order {order!r} needs {len(order)} angles")
+    m = principal_rotation(AXIS_INDEX[order[0]], angles_rad[..., 0])
+    for i, letter in enumerate(order[1:], start=1):
+        m = m @ principal_rotation(AXIS_INDEX[letter], angles_rad[..., i])
+    return m
+
+
+def rotation_yaw_pitch_roll(yaw_rad, pitch_rad, roll_rad) -> np.ndarray:
+    """D3DXMatrixRotationYawPitchRoll: ``R_z(roll) @ R_x(pitch) @ R_y(yaw)``."""
+    yaw, pitch, roll = np.broadcast_arrays(
+        np.asarray(yaw_rad, dtype=np.float64),
+        np.asarray(pitch_rad, dtype=np.float64),
+        np.asarray(roll_rad, dtype=np.float64),
+    )
+    return rotation_euler("zxy", np.stack([roll, pitch, yaw], axis=-1))
+
+
+def translation(offset) -> np.ndarray:
+    """The tutorial's T(tx, ty, tz): ``offset`` of shape (..., 3) in row 4."""
+    offset = np.asarray(offset, dtype=np.float64)
+    m = _identity(offset.shape[:-1])
+    m[..., 3, :3] = offset
+    return m
+
+
+def scaling(factors) -> np.ndarray:
+    """The tutorial's S(sx, sy, sz): ``factors`` of shape (..., 3)."""
+    factors = np.asarray(factors, dtype=np.float64)
+    m = _identity(factors.shape[:-1])
+    m[..., 0, 0] = factors[..., 0]
+    m[..., 1, 1] = factors[..., 1]
+    m[..., 2, 2] = factors[..., 2]
+    return m
+
+
+def matrix_from_quat_wxyz(quat_wxyz) -> np.ndarray:
+    """Rotation matrices from quaternions (w, x, y, z), normalised here."""
+    q = np.asarray(quat_wxyz, dtype=np.float64)
+    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    if np.any(norm == 0):
+        raise ValueError("quaternion has zero length")
+    w, x, y, z = np.moveaxis(q / norm, -1, 0)
+    m = _identity(q.shape[:-1])
+    # The row-vector matrix is the transpose of the usual column-vector one.
+    m[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    m[..., 0, 1] = 2 * (x * y + w * z)
+    m[..., 0, 2] = 2 * (x * z - w * y)
+    m[..., 1, 0] = 2 * (x * y - w * z)
+    m[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    m[..., 1, 2] = 2 * (y * z + w * x)
+    m[..., 2, 0] = 2 * (x * z + w * y)
+    m[..., 2, 1] = 2 * (y * z - w * x)
+    m[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return m
+
+
+def quat_wxyz_from_matrix(matrix) -> np.ndarray:
+    """Unit quaternions (w, x, y, z), ``w >= 0``, of the rotation part.
+
+    Scale is divided out of each row first, so a matrix with positive scale
+    gives the quaternion of its rotation. Shape ``(..., 4)``.
+    """
+    m = np.asarray(matrix, dtype=np.float64)[..., :3, :3]
+    norms = np.linalg.norm(m, axis=-1, keepdims=True)
+    r = np.divide(m, norms, out=np.zeros_like(m), where=norms > 0)
+    # r is the transpose of the column-vector rotation: R_col[i, j] = r[j, i].
+    d0, d1, d2 = r[..., 0, 0], r[..., 1, 1], r[..., 2, 2]
+    a12, a20, a01 = r[..., 1, 2] - r[..., 2, 1], r[..., 2, 0] - r[..., 0, 2], r[..., 0, 1] - r[..., 1, 0]
+    s01, s02, s12 = r[..., 0, 1] + r[..., 1, 0], r[..., 0, 2] + r[..., 2, 0], r[..., 1, 2] + r[..., 2, 1]
+    # Shepperd's method: divide by the largest of 4w, 4x, 4y, 4z, for stability.
+    four = 2.0 * np.sqrt(np.maximum(1.0 + np.stack(
+        [d0 + d1 + d2, d0 - d1 - d2, d1 - d0 - d2, d2 - d0 - d1], axis=-1), 0.0))
+    pick = np.argmax(four, axis=-1)
+    big = np.take_along_axis(four, pick[..., None], axis=-1)[..., 0]
+    big = np.where(big > 0, big, 1.0)
+    rows = np.stack([
+        np.stack([0.25 * big, a12 / big, a20 / big, a01 / big], axis=-1),
+        np.stack([a12 / big, 0.25 * big, s01 / big, s02 / big], axis=-1),
+        np.stack([a20 / big, s01 / big, 0.25 * big, s12 / big], axis=-1),
+        np.stack([a01 / big, s02 / big, s12 / big, 0.25 * big], axis=-1),
+    ], axis=-2)
+    q = np.take_along_axis(rows, pick[..., None, None], axis=-2)[..., 0, :]
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.where(q[..., :1] < 0, -q, q)
