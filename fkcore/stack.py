@@ -232,6 +232,8 @@ class MatrixStack:
 
     def _product(self, matrix, *, local: bool) -> None:
         m = np.asarray(matrix, dtype=np.float64)
+        if m.shape != (4, 4):
+            m = self._batched(m)
         top = self._entries[-1]
         affine = self._affine[-1] and _is_affine(m)
         if m.shape == (4, 4):
@@ -244,7 +246,6 @@ class MatrixStack:
                 result = np.tensordot(soa, m, axes=([1], [0])).transpose(0, 2, 1)
             self._set_top(result.transpose(2, 0, 1), affine=affine)
             return
-        m = self._batched(m)
         if self._n <= SMALL_BATCH:
             result = np.matmul(m, top) if local else np.matmul(top, m)
         else:

@@ -1,0 +1,52 @@
+"""Shared test helpers: sample paths, tolerances, running the fk command."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+SAMPLES = ROOT / "samples"
+ACTUAL = ROOT / "tests" / "actual"   # ignored by git: outputs of failing golden tests
+
+# Tolerances, named once. Golden tables are compared numerically, never as text.
+ATOL = 1e-12            # float64 results against exact or closed-form values
+GOLDEN_ATOL = 1e-12     # our tables against the committed expected tables
+
+
+def run_fk(*args, stdin: bytes | None = None, cwd=None, env=None) -> subprocess.CompletedProcess:
+    """Run ``fk`` as a user would, in a subprocess (python -m cli.main)."""
+    full_env = dict(os.environ)
+    full_env.pop("PYTHONWARNINGS", None)
+    if env:
+        full_env.update(env)
+    return subprocess.run([sys.executable, "-m", "cli.main", *map(str, args)], input=stdin,
+                          capture_output=True, cwd=cwd or ROOT, env=full_env, timeout=120)
+
+
+def read_csv_table(data: bytes | str):
+    """(header, rows as lists of str) of a CSV table."""
+    import csv
+    import io
+
+    text = data.decode() if isinstance(data, bytes) else data
+    rows = list(csv.reader(io.StringIO(text)))
+    return rows[0], rows[1:]
+
+
+def table_positions(data) -> tuple[list[tuple[int, str]], np.ndarray]:
+    """Keys (frame, joint) and positions (rows, 3) of a CSV joint table."""
+    header, rows = read_csv_table(data)
+    assert header[:5] == ["frame", "joint", "x", "y", "z"]
+    keys = [(int(r[0]), r[1]) for r in rows]
+    return keys, np.array([[float(v) for v in r[2:5]] for r in rows])
+
+
+@pytest.fixture
+def tmp_out(tmp_path):
+    return tmp_path
