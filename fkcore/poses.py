@@ -229,16 +229,16 @@ def _from_jsonl(text: str, skeleton: Skeleton, source: str, default_scale: float
         if not isinstance(obj, dict):
             raise InputError(f"line {lineno}: each line is one pose object", source)
         scale = _unit_scale(obj.pop("units"), source) if "units" in obj else default_scale
-        if "time" in obj:
-            times.append(obj.pop("time"))
+        times.append(obj.pop("time", None))
+        if (times[-1] is None) != (times[0] is None):
+            raise InputError(f"line {lineno}: give \"time\" on every line or on none", source)
         obj.pop("frame", None)
         row = np.zeros(skeleton.n_values)
         _fill_row(row, obj, skeleton, scale, source, len(rows))
         rows.append(row)
     if not rows:
         raise InputError("the angle set holds no frames", source)
-    t = _times(times, len(rows), source) if times else None
-    return Poses(np.array(rows), t)
+    return Poses(np.array(rows), _times(times, len(rows), source) if times[0] is not None else None)
 
 
 def _fill_row(row: np.ndarray, frame: dict, skeleton: Skeleton, scale: float, source: str, f: int):

@@ -50,3 +50,22 @@ def table_positions(data) -> tuple[list[tuple[int, str]], np.ndarray]:
 @pytest.fixture
 def tmp_out(tmp_path):
     return tmp_path
+
+
+def assert_table_matches_golden(actual: bytes, expected_path: Path, atol: float = GOLDEN_ATOL) -> None:
+    """Numeric comparison of a CSV joint table with its committed golden file.
+
+    On a mismatch the actual table goes to tests/actual/ (ignored by git), to
+    inspect or to copy over the golden once the change is understood
+    (``samples/regenerate.sh`` rewrites them all).
+    """
+    expected = expected_path.read_bytes()
+    keys_a, pos_a = table_positions(actual)
+    keys_e, pos_e = table_positions(expected)
+    ok = keys_a == keys_e and pos_a.shape == pos_e.shape and np.allclose(pos_a, pos_e, atol=atol, rtol=0)
+    if not ok:
+        ACTUAL.mkdir(parents=True, exist_ok=True)
+        out = ACTUAL / expected_path.name
+        out.write_bytes(actual)
+        worst = np.max(np.abs(pos_a - pos_e)) if pos_a.shape == pos_e.shape else "shape differs"
+        raise AssertionError(f"{expected_path.name}: table differs (worst {worst}); actual written to {out}")

@@ -1,0 +1,221 @@
+"""The fk command as a user runs it: output, formats, errors, exit codes."""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import fkcore
+from tests import reference as ref
+from tests.conftest import (ROOT, SAMPLES, assert_table_matches_golden, read_csv_table, run_fk,
+                            table_positions)
+
+SAMPLE_NAMES = ["arm4", "planar2", "humanoid"]
+
+
+def sample_paths(name):
+    folder = SAMPLES / name
+    angles = next(folder.glob(f"{name}.angles.*"))
+    return folder / f"{name}.json", angles, folder / f"{name}.expected.csv"
+
+
+def test_every_sample_is_bundled_complete():
+    for name in SAMPLE_NAMES:
+        hierarchy, angles, expected = sample_paths(name)
+        assert hierarchy.exists() and angles.exists() and expected.exists()
+    assert len(list(SAMPLES.glob("*/*.expected.csv"))) == len(SAMPLE_NAMES)
+
+
+@pytest.mark.parametrize("name", SAMPLE_NAMES)
+def test_pose_on_each_sample_matches_its_expected_table(name):
+    hierarchy, angles, expected = sample_paths(name)
+    result = run_fk("pose", hierarchy, "-a", angles)
+    assert result.returncode == 0, result.stderr.decode()
+    assert result.stderr == b""
+    assert_table_matches_golden(result.stdout, expected)
+
+
+@pytest.mark.parametrize("name", SAMPLE_NAMES)
+def test_expected_tables_agree_with_the_independent_reference(name):
+    """The golden files are not just fk's own output: check them independently."""
+    hierarchy, angles, expected = sample_paths(name)
+    doc = json.loads(hierarchy.read_text())
+    scene = fkcore.load(hierarchy)
+    poses = fkcore.read_angles(angles, scene.skeleton)
+    frames = []
+    for f in range(poses.n_frames):   # back to file units: degrees and lengths
+        frame = {}
+        for j, jname in enumerate(scene.skeleton.names):
+            ch = scene.skeleton.channels[j]
+            s = scene.skeleton.value_start[j]
+            vals = poses.values[f, s:s + ch.count].copy()
+            vals[: ch.rotation_count] = np.degrees(vals[: ch.rotation_count])
+            frame[jname] = list(vals)
+        frames.append(frame)
+    world = ref.world_positions(doc, frames)
+    keys, pos = table_positions(expected.read_bytes())
+    assert len(keys) == poses.n_frames * scene.skeleton.n_joints
+    for (f, jname), p in zip(keys, pos):
+        np.testing.assert_allclose(p, world[jname][f, 3, :3], atol=1e-12)
+
+
+def test_csv_keeps_full_round_trip_precision():
+    hierarchy, angles, _ = sample_paths("humanoid")
+    result = run_fk("pose", hierarchy, "-a", angles)
+    scene = fkcore.load(hierarchy)
+    world = fkcore.forward(scene.skeleton, fkcore.read_angles(angles, scene.skeleton))
+    _, pos = table_positions(result.stdout)
+    assert np.array_equal(pos, (world[..., 3, :3] + 0.0).reshape(-1, 3))   # exactly, not approximately
+
+
+def test_header_and_rows_follow_the_documented_shape():
+    hierarchy, angles, _ = sample_paths("arm4")
+    header, rows = read_csv_table(run_fk("pose", hierarchy, "-a", angles, "--columns", "parent,quat,matrix").stdout)
+    assert header[:5] == ["frame", "joint", "x", "y", "z"]
+    assert header[5:10] == ["parent", "qw", "qx", "qy", "qz"]
+    assert header[10:] == [f"m{i}{j}" for i in range(4) for j in range(4)]
+    assert [r[0] for r in rows[:7]] == ["0"] * 6 + ["1"]
+    assert [r[1] for r in rows[:6]] == ["link0", "link1", "link2", "link3", "tip2", "tip3"]
+    assert rows[0][5] == "" and rows[1][5] == "link0"
+    for r in rows:
+        m = np.array([float(v) for v in r[10:]]).reshape(4, 4)
+        np.testing.assert_allclose(m[3, :3], [float(v) for v in r[2:5]], atol=0)
+        q = np.array([float(v) for v in r[6:10]])
+        np.testing.assert_allclose(fkcore.transforms.matrix_from_quat_wxyz(q)[:3, :3], m[:3, :3], atol=1e-12)
+
+
+def test_tsv_json_and_jsonl_hold_the_same_numbers(tmp_path):
+    hierarchy, angles, expected = sample_paths("planar2")
+    _, pos = table_positions(expected.read_bytes())
+    tsv = run_fk("pose", hierarchy, "-a", angles, "--format", "tsv").stdout.decode()
+    rows = [line.split("\t") for line in tsv.splitlines()[1:]]
+    np.testing.assert_array_equal(np.array([[float(v) for v in r[2:5]] for r in rows]), pos)
+
+    out = tmp_path / "t.json"
+    assert run_fk("pose", hierarchy, "-a", angles, "-o", out, "-q").returncode == 0
+    doc = json.loads(out.read_text())
+    assert doc["format"] == "fk-table" and doc["joints"] == ["base", "elbow", "effector"]
+    assert doc["parents"] == [None, "base", "elbow"]
+    np.testing.assert_array_equal(np.array([fr["positions"] for fr in doc["frames"]]).reshape(-1, 3), pos)
+
+    jsonl = run_fk("pose", hierarchy, "-a", angles, "--format", "jsonl").stdout.decode().splitlines()
+    objs = [json.loads(line) for line in jsonl]
+    assert objs[0] == {"frame": 0, "joint": "base", "x": 0.0, "y": 0.0, "z": 0.0}
+    np.testing.assert_array_equal(np.array([[o["x"], o["y"], o["z"]] for o in objs]), pos)
+
+
+def test_joint_subset_local_space_and_precision():
+    hierarchy, angles, _ = sample_paths("arm4")
+    header, rows = read_csv_table(run_fk("pose", hierarchy, "-a", angles, "--joints", "tip3,link1").stdout)
+    assert {r[1] for r in rows} == {"tip3", "link1"}
+    _, local = table_positions(run_fk("pose", hierarchy, "-a", angles, "--space", "local").stdout)
+    np.testing.assert_allclose(local[1], [0, 0, 1])          # link1 sits at (0, 0, 1) from link0
+    result = run_fk("pose", hierarchy, "--set", "link0=30", "--precision", "3")
+    assert b"0,link1,0,-0.5,0.866\n" in result.stdout
+
+
+def test_angles_from_stdin_and_set_over_them():
+    hierarchy, _, _ = sample_paths("arm4")
+    result = run_fk("pose", hierarchy, "-a", "-", "--set", "link1=90", stdin=b"link0\n90\n0\n")
+    assert result.returncode == 0, result.stderr
+    keys, pos = table_positions(result.stdout)
+    assert keys[0] == (0, "link0") and keys[-1] == (1, "tip3")
+    np.testing.assert_allclose(pos[keys.index((1, "link2"))], [0, 0, 1] + np.array([0, -1, 0]), atol=1e-12)
+
+
+def test_output_file_and_note_on_stderr(tmp_path):
+    hierarchy, angles, expected = sample_paths("arm4")
+    out = tmp_path / "arm4.csv"
+    result = run_fk("pose", hierarchy, "-a", angles, "-o", out)
+    assert result.returncode == 0 and result.stdout == b""
+    assert f"wrote {out}".encode() in result.stderr
+    assert_table_matches_golden(out.read_bytes(), expected)
+    assert not [p for p in tmp_path.iterdir() if p.name != "arm4.csv"]   # no temporary left
+
+
+@pytest.mark.parametrize("make_bad, message", [
+    (lambda d: d / "missing.json", "no such file"),
+    (lambda d: (d / "bad.json").write_text('{"joints": [') and d / "bad.json", "invalid JSON"),
+    (lambda d: (d / "cyc.json").write_text(
+        '{"joints": [{"name": "a", "parent": "b"}, {"name": "b", "parent": "a"}]}') and d / "cyc.json",
+     "joints form a cycle"),
+    (lambda d: (d / "nan.json").write_text('{"joints": [{"name": "a", "offset": [NaN, 0, 0]}]}') and d / "nan.json",
+     "NaN is not a number"),
+    (lambda d: (d / "x.txt").write_text("hello") and d / "x.txt", "cannot read '.txt'"),
+])
+def test_bad_hierarchy_one_line_exit_2_no_output(tmp_path, make_bad, message):
+    bad = make_bad(tmp_path)
+    out = tmp_path / "out.csv"
+    result = run_fk("pose", bad, "-o", out)
+    assert result.returncode == 2
+    err = result.stderr.decode()
+    assert err.count("\n") == 1 and err.startswith(f"fk: error: {bad}: ")
+    assert message in err and "Traceback" not in err
+    assert not out.exists()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_bad_angles_keep_an_existing_output_untouched(tmp_path):
+    hierarchy, _, _ = sample_paths("arm4")
+    out = tmp_path / "out.csv"
+    out.write_text("precious\n")
+    angles = tmp_path / "a.csv"
+    angles.write_text("link0,lnk1\n1,2\n")
+    result = run_fk("pose", hierarchy, "-a", angles, "-o", out)
+    assert result.returncode == 2
+    assert result.stderr.decode() == (f"fk: error: {angles}: column 'lnk1': unknown joint "
+                                      "(did you mean 'link1'?)\n")
+    assert out.read_text() == "precious\n"
+
+
+def test_usage_errors_exit_2():
+    assert run_fk().returncode == 2
+    assert run_fk("frobnicate").returncode == 2
+    assert b"did you mean 'pose'" in run_fk("poze").stderr
+    r = run_fk("pose", SAMPLES / "arm4" / "arm4.json", "--columns", "colour")
+    assert r.returncode == 2 and b"unknown column set 'colour'" in r.stderr
+    assert run_fk("pose").returncode == 2
+
+
+def test_version_and_help():
+    v = run_fk("--version")
+    assert v.returncode == 0 and v.stdout.decode().strip() == f"fk {fkcore.__version__}"
+    h = run_fk("--help").stdout.decode()
+    for word in ("pose", "info", "exit codes", "0  done", "1  a comparison found differences", "2  bad usage"):
+        assert word in h
+    p = run_fk("pose", "--help").stdout.decode()
+    assert "--angles" in p and "--columns" in p and "frame, joint, x, y, z" in p
+
+
+def test_info_tree_and_json():
+    tree = run_fk("info", SAMPLES / "humanoid" / "humanoid.json").stdout.decode()
+    assert "24 joints" in tree and "1 root" in tree and "5 end effectors" in tree
+    assert "│       ├── l_clavicle  [rotate ypr]" in tree
+    assert "└── r_toe  [fixed]  offset (0, -0.08, 0.15)  (end effector)" in tree
+    doc = json.loads(run_fk("info", SAMPLES / "arm4" / "arm4.json", "--json").stdout)
+    assert doc["n_joints"] == 6 and doc["n_values"] == 4
+    assert doc["roots"] == ["link0"] and doc["end_effectors"] == ["tip2", "tip3"]
+    assert doc["joints"][1]["children"] == ["link2", "link3"]
+
+
+def test_json_path_imports_no_heavy_library():
+    code = ("import sys\nfrom cli.main import main\n"
+            f"main(['pose', {str(SAMPLES / 'arm4' / 'arm4.json')!r}, '-a', "
+            f"{str(SAMPLES / 'arm4' / 'arm4.angles.csv')!r}, '-o', '/dev/null', '-q'])\n"
+            "heavy = sorted({m.split('.')[0] for m in sys.modules} & {'pxr', 'trimesh', 'OpenImageIO', 'scipy'})\n"
+            "print(heavy)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, cwd=ROOT, check=True)
+    assert out.stdout.decode().strip() == "[]"
+
+
+def test_broken_pipe_is_not_an_error():
+    hierarchy = SAMPLES / "humanoid" / "humanoid.json"
+    big = {"frames": [{"root": [i % 360, 0, 0, 0, 0, 0]} for i in range(3000)]}
+    cmd = f"{sys.executable} -m cli.main pose {hierarchy} -a - | head -n 2"
+    result = subprocess.run(["bash", "-o", "pipefail", "-c", cmd], input=json.dumps(big).encode(),
+                            capture_output=True, cwd=ROOT)
+    assert result.stdout.decode().splitlines()[0] == "frame,joint,x,y,z"
+    assert result.stderr == b"" and result.returncode == 0

@@ -1,0 +1,156 @@
+"""The JSON hierarchy format: every key as documented, every error named."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import fkcore
+from fkcore.errors import InputError
+from fkcore.formats import json_hierarchy
+from fkcore.formats.json_hierarchy import parse
+from tests import reference as ref
+
+ISSUE_EXAMPLE = {"joints": [
+    {"name": "root", "parent": None, "offset": [0, 0, 0], "rotate": "x"},
+    {"name": "j1", "parent": "root", "offset": [0, 0, 1], "rotate": "ypr"},
+    {"name": "tip", "parent": "j1", "offset": [0, 0, 1]},
+]}
+
+
+def pose(doc, values):
+    skeleton = parse(doc).skeleton
+    return fkcore.forward(skeleton, fkcore.Poses(np.atleast_2d(np.asarray(values, dtype=float)))), skeleton
+
+
+def test_the_documented_example_loads_and_poses():
+    skeleton = parse(ISSUE_EXAMPLE).skeleton
+    assert skeleton.names == ("root", "j1", "tip")
+    assert skeleton.parents.tolist() == [-1, 0, 1]
+    assert skeleton.n_values == 4 and skeleton.end_effectors() == (2,)
+    root, yaw, pitch, roll = np.radians([90, 30, 45, 0])
+    world, _ = pose(ISSUE_EXAMPLE, [root, yaw, pitch, roll])
+    expected = ref.t(0, 0, 1) @ ref.rz(roll) @ ref.rx(pitch) @ ref.ry(yaw) @ ref.t(0, 0, 1) @ ref.rx(root)
+    np.testing.assert_allclose(world[0, 2], expected, atol=1e-12)
+
+
+def one_joint(**keys):
+    return {"joints": [{"name": "a", **keys}]}
+
+
+def test_ypr_equals_zxy_with_values_reordered():
+    y, p, r = 0.3, -1.1, 0.8
+    a, _ = pose(one_joint(rotate="ypr"), [y, p, r])
+    b, _ = pose(one_joint(rotate="zxy"), [r, p, y])
+    np.testing.assert_allclose(a, b, atol=1e-12)
+
+
+def test_axis_list_is_normalised_and_single_axis_letters_match():
+    a, _ = pose(one_joint(rotate=[0, 3, 0]), [0.7])
+    b, _ = pose(one_joint(rotate="y"), [0.7])
+    np.testing.assert_allclose(a, b, atol=1e-12)
+
+
+def test_prismatic_and_free_translation_follow_rotation():
+    world, sk = pose(one_joint(translate=[0, 0, 2]), [1.5])           # T(l, v0)
+    np.testing.assert_allclose(world[0, 0, 3, :3], [0, 0, 1.5], atol=1e-12)
+    world, sk = pose(one_joint(rotate="x", translate="xyz", offset=[1, 0, 0]), [math.pi / 2, 0, 1, 0])
+    # values: rotation first, then translation; motion R(values) @ T(values)
+    assert [c for c in sk.value_labels()] == ["a.0", "a.1", "a.2", "a.3"]
+    np.testing.assert_allclose(world[0, 0], ref.rx(math.pi / 2) @ ref.t(0, 1, 0) @ ref.t(1, 0, 0), atol=1e-12)
+
+
+def test_rest_rotation_makes_angles_turn_about_rest_oriented_axes():
+    doc = {"joints": [{"name": "a", "rest_rotation": [90, 0, 0], "rotate": "x"},
+                      {"name": "b", "parent": "a", "offset": [0, 0, 1]}]}
+    world, _ = pose(doc, [math.radians(30)])
+    expected = ref.t(0, 0, 1) @ ref.rx(math.radians(30)) @ ref.ry(math.radians(90))
+    np.testing.assert_allclose(world[0, 1], expected, atol=1e-12)
+    quat = {"joints": [{"name": "a", "rest_rotation": [math.cos(math.pi / 4), 0, math.sin(math.pi / 4), 0],
+                        "rotate": "x"}, {"name": "b", "parent": "a", "offset": [0, 0, 1]}]}
+    world_q, _ = pose(quat, [math.radians(30)])
+    np.testing.assert_allclose(world_q, world, atol=1e-12)
+
+
+def test_limits_are_in_the_hierarchy_angle_unit():
+    sk = parse(one_joint(rotate="x", limits=[[-90, 45]])).skeleton
+    np.testing.assert_allclose(sk.limits, [[-math.pi / 2, math.pi / 4]])
+    sk = parse({"angle_unit": "rad", "joints": [{"name": "a", "rotate": "x", "limits": [[-1, 1]]}]}).skeleton
+    np.testing.assert_allclose(sk.limits, [[-1, 1]])
+
+
+def test_several_roots_and_any_order():
+    doc = {"joints": [{"name": "c", "parent": "b"}, {"name": "b", "parent": "a"}, {"name": "a"},
+                      {"name": "other", "rotate": "z"}]}
+    sk = parse(doc).skeleton
+    assert sk.names == ("a", "b", "c", "other")
+    assert sk.roots == (0, 3)
+
+
+@pytest.mark.parametrize("doc, message", [
+    ({"joints": [{"name": "a"}, {"name": "a"}]}, "joint 'a': duplicate name"),
+    ({"joints": [{"name": "root"}, {"name": "b", "parent": "rot"}]}, "unknown parent 'rot' (did you mean 'root'?)"),
+    ({"joints": [{"name": "a", "parent": "b"}, {"name": "b", "parent": "a"}]}, "cycle: a -> b -> a"),
+    ({"joints": [{"name": "a", "parent": "a"}]}, "joint 'a': is its own parent"),
+    ({"joints": [{"name": "a", "offset": [0, 1]}]}, "joint 'a': offset"),
+    ({"joints": [{"name": "a", "rotate": "q"}]}, "joint 'a': rotate"),
+    ({"joints": [{"name": "a", "rotate": "xx"}]}, "joint 'a': rotate 'xx' turns twice"),
+    ({"joints": [{"name": "a", "translate": "xx"}]}, "joint 'a': translate 'xx' names an axis twice"),
+    ({"joints": [{"name": "a", "rotate": [0, 0, 0]}]}, "joint 'a': rotate axis [0, 0, 0] has no direction"),
+    ({"joints": [{"name": "a", "colour": "red"}]}, "joint 'a' must not contain {'colour'}"),
+    ({"joints": [{"name": "a", "rotate": "x", "limits": [[0, 1], [0, 1]]}]}, "limits has 2 pair(s); the joint has 1"),
+    ({"joints": [{"name": "a", "rotate": "x", "limits": [[1, 0]]}]}, "min 1 above max 0"),
+    ({"joints": [{"name": "a", "offset": [0, 1e400, 0]}]}, "joint 'a': offset holds a non-finite number"),
+    ({"joints": []}, "hierarchy.joints must contain at least 1 items"),
+    ({"bones": []}, "hierarchy must"),
+    ({"version": 2, "joints": [{"name": "a"}]}, "hierarchy.version"),
+])
+def test_errors_name_the_joint(doc, message):
+    with pytest.raises(InputError) as err:
+        parse(doc, "h.json")
+    assert message in str(err.value)
+    assert err.value.source == "h.json"
+
+
+@pytest.mark.parametrize("text, message", [
+    ('{"joints": [{"name": "a", "offset": [NaN, 0, 0]}]}', "NaN is not a number"),
+    ('{"joints": [{"name": "a", "offset": [Infinity, 0, 0]}]}', "Infinity is not a number"),
+    ('{"joints": [{"name": "a", "name": "b"}]}', "key 'name' appears twice"),
+    ('{"joints": [', "invalid JSON"),
+    ("\xff\xfe", "not UTF-8"),
+])
+def test_malformed_files(tmp_path, text, message):
+    path = tmp_path / "h.json"
+    path.write_bytes(text.encode("latin-1") if text.startswith("\xff") else text.encode())
+    with pytest.raises(InputError) as err:
+        fkcore.load(path)
+    assert message in str(err.value)
+    assert err.value.source == str(path)
+
+
+def test_unknown_extension_and_missing_file(tmp_path):
+    with pytest.raises(InputError, match="cannot read '.bvh'"):
+        fkcore.load(tmp_path / "x.bvh")
+    with pytest.raises(InputError, match="no such file"):
+        fkcore.load(tmp_path / "missing.json")
+
+
+def test_schema_is_shipped_and_describes_every_joint_key():
+    schema = json_hierarchy.schema()
+    keys = set(schema["definitions"]["joint"]["properties"])
+    assert keys == {"name", "parent", "offset", "rotate", "translate", "rest_rotation", "limits"}
+    assert schema["definitions"]["joint"]["additionalProperties"] is False
+
+
+def test_samples_validate_against_the_schema_with_an_independent_validator():
+    import jsonschema  # a second, independent implementation of JSON Schema
+
+    from tests.conftest import SAMPLES
+
+    schema = json_hierarchy.schema()
+    files = sorted(SAMPLES.glob("*/*.json"))
+    hierarchies = [p for p in files if "angles" not in p.name]
+    assert len(hierarchies) >= 3
+    for path in hierarchies:
+        jsonschema.validate(json.loads(path.read_text()), schema)
