@@ -40,16 +40,95 @@ CHUNK_FRAMES = 8192
 
 def local_transforms(skeleton: Skeleton, poses: Poses | None = None) -> np.ndarray:
     """Each joint's local matrix ``Motion_j @ Rest_j``, shape (F, J, 4, 4)."""
-    values = _values(skeleton, poses)
-    n_frames = values.shape[0]
-    local = np.broadcast_to(skeleton.rest_local, (n_frames,) + skeleton.rest_local.shape).copy()
-    for channels, joints in _group_by_channels(skeleton).items():
-        if channels.count == 0:
-            continue
-        idx = skeleton.value_start[joints][:, None] + np.arange(channels.count)
-        motion = motion_matrices(channels, values[:, idx])             # (F, k, 4, 4)
-        local[:, joints] = motion @ skeleton.rest_local[joints]
-    return local
+    return _local_program(skeleton).run(_values(skeleton, poses))
+
+
+class _LocalProgram:
+    """Builds all joints' local matrices at once, vectorised over joints.
+
+    Every motion is a product of at most three rotation factors and one
+    translation, ``F0 @ F1 @ F2 @ T`` (first factor applied first). Factor
+    slot k of every joint is filled in one fancy-indexed assignment, so the
+    cost does not grow with the number of joints: this is what keeps one
+    pose of a skeleton cheap.
+    """
+
+    def __init__(self, skeleton: Skeleton):
+        self.n_joints = skeleton.n_joints
+        self.rest = skeleton.rest_local
+        slots: list[list[tuple]] = [[], [], []]
+        moves: list[tuple[int, int, float, int]] = []   # (joint, axis, coefficient, value)
+        for j, ch in enumerate(skeleton.channels):
+            start = int(skeleton.value_start[j])
+            spec = ch.rotate
+            if spec == "ypr":
+                factors = [("p", 2, start + 2), ("p", 0, start + 1), ("p", 1, start)]
+            elif isinstance(spec, tuple):
+                factors = [("axis", spec, start)]
+            elif spec:
+                factors = [("p", transforms.AXIS_INDEX[c], start + i) for i, c in enumerate(spec)]
+            else:
+                factors = []
+            for k, factor in enumerate(factors):
+                slots[k].append((j,) + factor)
+            first = start + ch.rotation_count
+            if isinstance(ch.translate, tuple):
+                moves += [(j, d, ch.translate[d], first) for d in range(3) if ch.translate[d] != 0.0]
+            elif ch.translate:
+                moves += [(j, transforms.AXIS_INDEX[c], 1.0, first + i) for i, c in enumerate(ch.translate)]
+        self.slots = []
+        for entries in slots:
+            if not entries:
+                continue
+            principal = [e for e in entries if e[1] == "p"]
+            flat = {key: np.array([j * 16 + _cell(axis, key) for j, _, axis, _ in principal], dtype=np.intp)
+                    for key in ("aa", "bb", "ab", "ba")}
+            self.slots.append((np.array([e[3] for e in principal], dtype=np.intp), flat,
+                               [(e[0], e[2], e[3]) for e in entries if e[1] == "axis"]))
+        self.move_flat = np.array([j * 16 + 12 + d for j, d, _, _ in moves], dtype=np.intp)
+        self.move_coef = np.array([c for _, _, c, _ in moves])
+        self.move_value = np.array([v for _, _, _, v in moves], dtype=np.intp)
+        self.identity = np.tile(np.eye(4).ravel(), (1, self.n_joints))   # (1, J*16)
+        self.angle_values = np.flatnonzero(skeleton.value_is_angle)
+        # slot value indices point into the angle-only columns of sincos below
+        angle_column = np.cumsum(skeleton.value_is_angle) - 1
+        self.slots = [(angle_column[idx], flat, axis) for idx, flat, axis in self.slots]
+
+    def run(self, values: np.ndarray) -> np.ndarray:
+        n_frames = values.shape[0]
+        motion = None
+        cos_all, sin_all = transforms.sincos(values[:, self.angle_values])
+        for value_idx, flat, axis_factors in self.slots:
+            factor = np.repeat(self.identity, n_frames, axis=0)      # (F, J*16)
+            if len(value_idx):
+                c, s = cos_all[:, value_idx], sin_all[:, value_idx]
+                factor[:, flat["aa"]] = c
+                factor[:, flat["bb"]] = c
+                factor[:, flat["ab"]] = s
+                factor[:, flat["ba"]] = -s
+            factor = factor.reshape(n_frames, self.n_joints, 4, 4)
+            for j, axis, v in axis_factors:
+                factor[:, j] = transforms.rotation_axis(axis, values[:, v])
+            motion = factor if motion is None else motion @ factor
+        if motion is None:
+            motion = np.repeat(self.identity, n_frames, axis=0).reshape(n_frames, self.n_joints, 4, 4)
+        if len(self.move_flat):
+            # R @ T for a pure translation T only sets R's fourth row.
+            motion.reshape(n_frames, -1)[:, self.move_flat] = values[:, self.move_value] * self.move_coef
+        return motion @ self.rest
+
+
+def _cell(axis: int, key: str) -> int:
+    a, b = transforms.PLANES[axis]
+    row, col = {"aa": (a, a), "bb": (b, b), "ab": (a, b), "ba": (b, a)}[key]
+    return row * 4 + col
+
+
+def _local_program(skeleton: Skeleton) -> _LocalProgram:
+    program = skeleton.__dict__.get("_fk_local_program")
+    if program is None:
+        program = skeleton.__dict__["_fk_local_program"] = _LocalProgram(skeleton)
+    return program
 
 
 def motion_matrices(channels: Channels, values: np.ndarray) -> np.ndarray:
@@ -95,23 +174,32 @@ def forward(skeleton: Skeleton, poses: Poses | None = None, *, threads: int | No
 
 
 def _forward_few(skeleton: Skeleton, values: np.ndarray) -> np.ndarray:
-    local = local_transforms(skeleton, Poses(values))
+    local = _local_program(skeleton).run(values)
     world = np.empty_like(local)
     stack = MatrixStack(values.shape[0])
-    for j, pops in skeleton.depth_first():
+    for j, pops in _walk(skeleton):
         stack.push()
-        stack.multiply_local(local[:, j])
-        world[:, j] = stack._entries[-1]
+        # multiply_local of a trusted affine (N, 4, 4), computed into world[:, j]
+        stack._multiply_local_into(local[:, j], world[:, j])
         for _ in range(pops):
             stack.pop()
     return world
+
+
+def _walk(skeleton: Skeleton):
+    walk = skeleton.__dict__.get("_fk_walk")
+    if walk is None:
+        walk = skeleton.__dict__["_fk_walk"] = skeleton.depth_first()
+    return walk
 
 
 def _forward_chunked(skeleton: Skeleton, values: np.ndarray, threads: int | None) -> np.ndarray:
     n_frames = values.shape[0]
     storage = np.empty((skeleton.n_joints, 4, 4, n_frames))
     by_joint = storage.transpose(0, 3, 1, 2)                          # (J, F, 4, 4) view
-    plan = _plan(skeleton)
+    plan = skeleton.__dict__.get("_fk_plan")
+    if plan is None:
+        plan = skeleton.__dict__["_fk_plan"] = _plan(skeleton)
     bounds = [(s, min(s + CHUNK_FRAMES, n_frames)) for s in range(0, n_frames, CHUNK_FRAMES)]
     workers = min(len(bounds), threads or os.cpu_count() or 1)
 

@@ -230,6 +230,13 @@ class MatrixStack:
         out[...] = self._entries[-1]
         self._set_top(out, affine=self._affine[-1])
 
+    def _multiply_local_into(self, matrix: np.ndarray, out: np.ndarray) -> None:
+        """``multiply_local`` of an affine (N, 4, 4) the caller vouches for,
+        computed into ``out``, which becomes the top (no checks, one matmul)."""
+        np.matmul(matrix, self._entries[-1], out=out)
+        self._entries[-1] = out
+        self._shared[-1] = True   # the caller keeps ``out``
+
     def _product(self, matrix, *, local: bool) -> None:
         m = np.asarray(matrix, dtype=np.float64)
         if m.shape != (4, 4):

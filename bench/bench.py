@@ -1,0 +1,200 @@
+"""fk benchmark: every speed figure of the project in one run, as ratios.
+
+Run:  .venv/bin/python bench/bench.py            (about a minute)
+      .venv/bin/python bench/bench.py --quick    (smaller, for a smoke test)
+
+Absolute times on shared machines are noise; each figure is printed beside a
+baseline measured in the same run, and the ratio is what to read:
+
+* fkcore.forward against the plain numpy baseline: local matrices built in
+  closed form with vectorised trig over all frames and joints, then
+  ``world[:, j] = local[:, j] @ world[:, parent[j]]`` joint by joint.
+* one pose of the humanoid (microseconds per call), fkcore against the same
+  baseline at one frame.
+* CSV table writing, rows per second at full round-trip precision.
+* ``fk --version`` and ``fk pose samples/arm4 ...`` wall time against
+  ``python -c "import numpy"``.
+
+Each timing is the median of several repeats after a warm-up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import fkcore  # noqa: E402
+from fkcore.formats.json_hierarchy import parse  # noqa: E402
+from fkcore.tables import TableSpec, write_table  # noqa: E402
+
+
+def median_time(fn, repeats: int, warmup: int = 1) -> float:
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+# -- the baseline ------------------------------------------------------------
+
+def baseline_forward(skeleton, values: np.ndarray) -> np.ndarray:
+    """Closed-form local matrices (vectorised trig), then a per-joint matmul."""
+    n_frames, n_joints = values.shape[0], skeleton.n_joints
+    local = np.broadcast_to(skeleton.rest_local, (n_frames, n_joints, 4, 4)).copy()
+    kinds: dict[tuple, list[int]] = {}
+    for j, ch in enumerate(skeleton.channels):
+        kinds.setdefault((ch.rotate, ch.translate), []).append(j)
+    for (rot, move), joints in kinds.items():
+        js = np.array(joints)
+        start = skeleton.value_start[js]
+        m = np.zeros((n_frames, len(js), 4, 4))
+        m[..., 3, 3] = 1.0
+        if rot == "ypr":
+            y, p, r = (values[:, start + k] for k in range(3))
+            cy, sy, cp, sp, cr, sr = np.cos(y), np.sin(y), np.cos(p), np.sin(p), np.cos(r), np.sin(r)
+            # R_z(r) R_x(p) R_y(y), row vectors
+            m[..., 0, 0] = cr * cy + sr * sp * sy
+            m[..., 0, 1] = sr * cp
+            m[..., 0, 2] = -cr * sy + sr * sp * cy
+            m[..., 1, 0] = -sr * cy + cr * sp * sy
+            m[..., 1, 1] = cr * cp
+            m[..., 1, 2] = sr * sy + cr * sp * cy
+            m[..., 2, 0] = cp * sy
+            m[..., 2, 1] = -sp
+            m[..., 2, 2] = cp * cy
+            n_rot = 3
+        elif rot in ("x", "y", "z"):
+            a = values[:, start]
+            c, s = np.cos(a), np.sin(a)
+            i, k = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}[rot]
+            for d in range(3):
+                m[..., d, d] = 1.0
+            m[..., i, i] = c
+            m[..., k, k] = c
+            m[..., i, k] = s
+            m[..., k, i] = -s
+            n_rot = 1
+        elif rot is None:
+            for d in range(3):
+                m[..., d, d] = 1.0
+            n_rot = 0
+        else:
+            raise NotImplementedError(rot)
+        if move == "xyz":
+            for k in range(3):
+                m[..., 3, k] = values[:, start + n_rot + k]
+        elif move is not None:
+            raise NotImplementedError(move)
+        local[:, js] = m @ skeleton.rest_local[js]
+    world = np.empty_like(local)
+    for j in range(n_joints):
+        p = skeleton.parents[j]
+        world[:, j] = local[:, j] if p < 0 else local[:, j] @ world[:, p]
+    return world
+
+
+# -- trees -------------------------------------------------------------------------
+
+def generated_tree(n_joints: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    joints = [{"name": "j0", "rotate": "ypr"}]
+    for i in range(1, n_joints):
+        joints.append({"name": f"j{i}", "parent": f"j{int(rng.integers(max(0, i - 4), i))}",
+                       "offset": rng.normal(size=3).tolist(), "rotate": "ypr"})
+    return parse({"joints": joints}).skeleton
+
+
+def random_values(skeleton, n_frames: int, seed: int = 1) -> np.ndarray:
+    return np.random.default_rng(seed).uniform(-np.pi, np.pi, size=(n_frames, skeleton.n_values))
+
+
+def bench_forward(trees, frame_counts, repeats):
+    print("fkcore.forward, joint-frames per second (median), beside the plain numpy baseline")
+    print(f"  {'tree':<12} {'joints':>6} {'frames':>8} {'fkcore':>12} {'baseline':>12} {'ratio':>7}")
+    for name, skeleton in trees:
+        for n in frame_counts:
+            values = random_values(skeleton, n)
+            poses = fkcore.Poses(values)
+            reps = repeats if n >= 1000 else repeats * 20
+            ours = median_time(lambda: fkcore.forward(skeleton, poses), reps)
+            base = median_time(lambda: baseline_forward(skeleton, values), reps)
+            if n == frame_counts[-1]:
+                np.testing.assert_allclose(fkcore.forward(skeleton, poses), baseline_forward(skeleton, values),
+                                           atol=1e-9)
+            jf = n * skeleton.n_joints
+            print(f"  {name:<12} {skeleton.n_joints:>6} {n:>8} {jf / ours / 1e6:>10.2f} M {jf / base / 1e6:>10.2f} M"
+                  f" {base / ours:>6.1f}x")
+
+
+def bench_one_pose(humanoid):
+    values = np.zeros((1, humanoid.n_values))
+    poses = fkcore.Poses(values)
+    n = 2000
+    ours = median_time(lambda: [fkcore.forward(humanoid, poses) for _ in range(n)], 5) / n
+    base = median_time(lambda: [baseline_forward(humanoid, values) for _ in range(n)], 5) / n
+    print(f"\none pose of the humanoid ({humanoid.n_joints} joints): fkcore {ours * 1e6:.1f} us per call, "
+          f"baseline {base * 1e6:.1f} us ({base / ours:.2f}x)")
+
+
+def bench_table(skeleton, n_frames, repeats):
+    world = fkcore.forward(skeleton, fkcore.Poses(random_values(skeleton, n_frames)))
+    rows = n_frames * skeleton.n_joints
+
+    def write():
+        write_table(io.BytesIO(), skeleton, world, TableSpec(fmt="csv"))
+
+    t = median_time(write, repeats)
+    print(f"\nCSV table, full round-trip precision: {rows / t / 1e6:.2f} M rows/s "
+          f"({rows:,} rows: {n_frames:,} frames x {skeleton.n_joints} joints)")
+
+
+def bench_cli(repeats):
+    arm4 = ROOT / "samples" / "arm4"
+    fk = [sys.executable, "-m", "cli.main"]
+    commands = {
+        'python -c "import numpy"': [sys.executable, "-c", "import numpy"],
+        "fk --version": fk + ["--version"],
+        "fk pose samples/arm4": fk + ["pose", str(arm4 / "arm4.json"), "-a", str(arm4 / "arm4.angles.csv")],
+    }
+    times = {}
+    for label, cmd in commands.items():
+        times[label] = median_time(lambda: subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT),
+                                   repeats, warmup=2)
+    base = times['python -c "import numpy"']
+    print("\nwall time of a command (median), against python -c \"import numpy\"")
+    for label, t in times.items():
+        print(f"  {label:<28} {t * 1e3:7.1f} ms  {t / base:5.2f}x")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="fewer frames and repeats")
+    args = parser.parse_args()
+    big = 10_000 if args.quick else 100_000
+    repeats = 3 if args.quick else 7
+    arm4 = fkcore.load(ROOT / "samples" / "arm4" / "arm4.json").skeleton
+    humanoid = fkcore.load(ROOT / "samples" / "humanoid" / "humanoid.json").skeleton
+    trees = [("arm4", arm4), ("humanoid", humanoid), ("ypr-24", generated_tree(24)),
+             ("ypr-100", generated_tree(100))]
+    bench_forward(trees, [1, 1000, big], repeats)
+    bench_one_pose(humanoid)
+    bench_table(generated_tree(24), big, repeats)
+    bench_cli(repeats * 2)
+
+
+if __name__ == "__main__":
+    main()
