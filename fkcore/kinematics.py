@@ -35,7 +35,7 @@ from .stack import SMALL_BATCH, MatrixStack
 
 # Frames per chunk of the batched walk: large enough that numpy's per-call
 # overhead is small, small enough that a chunk's working set stays in cache.
-CHUNK_FRAMES = 8192
+CHUNK_FRAMES = 16384
 
 
 def local_transforms(skeleton: Skeleton, poses: Poses | None = None) -> np.ndarray:
@@ -218,15 +218,10 @@ def _forward_chunked(skeleton: Skeleton, values: np.ndarray, threads: int | None
 
 def _walk_chunk(skeleton, plan, values, by_joint, start, stop):
     n = stop - start
-    chunk = values[start:stop]
-    # Cosines and sines of every angle of the chunk, value-major: one pass.
-    angles = np.ascontiguousarray(chunk[:, skeleton.value_is_angle].T)
-    cos_all, sin_all = transforms.sincos(angles)
-    angle_row = np.cumsum(skeleton.value_is_angle) - 1
-    moves = chunk.T                                                    # (V, n) view
+    moves = values[start:stop].T                                       # (V, n) view
     stack = MatrixStack(n)
     rest = skeleton.rest_local
-    for j, pops, ops in plan:
+    for j, pops, angles, ops in plan:
         stack.push()
         out = by_joint[j, start:stop]
         stack._detach(out)
@@ -234,10 +229,12 @@ def _walk_chunk(skeleton, plan, values, by_joint, start, stop):
             stack.translate_local(*rest[j, 3, :3])
         else:
             stack.multiply_local(rest[j])
+        if angles is not None:
+            # This joint's cosines and sines, computed here while in cache.
+            cos, sin = transforms.sincos(moves[angles])
         for kind, arg, value in ops:
             if kind == "principal":
-                row = angle_row[value]
-                stack.rotate_principal(arg, cos_all[row], sin_all[row], local=True)
+                stack.rotate_principal(arg, cos[value], sin[value], local=True)
             elif kind == "axis":
                 stack.rotate_axis_local(arg, moves[value])
             else:  # "translate": arg is a list of (axis vector, value index)
@@ -252,11 +249,13 @@ def _walk_chunk(skeleton, plan, values, by_joint, start, stop):
 
 
 def _plan(skeleton: Skeleton):
-    """Per joint in walk order: (joint, pops, stack operations after Rest).
+    """Per joint in walk order: (joint, pops, its angle values, operations).
 
-    Left-multiplication builds the product from the right, so the operations
-    run in reverse order of the motion's factors: first the translation (the
-    rightmost factor of R @ T), then the rotations, last letter first.
+    Operations follow the rest transform. Left-multiplication builds the
+    product from the right, so they run in reverse order of the motion's
+    factors: first the translation (the rightmost factor of R @ T), then the
+    rotations, last letter first. A principal rotation's value is the row of
+    the joint's own cosines and sines; other operations index the values.
     """
     plan = []
     for j, pops in skeleton.depth_first():
@@ -271,32 +270,19 @@ def _plan(skeleton: Skeleton):
                 pairs = [(np.eye(3)[transforms.AXIS_INDEX[c]], first + i) for i, c in enumerate(ch.translate)]
             ops.append(("translate", pairs, None))
         spec = ch.rotate
+        angles = None
         if spec == "ypr":
             # R_z(roll) R_x(pitch) R_y(yaw): yaw goes on first.
-            ops += [("principal", 1, start), ("principal", 0, start + 1), ("principal", 2, start + 2)]
+            angles = slice(start, start + 3)
+            ops += [("principal", 1, 0), ("principal", 0, 1), ("principal", 2, 2)]
         elif isinstance(spec, tuple):
-            principal = _principal_of(spec)
-            if principal is None:
-                ops.append(("axis", spec, start))
-            else:
-                ops.append(("principal", principal, start) if principal >= 0 else ("axis", spec, start))
+            ops.append(("axis", spec, start))
         elif spec:
+            angles = slice(start, start + len(spec))
             for i in reversed(range(len(spec))):
-                ops.append(("principal", transforms.AXIS_INDEX[spec[i]], start + i))
-        plan.append((j, pops, ops))
+                ops.append(("principal", transforms.AXIS_INDEX[spec[i]], i))
+        plan.append((j, pops, angles, ops))
     return plan
-
-
-def _principal_of(axis) -> int | None:
-    """0, 1, 2 for +X, +Y, +Z; -1 for a negative principal axis; else None."""
-    for k in range(3):
-        unit = [0.0, 0.0, 0.0]
-        unit[k] = 1.0
-        if tuple(axis) == tuple(unit):
-            return k
-        if tuple(-v for v in axis) == tuple(unit):
-            return -1
-    return None
 
 
 def _translation_vector(spec, move: np.ndarray) -> np.ndarray:

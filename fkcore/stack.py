@@ -66,6 +66,7 @@ class MatrixStack:
         self._entries: list[np.ndarray] = [transforms.identity((self._n,))]
         self._shared: list[bool] = [False]
         self._affine: list[bool] = [True]
+        self._work: np.ndarray | None = None
 
     # -- inspection --------------------------------------------------------
     @property
@@ -169,13 +170,16 @@ class MatrixStack:
             ea, eb = soa[a, :cols], soa[b, :cols]
         else:
             ea, eb = soa[:, a], soa[:, b]
-        sa = ea * sin
+        sa, sb = self._scratch(ea.shape)
+        np.multiply(ea, sin, out=sa)
+        np.multiply(eb, sin, out=sb)
         ea *= cos
-        ea += (eb * sin) if local else (eb * -sin)
         eb *= cos
-        if local:
+        if local:      # (R E)[a] = c Ea + s Eb,  (R E)[b] = c Eb - s Ea
+            ea += sb
             eb -= sa
-        else:
+        else:          # (E R)[:, a] = c Ea - s Eb,  (E R)[:, b] = c Eb + s Ea
+            ea -= sb
             eb += sa
 
     # -- scale -----------------------------------------------------------------
@@ -210,6 +214,13 @@ class MatrixStack:
         if m.shape != (self._n, 4, 4):
             raise ValueError(f"expected a (4, 4) or ({self._n}, 4, 4) matrix, got {m.shape}")
         return m
+
+    def _scratch(self, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        """Two reusable work arrays of ``shape`` (rows, N): no allocation per op."""
+        size = shape[0] * shape[1]
+        if self._work is None or self._work.shape[1] < size:
+            self._work = np.empty((2, 4 * self._n))
+        return self._work[0, :size].reshape(shape), self._work[1, :size].reshape(shape)
 
     def _set_top(self, array: np.ndarray, *, affine: bool) -> None:
         self._entries[-1] = array

@@ -43,10 +43,18 @@ def sincos(angle_rad):
     ``t = tan(angle / 2)`` give both from one call, within a few units in the
     last place of 1 (checked in the tests against ``np.sin``/``np.cos``).
     """
-    t = np.tan(np.multiply(angle_rad, 0.5))
-    t2 = t * t
-    inv = 1.0 / (1.0 + t2)
-    return (1.0 - t2) * inv, (t + t) * inv
+    t = np.multiply(angle_rad, 0.5)
+    if np.ndim(t) == 0:
+        t = np.tan(t)
+        return (1.0 - t * t) / (1.0 + t * t), (t + t) / (1.0 + t * t)
+    np.tan(t, out=t)
+    den = t * t                      # t^2
+    cos = np.subtract(1.0, den)      # 1 - t^2
+    den += 1.0                       # 1 + t^2
+    cos /= den
+    sin = np.add(t, t, out=t)        # 2 t
+    sin /= den
+    return cos, sin
 
 
 def _identity(shape) -> np.ndarray:

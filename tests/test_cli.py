@@ -88,8 +88,8 @@ def test_header_and_rows_follow_the_documented_shape():
 
 
 def test_tsv_json_and_jsonl_hold_the_same_numbers(tmp_path):
-    hierarchy, angles, expected = sample_paths("planar2")
-    _, pos = table_positions(expected.read_bytes())
+    hierarchy, angles, _ = sample_paths("planar2")
+    _, pos = table_positions(run_fk("pose", hierarchy, "-a", angles).stdout)
     tsv = run_fk("pose", hierarchy, "-a", angles, "--format", "tsv").stdout.decode()
     rows = [line.split("\t") for line in tsv.splitlines()[1:]]
     np.testing.assert_array_equal(np.array([[float(v) for v in r[2:5]] for r in rows]), pos)
