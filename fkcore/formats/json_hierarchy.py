@@ -165,19 +165,44 @@ def _no_duplicate_keys(pairs):
 
 _JOINT_PATH = re.compile(r"^data\.joints\[(\d+)\]")
 
+# What a key may hold, for messages about values that match no allowed form.
+_FORMS = {
+    "rotate": "x, y, z, ypr, an axis order such as xyz, or an axis [ax, ay, az]",
+    "translate": "x, y, z, up to three distinct letters such as xyz, or an axis [ax, ay, az]",
+}
+
 
 def _schema_message(err, doc) -> str:
-    """Say which joint a schema error is in, by name where it has one."""
-    message = err.message
-    match = _JOINT_PATH.match(err.name or "")
+    """Say what is wrong in the user's words, naming the joint where there is one."""
+    where = err.name or "data"
+    match = _JOINT_PATH.match(where)
     if match:
         index = int(match.group(1))
         try:
             label = f"joint {doc['joints'][index]['name']!r}"
         except (KeyError, TypeError, IndexError):
             label = f"joint {index}"
-        rest = (err.name or "")[match.end():].lstrip(".")
-        message = message.replace(err.name, f"{label}: {rest}" if rest else label, 1)
+        field = where[match.end():].lstrip(".")
     else:
-        message = message.replace("data", "hierarchy", 1)
-    return message
+        label, field = "hierarchy", where[len("data"):].lstrip(".")
+    subject = f"{label}: {field}" if field else label
+    key = field.split("[")[0]
+    if err.rule == "additionalProperties" and isinstance(err.value, dict):
+        allowed = set(_properties_at(match is not None))
+        extra = sorted(set(err.value) - allowed)
+        return f"{subject}: unknown key{'s' if len(extra) > 1 else ''} {', '.join(map(repr, extra))} " \
+               f"(known: {', '.join(sorted(allowed))})"
+    if err.rule == "oneOf" and key in _FORMS:
+        return f"{subject} must be {_FORMS[key]}; got {json.dumps(err.value)}"
+    if err.rule in ("minItems", "maxItems") and isinstance(err.value, list):
+        return f"{subject} has {len(err.value)} item(s); it must {err.message.split(' must ', 1)[1]}"
+    if err.rule == "const":
+        return f"{subject} must be {json.dumps(err.rule_definition)}; got {json.dumps(err.value)}"
+    if err.rule == "enum":
+        return f"{subject} must be one of {', '.join(map(json.dumps, err.rule_definition))}; got {json.dumps(err.value)}"
+    return err.message.replace(where, subject, 1)
+
+
+def _properties_at(in_joint: bool) -> list[str]:
+    s = schema()
+    return list((s["definitions"]["joint"] if in_joint else s)["properties"])
