@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import os
 import statistics
 import subprocess
 import sys
@@ -170,9 +171,12 @@ def bench_cli(repeats):
         "fk --version": fk + ["--version"],
         "fk pose samples/arm4": fk + ["pose", str(arm4 / "arm4.json"), "-a", str(arm4 / "arm4.angles.csv")],
     }
+    # As installed: bytecode cached (a session may set PYTHONDONTWRITEBYTECODE,
+    # which would recompile fk's modules on every start; the warm-up writes them).
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     times = {}
     for label, cmd in commands.items():
-        times[label] = median_time(lambda: subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT),
+        times[label] = median_time(lambda: subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT, env=env),
                                    repeats, warmup=2)
     base = times['python -c "import numpy"']
     print("\nwall time of a command (median), against python -c \"import numpy\"")

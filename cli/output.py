@@ -5,7 +5,6 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
-import tempfile
 from pathlib import Path
 
 from fkcore.errors import InputError
@@ -29,12 +28,8 @@ def open_output(path):
     folder = target.parent
     if not folder.is_dir():
         raise InputError(f"output folder {str(folder)!r} does not exist", str(path))
+    fd, tmp = _create_beside(target)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
-    except OSError as err:
-        raise InputError(f"cannot write here: {err.strerror}", str(path)) from None
-    try:
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; match a plain open()
         with os.fdopen(fd, "wb") as stream:
             yield stream
         os.replace(tmp, target)
@@ -44,7 +39,18 @@ def open_output(path):
         raise
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+def _create_beside(target: Path) -> tuple[int, str]:
+    """A new hidden file next to ``target``, created exclusively.
+
+    (tempfile.mkstemp would do, but importing it costs more than the rest of
+    a small ``fk pose``, and it makes files 0600 rather than honouring umask.)
+    """
+    for _ in range(100):
+        tmp = str(target.parent / f".{target.name}.{os.getpid()}.{os.urandom(4).hex()}.tmp")
+        try:
+            return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), tmp
+        except FileExistsError:
+            continue
+        except OSError as err:
+            raise InputError(f"cannot write here: {err.strerror}", str(target)) from None
+    raise InputError("cannot create a temporary file beside it", str(target))

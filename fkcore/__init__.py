@@ -9,20 +9,46 @@ The public API (used by scripts outside the project; keep these names)::
 
 Conventions (row vectors, rotation sign, yaw-pitch-roll, quaternion order,
 units) are stated once, in ``fkcore.transforms`` and the README.
+
+Names are imported on first use (PEP 562), so ``import fkcore`` and
+``fkcore.errors`` cost nothing until numpy is needed: ``fk --version`` and
+error paths start fast.
 """
 
-from .errors import FkError, InputError, StackUnderflowError
-from .formats import load
-from .kinematics import forward, local_transforms
-from .poses import Poses, read_angles
-from .scene import Scene
-from .skeleton import Channels, JointSpec, Skeleton
-from .stack import MatrixStack
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "Channels", "FkError", "InputError", "JointSpec", "MatrixStack", "Poses", "Scene",
-    "Skeleton", "StackUnderflowError", "forward", "load", "local_transforms", "read_angles",
-    "__version__",
-]
+# public name -> module that defines it
+_EXPORTS = {
+    "FkError": "fkcore.errors",
+    "InputError": "fkcore.errors",
+    "StackUnderflowError": "fkcore.errors",
+    "load": "fkcore.formats",
+    "forward": "fkcore.kinematics",
+    "local_transforms": "fkcore.kinematics",
+    "Poses": "fkcore.poses",
+    "read_angles": "fkcore.poses",
+    "Scene": "fkcore.scene",
+    "Channels": "fkcore.skeleton",
+    "JointSpec": "fkcore.skeleton",
+    "Skeleton": "fkcore.skeleton",
+    "MatrixStack": "fkcore.stack",
+}
+
+__all__ = sorted(_EXPORTS) + ["__version__"]
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'fkcore' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return __all__

@@ -24,7 +24,6 @@ Two ways to drive the same walk, chosen by the number of frames:
 from __future__ import annotations
 
 import os
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -210,6 +209,8 @@ def _forward_chunked(skeleton: Skeleton, values: np.ndarray, threads: int | None
         for bound in bounds:
             run(bound)
     else:
+        from concurrent.futures import ThreadPoolExecutor  # only for many frames: 6 ms to import
+
         with ThreadPoolExecutor(workers) as pool:
             for _ in pool.map(run, bounds):
                 pass

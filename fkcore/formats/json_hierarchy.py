@@ -12,7 +12,6 @@ import json
 import math
 import re
 from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -27,9 +26,10 @@ SCHEMA_FILE = "hierarchy-v1.json"
 MAX_BYTES = 64 << 20
 
 
+@lru_cache(maxsize=1)
 def schema() -> dict:
     """The JSON Schema of the format, as shipped in the package."""
-    return json.loads(resources.files("fkcore").joinpath("schemas", SCHEMA_FILE).read_text("utf-8"))
+    return json.loads((Path(__file__).resolve().parent.parent / "schemas" / SCHEMA_FILE).read_text("utf-8"))
 
 
 @lru_cache(maxsize=1)
