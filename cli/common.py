@@ -7,7 +7,23 @@ import argparse
 
 def add_hierarchy(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("hierarchy", metavar="HIERARCHY",
-                        help="joint hierarchy file (.json: fk's hierarchy format)")
+                        help="joint hierarchy: .json (fk's format), .gltf or .glb (glTF 2.0)")
+    group = parser.add_argument_group("input")
+    group.add_argument("--scene", metavar="INDEX|NAME",
+                       help="glTF: the scene whose nodes form the skeleton (default: the file's scene)")
+    group.add_argument("--allow-external-uris", action="store_true",
+                       help="glTF: let buffer URIs point outside the input's folder")
+
+
+def add_times(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("animation")
+    group.add_argument("--animation", metavar="NAME|INDEX",
+                       help="the file's animation to play (default: the first, when --time or --fps is given)")
+    group.add_argument("--time", metavar="T[,T...]", action="append", default=[],
+                       help="sample the animation at these times, in seconds (repeatable)")
+    group.add_argument("--fps", type=float, metavar="N",
+                       help="sample the whole animation at N frames per second, end included "
+                            "(--animation alone samples at 30)")
 
 
 def add_angles(parser: argparse.ArgumentParser) -> None:
@@ -26,19 +42,53 @@ def add_angles(parser: argparse.ArgumentParser) -> None:
 def load_scene(args):
     import fkcore
 
-    return fkcore.load(args.hierarchy)
+    options = {}
+    if getattr(args, "scene", None) is not None:
+        options["scene"] = args.scene
+    if getattr(args, "allow_external_uris", False):
+        options["allow_external_uris"] = True
+    return fkcore.load(args.hierarchy, **options)
 
 
-def load_poses(args, skeleton):
-    """The Poses the angle options describe (the rest pose when none)."""
+def load_poses(args, scene):
+    """The Poses the angle and animation options describe (else the rest pose).
+
+    An angle set applies on top of an animated pose: ``Local_j =
+    Motion_j(angles) @ Animated_j(t)``. Angle-set frames pair with animation
+    times one to one; either side may have a single frame, which then holds
+    for all.
+    """
     from fkcore import poses
+    from fkcore.sampling import animation_poses
 
+    skeleton = scene.skeleton
     if args.angles is not None:
-        return poses.read_angles(args.angles, skeleton, angle_unit=args.angle_unit,
-                                 sets=args.set, clamp=args.clamp)
-    if args.set:
-        return poses.sets_only(skeleton, args.set, angle_unit=args.angle_unit, clamp=args.clamp)
-    return poses.rest(skeleton)
+        angles = poses.read_angles(args.angles, skeleton, angle_unit=args.angle_unit,
+                                   sets=args.set, clamp=args.clamp)
+    elif args.set:
+        angles = poses.sets_only(skeleton, args.set, angle_unit=args.angle_unit, clamp=args.clamp)
+    else:
+        angles = None
+    times = parse_times(getattr(args, "time", []))
+    animated = animation_poses(scene, getattr(args, "animation", None), times, getattr(args, "fps", None))
+    if animated is None:
+        return angles if angles is not None else poses.rest(skeleton)
+    if angles is None:
+        return animated
+    return poses.combine(angles, animated, source=args.angles or "--set")
+
+
+def parse_times(items: list[str]) -> list[float] | None:
+    from fkcore.errors import InputError
+
+    times = []
+    for item in items:
+        for part in comma_list(item):
+            try:
+                times.append(float(part))
+            except ValueError:
+                raise InputError(f"not a number: {part!r}", "--time") from None
+    return times or None
 
 
 def comma_list(text: str) -> list[str]:

@@ -19,13 +19,17 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     import sys
 
+    from fkcore.formats import describe as format_sections
+
     scene = common.load_scene(args)
+    sections = format_sections(scene)
     if args.json:
         import orjson
 
-        sys.stdout.buffer.write(orjson.dumps(describe(scene), option=orjson.OPT_INDENT_2) + b"\n")
+        doc = {**describe(scene), **sections}
+        sys.stdout.buffer.write(orjson.dumps(doc, option=orjson.OPT_INDENT_2) + b"\n")
     else:
-        sys.stdout.write(render_tree(scene))
+        sys.stdout.write(render_tree(scene) + render_sections(sections))
     return 0
 
 
@@ -99,3 +103,35 @@ def render_tree(scene) -> str:
             last = i == len(kids) - 1
             pending.append((k, child_lead, "└── " if last else "├── ", last))
     return "\n".join(lines) + "\n"
+
+
+def render_sections(sections: dict) -> str:
+    """The format's own sections (glTF: scenes, skins, meshes, animations) as text."""
+    lines = []
+    if sections.get("scenes"):
+        lines.append("scenes:")
+        for s in sections["scenes"]:
+            mark = "  (chosen)" if s["chosen"] else ""
+            lines.append(f"  {s['index']}: {s['name'] or '(unnamed)'}, root nodes {s['root_nodes']}{mark}")
+    if "skins" in sections:
+        lines.append(f"skins: {len(sections['skins'])}")
+        for s in sections["skins"]:
+            ibm = "" if s["inverse_bind_matrices"] else ", no inverseBindMatrices (identity)"
+            lines.append(f"  {s['index']}: {s['name'] or '(unnamed)'}, {s['joints']} joints, root {s['root']}{ibm}")
+    if "meshes" in sections:
+        lines.append(f"meshes: {len(sections['meshes'])}")
+        for m in sections["meshes"]:
+            verts = sum(p["vertices"] for p in m["primitives"])
+            kind = "skinned" if m["skinned"] else "rigid"
+            morph = sum(p["morph_targets"] for p in m["primitives"])
+            extra = f", {morph} morph targets" if morph else ""
+            lines.append(f"  {m['index']}: {m['name'] or '(unnamed)'}, {kind}, {len(m['primitives'])} "
+                         f"primitive(s), {verts} vertices{extra}, on {', '.join(m['nodes']) or 'no node of this scene'}")
+    if "animations" in sections:
+        lines.append(f"animations: {len(sections['animations'])}")
+        for a in sections["animations"]:
+            lines.append(f"  {a['index']}: {a['name']}, {a['channels']} channels on {a['joints']} joints, "
+                         f"{a['start']:g} to {a['end']:g} s ({a['duration']:g} s)")
+    for note in sections.get("ignored", []):
+        lines.append(f"note: ignored {note}")
+    return "".join(line + "\n" for line in lines)

@@ -24,6 +24,7 @@ EXTENSION_FORMATS = {".csv": "csv", ".tsv": "tsv", ".json": "json", ".jsonl": "j
 def add_arguments(parser) -> None:
     common.add_hierarchy(parser)
     common.add_angles(parser)
+    common.add_times(parser)
     out = parser.add_argument_group("output")
     out.add_argument("-o", "--output", metavar="OUT",
                      help="output file, written whole or not at all (default: stdout)")
@@ -62,7 +63,7 @@ def run(args) -> int:
     joints = None
     if args.joints:
         joints = [skeleton.resolve(name, "--joints") for name in common.comma_list(args.joints)]
-    poses = common.load_poses(args, skeleton)
+    poses = common.load_poses(args, scene)
     if args.space == "world":
         matrices = fkcore.forward(skeleton, poses)
     else:

@@ -39,7 +39,8 @@ CHUNK_FRAMES = 16384
 
 def local_transforms(skeleton: Skeleton, poses: Poses | None = None) -> np.ndarray:
     """Each joint's local matrix ``Motion_j @ Rest_j``, shape (F, J, 4, 4)."""
-    return _local_program(skeleton).run(_values(skeleton, poses))
+    values = _values(skeleton, poses)
+    return _local_program(skeleton).run(values, _base(poses, values))
 
 
 class _LocalProgram:
@@ -93,7 +94,7 @@ class _LocalProgram:
         angle_column = np.cumsum(skeleton.value_is_angle) - 1
         self.slots = [(angle_column[idx], flat, axis) for idx, flat, axis in self.slots]
 
-    def run(self, values: np.ndarray) -> np.ndarray:
+    def run(self, values: np.ndarray, base_local: dict | None = None) -> np.ndarray:
         n_frames = values.shape[0]
         motion = None
         cos_all, sin_all = transforms.sincos(values[:, self.angle_values])
@@ -114,7 +115,10 @@ class _LocalProgram:
         if len(self.move_flat):
             # R @ T for a pure translation T only sets R's fourth row.
             motion.reshape(n_frames, -1)[:, self.move_flat] = values[:, self.move_value] * self.move_coef
-        return motion @ self.rest
+        local = motion @ self.rest
+        for j, base in (base_local or {}).items():
+            local[:, j] = motion[:, j] @ base
+        return local
 
 
 def _cell(axis: int, key: str) -> int:
@@ -167,13 +171,14 @@ def forward(skeleton: Skeleton, poses: Poses | None = None, *, threads: int | No
         ``np.ascontiguousarray`` where C order matters.
     """
     values = _values(skeleton, poses)
+    base = _base(poses, values)
     if values.shape[0] <= SMALL_BATCH:
-        return _forward_few(skeleton, values)
-    return _forward_chunked(skeleton, values, threads)
+        return _forward_few(skeleton, values, base)
+    return _forward_chunked(skeleton, values, base, threads)
 
 
-def _forward_few(skeleton: Skeleton, values: np.ndarray) -> np.ndarray:
-    local = _local_program(skeleton).run(values)
+def _forward_few(skeleton: Skeleton, values: np.ndarray, base: dict) -> np.ndarray:
+    local = _local_program(skeleton).run(values, base)
     world = np.empty_like(local)
     stack = MatrixStack(values.shape[0])
     for j, pops in _walk(skeleton):
@@ -192,7 +197,7 @@ def _walk(skeleton: Skeleton):
     return walk
 
 
-def _forward_chunked(skeleton: Skeleton, values: np.ndarray, threads: int | None) -> np.ndarray:
+def _forward_chunked(skeleton: Skeleton, values: np.ndarray, base: dict, threads: int | None) -> np.ndarray:
     n_frames = values.shape[0]
     storage = np.empty((skeleton.n_joints, 4, 4, n_frames))
     by_joint = storage.transpose(0, 3, 1, 2)                          # (J, F, 4, 4) view
@@ -203,7 +208,7 @@ def _forward_chunked(skeleton: Skeleton, values: np.ndarray, threads: int | None
     workers = min(len(bounds), threads or os.cpu_count() or 1)
 
     def run(bound):
-        _walk_chunk(skeleton, plan, values, by_joint, *bound)
+        _walk_chunk(skeleton, plan, values, base, by_joint, *bound)
 
     if workers <= 1:
         for bound in bounds:
@@ -217,7 +222,7 @@ def _forward_chunked(skeleton: Skeleton, values: np.ndarray, threads: int | None
     return storage.transpose(3, 0, 1, 2)
 
 
-def _walk_chunk(skeleton, plan, values, by_joint, start, stop):
+def _walk_chunk(skeleton, plan, values, base, by_joint, start, stop):
     n = stop - start
     moves = values[start:stop].T                                       # (V, n) view
     stack = MatrixStack(n)
@@ -226,7 +231,9 @@ def _walk_chunk(skeleton, plan, values, by_joint, start, stop):
         stack.push()
         out = by_joint[j, start:stop]
         stack._detach(out)
-        if skeleton.rest_is_translation[j]:
+        if j in base:
+            stack.multiply_local(base[j][start:stop])
+        elif skeleton.rest_is_translation[j]:
             stack.translate_local(*rest[j, 3, :3])
         else:
             stack.multiply_local(rest[j])
@@ -300,6 +307,14 @@ def _group_by_channels(skeleton: Skeleton) -> dict[Channels, np.ndarray]:
     for j, ch in enumerate(skeleton.channels):
         groups.setdefault(ch, []).append(j)
     return {ch: np.array(js) for ch, js in groups.items()}
+
+
+def _base(poses: Poses | None, values: np.ndarray) -> dict:
+    base = (poses.base_local if poses is not None else None) or {}
+    for j, mats in base.items():
+        if np.shape(mats) != (values.shape[0], 4, 4):
+            raise ValueError(f"base_local[{j}] has shape {np.shape(mats)}; expected ({values.shape[0]}, 4, 4)")
+    return base
 
 
 def _values(skeleton: Skeleton, poses: Poses | None) -> np.ndarray:

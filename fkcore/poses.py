@@ -45,11 +45,16 @@ class Poses:
 
     values : ndarray, shape (F, skeleton.n_values); radians for angles,
         lengths for translations, in the skeleton's value order
-    times : ndarray, shape (F,), or None; seconds, when the frames have times
+    times : ndarray, shape (F,), or None; seconds (or time codes), when the
+        frames have times
+    base_local : {joint index: ndarray (F, 4, 4)}, or None; per-frame local
+        matrices that replace those joints' rest transforms (an animation's
+        pose), so that ``Local_j = Motion_j(values) @ base_local[j]``
     """
 
     values: np.ndarray
     times: np.ndarray | None = None
+    base_local: dict | None = None
 
     @property
     def n_frames(self) -> int:
@@ -107,7 +112,7 @@ def apply_sets(poses: Poses, skeleton: Skeleton, sets: Sequence[str], *,
             raise InputError(f"joint {name!r}: values must be numbers, got {raw!r}", "--set") from None
         row = _joint_row(skeleton, j, numbers, scale, "--set")
         values[:, _slice(skeleton, j)] = row
-    return Poses(values, poses.times)
+    return Poses(values, poses.times, poses.base_local)
 
 
 def sets_only(skeleton: Skeleton, sets: Sequence[str], *, angle_unit: str | None = None,
@@ -115,6 +120,23 @@ def sets_only(skeleton: Skeleton, sets: Sequence[str], *, angle_unit: str | None
     """One frame from ``--set`` items alone (no angle-set file)."""
     poses = apply_sets(rest(skeleton), skeleton, sets, angle_unit=angle_unit)
     return check_limits(poses, skeleton, clamp=clamp, source="--set")
+
+
+def combine(angles: Poses, animated: Poses, *, source: str) -> Poses:
+    """Angle values on top of an animated pose, frame by frame.
+
+    Either side may hold one frame, which then holds for every frame of the
+    other; otherwise their frame counts must agree.
+    """
+    fa, ft = angles.n_frames, animated.n_frames
+    if fa != ft and 1 not in (fa, ft):
+        raise InputError(f"the angle set has {fa} frames and the animation {ft} times; "
+                         "they must agree, or one of them must be a single frame", source)
+    n = max(fa, ft)
+    values = np.broadcast_to(angles.values, (n, angles.values.shape[1])).copy()
+    base = {j: np.broadcast_to(m, (n, 4, 4)) for j, m in (animated.base_local or {}).items()}
+    times = animated.times if animated.times is not None and len(animated.times) == n else angles.times
+    return Poses(values, times, base)
 
 
 def check_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str) -> Poses:
@@ -127,7 +149,7 @@ def check_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str) 
     if not outside.any():
         return poses
     if clamp:
-        return Poses(np.clip(poses.values, lo, hi), poses.times)
+        return Poses(np.clip(poses.values, lo, hi), poses.times, poses.base_local)
     f, v = np.argwhere(outside)[0]
     joint, k = _value_owner(skeleton, v)
     unit, scale = ("deg", 180.0 / math.pi) if skeleton.value_is_angle[v] else ("", 1.0)

@@ -17,6 +17,8 @@ class Scene:
     name : the hierarchy's own name, if it has one
     length_unit : the unit of offsets and positions, if the file states one
     up_axis : "x", "y" or "z": the file's up direction (for plots)
+    animations : the file's animations (``fkcore.animation.Animation``)
+    metadata : what a format keeps for its own later steps (meshes, skins)
     """
 
     skeleton: Skeleton
@@ -25,4 +27,5 @@ class Scene:
     name: str | None = None
     length_unit: str | None = None
     up_axis: str = "y"
+    animations: list = field(default_factory=list)
     metadata: dict = field(default_factory=dict)

@@ -15,6 +15,8 @@ from ..errors import InputError
 # extension -> (module, function, format name)
 READERS: dict[str, tuple[str, str, str]] = {
     ".json": ("fkcore.formats.json_hierarchy", "read", "json"),
+    ".gltf": ("fkcore.formats.gltf", "read", "gltf"),
+    ".glb": ("fkcore.formats.gltf", "read", "gltf"),
 }
 
 
@@ -28,6 +30,15 @@ def reader_for(path) -> tuple[object, str]:
         what = f"'{suffix}'" if suffix else "a file with no extension"
         raise InputError(f"cannot read {what} (fk reads: {known})", str(path)) from None
     return getattr(importlib.import_module(module_name), function), name
+
+
+def describe(scene) -> dict:
+    """Format-specific sections for ``fk info`` (empty when the format has none)."""
+    for module_name, _, name in READERS.values():
+        if name == scene.format:
+            fn = getattr(importlib.import_module(module_name), "describe", None)
+            return fn(scene) if fn else {}
+    return {}
 
 
 def load(path, **options):

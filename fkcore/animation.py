@@ -1,0 +1,137 @@
+"""Keyframed animation of joints' translation, rotation and scale.
+
+A reader turns a file's animation into ``Track``s (one animated property of
+one joint); ``Animation.local_matrices`` samples them at many times at once,
+vectorised over time, and composes each animated joint's local matrix from
+its sampled and rest components:
+
+    Local_j(t) = S(t) @ R(t) @ T(t)      (row vectors; glTF's T * R * S)
+
+Interpolation follows glTF 2.0 Appendix C: STEP holds the previous key,
+LINEAR interpolates (rotations: normalised keys, slerp on the shortest path),
+CUBICSPLINE is the cubic Hermite spline with tangents scaled by the key
+interval (rotations normalised afterwards). Times before the first key or
+after the last clamp; a time equal to a key gives the stored value.
+Quaternions are (w, x, y, z) here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import transforms
+
+INTERPOLATIONS = ("STEP", "LINEAR", "CUBICSPLINE")
+PATHS = ("translation", "rotation", "scale")
+
+
+class Track:
+    """One animated property of one joint.
+
+    times : ndarray, shape (K,), strictly increasing seconds
+    values : ndarray, shape (K, n); for CUBICSPLINE (K, 3, n) holding
+        (in-tangent, value, out-tangent) per key
+    """
+
+    def __init__(self, joint: int, path: str, times: np.ndarray, values: np.ndarray, interpolation: str):
+        self.joint = joint
+        self.path = path
+        self.times = np.asarray(times, dtype=np.float64)
+        self.values = np.asarray(values, dtype=np.float64)
+        self.interpolation = interpolation
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        """Values at times ``t`` (shape (F,)): shape (F, n)."""
+        times, n_keys = self.times, len(self.times)
+        cubic = self.interpolation == "CUBICSPLINE"
+        points = self.values[:, 1] if cubic else self.values
+        if n_keys == 1:
+            return np.repeat(points[:1], len(t), axis=0)
+        k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, n_keys - 2)
+        t0, t1 = times[k], times[k + 1]
+        span = t1 - t0
+        s = np.clip((t - t0) / span, 0.0, 1.0)[:, None]
+        v0, v1 = points[k], points[k + 1]
+        if self.interpolation == "STEP":
+            out = np.where(s >= 1.0, v1, v0)
+        elif cubic:
+            s2, s3 = s * s, s * s * s
+            b0 = self.values[k, 2] * span[:, None]          # out-tangent of key k
+            a1 = self.values[k + 1, 0] * span[:, None]      # in-tangent of key k + 1
+            out = ((2 * s3 - 3 * s2 + 1) * v0 + (s3 - 2 * s2 + s) * b0
+                   + (-2 * s3 + 3 * s2) * v1 + (s3 - s2) * a1)
+            out = np.where(s <= 0.0, v0, np.where(s >= 1.0, v1, out))
+        elif self.path == "rotation":
+            out = slerp(_unit(v0), _unit(v1), s[:, 0])
+            out = np.where(s <= 0.0, _unit(v0), np.where(s >= 1.0, _unit(v1), out))
+        else:
+            out = v0 + (v1 - v0) * s
+            out = np.where(s >= 1.0, v1, out)
+        if self.path == "rotation":
+            out = _unit(out)
+        return out
+
+
+class Animation:
+    """Named tracks over a skeleton, with the rest components they replace.
+
+    rest_trs : (translation (J, 3), rotation wxyz (J, 4), scale (J, 3)) of
+        every joint at rest, used for the components a joint does not animate.
+    """
+
+    def __init__(self, name: str, tracks: list[Track], rest_trs):
+        self.name = name
+        self.tracks = tracks
+        self.rest_trs = rest_trs
+        keys = [tr.times for tr in tracks]
+        self.start = float(min(k[0] for k in keys)) if keys else 0.0
+        self.end = float(max(k[-1] for k in keys)) if keys else 0.0
+
+    @property
+    def duration(self) -> float:
+        return self.end - self.start
+
+    def joints(self) -> list[int]:
+        return sorted({tr.joint for tr in self.tracks})
+
+    def local_matrices(self, times) -> dict[int, np.ndarray]:
+        """{joint: local matrices (F, 4, 4)} of every animated joint at ``times``."""
+        t = np.asarray(times, dtype=np.float64).reshape(-1)
+        rest_t, rest_q, rest_s = self.rest_trs
+        parts: dict[int, dict[str, np.ndarray]] = {}
+        for track in self.tracks:
+            parts.setdefault(track.joint, {})[track.path] = track.sample(t)
+        out = {}
+        for j, comp in parts.items():
+            n = len(t)
+            trans = comp.get("translation", np.broadcast_to(rest_t[j], (n, 3)))
+            quat = comp.get("rotation", np.broadcast_to(rest_q[j], (n, 4)))
+            scale = comp.get("scale", np.broadcast_to(rest_s[j], (n, 3)))
+            out[j] = matrix_from_trs(trans, quat, scale)
+        return out
+
+
+def matrix_from_trs(translation, quat_wxyz, scale) -> np.ndarray:
+    """Row-vector ``S @ R @ T`` (glTF's column-vector ``T * R * S``), shape (..., 4, 4)."""
+    m = transforms.matrix_from_quat_wxyz(quat_wxyz)
+    m[..., :3, :3] *= np.asarray(scale, dtype=np.float64)[..., :, None]
+    m[..., 3, :3] = translation
+    return m
+
+
+def slerp(q0: np.ndarray, q1: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Spherical interpolation of unit quaternions (F, 4) on the shortest path."""
+    dot = np.sum(q0 * q1, axis=-1)
+    q1 = np.where(dot[:, None] < 0, -q1, q1)
+    dot = np.abs(dot)
+    close = dot > 1.0 - 1e-12
+    theta = np.arccos(np.clip(dot, -1.0, 1.0))
+    sin_theta = np.where(close, 1.0, np.sin(theta))
+    w0 = np.where(close, 1.0 - s, np.sin((1.0 - s) * theta) / sin_theta)
+    w1 = np.where(close, s, np.sin(s * theta) / sin_theta)
+    return w0[:, None] * q0 + w1[:, None] * q1
+
+
+def _unit(q: np.ndarray) -> np.ndarray:
+    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    return q / np.where(norm > 0, norm, 1.0)
