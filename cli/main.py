@@ -16,6 +16,7 @@ from . import exitcodes
 # name -> (module, one-line summary)
 COMMANDS: dict[str, tuple[str, str]] = {
     "pose": ("cli.pose", "compute joint positions for angle sets: write the joint coordinate table"),
+    "mesh": ("cli.mesh", "write the posed mesh: skinned and rigid meshes moved by their joints"),
     "info": ("cli.info", "describe a hierarchy: the joint tree, channels, roots and end effectors"),
 }
 

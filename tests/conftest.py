@@ -69,3 +69,22 @@ def assert_table_matches_golden(actual: bytes, expected_path: Path, atol: float 
         out.write_bytes(actual)
         worst = np.max(np.abs(pos_a - pos_e)) if pos_a.shape == pos_e.shape else "shape differs"
         raise AssertionError(f"{expected_path.name}: table differs (worst {worst}); actual written to {out}")
+
+
+def gltf_validator_path() -> Path:
+    """Where the README's test command installs the Khronos glTF-Validator."""
+    return Path(os.environ.get("FK_GLTF_VALIDATOR", ROOT / ".venv" / "npm" / "node_modules"))
+
+
+def validate_gltf(*paths) -> list[dict]:
+    """Khronos glTF-Validator reports for the files (run with node)."""
+    import json
+
+    modules = gltf_validator_path()
+    if not (modules / "gltf-validator").is_dir():
+        raise AssertionError(f"the Khronos glTF-Validator is not installed in {modules}: run the README's "
+                             "test command (it installs it with npm), or set FK_GLTF_VALIDATOR")
+    out = subprocess.run(["node", str(ROOT / "tests" / "tools" / "validate_gltf.js"), *map(str, paths)],
+                         capture_output=True, env={**os.environ, "NODE_PATH": str(modules)}, timeout=120)
+    assert out.returncode == 0, out.stderr.decode()
+    return [json.loads(line) for line in out.stdout.decode().splitlines()]

@@ -150,3 +150,55 @@ def _interpolate(times, values, interpolation, path, t):
             q = (math.sin((1 - s) * th) * q0 + math.sin(s * th) * q1) / math.sin(th)
         return list(q / np.linalg.norm(q))
     return [a + s * (b - a) for a, b in zip(v0, v1)]
+
+
+def skinned_vertices(ref: Reference, node_index: int, animation, t, primitive=0):
+    """Spec formula, independently: v' = sum_k w_k (W_{j_k} IBM_{j_k}) v (column vectors).
+
+    Returns (positions (V, 3), normals (V, 3) or None) in world space.
+    """
+    node = ref.doc["nodes"][node_index]
+    prim = ref.doc["meshes"][node["mesh"]]["primitives"][primitive]
+    attrs = prim["attributes"]
+    pos = np.array(ref.accessor(attrs["POSITION"]))
+    nor = np.array(ref.accessor(attrs["NORMAL"])) if "NORMAL" in attrs else None
+    if "targets" in prim:
+        weights = node.get("weights", ref.doc["meshes"][node["mesh"]].get("weights"))
+        anim_w = _morph_sample(ref, animation, node_index, t) if animation is not None else None
+        weights = anim_w if anim_w is not None else weights
+        for w, target in zip(weights, prim["targets"]):
+            pos = pos + w * np.array(ref.accessor(target["POSITION"]))
+    if "skin" not in node:
+        m = ref.world(node_index, animation, t)
+        p = (m[:3, :3] @ pos.T).T + m[:3, 3]
+        n = None if nor is None else (np.linalg.inv(m[:3, :3]).T @ nor.T).T
+        return p, None if n is None else n / np.linalg.norm(n, axis=1, keepdims=True)
+    skin = ref.doc["skins"][node["skin"]]
+    ibms = ref.accessor(skin["inverseBindMatrices"]) if "inverseBindMatrices" in skin else None
+    mats = []
+    for i, joint_node in enumerate(skin["joints"]):
+        ibm = np.eye(4) if ibms is None else np.array(ibms[i]).reshape(4, 4).T
+        mats.append(ref.world(joint_node, animation, t) @ ibm)
+    sets = sorted(int(k.split("_")[1]) for k in attrs if k.startswith("JOINTS_"))
+    joints = np.concatenate([np.array(ref.accessor(attrs[f"JOINTS_{s}"])) for s in sets], axis=1)
+    weights = np.concatenate([np.array(ref.accessor(attrs[f"WEIGHTS_{s}"])) for s in sets], axis=1)
+    out_p, out_n = np.zeros_like(pos), None if nor is None else np.zeros_like(nor)
+    for v in range(len(pos)):
+        m = sum(weights[v, k] * mats[int(joints[v, k])] for k in range(joints.shape[1]) if weights[v, k] != 0)
+        out_p[v] = (m @ np.append(pos[v], 1.0))[:3]
+        if nor is not None:
+            n = np.linalg.inv(m[:3, :3]).T @ nor[v]
+            out_n[v] = n / np.linalg.norm(n)
+    return out_p, out_n
+
+
+def _morph_sample(ref, animation, node_index, t):
+    for ch in ref.doc["animations"][animation]["channels"]:
+        if ch["target"]["node"] == node_index and ch["target"]["path"] == "weights":
+            s = ref.doc["animations"][animation]["samplers"][ch["sampler"]]
+            times = [r[0] for r in ref.accessor(s["input"])]
+            flat = [r[0] for r in ref.accessor(s["output"])]
+            m = len(flat) // len(times)
+            values = [flat[i * m:(i + 1) * m] for i in range(len(times))]
+            return _interpolate(times, values, s.get("interpolation", "LINEAR"), "weights", t)
+    return None

@@ -1,0 +1,121 @@
+"""Write the posed mesh: every mesh of the hierarchy, moved by its joints.
+
+Skinned glTF primitives are deformed by linear blend skinning as the glTF
+specification defines it (joint matrices from skin.joints world matrices
+times inverseBindMatrices; every JOINTS_n/WEIGHTS_n set; the skinned node's
+own transform ignored); morph targets are applied first, with the node's
+default weights or the animation's; normals follow the inverse transpose.
+Meshes without a skin follow their node. Each primitive keeps its vertex
+count and order. The format comes from OUT's extension: .glb, .gltf, .obj,
+.ply, .stl. Several frames (--time T1,T2, --fps) need a pattern in OUT with
+{frame} (Python format syntax), such as out_{frame:04d}.glb.
+
+examples:
+  fk mesh samples/gltf/CesiumMan/glTF-Binary/CesiumMan.glb --time 1.0 -o man.glb
+  fk mesh CesiumMan.glb --fps 10 -o frames/man_{frame:03d}.ply
+  fk mesh CesiumMan.glb --set Skeleton_neck_joint_1=0,30,0 -o nod.obj
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from . import common
+
+
+def add_arguments(parser) -> None:
+    common.add_hierarchy(parser)
+    common.add_angles(parser)
+    common.add_times(parser)
+    parser.add_argument("-o", "--output", metavar="OUT", required=True,
+                        help="output file (.glb, .gltf, .obj, .ply, .stl); with several frames a "
+                             "pattern such as out_{frame:04d}.glb")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no note on stderr after writing")
+
+
+def run(args) -> int:
+    import sys
+
+    import fkcore
+    from fkcore.errors import InputError
+    from fkcore.mesh_writers import FORMATS, PosedPart, encode
+    from fkcore.meshes import pose_part
+
+    from .output import open_output
+
+    fmt = FORMATS.get(Path(args.output).suffix.lower())
+    if fmt is None:
+        raise InputError(f"cannot write {Path(args.output).suffix or 'a file without extension'!r} "
+                         f"(fk mesh writes: {', '.join(FORMATS)})", args.output)
+    scene = common.load_scene(args)
+    parts, notes = _mesh_parts(scene)
+    poses = common.load_poses(args, scene)
+    world = fkcore.forward(scene.skeleton, poses)
+    n_frames = poses.n_frames
+    targets = _output_names(args.output, n_frames)
+    morph = _morph_weights(scene, args, poses, parts)
+    for note in notes:
+        sys.stderr.write(f"fk: note: {scene.source}: {note}\n")
+    for f, target in enumerate(targets):
+        posed = []
+        for k, part in enumerate(parts):
+            weights = None if morph[k] is None else morph[k][f:f + 1]
+            positions, normals = pose_part(part, world[f:f + 1], weights)
+            posed.append(PosedPart(part.name, positions[0], part.faces,
+                                   None if normals is None else normals[0], part.uvs, part.color))
+        data = encode(posed, fmt)
+        with open_output(target) as out:
+            out.write(data)
+    if not args.quiet:
+        what = targets[0] if n_frames == 1 else f"{n_frames} files ({targets[0]} ... {targets[-1]})"
+        sys.stderr.write(f"fk: wrote {what}: {len(parts)} part(s), "
+                         f"{sum(len(p.positions) for p in parts)} vertices, {fmt}\n")
+    return 0
+
+
+def _mesh_parts(scene):
+    from fkcore.errors import InputError
+
+    if scene.format == "gltf":
+        from fkcore.formats.gltf_meshes import mesh_parts
+
+        parts, notes = mesh_parts(scene)
+    else:
+        parts, notes = [], []
+    if not parts:
+        raise InputError("has no meshes to pose", scene.source)
+    return parts, notes
+
+
+def _output_names(pattern: str, n_frames: int) -> list[str]:
+    from fkcore.errors import InputError
+
+    if "{" not in pattern:
+        if n_frames > 1:
+            raise InputError(f"{n_frames} frames need a pattern with {{frame}}, such as "
+                             f"{Path(pattern).stem}_{{frame:04d}}{Path(pattern).suffix}", pattern)
+        return [pattern]
+    try:
+        names = [pattern.format(frame=f) for f in range(n_frames)]
+    except (KeyError, IndexError, ValueError) as err:
+        raise InputError(f"bad output pattern ({err}); use {{frame}}, e.g. out_{{frame:04d}}.glb", pattern) from None
+    if len(set(names)) != len(names):
+        raise InputError("the output pattern gives several frames the same name", pattern)
+    return names
+
+
+def _morph_weights(scene, args, poses, parts):
+    """Per part: animated morph weights (F, M), or None for the defaults."""
+    out = [None] * len(parts)
+    if scene.format != "gltf" or poses.times is None or not scene.animations:
+        return out
+    from fkcore.formats.gltf_meshes import morph_weight_tracks
+    from fkcore.sampling import pick_animation
+
+    animation = pick_animation(scene, getattr(args, "animation", None))
+    tracks = morph_weight_tracks(scene, scene.animations.index(animation))
+    for k, part in enumerate(parts):
+        node = part.extras.get("node")
+        if part.morph_positions is not None and node in tracks:
+            out[k] = tracks[node].sample(poses.times)
+    return out

@@ -1,0 +1,59 @@
+"""Writing posed meshes with trimesh: glTF/GLB, OBJ, PLY, STL.
+
+Each posed part becomes one trimesh mesh built with ``process=False``, so
+its vertex count and order are exactly the input primitive's and outputs can
+be compared vertex by vertex. glTF keeps one node per part (identity
+transforms, vertices in world space) with normals, UVs and the base colour;
+OBJ, PLY and STL hold the parts one after another in a single mesh.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+FORMATS = {".glb": "glb", ".gltf": "gltf", ".obj": "obj", ".ply": "ply", ".stl": "stl"}
+
+
+@dataclass
+class PosedPart:
+    name: str
+    positions: np.ndarray          # (V, 3) world space
+    faces: np.ndarray              # (T, 3)
+    normals: np.ndarray | None = None
+    uvs: np.ndarray | None = None
+    color: tuple | None = None     # RGBA 0..1
+
+
+def to_trimesh(part: PosedPart):
+    import trimesh
+    from trimesh.visual import TextureVisuals
+    from trimesh.visual.material import PBRMaterial
+
+    visual = None
+    if part.uvs is not None or part.color is not None:
+        material = PBRMaterial(baseColorFactor=None if part.color is None
+                               else [int(round(255 * c)) for c in part.color])
+        visual = TextureVisuals(uv=part.uvs, material=material)
+    return trimesh.Trimesh(vertices=part.positions, faces=part.faces, vertex_normals=part.normals,
+                           visual=visual, process=False, validate=False)
+
+
+def encode(parts: list[PosedPart], fmt: str) -> bytes:
+    """The file's bytes in ``fmt`` ("glb", "gltf", "obj", "ply", "stl")."""
+    import trimesh
+
+    meshes = [to_trimesh(p) for p in parts]
+    if fmt in ("glb", "gltf"):
+        scene = trimesh.Scene()
+        for part, mesh in zip(parts, meshes):
+            scene.add_geometry(mesh, node_name=part.name, geom_name=part.name)
+        if fmt == "glb":
+            return scene.export(file_type="glb")
+        from trimesh.exchange.gltf import export_gltf
+
+        return export_gltf(scene, embed_buffers=True)["model.gltf"]
+    merged = meshes[0] if len(meshes) == 1 else trimesh.util.concatenate(meshes)
+    data = merged.export(file_type=fmt)
+    return data.encode() if isinstance(data, str) else data
