@@ -184,6 +184,26 @@ def bench_cli(repeats):
         print(f"  {label:<28} {t * 1e3:7.1f} ms  {t / base:5.2f}x")
 
 
+def bench_gltf(repeats):
+    """Animated glTF: sampling plus forward, and skinning, on the largest sample."""
+    from fkcore.formats.gltf_meshes import mesh_parts
+    from fkcore.meshes import pose_part
+    from fkcore.sampling import animation_poses
+
+    path = ROOT / "samples" / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb"
+    scene = fkcore.load(path)
+    anim = scene.animations[0]
+    times = list(np.linspace(anim.start, anim.end, 3000))
+    pose = median_time(lambda: fkcore.forward(scene.skeleton, animation_poses(scene, None, times, None)), repeats)
+    parts, _ = mesh_parts(scene)
+    world = fkcore.forward(scene.skeleton, animation_poses(scene, None, times[:120], None))
+    skin = median_time(lambda: [pose_part(p, world) for p in parts], repeats)
+    verts = sum(len(p.positions) for p in parts)
+    print(f"\nglTF {path.name} ({scene.skeleton.n_joints} nodes, {verts} skinned vertices):")
+    print(f"  animation sampling + forward: {len(times) / pose:,.0f} frames/s ({len(times)} frames)")
+    print(f"  skinning (positions and normals): {120 / skin:,.0f} frames/s, {120 * verts / skin / 1e6:.1f} M vertices/s")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="fewer frames and repeats")
@@ -197,6 +217,7 @@ def main() -> None:
     bench_forward(trees, [1, 1000, big], repeats)
     bench_one_pose(humanoid)
     bench_table(generated_tree(24), big, repeats)
+    bench_gltf(repeats)
     bench_cli(repeats * 2)
 
 

@@ -56,13 +56,12 @@ def run(args) -> int:
     morph = _morph_weights(scene, args, poses, parts)
     for note in notes:
         sys.stderr.write(f"fk: note: {scene.source}: {note}\n")
+    # Skinning runs over all frames at once; only encoding is per file.
+    posed_parts = [pose_part(part, world, morph[k]) for k, part in enumerate(parts)]
     for f, target in enumerate(targets):
-        posed = []
-        for k, part in enumerate(parts):
-            weights = None if morph[k] is None else morph[k][f:f + 1]
-            positions, normals = pose_part(part, world[f:f + 1], weights)
-            posed.append(PosedPart(part.name, positions[0], part.faces,
-                                   None if normals is None else normals[0], part.uvs, part.color))
+        posed = [PosedPart(part.name, positions[f], part.faces, None if normals is None else normals[f],
+                           part.uvs, part.color)
+                 for part, (positions, normals) in zip(parts, posed_parts)]
         data = encode(posed, fmt)
         with open_output(target) as out:
             out.write(data)

@@ -48,13 +48,30 @@ class MeshPart:
         return self.skin_joints is not None
 
 
+# Frames skinned per batch: the blended matrices take F x V x 128 bytes.
+FRAMES_PER_BATCH = 16
+
+
 def pose_part(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | None = None):
     """Posed positions and normals of one part for every frame.
 
     world : (F, J, 4, 4) joint world matrices; morph_weights : (F, M) or None
     (the part's default weights). Returns (positions (F, V, 3), normals
-    (F, V, 3) or None).
+    (F, V, 3) or None). Vectorised over vertices and frames, in batches of
+    frames that bound the memory the blended matrices take.
     """
+    n_frames = world.shape[0]
+    if n_frames > FRAMES_PER_BATCH:
+        batches = [_pose_batch(part, world[s:s + FRAMES_PER_BATCH],
+                               None if morph_weights is None else morph_weights[s:s + FRAMES_PER_BATCH])
+                   for s in range(0, n_frames, FRAMES_PER_BATCH)]
+        positions = np.concatenate([b[0] for b in batches])
+        normals = None if batches[0][1] is None else np.concatenate([b[1] for b in batches])
+        return positions, normals
+    return _pose_batch(part, world, morph_weights)
+
+
+def _pose_batch(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | None):
     n_frames = world.shape[0]
     positions = np.broadcast_to(part.positions, (n_frames,) + part.positions.shape)
     normals = None if part.normals is None else np.broadcast_to(part.normals, (n_frames,) + part.normals.shape)
