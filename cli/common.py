@@ -13,6 +13,10 @@ def add_hierarchy(parser: argparse.ArgumentParser) -> None:
                        help="glTF: the scene whose nodes form the skeleton (default: the file's scene)")
     group.add_argument("--allow-external-uris", action="store_true",
                        help="glTF: let buffer URIs point outside the input's folder")
+    group.add_argument("--skeleton", metavar="PRIM_PATH",
+                       help="USD: the Skeleton prim to read (needed when the stage has several)")
+    group.add_argument("--allow-external-assets", action="store_true",
+                       help="USD: let sublayers, references and payloads point outside the input's folder")
 
 
 def add_times(parser: argparse.ArgumentParser) -> None:
@@ -20,7 +24,9 @@ def add_times(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--animation", metavar="NAME|INDEX",
                        help="the file's animation to play (default: the first, when --time or --fps is given)")
     group.add_argument("--time", metavar="T[,T...]", action="append", default=[],
-                       help="sample the animation at these times, in seconds (repeatable)")
+                       help="sample the animation at these times: seconds (glTF) or time codes (USD); repeatable")
+    group.add_argument("--frames", metavar="START:END[:STEP]",
+                       help="sample at START, START+STEP, ... up to END included (default STEP 1)")
     group.add_argument("--fps", type=float, metavar="N",
                        help="sample the whole animation at N frames per second, end included "
                             "(--animation alone samples at 30)")
@@ -47,6 +53,10 @@ def load_scene(args):
         options["scene"] = args.scene
     if getattr(args, "allow_external_uris", False):
         options["allow_external_uris"] = True
+    if getattr(args, "skeleton", None) is not None:
+        options["skeleton"] = args.skeleton
+    if getattr(args, "allow_external_assets", False):
+        options["allow_external_assets"] = True
     return fkcore.load(args.hierarchy, **options)
 
 
@@ -69,13 +79,31 @@ def load_poses(args, scene):
         angles = poses.sets_only(skeleton, args.set, angle_unit=args.angle_unit, clamp=args.clamp)
     else:
         angles = None
-    times = parse_times(getattr(args, "time", []))
+    times = parse_times(getattr(args, "time", [])) or parse_frames(getattr(args, "frames", None))
     animated = animation_poses(scene, getattr(args, "animation", None), times, getattr(args, "fps", None))
     if animated is None:
         return angles if angles is not None else poses.rest(skeleton)
     if angles is None:
         return animated
     return poses.combine(angles, animated, source=args.angles or "--set")
+
+
+def parse_frames(text: str | None) -> list[float] | None:
+    from fkcore.errors import InputError
+
+    if text is None:
+        return None
+    parts = text.split(":")
+    try:
+        numbers = [float(p) for p in parts]
+    except ValueError:
+        numbers = []
+    if len(numbers) not in (2, 3) or (len(numbers) == 3 and numbers[2] <= 0) or numbers[1] < numbers[0]:
+        raise InputError(f"expected START:END[:STEP] with END >= START and STEP > 0, got {text!r}", "--frames")
+    start, end = numbers[0], numbers[1]
+    step = numbers[2] if len(numbers) == 3 else 1.0
+    count = int((end - start) / step + 1e-9) + 1
+    return [start + k * step for k in range(count)]
 
 
 def parse_times(items: list[str]) -> list[float] | None:

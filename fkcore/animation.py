@@ -33,12 +33,19 @@ class Track:
         (in-tangent, value, out-tangent) per key
     """
 
-    def __init__(self, joint: int, path: str, times: np.ndarray, values: np.ndarray, interpolation: str):
+    def __init__(self, joint: int, path: str, times: np.ndarray, values: np.ndarray, interpolation: str,
+                 normalize: bool = True, value_dtype=None):
         self.joint = joint
         self.path = path
         self.times = np.asarray(times, dtype=np.float64)
         self.values = np.asarray(values, dtype=np.float64)
         self.interpolation = interpolation
+        # glTF rotations are unit quaternions by definition and normalised;
+        # USD uses its quaternions as authored (normalize=False).
+        self.normalize = normalize
+        # USD interpolates in the attribute's own type (half3 scales, quatf
+        # rotations): sampled values are rounded to it, as USD rounds them.
+        self.value_dtype = value_dtype
 
     def sample(self, t: np.ndarray) -> np.ndarray:
         """Values at times ``t`` (shape (F,)): shape (F, n)."""
@@ -62,13 +69,25 @@ class Track:
                    + (-2 * s3 + 3 * s2) * v1 + (s3 - s2) * a1)
             out = np.where(s <= 0.0, v0, np.where(s >= 1.0, v1, out))
         elif self.path == "rotation":
-            out = slerp(_unit(v0), _unit(v1), s[:, 0])
-            out = np.where(s <= 0.0, _unit(v0), np.where(s >= 1.0, _unit(v1), out))
+            unit = _unit if self.normalize else (lambda q: q)
+            out = slerp(unit(v0), unit(v1), s[:, 0])
+            out = np.where(s <= 0.0, unit(v0), np.where(s >= 1.0, unit(v1), out))
+        elif self.value_dtype is not None:
+            # USD's GfLerp in the value's own type: (1 - s) a + s b with the
+            # weights in float, each product and the sum rounded to the type
+            # (matches USD bit for bit on half3; half scales round visibly).
+            dt, f32 = self.value_dtype, np.float32
+            p0 = (1.0 - s).astype(f32) * v0.astype(dt).astype(f32)
+            p1 = s.astype(f32) * v1.astype(dt).astype(f32)
+            out = (p0.astype(dt).astype(f32) + p1.astype(dt).astype(f32)).astype(dt)
+            out = np.where(s >= 1.0, v1, out.astype(np.float64))
         else:
             out = v0 + (v1 - v0) * s
             out = np.where(s >= 1.0, v1, out)
-        if self.path == "rotation":
+        if self.path == "rotation" and self.normalize:
             out = _unit(out)
+        if self.value_dtype is not None:
+            out = out.astype(self.value_dtype).astype(np.float64)
         return out
 
 
@@ -83,6 +102,13 @@ class Animation:
         self.name = name
         self.tracks = tracks
         self.rest_trs = rest_trs
+        # USD folds the skeleton prim's world transform into its roots:
+        # roots_to_world(times) -> (F, 4, 4) multiplies every root's local
+        # matrix on the right, animated or not.
+        self.roots: list[int] = []
+        self.roots_to_world = None
+        self.rest_local: np.ndarray | None = None     # (J, 4, 4), for unanimated roots
+        self.normalize = all(tr.normalize for tr in tracks)
         keys = [tr.times for tr in tracks]
         self.start = float(min(k[0] for k in keys)) if keys else 0.0
         self.end = float(max(k[-1] for k in keys)) if keys else 0.0
@@ -102,18 +128,23 @@ class Animation:
         for track in self.tracks:
             parts.setdefault(track.joint, {})[track.path] = track.sample(t)
         out = {}
+        n = len(t)
         for j, comp in parts.items():
-            n = len(t)
             trans = comp.get("translation", np.broadcast_to(rest_t[j], (n, 3)))
             quat = comp.get("rotation", np.broadcast_to(rest_q[j], (n, 4)))
             scale = comp.get("scale", np.broadcast_to(rest_s[j], (n, 3)))
-            out[j] = matrix_from_trs(trans, quat, scale)
+            out[j] = matrix_from_trs(trans, quat, scale, normalize=self.normalize)
+        if self.roots_to_world is not None:
+            to_world = self.roots_to_world(t)
+            for j in self.roots:
+                local = out[j] if j in out else np.broadcast_to(self.rest_local[j], (n, 4, 4))
+                out[j] = local @ to_world
         return out
 
 
-def matrix_from_trs(translation, quat_wxyz, scale) -> np.ndarray:
+def matrix_from_trs(translation, quat_wxyz, scale, normalize: bool = True) -> np.ndarray:
     """Row-vector ``S @ R @ T`` (glTF's column-vector ``T * R * S``), shape (..., 4, 4)."""
-    m = transforms.matrix_from_quat_wxyz(quat_wxyz)
+    m = transforms.matrix_from_quat_wxyz(quat_wxyz, normalize=normalize)
     m[..., :3, :3] *= np.asarray(scale, dtype=np.float64)[..., :, None]
     m[..., 3, :3] = translation
     return m

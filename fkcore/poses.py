@@ -265,9 +265,9 @@ def _from_jsonl(text: str, skeleton: Skeleton, source: str, default_scale: float
 
 def _fill_row(row: np.ndarray, frame: dict, skeleton: Skeleton, scale: float, source: str, f: int):
     for name, value in frame.items():
-        if name not in skeleton.index:
+        j = skeleton.lookup(name)
+        if j is None:
             raise InputError(f"frame {f}: unknown joint {name!r}{did_you_mean(name, skeleton.names)}", source)
-        j = skeleton.index[name]
         numbers = value if isinstance(value, list) else [value]
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in numbers):
             raise InputError(f"frame {f}: joint {name!r}: values must be numbers", source)
@@ -323,8 +323,8 @@ def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimi
 
 def _column_value(col: str, skeleton: Skeleton, source: str) -> int:
     """The pose-vector index a CSV column sets."""
-    if col in skeleton.index:
-        j = skeleton.index[col]
+    if skeleton.lookup(col) is not None:
+        j = skeleton.lookup(col)
         count = skeleton.channels[j].count
         if count == 1:
             return int(skeleton.value_start[j])
@@ -333,9 +333,9 @@ def _column_value(col: str, skeleton: Skeleton, source: str) -> int:
         raise InputError(f"column {col!r}: joint {col!r} has {count} values: name them "
                          f"{col}.0 ... {col}.{count - 1}", source)
     name, dot, suffix = col.rpartition(".")
-    if not dot or name not in skeleton.index:
+    if not dot or skeleton.lookup(name) is None:
         raise InputError(f"column {col!r}: unknown joint{did_you_mean(name or col, skeleton.names)}", source)
-    j = skeleton.index[name]
+    j = skeleton.lookup(name)
     ch = skeleton.channels[j]
     names = ch.value_names()
     if suffix.isdigit() and int(suffix) < ch.count:

@@ -52,7 +52,9 @@ def sample_times(animation, times, fps) -> np.ndarray:
 def animation_poses(scene, wanted, times, fps) -> Poses | None:
     """Poses of the animation at the requested times; None when none is asked for."""
     if wanted is None and not times and fps is None:
-        return None
+        if scene.default_times is None or not scene.animations:
+            return None
+        times = list(scene.default_times)
     animation = pick_animation(scene, wanted)
     t = sample_times(animation, times, fps)
     base = animation.local_matrices(t)

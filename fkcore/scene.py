@@ -18,6 +18,8 @@ class Scene:
     length_unit : the unit of offsets and positions, if the file states one
     up_axis : "x", "y" or "z": the file's up direction (for plots)
     animations : the file's animations (``fkcore.animation.Animation``)
+    default_times : times to pose when none are asked for (USD: the stage's
+        time codes when it has an animation), or None for the rest pose
     metadata : what a format keeps for its own later steps (meshes, skins)
     """
 
@@ -28,4 +30,5 @@ class Scene:
     length_unit: str | None = None
     up_axis: str = "y"
     animations: list = field(default_factory=list)
+    default_times: object = None
     metadata: dict = field(default_factory=dict)

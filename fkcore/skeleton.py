@@ -138,6 +138,8 @@ class Skeleton:
             self.value_is_angle[s:s + ch.rotation_count] = True
         self.attributes: dict[str, tuple] = dict(attributes or {})
         self.index = {name: i for i, name in enumerate(self.names)}
+        # Other names a joint answers to (USD: unique short names).
+        self.aliases: dict[str, int] = {}
         self.children: tuple[tuple[int, ...], ...] = _children(self.parents)
         self.roots = tuple(int(j) for j in np.flatnonzero(self.parents < 0))
         # True where the rest transform is a pure translation (the common
@@ -180,12 +182,18 @@ class Skeleton:
             labels += [f"{name}.{i}" for i in range(ch.count)]
         return tuple(labels)
 
+    def lookup(self, name: str) -> int | None:
+        """Index of a joint by name or alias; None if there is none."""
+        j = self.index.get(name)
+        return self.aliases.get(name) if j is None else j
+
     def resolve(self, name: str, source: str | None = None) -> int:
-        """Index of a joint by name, or an error with a did-you-mean."""
-        try:
-            return self.index[name]
-        except KeyError:
-            raise InputError(f"unknown joint {name!r}{did_you_mean(name, self.names)}", source) from None
+        """Index of a joint by name or alias, or an error with a did-you-mean."""
+        j = self.lookup(name)
+        if j is None:
+            raise InputError(f"unknown joint {name!r}{did_you_mean(name, list(self.names) + list(self.aliases))}",
+                             source)
+        return j
 
     @classmethod
     def from_joints(cls, joints: Sequence[JointSpec], source: str | None = None) -> "Skeleton":

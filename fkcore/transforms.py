@@ -170,13 +170,19 @@ def scaling(factors) -> np.ndarray:
     return m
 
 
-def matrix_from_quat_wxyz(quat_wxyz) -> np.ndarray:
-    """Rotation matrices from quaternions (w, x, y, z), normalised here."""
+def matrix_from_quat_wxyz(quat_wxyz, normalize: bool = True) -> np.ndarray:
+    """Rotation matrices from quaternions (w, x, y, z).
+
+    ``normalize=False`` uses the numbers as given, as USD's GfMatrix does
+    (a slightly non-unit quaternion then gives a slightly non-rigid matrix).
+    """
     q = np.asarray(quat_wxyz, dtype=np.float64)
-    norm = np.linalg.norm(q, axis=-1, keepdims=True)
-    if np.any(norm == 0):
-        raise ValueError("quaternion has zero length")
-    w, x, y, z = np.moveaxis(q / norm, -1, 0)
+    if normalize:
+        norm = np.linalg.norm(q, axis=-1, keepdims=True)
+        if np.any(norm == 0):
+            raise ValueError("quaternion has zero length")
+        q = q / norm
+    w, x, y, z = np.moveaxis(q, -1, 0)
     m = _identity(q.shape[:-1])
     # The row-vector matrix is the transpose of the usual column-vector one.
     m[..., 0, 0] = 1 - 2 * (y * y + z * z)

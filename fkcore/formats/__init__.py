@@ -17,6 +17,10 @@ READERS: dict[str, tuple[str, str, str]] = {
     ".json": ("fkcore.formats.json_hierarchy", "read", "json"),
     ".gltf": ("fkcore.formats.gltf", "read", "gltf"),
     ".glb": ("fkcore.formats.gltf", "read", "gltf"),
+    ".usd": ("fkcore.formats.usd", "read", "usd"),
+    ".usda": ("fkcore.formats.usd", "read", "usd"),
+    ".usdc": ("fkcore.formats.usd", "read", "usd"),
+    ".usdz": ("fkcore.formats.usd", "read", "usd"),
 }
 
 

@@ -1,0 +1,272 @@
+"""USD reader (UsdSkel): one Skeleton of the stage becomes the skeleton.
+
+usd-core reads the stage; every number fk reports is computed by fkcore
+(UsdSkel's own queries are the tests' oracle, never used here).
+
+* ``skeleton=`` picks a Skeleton prim by path; a stage with several needs it.
+* Joints come from the ``joints`` attribute (paths: a joint's parent is its
+  path's parent). A joint's name is its full joint path (names alone are not
+  unique in UsdSkel); the table's ``short_name`` column holds the last path
+  element, and angle sets may use it where it is unique.
+* Rest local transforms are ``restTransforms``; ``bindTransforms`` (world
+  space) are kept for skinning. The Skeleton prim's own world transform (its
+  xform ops and its ancestors') is folded into the roots, so world space is
+  the stage's world space.
+* The SkelAnimation bound by ``skel:animationSource`` (on the Skeleton or an
+  ancestor) becomes an ``Animation`` over time codes: its own joint order is
+  mapped onto the skeleton's, joints it does not animate keep their rest
+  transforms, and all samples are read once into arrays. Values between
+  samples interpolate as the stage says: linearly (rotations by slerp) or
+  held. USD quaternions (real, imaginary) become (w, x, y, z) here.
+* Composition arcs (sublayers, references, payloads) and other assets must
+  lie in the input's folder unless ``allow_external_assets``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..animation import Animation, Track
+from ..errors import InputError
+from ..scene import Scene
+from ..skeleton import Channels, JointSpec, Skeleton
+
+USD_CHANNELS = Channels(rotate="ypr")
+# Scalar storage of USD value types: interpolated values are rounded to it.
+_SCALAR_TYPES = {"float3": np.float32, "quatf": np.float32, "half3": np.float16, "quath": np.float16,
+                 "double3": None, "quatd": None}
+SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
+
+
+def read(path, *, skeleton=None, allow_external_assets: bool = False, **_options) -> Scene:
+    from pxr import Sdf, Tf, Usd, UsdGeom, UsdSkel
+
+    source = str(path)
+    p = Path(path)
+    if not p.is_file():
+        raise InputError("no such file" if not p.exists() else "is not a file", source)
+    _check_dependencies(p, source, allow_external_assets)
+    try:
+        stage = Usd.Stage.Open(str(p), Usd.Stage.LoadAll)
+    except Tf.ErrorException as err:
+        raise InputError(f"not a USD file, or a broken one: {_first_line(err)}", source) from None
+    if stage is None:
+        raise InputError("not a USD file", source)
+    skel_prim = _choose_skeleton(stage, skeleton, source)
+    skel = UsdSkel.Skeleton(skel_prim)
+    where = f"skeleton {skel_prim.GetPath()}"
+    joints = [str(j) for j in (skel.GetJointsAttr().Get() or [])]
+    if not joints:
+        raise InputError(f"{where} has no joints", source)
+    parents = _joint_parents(joints, where, source)
+    rest = _matrices(skel.GetRestTransformsAttr().Get(), len(joints), f"{where}: restTransforms", source)
+    bind_attr = skel.GetBindTransformsAttr().Get()
+    bind = _matrices(bind_attr, len(joints), f"{where}: bindTransforms", source) if bind_attr else None
+    time = Usd.TimeCode.Default()
+    skel_to_world = np.array(UsdGeom.Xformable(skel_prim).ComputeLocalToWorldTransform(time), dtype=np.float64)
+    short = [j.rsplit("/", 1)[-1] for j in joints]
+    specs = []
+    for i, joint in enumerate(joints):
+        local = rest[i] @ skel_to_world if parents[i] < 0 else rest[i]
+        specs.append(JointSpec(name=joint, parent=None if parents[i] < 0 else joints[parents[i]],
+                               rest_local=local, channels=USD_CHANNELS, attributes={"short_name": short[i]}))
+    sk = Skeleton.from_joints(specs, source)
+    counts = {}
+    for name in short:
+        counts[name] = counts.get(name, 0) + 1
+    sk.aliases = {name: sk.index[joints[i]] for i, name in enumerate(short) if counts[name] == 1 and name not in sk.index}
+    animations, default_times = [], None
+    anim_prim = _animation_source(skel_prim)
+    if anim_prim is not None:
+        animation = _animation(stage, anim_prim, skel_prim, joints, rest, parents, skel_to_world, source)
+        animations.append(animation)
+        start, end = stage.GetStartTimeCode(), stage.GetEndTimeCode()
+        if stage.HasAuthoredTimeCodeRange():
+            default_times = np.arange(start, end + 0.5)
+        else:
+            default_times = np.unique(np.concatenate([tr.times for tr in animation.tracks])) if animation.tracks else None
+    up = UsdGeom.GetStageUpAxis(stage)
+    return Scene(skeleton=sk, source=source, format="usd", name=str(skel_prim.GetPath()),
+                 length_unit=_length_unit(UsdGeom.GetStageMetersPerUnit(stage)), up_axis=str(up).lower(),
+                 animations=animations, default_times=default_times,
+                 metadata={"stage": stage, "skeleton_prim": skel_prim, "bind": bind,
+                           "skel_to_world": skel_to_world, "time_codes_per_second": stage.GetTimeCodesPerSecond()})
+
+
+def _first_line(err) -> str:
+    text = str(err).strip().splitlines()
+    return text[-1].strip(" -") if text else "unreadable"
+
+
+def _check_dependencies(path: Path, source: str, allow_external: bool) -> None:
+    """Refuse layers and assets outside the input's folder (sublayers,
+    references, payloads, textures) unless allowed."""
+    if allow_external or path.suffix.lower() == ".usdz":
+        return
+    from pxr import Sdf, Tf, UsdUtils
+
+    try:
+        Sdf.Layer.FindOrOpen(str(path))
+        layers, assets, unresolved = UsdUtils.ComputeAllDependencies(str(path))
+    except Tf.ErrorException as err:
+        raise InputError(f"not a USD file, or a broken one: {_first_line(err)}", source) from None
+    folder = path.resolve().parent
+    for item in [layer.realPath for layer in layers] + list(assets):
+        if not item:
+            continue
+        target = Path(item).resolve()
+        if target != path.resolve() and folder not in target.parents:
+            raise InputError(f"refers to {item!r}, outside the input's folder (--allow-external-assets to allow)",
+                             source)
+    for item in unresolved:
+        raise InputError(f"refers to {item!r}, which does not resolve", source)
+
+
+def _choose_skeleton(stage, wanted, source):
+    from pxr import Sdf, UsdSkel
+
+    skeletons = [p for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton)]
+    if wanted is not None:
+        prim = stage.GetPrimAtPath(Sdf.Path(str(wanted))) if Sdf.Path.IsValidPathString(str(wanted)) else None
+        if not prim or not prim.IsA(UsdSkel.Skeleton):
+            listed = ", ".join(str(p.GetPath()) for p in skeletons) or "none"
+            raise InputError(f"no Skeleton at {wanted!r} (skeletons: {listed})", source)
+        return prim
+    if not skeletons:
+        raise InputError("has no UsdSkel Skeleton", source)
+    if len(skeletons) > 1:
+        listed = ", ".join(str(p.GetPath()) for p in skeletons)
+        raise InputError(f"has {len(skeletons)} skeletons ({listed}): pick one with --skeleton", source)
+    return skeletons[0]
+
+
+def _joint_parents(joints: list[str], where: str, source: str) -> list[int]:
+    index = {}
+    parents = []
+    for i, joint in enumerate(joints):
+        if joint in index:
+            raise InputError(f"{where}: joint {joint!r} is listed twice", source)
+        parent = joint.rsplit("/", 1)[0] if "/" in joint else None
+        if parent is not None and parent not in index:
+            if parent in joints:
+                raise InputError(f"{where}: joint {joint!r} comes before its parent {parent!r}", source)
+            raise InputError(f"{where}: joint {joint!r} has no parent joint {parent!r}", source)
+        index[joint] = i
+        parents.append(-1 if parent is None else index[parent])
+    return parents
+
+
+def _matrices(value, count: int, what: str, source: str) -> np.ndarray:
+    if value is None:
+        raise InputError(f"{what} is missing", source)
+    arr = np.array(value, dtype=np.float64)
+    if arr.shape != (count, 4, 4):
+        raise InputError(f"{what} holds {len(value)} matrices for {count} joints", source)
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{what} holds non-finite numbers", source)
+    return arr
+
+
+def _animation_source(skel_prim):
+    from pxr import UsdSkel
+
+    prim = skel_prim
+    while prim and not prim.IsPseudoRoot():
+        if prim.HasAPI(UsdSkel.BindingAPI) or prim.HasRelationship("skel:animationSource"):
+            rel = prim.GetRelationship("skel:animationSource")
+            if rel and rel.GetTargets():
+                target = prim.GetStage().GetPrimAtPath(rel.GetTargets()[0])
+                if target and target.IsA(UsdSkel.Animation):
+                    return target
+        prim = prim.GetParent()
+    return None
+
+
+def _animation(stage, prim, skel_prim, joints, rest, parents, skel_to_world, source) -> Animation:
+    from pxr import Usd, UsdSkel
+
+    anim = UsdSkel.Animation(prim)
+    where = f"animation {prim.GetPath()}"
+    anim_joints = [str(j) for j in (anim.GetJointsAttr().Get() or [])]
+    index = {j: i for i, j in enumerate(joints)}
+    unknown = [j for j in anim_joints if j not in index]
+    if unknown:
+        raise InputError(f"{where}: joint {unknown[0]!r} is not in the skeleton", source)
+    targets = [index[j] for j in anim_joints]
+    held = stage.GetInterpolationType() == Usd.InterpolationTypeHeld
+    interpolation = "STEP" if held else "LINEAR"
+    tracks = []
+    for path, attr, width in (("translation", anim.GetTranslationsAttr(), 3),
+                              ("rotation", anim.GetRotationsAttr(), 4),
+                              ("scale", anim.GetScalesAttr(), 3)):
+        if not attr or not attr.HasAuthoredValue():
+            continue
+        samples = attr.GetTimeSamples()
+        times = np.array(samples if samples else [0.0], dtype=np.float64)
+        values = [attr.Get(t) for t in samples] if samples else [attr.Get()]
+        arrays = []
+        for t, v in zip(times, values):
+            a = np.array(v, dtype=np.float64).reshape(-1, width)
+            if len(a) != len(anim_joints):
+                raise InputError(f"{where}: {path}s at time {t:g} hold {len(a)} values for "
+                                 f"{len(anim_joints)} joints", source)
+            if path == "rotation":
+                a = a[:, [3, 0, 1, 2]]   # Vt quaternion arrays convert as (i, j, k, real)
+            arrays.append(a)
+        data = np.stack(arrays)                              # (K, n_anim, width)
+        if not np.all(np.isfinite(data)):
+            raise InputError(f"{where}: {path}s hold non-finite numbers", source)
+        storage = _SCALAR_TYPES.get(str(attr.GetTypeName()).removesuffix("[]"))
+        for k, joint in enumerate(targets):
+            tracks.append(Track(joint, path, times, data[:, k], interpolation if len(times) > 1 else "STEP",
+                                normalize=False, value_dtype=storage))
+    animation = Animation(prim.GetName(), tracks, _rest_components(rest))
+    # Roots carry the skeleton prim's world transform, which may itself be
+    # animated (see read()).
+    animation.rest_local = rest
+    animation.roots = [j for j, p in enumerate(parents) if p < 0]
+    animation.roots_to_world = _to_world_sampler(skel_prim, skel_to_world)
+    return animation
+
+
+def _to_world_sampler(skel_prim, at_default: np.ndarray):
+    """times -> (F, 4, 4): the skeleton prim's local-to-world matrix."""
+    from pxr import UsdGeom
+
+    varying = False
+    prim = skel_prim
+    while prim and not prim.IsPseudoRoot():
+        xformable = UsdGeom.Xformable(prim)
+        if xformable and xformable.TransformMightBeTimeVarying():
+            varying = True
+            break
+        prim = prim.GetParent()
+    xformable = UsdGeom.Xformable(skel_prim)
+
+    def sample(times):
+        if not varying:
+            return np.broadcast_to(at_default, (len(times), 4, 4))
+        return np.array([np.array(xformable.ComputeLocalToWorldTransform(float(t))) for t in times])
+
+    return sample
+
+
+def _rest_components(rest: np.ndarray):
+    """Translation, rotation (w, x, y, z) and scale of each rest transform,
+    for the components an animation leaves unanimated."""
+    from .. import transforms
+
+    t = rest[:, 3, :3].copy()
+    s = np.linalg.norm(rest[:, :3, :3], axis=2)
+    q = transforms.quat_wxyz_from_matrix(rest)
+    return t, q, s
+
+
+def _length_unit(meters_per_unit: float) -> str:
+    named = {1.0: "m", 0.01: "cm", 0.001: "mm", 0.0254: "in", 0.3048: "ft"}
+    for value, name in named.items():
+        if abs(meters_per_unit - value) < 1e-12:
+            return name
+    return f"{meters_per_unit:g} m"
