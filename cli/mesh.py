@@ -7,7 +7,7 @@ own transform ignored); morph targets are applied first, with the node's
 default weights or the animation's; normals follow the inverse transpose.
 Meshes without a skin follow their node. Each primitive keeps its vertex
 count and order. The format comes from OUT's extension: .glb, .gltf, .obj,
-.ply, .stl. Several frames (--time T1,T2, --fps) need a pattern in OUT with
+.ply, .stl, .usda, .usdc, .usdz. Several frames (--time T1,T2, --fps) need a pattern in OUT with
 {frame} (Python format syntax), such as out_{frame:04d}.glb.
 
 examples:
@@ -38,7 +38,7 @@ def run(args) -> int:
 
     import fkcore
     from fkcore.errors import InputError
-    from fkcore.mesh_writers import FORMATS, PosedPart, encode
+    from fkcore.mesh_writers import FORMATS, PosedPart, write
     from fkcore.meshes import pose_part
 
     from .output import open_output
@@ -58,13 +58,13 @@ def run(args) -> int:
         sys.stderr.write(f"fk: note: {scene.source}: {note}\n")
     # Skinning runs over all frames at once; only encoding is per file.
     posed_parts = [pose_part(part, world, morph[k]) for k, part in enumerate(parts)]
+    usd_options = {"up_axis": scene.up_axis, "meters_per_unit": scene.metadata.get("meters_per_unit", 1.0)}
     for f, target in enumerate(targets):
         posed = [PosedPart(part.name, positions[f], part.faces, None if normals is None else normals[f],
-                           part.uvs, part.color)
+                           part.uvs, part.color, part.extras.get("path"), part.extras.get("face_counts"),
+                           part.extras.get("face_indices"))
                  for part, (positions, normals) in zip(parts, posed_parts)]
-        data = encode(posed, fmt)
-        with open_output(target) as out:
-            out.write(data)
+        write(target, posed, fmt, open_output, **usd_options)
     if not args.quiet:
         what = targets[0] if n_frames == 1 else f"{n_frames} files ({targets[0]} ... {targets[-1]})"
         sys.stderr.write(f"fk: wrote {what}: {len(parts)} part(s), "
@@ -77,6 +77,10 @@ def _mesh_parts(scene):
 
     if scene.format == "gltf":
         from fkcore.formats.gltf_meshes import mesh_parts
+
+        parts, notes = mesh_parts(scene)
+    elif scene.format == "usd":
+        from fkcore.formats.usd_meshes import mesh_parts
 
         parts, notes = mesh_parts(scene)
     else:

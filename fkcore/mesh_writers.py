@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-FORMATS = {".glb": "glb", ".gltf": "gltf", ".obj": "obj", ".ply": "ply", ".stl": "stl"}
+FORMATS = {".glb": "glb", ".gltf": "gltf", ".obj": "obj", ".ply": "ply", ".stl": "stl",
+           ".usda": "usd", ".usdc": "usd", ".usdz": "usd"}
 
 
 @dataclass
@@ -24,6 +25,9 @@ class PosedPart:
     normals: np.ndarray | None = None
     uvs: np.ndarray | None = None
     color: tuple | None = None     # RGBA 0..1
+    path: str | None = None        # USD prim path (default: /fk/<name>)
+    face_counts: np.ndarray | None = None    # polygons, for USD (default: the triangles)
+    face_indices: np.ndarray | None = None
 
 
 def to_trimesh(part: PosedPart):
@@ -38,6 +42,24 @@ def to_trimesh(part: PosedPart):
         visual = TextureVisuals(uv=part.uvs, material=material)
     return trimesh.Trimesh(vertices=part.positions, faces=part.faces, vertex_normals=part.normals,
                            visual=visual, process=False, validate=False)
+
+
+def write(target: str, parts: list[PosedPart], fmt: str, open_output, **usd_options) -> None:
+    """Write the posed parts to ``target``, whole or not at all."""
+    if fmt == "usd":
+        from .formats.usd_writer import write_usd
+
+        for part in parts:
+            if part.path is None:
+                part.path = "/fk/" + "".join(c if c.isalnum() or c == "_" else "_" for c in part.name)
+            if part.face_counts is None:
+                part.face_counts = np.full(len(part.faces), 3)
+                part.face_indices = np.asarray(part.faces).reshape(-1)
+        write_usd(target, parts, **usd_options)
+        return
+    data = encode(parts, fmt)
+    with open_output(target) as out:
+        out.write(data)
 
 
 def encode(parts: list[PosedPart], fmt: str) -> bytes:

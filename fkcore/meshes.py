@@ -33,7 +33,7 @@ class MeshPart:
     uvs: np.ndarray | None = None          # (V, 2)
     color: tuple | None = None             # base colour RGBA, 0..1
     texture: bytes | None = None           # encoded base-colour image, if any
-    joint: int | None = None               # rigid: the joint it follows
+    joint: int | None = None               # rigid: the joint it follows (None and no skin: static)
     skin_joints: np.ndarray | None = None  # (S,) skeleton indices
     inverse_bind: np.ndarray | None = None # (S, 4, 4)
     influences: np.ndarray | None = None   # (V, K) indices into skin_joints
@@ -85,8 +85,10 @@ def _pose_batch(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | N
         joint_matrices = part.inverse_bind[None] @ world[:, part.skin_joints]        # (F, S, 4, 4)
         # Blend per vertex: sum_k w_k J_{idx_k}, shape (F, V, 4, 4)
         blended = np.einsum("vk,fvkij->fvij", part.weights, joint_matrices[:, part.influences])
-    else:
+    elif part.joint is not None:
         blended = np.broadcast_to(world[:, part.joint][:, None], (n_frames, len(part.positions), 4, 4))
+    else:   # static: already where it belongs
+        blended = np.broadcast_to(np.eye(4), (n_frames, len(part.positions), 4, 4))
     out = np.einsum("fvi,fvij->fvj", positions, blended[..., :3, :3]) + blended[..., 3, :3]
     out_normals = None
     if normals is not None:

@@ -92,6 +92,7 @@ def read(path, *, skeleton=None, allow_external_assets: bool = False, **_options
                  length_unit=_length_unit(UsdGeom.GetStageMetersPerUnit(stage)), up_axis=str(up).lower(),
                  animations=animations, default_times=default_times,
                  metadata={"stage": stage, "skeleton_prim": skel_prim, "bind": bind,
+                           "meters_per_unit": UsdGeom.GetStageMetersPerUnit(stage),
                            "skel_to_world": skel_to_world, "time_codes_per_second": stage.GetTimeCodesPerSecond()})
 
 

@@ -1,0 +1,156 @@
+"""USD meshes bound to the chosen Skeleton, as ``fkcore.meshes.MeshPart``s.
+
+UsdSkel's skinning, restated in fk's terms (row vectors): a skinned point
+``p`` with geomBindTransform ``G`` lands at
+
+    p_world = (p @ G) @ sum_k w_k inverse(bind_{j_k}) @ World_{j_k}
+
+where ``bind`` are the skeleton's bindTransforms and ``World`` fk's joint
+world matrices (which already hold the skeleton prim's world transform), so
+a USD skinned mesh is a glTF-style part with ``inverse_bind =
+inverse(bind)`` and its points moved by ``G`` once, at load.
+
+Influences come from ``primvars:skel:jointIndices`` / ``jointWeights`` with
+their elementSize, "vertex" or "constant" (rigid) interpolation, indexing
+the mesh's own ``skel:joints`` order when it has one. Polygons are
+triangulated as fans for formats that need triangles; USD output keeps the
+polygons. Meshes without a skeleton binding follow their world transform.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+from ..meshes import MeshPart
+
+
+def mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
+    from pxr import Usd, UsdGeom, UsdSkel
+
+    stage = scene.metadata["stage"]
+    skel_prim = scene.metadata["skeleton_prim"]
+    bind = scene.metadata["bind"]
+    sk = scene.skeleton
+    source = scene.source
+    parts, notes = [], []
+    for prim in stage.Traverse():
+        if not prim.IsA(UsdGeom.Mesh):
+            if prim.IsA(UsdGeom.Gprim) and prim.HasAPI(UsdSkel.BindingAPI):
+                notes.append(f"{prim.GetTypeName()} {prim.GetPath()}: skipped (fk poses Mesh prims only)")
+            continue
+        binding = UsdSkel.BindingAPI(prim)
+        bound = binding.GetInheritedSkeleton() if prim.HasAPI(UsdSkel.BindingAPI) else None
+        mesh = UsdGeom.Mesh(prim)
+        where = f"mesh {prim.GetPath()}"
+        points = _array(mesh.GetPointsAttr().Get(), 3, f"{where}: points", source)
+        counts = np.array(mesh.GetFaceVertexCountsAttr().Get() or [], dtype=np.int64)
+        indices = np.array(mesh.GetFaceVertexIndicesAttr().Get() or [], dtype=np.int64)
+        if counts.sum() != len(indices) or (len(indices) and (indices.min() < 0 or indices.max() >= len(points))):
+            raise InputError(f"{where}: faceVertexCounts and faceVertexIndices do not fit its {len(points)} points",
+                             source)
+        part = MeshPart(name=str(prim.GetPath()), positions=points, faces=_fan_triangles(counts, indices))
+        part.extras.update(path=str(prim.GetPath()), face_counts=counts, face_indices=indices)
+        normals, interp = _normals(mesh, where, source)
+        if bound and bound.GetPrim() == skel_prim:
+            if bind is None:
+                raise InputError(f"skeleton {skel_prim.GetPath()} has no bindTransforms to skin {prim.GetPath()}",
+                                 source)
+            _skin(part, binding, sk, bind, where, source, len(points))
+            if normals is not None:
+                normals = _move_normals(normals, part.extras["geom_bind"][:3, :3])
+            part.extras["skinning_method"] = str(binding.GetSkinningMethodAttr().Get() or "classicLinear")
+            if part.extras["skinning_method"] != "classicLinear":
+                raise InputError(f"{where}: skel:skinningMethod {part.extras['skinning_method']!r} is not "
+                                 "supported yet (fk skins with classicLinear)", source)
+            if binding.GetBlendShapesAttr().HasAuthoredValue():
+                notes.append(f"{where}: blend shapes are not applied yet")
+        else:
+            if bound:
+                notes.append(f"{where}: bound to another skeleton; placed by its transform")
+            # rigid: follows its own world transform, as a part of no joint
+            to_world = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode.Default()))
+            part.positions = points @ to_world[:3, :3] + to_world[3, :3]
+            part.extras["static"] = True
+            if normals is not None:
+                normals = _move_normals(normals, to_world[:3, :3])
+        if normals is not None and interp == "vertex" and len(normals) == len(points):
+            part.normals = normals
+        elif normals is not None:
+            part.extras["face_varying_normals"] = normals
+        parts.append(part)
+    return parts, notes
+
+
+def _array(value, width, what, source) -> np.ndarray:
+    if value is None:
+        raise InputError(f"{what} are missing", source)
+    arr = np.array(value, dtype=np.float64).reshape(-1, width)
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{what} hold non-finite numbers", source)
+    return arr
+
+
+def _normals(mesh, where, source):
+    attr = mesh.GetNormalsAttr()
+    value = attr.Get() if attr else None
+    if not value:
+        return None, None
+    return _array(value, 3, f"{where}: normals", source), str(mesh.GetNormalsInterpolation())
+
+
+def _skin(part: MeshPart, binding, sk, bind, where, source, n_points):
+    indices_pv = binding.GetJointIndicesPrimvar()
+    weights_pv = binding.GetJointWeightsPrimvar()
+    if not indices_pv or not weights_pv or not indices_pv.HasValue() or not weights_pv.HasValue():
+        raise InputError(f"{where}: bound to the skeleton without primvars:skel:jointIndices/jointWeights", source)
+    size = indices_pv.GetElementSize()
+    if weights_pv.GetElementSize() != size:
+        raise InputError(f"{where}: jointIndices and jointWeights have different element sizes", source)
+    idx = np.array(indices_pv.Get(), dtype=np.int64)
+    w = np.array(weights_pv.Get(), dtype=np.float64)
+    rigid = indices_pv.GetInterpolation() == "constant"
+    expected = size if rigid else size * n_points
+    if len(idx) != expected or len(w) != expected:
+        raise InputError(f"{where}: {len(idx)} joint indices and {len(w)} weights; "
+                         f"expected {expected} ({'constant' if rigid else 'vertex'}, elementSize {size})", source)
+    idx, w = idx.reshape(-1, size), w.reshape(-1, size)
+    if rigid:
+        idx, w = np.repeat(idx, n_points, axis=0), np.repeat(w, n_points, axis=0)
+    if not np.all(np.isfinite(w)) or np.any(w < 0):
+        raise InputError(f"{where}: joint weights must be finite and non-negative", source)
+    mesh_joints = binding.GetJointsAttr().Get()
+    if mesh_joints:
+        try:
+            order = np.array([sk.index[str(j)] for j in mesh_joints])
+        except KeyError as err:
+            raise InputError(f"{where}: skel:joints names {err.args[0]!r}, not a joint of the skeleton", source) from None
+    else:
+        order = np.arange(sk.n_joints)
+    # As UsdSkel does, any index out of range is an error, even at weight 0.
+    if np.any(idx >= len(order)) or np.any(idx < 0):
+        raise InputError(f"{where}: joint index {int(idx.max())} is past the {len(order)} joints it may use", source)
+    geom_bind = np.array(binding.GetGeomBindTransformAttr().Get() or np.eye(4), dtype=np.float64)
+    part.positions = part.positions @ geom_bind[:3, :3] + geom_bind[3, :3]
+    part.skin_joints = order
+    part.inverse_bind = np.linalg.inv(bind[order])
+    part.influences = np.where(w != 0, idx, 0)
+    part.weights = w
+    part.extras["geom_bind"] = geom_bind
+
+
+def _move_normals(normals, a3):
+    moved = normals @ np.linalg.inv(a3).T
+    return moved / np.linalg.norm(moved, axis=1, keepdims=True)
+
+
+def _fan_triangles(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """Polygons as triangle fans (v0, v_i, v_{i+1}), vectorised."""
+    if not len(counts):
+        return np.zeros((0, 3), dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    tris_per = np.maximum(counts - 2, 0)
+    face = np.repeat(np.arange(len(counts)), tris_per)
+    k = np.arange(tris_per.sum()) - np.repeat(np.cumsum(tris_per) - tris_per, tris_per)
+    first = starts[face]
+    return np.stack([indices[first], indices[first + k + 1], indices[first + k + 2]], axis=1)

@@ -1,0 +1,55 @@
+"""Writing posed meshes as a USD stage (.usda, .usdc, .usdz).
+
+One Mesh prim per input mesh under the same prim path (parents become
+Xforms), points in world space, identity transforms, the polygons as they
+were, normals where known, and the input's upAxis and metersPerUnit. The
+first root prim is the stage's defaultPrim.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+
+def write_usd(path: str, parts, *, up_axis: str = "y", meters_per_unit: float = 0.01) -> None:
+    """Write ``parts`` (PosedPart with extras ``path``, ``face_counts``,
+    ``face_indices``) to ``path``; the format follows the extension."""
+    from pxr import Gf, Sdf, Usd, UsdGeom, UsdUtils, Vt
+
+    target = Path(path)
+    with tempfile.TemporaryDirectory(prefix=".fk-", dir=target.parent) as tmp:
+        layer_path = Path(tmp) / (target.stem + (".usdc" if target.suffix == ".usdz" else target.suffix))
+        stage = Usd.Stage.CreateNew(str(layer_path))
+        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if up_axis == "z" else UsdGeom.Tokens.y)
+        UsdGeom.SetStageMetersPerUnit(stage, meters_per_unit)
+        for part in parts:
+            prim_path = Sdf.Path(part.path)
+            for ancestor in reversed(prim_path.GetParentPath().GetPrefixes()):
+                if not stage.GetPrimAtPath(ancestor):
+                    UsdGeom.Xform.Define(stage, ancestor)
+            mesh = UsdGeom.Mesh.Define(stage, prim_path)
+            points = np.asarray(part.positions, dtype=np.float32)
+            mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points))
+            mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.asarray(part.face_counts, dtype=np.int32)))
+            mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.asarray(part.face_indices, dtype=np.int32)))
+            lo, hi = points.min(axis=0), points.max(axis=0)
+            mesh.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]))
+            if part.normals is not None:
+                mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(part.normals, dtype=np.float32)))
+                mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+            mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+        roots = [p for p in stage.GetPseudoRoot().GetChildren()]
+        if roots:
+            stage.SetDefaultPrim(roots[0])
+        stage.GetRootLayer().Save()
+        if target.suffix == ".usdz":
+            packed = Path(tmp) / target.name
+            if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer_path)), str(packed)):
+                raise OSError(f"could not package {target.name}")
+            layer_path = packed
+        shutil.move(str(layer_path), str(Path(tmp) / "done"))
+        (Path(tmp) / "done").replace(target)
