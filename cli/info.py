@@ -132,6 +132,22 @@ def render_sections(sections: dict) -> str:
         for a in sections["animations"]:
             lines.append(f"  {a['index']}: {a['name']}, {a['channels']} channels on {a['joints']} joints, "
                          f"{a['start']:g} to {a['end']:g} s ({a['duration']:g} s)")
+    if "skeletons" in sections:
+        lines.append(f"skeletons: {len(sections['skeletons'])}")
+        for s in sections["skeletons"]:
+            lines.append(f"  {s['path']}, {s['joints']} joints{'  (chosen)' if s['chosen'] else ''}")
+    if "skel_animations" in sections:
+        lines.append(f"animations: {len(sections['skel_animations'])} "
+                     f"({sections['time_codes_per_second']:g} time codes per second)")
+        for a in sections["skel_animations"]:
+            lines.append(f"  {a['path']}, {a['joints']} joints, {', '.join(a['channels']) or 'no channels'}, "
+                         f"time codes {a['start']:g} to {a['end']:g}")
+    if "skinned_meshes" in sections:
+        lines.append(f"skinned meshes: {len(sections['skinned_meshes'])}")
+        for m in sections["skinned_meshes"]:
+            shapes = f", {m['blend_shapes']} blend shapes" if m["blend_shapes"] else ""
+            lines.append(f"  {m['path']}: {m['points']} points, {m['influences_per_point']} influences per point "
+                         f"({m['interpolation']}), {m['skinning_method']}{shapes}, skeleton {m['skeleton']}")
     for note in sections.get("ignored", []):
         lines.append(f"note: ignored {note}")
     return "".join(line + "\n" for line in lines)

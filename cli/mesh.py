@@ -36,6 +36,8 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     import sys
 
+    import numpy as np
+
     import fkcore
     from fkcore.errors import InputError
     from fkcore.mesh_writers import FORMATS, PosedPart, write
@@ -57,7 +59,12 @@ def run(args) -> int:
     for note in notes:
         sys.stderr.write(f"fk: note: {scene.source}: {note}\n")
     # Skinning runs over all frames at once; only encoding is per file.
-    posed_parts = [pose_part(part, world, morph[k]) for k, part in enumerate(parts)]
+    space = None
+    if scene.format == "usd":
+        from fkcore.formats.usd_meshes import skel_to_world
+
+        space = np.broadcast_to(skel_to_world(scene, poses.times), (n_frames, 4, 4))
+    posed_parts = [pose_part(part, world, morph[k], space) for k, part in enumerate(parts)]
     usd_options = {"up_axis": scene.up_axis, "meters_per_unit": scene.metadata.get("meters_per_unit", 1.0)}
     for f, target in enumerate(targets):
         posed = [PosedPart(part.name, positions[f], part.faces, None if normals is None else normals[f],
@@ -110,6 +117,10 @@ def _output_names(pattern: str, n_frames: int) -> list[str]:
 def _morph_weights(scene, args, poses, parts):
     """Per part: animated morph weights (F, M), or None for the defaults."""
     out = [None] * len(parts)
+    if scene.format == "usd":
+        from fkcore.formats.usd_meshes import blend_shape_weights
+
+        return [blend_shape_weights(scene, part, poses.times) for part in parts]
     if scene.format != "gltf" or poses.times is None or not scene.animations:
         return out
     from fkcore.formats.gltf_meshes import morph_weight_tracks

@@ -52,26 +52,33 @@ class MeshPart:
 FRAMES_PER_BATCH = 16
 
 
-def pose_part(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | None = None):
+def pose_part(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | None = None,
+              skel_to_world: np.ndarray | None = None):
     """Posed positions and normals of one part for every frame.
 
     world : (F, J, 4, 4) joint world matrices; morph_weights : (F, M) or None
     (the part's default weights). Returns (positions (F, V, 3), normals
     (F, V, 3) or None). Vectorised over vertices and frames, in batches of
     frames that bound the memory the blended matrices take.
+
+    A part with ``extras["skinning_method"] == "dualQuaternion"`` is skinned
+    by ``dual_quaternion_skin`` in the skeleton's own space, given
+    ``skel_to_world`` (F, 4, 4).
     """
     n_frames = world.shape[0]
     if n_frames > FRAMES_PER_BATCH:
-        batches = [_pose_batch(part, world[s:s + FRAMES_PER_BATCH],
-                               None if morph_weights is None else morph_weights[s:s + FRAMES_PER_BATCH])
+        def cut(a, s):
+            return None if a is None else a[s:s + FRAMES_PER_BATCH]
+
+        batches = [_pose_batch(part, cut(world, s), cut(morph_weights, s), cut(skel_to_world, s))
                    for s in range(0, n_frames, FRAMES_PER_BATCH)]
         positions = np.concatenate([b[0] for b in batches])
         normals = None if batches[0][1] is None else np.concatenate([b[1] for b in batches])
         return positions, normals
-    return _pose_batch(part, world, morph_weights)
+    return _pose_batch(part, world, morph_weights, skel_to_world)
 
 
-def _pose_batch(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | None):
+def _pose_batch(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | None, skel_to_world=None):
     n_frames = world.shape[0]
     positions = np.broadcast_to(part.positions, (n_frames,) + part.positions.shape)
     normals = None if part.normals is None else np.broadcast_to(part.normals, (n_frames,) + part.normals.shape)
@@ -81,6 +88,8 @@ def _pose_batch(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | N
         positions = positions + np.einsum("fm,mvc->fvc", w, part.morph_positions)
         if normals is not None and part.morph_normals is not None:
             normals = normals + np.einsum("fm,mvc->fvc", w, part.morph_normals)
+    if part.skinned and part.extras.get("skinning_method") == "dualQuaternion":
+        return dual_quaternion_skin(part, positions, normals, world, skel_to_world)
     if part.skinned:
         joint_matrices = part.inverse_bind[None] @ world[:, part.skin_joints]        # (F, S, 4, 4)
         # Blend per vertex: sum_k w_k J_{idx_k}, shape (F, V, 4, 4)
@@ -100,3 +109,66 @@ def _pose_batch(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | N
         length = np.linalg.norm(moved, axis=-1, keepdims=True)
         out_normals = moved / np.where(length > 0, length, 1.0)
     return out, out_normals
+
+
+def dual_quaternion_skin(part: MeshPart, positions, normals, world, skel_to_world):
+    """Dual-quaternion skinning as UsdSkel defines it (skel:skinningMethod
+    "dualQuaternion"), in the skeleton's space, then moved to world space.
+
+    Each joint's skinning matrix M = P U + t is split by polar decomposition
+    into a rotation U (and its quaternion), a translation t, and a symmetric
+    scale/shear P. Per point: the scale part blends linearly (only when some
+    joint has one), the rigid part as a weighted sum of dual quaternions
+    flipped onto the hemisphere of the point's heaviest joint, normalised.
+    """
+    from . import transforms
+
+    to_skel = np.linalg.inv(skel_to_world)                                   # (F, 4, 4)
+    m = part.inverse_bind[None] @ world[:, part.skin_joints] @ to_skel[:, None]   # (F, S, 4, 4)
+    a = m[..., :3, :3]
+    w_, sigma, vt = np.linalg.svd(a)
+    flip = np.linalg.det(w_ @ vt) < 0
+    d = np.ones(sigma.shape)
+    d[..., 2] = np.where(flip, -1.0, 1.0)
+    u = (w_ * d[..., None, :]) @ vt                                          # rotation
+    p_scale = (w_ * (sigma * d)[..., None, :]) @ np.swapaxes(w_, -1, -2)     # symmetric part
+    rot = transforms.quat_wxyz_from_matrix(u)                                # (F, S, 4)
+    trans = m[..., 3, :3]
+    dual = 0.5 * _quat_mul(np.concatenate([np.zeros(trans.shape[:-1] + (1,)), trans], -1), rot)
+    has_scale = not np.allclose(p_scale, np.eye(3), atol=1e-6)
+
+    weights = part.weights                                                   # (V, K)
+    idx = part.influences
+    pivot = idx[np.arange(len(idx)), np.argmax(weights, axis=1)]             # heaviest joint per point
+    qj, dj = rot[:, idx], dual[:, idx]                                       # (F, V, K, 4)
+    sign = np.where(np.einsum("fvki,fvi->fvk", qj, rot[:, pivot]) < 0, -1.0, 1.0)
+    wk = weights[None] * sign
+    real = np.einsum("fvk,fvki->fvi", wk, qj)
+    dsum = np.einsum("fvk,fvki->fvi", wk, dj)
+    length = np.linalg.norm(real, axis=-1, keepdims=True)
+    real, dsum = real / length, dsum / length
+    if has_scale:
+        scaled = np.einsum("vk,fvi,fvkij->fvj", weights, positions, p_scale[:, idx])
+    else:
+        scaled = np.asarray(positions)
+    conj = real * np.array([1.0, -1.0, -1.0, -1.0])
+    translation = 2.0 * _quat_mul(dsum, conj)[..., 1:]
+    r = transforms.matrix_from_quat_wxyz(real)[..., :3, :3]                 # (F, V, 3, 3)
+    skel = np.einsum("fvi,fvij->fvj", scaled, r) + translation
+    out = np.einsum("fvi,fij->fvj", skel, skel_to_world[:, :3, :3]) + skel_to_world[:, None, 3, :3]
+    out_normals = None
+    if normals is not None:
+        moved = np.einsum("fvi,fvij->fvj", normals, r)
+        moved = np.einsum("fvi,fij->fvj", moved, np.linalg.inv(skel_to_world[:, :3, :3]).swapaxes(-1, -2))
+        out_normals = moved / np.linalg.norm(moved, axis=-1, keepdims=True)
+    return out, out_normals
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of quaternions (w, x, y, z), broadcast."""
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
+                     aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw], axis=-1)

@@ -121,3 +121,114 @@ def test_bad_joint_indices_and_weights(tmp_path):
     bad.write_text(text.replace("float[] primvars:skel:jointWeights = [1, 0, 0,", "float[] primvars:skel:jointWeights = [-1, 0, 0,", 1))
     r = run_fk("mesh", bad, "--time", "1", "-o", tmp_path / "x.usda")
     assert r.returncode == 2 and b"joint weights must be finite and non-negative" in r.stderr
+
+
+def dqs_stage(path, seed, scale=False):
+    """A random skinned stage whose mesh uses dual-quaternion skinning."""
+    from pxr import Gf, Sdf, Vt
+
+    from tests.test_usd import make_stage
+
+    make_stage(path, seed)
+    stage = Usd.Stage.Open(str(path))
+    skel = UsdSkel.Skeleton(stage.GetPrimAtPath("/World/Char/Skel"))
+    n = len(skel.GetJointsAttr().Get())
+    if not scale:   # rigid joints: scales of 1 everywhere
+        anim = UsdSkel.Animation(stage.GetPrimAtPath("/World/Char/Skel/Anim"))
+        k = len(anim.GetJointsAttr().Get())
+        for t in anim.GetScalesAttr().GetTimeSamples():
+            anim.GetScalesAttr().Set(Vt.Vec3hArray([Gf.Vec3h(1, 1, 1)] * k), t)
+        rest = [Gf.Matrix4d(m) for m in skel.GetRestTransformsAttr().Get()]
+        for m in rest:
+            m.Orthonormalize()
+        skel.GetRestTransformsAttr().Set(Vt.Matrix4dArray(rest))
+    rng = np.random.default_rng(seed)
+    mesh = UsdGeom.Mesh.Define(stage, "/World/Char/Mesh")
+    pts = rng.normal(size=(30, 3))
+    mesh.CreatePointsAttr(Vt.Vec3fArray([Gf.Vec3f(*p) for p in pts]))
+    mesh.CreateFaceVertexCountsAttr([3] * 10)
+    mesh.CreateFaceVertexIndicesAttr(list(range(30)))
+    binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+    binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
+    idx = rng.integers(0, n, size=(30, 3))
+    w = rng.uniform(0, 1, size=(30, 3))
+    w /= w.sum(axis=1, keepdims=True)
+    binding.CreateJointIndicesPrimvar(False, 3).Set(Vt.IntArray([int(i) for i in idx.ravel()]))
+    binding.CreateJointWeightsPrimvar(False, 3).Set(Vt.FloatArray([float(x) for x in w.ravel()]))
+    binding.CreateSkinningMethodAttr().Set("dualQuaternion")
+    UsdSkel.BindingAPI.Apply(stage.GetPrimAtPath("/World/Char")).CreateSkeletonRel().SetTargets([skel.GetPath()])
+    stage.GetRootLayer().Save()
+    return path
+
+
+@pytest.mark.parametrize("seed, scale", [(1, False), (2, False), (3, True), (4, True)])
+def test_dual_quaternion_skinning_agrees_with_usdskel(tmp_path, seed, scale):
+    from fkcore.formats.usd_meshes import skel_to_world
+
+    path = dqs_stage(tmp_path / f"dqs{seed}.usda", seed, scale)
+    scene = fkcore.load(path)
+    parts, _ = mesh_parts(scene)
+    (part,) = [p for p in parts if p.skinned]
+    assert part.extras["skinning_method"] == "dualQuaternion"
+    times = [1.0, 2.0, 3.3, 4.0, 6.0]
+    world = fkcore.forward(scene.skeleton, animation_poses(scene, None, times, None))
+    ours, _ = pose_part(part, world, None, skel_to_world(scene, times))
+    for f, t in enumerate(times):
+        theirs = usdskel_points(path, "/World/Char/Mesh", "/World/Char/Skel", t)
+        np.testing.assert_allclose(ours[f], theirs, atol=1e-4 * max(1, np.abs(theirs).max()), rtol=0)
+
+
+def blend_stage(path, seed):
+    """A skinned stage with blend shapes (one sparse, one with inbetweens), animated weights."""
+    from pxr import Gf, Vt
+
+    dqs_stage(path, seed)
+    stage = Usd.Stage.Open(str(path))
+    mesh = stage.GetPrimAtPath("/World/Char/Mesh")
+    binding = UsdSkel.BindingAPI(mesh)
+    binding.CreateSkinningMethodAttr().Set("classicLinear")
+    rng = np.random.default_rng(seed)
+    smile = UsdSkel.BlendShape.Define(stage, "/World/Char/Mesh/smile")
+    smile.CreateOffsetsAttr(Vt.Vec3fArray([Gf.Vec3f(*v) for v in rng.normal(size=(5, 3)) * 0.3]))
+    smile.CreatePointIndicesAttr(Vt.IntArray([1, 4, 7, 20, 29]))
+    frown = UsdSkel.BlendShape.Define(stage, "/World/Char/Mesh/frown")
+    frown.CreateOffsetsAttr(Vt.Vec3fArray([Gf.Vec3f(*v) for v in rng.normal(size=(30, 3)) * 0.2]))
+    for name, weight in (("half", 0.5), ("neg", -0.4)):
+        inb = frown.CreateInbetween(name)
+        inb.SetWeight(weight)
+        inb.SetOffsets(Vt.Vec3fArray([Gf.Vec3f(*v) for v in rng.normal(size=(30, 3)) * 0.2]))
+    binding.CreateBlendShapesAttr(["smile", "frown"])
+    binding.CreateBlendShapeTargetsRel().SetTargets([smile.GetPath(), frown.GetPath()])
+    anim = UsdSkel.Animation(stage.GetPrimAtPath("/World/Char/Skel/Anim"))
+    anim.CreateBlendShapesAttr(["frown", "smile"])          # another order than the mesh's
+    for t, w in ((1, (0.0, 0.2)), (2, (0.3, 1.0)), (3, (1.4, -0.5)), (4, (-0.7, 0.5))):
+        anim.CreateBlendShapeWeightsAttr().Set(Vt.FloatArray(list(w)), t)
+    stage.GetRootLayer().Save()
+    return path
+
+
+def test_blend_shapes_with_inbetweens_agree_with_usdskel_bake(tmp_path):
+    path = blend_stage(tmp_path / "blend.usda", 7)
+    times = [1.0, 1.5, 2.0, 2.25, 3.0, 3.6, 4.0]
+    out = tmp_path / "posed_{frame}.usda"
+    r = run_fk("mesh", path, "--time", ",".join(map(str, times)), "-o", out, "-q")
+    assert r.returncode == 0, r.stderr.decode()
+    # oracle: UsdSkel.BakeSkinning on the same stage, moved to world space
+    stage = Usd.Stage.Open(str(path))
+    assert UsdSkel.BakeSkinning(UsdSkel.Root(stage.GetPrimAtPath("/World/Char")),
+                                Gf_interval(times[0], times[-1]))
+    mesh = stage.GetPrimAtPath("/World/Char/Mesh")
+    for f, t in enumerate(times):
+        m = np.array(UsdGeom.Xformable(mesh).ComputeLocalToWorldTransform(t))
+        expected = np.array(UsdGeom.Mesh(mesh).GetPointsAttr().Get(t)) @ m[:3, :3] + m[3, :3]
+        written = Usd.Stage.Open(str(tmp_path / f"posed_{f}.usda"))
+        got = np.array(UsdGeom.Mesh(written.GetPrimAtPath("/World/Char/Mesh")).GetPointsAttr().Get())
+        if t != int(t):
+            continue          # BakeSkinning keys integer time codes only
+        np.testing.assert_allclose(got, expected, atol=1e-4 * max(1, np.abs(expected).max()))
+
+
+def Gf_interval(a, b):
+    from pxr import Gf
+
+    return Gf.Interval(a, b)

@@ -77,9 +77,10 @@ def read(path, *, skeleton=None, allow_external_assets: bool = False, **_options
     for name in short:
         counts[name] = counts.get(name, 0) + 1
     sk.aliases = {name: sk.index[joints[i]] for i, name in enumerate(short) if counts[name] == 1 and name not in sk.index}
-    animations, default_times = [], None
+    animations, default_times, blend_tracks = [], None, {}
     anim_prim = _animation_source(skel_prim)
     if anim_prim is not None:
+        blend_tracks = _blend_shape_tracks(stage, anim_prim, source)
         animation = _animation(stage, anim_prim, skel_prim, joints, rest, parents, skel_to_world, source)
         animations.append(animation)
         start, end = stage.GetStartTimeCode(), stage.GetEndTimeCode()
@@ -93,6 +94,7 @@ def read(path, *, skeleton=None, allow_external_assets: bool = False, **_options
                  animations=animations, default_times=default_times,
                  metadata={"stage": stage, "skeleton_prim": skel_prim, "bind": bind,
                            "meters_per_unit": UsdGeom.GetStageMetersPerUnit(stage),
+                           "blend_shape_tracks": blend_tracks,
                            "skel_to_world": skel_to_world, "time_codes_per_second": stage.GetTimeCodesPerSecond()})
 
 
@@ -232,6 +234,28 @@ def _animation(stage, prim, skel_prim, joints, rest, parents, skel_to_world, sou
     return animation
 
 
+def _blend_shape_tracks(stage, prim, source) -> dict:
+    """{blend shape name: Track of its weight} from a SkelAnimation."""
+    from pxr import Usd, UsdSkel
+
+    anim = UsdSkel.Animation(prim)
+    names = [str(n) for n in anim.GetBlendShapesAttr().Get() or []]
+    attr = anim.GetBlendShapeWeightsAttr()
+    if not names or not attr or not attr.HasAuthoredValue():
+        return {}
+    samples = attr.GetTimeSamples()
+    times = np.array(samples if samples else [0.0], dtype=np.float64)
+    values = np.array([np.array(attr.Get(t) if samples else attr.Get(), dtype=np.float64) for t in
+                       (samples or [None])])
+    if values.ndim != 2 or values.shape[1] != len(names):
+        raise InputError(f"animation {prim.GetPath()}: blendShapeWeights do not hold one weight per blend shape",
+                         source)
+    held = stage.GetInterpolationType() == Usd.InterpolationTypeHeld
+    kind = "STEP" if held or len(times) == 1 else "LINEAR"
+    return {name: Track(-1, "weights", times, values[:, [b]], kind, value_dtype=np.float32)
+            for b, name in enumerate(names)}
+
+
 def _to_world_sampler(skel_prim, at_default: np.ndarray):
     """times -> (F, 4, 4): the skeleton prim's local-to-world matrix."""
     from pxr import UsdGeom
@@ -271,3 +295,46 @@ def _length_unit(meters_per_unit: float) -> str:
         if abs(meters_per_unit - value) < 1e-12:
             return name
     return f"{meters_per_unit:g} m"
+
+
+def describe(scene: Scene) -> dict:
+    """What ``fk info`` reports for a stage: skeletons, animation, skinned meshes."""
+    from pxr import UsdGeom, UsdSkel
+
+    stage = scene.metadata["stage"]
+    chosen = scene.metadata["skeleton_prim"]
+    skeletons = []
+    for prim in stage.Traverse():
+        if prim.IsA(UsdSkel.Skeleton):
+            skeletons.append({"path": str(prim.GetPath()), "joints": len(UsdSkel.Skeleton(prim).GetJointsAttr().Get() or []),
+                              "chosen": prim == chosen})
+    animations = []
+    anim_prim = _animation_source(chosen)
+    if anim_prim is not None:
+        anim = UsdSkel.Animation(anim_prim)
+        channels = [name for name, attr in (("translations", anim.GetTranslationsAttr()),
+                                            ("rotations", anim.GetRotationsAttr()),
+                                            ("scales", anim.GetScalesAttr()),
+                                            ("blendShapeWeights", anim.GetBlendShapeWeightsAttr()))
+                    if attr and attr.HasAuthoredValue()]
+        a = scene.animations[0]
+        animations.append({"path": str(anim_prim.GetPath()), "joints": len(anim.GetJointsAttr().Get() or []),
+                           "channels": channels, "start": a.start, "end": a.end})
+    meshes = []
+    for prim in stage.Traverse():
+        if not prim.IsA(UsdGeom.Mesh) or not prim.HasAPI(UsdSkel.BindingAPI):
+            continue
+        binding = UsdSkel.BindingAPI(prim)
+        skel = binding.GetInheritedSkeleton()
+        indices = binding.GetJointIndicesPrimvar()
+        meshes.append({
+            "path": str(prim.GetPath()),
+            "skeleton": str(skel.GetPrim().GetPath()) if skel else None,
+            "points": len(UsdGeom.Mesh(prim).GetPointsAttr().Get() or []),
+            "influences_per_point": indices.GetElementSize() if indices else 0,
+            "interpolation": str(indices.GetInterpolation()) if indices else None,
+            "skinning_method": str(binding.GetSkinningMethodAttr().Get() or "classicLinear"),
+            "blend_shapes": len(binding.GetBlendShapesAttr().Get() or []),
+        })
+    return {"skeletons": skeletons, "skel_animations": animations, "skinned_meshes": meshes,
+            "time_codes_per_second": scene.metadata["time_codes_per_second"]}

@@ -59,12 +59,12 @@ def mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
             _skin(part, binding, sk, bind, where, source, len(points))
             if normals is not None:
                 normals = _move_normals(normals, part.extras["geom_bind"][:3, :3])
-            part.extras["skinning_method"] = str(binding.GetSkinningMethodAttr().Get() or "classicLinear")
-            if part.extras["skinning_method"] != "classicLinear":
-                raise InputError(f"{where}: skel:skinningMethod {part.extras['skinning_method']!r} is not "
-                                 "supported yet (fk skins with classicLinear)", source)
+            method = str(binding.GetSkinningMethodAttr().Get() or "classicLinear")
+            if method not in ("classicLinear", "dualQuaternion"):
+                raise InputError(f"{where}: unknown skel:skinningMethod {method!r}", source)
+            part.extras["skinning_method"] = method
             if binding.GetBlendShapesAttr().HasAuthoredValue():
-                notes.append(f"{where}: blend shapes are not applied yet")
+                _blend_shapes(part, binding, prim, where, source, len(points), normals is not None)
         else:
             if bound:
                 notes.append(f"{where}: bound to another skeleton; placed by its transform")
@@ -154,3 +154,95 @@ def _fan_triangles(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:
     k = np.arange(tris_per.sum()) - np.repeat(np.cumsum(tris_per) - tris_per, tris_per)
     first = starts[face]
     return np.stack([indices[first], indices[first + k + 1], indices[first + k + 2]], axis=1)
+
+
+def skel_to_world(scene, times) -> np.ndarray:
+    """The skeleton prim's local-to-world matrix at each time, (F, 4, 4)."""
+    n = 1 if times is None else len(times)
+    if scene.animations and times is not None and scene.animations[0].roots_to_world is not None:
+        return np.asarray(scene.animations[0].roots_to_world(np.asarray(times, dtype=np.float64)))
+    return np.broadcast_to(scene.metadata["skel_to_world"], (n, 4, 4))
+
+
+def _blend_shapes(part: MeshPart, binding, prim, where, source, n_points, has_normals):
+    """The mesh's blend shapes as morph targets, one per non-null sub-shape
+    (primary and inbetweens), and the table to weigh them by."""
+    from pxr import UsdSkel
+
+    names = [str(n) for n in binding.GetBlendShapesAttr().Get() or []]
+    targets = binding.GetBlendShapeTargetsRel().GetTargets()
+    if len(targets) != len(names):
+        raise InputError(f"{where}: {len(names)} skel:blendShapes but {len(targets)} skel:blendShapeTargets", source)
+    offsets, normal_offsets, table = [], [], []
+    for name, target in zip(names, targets):
+        shape = UsdSkel.BlendShape(prim.GetStage().GetPrimAtPath(target))
+        if not shape:
+            raise InputError(f"{where}: blend shape target {target} is not a BlendShape", source)
+        indices = shape.GetPointIndicesAttr().Get()
+        indices = np.arange(n_points) if indices is None or len(indices) == 0 else np.array(indices, dtype=np.int64)
+        if np.any(indices < 0) or np.any(indices >= n_points):
+            raise InputError(f"{where}: blend shape {target} has a point index past its {n_points} points", source)
+
+        def dense(value, what):
+            arr = np.zeros((n_points, 3))
+            if value is not None and len(value):
+                data = _array(value, 3, f"{where}: blend shape {target} {what}", source)
+                if len(data) != len(indices):
+                    raise InputError(f"{where}: blend shape {target} has {len(data)} {what} for "
+                                     f"{len(indices)} points", source)
+                arr[indices] = data
+            return arr
+
+        subs = [(1.0, dense(shape.GetOffsetsAttr().Get(), "offsets"),
+                 dense(shape.GetNormalOffsetsAttr().Get(), "normalOffsets"))]
+        for inbetween in shape.GetInbetweens():
+            subs.append((float(inbetween.GetWeight()), dense(inbetween.GetOffsets(), "inbetween offsets"),
+                         dense(inbetween.GetNormalOffsets(), "inbetween normal offsets")))
+        subs.sort(key=lambda sub: sub[0])        # by weight; the rest shape at 0 is implicit
+        first = len(offsets)
+        for _, off, noff in subs:
+            offsets.append(off)
+            normal_offsets.append(noff)
+        table.append((name, np.array([w for w, _, _ in subs]), first))
+    part.morph_positions = np.stack(offsets)
+    part.morph_normals = np.stack(normal_offsets) if has_normals else None
+    part.morph_weights = np.zeros(len(offsets))
+    part.extras["blend_shapes"] = table
+
+
+def sub_shape_weights(table, blend_weights: np.ndarray, n_sub: int) -> np.ndarray:
+    """Weights of every sub-shape, (F, n_sub), from blend-shape weights (F, B).
+
+    UsdSkel's rule: between the two sub-shapes that bound the weight (the
+    rest shape sits at 0, the primary at 1, inbetweens at their weights)
+    interpolate linearly; outside them extrapolate from the nearest pair.
+    """
+    out = np.zeros((blend_weights.shape[0], n_sub))
+    for b, (_, positions, first) in enumerate(table):
+        entries = sorted([(0.0, None)] + [(float(w), first + i) for i, w in enumerate(positions)],
+                         key=lambda e: e[0])
+        grid = np.array([e[0] for e in entries])
+        w = blend_weights[:, b]
+        lower = np.clip(np.searchsorted(grid, w, side="right") - 1, 0, len(grid) - 2)
+        upper = lower + 1
+        delta = grid[upper] - grid[lower]
+        alpha = np.where(delta > 1e-6, (w - grid[lower]) / np.where(delta > 1e-6, delta, 1.0), 0.0)
+        for g, (_, sub) in enumerate(entries):
+            if sub is not None:
+                out[:, sub] += np.where(lower == g, 1.0 - alpha, 0.0) + np.where(upper == g, alpha, 0.0)
+    return out
+
+
+def blend_shape_weights(scene, part: MeshPart, times) -> np.ndarray | None:
+    """Sub-shape weights (F, n_sub) of a part at ``times`` from the bound
+    SkelAnimation's blendShapeWeights; None when the part has no blend shapes."""
+    table = part.extras.get("blend_shapes")
+    if not table:
+        return None
+    n = 1 if times is None else len(times)
+    weights = np.zeros((n, len(table)))
+    tracks = scene.metadata.get("blend_shape_tracks") or {}
+    for b, (name, _, _) in enumerate(table):
+        if name in tracks and times is not None:
+            weights[:, b] = tracks[name].sample(np.asarray(times, dtype=np.float64))[:, 0]
+    return sub_shape_weights(table, weights, len(part.morph_positions))
