@@ -204,6 +204,68 @@ def bench_gltf(repeats):
     print(f"  skinning (positions and normals): {120 / skin:,.0f} frames/s, {120 * verts / skin / 1e6:.1f} M vertices/s")
 
 
+def bench_usd(repeats):
+    """A UsdSkel stage (60 joints, a sample at each of 1,000 time codes): fk
+    against UsdSkel's ComputeJointWorldTransforms looped over the same codes,
+    posing alone and with opening the stage."""
+    import tempfile
+
+    from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
+
+    from fkcore.sampling import animation_poses
+
+    rng = np.random.default_rng(0)
+    n, k = 60, 1000
+    with tempfile.TemporaryDirectory() as tmp:
+        path = str(Path(tmp) / "bench.usdc")
+        stage = Usd.Stage.CreateNew(path)
+        stage.SetStartTimeCode(1)
+        stage.SetEndTimeCode(k)
+        UsdSkel.Root.Define(stage, "/R")
+        skel = UsdSkel.Skeleton.Define(stage, "/R/S")
+        joints = ["j0"]
+        for i in range(1, n):
+            joints.append(joints[int(rng.integers(max(0, i - 3), i))] + f"/j{i}")
+        skel.CreateJointsAttr(joints)
+        skel.CreateRestTransformsAttr(Vt.Matrix4dArray(
+            [Gf.Matrix4d(1).SetTranslate(Gf.Vec3d(*rng.normal(size=3))) for _ in joints]))
+        anim = UsdSkel.Animation.Define(stage, "/R/S/A")
+        anim.CreateJointsAttr(joints)
+        for t in range(1, k + 1):
+            anim.CreateTranslationsAttr().Set(Vt.Vec3fArray.FromNumpy(rng.normal(size=(n, 3)).astype(np.float32)), t)
+            q = rng.normal(size=(n, 4))
+            q /= np.linalg.norm(q, axis=1, keepdims=True)
+            anim.CreateRotationsAttr().Set(Vt.QuatfArray([Gf.Quatf(*x) for x in q]), t)
+            anim.CreateScalesAttr().Set(Vt.Vec3hArray([Gf.Vec3h(1, 1, 1)] * n), t)
+        UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
+        stage.GetRootLayer().Save()
+        codes = [float(c) for c in range(1, k + 1)]
+        scene = fkcore.load(path)
+        query = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath("/R/S")))
+
+        def ours_pose():
+            return fkcore.forward(scene.skeleton, animation_poses(scene, None, codes, None))
+
+        def usdskel_pose():
+            return [query.ComputeJointWorldTransforms(UsdGeom.XformCache(c), False) for c in codes]
+
+        def ours_all():
+            s = fkcore.load(path)
+            return fkcore.forward(s.skeleton, animation_poses(s, None, codes, None))
+
+        def usdskel_all():
+            st = Usd.Stage.Open(path)
+            q = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(st.GetPrimAtPath("/R/S")))
+            return [q.ComputeJointWorldTransforms(UsdGeom.XformCache(c), False) for c in codes]
+
+        a, b = median_time(ours_pose, repeats), median_time(usdskel_pose, repeats)
+        c, d = median_time(ours_all, repeats), median_time(usdskel_all, repeats)
+    print(f"\nUSD, {n} joints x 1,000 time codes:")
+    print(f"  posing: fk {a * 1e3:.1f} ms, UsdSkel ComputeJointWorldTransforms loop {b * 1e3:.1f} ms "
+          f"(fk {b / a:.2f}x as fast)")
+    print(f"  opening the stage and posing: fk {c * 1e3:.1f} ms, UsdSkel {d * 1e3:.1f} ms (fk {d / c:.2f}x as fast)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="fewer frames and repeats")
@@ -218,6 +280,7 @@ def main() -> None:
     bench_one_pose(humanoid)
     bench_table(generated_tree(24), big, repeats)
     bench_gltf(repeats)
+    bench_usd(repeats)
     bench_cli(repeats * 2)
 
 

@@ -48,7 +48,8 @@ class Track:
         self.value_dtype = value_dtype
 
     def sample(self, t: np.ndarray) -> np.ndarray:
-        """Values at times ``t`` (shape (F,)): shape (F, n)."""
+        """Values at times ``t`` (shape (F,)): shape (F,) + one key's shape,
+        i.e. (F, n), or (F, J, n) for a track of several joints at once."""
         times, n_keys = self.times, len(self.times)
         cubic = self.interpolation == "CUBICSPLINE"
         points = self.values[:, 1] if cubic else self.values
@@ -56,21 +57,26 @@ class Track:
             return np.repeat(points[:1], len(t), axis=0)
         k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, n_keys - 2)
         t0, t1 = times[k], times[k + 1]
-        span = t1 - t0
-        s = np.clip((t - t0) / span, 0.0, 1.0)[:, None]
+        span = (t1 - t0).reshape((-1,) + (1,) * (points.ndim - 1))
+        s = np.clip((t - t0).reshape(span.shape) / span, 0.0, 1.0)
+        at = s.reshape(-1)
+        if self.interpolation == "STEP" or np.all((at == 0.0) | (at == 1.0)):
+            # Held values, or every time on a key: the stored values, exactly.
+            out = points[np.where(at >= 1.0, k + 1, k)]
+            if self.path == "rotation" and self.normalize:
+                out = _unit(out)
+            return out
         v0, v1 = points[k], points[k + 1]
-        if self.interpolation == "STEP":
-            out = np.where(s >= 1.0, v1, v0)
-        elif cubic:
+        if cubic:
             s2, s3 = s * s, s * s * s
-            b0 = self.values[k, 2] * span[:, None]          # out-tangent of key k
-            a1 = self.values[k + 1, 0] * span[:, None]      # in-tangent of key k + 1
+            b0 = self.values[k, 2] * span                   # out-tangent of key k
+            a1 = self.values[k + 1, 0] * span               # in-tangent of key k + 1
             out = ((2 * s3 - 3 * s2 + 1) * v0 + (s3 - 2 * s2 + s) * b0
                    + (-2 * s3 + 3 * s2) * v1 + (s3 - s2) * a1)
             out = np.where(s <= 0.0, v0, np.where(s >= 1.0, v1, out))
         elif self.path == "rotation":
             unit = _unit if self.normalize else (lambda q: q)
-            out = slerp(unit(v0), unit(v1), s[:, 0])
+            out = slerp(unit(v0), unit(v1), s[..., 0])
             out = np.where(s <= 0.0, unit(v0), np.where(s >= 1.0, unit(v1), out))
         elif self.value_dtype is not None:
             # USD's GfLerp in the value's own type: (1 - s) a + s b with the
@@ -118,22 +124,31 @@ class Animation:
         return self.end - self.start
 
     def joints(self) -> list[int]:
-        return sorted({tr.joint for tr in self.tracks})
+        return sorted({j for tr in self.tracks for j in np.atleast_1d(tr.joint).tolist()})
 
     def local_matrices(self, times) -> dict[int, np.ndarray]:
-        """{joint: local matrices (F, 4, 4)} of every animated joint at ``times``."""
+        """{joint: local matrices (F, 4, 4)} of every animated joint at ``times``.
+
+        A track may animate one joint (``joint`` an int, values per key of
+        shape (n,)) or several at once (``joint`` an index array, values per
+        key (J, n)); all animated joints are composed in one vectorised call.
+        """
         t = np.asarray(times, dtype=np.float64).reshape(-1)
-        rest_t, rest_q, rest_s = self.rest_trs
-        parts: dict[int, dict[str, np.ndarray]] = {}
-        for track in self.tracks:
-            parts.setdefault(track.joint, {})[track.path] = track.sample(t)
-        out = {}
         n = len(t)
-        for j, comp in parts.items():
-            trans = comp.get("translation", np.broadcast_to(rest_t[j], (n, 3)))
-            quat = comp.get("rotation", np.broadcast_to(rest_q[j], (n, 4)))
-            scale = comp.get("scale", np.broadcast_to(rest_s[j], (n, 3)))
-            out[j] = matrix_from_trs(trans, quat, scale, normalize=self.normalize)
+        rest_t, rest_q, rest_s = self.rest_trs
+        joints = self.joints()
+        column = {j: c for c, j in enumerate(joints)}
+        idx = np.array(joints, dtype=np.int64)
+        parts = {"translation": np.repeat(rest_t[idx][None], n, axis=0),
+                 "rotation": np.repeat(rest_q[idx][None], n, axis=0),
+                 "scale": np.repeat(rest_s[idx][None], n, axis=0)}
+        for track in self.tracks:
+            cols = [column[j] for j in np.atleast_1d(track.joint).tolist()]
+            values = track.sample(t)
+            parts[track.path][:, cols] = values.reshape(n, len(cols), -1)
+        mats = matrix_from_trs(parts["translation"], parts["rotation"], parts["scale"],
+                               normalize=self.normalize)                     # (F, Ja, 4, 4)
+        out = {j: mats[:, c] for j, c in column.items()}
         if self.roots_to_world is not None:
             to_world = self.roots_to_world(t)
             for j in self.roots:
@@ -145,22 +160,24 @@ class Animation:
 def matrix_from_trs(translation, quat_wxyz, scale, normalize: bool = True) -> np.ndarray:
     """Row-vector ``S @ R @ T`` (glTF's column-vector ``T * R * S``), shape (..., 4, 4)."""
     m = transforms.matrix_from_quat_wxyz(quat_wxyz, normalize=normalize)
-    m[..., :3, :3] *= np.asarray(scale, dtype=np.float64)[..., :, None]
+    scale = np.asarray(scale, dtype=np.float64)
+    if not np.all(scale == 1.0):
+        m[..., :3, :3] *= scale[..., :, None]
     m[..., 3, :3] = translation
     return m
 
 
 def slerp(q0: np.ndarray, q1: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Spherical interpolation of unit quaternions (F, 4) on the shortest path."""
+    """Spherical interpolation of unit quaternions (..., 4) on the shortest path."""
     dot = np.sum(q0 * q1, axis=-1)
-    q1 = np.where(dot[:, None] < 0, -q1, q1)
+    q1 = np.where(dot[..., None] < 0, -q1, q1)
     dot = np.abs(dot)
     close = dot > 1.0 - 1e-12
     theta = np.arccos(np.clip(dot, -1.0, 1.0))
     sin_theta = np.where(close, 1.0, np.sin(theta))
     w0 = np.where(close, 1.0 - s, np.sin((1.0 - s) * theta) / sin_theta)
     w1 = np.where(close, s, np.sin(s * theta) / sin_theta)
-    return w0[:, None] * q0 + w1[:, None] * q1
+    return w0[..., None] * q0 + w1[..., None] * q1
 
 
 def _unit(q: np.ndarray) -> np.ndarray:

@@ -204,6 +204,11 @@ def _forward_chunked(skeleton: Skeleton, values: np.ndarray, base: dict, threads
     plan = skeleton.__dict__.get("_fk_plan")
     if plan is None:
         plan = skeleton.__dict__["_fk_plan"] = _plan(skeleton)
+    if base:
+        # An animated pose with no angles on a joint needs no motion ops there.
+        moving = np.any(values != 0.0, axis=0)
+        plan = [(j, pops, angles, ops if np.any(moving[_value_slice(skeleton, j)]) else [])
+                for j, pops, angles, ops in plan]
     bounds = [(s, min(s + CHUNK_FRAMES, n_frames)) for s in range(0, n_frames, CHUNK_FRAMES)]
     workers = min(len(bounds), threads or os.cpu_count() or 1)
 
@@ -230,14 +235,16 @@ def _walk_chunk(skeleton, plan, values, base, by_joint, start, stop):
     for j, pops, angles, ops in plan:
         stack.push()
         out = by_joint[j, start:stop]
-        stack._detach(out)
         if j in base:
-            stack.multiply_local(base[j][start:stop])
+            # An animated local matrix: one batched matmul, straight into place.
+            stack._multiply_local_into(base[j][start:stop], out)
         elif skeleton.rest_is_translation[j]:
+            stack._detach(out)
             stack.translate_local(*rest[j, 3, :3])
         else:
+            stack._detach(out)
             stack.multiply_local(rest[j])
-        if angles is not None:
+        if angles is not None and ops:
             # This joint's cosines and sines, computed here while in cache.
             cos, sin = transforms.sincos(moves[angles])
         for kind, arg, value in ops:
@@ -307,6 +314,11 @@ def _group_by_channels(skeleton: Skeleton) -> dict[Channels, np.ndarray]:
     for j, ch in enumerate(skeleton.channels):
         groups.setdefault(ch, []).append(j)
     return {ch: np.array(js) for ch, js in groups.items()}
+
+
+def _value_slice(skeleton: Skeleton, j: int) -> slice:
+    start = int(skeleton.value_start[j])
+    return slice(start, start + skeleton.channels[j].count)
 
 
 def _base(poses: Poses | None, values: np.ndarray) -> dict:

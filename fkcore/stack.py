@@ -264,12 +264,9 @@ class MatrixStack:
                 result = np.tensordot(soa, m, axes=([1], [0])).transpose(0, 2, 1)
             self._set_top(result.transpose(2, 0, 1), affine=affine)
             return
-        if self._n <= SMALL_BATCH:
-            result = np.matmul(m, top) if local else np.matmul(top, m)
-        else:
-            ms, ts = m.transpose(1, 2, 0), top.transpose(1, 2, 0)
-            pair = (ms, ts) if local else (ts, ms)
-            result = np.einsum("ijn,jkn->ikn", *pair).transpose(2, 0, 1)
+        # Per-frame matrices: numpy's batched matmul (about 5x faster than an
+        # einsum over the element-major layout here).
+        result = np.matmul(m, top) if local else np.matmul(top, m)
         self._set_top(result, affine=affine)
 
     def _rotate_axis(self, axis, angle_rad, *, local: bool) -> None:

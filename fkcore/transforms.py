@@ -182,18 +182,17 @@ def matrix_from_quat_wxyz(quat_wxyz, normalize: bool = True) -> np.ndarray:
         if np.any(norm == 0):
             raise ValueError("quaternion has zero length")
         q = q / norm
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    m = _identity(q.shape[:-1])
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    x2, y2, z2 = x + x, y + y, z + z
+    xx, yy, zz = x * x2, y * y2, z * z2
+    xy, xz, yz = x * y2, x * z2, y * z2
+    wx, wy, wz = w * x2, w * y2, w * z2
+    m = np.zeros(q.shape[:-1] + (4, 4))
     # The row-vector matrix is the transpose of the usual column-vector one.
-    m[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    m[..., 0, 1] = 2 * (x * y + w * z)
-    m[..., 0, 2] = 2 * (x * z - w * y)
-    m[..., 1, 0] = 2 * (x * y - w * z)
-    m[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    m[..., 1, 2] = 2 * (y * z + w * x)
-    m[..., 2, 0] = 2 * (x * z + w * y)
-    m[..., 2, 1] = 2 * (y * z - w * x)
-    m[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    m[..., :3, :3] = np.stack([1 - (yy + zz), xy + wz, xz - wy,
+                               xy - wz, 1 - (xx + zz), yz + wx,
+                               xz + wy, yz - wx, 1 - (xx + yy)], axis=-1).reshape(q.shape[:-1] + (3, 3))
+    m[..., 3, 3] = 1.0
     return m
 
 

@@ -210,3 +210,17 @@ def test_not_usd_and_external_sublayers(tmp_path):
     assert r.returncode == 2 and b"outside the input's folder (--allow-external-assets to allow)" in r.stderr
     r = run_fk("pose", inner / "main.usda", "--allow-external-assets")
     assert r.returncode == 0, r.stderr
+
+
+def test_info_lists_skeletons_animation_and_skinned_meshes():
+    lbs = SAMPLES / "usd" / "openusd" / "testUsdSkelBakeSkinning" / "lbs.usda"
+    text = run_fk("info", lbs).stdout.decode()
+    assert "/Root/Skeleton, 3 joints  (chosen)" in text
+    assert "/Root/Skeleton/Animation, 3 joints, translations, rotations, scales, time codes 1 to 30" in text
+    assert "/Root/Mesh: 40 points, 3 influences per point (vertex), classicLinear, skeleton /Root/Skeleton" in text
+    doc = json.loads(run_fk("info", lbs, "--json").stdout)
+    assert doc["format"] == "usd" and doc["up"] == "y"
+    assert [m["path"] for m in doc["skinned_meshes"]][:3] == ["/Root/Mesh", "/Root/MeshWithFaceVaryingNormals",
+                                                              "/Root/MeshWithNormals"]
+    several = run_fk("info", SAMPLES / "usd" / "openusd" / "testUsdSkelSkinningQuery" / "jointInfluences.usda")
+    assert several.returncode == 2 and b"pick one with --skeleton" in several.stderr

@@ -104,27 +104,36 @@ def _first_line(err) -> str:
 
 
 def _check_dependencies(path: Path, source: str, allow_external: bool) -> None:
-    """Refuse layers and assets outside the input's folder (sublayers,
-    references, payloads, textures) unless allowed."""
+    """Refuse composition arcs (sublayers, references, payloads) to layers
+    outside the input's folder unless allowed; checked layer by layer before
+    the stage composes, so nothing outside is read."""
     if allow_external or path.suffix.lower() == ".usdz":
         return
-    from pxr import Sdf, Tf, UsdUtils
+    from pxr import Sdf, Tf
 
-    try:
-        Sdf.Layer.FindOrOpen(str(path))
-        layers, assets, unresolved = UsdUtils.ComputeAllDependencies(str(path))
-    except Tf.ErrorException as err:
-        raise InputError(f"not a USD file, or a broken one: {_first_line(err)}", source) from None
     folder = path.resolve().parent
-    for item in [layer.realPath for layer in layers] + list(assets):
-        if not item:
+    pending, seen = [str(path)], set()
+    while pending:
+        layer_path = pending.pop()
+        if layer_path in seen:
             continue
-        target = Path(item).resolve()
-        if target != path.resolve() and folder not in target.parents:
-            raise InputError(f"refers to {item!r}, outside the input's folder (--allow-external-assets to allow)",
-                             source)
-    for item in unresolved:
-        raise InputError(f"refers to {item!r}, which does not resolve", source)
+        seen.add(layer_path)
+        try:
+            layer = Sdf.Layer.FindOrOpen(layer_path)
+        except Tf.ErrorException as err:
+            raise InputError(f"not a USD file, or a broken one: {_first_line(err)}", source) from None
+        if layer is None:
+            raise InputError(f"refers to {layer_path!r}, which cannot be opened", source)
+        for dep in layer.GetCompositionAssetDependencies():
+            if not dep or not layer.realPath:
+                continue
+            resolved = Path(Sdf.ComputeAssetPathRelativeToLayer(layer, dep)).resolve()
+            if folder != resolved.parent and folder not in resolved.parents:
+                raise InputError(f"refers to {dep!r}, outside the input's folder "
+                                 "(--allow-external-assets to allow)", source)
+            if not resolved.exists():
+                raise InputError(f"refers to {dep!r}, which does not exist", source)
+            pending.append(str(resolved))
 
 
 def _choose_skeleton(stage, wanted, source):
@@ -222,9 +231,9 @@ def _animation(stage, prim, skel_prim, joints, rest, parents, skel_to_world, sou
         if not np.all(np.isfinite(data)):
             raise InputError(f"{where}: {path}s hold non-finite numbers", source)
         storage = _SCALAR_TYPES.get(str(attr.GetTypeName()).removesuffix("[]"))
-        for k, joint in enumerate(targets):
-            tracks.append(Track(joint, path, times, data[:, k], interpolation if len(times) > 1 else "STEP",
-                                normalize=False, value_dtype=storage))
+        # One track for all the animation's joints: sampled in one pass.
+        tracks.append(Track(np.array(targets), path, times, data, interpolation if len(times) > 1 else "STEP",
+                            normalize=False, value_dtype=storage))
     animation = Animation(prim.GetName(), tracks, _rest_components(rest))
     # Roots carry the skeleton prim's world transform, which may itself be
     # animated (see read()).
