@@ -182,18 +182,37 @@ def matrix_from_quat_wxyz(quat_wxyz, normalize: bool = True) -> np.ndarray:
         if np.any(norm == 0):
             raise ValueError("quaternion has zero length")
         q = q / norm
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    x2, y2, z2 = x + x, y + y, z + z
-    xx, yy, zz = x * x2, y * y2, z * z2
-    xy, xz, yz = x * y2, x * z2, y * z2
-    wx, wy, wz = w * x2, w * y2, w * z2
-    m = np.zeros(q.shape[:-1] + (4, 4))
-    # The row-vector matrix is the transpose of the usual column-vector one.
-    m[..., :3, :3] = np.stack([1 - (yy + zz), xy + wz, xz - wy,
-                               xy - wz, 1 - (xx + zz), yz + wx,
-                               xz + wy, yz - wx, 1 - (xx + yy)], axis=-1).reshape(q.shape[:-1] + (3, 3))
-    m[..., 3, 3] = 1.0
-    return m
+    # Every entry is a fixed combination of the ten products of the
+    # components and 1, so all matrices come out of one BLAS product
+    # (F x 11) @ (11 x 16), already in (..., 4, 4) memory order.
+    w, x, y, z = np.ascontiguousarray(q.reshape(-1, 4).T)     # component-major: contiguous rows
+    products = np.empty((11, w.size))
+    for row, (a, b) in enumerate(((w, w), (x, x), (y, y), (z, z), (w, x), (w, y), (w, z),
+                                  (x, y), (x, z), (y, z))):
+        np.multiply(a, b, out=products[row])
+    products[10] = 1.0
+    return (products.T @ _QUAT_TO_MATRIX).reshape(q.shape[:-1] + (4, 4))
+
+
+def _quat_to_matrix_table() -> np.ndarray:
+    """(11, 16): products (ww, xx, yy, zz, wx, wy, wz, xy, xz, yz, 1) to the
+    16 entries of the row-vector rotation matrix (the transpose of the usual
+    column-vector one)."""
+    k = {name: i for i, name in enumerate(("ww", "xx", "yy", "zz", "wx", "wy", "wz", "xy", "xz", "yz", "1"))}
+    entries = {
+        0: {"1": 1, "yy": -2, "zz": -2}, 1: {"xy": 2, "wz": 2}, 2: {"xz": 2, "wy": -2},
+        4: {"xy": 2, "wz": -2}, 5: {"1": 1, "xx": -2, "zz": -2}, 6: {"yz": 2, "wx": 2},
+        8: {"xz": 2, "wy": 2}, 9: {"yz": 2, "wx": -2}, 10: {"1": 1, "xx": -2, "yy": -2},
+        15: {"1": 1},
+    }
+    table = np.zeros((11, 16))
+    for cell, terms in entries.items():
+        for name, coefficient in terms.items():
+            table[k[name], cell] = coefficient
+    return table
+
+
+_QUAT_TO_MATRIX = _quat_to_matrix_table()
 
 
 def quat_wxyz_from_matrix(matrix) -> np.ndarray:
