@@ -16,7 +16,7 @@ def add_hierarchy(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--skeleton", metavar="PRIM_PATH",
                        help="USD: the Skeleton prim to read (needed when the stage has several)")
     group.add_argument("--allow-external-assets", action="store_true",
-                       help="USD: let sublayers, references and payloads point outside the input's folder")
+                       help="USD: let sublayers, references and payloads, and JSON: link mesh files, lie outside the input's folder")
 
 
 def add_times(parser: argparse.ArgumentParser) -> None:

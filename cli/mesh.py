@@ -5,8 +5,11 @@ specification defines it (joint matrices from skin.joints world matrices
 times inverseBindMatrices; every JOINTS_n/WEIGHTS_n set; the skinned node's
 own transform ignored); morph targets are applied first, with the node's
 default weights or the animation's; normals follow the inverse transpose.
-Meshes without a skin follow their node. Each primitive keeps its vertex
-count and order. The format comes from OUT's extension: .glb, .gltf, .obj,
+Meshes without a skin follow their node. JSON hierarchies draw their link
+geometry (or, with none, every bone as the tutorial's tapered cylinder),
+each link rigidly attached to its joint. Each primitive keeps its vertex
+count and order; parts are written as one mesh per frame (--merge, the
+default for JSON) or one node each (--split, the default for glTF and USD). The format comes from OUT's extension: .glb, .gltf, .obj,
 .ply, .stl, .usda, .usdc, .usdz. Several frames (--time T1,T2, --fps) need a pattern in OUT with
 {frame} (Python format syntax), such as out_{frame:04d}.glb.
 
@@ -30,6 +33,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("-o", "--output", metavar="OUT", required=True,
                         help="output file (.glb, .gltf, .obj, .ply, .stl); with several frames a "
                              "pattern such as out_{frame:04d}.glb")
+    layout = parser.add_mutually_exclusive_group()
+    layout.add_argument("--split", action="store_true",
+                        help="one node (mesh) per link or primitive (the default for glTF and USD input)")
+    layout.add_argument("--merge", action="store_true",
+                        help="all parts in one mesh per frame (the default for JSON hierarchies)")
     parser.add_argument("-q", "--quiet", action="store_true", help="no note on stderr after writing")
 
 
@@ -40,7 +48,7 @@ def run(args) -> int:
 
     import fkcore
     from fkcore.errors import InputError
-    from fkcore.mesh_writers import FORMATS, PosedPart, write
+    from fkcore.mesh_writers import FORMATS, PosedPart, merge_parts, write
     from fkcore.meshes import pose_part
 
     from .output import open_output
@@ -50,7 +58,7 @@ def run(args) -> int:
         raise InputError(f"cannot write {Path(args.output).suffix or 'a file without extension'!r} "
                          f"(fk mesh writes: {', '.join(FORMATS)})", args.output)
     scene = common.load_scene(args)
-    parts, notes = _mesh_parts(scene)
+    parts, notes = _mesh_parts(scene, getattr(args, "allow_external_assets", False))
     poses = common.load_poses(args, scene)
     world = fkcore.forward(scene.skeleton, poses)
     n_frames = poses.n_frames
@@ -66,11 +74,14 @@ def run(args) -> int:
         space = np.broadcast_to(skel_to_world(scene, poses.times), (n_frames, 4, 4))
     posed_parts = [pose_part(part, world, morph[k], space) for k, part in enumerate(parts)]
     usd_options = {"up_axis": scene.up_axis, "meters_per_unit": scene.metadata.get("meters_per_unit", 1.0)}
+    merge = args.merge or (scene.format == "json" and not args.split)
     for f, target in enumerate(targets):
         posed = [PosedPart(part.name, positions[f], part.faces, None if normals is None else normals[f],
                            part.uvs, part.color, part.extras.get("path"), part.extras.get("face_counts"),
                            part.extras.get("face_indices"))
                  for part, (positions, normals) in zip(parts, posed_parts)]
+        if merge and len(posed) > 1:
+            posed = [merge_parts(posed, Path(scene.source).stem)]
         write(target, posed, fmt, open_output, **usd_options)
     if not args.quiet:
         what = targets[0] if n_frames == 1 else f"{n_frames} files ({targets[0]} ... {targets[-1]})"
@@ -79,7 +90,7 @@ def run(args) -> int:
     return 0
 
 
-def _mesh_parts(scene):
+def _mesh_parts(scene, allow_external: bool = False):
     from fkcore.errors import InputError
 
     if scene.format == "gltf":
@@ -90,6 +101,10 @@ def _mesh_parts(scene):
         from fkcore.formats.usd_meshes import mesh_parts
 
         parts, notes = mesh_parts(scene)
+    elif scene.format == "json":
+        from fkcore.geometry import parts_for
+
+        parts, notes = parts_for(scene, allow_external_assets=allow_external), []
     else:
         parts, notes = [], []
     if not parts:

@@ -44,6 +44,25 @@ def to_trimesh(part: PosedPart):
                            visual=visual, process=False, validate=False)
 
 
+def merge_parts(parts: list[PosedPart], name: str) -> PosedPart:
+    """One part holding all the parts' vertices one after another (in order),
+    with faces renumbered; normals and UVs kept when every part has them."""
+    offsets = np.cumsum([0] + [len(p.positions) for p in parts[:-1]])
+    counts = [p.face_counts if p.face_counts is not None else np.full(len(p.faces), 3) for p in parts]
+    indices = [(p.face_indices if p.face_indices is not None else np.asarray(p.faces).reshape(-1)) + o
+               for p, o in zip(parts, offsets)]
+
+    def joined(attr):
+        values = [getattr(p, attr) for p in parts]
+        return None if any(v is None for v in values) else np.concatenate(values)
+
+    return PosedPart(name=name, positions=np.concatenate([p.positions for p in parts]),
+                     faces=np.concatenate([np.asarray(p.faces) + o for p, o in zip(parts, offsets)]),
+                     normals=joined("normals"), uvs=joined("uvs"),
+                     color=parts[0].color if all(p.color == parts[0].color for p in parts) else None,
+                     path=None, face_counts=np.concatenate(counts), face_indices=np.concatenate(indices))
+
+
 def write(target: str, parts: list[PosedPart], fmt: str, open_output, **usd_options) -> None:
     """Write the posed parts to ``target``, whole or not at all."""
     if fmt == "usd":

@@ -128,8 +128,6 @@ def test_joint_index_past_the_skin_is_refused(tmp_path):
     assert not out.exists()
 
 
-def test_hierarchies_without_meshes_and_bad_extensions(tmp_path):
-    r = run_fk("mesh", SAMPLES / "arm4" / "arm4.json", "-o", tmp_path / "a.glb")
-    assert r.returncode == 2 and b"has no meshes to pose" in r.stderr
+def test_bad_output_extensions(tmp_path):
     r = run_fk("mesh", SIMPLE, "-o", tmp_path / "a.fbx")
     assert r.returncode == 2 and b"cannot write '.fbx'" in r.stderr

@@ -99,7 +99,7 @@ def test_several_roots_and_any_order():
     ({"joints": [{"name": "a", "rotate": "xx"}]}, "joint 'a': rotate 'xx' turns twice"),
     ({"joints": [{"name": "a", "translate": "xx"}]}, "joint 'a': translate 'xx' names an axis twice"),
     ({"joints": [{"name": "a", "rotate": [0, 0, 0]}]}, "joint 'a': rotate axis [0, 0, 0] has no direction"),
-    ({"joints": [{"name": "a", "colour": "red"}]}, "joint 'a': unknown key 'colour' (known: limits, name, offset"),
+    ({"joints": [{"name": "a", "colour": "red"}]}, "joint 'a': unknown key 'colour' (known: geometry, limits, name, offset"),
     ({"joints": [{"name": "a"}], "scale": 2}, "hierarchy: unknown key 'scale'"),
     ({"joints": [{"name": "a", "rotate": "x", "limits": [[0, 1], [0, 1]]}]}, "limits has 2 pair(s); the joint has 1"),
     ({"joints": [{"name": "a", "rotate": "x", "limits": [[1, 0]]}]}, "min 1 above max 0"),
@@ -142,7 +142,7 @@ def test_unknown_extension_and_missing_file(tmp_path):
 def test_schema_is_shipped_and_describes_every_joint_key():
     schema = json_hierarchy.schema()
     keys = set(schema["definitions"]["joint"]["properties"])
-    assert keys == {"name", "parent", "offset", "rotate", "translate", "rest_rotation", "limits"}
+    assert keys == {"name", "parent", "offset", "rotate", "translate", "rest_rotation", "limits", "geometry"}
     assert schema["definitions"]["joint"]["additionalProperties"] is False
 
 

@@ -76,8 +76,26 @@ def parse(doc, source: str = "<hierarchy>") -> Scene:
     angle_scale = math.pi / 180.0 if doc.get("angle_unit", "deg") == "deg" else 1.0
     specs = [_joint(j, angle_scale, source) for j in doc["joints"]]
     skeleton = Skeleton.from_joints(specs, source)
+    geometry = {}
+    for raw in doc["joints"]:
+        if "geometry" in raw:
+            shapes = raw["geometry"] if isinstance(raw["geometry"], list) else [raw["geometry"]]
+            for shape in shapes:
+                _check_numbers(shape, f"joint {raw['name']!r}: geometry", source)
+            geometry[raw["name"]] = shapes
     return Scene(skeleton=skeleton, source=source, format="json", name=doc.get("name"),
-                 length_unit=doc.get("length_unit"), up_axis=doc.get("up", "y"))
+                 length_unit=doc.get("length_unit"), up_axis=doc.get("up", "y"),
+                 metadata={"geometry": geometry, "angle_scale": angle_scale})
+
+
+def _check_numbers(value, where: str, source: str) -> None:
+    """Refuse non-finite numbers (1e400 parses as infinity) anywhere in ``value``."""
+    items = value.values() if isinstance(value, dict) else value if isinstance(value, list) else [value]
+    for item in items:
+        if isinstance(item, (dict, list)):
+            _check_numbers(item, where, source)
+        elif isinstance(item, float) and not math.isfinite(item):
+            raise InputError(f"{where} holds a non-finite number", source)
 
 
 def _joint(raw: dict, angle_scale: float, source: str) -> JointSpec:
