@@ -7,7 +7,11 @@ import argparse
 
 def add_hierarchy(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("hierarchy", metavar="HIERARCHY",
-                        help="joint hierarchy: .json (fk's format), .gltf or .glb (glTF 2.0)")
+                        help="joint hierarchy: .json (fk's format), .gltf or .glb (glTF 2.0), .usd/.usda/.usdc/.usdz")
+    add_input_options(parser)
+
+
+def add_input_options(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("input")
     group.add_argument("--scene", metavar="INDEX|NAME",
                        help="glTF: the scene whose nodes form the skeleton (default: the file's scene)")

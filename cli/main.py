@@ -17,6 +17,7 @@ from . import exitcodes
 COMMANDS: dict[str, tuple[str, str]] = {
     "pose": ("cli.pose", "compute joint positions for angle sets: write the joint coordinate table"),
     "mesh": ("cli.mesh", "write the posed mesh: skinned and rigid meshes moved by their joints"),
+    "convert": ("cli.convert", "convert hierarchies and their animation between JSON, glTF and USD"),
     "info": ("cli.info", "describe a hierarchy: the joint tree, channels, roots and end effectors"),
 }
 
@@ -32,8 +33,8 @@ def _top_help() -> str:
     lines = [
         "usage: fk [--version] [--debug] <command> [options] HIERARCHY ...",
         "",
-        "Forward kinematics on a matrix stack: joint hierarchies (JSON) and angle",
-        "sets in; joint coordinate tables out.",
+        "Forward kinematics on a matrix stack: joint hierarchies (JSON, glTF 2.0,",
+        "USD) and angle sets in; joint tables, posed meshes and converted files out.",
         "",
         "commands:",
         *(f"  {name:<{width}}  {summary}" for name, (_, summary) in COMMANDS.items()),

@@ -33,6 +33,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("-o", "--output", metavar="OUT", required=True,
                         help="output file (.glb, .gltf, .obj, .ply, .stl); with several frames a "
                              "pattern such as out_{frame:04d}.glb")
+    parser.add_argument("--animate", action="store_true",
+                        help="glTF or USD: one file holding every frame as an animation of the joints the "
+                             "(rigid) parts hang on, frame k at k/fps seconds (glTF) or time code k (USD)")
     layout = parser.add_mutually_exclusive_group()
     layout.add_argument("--split", action="store_true",
                         help="one node (mesh) per link or primitive (the default for glTF and USD input)")
@@ -59,6 +62,8 @@ def run(args) -> int:
                          f"(fk mesh writes: {', '.join(FORMATS)})", args.output)
     scene = common.load_scene(args)
     parts, notes = _mesh_parts(scene, getattr(args, "allow_external_assets", False))
+    if args.animate:
+        return _animate(args, scene, parts, fmt)
     poses = common.load_poses(args, scene)
     world = fkcore.forward(scene.skeleton, poses)
     n_frames = poses.n_frames
@@ -148,3 +153,42 @@ def _morph_weights(scene, args, poses, parts):
         if part.morph_positions is not None and node in tracks:
             out[k] = tracks[node].sample(poses.times)
     return out
+
+
+def _animate(args, scene, parts, fmt) -> int:
+    """One glTF or USD file: the skeleton animated, rigid parts on their joints."""
+    import sys
+
+    import numpy as np
+
+    import fkcore
+    from fkcore.errors import InputError
+
+    from .output import open_output
+
+    if fmt not in ("glb", "gltf", "usd"):
+        raise InputError("--animate writes glTF or USD (.glb, .gltf, .usda, .usdc, .usdz)", args.output)
+    if any(p.skinned or p.joint is None for p in parts):
+        raise InputError("--animate carries rigid link geometry only; this file has skinned or static "
+                         "meshes (write one file per frame instead)", scene.source)
+    poses = common.load_poses(args, scene)
+    frames = fkcore.local_transforms(scene.skeleton, poses)
+    fps = 30.0 if args.fps is None else args.fps
+    if fmt in ("glb", "gltf"):
+        from fkcore.formats import gltf_writer
+
+        data = gltf_writer.encode(scene.skeleton, local_frames=frames, times=np.arange(poses.n_frames) / fps,
+                                  parts=parts, binary=fmt == "glb", source=scene.source)
+        with open_output(args.output) as out:
+            out.write(data)
+    else:
+        from fkcore.formats import usd_skel_writer
+
+        from .convert import _meters_per_unit
+
+        usd_skel_writer.write(args.output, scene.skeleton, world_rest=fkcore.forward(scene.skeleton)[0],
+                              local_frames=frames, fps=fps, up_axis=scene.up_axis,
+                              meters_per_unit=_meters_per_unit(scene), parts=parts, source=scene.source)
+    if not args.quiet:
+        sys.stderr.write(f"fk: wrote {args.output}: {poses.n_frames} frame(s) animated, {len(parts)} part(s)\n")
+    return 0

@@ -142,7 +142,7 @@ def test_unknown_extension_and_missing_file(tmp_path):
 def test_schema_is_shipped_and_describes_every_joint_key():
     schema = json_hierarchy.schema()
     keys = set(schema["definitions"]["joint"]["properties"])
-    assert keys == {"name", "parent", "offset", "rotate", "translate", "rest_rotation", "limits", "geometry"}
+    assert keys == {"name", "parent", "offset", "rotate", "translate", "rest_rotation", "limits", "geometry", "rest_scale"}
     assert schema["definitions"]["joint"]["additionalProperties"] is False
 
 

@@ -155,3 +155,27 @@ def test_external_mesh_allowed_on_request(tmp_path):
                                                                                      "file": "../outside.obj"}}]}))
     assert run_fk("mesh", inner / "h.json", "-o", tmp_path / "x.glb").returncode == 2
     assert run_fk("mesh", inner / "h.json", "--allow-external-assets", "-o", tmp_path / "x.glb").returncode == 0
+
+
+@pytest.mark.parametrize("ext", ["glb", "usda"])
+def test_animate_writes_one_file_that_replays_every_frame(tmp_path, ext):
+    out = tmp_path / f"anim.{ext}"
+    r = run_fk("mesh", ARM4, "-a", ARM4_ANGLES, "--animate", "-o", out)
+    assert r.returncode == 0, r.stderr.decode()
+    assert run_fk("mesh", ARM4, "-a", ARM4_ANGLES, "-o", tmp_path / "f_{frame}.ply", "-q").returncode == 0
+    for f in range(6):
+        t = f / 30 if ext == "glb" else f
+        replay = tmp_path / f"r{f}.ply"
+        r = run_fk("mesh", out, "--time", repr(float(t)), "--merge", "-o", replay, "-q")
+        assert r.returncode == 0, r.stderr.decode()
+        (expected,) = load_points(tmp_path / f"f_{f}.ply").values()
+        (got,) = load_points(replay).values()
+        np.testing.assert_allclose(got, expected, atol=1e-5)
+    if ext == "glb":
+        assert validate_gltf(out)[0]["numErrors"] == 0
+    else:
+        from pxr import Usd
+
+        from tests.test_usd_mesh import usd_validation_errors
+
+        assert usd_validation_errors(Usd.Stage.Open(str(out))) == []

@@ -34,24 +34,23 @@ def read(path, *, scene=None, allow_external_uris: bool = False, **_options) -> 
     scene_index = _scene_index(gltf, scene)
     order, parent_of = _scene_nodes(gltf, scene_index)
     names = _joint_names(gltf, order)
-    rest_t, rest_q, rest_s, has_matrix = [], [], [], []
-    specs = []
-    for node_index in order:
+    specs, components = [], {}
+    has_matrix_of = {}
+    # Joints follow the file's node order wherever parents already come first
+    # (as JSON hierarchies follow theirs), so a written file reads back alike.
+    for node_index in sorted(order):
         node = gltf.item("nodes", node_index, "node")
         local, trs = _rest_local(gltf, node, node_index)
-        rest_t.append(trs[0])
-        rest_q.append(trs[1])
-        rest_s.append(trs[2])
-        has_matrix.append("matrix" in node)
+        components[node_index] = trs
+        has_matrix_of[node_index] = "matrix" in node
         parent = parent_of.get(node_index)
         specs.append(JointSpec(name=names[node_index], parent=None if parent is None else names[parent],
                                rest_local=local, channels=GLTF_CHANNELS, attributes={"node": node_index}))
     skeleton = Skeleton.from_joints(specs, gltf.source)
-    joint_of_node = {node: skeleton.index[names[node]] for node in order}
-    # from_joints keeps the walk's order (parents come first), so the rest
-    # components line up with the joints.
-    assert list(joint_of_node.values()) == list(range(len(order)))
-    rest_trs = (np.array(rest_t), np.array(rest_q), np.array(rest_s))
+    nodes_in_order = list(skeleton.attributes["node"])
+    joint_of_node = {node: j for j, node in enumerate(nodes_in_order)}
+    rest_trs = tuple(np.array([components[n][k] for n in nodes_in_order]) for k in range(3))
+    has_matrix = [has_matrix_of[n] for n in nodes_in_order]
     animations = [_animation(gltf, a, joint_of_node, has_matrix, rest_trs) for a in range(len(gltf.items("animations")))]
     return Scene(skeleton=skeleton, source=gltf.source, format="gltf",
                  name=gltf.item("scenes", scene_index).get("name") if gltf.items("scenes") else None,

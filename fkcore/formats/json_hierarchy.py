@@ -121,6 +121,11 @@ def _joint(raw: dict, angle_scale: float, source: str) -> JointSpec:
                 fail("rest_rotation quaternion [w, x, y, z] has zero length")
             rot = transforms.matrix_from_quat_wxyz(rr)
         rest = rot @ rest  # rotate in the joint's frame, then offset in the parent's
+    if "rest_scale" in raw:
+        factors = np.array(raw["rest_scale"], dtype=np.float64)
+        if not np.all(np.isfinite(factors)):
+            fail("rest_scale holds a non-finite number")
+        rest = transforms.scaling(factors) @ rest
     limits = None
     if "limits" in raw:
         pairs = raw["limits"]

@@ -1,0 +1,157 @@
+"""Convert hierarchies between formats, with their animation: JSON, glTF, USD.
+
+The target format comes from OUT's extension (.json, .gltf, .glb, .usda,
+.usdc, .usdz), or from --to when converting several files into a folder:
+  fk convert a.gltf b.gltf --to usda -o outdir/
+
+What survives: joint names (glTF node names; the last element of USD joint
+paths, made path-safe), parents, rest transforms, channel types where the
+target holds them (JSON keeps them; glTF and USD hold full rotations), and
+the animation. The frames are the angle set given with -a (on top of the
+source's animation when --time/--frames/--fps pick one), else the source's
+own animation: glTF sampled at --fps, USD at each of its time codes. Frame
+k is written at k/fps seconds in glTF (one animation, LINEAR keys) and at
+time code k in USD (a SkelAnimation, timeCodesPerSecond = fps). JSON output
+keeps the angle set beside it, as OUT with .angles.json; JSON cannot hold a
+glTF or USD animation (it has no translation or scale keys per joint).
+A JSON hierarchy's link geometry goes into glTF and USD as rigid meshes.
+
+A batch converts every good file, reports each bad one, and exits 2 if any
+failed.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from . import common
+
+TARGETS = {".json": "json", ".gltf": "gltf", ".glb": "glb", ".usda": "usd", ".usdc": "usd", ".usdz": "usd"}
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("inputs", metavar="IN", nargs="+", help="hierarchy files (.json, .gltf, .glb, .usd*)")
+    parser.add_argument("-o", "--output", metavar="OUT", required=True,
+                        help="output file, or a folder with --to (or with several inputs)")
+    parser.add_argument("--to", metavar="EXT", help="target format for a folder output: json, gltf, glb, usda, usdc, usdz")
+    common.add_input_options(parser)
+    common.add_angles(parser)
+    common.add_times(parser)
+    parser.add_argument("-q", "--quiet", action="store_true", help="no note on stderr per file written")
+
+
+def run(args) -> int:
+    import sys
+
+    from fkcore.errors import InputError
+
+    targets = _targets(args)
+    failures = 0
+    for source, target in targets:
+        args.hierarchy = source
+        try:
+            convert_one(args, source, target)
+        except InputError as err:
+            if len(targets) == 1:
+                raise
+            failures += 1
+            where = f"{err.source}: " if err.source else ""
+            sys.stderr.write(f"fk: error: {where}{err}\n")
+            continue
+        if not args.quiet:
+            sys.stderr.write(f"fk: wrote {target}\n")
+    if failures:
+        sys.stderr.write(f"fk: {failures} of {len(targets)} files failed\n")
+        return 2
+    return 0
+
+
+def _targets(args) -> list[tuple[str, str]]:
+    from fkcore.errors import InputError
+
+    out = Path(args.output)
+    if args.to is not None or len(args.inputs) > 1 or out.is_dir():
+        ext = "." + (args.to or "").lstrip(".").lower()
+        if ext not in TARGETS:
+            raise InputError(f"give the target format with --to ({', '.join(t.lstrip('.') for t in TARGETS)})",
+                             "--to")
+        if not out.is_dir():
+            raise InputError("is not a folder (several inputs, or --to, write into a folder)", str(out))
+        stems = [Path(p).stem for p in args.inputs]
+        if len(set(stems)) != len(stems):
+            raise InputError("two inputs have the same name; their outputs would collide", str(out))
+        return [(p, str(out / (Path(p).stem + ext))) for p in args.inputs]
+    if out.suffix.lower() not in TARGETS:
+        raise InputError(f"cannot write {out.suffix or 'a file without extension'!r} "
+                         f"(fk convert writes: {', '.join(TARGETS)})", str(out))
+    return [(args.inputs[0], str(out))]
+
+
+def convert_one(args, source: str, target: str) -> None:
+    import numpy as np
+
+    import fkcore
+    from fkcore.errors import InputError
+    from fkcore.formats import gltf_writer, json_writer
+
+    from .output import open_output
+
+    kind = TARGETS[Path(target).suffix.lower()]
+    scene = common.load_scene(args)
+    fps = 30.0 if args.fps is None else args.fps
+    if not (fps > 0):
+        raise InputError(f"must be a positive number, got {fps:g}", "--fps")
+    sampled_args = args
+    if scene.animations and scene.format == "gltf" and not (args.time or args.frames or args.fps or args.animation):
+        sampled_args = _with(args, fps=fps)      # the whole glTF animation, at --fps
+    poses = common.load_poses(sampled_args, scene)
+    frames = fkcore.local_transforms(scene.skeleton, poses) if poses.n_frames > 1 else None
+    skeleton = scene.skeleton
+    parts = []
+    if scene.format == "json" and scene.metadata.get("geometry"):
+        from fkcore.geometry import parts_for
+
+        parts = parts_for(scene, allow_external_assets=getattr(args, "allow_external_assets", False))
+    if kind == "json":
+        if frames is not None and (scene.format != "json" or poses.base_local):
+            raise InputError("JSON cannot hold this animation (no translation or scale keys per joint); "
+                             "convert to glTF or USD instead", source)
+        doc = json_writer.hierarchy_doc(scene)
+        from fkcore.formats.json_hierarchy import _validator
+
+        _validator()(doc)              # what we write must pass our own schema
+        with open_output(target) as out:
+            out.write(json_writer.encode(doc))
+        if args.angles is not None or args.set:
+            angles_path = str(Path(target).with_suffix("")) + ".angles.json"
+            with open_output(angles_path) as out:
+                out.write(json_writer.encode(json_writer.angles_doc(skeleton, poses.values)))
+        return
+    times = np.arange(poses.n_frames) / fps
+    if kind in ("gltf", "glb"):
+        data = gltf_writer.encode(skeleton, local_frames=frames, times=times, parts=parts,
+                                  binary=kind == "glb", source=source)
+        with open_output(target) as out:
+            out.write(data)
+        return
+    from fkcore.formats import usd_skel_writer
+
+    world_rest = fkcore.forward(skeleton)[0]
+    usd_skel_writer.write(target, skeleton, world_rest=world_rest, local_frames=frames, fps=fps,
+                          up_axis=scene.up_axis, meters_per_unit=_meters_per_unit(scene), parts=parts,
+                          root_name=Path(source).stem, source=source)
+
+
+def _with(args, **changes):
+    import argparse
+
+    copy = argparse.Namespace(**vars(args))
+    for key, value in changes.items():
+        setattr(copy, key, value)
+    return copy
+
+
+def _meters_per_unit(scene) -> float:
+    if "meters_per_unit" in scene.metadata:
+        return float(scene.metadata["meters_per_unit"])
+    return {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048}.get(scene.length_unit or "m", 1.0)

@@ -1,0 +1,150 @@
+"""Writing skeletons, animations and rigid meshes as glTF 2.0 (.gltf, .glb).
+
+* Every joint becomes a node (same name, same hierarchy) with its rest
+  transform as translation, rotation and scale; quaternions go out as glTF's
+  (x, y, z, w), converted here and only here.
+* Frames become one animation named "fk": LINEAR translation, rotation and
+  scale keys of each joint's local transform at the given times, for every
+  joint whose local transform changes.
+* Rigid parts (mesh geometry in a joint's frame) hang on a child node of their
+  joint, so animating the skeleton animates them.
+
+Local matrices must be translation, rotation and positive scale (no shear),
+which fk's skeletons always are; anything else is an error.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import struct
+
+import numpy as np
+
+from .. import transforms
+from ..errors import InputError
+
+FLOAT, UINT32 = 5126, 5125
+ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
+
+
+def decompose(m: np.ndarray, what: str):
+    """(translation (..., 3), rotation wxyz (..., 4), scale (..., 3)) of
+    row-vector matrices S @ R @ T; refuses shear and mirroring."""
+    a = m[..., :3, :3]
+    scale = np.linalg.norm(a, axis=-1)
+    if np.any(scale <= 0):
+        raise InputError(f"{what}: a joint transform has zero scale, which glTF cannot hold")
+    r = a / scale[..., :, None]
+    # float32 sources are orthonormal to about 1e-6 only; real shear is far larger
+    if not np.allclose(np.swapaxes(r, -1, -2) @ r, np.eye(3), atol=1e-4) or np.any(np.linalg.det(r) < 0):
+        raise InputError(f"{what}: a joint transform has shear or a mirror, which glTF TRS cannot hold")
+    return m[..., 3, :3].copy(), transforms.quat_wxyz_from_matrix(r), scale
+
+
+class _Buffer:
+    def __init__(self, doc):
+        self.doc = doc
+        self.blob = bytearray()
+
+    def add(self, array: np.ndarray, component: int, kind: str, target=None, minmax=False) -> int:
+        while len(self.blob) % 4:
+            self.blob.append(0)
+        data = np.ascontiguousarray(array, dtype=np.float32 if component == FLOAT else np.uint32)
+        view = {"buffer": 0, "byteOffset": len(self.blob), "byteLength": data.nbytes}
+        if target:
+            view["target"] = target
+        self.blob += data.tobytes()
+        self.doc["bufferViews"].append(view)
+        acc = {"bufferView": len(self.doc["bufferViews"]) - 1, "componentType": component,
+               "count": int(data.shape[0]), "type": kind}
+        if minmax:
+            flat = data.reshape(data.shape[0], -1)
+            acc["min"] = [float(v) for v in flat.min(axis=0)]
+            acc["max"] = [float(v) for v in flat.max(axis=0)]
+        self.doc["accessors"].append(acc)
+        return len(self.doc["accessors"]) - 1
+
+
+def encode(skeleton, *, local_frames: np.ndarray | None = None, times: np.ndarray | None = None,
+           parts=(), binary: bool = True, source: str = "") -> bytes:
+    """The glTF bytes (GLB when ``binary``) of a skeleton, optional animation
+    (``local_frames`` (F, J, 4, 4) at ``times`` (F,) seconds) and rigid parts."""
+    doc = {"asset": {"version": "2.0", "generator": "fk"}, "scene": 0,
+           "scenes": [{"nodes": [int(r) for r in skeleton.roots]}], "nodes": [],
+           "bufferViews": [], "accessors": [], "buffers": []}
+    buf = _Buffer(doc)
+    t, q, s = decompose(skeleton.rest_local, source)
+    for j, name in enumerate(skeleton.names):
+        node = {"name": name}
+        if np.any(t[j]):
+            node["translation"] = [float(v) for v in t[j]]
+        if not np.allclose(q[j], [1, 0, 0, 0], atol=0, rtol=0):
+            node["rotation"] = [float(v) for v in q[j][[1, 2, 3, 0]]]     # (w, x, y, z) -> glTF (x, y, z, w)
+        if np.any(s[j] != 1.0):
+            node["scale"] = [float(v) for v in s[j]]
+        if skeleton.children[j]:
+            node["children"] = [int(c) for c in skeleton.children[j]]
+        doc["nodes"].append(node)
+    if parts:
+        doc["meshes"], doc["materials"] = [], []
+        for part in parts:
+            attributes = {"POSITION": buf.add(part.positions, FLOAT, "VEC3", ARRAY_BUFFER, minmax=True)}
+            prim = {"attributes": attributes,
+                    "indices": buf.add(np.asarray(part.faces).reshape(-1), UINT32, "SCALAR", ELEMENT_ARRAY_BUFFER,
+                                       minmax=False)}
+            if part.color is not None:
+                doc["materials"].append({"pbrMetallicRoughness": {"baseColorFactor": [float(c) for c in part.color]}})
+                prim["material"] = len(doc["materials"]) - 1
+            doc["meshes"].append({"name": part.name, "primitives": [prim]})
+            doc["nodes"].append({"name": f"{part.name} (mesh)", "mesh": len(doc["meshes"]) - 1})
+            doc["nodes"][part.joint].setdefault("children", []).append(len(doc["nodes"]) - 1)
+        if not doc["materials"]:
+            del doc["materials"]
+    if local_frames is not None and len(local_frames) > 1:
+        _animation(doc, buf, local_frames, np.asarray(times, dtype=np.float64), (t, q, s), source)
+    doc["buffers"].append({"byteLength": len(buf.blob)})
+    if not doc["accessors"]:
+        del doc["accessors"], doc["bufferViews"], doc["buffers"]
+    if binary:
+        return _glb(doc, bytes(buf.blob))
+    if buf.blob:
+        doc["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64.b64encode(bytes(buf.blob)).decode()
+    return json.dumps(doc, indent=1).encode()
+
+
+def _animation(doc, buf, local_frames, times, rest, source):
+    t, q, s = decompose(local_frames, source)                     # (F, J, ...)
+    rest_t, rest_q, rest_s = rest
+    # Keep consecutive keys on one hemisphere so LINEAR keys read naturally.
+    for f in range(1, len(q)):
+        flip = np.sum(q[f] * q[f - 1], axis=-1) < 0
+        q[f, flip] *= -1
+    key_times = buf.add(times[:, None], FLOAT, "SCALAR", minmax=True)
+    channels, samplers = [], []
+    for j in range(local_frames.shape[1]):
+        for path, values, at_rest, kind in (
+                ("translation", t[:, j], rest_t[j], "VEC3"),
+                ("rotation", q[:, j][:, [1, 2, 3, 0]], rest_q[j][[1, 2, 3, 0]], "VEC4"),
+                ("scale", s[:, j], rest_s[j], "VEC3")):
+            same = np.all(values == at_rest) or (path == "rotation" and np.all(values == -at_rest))
+            if same:
+                continue                                          # the node's rest value holds throughout
+            samplers.append({"input": key_times, "output": buf.add(values, FLOAT, kind), "interpolation": "LINEAR"})
+            channels.append({"sampler": len(samplers) - 1, "target": {"node": j, "path": path}})
+    if channels:
+        doc["animations"] = [{"name": "fk", "channels": channels, "samplers": samplers}]
+
+
+def _glb(doc: dict, blob: bytes) -> bytes:
+    if not blob and "buffers" in doc:
+        del doc["buffers"]
+    if blob:
+        doc["buffers"] = [{"byteLength": len(blob)}]
+    body = json.dumps(doc, separators=(",", ":")).encode()
+    body += b" " * (-len(body) % 4)
+    out = struct.pack("<II", len(body), 0x4E4F534A) + body
+    if blob:
+        blob += bytes(-len(blob) % 4)
+        out += struct.pack("<II", len(blob), 0x004E4942) + blob
+    return struct.pack("<III", 0x46546C67, 2, 12 + len(out)) + out

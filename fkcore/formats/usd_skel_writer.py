@@ -1,0 +1,109 @@
+"""Writing skeletons and their animation as a UsdSkel stage.
+
+The stage holds ``/<Root>`` (a SkelRoot, the default prim) with a Skeleton
+``Skel``: joints as paths of sanitised joint names (a name becomes the last
+element of its path; characters USD does not allow in a path element become
+``_``), ``restTransforms`` (double precision), ``bindTransforms`` (the rest
+pose in world space), and, with several frames, a SkelAnimation ``Anim``
+bound by ``skel:animationSource``: translations (float3), rotations (quatf)
+and scales (half3, as the schema fixes them) at time codes ``codes``.
+Rigid parts become Meshes bound to their joint with constant-interpolation
+skinning, points in the joint's frame and the joint's bind transform as
+geomBindTransform.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .gltf_writer import decompose
+
+
+def joint_tokens(skeleton) -> list[str]:
+    """USD joint paths for the skeleton's joints, unique among siblings."""
+    tokens: list[str] = []
+    used: dict[str, set] = {}
+    for j, name in enumerate(skeleton.names):
+        element = re.sub(r"[^A-Za-z0-9_]", "_", name.rsplit("/", 1)[-1]) or "joint"
+        if element[0].isdigit():
+            element = "_" + element
+        p = int(skeleton.parents[j])
+        prefix = tokens[p] + "/" if p >= 0 else ""
+        siblings = used.setdefault(prefix, set())
+        candidate, k = element, 1
+        while candidate in siblings:
+            candidate, k = f"{element}_{k}", k + 1
+        siblings.add(candidate)
+        tokens.append(prefix + candidate)
+    return tokens
+
+
+def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarray | None = None,
+          codes=None, fps: float = 30.0, up_axis: str = "y", meters_per_unit: float = 1.0,
+          parts=(), root_name: str = "Root", source: str = "") -> None:
+    from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
+
+    target = Path(path)
+    with tempfile.TemporaryDirectory(prefix=".fk-", dir=target.parent) as tmp:
+        layer_path = Path(tmp) / (target.stem + (".usdc" if target.suffix == ".usdz" else target.suffix))
+        stage = Usd.Stage.CreateNew(str(layer_path))
+        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if up_axis == "z" else UsdGeom.Tokens.y)
+        UsdGeom.SetStageMetersPerUnit(stage, meters_per_unit)
+        root_name = re.sub(r"[^A-Za-z0-9_]", "_", root_name) or "Root"
+        if root_name[0].isdigit():
+            root_name = "_" + root_name
+        root = UsdSkel.Root.Define(stage, f"/{root_name}")
+        stage.SetDefaultPrim(root.GetPrim())
+        skel = UsdSkel.Skeleton.Define(stage, f"/{root_name}/Skel")
+        tokens = joint_tokens(skeleton)
+        skel.CreateJointsAttr(Vt.TokenArray(tokens))
+        skel.CreateRestTransformsAttr(Vt.Matrix4dArray.FromNumpy(np.ascontiguousarray(skeleton.rest_local)))
+        skel.CreateBindTransformsAttr(Vt.Matrix4dArray.FromNumpy(np.ascontiguousarray(world_rest)))
+        binding = UsdSkel.BindingAPI.Apply(root.GetPrim())
+        binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
+        if local_frames is not None and len(local_frames) > 1:
+            codes = np.arange(len(local_frames), dtype=np.float64) if codes is None else np.asarray(codes, float)
+            anim = UsdSkel.Animation.Define(stage, skel.GetPath().AppendChild("Anim"))
+            anim.CreateJointsAttr(Vt.TokenArray(tokens))
+            t, q, s = decompose(local_frames, source)
+            translations, rotations, scales = (anim.CreateTranslationsAttr(), anim.CreateRotationsAttr(),
+                                               anim.CreateScalesAttr())
+            for f, code in enumerate(codes):
+                translations.Set(Vt.Vec3fArray.FromNumpy(t[f].astype(np.float32)), float(code))
+                rotations.Set(Vt.QuatfArray([Gf.Quatf(float(w), float(x), float(y), float(z))
+                                             for w, x, y, z in q[f]]), float(code))
+                scales.Set(Vt.Vec3hArray([Gf.Vec3h(*map(float, v)) for v in s[f]]), float(code))
+            UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
+            stage.SetStartTimeCode(float(codes[0]))
+            stage.SetEndTimeCode(float(codes[-1]))
+            stage.SetTimeCodesPerSecond(float(fps))
+        for k, part in enumerate(parts):
+            name = re.sub(r"[^A-Za-z0-9_]", "_", part.name) or f"mesh{k}"
+            mesh = UsdGeom.Mesh.Define(stage, f"/{root_name}/{'_' + name if name[0].isdigit() else name}")
+            points = np.asarray(part.positions, dtype=np.float32)
+            mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points))
+            mesh.CreateFaceVertexCountsAttr(Vt.IntArray([3] * len(part.faces)))
+            mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.asarray(part.faces, dtype=np.int32).reshape(-1)))
+            mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+            rest_world = points @ world_rest[part.joint][:3, :3].astype(np.float32) + world_rest[part.joint][3, :3]
+            mesh.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, rest_world.min(0))),
+                                                 Gf.Vec3f(*map(float, rest_world.max(0)))]))
+            mb = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+            mb.CreateJointIndicesPrimvar(True, 1).Set(Vt.IntArray([int(part.joint)]))
+            mb.CreateJointWeightsPrimvar(True, 1).Set(Vt.FloatArray([1.0]))
+            mb.CreateGeomBindTransformAttr(Gf.Matrix4d(*world_rest[part.joint].ravel().tolist()))
+        stage.GetRootLayer().Save()
+        if target.suffix == ".usdz":
+            from pxr import UsdUtils
+
+            packed = Path(tmp) / target.name
+            if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer_path)), str(packed)):
+                raise OSError(f"could not package {target.name}")
+            layer_path = packed
+        shutil.move(str(layer_path), str(Path(tmp) / "done"))
+        (Path(tmp) / "done").replace(target)
