@@ -88,6 +88,8 @@ def _targets(args) -> list[tuple[str, str]]:
 
 
 def convert_one(args, source: str, target: str) -> None:
+    import sys
+
     import numpy as np
 
     import fkcore
@@ -107,12 +109,11 @@ def convert_one(args, source: str, target: str) -> None:
     poses = common.load_poses(sampled_args, scene)
     frames = fkcore.local_transforms(scene.skeleton, poses) if poses.n_frames > 1 else None
     skeleton = scene.skeleton
-    parts = []
-    if scene.format == "json" and scene.metadata.get("geometry"):
-        from fkcore.geometry import parts_for
-
-        parts = parts_for(scene, allow_external_assets=getattr(args, "allow_external_assets", False))
+    parts = _source_parts(scene, args)
     if kind == "json":
+        if parts and scene.format != "json":
+            sys.stderr.write(f"fk: note: {source}: JSON holds no skinned meshes; they are left out\n")
+            parts = []
         if frames is not None and (scene.format != "json" or poses.base_local):
             raise InputError("JSON cannot hold this animation (no translation or scale keys per joint); "
                              "convert to glTF or USD instead", source)
@@ -140,6 +141,29 @@ def convert_one(args, source: str, target: str) -> None:
     usd_skel_writer.write(target, skeleton, world_rest=world_rest, local_frames=frames, fps=fps,
                           up_axis=scene.up_axis, meters_per_unit=_meters_per_unit(scene), parts=parts,
                           root_name=Path(source).stem, source=source)
+
+
+def _source_parts(scene, args):
+    """The meshes that travel with the skeleton: JSON link geometry (when the
+    file has some), glTF and USD meshes with their skins."""
+    import sys
+
+    if scene.format == "json":
+        if not scene.metadata.get("geometry"):
+            return []
+        from fkcore.geometry import parts_for
+
+        return parts_for(scene, allow_external_assets=getattr(args, "allow_external_assets", False))
+    if scene.format == "gltf":
+        from fkcore.formats.gltf_meshes import mesh_parts
+    else:
+        from fkcore.formats.usd_meshes import mesh_parts
+    parts, notes = mesh_parts(scene)
+    for note in notes:
+        sys.stderr.write(f"fk: note: {scene.source}: {note}\n")
+    if any(p.morph_positions is not None for p in parts):
+        sys.stderr.write(f"fk: note: {scene.source}: morph targets and blend shapes are not carried over\n")
+    return parts
 
 
 def _with(args, **changes):

@@ -173,3 +173,36 @@ def test_random_hierarchies_round_trip_through_gltf_usd_and_json(tmp_path):
                 np.testing.assert_allclose(world[:, k, 3, :3], original[:, j, 3, :3], atol=tol * 10)
 
     check()
+
+
+def mesh_points(*args):
+    import trimesh
+
+    return np.asarray(trimesh.load(args[-1], process=False).vertices) if run_fk("mesh", *args[:-1], "-o",
+                                                                               args[-1], "-q").returncode == 0 else None
+
+
+@pytest.mark.parametrize("path, ext", [
+    (SAMPLES / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb", "glb"),
+    (SAMPLES / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb", "usda"),
+    (SAMPLES / "usd" / "openusd" / "testUsdSkelBakeSkinning" / "lbs.usda", "glb"),
+    (SAMPLES / "usd" / "usdwg_RiggedSimple" / "RiggedSimple.usdz", "usdc"),
+], ids=lambda v: getattr(v, "name", v))
+def test_skinned_meshes_travel_with_their_skins(tmp_path, path, ext):
+    out = tmp_path / f"c.{ext}"
+    r = run_fk("convert", path, "-o", out)
+    assert r.returncode == 0, r.stderr.decode()
+    scene = fkcore.load(path)
+    start = scene.animations[0].start if scene.format == "gltf" else float(scene.default_times[0])
+    for k in (0, 7, 20):
+        src_t = start + k / FPS if scene.format == "gltf" else start + k
+        out_t = k / FPS if ext in ("glb", "gltf") else k
+        original = mesh_points(path, "--time", repr(float(src_t)), "--merge", tmp_path / f"o{k}.ply")
+        converted = mesh_points(out, "--time", repr(float(out_t)), "--merge", tmp_path / f"c{k}.ply")
+        assert original is not None and converted is not None
+        assert converted.shape == original.shape
+        np.testing.assert_allclose(converted, original, atol=2e-5 * max(1, np.abs(original).max()))
+    if ext in ("glb", "gltf"):
+        assert validate_gltf(out)[0]["numErrors"] == 0
+    else:
+        assert usd_validation_errors(out) == []

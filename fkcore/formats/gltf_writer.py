@@ -42,6 +42,9 @@ def decompose(m: np.ndarray, what: str):
     return m[..., 3, :3].copy(), transforms.quat_wxyz_from_matrix(r), scale
 
 
+UINT16 = 5123
+
+
 class _Buffer:
     def __init__(self, doc):
         self.doc = doc
@@ -63,6 +66,18 @@ class _Buffer:
             acc["min"] = [float(v) for v in flat.min(axis=0)]
             acc["max"] = [float(v) for v in flat.max(axis=0)]
         self.doc["accessors"].append(acc)
+        return len(self.doc["accessors"]) - 1
+
+    def add_joints(self, indices: np.ndarray) -> int:
+        """A JOINTS_n accessor: unsigned shorts, four per vertex."""
+        while len(self.blob) % 4:
+            self.blob.append(0)
+        data = np.ascontiguousarray(indices, dtype="<u2")
+        self.doc["bufferViews"].append({"buffer": 0, "byteOffset": len(self.blob), "byteLength": data.nbytes,
+                                        "target": ARRAY_BUFFER})
+        self.blob += data.tobytes()
+        self.doc["accessors"].append({"bufferView": len(self.doc["bufferViews"]) - 1, "componentType": UINT16,
+                                      "count": int(data.shape[0]), "type": "VEC4"})
         return len(self.doc["accessors"]) - 1
 
 
@@ -87,20 +102,7 @@ def encode(skeleton, *, local_frames: np.ndarray | None = None, times: np.ndarra
             node["children"] = [int(c) for c in skeleton.children[j]]
         doc["nodes"].append(node)
     if parts:
-        doc["meshes"], doc["materials"] = [], []
-        for part in parts:
-            attributes = {"POSITION": buf.add(part.positions, FLOAT, "VEC3", ARRAY_BUFFER, minmax=True)}
-            prim = {"attributes": attributes,
-                    "indices": buf.add(np.asarray(part.faces).reshape(-1), UINT32, "SCALAR", ELEMENT_ARRAY_BUFFER,
-                                       minmax=False)}
-            if part.color is not None:
-                doc["materials"].append({"pbrMetallicRoughness": {"baseColorFactor": [float(c) for c in part.color]}})
-                prim["material"] = len(doc["materials"]) - 1
-            doc["meshes"].append({"name": part.name, "primitives": [prim]})
-            doc["nodes"].append({"name": f"{part.name} (mesh)", "mesh": len(doc["meshes"]) - 1})
-            doc["nodes"][part.joint].setdefault("children", []).append(len(doc["nodes"]) - 1)
-        if not doc["materials"]:
-            del doc["materials"]
+        _meshes(doc, buf, parts)
     if local_frames is not None and len(local_frames) > 1:
         _animation(doc, buf, local_frames, np.asarray(times, dtype=np.float64), (t, q, s), source)
     doc["buffers"].append({"byteLength": len(buf.blob)})
@@ -111,6 +113,49 @@ def encode(skeleton, *, local_frames: np.ndarray | None = None, times: np.ndarra
     if buf.blob:
         doc["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64.b64encode(bytes(buf.blob)).decode()
     return json.dumps(doc, indent=1).encode()
+
+
+def _meshes(doc, buf, parts) -> None:
+    """Rigid parts under their joint's node; skinned parts as skinned meshes
+    on root nodes (glTF ignores a skinned node's transform); static parts on
+    root nodes."""
+    doc["meshes"], doc["materials"] = [], []
+    roots = doc["scenes"][0]["nodes"]
+    for part in parts:
+        attributes = {"POSITION": buf.add(part.positions, FLOAT, "VEC3", ARRAY_BUFFER, minmax=True)}
+        if part.normals is not None:
+            attributes["NORMAL"] = buf.add(part.normals, FLOAT, "VEC3", ARRAY_BUFFER)
+        if part.uvs is not None:
+            attributes["TEXCOORD_0"] = buf.add(part.uvs, FLOAT, "VEC2", ARRAY_BUFFER)
+        node = {"name": f"{part.name} (mesh)"}
+        if part.skinned:
+            influences, weights = part.influences, part.weights
+            pad = -influences.shape[1] % 4
+            influences = np.pad(influences, ((0, 0), (0, pad)))
+            weights = np.pad(weights, ((0, 0), (0, pad)))
+            for k in range(influences.shape[1] // 4):
+                attributes[f"JOINTS_{k}"] = buf.add_joints(influences[:, 4 * k:4 * k + 4])
+                attributes[f"WEIGHTS_{k}"] = buf.add(weights[:, 4 * k:4 * k + 4], FLOAT, "VEC4", ARRAY_BUFFER)
+            doc.setdefault("skins", []).append({
+                "joints": [int(j) for j in part.skin_joints],
+                "inverseBindMatrices": buf.add(np.asarray(part.inverse_bind).reshape(-1, 16), FLOAT, "MAT4"),
+            })
+            node["skin"] = len(doc["skins"]) - 1
+        prim = {"attributes": attributes,
+                "indices": buf.add(np.asarray(part.faces).reshape(-1), UINT32, "SCALAR", ELEMENT_ARRAY_BUFFER)}
+        if part.color is not None:
+            doc["materials"].append({"pbrMetallicRoughness": {"baseColorFactor": [float(c) for c in part.color]}})
+            prim["material"] = len(doc["materials"]) - 1
+        doc["meshes"].append({"name": part.name, "primitives": [prim]})
+        node["mesh"] = len(doc["meshes"]) - 1
+        doc["nodes"].append(node)
+        index = len(doc["nodes"]) - 1
+        if part.skinned or part.joint is None:
+            roots.append(index)
+        else:
+            doc["nodes"][part.joint].setdefault("children", []).append(index)
+    if not doc["materials"]:
+        del doc["materials"]
 
 
 def _animation(doc, buf, local_frames, times, rest, source):

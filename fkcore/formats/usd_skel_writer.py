@@ -63,7 +63,8 @@ def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarr
         tokens = joint_tokens(skeleton)
         skel.CreateJointsAttr(Vt.TokenArray(tokens))
         skel.CreateRestTransformsAttr(Vt.Matrix4dArray.FromNumpy(np.ascontiguousarray(skeleton.rest_local)))
-        skel.CreateBindTransformsAttr(Vt.Matrix4dArray.FromNumpy(np.ascontiguousarray(world_rest)))
+        bind = _bind_transforms(skeleton, world_rest, parts, source)
+        skel.CreateBindTransformsAttr(Vt.Matrix4dArray.FromNumpy(np.ascontiguousarray(bind)))
         binding = UsdSkel.BindingAPI.Apply(root.GetPrim())
         binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
         if local_frames is not None and len(local_frames) > 1:
@@ -82,21 +83,47 @@ def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarr
             stage.SetStartTimeCode(float(codes[0]))
             stage.SetEndTimeCode(float(codes[-1]))
             stage.SetTimeCodesPerSecond(float(fps))
+        taken: set = set()
         for k, part in enumerate(parts):
-            name = re.sub(r"[^A-Za-z0-9_]", "_", part.name) or f"mesh{k}"
-            mesh = UsdGeom.Mesh.Define(stage, f"/{root_name}/{'_' + name if name[0].isdigit() else name}")
+            name = re.sub(r"[^A-Za-z0-9_]", "_", part.name.rsplit("/", 1)[-1]) or f"mesh{k}"
+            name = "_" + name if name[0].isdigit() else name
+            while name in taken:
+                name += "_"
+            taken.add(name)
+            mesh = UsdGeom.Mesh.Define(stage, f"/{root_name}/{name}")
             points = np.asarray(part.positions, dtype=np.float32)
             mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points))
-            mesh.CreateFaceVertexCountsAttr(Vt.IntArray([3] * len(part.faces)))
-            mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.asarray(part.faces, dtype=np.int32).reshape(-1)))
+            counts = part.extras.get("face_counts") if hasattr(part, "extras") else None
+            indices = part.extras.get("face_indices") if hasattr(part, "extras") else None
+            if counts is None:
+                counts, indices = np.full(len(part.faces), 3), np.asarray(part.faces).reshape(-1)
+            mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.asarray(counts, dtype=np.int32)))
+            mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.asarray(indices, dtype=np.int32)))
             mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-            rest_world = points @ world_rest[part.joint][:3, :3].astype(np.float32) + world_rest[part.joint][3, :3]
+            if part.normals is not None:
+                mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(part.normals, dtype=np.float32)))
+                mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+            if part.skinned:
+                rest_world = points
+                mb = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+                size = part.influences.shape[1]
+                mb.CreateJointIndicesPrimvar(False, size).Set(
+                    Vt.IntArray.FromNumpy(np.asarray(part.skin_joints)[part.influences].astype(np.int32).reshape(-1)))
+                mb.CreateJointWeightsPrimvar(False, size).Set(
+                    Vt.FloatArray.FromNumpy(np.asarray(part.weights, dtype=np.float32).reshape(-1)))
+                method = part.extras.get("skinning_method") if hasattr(part, "extras") else None
+                if method == "dualQuaternion":
+                    mb.CreateSkinningMethodAttr().Set("dualQuaternion")
+            elif part.joint is None:                        # static: already in world space
+                rest_world = points
+            else:                                           # rigid: constant skinning onto its joint
+                rest_world = points @ bind[part.joint][:3, :3].astype(np.float32) + bind[part.joint][3, :3]
+                mb = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+                mb.CreateJointIndicesPrimvar(True, 1).Set(Vt.IntArray([int(part.joint)]))
+                mb.CreateJointWeightsPrimvar(True, 1).Set(Vt.FloatArray([1.0]))
+                mb.CreateGeomBindTransformAttr(Gf.Matrix4d(*bind[part.joint].ravel().tolist()))
             mesh.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, rest_world.min(0))),
                                                  Gf.Vec3f(*map(float, rest_world.max(0)))]))
-            mb = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
-            mb.CreateJointIndicesPrimvar(True, 1).Set(Vt.IntArray([int(part.joint)]))
-            mb.CreateJointWeightsPrimvar(True, 1).Set(Vt.FloatArray([1.0]))
-            mb.CreateGeomBindTransformAttr(Gf.Matrix4d(*world_rest[part.joint].ravel().tolist()))
         stage.GetRootLayer().Save()
         if target.suffix == ".usdz":
             from pxr import UsdUtils
@@ -107,3 +134,24 @@ def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarr
             layer_path = packed
         shutil.move(str(layer_path), str(Path(tmp) / "done"))
         (Path(tmp) / "done").replace(target)
+
+
+def _bind_transforms(skeleton, world_rest, parts, source) -> np.ndarray:
+    """The skeleton's bindTransforms: the skinned parts' bind poses (the
+    inverses of their inverse bind matrices) where they have one, else the
+    rest pose. Parts that disagree about a joint cannot share one skeleton."""
+    from ..errors import InputError
+
+    bind = np.array(world_rest, dtype=np.float64)
+    claimed: dict[int, np.ndarray] = {}
+    for part in parts:
+        if not part.skinned:
+            continue
+        for joint, ibm in zip(np.asarray(part.skin_joints).tolist(), part.inverse_bind):
+            pose = np.linalg.inv(ibm)
+            if joint in claimed and not np.allclose(claimed[joint], pose, atol=1e-6 * max(1, np.abs(pose).max())):
+                raise InputError(f"two skinned meshes bind joint {skeleton.names[joint]!r} in different poses; "
+                                 "one USD skeleton cannot hold both", source)
+            claimed[joint] = pose
+            bind[joint] = pose
+    return bind
