@@ -40,6 +40,7 @@ def mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
             name = f"{scene.skeleton.names[joint]}" + (f".{p}" if len(mesh.get("primitives", [])) > 1 else "")
             part = _primitive(gltf, prim, where, name, joint, skin, node, mesh)
             part.extras["node"] = node_index
+            part.extras["joint_node"] = joint          # the joint whose node holds it
             parts.append(part)
     return parts, notes
 

@@ -116,46 +116,71 @@ def encode(skeleton, *, local_frames: np.ndarray | None = None, times: np.ndarra
 
 
 def _meshes(doc, buf, parts) -> None:
-    """Rigid parts under their joint's node; skinned parts as skinned meshes
-    on root nodes (glTF ignores a skinned node's transform); static parts on
-    root nodes."""
+    """Meshes on the skeleton's own nodes, so that reading the file back gives
+    the same joints: rigid parts as primitives of their joint's node's mesh;
+    each skinned part on a node of its own (its source node when it names one,
+    else any joint node without a mesh: glTF ignores a skinned node's
+    transform); static parts, which no node could carry, on new root nodes."""
     doc["meshes"], doc["materials"] = [], []
-    roots = doc["scenes"][0]["nodes"]
+    n_joints = len(doc["nodes"])
+    holders: dict[int, list] = {}
+    free = [j for j in range(n_joints)]
     for part in parts:
-        attributes = {"POSITION": buf.add(part.positions, FLOAT, "VEC3", ARRAY_BUFFER, minmax=True)}
-        if part.normals is not None:
-            attributes["NORMAL"] = buf.add(part.normals, FLOAT, "VEC3", ARRAY_BUFFER)
-        if part.uvs is not None:
-            attributes["TEXCOORD_0"] = buf.add(part.uvs, FLOAT, "VEC2", ARRAY_BUFFER)
-        node = {"name": f"{part.name} (mesh)"}
-        if part.skinned:
-            influences, weights = part.influences, part.weights
-            pad = -influences.shape[1] % 4
-            influences = np.pad(influences, ((0, 0), (0, pad)))
-            weights = np.pad(weights, ((0, 0), (0, pad)))
-            for k in range(influences.shape[1] // 4):
-                attributes[f"JOINTS_{k}"] = buf.add_joints(influences[:, 4 * k:4 * k + 4])
-                attributes[f"WEIGHTS_{k}"] = buf.add(weights[:, 4 * k:4 * k + 4], FLOAT, "VEC4", ARRAY_BUFFER)
+        if not part.skinned and part.joint is not None:
+            holders.setdefault(part.joint, []).append(part)
+    taken = set(holders)
+    for part in parts:
+        if not part.skinned:
+            continue
+        preferred = part.extras.get("joint_node") if hasattr(part, "extras") else None
+        if preferred is None or preferred in taken:
+            preferred = next((j for j in free if j not in taken), None)
+        if preferred is None:
+            doc["nodes"].append({"name": f"{part.name} (mesh)"})
+            doc["scenes"][0]["nodes"].append(len(doc["nodes"]) - 1)
+            preferred = len(doc["nodes"]) - 1
+        taken.add(preferred)
+        holders[preferred] = [part]
+    for part in parts:
+        if part.joint is None and not part.skinned:
+            doc["nodes"].append({"name": f"{part.name} (mesh)"})
+            doc["scenes"][0]["nodes"].append(len(doc["nodes"]) - 1)
+            holders[len(doc["nodes"]) - 1] = [part]
+    for node_index, group in holders.items():
+        primitives = [_primitive(doc, buf, part) for part in group]
+        doc["meshes"].append({"name": group[0].name if len(group) == 1 else doc["nodes"][node_index]["name"],
+                              "primitives": primitives})
+        doc["nodes"][node_index]["mesh"] = len(doc["meshes"]) - 1
+        if group[0].skinned:
+            part = group[0]
             doc.setdefault("skins", []).append({
                 "joints": [int(j) for j in part.skin_joints],
                 "inverseBindMatrices": buf.add(np.asarray(part.inverse_bind).reshape(-1, 16), FLOAT, "MAT4"),
             })
-            node["skin"] = len(doc["skins"]) - 1
-        prim = {"attributes": attributes,
-                "indices": buf.add(np.asarray(part.faces).reshape(-1), UINT32, "SCALAR", ELEMENT_ARRAY_BUFFER)}
-        if part.color is not None:
-            doc["materials"].append({"pbrMetallicRoughness": {"baseColorFactor": [float(c) for c in part.color]}})
-            prim["material"] = len(doc["materials"]) - 1
-        doc["meshes"].append({"name": part.name, "primitives": [prim]})
-        node["mesh"] = len(doc["meshes"]) - 1
-        doc["nodes"].append(node)
-        index = len(doc["nodes"]) - 1
-        if part.skinned or part.joint is None:
-            roots.append(index)
-        else:
-            doc["nodes"][part.joint].setdefault("children", []).append(index)
+            doc["nodes"][node_index]["skin"] = len(doc["skins"]) - 1
     if not doc["materials"]:
         del doc["materials"]
+
+
+def _primitive(doc, buf, part) -> dict:
+    attributes = {"POSITION": buf.add(part.positions, FLOAT, "VEC3", ARRAY_BUFFER, minmax=True)}
+    if part.normals is not None:
+        attributes["NORMAL"] = buf.add(part.normals, FLOAT, "VEC3", ARRAY_BUFFER)
+    if part.uvs is not None:
+        attributes["TEXCOORD_0"] = buf.add(part.uvs, FLOAT, "VEC2", ARRAY_BUFFER)
+    if part.skinned:
+        pad = -part.influences.shape[1] % 4
+        influences = np.pad(part.influences, ((0, 0), (0, pad)))
+        weights = np.pad(part.weights, ((0, 0), (0, pad)))
+        for k in range(influences.shape[1] // 4):
+            attributes[f"JOINTS_{k}"] = buf.add_joints(influences[:, 4 * k:4 * k + 4])
+            attributes[f"WEIGHTS_{k}"] = buf.add(weights[:, 4 * k:4 * k + 4], FLOAT, "VEC4", ARRAY_BUFFER)
+    prim = {"attributes": attributes,
+            "indices": buf.add(np.asarray(part.faces).reshape(-1), UINT32, "SCALAR", ELEMENT_ARRAY_BUFFER)}
+    if part.color is not None:
+        doc["materials"].append({"pbrMetallicRoughness": {"baseColorFactor": [float(c) for c in part.color]}})
+        prim["material"] = len(doc["materials"]) - 1
+    return prim
 
 
 def _animation(doc, buf, local_frames, times, rest, source):
