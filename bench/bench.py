@@ -266,6 +266,24 @@ def bench_usd(repeats):
     print(f"  opening the stage and posing: fk {c * 1e3:.1f} ms, UsdSkel {d * 1e3:.1f} ms (fk {d / c:.2f}x as fast)")
 
 
+def bench_plot(repeats):
+    """fk plot: a 1,000-frame trace and a 100-frame grid, beside computing those
+    frames ten times over (the issue's yardstick)."""
+    from fkcore import plot
+
+    humanoid = fkcore.load(ROOT / "samples" / "humanoid" / "humanoid.json").skeleton
+    values = random_values(humanoid, 1000) * 0.2
+    poses = fkcore.Poses(values)
+    positions = fkcore.forward(humanoid, poses)[..., 3, :3]
+    hand = humanoid.index["l_hand"]
+    trace = median_time(lambda: plot.render(humanoid, positions, plot.PlotSpec(
+        1024, 768, [("side", 90.0, 0.0)], trace=[hand], onion=1)), repeats)
+    grid = median_time(lambda: plot.render(humanoid, positions[:100], plot.PlotSpec(1024, 768, grid=True)), repeats)
+    compute = median_time(lambda: [fkcore.forward(humanoid, poses) for _ in range(10)], repeats)
+    print(f"\nplots (humanoid): 1,000-frame trace {trace * 1e3:.0f} ms, 100-frame grid {grid * 1e3:.0f} ms; "
+          f"computing 1,000 frames ten times {compute * 1e3:.0f} ms")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="fewer frames and repeats")
@@ -281,6 +299,7 @@ def main() -> None:
     bench_table(generated_tree(24), big, repeats)
     bench_gltf(repeats)
     bench_usd(repeats)
+    bench_plot(3)
     bench_cli(repeats * 2)
 
 

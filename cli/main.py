@@ -17,6 +17,7 @@ from . import exitcodes
 COMMANDS: dict[str, tuple[str, str]] = {
     "pose": ("cli.pose", "compute joint positions for angle sets: write the joint coordinate table"),
     "mesh": ("cli.mesh", "write the posed mesh: skinned and rigid meshes moved by their joints"),
+    "plot": ("cli.plot", "draw skeletons to PNG: views, onion skins, contact sheets, joint traces"),
     "convert": ("cli.convert", "convert hierarchies and their animation between JSON, glTF and USD"),
     "info": ("cli.info", "describe a hierarchy: the joint tree, channels, roots and end effectors"),
 }

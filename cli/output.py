@@ -54,3 +54,22 @@ def _create_beside(target: Path) -> tuple[int, str]:
         except OSError as err:
             raise InputError(f"cannot write here: {err.strerror}", str(target)) from None
     raise InputError("cannot create a temporary file beside it", str(target))
+
+
+@contextlib.contextmanager
+def atomic_path(path):
+    """A temporary path beside ``path`` (same extension) for writers that
+    want a file name; renamed over ``path`` only when the block succeeds."""
+    target = Path(path)
+    if target.is_dir():
+        raise InputError("is a directory; give a file name for the output", str(path))
+    if not target.parent.is_dir():
+        raise InputError(f"output folder {str(target.parent)!r} does not exist", str(path))
+    tmp = target.parent / f".{target.stem}.{os.getpid()}.{os.urandom(4).hex()}{target.suffix}"
+    try:
+        yield str(tmp)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise

@@ -1,0 +1,87 @@
+"""Plot skeletons to PNG: orthographic views of the posed joints.
+
+Bones are anti-aliased lines coloured by chain (left limbs orange, right
+limbs blue, the trunk grey: the colour-blind safe Okabe-Ito palette), joints
+dots, roots large rings, end effectors rings; each panel has its view name,
+the frame, an axis gizmo and a scale bar in the file's length unit. Several
+views sit side by side (--view front,side,top); a few frames are drawn as
+an onion skin (earlier frames fainter), many as a contact sheet with --grid;
+--trace draws joints' paths over all frames.
+
+examples:
+  fk plot samples/humanoid/humanoid.json -a samples/humanoid/humanoid.angles.json --view front,side,top -o h.png
+  fk plot samples/arm4/arm4.json -a samples/arm4/arm4.angles.csv --view side --trace tip2,tip3 -o arm.png
+  fk plot CesiumMan.glb --fps 4 --grid -o walk.png
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from . import common
+
+
+def add_arguments(parser) -> None:
+    common.add_hierarchy(parser)
+    common.add_angles(parser)
+    common.add_times(parser)
+    out = parser.add_argument_group("plot")
+    out.add_argument("-o", "--output", metavar="OUT.png", required=True, help="the PNG to write")
+    out.add_argument("--view", default="front", metavar="LIST",
+                     help="views side by side: front, side, top, iso, x, y, z, or AZIMUTH,ELEVATION (degrees)")
+    out.add_argument("--up", choices=("x", "y", "z"), help="the up axis (default: the file's: glTF y, USD upAxis, "
+                                                           "JSON \"up\" or y)")
+    out.add_argument("--size", default="1024x768", metavar="WxH", help="image size in pixels (default 1024x768)")
+    out.add_argument("--background", default="1,1,1", metavar="R,G,B", help="background colour, 0..1 (default white)")
+    out.add_argument("--transparent", action="store_true", help="a transparent background (RGBA PNG)")
+    out.add_argument("--labels", action="store_true", help="write each joint's name beside it")
+    out.add_argument("--grid", action="store_true", help="one panel per frame (a contact sheet), first view only")
+    out.add_argument("--trace", metavar="JOINT[,JOINT...]", help="draw these joints' paths over all frames")
+    out.add_argument("--onion", type=int, default=8, metavar="N",
+                     help="frames drawn as an onion skin, earlier ones fainter (default 8; more frames are sampled)")
+    out.add_argument("-q", "--quiet", action="store_true", help="no note on stderr after writing")
+
+
+def run(args) -> int:
+    import sys
+
+    import numpy as np
+
+    import fkcore
+    from fkcore import plot
+    from fkcore.errors import InputError
+
+    from .output import atomic_path
+
+    if Path(args.output).suffix.lower() != ".png":
+        raise InputError("fk plot writes PNG files (.png)", args.output)
+    try:
+        width, height = (int(v) for v in args.size.lower().split("x"))
+    except ValueError:
+        raise InputError(f"expected WIDTHxHEIGHT, got {args.size!r}", "--size") from None
+    if not (16 <= width <= 8192 and 16 <= height <= 8192):
+        raise InputError("width and height must be between 16 and 8192 pixels", "--size")
+    try:
+        background = tuple(float(v) for v in args.background.split(","))
+        assert len(background) == 3 and all(0 <= v <= 1 for v in background)
+    except (ValueError, AssertionError):
+        raise InputError(f"expected R,G,B between 0 and 1, got {args.background!r}", "--background") from None
+    scene = common.load_scene(args)
+    skeleton = scene.skeleton
+    up = args.up or (scene.up_axis if scene.up_axis in ("x", "y", "z") else "y")
+    trace = [skeleton.resolve(n, "--trace") for n in common.comma_list(args.trace or "")]
+    poses = common.load_poses(args, scene)
+    world = fkcore.forward(skeleton, poses)
+    positions = np.ascontiguousarray(world[..., 3, :3])
+    if poses.times is not None:
+        labels = [f"t = {t:g}" for t in poses.times]
+    else:
+        labels = [f"frame {f}" for f in range(poses.n_frames)]
+    spec = plot.PlotSpec(width, height, plot.parse_views(args.view, up), up, background, args.transparent,
+                         args.labels, args.grid, trace, max(1, args.onion), Path(scene.source).name, scene.length_unit)
+    image, texts = plot.render(skeleton, positions, spec, labels)
+    with atomic_path(args.output) as tmp_png:
+        plot.write_png(tmp_png, image, texts, args.transparent)
+    if not args.quiet:
+        sys.stderr.write(f"fk: wrote {args.output} ({width}x{height}, {poses.n_frames} frame(s))\n")
+    return 0

@@ -1,0 +1,347 @@
+"""Skeleton plots rasterised in numpy, written with OpenImageIO.
+
+Orthographic views of joint world positions: bones as anti-aliased lines
+(drawn at 3x and box-filtered down), joints as dots, roots as larger dots
+with a ring, end effectors as rings; chains coloured with the colour-blind
+safe Okabe-Ito palette (left limbs orange, right limbs blue, others from the
+rest of the palette, the trunk in grey). Each panel has a title, an axis
+gizmo and a scale bar in the hierarchy's length unit. Nothing depends on a
+display or a GPU, and the same input gives the same bytes.
+
+Views are (azimuth, elevation) in degrees about the scene's up axis, from
+the front: front (0, 0), side (90, 0), top (0, 90), iso (45, 30); x, y, z are
+the views along those axes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+SUPERSAMPLE = 3
+# Okabe-Ito: orange, sky blue, bluish green, yellow, blue, vermillion, purple; grey
+ORANGE, SKY, GREEN, YELLOW, BLUE, VERMILLION, PURPLE = (
+    (0.902, 0.624, 0.0), (0.337, 0.706, 0.914), (0.0, 0.620, 0.451), (0.941, 0.894, 0.259),
+    (0.0, 0.447, 0.698), (0.835, 0.369, 0.0), (0.800, 0.475, 0.655))
+GREY, DARK = (0.45, 0.45, 0.45), (0.15, 0.15, 0.15)
+OTHER_CHAINS = (GREEN, VERMILLION, PURPLE, SKY, YELLOW)
+NAMED_VIEWS = {"front": (0.0, 0.0), "side": (90.0, 0.0), "top": (0.0, 90.0), "iso": (45.0, 30.0)}
+
+
+def parse_views(text: str, up: str) -> list[tuple[str, float, float]]:
+    """[(label, azimuth, elevation)] from "front,side,top" or "30,15" items."""
+    from .errors import InputError
+
+    views, items = [], [t.strip() for t in text.split(",") if t.strip()]
+    i = 0
+    while i < len(items):
+        item = items[i].lower()
+        if item in NAMED_VIEWS:
+            views.append((item, *NAMED_VIEWS[item]))
+        elif item in ("x", "y", "z"):
+            views.append((f"along {item}",) + _axis_view(item, up))
+        else:
+            try:
+                az, el = float(items[i]), float(items[i + 1])
+            except (ValueError, IndexError):
+                raise InputError(f"unknown view {items[i]!r} (front, side, top, iso, x, y, z, or AZIMUTH,ELEVATION)",
+                                 "--view") from None
+            views.append((f"az {az:g} el {el:g}", az, el))
+            i += 1
+        i += 1
+    if not views:
+        raise InputError("no view given", "--view")
+    return views
+
+
+def _axis_view(axis: str, up: str):
+    """(azimuth, elevation) that looks along a world axis toward the origin."""
+    if axis == up:
+        return 0.0, 90.0
+    canon = _canonical_from_world(up)
+    d = canon @ np.eye(3)["xyz".index(axis)]
+    return math.degrees(math.atan2(d[0], d[2])), math.degrees(math.asin(max(-1.0, min(1.0, d[1]))))
+
+
+def _canonical_from_world(up: str) -> np.ndarray:
+    """3x3 taking world coordinates to a Y-up frame whose front camera sits on +Z."""
+    if up == "z":      # Z up, the front camera on -Y (as in most Z-up tools)
+        return np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]], dtype=float).T
+    if up == "x":
+        return np.array([[0, 1, 0], [-1, 0, 0], [0, 0, 1]], dtype=float).T
+    return np.eye(3)
+
+
+def camera(azimuth: float, elevation: float, up: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World-space (right, image up, toward camera) unit vectors of a view."""
+    az, el = math.radians(azimuth), math.radians(elevation)
+    d = np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
+    right = np.array([math.cos(az), 0.0, -math.sin(az)])
+    img_up = np.cross(d, right)
+    to_world = _canonical_from_world(up).T
+    return right @ to_world.T, img_up @ to_world.T, d @ to_world.T
+
+
+def chain_colors(skeleton) -> list[tuple]:
+    """A colour per joint: left limbs orange, right limbs blue, the trunk grey,
+    other branches from the rest of the palette."""
+    colors: list = [None] * skeleton.n_joints
+    next_other = iter(OTHER_CHAINS * 100)
+
+    def side(name: str):
+        n = name.rsplit("/", 1)[-1].lower()
+        if n.startswith(("l_", "left", "l.")) or n.endswith(("_l", ".l", "left")) or "_l_" in n:
+            return ORANGE
+        if n.startswith(("r_", "right", "r.")) or n.endswith(("_r", ".r", "right")) or "_r_" in n:
+            return BLUE
+        return None
+
+    for j in range(skeleton.n_joints):
+        named = side(skeleton.names[j])
+        p = int(skeleton.parents[j])
+        if named is not None:
+            colors[j] = named
+        elif p < 0:
+            colors[j] = GREY
+        elif len(skeleton.children[p]) > 1 and colors[p] == GREY and not _is_trunk(skeleton, j, side):
+            colors[j] = next(next_other)
+        else:
+            colors[j] = colors[p]
+    return colors
+
+
+def _is_trunk(skeleton, j: int, side) -> bool:
+    """The child that continues the parent's chain: of the children not named
+    left or right, the one with the largest subtree (the first, on a tie)."""
+    p = int(skeleton.parents[j])
+    candidates = [k for k in skeleton.children[p] if side(skeleton.names[k]) is None]
+    sizes = {k: _subtree_size(skeleton, k) for k in candidates}
+    return bool(sizes) and max(sizes, key=lambda k: (sizes[k], -k)) == j
+
+
+def _subtree_size(skeleton, j: int) -> int:
+    count, pending = 0, [j]
+    while pending:
+        k = pending.pop()
+        count += 1
+        pending.extend(skeleton.children[k])
+    return count
+
+
+class Canvas:
+    """An RGBA float image drawn at SUPERSAMPLE times its size."""
+
+    def __init__(self, width: int, height: int, background, transparent: bool):
+        self.w, self.h = width * SUPERSAMPLE, height * SUPERSAMPLE
+        self.rgb = np.empty((self.h, self.w, 3))
+        self.rgb[:] = background
+        self.alpha = np.zeros((self.h, self.w)) if transparent else np.ones((self.h, self.w))
+
+    def stamp(self, points: np.ndarray, radius: float, color, opacity: float = 1.0) -> None:
+        """Discs of ``radius`` (output pixels) at ``points`` (N, 2) in output
+        pixel coordinates, vectorised over points and disc pixels. The discs
+        form one coverage mask over their bounding box, blended once, so
+        overlapping discs do not darken each other."""
+        if not len(points):
+            return
+        r = radius * SUPERSAMPLE
+        k = int(math.ceil(r))
+        centre = np.round(np.asarray(points) * SUPERSAMPLE).astype(np.int64)
+        x0, y0 = max(0, int(centre[:, 0].min()) - k), max(0, int(centre[:, 1].min()) - k)
+        x1, y1 = min(self.w, int(centre[:, 0].max()) + k + 1), min(self.h, int(centre[:, 1].max()) + k + 1)
+        if x0 >= x1 or y0 >= y1:
+            return
+        # a local canvas with a k-pixel border, so no disc needs clipping
+        bw, bh = x1 - x0 + 2 * k, y1 - y0 + 2 * k
+        oy, ox = np.mgrid[-k:k + 1, -k:k + 1]
+        inside = ox * ox + oy * oy <= r * r
+        offsets = (oy[inside] * bw + ox[inside]).astype(np.int64)
+        cx, cy = centre[:, 0] - x0 + k, centre[:, 1] - y0 + k
+        keep = (cx >= k) & (cx < bw - k) & (cy >= k) & (cy < bh - k)
+        mask = np.zeros(bh * bw, dtype=bool)
+        mask[((cy[keep] * bw + cx[keep])[:, None] + offsets[None]).ravel()] = True
+        mask = mask.reshape(bh, bw)[k:k + (y1 - y0), k:k + (x1 - x0)]
+        rgb, alpha = self.rgb[y0:y1, x0:x1], self.alpha[y0:y1, x0:x1]
+        rgb[mask] = rgb[mask] * (1 - opacity) + np.asarray(color) * opacity
+        alpha[mask] = np.maximum(alpha[mask], opacity)
+
+    def segments(self, a: np.ndarray, b: np.ndarray, width: float, colors, opacity: float = 1.0) -> None:
+        """Thick segments from a (N, 2) to b (N, 2): discs every quarter width."""
+        colors = np.broadcast_to(np.asarray(colors, dtype=float), (len(a), 3))
+        length = np.linalg.norm(b - a, axis=1)
+        steps = np.maximum(1, np.ceil(length * 4 / max(0.5, width))).astype(np.int64)
+        for color in np.unique(colors, axis=0):
+            sel = np.all(colors == color, axis=1)
+            counts = steps[sel] + 1
+            seg = np.repeat(np.arange(sel.sum()), counts)
+            t = (np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)) / np.repeat(steps[sel], counts)
+            pts = a[sel][seg] + (b[sel][seg] - a[sel][seg]) * t[:, None]
+            self.stamp(pts, width / 2, color, opacity)
+
+    def image(self) -> np.ndarray:
+        """(H, W, 4) float RGBA, box-filtered down from the supersampled canvas."""
+        s = SUPERSAMPLE
+        h, w = self.h // s, self.w // s
+        rgba = np.concatenate([self.rgb * self.alpha[..., None], self.alpha[..., None]], axis=2)
+        small = rgba.reshape(h, s, w, s, 4).mean(axis=(1, 3))
+        a = small[..., 3:4]
+        rgb = np.divide(small[..., :3], a, out=np.zeros_like(small[..., :3]), where=a > 0)
+        return np.concatenate([rgb, a], axis=2)
+
+
+def nice_length(span: float) -> float:
+    """A round length (1, 2 or 5 times a power of ten) near a fifth of ``span``."""
+    if span <= 0:
+        return 1.0
+    raw = span / 5
+    power = 10 ** math.floor(math.log10(raw))
+    return min((m * power for m in (1, 2, 5, 10)), key=lambda v: abs(v - raw))
+
+
+class PlotSpec:
+    def __init__(self, width=1024, height=768, views=(("front", 0.0, 0.0),), up="y", background=(1.0, 1.0, 1.0),
+                 transparent=False, labels=False, grid=False, trace=(), onion=8, title="", unit=None):
+        self.width, self.height = width, height
+        self.views, self.up = list(views), up
+        self.background, self.transparent = background, transparent
+        self.labels, self.grid, self.trace, self.onion = labels, grid, list(trace), onion
+        self.title, self.unit = title, unit
+
+
+def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None):
+    """The plot as (H, W, 4) float RGBA and the text to put on it.
+
+    positions : (F, J, 3) joint world positions. Returns (image, texts) with
+    texts [(x, y, string, size, rgb)] in output pixels.
+    """
+    canvas = Canvas(spec.width, spec.height, spec.background, spec.transparent)
+    texts: list = []
+    colors = chain_colors(skeleton)
+    n_frames = positions.shape[0]
+    frame_labels = frame_labels or [f"frame {f}" for f in range(n_frames)]
+    if spec.grid and n_frames > 1:
+        cols = int(math.ceil(math.sqrt(n_frames * spec.width / spec.height)))
+        rows = int(math.ceil(n_frames / cols))
+        label, az, el = spec.views[0]
+        pw, ph = spec.width / cols, spec.height / rows
+        fit = _fit(positions, range(n_frames), spec, az, el, pw, ph)   # one scale for every panel
+        for f in range(n_frames):
+            r, c = divmod(f, cols)
+            _panel(canvas, texts, skeleton, positions, colors, spec, [f], (c * pw, r * ph, pw, ph), az, el, label,
+                   frame_labels[f], fit)
+    else:
+        shown = _onion_frames(n_frames, spec.onion)
+        pw = spec.width / len(spec.views)
+        for v, (label, az, el) in enumerate(spec.views):
+            _panel(canvas, texts, skeleton, positions, colors, spec, shown, (v * pw, 0.0, pw, float(spec.height)),
+                   az, el, label, frame_labels[shown[-1]] if n_frames == 1 else
+                   f"{frame_labels[shown[0]]} .. {frame_labels[shown[-1]]}", None)
+    if spec.title:
+        texts.append((8, 20, spec.title, 15, DARK))
+    return canvas.image(), texts
+
+
+def _onion_frames(n_frames: int, onion: int) -> list[int]:
+    if n_frames <= max(1, onion):
+        return list(range(n_frames))
+    return sorted({int(round(v)) for v in np.linspace(0, n_frames - 1, onion)})
+
+
+def _project(points, az, el, up):
+    right, img_up, toward = camera(az, el, up)
+    return points @ right, points @ img_up, points @ toward
+
+
+def _fit(positions, frames, spec, az, el, pw, ph):
+    pts = positions[list(frames)].reshape(-1, 3)
+    if spec.trace:       # traces span every frame: fit them too
+        pts = np.concatenate([pts, positions[:, spec.trace].reshape(-1, 3)])
+    x, y, _ = _project(pts, az, el, spec.up)
+    lo_x, hi_x, lo_y, hi_y = x.min(), x.max(), y.min(), y.max()
+    span = max(hi_x - lo_x, hi_y - lo_y, 1e-9)
+    margin, top = 0.08, 34.0
+    scale = min((pw * (1 - 2 * margin)) / max(hi_x - lo_x, span * 0.05),
+                (ph * (1 - 2 * margin) - top) / max(hi_y - lo_y, span * 0.05))
+    return scale, (lo_x + hi_x) / 2, (lo_y + hi_y) / 2, span
+
+
+def _panel(canvas, texts, skeleton, positions, colors, spec, frames, box, az, el, label, frame_text, fit):
+    x0, y0, pw, ph = box
+    scale, cx, cy, span = fit or _fit(positions, frames, spec, az, el, pw, ph)
+    ox, oy = x0 + pw / 2, y0 + 17 + ph / 2
+
+    def to_px(points):
+        x, y, depth = _project(points, az, el, spec.up)
+        return np.stack([ox + (x - cx) * scale, oy - (y - cy) * scale], axis=-1), depth
+
+    width = max(2.0, min(pw, ph) / 160)
+    parents = skeleton.parents
+    bones = np.flatnonzero(parents >= 0)
+    ends = set(skeleton.end_effectors())
+    for k, f in enumerate(frames):
+        fade = 1.0 if k == len(frames) - 1 else 0.15 + 0.35 * (k + 1) / len(frames)
+        px, depth = to_px(positions[f])
+        order = bones[np.argsort(-(depth[bones] + depth[parents[bones]]) / 2, kind="stable")]
+        if len(order):
+            bone_colors = np.array([colors[j] for j in order])
+            canvas.segments(px[parents[order]], px[order], width, bone_colors, fade)
+        if k == len(frames) - 1:
+            canvas.stamp(px, width * 1.1, DARK)
+            roots = [j for j in range(skeleton.n_joints) if parents[j] < 0]
+            canvas.stamp(px[roots], width * 2.0, DARK)
+            canvas.stamp(px[roots], width * 1.0, spec.background)
+            canvas.stamp(px[sorted(ends)], width * 1.7, DARK)
+            canvas.stamp(px[sorted(ends)], width * 0.8, spec.background)
+            if spec.labels:
+                for j in range(skeleton.n_joints):
+                    texts.append((px[j, 0] + width * 2, px[j, 1] - width * 2, skeleton.names[j], 11, DARK))
+    for i, joint in enumerate(spec.trace):
+        path, _ = to_px(positions[:, joint])
+        if len(path) > 1:
+            canvas.segments(path[:-1], path[1:], max(1.5, width * 0.6), OTHER_CHAINS[(i + 1) % len(OTHER_CHAINS)])
+    _gizmo(canvas, texts, spec, az, el, (x0 + 34, y0 + ph - 34))
+    _scale_bar(canvas, texts, spec, scale, span, (x0 + pw - 20, y0 + ph - 22))
+    texts.append((x0 + 8, y0 + 38, f"{label}   {frame_text}", 13, DARK))
+
+
+def _gizmo(canvas, texts, spec, az, el, origin):
+    right, img_up, _ = camera(az, el, spec.up)
+    o = np.array(origin, dtype=float)
+    for axis, color, name in ((0, VERMILLION, "x"), (1, GREEN, "y"), (2, BLUE, "z")):
+        v = np.array([right[axis], -img_up[axis]]) * 24
+        if np.linalg.norm(v) < 2:
+            texts.append((o[0] - 4, o[1] + 4, name, 11, color))       # seen end-on
+            continue
+        canvas.segments(o[None], (o + v)[None], 2.0, color)
+        texts.append((o[0] + v[0] * 1.25 - 3, o[1] + v[1] * 1.25 + 4, name, 11, color))
+
+
+def _scale_bar(canvas, texts, spec, scale, span, end):
+    length = nice_length(span)
+    pixels = length * scale
+    e = np.array(end, dtype=float)
+    s = e - [pixels, 0]
+    canvas.segments(s[None], e[None], 2.0, DARK)
+    for p in (s, e):
+        canvas.segments((p - [0, 5])[None], (p + [0, 5])[None], 2.0, DARK)
+    unit = f" {spec.unit}" if spec.unit else ""
+    texts.append((s[0], s[1] - 9, f"{length:g}{unit}", 11, DARK))
+
+
+def write_png(path_or_stream_target: str, image: np.ndarray, texts, transparent: bool) -> None:
+    """Put the texts on the image and write it (PNG, 8 bits, RGBA when transparent)."""
+    import OpenImageIO as oiio
+
+    channels = 4 if transparent else 3
+    pixels = np.ascontiguousarray(image[..., :channels], dtype=np.float32)
+    buf = oiio.ImageBuf(pixels)
+    for x, y, text, size, color in texts:
+        rgba = list(color) + ([1.0] if transparent else [])
+        oiio.ImageBufAlgo.render_text(buf, int(round(x)), int(round(y)), text, int(size), "DroidSans", rgba)
+    spec = oiio.ImageSpec(image.shape[1], image.shape[0], channels, oiio.UINT8)
+    out = oiio.ImageOutput.create(path_or_stream_target)
+    if out is None or not out.open(path_or_stream_target, spec):
+        raise OSError(oiio.geterror() or f"cannot write {path_or_stream_target}")
+    out.write_image(buf.get_pixels(oiio.UINT8))
+    out.close()

@@ -1,0 +1,124 @@
+"""fk plot: views, pixels where the joints are, determinism, golden images."""
+
+import math
+
+import numpy as np
+import pytest
+
+import fkcore
+from fkcore import plot
+from tests.conftest import ACTUAL, SAMPLES, run_fk
+
+GOLDEN = {
+    "arm4": (["samples/arm4/arm4.json", "-a", "samples/arm4/arm4.angles.csv", "--view", "side",
+              "--trace", "tip2,tip3", "--size", "480x360"], SAMPLES / "arm4" / "arm4.plot.png"),
+    "planar2": (["samples/planar2/planar2.json", "-a", "samples/planar2/planar2.angles.json", "--grid",
+                 "--size", "480x360"], SAMPLES / "planar2" / "planar2.plot.png"),
+    "humanoid": (["samples/humanoid/humanoid.json", "--set", "l_shoulder=0,0,-45", "--view", "front,side,top",
+                  "--size", "640x360"], SAMPLES / "humanoid" / "humanoid.plot.png"),
+}
+# Golden comparison, named once: a pixel fails above 2/255 in any channel;
+# at most 0.5 % of pixels may fail (text rasterisation may move by a pixel
+# between font library builds).
+FAIL_THRESHOLD, FAIL_FRACTION = 2.0 / 255, 0.005
+
+
+def read(path):
+    import OpenImageIO as oiio
+
+    buf = oiio.ImageBuf(str(path))
+    return buf.spec(), buf.get_pixels(oiio.FLOAT)
+
+
+def test_cameras_look_where_their_names_say():
+    right, up, toward = plot.camera(0, 0, "y")
+    np.testing.assert_allclose([right, up, toward], np.eye(3), atol=1e-12)           # front: X right, Y up
+    right, up, toward = plot.camera(90, 0, "y")
+    np.testing.assert_allclose([right, up, toward], [[0, 0, -1], [0, 1, 0], [1, 0, 0]], atol=1e-12)
+    right, up, toward = plot.camera(0, 90, "y")
+    np.testing.assert_allclose([right, up, toward], [[1, 0, 0], [0, 0, -1], [0, 1, 0]], atol=1e-12)
+    right, up, toward = plot.camera(0, 0, "z")                                       # Z up: camera on -Y
+    np.testing.assert_allclose([right, up, toward], [[1, 0, 0], [0, 0, 1], [0, -1, 0]], atol=1e-12)
+    assert [v[0] for v in plot.parse_views("front,side,top,iso,30,15", "y")] == \
+        ["front", "side", "top", "iso", "az 30 el 15"]
+
+
+def test_image_size_mode_and_transparency(tmp_path):
+    out = tmp_path / "a.png"
+    assert run_fk("plot", SAMPLES / "arm4" / "arm4.json", "--size", "320x200", "-o", out, "-q").returncode == 0
+    spec, pixels = read(out)
+    assert (spec.width, spec.height, spec.nchannels) == (320, 200, 3)
+    assert run_fk("plot", SAMPLES / "arm4" / "arm4.json", "--size", "320x200", "--transparent", "-o", out,
+                  "-q").returncode == 0
+    spec, pixels = read(out)
+    assert spec.nchannels == 4 and pixels[100, 5, 3] == 0.0 and pixels.max() > 0
+
+
+def test_joints_are_drawn_where_they_project_and_the_background_elsewhere(tmp_path):
+    scene = fkcore.load(SAMPLES / "humanoid" / "humanoid.json")
+    positions = fkcore.forward(scene.skeleton)[..., 3, :3]
+    spec = plot.PlotSpec(400, 300, [("front", 0.0, 0.0)], "y")
+    image, _ = plot.render(scene.skeleton, positions, spec)
+    scale, cx, cy, _ = plot._fit(positions, [0], spec, 0.0, 0.0, 400, 300)
+    # front view, Y up: image x follows X, image y falls as Y rises
+    px = 200 + (positions[0, :, 0] - cx) * scale
+    py = 17 + 150 - (positions[0, :, 1] - cy) * scale
+    for j, (x, y) in enumerate(zip(px, py)):
+        x, y = int(round(x)), int(round(y))
+        window = image[y - 3:y + 4, x - 3:x + 4, :3]
+        assert window.max(axis=2).min() < 0.6, scene.skeleton.names[j]   # a dot or ring, not white
+    assert np.all(image[5:15, 380:395, :3] == 1.0)                          # a corner stays background
+    assert np.all(image[150, 380:395, :3] == 1.0)
+
+
+def test_same_input_same_bytes(tmp_path):
+    args = GOLDEN["humanoid"][0]
+    a, b = tmp_path / "a.png", tmp_path / "b.png"
+    assert run_fk("plot", *args, "-o", a, "-q").returncode == 0
+    assert run_fk("plot", *args, "-o", b, "-q").returncode == 0
+    assert a.read_bytes() == b.read_bytes()
+
+
+@pytest.mark.parametrize("name", GOLDEN)
+def test_plots_match_their_golden_images(tmp_path, name):
+    import OpenImageIO as oiio
+
+    args, golden = GOLDEN[name]
+    out = tmp_path / golden.name
+    r = run_fk("plot", *args, "-o", out, "-q")
+    assert r.returncode == 0, r.stderr.decode()
+    result = oiio.ImageBufAlgo.compare(oiio.ImageBuf(str(out)), oiio.ImageBuf(str(golden)), FAIL_THRESHOLD, 1.0)
+    total = oiio.ImageBuf(str(golden)).spec().image_pixels()
+    if result.nfail > FAIL_FRACTION * total:
+        ACTUAL.mkdir(parents=True, exist_ok=True)
+        (ACTUAL / golden.name).write_bytes(out.read_bytes())
+        raise AssertionError(f"{golden.name}: {result.nfail} of {total} pixels differ; actual image in "
+                             f"{ACTUAL / golden.name} (samples/regenerate.sh rewrites the goldens)")
+
+
+def test_trace_draws_the_end_effector_path(tmp_path):
+    scene = fkcore.load(SAMPLES / "arm4" / "arm4.json")
+    n = 60
+    values = np.zeros((n, scene.skeleton.n_values))
+    values[:, 0] = np.linspace(0, math.pi, n)                       # link0 sweeps half a turn
+    positions = fkcore.forward(scene.skeleton, fkcore.Poses(values))[..., 3, :3]
+    tip = scene.skeleton.index["tip2"]
+    with_trace = plot.render(scene.skeleton, positions, plot.PlotSpec(300, 300, [("side", 90.0, 0.0)], trace=[tip],
+                                                                      onion=1))[0]
+    without = plot.render(scene.skeleton, positions, plot.PlotSpec(300, 300, [("side", 90.0, 0.0)], onion=1))[0]
+    assert (np.abs(with_trace - without).sum(axis=2) > 0.1).sum() > 300      # a long curve was added
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--size", "10x10"], "between 16 and 8192"),
+    (["--size", "big"], "expected WIDTHxHEIGHT"),
+    (["--view", "sideways"], "unknown view 'sideways'"),
+    (["--trace", "tip9"], "unknown joint 'tip9'"),
+    (["--background", "2,0,0"], "expected R,G,B between 0 and 1"),
+])
+def test_bad_options(tmp_path, args, message):
+    out = tmp_path / "x.png"
+    r = run_fk("plot", SAMPLES / "arm4" / "arm4.json", *args, "-o", out)
+    assert r.returncode == 2 and message.encode() in r.stderr and not out.exists()
+    r = run_fk("plot", SAMPLES / "arm4" / "arm4.json", "-o", tmp_path / "x.jpg")
+    assert r.returncode == 2 and b"writes PNG files" in r.stderr
