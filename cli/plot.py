@@ -26,7 +26,11 @@ def add_arguments(parser) -> None:
     common.add_angles(parser)
     common.add_times(parser)
     out = parser.add_argument_group("plot")
-    out.add_argument("-o", "--output", metavar="OUT.png", required=True, help="the PNG to write")
+    out.add_argument("-o", "--output", metavar="OUT.png", required=True,
+                     help="the PNG to write, or OUT.gif: an animated GIF, one frame per pose (--gif-fps)")
+    out.add_argument("--mesh", action="store_true",
+                     help="draw the posed mesh (as fk mesh would write it) as a flat-shaded silhouette behind")
+    out.add_argument("--gif-fps", type=float, default=10.0, metavar="N", help="GIF frames per second (default 10)")
     out.add_argument("--view", default="front", metavar="LIST",
                      help="views side by side: front, side, top, iso, x, y, z, or AZIMUTH,ELEVATION (degrees)")
     out.add_argument("--up", choices=("x", "y", "z"), help="the up axis (default: the file's: glTF y, USD upAxis, "
@@ -53,8 +57,9 @@ def run(args) -> int:
 
     from .output import atomic_path
 
-    if Path(args.output).suffix.lower() != ".png":
-        raise InputError("fk plot writes PNG files (.png)", args.output)
+    suffix = Path(args.output).suffix.lower()
+    if suffix not in (".png", ".gif"):
+        raise InputError("fk plot writes PNG files (.png) or animated GIFs (.gif)", args.output)
     try:
         width, height = (int(v) for v in args.size.lower().split("x"))
     except ValueError:
@@ -79,9 +84,35 @@ def run(args) -> int:
         labels = [f"frame {f}" for f in range(poses.n_frames)]
     spec = plot.PlotSpec(width, height, plot.parse_views(args.view, up), up, background, args.transparent,
                          args.labels, args.grid, trace, max(1, args.onion), Path(scene.source).name, scene.length_unit)
-    image, texts = plot.render(skeleton, positions, spec, labels)
-    with atomic_path(args.output) as tmp_png:
-        plot.write_png(tmp_png, image, texts, args.transparent)
+    meshes = _posed_meshes(args, scene, world, poses) if args.mesh else None
+    if suffix == ".gif":
+        frames = [plot.render(skeleton, positions, spec, labels, only_frame=f, meshes=meshes)
+                  for f in range(poses.n_frames)]
+        with atomic_path(args.output) as tmp:
+            plot.write_frames(tmp, frames, args.transparent, fps=args.gif_fps)
+    else:
+        image, texts = plot.render(skeleton, positions, spec, labels, meshes=meshes)
+        with atomic_path(args.output) as tmp_png:
+            plot.write_png(tmp_png, image, texts, args.transparent)
     if not args.quiet:
         sys.stderr.write(f"fk: wrote {args.output} ({width}x{height}, {poses.n_frames} frame(s))\n")
     return 0
+
+
+def _posed_meshes(args, scene, world, poses):
+    """Per frame: [(vertices, triangles)] of the posed mesh parts."""
+    import numpy as np
+
+    from fkcore.meshes import pose_part
+
+    from .mesh import _mesh_parts, _morph_weights
+
+    parts, _ = _mesh_parts(scene, getattr(args, "allow_external_assets", False))
+    morph = _morph_weights(scene, args, poses, parts)
+    space = None
+    if scene.format == "usd":
+        from fkcore.formats.usd_meshes import skel_to_world
+
+        space = np.broadcast_to(skel_to_world(scene, poses.times), (poses.n_frames, 4, 4))
+    posed = [pose_part(part, world, morph[k], space)[0] for k, part in enumerate(parts)]
+    return [[(posed[k][f], part.faces) for k, part in enumerate(parts)] for f in range(poses.n_frames)]

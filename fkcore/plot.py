@@ -209,11 +209,14 @@ class PlotSpec:
         self.title, self.unit = title, unit
 
 
-def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None):
+def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None, only_frame=None, meshes=None):
     """The plot as (H, W, 4) float RGBA and the text to put on it.
 
-    positions : (F, J, 3) joint world positions. Returns (image, texts) with
-    texts [(x, y, string, size, rgb)] in output pixels.
+    positions : (F, J, 3) joint world positions. ``only_frame`` draws that
+    frame alone, fitted to all frames (an animation's frame: the camera holds
+    still). ``meshes`` : per frame, a list of (vertices (V, 3), triangles)
+    drawn as flat-shaded silhouettes behind the skeleton. Returns (image,
+    texts) with texts [(x, y, string, size, rgb)] in output pixels.
     """
     canvas = Canvas(spec.width, spec.height, spec.background, spec.transparent)
     texts: list = []
@@ -231,12 +234,14 @@ def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None):
             _panel(canvas, texts, skeleton, positions, colors, spec, [f], (c * pw, r * ph, pw, ph), az, el, label,
                    frame_labels[f], fit)
     else:
-        shown = _onion_frames(n_frames, spec.onion)
+        shown = [only_frame] if only_frame is not None else _onion_frames(n_frames, spec.onion)
         pw = spec.width / len(spec.views)
         for v, (label, az, el) in enumerate(spec.views):
+            fit = _fit(positions, range(n_frames), spec, az, el, pw, spec.height, meshes) \
+                if only_frame is not None or meshes else None
+            text = frame_labels[shown[-1]] if len(shown) == 1 else f"{frame_labels[shown[0]]} .. {frame_labels[shown[-1]]}"
             _panel(canvas, texts, skeleton, positions, colors, spec, shown, (v * pw, 0.0, pw, float(spec.height)),
-                   az, el, label, frame_labels[shown[-1]] if n_frames == 1 else
-                   f"{frame_labels[shown[0]]} .. {frame_labels[shown[-1]]}", None)
+                   az, el, label, text, fit, meshes)
     if spec.title:
         texts.append((8, 20, spec.title, 15, DARK))
     return canvas.image(), texts
@@ -253,8 +258,10 @@ def _project(points, az, el, up):
     return points @ right, points @ img_up, points @ toward
 
 
-def _fit(positions, frames, spec, az, el, pw, ph):
+def _fit(positions, frames, spec, az, el, pw, ph, meshes=None):
     pts = positions[list(frames)].reshape(-1, 3)
+    if meshes:
+        pts = np.concatenate([pts] + [v for f in frames for v, _ in meshes[f]])
     if spec.trace:       # traces span every frame: fit them too
         pts = np.concatenate([pts, positions[:, spec.trace].reshape(-1, 3)])
     x, y, _ = _project(pts, az, el, spec.up)
@@ -266,7 +273,8 @@ def _fit(positions, frames, spec, az, el, pw, ph):
     return scale, (lo_x + hi_x) / 2, (lo_y + hi_y) / 2, span
 
 
-def _panel(canvas, texts, skeleton, positions, colors, spec, frames, box, az, el, label, frame_text, fit):
+def _panel(canvas, texts, skeleton, positions, colors, spec, frames, box, az, el, label, frame_text, fit,
+           meshes=None):
     x0, y0, pw, ph = box
     scale, cx, cy, span = fit or _fit(positions, frames, spec, az, el, pw, ph)
     ox, oy = x0 + pw / 2, y0 + 17 + ph / 2
@@ -276,6 +284,9 @@ def _panel(canvas, texts, skeleton, positions, colors, spec, frames, box, az, el
         return np.stack([ox + (x - cx) * scale, oy - (y - cy) * scale], axis=-1), depth
 
     width = max(2.0, min(pw, ph) / 160)
+    if meshes:
+        for vertices, triangles in meshes[frames[-1]]:
+            _silhouette(canvas, vertices, triangles, az, el, spec.up, to_px)
     parents = skeleton.parents
     bones = np.flatnonzero(parents >= 0)
     ends = set(skeleton.end_effectors())
@@ -305,6 +316,45 @@ def _panel(canvas, texts, skeleton, positions, colors, spec, frames, box, az, el
     texts.append((x0 + 8, y0 + 38, f"{label}   {frame_text}", 13, DARK))
 
 
+MESH_LIGHT, MESH_DARK = np.array((0.80, 0.84, 0.90)), np.array((0.45, 0.52, 0.62))
+
+
+def _silhouette(canvas, vertices, triangles, az, el, up, to_px):
+    """Flat-shaded triangles, far ones first (a painter's order), shaded by
+    how squarely they face the camera."""
+    _, _, toward = camera(az, el, up)
+    px, depth = to_px(vertices)
+    tri = np.asarray(triangles)
+    if not len(tri):
+        return
+    a, b, c = vertices[tri[:, 0]], vertices[tri[:, 1]], vertices[tri[:, 2]]
+    normal = np.cross(b - a, c - a)
+    length = np.linalg.norm(normal, axis=1)
+    facing = np.abs(normal @ toward) / np.where(length > 0, length, 1.0)
+    order = np.argsort(depth[tri].mean(axis=1), kind="stable")
+    s = SUPERSAMPLE
+    pts = px[tri] * s                                                     # (T, 3, 2) in canvas pixels
+    lo = np.clip(np.floor(pts.min(axis=1)).astype(np.int64), 0, [canvas.w - 1, canvas.h - 1])
+    hi = np.clip(np.ceil(pts.max(axis=1)).astype(np.int64), 0, [canvas.w - 1, canvas.h - 1])
+    for t in order:
+        x0, y0 = lo[t]
+        x1, y1 = hi[t]
+        if x1 < x0 or y1 < y0:
+            continue
+        ys, xs = np.mgrid[y0:y1 + 1, x0:x1 + 1]
+        p0, p1, p2 = pts[t]
+        d = (p1[1] - p2[1]) * (p0[0] - p2[0]) + (p2[0] - p1[0]) * (p0[1] - p2[1])
+        if abs(d) < 1e-12:
+            continue
+        w0 = ((p1[1] - p2[1]) * (xs + 0.5 - p2[0]) + (p2[0] - p1[0]) * (ys + 0.5 - p2[1])) / d
+        w1 = ((p2[1] - p0[1]) * (xs + 0.5 - p2[0]) + (p0[0] - p2[0]) * (ys + 0.5 - p2[1])) / d
+        inside = (w0 >= 0) & (w1 >= 0) & (w0 + w1 <= 1)
+        if inside.any():
+            shade = MESH_DARK + (MESH_LIGHT - MESH_DARK) * facing[t]
+            canvas.rgb[ys[inside], xs[inside]] = shade
+            canvas.alpha[ys[inside], xs[inside]] = 1.0
+
+
 def _gizmo(canvas, texts, spec, az, el, origin):
     right, img_up, _ = camera(az, el, spec.up)
     o = np.array(origin, dtype=float)
@@ -329,19 +379,38 @@ def _scale_bar(canvas, texts, spec, scale, span, end):
     texts.append((s[0], s[1] - 9, f"{length:g}{unit}", 11, DARK))
 
 
-def write_png(path_or_stream_target: str, image: np.ndarray, texts, transparent: bool) -> None:
-    """Put the texts on the image and write it (PNG, 8 bits, RGBA when transparent)."""
+def _with_text(image: np.ndarray, texts, transparent: bool) -> np.ndarray:
+    """8-bit pixels of the image with its texts rendered on (OpenImageIO)."""
     import OpenImageIO as oiio
 
     channels = 4 if transparent else 3
-    pixels = np.ascontiguousarray(image[..., :channels], dtype=np.float32)
-    buf = oiio.ImageBuf(pixels)
+    buf = oiio.ImageBuf(np.ascontiguousarray(image[..., :channels], dtype=np.float32))
     for x, y, text, size, color in texts:
         rgba = list(color) + ([1.0] if transparent else [])
         oiio.ImageBufAlgo.render_text(buf, int(round(x)), int(round(y)), text, int(size), "DroidSans", rgba)
-    spec = oiio.ImageSpec(image.shape[1], image.shape[0], channels, oiio.UINT8)
-    out = oiio.ImageOutput.create(path_or_stream_target)
-    if out is None or not out.open(path_or_stream_target, spec):
-        raise OSError(oiio.geterror() or f"cannot write {path_or_stream_target}")
-    out.write_image(buf.get_pixels(oiio.UINT8))
+    return buf.get_pixels(oiio.UINT8)
+
+
+def write_png(path: str, image: np.ndarray, texts, transparent: bool) -> None:
+    """Put the texts on the image and write it (PNG, 8 bits, RGBA when transparent)."""
+    write_frames(path, [(image, texts)], transparent)
+
+
+def write_frames(path: str, frames, transparent: bool, fps: float | None = None) -> None:
+    """Write one image, or several as the subimages of an animated GIF."""
+    import OpenImageIO as oiio
+
+    pixels = [_with_text(image, texts, transparent) for image, texts in frames]
+    h, w, channels = pixels[0].shape
+    spec = oiio.ImageSpec(w, h, channels, oiio.UINT8)
+    if fps is not None:
+        spec.attribute("FramesPerSecond", oiio.TypeRational, [int(round(fps * 1000)), 1000])
+        spec.attribute("oiio:Movie", 1)
+    out = oiio.ImageOutput.create(path)
+    if out is None or not out.open(path, [spec] * len(pixels) if len(pixels) > 1 else spec):
+        raise OSError(oiio.geterror() or f"cannot write {path}")
+    for i, px in enumerate(pixels):
+        if i:
+            out.open(path, spec, "AppendSubimage")
+        out.write_image(px)
     out.close()

@@ -121,4 +121,31 @@ def test_bad_options(tmp_path, args, message):
     r = run_fk("plot", SAMPLES / "arm4" / "arm4.json", *args, "-o", out)
     assert r.returncode == 2 and message.encode() in r.stderr and not out.exists()
     r = run_fk("plot", SAMPLES / "arm4" / "arm4.json", "-o", tmp_path / "x.jpg")
-    assert r.returncode == 2 and b"writes PNG files" in r.stderr
+    assert r.returncode == 2 and b"writes PNG files (.png) or animated GIFs" in r.stderr
+
+
+def test_mesh_silhouette_sits_behind_the_skeleton(tmp_path):
+    cesium = SAMPLES / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb"
+    plain, meshed = tmp_path / "a.png", tmp_path / "b.png"
+    assert run_fk("plot", cesium, "--time", "0.5", "--size", "400x300", "-o", plain, "-q").returncode == 0
+    assert run_fk("plot", cesium, "--time", "0.5", "--size", "400x300", "--mesh", "-o", meshed, "-q").returncode == 0
+    _, a = read(plain)
+    _, b = read(meshed)
+    bluish = (b[..., 2] > b[..., 0] + 0.05) & (b[..., 2] > 0.5)          # the mesh's blue-grey shades
+    assert bluish.sum() > 0.05 * bluish.size
+    assert not ((a[..., 2] > a[..., 0] + 0.05) & (a[..., 2] > 0.5) & (a[..., 1] > 0.7)).any()
+
+
+def test_gif_holds_one_frame_per_pose(tmp_path):
+    import OpenImageIO as oiio
+
+    out = tmp_path / "h.gif"
+    r = run_fk("plot", SAMPLES / "humanoid" / "humanoid.json", "-a", SAMPLES / "humanoid" / "humanoid.angles.json",
+               "--size", "200x150", "-o", out, "-q")
+    assert r.returncode == 0, r.stderr.decode()
+    image = oiio.ImageInput.open(str(out))
+    count = 0
+    while image.seek_subimage(count, 0):
+        assert (image.spec().width, image.spec().height) == (200, 150)
+        count += 1
+    assert count == 4
