@@ -131,9 +131,11 @@ def test_mesh_silhouette_sits_behind_the_skeleton(tmp_path):
     assert run_fk("plot", cesium, "--time", "0.5", "--size", "400x300", "--mesh", "-o", meshed, "-q").returncode == 0
     _, a = read(plain)
     _, b = read(meshed)
-    bluish = (b[..., 2] > b[..., 0] + 0.05) & (b[..., 2] > 0.5)          # the mesh's blue-grey shades
-    assert bluish.sum() > 0.05 * bluish.size
-    assert not ((a[..., 2] > a[..., 0] + 0.05) & (a[..., 2] > 0.5) & (a[..., 1] > 0.7)).any()
+    def mesh_coloured(px):                       # the silhouette's blue-grey shades
+        return ((px[..., 2] > px[..., 0] + 0.05) & (px[..., 2] > 0.5) & (px[..., 2] < 0.95)).sum()
+
+    assert mesh_coloured(b) > 0.05 * b.shape[0] * b.shape[1]
+    assert mesh_coloured(b) > 10 * mesh_coloured(a)
 
 
 def test_gif_holds_one_frame_per_pose(tmp_path):
