@@ -174,7 +174,25 @@ def forward(skeleton: Skeleton, poses: Poses | None = None, *, threads: int | No
     base = _base(poses, values)
     if values.shape[0] <= SMALL_BATCH:
         return _forward_few(skeleton, values, base)
+    if base and not np.any(values):
+        return _forward_animated(skeleton, values.shape[0], base)
     return _forward_chunked(skeleton, values, base, threads)
+
+
+def _forward_animated(skeleton: Skeleton, n_frames: int, base: dict) -> np.ndarray:
+    """An animation with no angles on top: each joint's local matrix is its
+    animated (or rest) matrix, so the walk is one batched matmul per joint,
+    straight into the frame-major result."""
+    world = np.empty((n_frames, skeleton.n_joints, 4, 4))
+    stack = MatrixStack(n_frames)
+    rest = skeleton.rest_local
+    for j, pops in _walk(skeleton):
+        stack.push()
+        local = base[j] if j in base else np.broadcast_to(rest[j], (n_frames, 4, 4))
+        stack._multiply_local_into(local, world[:, j])
+        for _ in range(pops):
+            stack.pop()
+    return world
 
 
 def _forward_few(skeleton: Skeleton, values: np.ndarray, base: dict) -> np.ndarray:
