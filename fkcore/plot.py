@@ -130,13 +130,20 @@ def _subtree_size(skeleton, j: int) -> int:
 
 
 class Canvas:
-    """An RGBA float image drawn at SUPERSAMPLE times its size."""
+    """An RGBA float32 image drawn at SUPERSAMPLE times its size, colours
+    kept premultiplied by alpha so that blending and box filtering are plain
+    weighted sums."""
 
     def __init__(self, width: int, height: int, background, transparent: bool):
         self.w, self.h = width * SUPERSAMPLE, height * SUPERSAMPLE
-        self.rgb = np.empty((self.h, self.w, 3))
-        self.rgb[:] = background
-        self.alpha = np.zeros((self.h, self.w)) if transparent else np.ones((self.h, self.w))
+        self.rgb = np.empty((self.h, self.w, 3), dtype=np.float32)     # premultiplied
+        self.alpha = np.empty((self.h, self.w), dtype=np.float32)
+        if transparent:
+            self.rgb.fill(0.0)
+            self.alpha.fill(0.0)
+        else:
+            self.rgb[:] = np.asarray(background, dtype=np.float32)
+            self.alpha.fill(1.0)
 
     def stamp(self, points: np.ndarray, radius: float, color, opacity: float = 1.0) -> None:
         """Discs of ``radius`` (output pixels) at ``points`` (N, 2) in output
@@ -163,8 +170,9 @@ class Canvas:
         mask[((cy[keep] * bw + cx[keep])[:, None] + offsets[None]).ravel()] = True
         mask = mask.reshape(bh, bw)[k:k + (y1 - y0), k:k + (x1 - x0)]
         rgb, alpha = self.rgb[y0:y1, x0:x1], self.alpha[y0:y1, x0:x1]
-        rgb[mask] = rgb[mask] * (1 - opacity) + np.asarray(color) * opacity
-        alpha[mask] = np.maximum(alpha[mask], opacity)
+        # "over" in premultiplied form
+        rgb[mask] = rgb[mask] * (1 - opacity) + np.asarray(color, dtype=np.float32) * opacity
+        alpha[mask] = alpha[mask] * (1 - opacity) + opacity
 
     def segments(self, a: np.ndarray, b: np.ndarray, width: float, colors, opacity: float = 1.0) -> None:
         """Thick segments from a (N, 2) to b (N, 2): discs every quarter width."""
@@ -180,14 +188,14 @@ class Canvas:
             self.stamp(pts, width / 2, color, opacity)
 
     def image(self) -> np.ndarray:
-        """(H, W, 4) float RGBA, box-filtered down from the supersampled canvas."""
+        """(H, W, 4) float RGBA (straight alpha), box-filtered down from the
+        supersampled canvas."""
         s = SUPERSAMPLE
         h, w = self.h // s, self.w // s
-        rgba = np.concatenate([self.rgb * self.alpha[..., None], self.alpha[..., None]], axis=2)
-        small = rgba.reshape(h, s, w, s, 4).mean(axis=(1, 3))
-        a = small[..., 3:4]
-        rgb = np.divide(small[..., :3], a, out=np.zeros_like(small[..., :3]), where=a > 0)
-        return np.concatenate([rgb, a], axis=2)
+        rgb = self.rgb.reshape(h, s, w, s, 3).sum(axis=(1, 3), dtype=np.float32) / (s * s)
+        a = self.alpha.reshape(h, s, w, s).sum(axis=(1, 3), dtype=np.float32)[..., None] / (s * s)
+        straight = np.divide(rgb, a, out=np.zeros_like(rgb), where=a > 0)
+        return np.concatenate([np.minimum(straight, 1.0), a], axis=2)
 
 
 def nice_length(span: float) -> float:
