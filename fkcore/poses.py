@@ -23,7 +23,6 @@ import csv
 import io
 import json
 import math
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -31,6 +30,7 @@ from typing import Sequence
 import numpy as np
 
 from .errors import InputError
+from .files import read_input
 from .skeleton import Skeleton, did_you_mean
 
 ANGLE_UNITS = {"deg": math.pi / 180.0, "degrees": math.pi / 180.0, "rad": 1.0, "radians": 1.0}
@@ -162,20 +162,7 @@ def check_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str) 
 # -- reading -------------------------------------------------------------------
 
 def _read_text(path, source: str) -> str:
-    try:
-        if str(path) == "-":
-            data = sys.stdin.buffer.read()
-        else:
-            p = Path(path)
-            if p.stat().st_size > MAX_ANGLE_FILE_BYTES:
-                raise InputError(f"file is larger than {MAX_ANGLE_FILE_BYTES >> 20} MiB", source)
-            data = p.read_bytes()
-    except FileNotFoundError:
-        raise InputError("no such file", source) from None
-    except IsADirectoryError:
-        raise InputError("is a directory, not an angle set", source) from None
-    except OSError as err:
-        raise InputError(f"cannot read: {err.strerror}", source) from None
+    data = read_input(path, max_bytes=MAX_ANGLE_FILE_BYTES, what="an angle set")
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as err:

@@ -1,7 +1,6 @@
 """The fk command as a user runs it: output, formats, errors, exit codes."""
 
 import json
-import math
 import subprocess
 import sys
 

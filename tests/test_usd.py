@@ -87,7 +87,7 @@ def make_stage(path, seed, held=False, moving_parent=False, partial_channels=Fal
     if moving_parent:
         for t in (1, 3, 5):
             op.Set(random_matrix(rng), t)
-    root = UsdSkel.Root.Define(stage, "/World/Char")
+    UsdSkel.Root.Define(stage, "/World/Char")
     skel = UsdSkel.Skeleton.Define(stage, "/World/Char/Skel")
     UsdGeom.Xformable(skel).AddTranslateOp().Set(Gf.Vec3d(*rng.normal(size=3)))
     n = int(rng.integers(2, 9))

@@ -125,7 +125,7 @@ def test_bad_joint_indices_and_weights(tmp_path):
 
 def dqs_stage(path, seed, scale=False):
     """A random skinned stage whose mesh uses dual-quaternion skinning."""
-    from pxr import Gf, Sdf, Vt
+    from pxr import Gf, Vt
 
     from tests.test_usd import make_stage
 

@@ -23,6 +23,7 @@ from urllib.parse import unquote
 import numpy as np
 
 from ..errors import InputError
+from ..files import read_input
 
 GLB_MAGIC = 0x46546C67          # "glTF"
 CHUNK_JSON = 0x4E4F534A         # "JSON"
@@ -48,7 +49,7 @@ class GltfFile:
         self.path = Path(path)
         self.source = str(path)
         self.allow_external_uris = allow_external_uris
-        data = _read_bytes(self.path, self.source)
+        data = read_input(self.path, max_bytes=MAX_FILE_BYTES, what="a glTF file")
         self._glb_bin: bytes | None = None
         if data[:4] == b"glTF":
             text = self._split_glb(data)
@@ -306,19 +307,6 @@ class GltfFile:
         if offset + n * dtype.itemsize > view_length:
             raise self.error(f"{what}: {count} elements run past the end of the bufferView")
         return np.frombuffer(buf, dtype=dtype, count=n, offset=view_start + offset).reshape((count,) + shape)
-
-
-def _read_bytes(path: Path, source: str) -> bytes:
-    try:
-        if path.stat().st_size > MAX_FILE_BYTES:
-            raise InputError(f"file is larger than {MAX_FILE_BYTES >> 20} MiB", source)
-        return path.read_bytes()
-    except FileNotFoundError:
-        raise InputError("no such file", source) from None
-    except IsADirectoryError:
-        raise InputError("is a directory, not a glTF file", source) from None
-    except OSError as err:
-        raise InputError(f"cannot read: {err.strerror}", source) from None
 
 
 def _int(value, what: str, gltf: GltfFile) -> int:

@@ -18,6 +18,7 @@ import numpy as np
 
 from .. import transforms
 from ..errors import InputError
+from ..files import read_input
 from ..scene import Scene
 from ..skeleton import Channels, JointSpec, Skeleton
 
@@ -41,17 +42,7 @@ def _validator():
 
 def read(path, **_options) -> Scene:
     source = str(path)
-    try:
-        p = Path(path)
-        if p.stat().st_size > MAX_BYTES:
-            raise InputError(f"file is larger than {MAX_BYTES >> 20} MiB; not a joint hierarchy", source)
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise InputError("no such file", source) from None
-    except IsADirectoryError:
-        raise InputError("is a directory, not a hierarchy file", source) from None
-    except OSError as err:
-        raise InputError(f"cannot read: {err.strerror}", source) from None
+    data = read_input(path, max_bytes=MAX_BYTES, what="a joint hierarchy")
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as err:

@@ -41,7 +41,7 @@ SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 
 
 def read(path, *, skeleton=None, allow_external_assets: bool = False, **_options) -> Scene:
-    from pxr import Sdf, Tf, Usd, UsdGeom, UsdSkel
+    from pxr import Tf, Usd, UsdGeom, UsdSkel
 
     source = str(path)
     p = Path(path)

@@ -15,9 +15,6 @@ geomBindTransform.
 from __future__ import annotations
 
 import re
-import shutil
-import tempfile
-from pathlib import Path
 
 import numpy as np
 
@@ -46,12 +43,11 @@ def joint_tokens(skeleton) -> list[str]:
 def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarray | None = None,
           codes=None, fps: float = 30.0, up_axis: str = "y", meters_per_unit: float = 1.0,
           parts=(), root_name: str = "Root", source: str = "") -> None:
-    from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
+    from pxr import Gf, UsdGeom, UsdSkel, Vt
 
-    target = Path(path)
-    with tempfile.TemporaryDirectory(prefix=".fk-", dir=target.parent) as tmp:
-        layer_path = Path(tmp) / (target.stem + (".usdc" if target.suffix == ".usdz" else target.suffix))
-        stage = Usd.Stage.CreateNew(str(layer_path))
+    from .usd_writer import new_stage
+
+    with new_stage(path) as stage:
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if up_axis == "z" else UsdGeom.Tokens.y)
         UsdGeom.SetStageMetersPerUnit(stage, meters_per_unit)
         root_name = re.sub(r"[^A-Za-z0-9_]", "_", root_name) or "Root"
@@ -124,16 +120,6 @@ def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarr
                 mb.CreateGeomBindTransformAttr(Gf.Matrix4d(*bind[part.joint].ravel().tolist()))
             mesh.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, rest_world.min(0))),
                                                  Gf.Vec3f(*map(float, rest_world.max(0)))]))
-        stage.GetRootLayer().Save()
-        if target.suffix == ".usdz":
-            from pxr import UsdUtils
-
-            packed = Path(tmp) / target.name
-            if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer_path)), str(packed)):
-                raise OSError(f"could not package {target.name}")
-            layer_path = packed
-        shutil.move(str(layer_path), str(Path(tmp) / "done"))
-        (Path(tmp) / "done").replace(target)
 
 
 def _bind_transforms(skeleton, world_rest, parts, source) -> np.ndarray:

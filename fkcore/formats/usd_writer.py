@@ -8,6 +8,7 @@ first root prim is the stage's defaultPrim.
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 import tempfile
 from pathlib import Path
@@ -15,15 +16,34 @@ from pathlib import Path
 import numpy as np
 
 
-def write_usd(path: str, parts, *, up_axis: str = "y", meters_per_unit: float = 0.01) -> None:
-    """Write ``parts`` (PosedPart with extras ``path``, ``face_counts``,
-    ``face_indices``) to ``path``; the format follows the extension."""
-    from pxr import Gf, Sdf, Usd, UsdGeom, UsdUtils, Vt
+@contextlib.contextmanager
+def new_stage(path: str):
+    """A new stage to fill, saved to ``path`` (.usda, .usdc, or .usdz,
+    packaged) whole or not at all: built in a temporary folder beside it,
+    then renamed over it."""
+    from pxr import Sdf, Usd, UsdUtils
 
     target = Path(path)
     with tempfile.TemporaryDirectory(prefix=".fk-", dir=target.parent) as tmp:
         layer_path = Path(tmp) / (target.stem + (".usdc" if target.suffix == ".usdz" else target.suffix))
         stage = Usd.Stage.CreateNew(str(layer_path))
+        yield stage
+        stage.GetRootLayer().Save()
+        if target.suffix == ".usdz":
+            packed = Path(tmp) / target.name
+            if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer_path)), str(packed)):
+                raise OSError(f"could not package {target.name}")
+            layer_path = packed
+        shutil.move(str(layer_path), str(Path(tmp) / "done"))
+        (Path(tmp) / "done").replace(target)
+
+
+def write_usd(path: str, parts, *, up_axis: str = "y", meters_per_unit: float = 0.01) -> None:
+    """Write ``parts`` (PosedPart with extras ``path``, ``face_counts``,
+    ``face_indices``) to ``path``; the format follows the extension."""
+    from pxr import Gf, Sdf, UsdGeom, Vt
+
+    with new_stage(path) as stage:
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if up_axis == "z" else UsdGeom.Tokens.y)
         UsdGeom.SetStageMetersPerUnit(stage, meters_per_unit)
         for part in parts:
@@ -45,11 +65,3 @@ def write_usd(path: str, parts, *, up_axis: str = "y", meters_per_unit: float = 
         roots = [p for p in stage.GetPseudoRoot().GetChildren()]
         if roots:
             stage.SetDefaultPrim(roots[0])
-        stage.GetRootLayer().Save()
-        if target.suffix == ".usdz":
-            packed = Path(tmp) / target.name
-            if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer_path)), str(packed)):
-                raise OSError(f"could not package {target.name}")
-            layer_path = packed
-        shutil.move(str(layer_path), str(Path(tmp) / "done"))
-        (Path(tmp) / "done").replace(target)
