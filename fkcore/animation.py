@@ -139,13 +139,20 @@ class Animation:
         joints = self.joints()
         column = {j: c for c, j in enumerate(joints)}
         idx = np.array(joints, dtype=np.int64)
-        parts = {"translation": np.repeat(rest_t[idx][None], n, axis=0),
-                 "rotation": np.repeat(rest_q[idx][None], n, axis=0),
-                 "scale": np.repeat(rest_s[idx][None], n, axis=0)}
+        rest_of = {"translation": rest_t, "rotation": rest_q, "scale": rest_s}
+        parts: dict[str, np.ndarray] = {}
         for track in self.tracks:
             cols = [column[j] for j in np.atleast_1d(track.joint).tolist()]
-            values = track.sample(t)
-            parts[track.path][:, cols] = values.reshape(n, len(cols), -1)
+            values = track.sample(t).reshape(n, len(cols), -1)
+            if track.path not in parts and cols == list(range(len(joints))):
+                parts[track.path] = values          # one track covers every joint: no rest fill needed
+                continue
+            if track.path not in parts:
+                parts[track.path] = np.repeat(rest_of[track.path][idx][None], n, axis=0)
+            parts[track.path][:, cols] = values
+        for path, rest in rest_of.items():
+            if path not in parts:
+                parts[path] = np.broadcast_to(rest[idx][None], (n, len(joints), rest.shape[1]))
         mats = matrix_from_trs(parts["translation"], parts["rotation"], parts["scale"],
                                normalize=self.normalize)                     # (F, Ja, 4, 4)
         out = {j: mats[:, c] for j, c in column.items()}
