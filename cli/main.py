@@ -19,6 +19,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "mesh": ("cli.mesh", "write the posed mesh: skinned and rigid meshes moved by their joints"),
     "plot": ("cli.plot", "draw skeletons to PNG: views, onion skins, contact sheets, joint traces"),
     "convert": ("cli.convert", "convert hierarchies and their animation between JSON, glTF and USD"),
+    "diff": ("cli.diff", "compare two joint tables, meshes or images within tolerances (exit 1 when they differ)"),
+    "check": ("cli.check", "run a regression suite from a manifest: commands, expected files, tolerances"),
     "info": ("cli.info", "describe a hierarchy: the joint tree, channels, roots and end effectors"),
 }
 

@@ -1,0 +1,123 @@
+"""fk diff and fk check: comparisons with tolerances, exit codes, the sample suite."""
+
+import json
+from xml.etree import ElementTree as ET
+
+import pytest
+
+from tests.conftest import ROOT, SAMPLES, run_fk
+
+ARM4_TABLE = SAMPLES / "arm4" / "arm4.expected.csv"
+
+
+def shifted_table(tmp_path, delta, row=5, column=4, name="b.csv"):
+    lines = ARM4_TABLE.read_text().splitlines()
+    cells = lines[row].split(",")
+    cells[column] = repr(float(cells[column]) + delta)
+    lines[row] = ",".join(cells)
+    path = tmp_path / name
+    path.write_text("\n".join(lines) + "\n")
+    return path, cells[0], cells[1]
+
+
+def test_equal_tables_exit_0(tmp_path):
+    r = run_fk("diff", ARM4_TABLE, ARM4_TABLE)
+    assert r.returncode == 0 and r.stdout.startswith(b"tables equal")
+
+
+def test_different_tables_exit_1_and_name_the_worst(tmp_path):
+    other, frame, joint = shifted_table(tmp_path, 0.25)
+    r = run_fk("diff", ARM4_TABLE, other)
+    assert r.returncode == 1
+    text = r.stdout.decode()
+    assert "1 of" in text and f"worst: frame {frame}, joint {joint!r}, z" in text
+    r = run_fk("diff", ARM4_TABLE, other, "--atol", "0.3")
+    assert r.returncode == 0
+    doc = json.loads(run_fk("diff", ARM4_TABLE, other, "--json").stdout)
+    assert doc["equal"] is False and doc["worst"][0]["joint"] == joint and doc["worst"][0]["error"] == pytest.approx(0.25)
+
+
+def test_tables_in_other_formats_compare_with_csv(tmp_path):
+    hierarchy, angles = SAMPLES / "planar2" / "planar2.json", SAMPLES / "planar2" / "planar2.angles.json"
+    for ext in ("tsv", "json", "jsonl"):
+        out = tmp_path / f"t.{ext}"
+        assert run_fk("pose", hierarchy, "-a", angles, "-o", out, "-q").returncode == 0
+        assert run_fk("diff", out, SAMPLES / "planar2" / "planar2.expected.csv", "--atol", "1e-12").returncode == 0
+
+
+def test_missing_rows_differ(tmp_path):
+    lines = ARM4_TABLE.read_text().splitlines()
+    short = tmp_path / "short.csv"
+    short.write_text("\n".join(lines[:-1]) + "\n")
+    r = run_fk("diff", ARM4_TABLE, short)
+    assert r.returncode == 1 and b"rows differ: 1 only in the first table" in r.stdout
+
+
+def test_meshes_and_images(tmp_path):
+    cesium = SAMPLES / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb"
+    a, b = tmp_path / "a.ply", tmp_path / "b.ply"
+    assert run_fk("mesh", cesium, "--time", "1", "-o", a, "-q").returncode == 0
+    assert run_fk("mesh", cesium, "--time", "1.2", "-o", b, "-q").returncode == 0
+    assert run_fk("diff", a, a).returncode == 0
+    r = run_fk("diff", a, b)
+    assert r.returncode == 1 and b"meshes differ" in r.stdout
+    png = SAMPLES / "arm4" / "arm4.plot.png"
+    other = tmp_path / "other.png"
+    assert run_fk("plot", SAMPLES / "arm4" / "arm4.json", "--size", "480x360", "-o", other, "-q").returncode == 0
+    assert run_fk("diff", png, png).returncode == 0
+    r = run_fk("diff", png, other)
+    assert r.returncode == 1 and b"images differ" in r.stdout
+    assert run_fk("diff", png, other, "--fail-fraction", "1").returncode == 0
+
+
+def test_bad_input_exit_2(tmp_path):
+    assert run_fk("diff", ARM4_TABLE, tmp_path / "missing.csv").returncode == 2
+    r = run_fk("diff", ARM4_TABLE, SAMPLES / "arm4" / "arm4.plot.png")
+    assert r.returncode == 2 and b"nothing to compare" in r.stderr
+    bad = tmp_path / "bad.csv"
+    bad.write_text("a,b\n1,2\n")
+    assert run_fk("diff", ARM4_TABLE, bad).returncode == 2
+
+
+def test_the_sample_suite_passes_and_writes_junit(tmp_path):
+    junit = tmp_path / "report.xml"
+    r = run_fk("check", SAMPLES / "check.toml", "--junit", junit)
+    assert r.returncode == 0, r.stdout.decode()
+    lines = r.stdout.decode().splitlines()
+    assert lines[-1] == f"{len(lines) - 1} passed, 0 failed" and len(lines) - 1 >= 10
+    suite = ET.parse(junit).getroot().find("testsuite")
+    assert suite.get("tests") == str(len(lines) - 1) and suite.get("failures") == "0"
+    # every sample folder is covered by the suite
+    manifest = (SAMPLES / "check.toml").read_text()
+    for name in ("arm4", "planar2", "humanoid", "SimpleSkin", "CesiumMan", "testUsdSkelBakeSkinning"):
+        assert name in manifest
+
+
+def test_a_failing_case_fails_and_update_rewrites_it(tmp_path):
+    other, _, _ = shifted_table(tmp_path, 0.5, name="arm4.expected.csv")
+    (tmp_path / "arm4.json").write_bytes((SAMPLES / "arm4" / "arm4.json").read_bytes())
+    (tmp_path / "arm4.angles.csv").write_bytes((SAMPLES / "arm4" / "arm4.angles.csv").read_bytes())
+    manifest = tmp_path / "m.toml"
+    manifest.write_text('[[case]]\ncommand = "pose"\ninput = "arm4.json"\nargs = ["-a", "arm4.angles.csv"]\n'
+                        'expected = "arm4.expected.csv"\n')
+    r = run_fk("check", manifest)
+    assert r.returncode == 1 and r.stdout.decode().splitlines()[-1] == "0 passed, 1 failed"
+    assert r.stdout.startswith(b"FAIL    arm4.expected.csv: tables differ")
+    r = run_fk("check", manifest, "--update")
+    assert r.returncode == 0 and b"UPDATED" in r.stdout
+    assert run_fk("check", manifest).returncode == 0
+    assert run_fk("diff", other, ARM4_TABLE).returncode == 0
+
+
+@pytest.mark.parametrize("text, message", [
+    ("", "no [[case]] entries"),
+    ('[[case]]\ncommand = "dance"\ninput = "a"\nexpected = "b.csv"\n', "command 'dance'"),
+    ('[[case]]\ninput = "a"\nexpected = "b.csv"\n', "'command' is missing"),
+    ('[[case]]\ncommand = "pose"\ninput = "a"\nexpected = "b.csv"\ncolour = 1\n', "unknown key(s) colour"),
+    ("[[case]\n", "not a valid manifest"),
+])
+def test_bad_manifests_exit_2(tmp_path, text, message):
+    manifest = tmp_path / "m.toml"
+    manifest.write_text(text)
+    r = run_fk("check", manifest)
+    assert r.returncode == 2 and message.encode() in r.stderr, r.stderr
