@@ -5,7 +5,7 @@ from xml.etree import ElementTree as ET
 
 import pytest
 
-from tests.conftest import ROOT, SAMPLES, run_fk
+from tests.conftest import SAMPLES, run_fk
 
 ARM4_TABLE = SAMPLES / "arm4" / "arm4.expected.csv"
 
