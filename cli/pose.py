@@ -39,6 +39,9 @@ def add_arguments(parser) -> None:
     out.add_argument("--precision", type=int, metavar="DIGITS",
                      help="significant digits (default: the shortest text that reads back exactly)")
     out.add_argument("-q", "--quiet", action="store_true", help="no note on stderr after writing OUT")
+    out.add_argument("--explain", metavar="JOINT",
+                     help="instead of the table: the matrix-stack operations, with each matrix, that place JOINT")
+    out.add_argument("--frame", type=int, default=0, metavar="K", help="the frame --explain explains (default 0)")
 
 
 def run(args) -> int:
@@ -64,6 +67,8 @@ def run(args) -> int:
     if args.joints:
         joints = [skeleton.resolve(name, "--joints") for name in common.comma_list(args.joints)]
     poses = common.load_poses(args, scene)
+    if args.explain is not None:
+        return _explain(args, skeleton, poses)
     if args.space == "world":
         matrices = fkcore.forward(skeleton, poses)
     else:
@@ -75,4 +80,18 @@ def run(args) -> int:
     if args.output and args.output != "-" and not args.quiet:
         n_joints = skeleton.n_joints if joints is None else len(joints)
         sys.stderr.write(f"fk: wrote {args.output} ({poses.n_frames} frame(s) x {n_joints} joint(s), {fmt})\n")
+    return 0
+
+
+def _explain(args, skeleton, poses) -> int:
+    import sys
+
+    from fkcore.errors import InputError
+    from fkcore.explain import explain
+
+    joint = skeleton.resolve(args.explain, "--explain")
+    if not 0 <= args.frame < poses.n_frames:
+        raise InputError(f"frame {args.frame} is not among the {poses.n_frames} frame(s)", "--frame")
+    base = {j: m[args.frame] for j, m in (poses.base_local or {}).items()}
+    sys.stdout.write(explain(skeleton, poses.values[args.frame], joint, base))
     return 0

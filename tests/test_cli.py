@@ -218,3 +218,21 @@ def test_broken_pipe_is_not_an_error():
                             capture_output=True, cwd=ROOT)
     assert result.stdout.decode().splitlines()[0] == "frame,joint,x,y,z"
     assert result.stderr == b"" and result.returncode == 0
+
+
+def test_explain_walks_the_stack_to_the_joint():
+    hierarchy, angles, _ = sample_paths("humanoid")
+    r = run_fk("pose", hierarchy, "-a", angles, "--explain", "l_hand", "--frame", "3")
+    assert r.returncode == 0, r.stderr.decode()
+    text = r.stdout.decode()
+    pushes = [line.split("'")[1] for line in text.splitlines() if line.startswith("Push()")]
+    assert pushes == ["root", "spine", "chest", "l_clavicle", "l_shoulder", "l_elbow",
+                      "l_wrist", "l_hand"]
+    assert "TranslateLocal(0, 0.95, 0)" in text and "TranslateLocal(0.3, 0, 0.3)" in text
+    keys, pos = table_positions(run_fk("pose", hierarchy, "-a", angles, "--joints", "l_hand").stdout)
+    expected = pos[[f for f, _ in keys].index(3)]
+    line = next(ln for ln in text.splitlines() if ln.strip().startswith("= ("))
+    got = np.array([float(v) for v in line.split("(")[1].split(")")[0].split(",")])
+    np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6)
+    assert run_fk("pose", hierarchy, "--explain", "l_hnd").returncode == 2
+    assert run_fk("pose", hierarchy, "--explain", "l_hand", "--frame", "9").returncode == 2
