@@ -66,6 +66,14 @@ def run(args) -> int:
     joints = None
     if args.joints:
         joints = [skeleton.resolve(name, "--joints") for name in common.comma_list(args.joints)]
+    if args.angles == "-" and args.explain is None and fmt in ("csv", "tsv", "jsonl") and not (
+            args.time or args.frames or args.fps or args.animation):
+        with open_output(args.output) as out:
+            n_frames = _stream(args, skeleton, TableSpec(fmt=fmt, columns=columns, joints=joints,
+                                                         precision=args.precision, space=args.space), out)
+        if args.output and args.output != "-" and not args.quiet:
+            sys.stderr.write(f"fk: wrote {args.output} ({n_frames} frame(s), streamed, {fmt})\n")
+        return 0
     poses = common.load_poses(args, scene)
     if args.explain is not None:
         return _explain(args, skeleton, poses)
@@ -95,3 +103,76 @@ def _explain(args, skeleton, poses) -> int:
     base = {j: m[args.frame] for j, m in (poses.base_local or {}).items()}
     sys.stdout.write(explain(skeleton, poses.values[args.frame], joint, base))
     return 0
+
+
+# Frames per batch when streaming: bounds memory, keeps the core batched.
+STREAM_BATCH = 4096
+
+
+def _stream(args, skeleton, spec, out) -> int:
+    """``-a -``: read CSV or JSON Lines from stdin and write rows as they come,
+    in batches of frames, so an endless stream runs in bounded memory."""
+    import json
+    import sys
+
+    import fkcore
+    from fkcore import poses as angle_sets
+    from fkcore.errors import InputError
+    from fkcore.tables import write_table
+
+    stdin = sys.stdin.buffer
+    first = stdin.readline()
+    if not first.strip():
+        raise InputError("the angle set is empty", "<stdin>")
+    jsonl = first.lstrip().startswith(b"{")
+    if jsonl:
+        try:
+            json.loads(first)
+        except ValueError:
+            jsonl = None                  # one JSON document over several lines: read it whole
+    if jsonl is None:
+        text = (first + stdin.read()).decode("utf-8-sig")
+        poses = angle_sets.parse_angles(text, skeleton, fmt="json", source="<stdin>", angle_unit=args.angle_unit)
+        batches = iter([poses])
+    else:
+        header = None if jsonl else first
+        batches = _batches(stdin, first if jsonl else None, header, skeleton, args, "jsonl" if jsonl else
+                           ("tsv" if b"\t" in first else "csv"))
+    frame = 0
+    for poses in batches:
+        if args.set:
+            poses = angle_sets.apply_sets(poses, skeleton, args.set, angle_unit=args.angle_unit)
+        poses = angle_sets.check_limits(poses, skeleton, clamp=args.clamp, source="<stdin>")
+        matrices = (fkcore.forward(skeleton, poses) if spec.space == "world"
+                    else fkcore.local_transforms(skeleton, poses))
+        write_table(out, skeleton, matrices, spec, times=poses.times, frame_offset=frame, with_header=frame == 0)
+        out.flush()
+        frame += poses.n_frames
+    return frame
+
+
+def _batches(stdin, first_data, header, skeleton, args, fmt):
+    from fkcore import poses as angle_sets
+
+    lines = [first_data] if first_data is not None else []
+    done = 0
+
+    def parse(chunk):
+        text = ((header or b"") + b"".join(chunk)).decode("utf-8-sig")
+        try:
+            return angle_sets.parse_angles(text, skeleton, fmt=fmt, source="<stdin>", angle_unit=args.angle_unit)
+        except Exception as err:
+            if hasattr(err, "args") and err.args and done:
+                err.args = (f"{err.args[0]} (in the batch of frames from {done})",) + err.args[1:]
+            raise
+
+    for line in stdin:
+        if not line.strip():
+            continue
+        lines.append(line)
+        if len(lines) >= STREAM_BATCH:
+            yield parse(lines)
+            done += len(lines)
+            lines = []
+    if lines:
+        yield parse(lines)

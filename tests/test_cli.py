@@ -236,3 +236,46 @@ def test_explain_walks_the_stack_to_the_joint():
     np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6)
     assert run_fk("pose", hierarchy, "--explain", "l_hnd").returncode == 2
     assert run_fk("pose", hierarchy, "--explain", "l_hand", "--frame", "9").returncode == 2
+
+
+def test_streaming_100k_frames_in_bounded_memory():
+    """-a - streams: 100,000 frames of the humanoid through stdin and stdout
+    with peak RSS far below what holding them would take (300 MB of matrices)."""
+    import threading
+    import time
+
+    hierarchy = SAMPLES / "humanoid" / "humanoid.json"
+    n = 100_000
+    stream = ("l_knee,r_elbow\n" + "".join(f"{i % 150},{(i * 7) % 150}\n" for i in range(n))).encode()
+    proc = subprocess.Popen([sys.executable, "-m", "cli.main", "pose", hierarchy, "-a", "-"], cwd=ROOT,
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    counted = {"lines": 0, "last": b""}
+
+    def feed():
+        proc.stdin.write(stream)
+        proc.stdin.close()
+
+    def drain():
+        for line in proc.stdout:
+            counted["lines"] += 1
+            counted["last"] = line
+
+    threads = [threading.Thread(target=feed), threading.Thread(target=drain)]
+    for t in threads:
+        t.start()
+    peak_kb = 0
+    while proc.poll() is None:
+        try:
+            with open(f"/proc/{proc.pid}/status") as status:
+                for line in status:
+                    if line.startswith("VmHWM:"):
+                        peak_kb = max(peak_kb, int(line.split()[1]))
+        except FileNotFoundError:
+            break
+        time.sleep(0.02)
+    for t in threads:
+        t.join()
+    assert proc.returncode == 0, proc.stderr.read().decode()
+    assert counted["lines"] == 1 + n * 24
+    assert counted["last"].startswith(f"{n - 1},r_toe,".encode())
+    assert 0 < peak_kb < 250_000, f"peak RSS {peak_kb / 1024:.0f} MB"
