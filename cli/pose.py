@@ -127,7 +127,8 @@ def _stream(args, skeleton, spec, out) -> int:
     jsonl = first.lstrip().startswith(b"{")
     if jsonl:
         try:
-            json.loads(first)
+            if "frames" in json.loads(first):
+                jsonl = None              # a whole angle-set document on one line
         except ValueError:
             jsonl = None                  # one JSON document over several lines: read it whole
     if jsonl is None:
