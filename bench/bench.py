@@ -284,6 +284,41 @@ def bench_plot(repeats):
           f"computing 1,000 frames ten times {compute * 1e3:.0f} ms")
 
 
+def bench_batch_and_stream(repeats):
+    """200 sample files through fk pose with --jobs 1 and 2 (files/s), and
+    frames/s streamed through stdin and stdout on the humanoid."""
+    import tempfile
+
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    fk = [sys.executable, "-m", "cli.main"]
+    sources = [ROOT / "samples" / n / f"{n}.json" for n in ("arm4", "planar2", "humanoid")]
+    with tempfile.TemporaryDirectory() as tmp:
+        files = []
+        for i in range(200):
+            path = Path(tmp) / f"h{i:03d}.json"
+            path.write_bytes(sources[i % 3].read_bytes())
+            files.append(str(path))
+        listing = Path(tmp) / "list.txt"
+        listing.write_text("\n".join(files[1:]))
+        out = Path(tmp) / "out"
+        out.mkdir()
+        rates = {}
+        for jobs in (1, 2):
+            cmd = fk + ["pose", files[0], "--from-list", str(listing), "-o", str(out), "-q", "--jobs", str(jobs)]
+            t = median_time(lambda: subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT, env=env),
+                            max(1, repeats // 2))
+            rates[jobs] = 200 / t
+        humanoid = str(ROOT / "samples" / "humanoid" / "humanoid.json")
+        n = 100_000
+        stream = ("l_knee,r_elbow\n" + "".join(f"{i % 150},{(i * 7) % 150}\n" for i in range(n))).encode()
+        t = median_time(lambda: subprocess.run(fk + ["pose", humanoid, "-a", "-"], input=stream,
+                                               capture_output=True, check=True, cwd=ROOT, env=env), 3)
+    print(f"\nbatch: 200 files through fk pose: --jobs 1 {rates[1]:.0f} files/s, --jobs 2 {rates[2]:.0f} files/s "
+          f"({rates[2] / rates[1]:.2f}x)")
+    print(f"streaming: {n:,} humanoid frames through stdin and stdout: {n / t:,.0f} frames/s "
+          f"({n * 24 / t / 1e6:.2f} M rows/s)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="fewer frames and repeats")
@@ -300,6 +335,7 @@ def main() -> None:
     bench_gltf(repeats)
     bench_usd(repeats)
     bench_plot(3)
+    bench_batch_and_stream(repeats)
     bench_cli(repeats * 2)
 
 

@@ -5,10 +5,15 @@ from __future__ import annotations
 import argparse
 
 
-def add_hierarchy(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("hierarchy", metavar="HIERARCHY",
-                        help="joint hierarchy: .json (fk's format), .gltf or .glb (glTF 2.0), .usd/.usda/.usdc/.usdz")
+def add_hierarchy(parser: argparse.ArgumentParser, many: bool = True) -> None:
+    parser.add_argument("hierarchy", metavar="HIERARCHY", nargs="+" if many else None,
+                        help="joint hierarchy: .json (fk's format), .gltf or .glb (glTF 2.0), .usd/.usda/.usdc/.usdz"
+                             + ("; several files (or --from-list) run as a batch, with {stem} in -o" if many else ""))
     add_input_options(parser)
+    if many:
+        from . import batch
+
+        batch.add_arguments(parser)
 
 
 def add_input_options(parser: argparse.ArgumentParser) -> None:

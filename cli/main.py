@@ -89,9 +89,44 @@ def main(argv: list[str] | None = None) -> int:
     if unknown_front:
         return _usage_error(f"unknown option {unknown_front[0]!r} before the command")
     parser, module = build_parser(name)
-    args = parser.parse_args(argv[position + 1:])
+    rest = argv[position + 1:]
+    args = parser.parse_args(rest)
     args.debug = args.debug or debug
+    if isinstance(getattr(args, "hierarchy", None), list):
+        from . import batch
+
+        if batch.is_batch(args):
+            return _run_batch(name, args, rest)
+        args.hierarchy = args.hierarchy[0]
     return _run(module, args)
+
+
+def _run_batch(name: str, args, rest: list[str]) -> int:
+    """The command over many files: the command line without the paths and
+    the batch options is run once per file."""
+    from . import batch
+
+    paths = set(args.hierarchy)
+    cleaned, skip = [], False
+    for arg in rest:
+        if skip:
+            skip = False
+            continue
+        if arg in ("--from-list", "--jobs"):
+            skip = True
+            continue
+        if arg.startswith(("--from-list=", "--jobs=")) or arg in paths:
+            continue
+        cleaned.append(arg)
+
+    class _Batch:
+        __doc__ = None
+
+        @staticmethod
+        def run(a):
+            return batch.run(name, a, cleaned)
+
+    return _run(_Batch, args)
 
 
 def _command_position(argv: list[str]) -> int:

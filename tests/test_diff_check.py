@@ -121,3 +121,57 @@ def test_bad_manifests_exit_2(tmp_path, text, message):
     manifest.write_text(text)
     r = run_fk("check", manifest)
     assert r.returncode == 2 and message.encode() in r.stderr, r.stderr
+
+
+def _batch_inputs(tmp_path, n=12, bad=True):
+    folder = tmp_path / "in"
+    folder.mkdir()
+    files = []
+    for i in range(n):
+        src = [SAMPLES / "arm4" / "arm4.json", SAMPLES / "planar2" / "planar2.json",
+               SAMPLES / "humanoid" / "humanoid.json"][i % 3]
+        path = folder / f"h{i:02d}.json"
+        path.write_bytes(src.read_bytes())
+        files.append(path)
+    if bad:
+        broken = folder / "broken.json"
+        broken.write_text('{"joints": [{"name": "a", "parent": "b"}]}')
+        files.insert(5, broken)
+    return files
+
+
+def test_batch_writes_the_good_files_and_reports_the_bad(tmp_path):
+    files = _batch_inputs(tmp_path)
+    out = tmp_path / "out"
+    out.mkdir()
+    r = run_fk("pose", *files, "-o", out / "{stem}.csv", "-q")
+    assert r.returncode == 2
+    err = r.stderr.decode()
+    assert "broken.json: joint 'a': unknown parent 'b'" in err and "fk: 1 of 13 files failed" in err
+    assert sorted(p.name for p in out.iterdir()) == [f"h{i:02d}.csv" for i in range(12)]
+    # an option that fails for some files names the file it failed for
+    r = run_fk("pose", *files[:3], "--set", "link0=10", "-o", out / "{stem}.csv", "-q")
+    assert r.returncode == 2 and f"fk: error: {files[1]}: --set: unknown joint 'link0'".encode() in r.stderr
+
+
+def test_jobs_give_the_same_bytes_and_from_list_reads_paths(tmp_path):
+    files = _batch_inputs(tmp_path, bad=False)
+    one, two = tmp_path / "one", tmp_path / "two"
+    one.mkdir()
+    two.mkdir()
+    listing = tmp_path / "list.txt"
+    listing.write_text("\n".join(map(str, files[1:])) + "\n")
+    assert run_fk("pose", files[0], "--from-list", listing, "--columns", "quat", "-o", one, "-q",
+                  "--jobs", "1").returncode == 0
+    assert run_fk("pose", files[0], "--from-list", listing, "--columns", "quat", "-o", two, "-q",
+                  "--jobs", "2").returncode == 0
+    names = sorted(p.name for p in one.iterdir())
+    assert len(names) == 12 and names == sorted(p.name for p in two.iterdir())
+    for name in names:
+        assert (one / name).read_bytes() == (two / name).read_bytes()
+
+
+def test_batch_needs_a_pattern_or_folder(tmp_path):
+    files = _batch_inputs(tmp_path, n=2, bad=False)
+    r = run_fk("pose", *files, "-o", tmp_path / "one.csv")
+    assert r.returncode == 2 and b"need {stem} in the output" in r.stderr

@@ -1,0 +1,142 @@
+"""Running a subcommand over many hierarchy files: --from-list, --jobs, progress.
+
+Each file runs as its own ``fk <command> FILE ...`` with ``{stem}`` in the
+output replaced by the file's stem (or, when -o is a folder, the output
+named ``<folder>/<stem><ext>``). Files run in order, or on ``--jobs N``
+worker processes (0: one per core); outputs are the same bytes whatever N
+is. A file that fails is reported on stderr with its error, the others still
+run, and the batch exits 2 with a summary when any failed.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+DEFAULT_EXTENSIONS = {"pose": ".csv", "plot": ".png", "mesh": ".glb", "info": None}
+
+
+def add_arguments(parser) -> None:
+    group = parser.add_argument_group("batch")
+    group.add_argument("--from-list", metavar="FILE", help="read more hierarchy paths, one per line ('-': stdin)")
+    group.add_argument("--jobs", type=int, default=1, metavar="N",
+                       help="files processed in parallel worker processes (default 1; 0: all cores)")
+
+
+def inputs(args) -> list[str]:
+    from fkcore.errors import InputError
+
+    paths = list(args.hierarchy)
+    if args.from_list:
+        try:
+            text = sys.stdin.read() if args.from_list == "-" else Path(args.from_list).read_text()
+        except OSError as err:
+            raise InputError(f"cannot read: {err.strerror}", args.from_list) from None
+        paths += [line.strip() for line in text.splitlines() if line.strip() and not line.startswith("#")]
+    return paths
+
+
+def is_batch(args) -> bool:
+    return len(args.hierarchy) > 1 or bool(args.from_list) or args.jobs != 1
+
+
+def run(command: str, args, argv_rest: list[str]) -> int:
+    """Run ``command`` for every input; ``argv_rest`` is the command line
+    without the hierarchy paths, --from-list and --jobs."""
+    from fkcore.errors import InputError
+
+    paths = inputs(args)
+    if not paths:
+        raise InputError("no hierarchy files given", "--from-list")
+    output = getattr(args, "output", None)
+    if output is not None and "{stem}" not in output and not Path(output).is_dir() and len(paths) > 1:
+        raise InputError("several inputs need {stem} in the output (e.g. out/{stem}.csv) or a folder", output)
+    if output is not None:
+        stems = [Path(p).stem for p in paths]
+        if len(set(stems)) != len(stems):
+            raise InputError("two inputs have the same stem; their outputs would collide", output)
+    jobs = os.cpu_count() or 1 if args.jobs == 0 else max(1, args.jobs)
+    argvs = [[command, path, *_with_output(argv_rest, output, path, command)] for path in paths]
+    progress = _Progress(len(argvs), enabled=sys.stderr.isatty() and not getattr(args, "quiet", False))
+    results = []
+    if jobs == 1:
+        for argv in argvs:
+            results.append(_one(argv))
+            progress.step()
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("fork")) as pool:
+            for result in pool.map(_one, argvs, chunksize=max(1, len(argvs) // (jobs * 8))):
+                results.append(result)
+                progress.step()
+    progress.done()
+    failed = 0
+    for path, (code, out, err) in zip(paths, results):   # input order: the same report whatever --jobs is
+        sys.stdout.write(out)
+        for line in err.splitlines(keepends=True):
+            if line.startswith("fk: error: ") and path not in line:
+                line = f"fk: error: {path}: {line[len('fk: error: '):]}"    # say which file of the batch
+            sys.stderr.write(line)
+        failed += code != 0
+    if failed:
+        sys.stderr.write(f"fk: {failed} of {len(results)} files failed\n")
+        return 2
+    return 0
+
+
+def _with_output(argv_rest, output, path, command):
+    if output is None:
+        return argv_rest
+    stem = Path(path).stem
+    if "{stem}" in output:
+        target = output.replace("{stem}", stem)
+    else:
+        target = str(Path(output) / (stem + (DEFAULT_EXTENSIONS.get(command) or "")))
+    out = list(argv_rest)
+    i = next(k for k, a in enumerate(out) if a in ("-o", "--output") or a.startswith("--output="))
+    if out[i].startswith("--output="):
+        out[i] = f"--output={target}"
+    else:
+        out[i + 1] = target
+    return out
+
+
+def _one(argv) -> tuple[int, str, str]:
+    """Run one fk command in this process, capturing what it prints."""
+    import contextlib
+    import io
+
+    from . import main as cli_main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = cli_main.main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
+class _Progress:
+    """A one-line progress bar on stderr, for terminals only."""
+
+    def __init__(self, total: int, enabled: bool):
+        self.total, self.enabled, self.count, self.start = total, enabled, 0, time.perf_counter()
+
+    def step(self) -> None:
+        self.count += 1
+        if not self.enabled:
+            return
+        elapsed = time.perf_counter() - self.start
+        rate = self.count / elapsed if elapsed > 0 else 0.0
+        left = (self.total - self.count) / rate if rate > 0 else 0.0
+        width = 30
+        filled = int(width * self.count / self.total)
+        sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {self.count}/{self.total} files, "
+                         f"{rate:.1f} files/s, {left:.0f} s left ")
+        sys.stderr.flush()
+
+    def done(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
