@@ -21,6 +21,9 @@ DEFAULT_EXTENSIONS = {"pose": ".csv", "plot": ".png", "mesh": ".glb", "info": No
 def add_arguments(parser) -> None:
     group = parser.add_argument_group("batch")
     group.add_argument("--from-list", metavar="FILE", help="read more hierarchy paths, one per line ('-': stdin)")
+    group.add_argument("--glob", metavar="PATTERN", action="append", default=[],
+                       help="add the files matching PATTERN, expanded by fk in sorted order ('**' recurses), "
+                            "for lists too long for the shell (repeatable)")
     group.add_argument("--jobs", type=int, default=1, metavar="N",
                        help="files processed in parallel worker processes (default 1; 0: all cores)")
 
@@ -35,11 +38,18 @@ def inputs(args) -> list[str]:
         except OSError as err:
             raise InputError(f"cannot read: {err.strerror}", args.from_list) from None
         paths += [line.strip() for line in text.splitlines() if line.strip() and not line.startswith("#")]
+    import glob
+
+    for pattern in args.glob:
+        matches = sorted(glob.glob(pattern, recursive=True))
+        if not matches:
+            raise InputError("matches no file", pattern)
+        paths += matches
     return paths
 
 
 def is_batch(args) -> bool:
-    return len(args.hierarchy) > 1 or bool(args.from_list) or args.jobs != 1
+    return len(args.hierarchy) > 1 or bool(args.from_list) or bool(args.glob) or args.jobs != 1
 
 
 def run(command: str, args, argv_rest: list[str]) -> int:

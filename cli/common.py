@@ -6,7 +6,7 @@ import argparse
 
 
 def add_hierarchy(parser: argparse.ArgumentParser, many: bool = True) -> None:
-    parser.add_argument("hierarchy", metavar="HIERARCHY", nargs="+" if many else None,
+    parser.add_argument("hierarchy", metavar="HIERARCHY", nargs="*" if many else None,
                         help="joint hierarchy: .json (fk's format), .gltf or .glb (glTF 2.0), .usd/.usda/.usdc/.usdz"
                              + ("; several files (or --from-list) run as a batch, with {stem} in -o" if many else ""))
     add_input_options(parser)

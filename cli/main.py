@@ -95,6 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     if isinstance(getattr(args, "hierarchy", None), list):
         from . import batch
 
+        if not args.hierarchy and not args.from_list and not args.glob:
+            parser.error("the following arguments are required: HIERARCHY (or --from-list, --glob)")
         if batch.is_batch(args):
             return _run_batch(name, args, rest)
         args.hierarchy = args.hierarchy[0]
@@ -112,10 +114,10 @@ def _run_batch(name: str, args, rest: list[str]) -> int:
         if skip:
             skip = False
             continue
-        if arg in ("--from-list", "--jobs"):
+        if arg in ("--from-list", "--jobs", "--glob"):
             skip = True
             continue
-        if arg.startswith(("--from-list=", "--jobs=")) or arg in paths:
+        if arg.startswith(("--from-list=", "--jobs=", "--glob=")) or arg in paths:
             continue
         cleaned.append(arg)
 

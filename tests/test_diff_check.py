@@ -175,3 +175,15 @@ def test_batch_needs_a_pattern_or_folder(tmp_path):
     files = _batch_inputs(tmp_path, n=2, bad=False)
     r = run_fk("pose", *files, "-o", tmp_path / "one.csv")
     assert r.returncode == 2 and b"need {stem} in the output" in r.stderr
+
+
+def test_glob_expands_in_the_tool(tmp_path):
+    files = _batch_inputs(tmp_path, n=6, bad=False)
+    out = tmp_path / "out"
+    out.mkdir()
+    r = run_fk("pose", "--glob", str(files[0].parent / "h0*.json"), "-o", out / "{stem}.csv", "-q")
+    assert r.returncode == 0, r.stderr.decode()
+    assert sorted(p.name for p in out.iterdir()) == [f"h{i:02d}.csv" for i in range(6)]
+    r = run_fk("pose", "--glob", str(tmp_path / "nothing*.json"), "-o", out / "{stem}.csv")
+    assert r.returncode == 2 and b"matches no file" in r.stderr
+    assert run_fk("pose").returncode == 2
