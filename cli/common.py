@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 
 def add_hierarchy(parser: argparse.ArgumentParser, many: bool = True) -> None:
@@ -111,6 +112,10 @@ def parse_frames(text: str | None) -> list[float] | None:
         raise InputError(f"expected START:END[:STEP] with END >= START and STEP > 0, got {text!r}", "--frames")
     start, end = numbers[0], numbers[1]
     step = numbers[2] if len(numbers) == 3 else 1.0
+    from fkcore.sampling import MAX_FRAMES
+
+    if not all(map(math.isfinite, numbers)) or (end - start) / step + 1 > MAX_FRAMES:
+        raise InputError(f"{text!r} asks for more than {MAX_FRAMES:,} frames", "--frames")
     count = int((end - start) / step + 1e-9) + 1
     return [start + k * step for k in range(count)]
 

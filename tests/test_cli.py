@@ -279,3 +279,14 @@ def test_streaming_100k_frames_in_bounded_memory():
     assert counted["lines"] == 1 + n * 24
     assert counted["last"].startswith(f"{n - 1},r_toe,".encode())
     assert 0 < peak_kb < 250_000, f"peak RSS {peak_kb / 1024:.0f} MB"
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--frames", "0:1e12"], b"asks for more than"),
+    (["--frames", "5:1"], b"END >= START"),
+    (["--fps", "1e9"], b"more than fk samples at once"),
+    (["--time", "nan"], b"times must be finite"),
+])
+def test_absurd_sampling_requests_are_refused(args, message):
+    r = run_fk("pose", SAMPLES / "gltf" / "SimpleSkin" / "glTF-Embedded" / "SimpleSkin.gltf", *args)
+    assert r.returncode == 2 and message in r.stderr, r.stderr
