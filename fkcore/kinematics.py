@@ -29,7 +29,7 @@ import numpy as np
 
 from . import transforms
 from .poses import Poses
-from .skeleton import Channels, Skeleton
+from .skeleton import Skeleton
 from .stack import SMALL_BATCH, MatrixStack
 
 # Frames per chunk of the batched walk: large enough that numpy's per-call
@@ -132,24 +132,6 @@ def _local_program(skeleton: Skeleton) -> _LocalProgram:
     if program is None:
         program = skeleton.__dict__["_fk_local_program"] = _LocalProgram(skeleton)
     return program
-
-
-def motion_matrices(channels: Channels, values: np.ndarray) -> np.ndarray:
-    """``R(rotation values) @ T(translation values)``, shape values.shape[:-1] + (4, 4)."""
-    n_rot = channels.rotation_count
-    rot, move = values[..., :n_rot], values[..., n_rot:]
-    spec = channels.rotate
-    if spec is None:
-        m = transforms.identity(values.shape[:-1])
-    elif spec == "ypr":
-        m = transforms.rotation_yaw_pitch_roll(rot[..., 0], rot[..., 1], rot[..., 2])
-    elif isinstance(spec, tuple):
-        m = transforms.rotation_axis(spec, rot[..., 0])
-    else:
-        m = transforms.rotation_euler(spec, rot)
-    if channels.translate is not None:
-        m[..., 3, :3] = _translation_vector(channels.translate, move)
-    return m
 
 
 def forward(skeleton: Skeleton, poses: Poses | None = None, *, threads: int | None = None) -> np.ndarray:
@@ -316,22 +298,6 @@ def _plan(skeleton: Skeleton):
                 ops.append(("principal", transforms.AXIS_INDEX[spec[i]], i))
         plan.append((j, pops, angles, ops))
     return plan
-
-
-def _translation_vector(spec, move: np.ndarray) -> np.ndarray:
-    if isinstance(spec, tuple):
-        return move[..., :1] * np.asarray(spec)
-    vec = np.zeros(move.shape[:-1] + (3,))
-    for i, letter in enumerate(spec):
-        vec[..., transforms.AXIS_INDEX[letter]] = move[..., i]
-    return vec
-
-
-def _group_by_channels(skeleton: Skeleton) -> dict[Channels, np.ndarray]:
-    groups: dict[Channels, list[int]] = {}
-    for j, ch in enumerate(skeleton.channels):
-        groups.setdefault(ch, []).append(j)
-    return {ch: np.array(js) for ch, js in groups.items()}
 
 
 def _value_slice(skeleton: Skeleton, j: int) -> slice:
