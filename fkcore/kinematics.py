@@ -10,7 +10,7 @@ joint, compose its rest transform and motion with the ``*_local`` operations
 world matrices, recurse into its children, pop after its subtree. The stack is
 batched, so each operation runs over all frames at once.
 
-Two ways to drive the same walk, chosen by the number of frames:
+Three ways to drive the same walk:
 
 * few frames: the local matrices of all joints are built at once
   (vectorised over joints and frames), and the walk multiplies each on with
@@ -19,6 +19,8 @@ Two ways to drive the same walk, chosen by the number of frames:
   applies each joint's operations in place on element-major arrays that live
   in the result array itself; chunks run on a thread pool (numpy releases the
   GIL inside its loops), which is how both cores get used.
+* an animation with no angles on top (every value zero): each joint's local
+  matrix is its animated one, so the walk is one batched matmul per joint.
 """
 
 from __future__ import annotations
