@@ -186,10 +186,11 @@ def _primitive(doc, buf, part) -> dict:
 def _animation(doc, buf, local_frames, times, rest, source):
     t, q, s = decompose(local_frames, source)                     # (F, J, ...)
     rest_t, rest_q, rest_s = rest
-    # Keep consecutive keys on one hemisphere so LINEAR keys read naturally.
-    for f in range(1, len(q)):
-        flip = np.sum(q[f] * q[f - 1], axis=-1) < 0
-        q[f, flip] *= -1
+    # Keep consecutive keys on one hemisphere so LINEAR keys read naturally:
+    # each key's sign is the product of the sign changes before it.
+    if len(q) > 1:
+        turns = np.where(np.sum(q[1:] * q[:-1], axis=-1) < 0, -1.0, 1.0)      # (F - 1, J)
+        q[1:] *= np.cumprod(turns, axis=0)[..., None]
     key_times = buf.add(times[:, None], FLOAT, "SCALAR", minmax=True)
     channels, samplers = [], []
     for j in range(local_frames.shape[1]):

@@ -72,9 +72,10 @@ def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarr
                                                anim.CreateScalesAttr())
             for f, code in enumerate(codes):
                 translations.Set(Vt.Vec3fArray.FromNumpy(t[f].astype(np.float32)), float(code))
-                rotations.Set(Vt.QuatfArray([Gf.Quatf(float(w), float(x), float(y), float(z))
-                                             for w, x, y, z in q[f]]), float(code))
-                scales.Set(Vt.Vec3hArray([Gf.Vec3h(*map(float, v)) for v in s[f]]), float(code))
+                # Vt quaternion arrays hold (i, j, k, real): reorder from (w, x, y, z).
+                rotations.Set(Vt.QuatfArray.FromNumpy(np.ascontiguousarray(q[f][:, [1, 2, 3, 0]], np.float32)),
+                              float(code))
+                scales.Set(Vt.Vec3hArray.FromNumpy(np.ascontiguousarray(s[f], np.float16)), float(code))
             UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
             stage.SetStartTimeCode(float(codes[0]))
             stage.SetEndTimeCode(float(codes[-1]))
