@@ -48,6 +48,37 @@ def inputs(args) -> list[str]:
     return paths
 
 
+def command_line_without_inputs(rest: list[str], args) -> list[str]:
+    """The subcommand's arguments less the hierarchy paths and the batch
+    options: what runs once per file. A path is dropped only where argparse
+    took it as a positional (not as the value of an option such as -a)."""
+    batch_options = ("--from-list", "--jobs", "--glob")
+    positional = list(args.hierarchy)
+    out, i = [], 0
+    while i < len(rest):
+        arg = rest[i]
+        if arg in batch_options:
+            i += 2
+            continue
+        if arg.startswith(tuple(o + "=" for o in batch_options)):
+            i += 1
+            continue
+        if positional and arg == positional[0] and (not out or not _takes_value(out[-1])):
+            positional.pop(0)
+            i += 1
+            continue
+        out.append(arg)
+        i += 1
+    return out
+
+
+def _takes_value(option: str) -> bool:
+    """Whether ``option`` (the token before) consumes the next token as its value."""
+    flags = {"-q", "--quiet", "--clamp", "--split", "--merge", "--animate", "--labels", "--grid", "--transparent",
+             "--mesh", "--json", "--debug", "--allow-external-uris", "--allow-external-assets"}
+    return option.startswith("-") and "=" not in option and option not in flags
+
+
 def is_batch(args) -> bool:
     return len(args.hierarchy) > 1 or bool(args.from_list) or bool(args.glob) or args.jobs != 1
 

@@ -118,9 +118,9 @@ def convert_one(args, source: str, target: str) -> None:
             raise InputError("JSON cannot hold this animation (no translation or scale keys per joint); "
                              "convert to glTF or USD instead", source)
         doc = json_writer.hierarchy_doc(scene)
-        from fkcore.formats.json_hierarchy import _validator
+        from fkcore.formats.json_hierarchy import parse
 
-        _validator()(doc)              # what we write must pass our own schema
+        parse(doc, target)             # what we write must read back: schema and joint checks
         with open_output(target) as out:
             out.write(json_writer.encode(doc))
         if args.angles is not None or args.set:

@@ -98,37 +98,10 @@ def main(argv: list[str] | None = None) -> int:
         if not args.hierarchy and not args.from_list and not args.glob:
             parser.error("the following arguments are required: HIERARCHY (or --from-list, --glob)")
         if batch.is_batch(args):
-            return _run_batch(name, args, rest)
+            per_file = batch.command_line_without_inputs(rest, args)
+            return _run(lambda a: batch.run(name, a, per_file), args)
         args.hierarchy = args.hierarchy[0]
-    return _run(module, args)
-
-
-def _run_batch(name: str, args, rest: list[str]) -> int:
-    """The command over many files: the command line without the paths and
-    the batch options is run once per file."""
-    from . import batch
-
-    paths = set(args.hierarchy)
-    cleaned, skip = [], False
-    for arg in rest:
-        if skip:
-            skip = False
-            continue
-        if arg in ("--from-list", "--jobs", "--glob"):
-            skip = True
-            continue
-        if arg.startswith(("--from-list=", "--jobs=", "--glob=")) or arg in paths:
-            continue
-        cleaned.append(arg)
-
-    class _Batch:
-        __doc__ = None
-
-        @staticmethod
-        def run(a):
-            return batch.run(name, a, cleaned)
-
-    return _run(_Batch, args)
+    return _run(module.run, args)
 
 
 def _command_position(argv: list[str]) -> int:
@@ -143,11 +116,12 @@ def _usage_error(message: str) -> int:
     return exitcodes.BAD_INPUT
 
 
-def _run(module, args) -> int:
+def _run(run, args) -> int:
+    """``run(args)`` with every error turned into one line and an exit code."""
     from fkcore.errors import InputError
 
     try:
-        return int(module.run(args) or exitcodes.OK)
+        return int(run(args) or exitcodes.OK)
     except InputError as err:
         if args.debug:
             raise

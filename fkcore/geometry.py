@@ -58,7 +58,8 @@ def parts_for(scene, *, allow_external_assets: bool = False) -> list[MeshPart]:
         for k, spec in enumerate(shapes):
             where = f"joint {name!r}: geometry {k}" if len(shapes) > 1 else f"joint {name!r}: geometry"
             positions, faces = _shape(spec, sk, j, folder, angle_scale, allow_external_assets, where, scene.source)
-            color = tuple(spec["color"]) + ((1.0,) if len(spec.get("color", ())) == 3 else ()) if "color" in spec else None
+            color = spec.get("color")
+            color = None if color is None else tuple(color) + (1.0,) * (4 - len(color))   # RGB gets alpha 1
             parts.append(MeshPart(name=name if len(shapes) == 1 else f"{name}.{k}", positions=positions,
                                   faces=faces, joint=j, color=color))
     return parts

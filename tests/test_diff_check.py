@@ -187,3 +187,13 @@ def test_glob_expands_in_the_tool(tmp_path):
     r = run_fk("pose", "--glob", str(tmp_path / "nothing*.json"), "-o", out / "{stem}.csv")
     assert r.returncode == 2 and b"matches no file" in r.stderr
     assert run_fk("pose").returncode == 2
+
+
+def test_batch_keeps_option_values_that_look_like_inputs():
+    import argparse
+
+    from cli.batch import command_line_without_inputs
+
+    args = argparse.Namespace(hierarchy=["x.json", "y.json"])
+    rest = ["x.json", "-a", "x.json", "y.json", "--jobs", "2", "--glob=*.json", "-q", "-o", "o/{stem}.csv"]
+    assert command_line_without_inputs(rest, args) == ["-a", "x.json", "-q", "-o", "o/{stem}.csv"]
