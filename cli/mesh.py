@@ -61,14 +61,14 @@ def run(args) -> int:
         raise InputError(f"cannot write {Path(args.output).suffix or 'a file without extension'!r} "
                          f"(fk mesh writes: {', '.join(FORMATS)})", args.output)
     scene = common.load_scene(args)
-    parts, notes = _mesh_parts(scene, getattr(args, "allow_external_assets", False))
+    parts, notes = mesh_parts_of(scene, getattr(args, "allow_external_assets", False))
     if args.animate:
         return _animate(args, scene, parts, fmt)
     poses = common.load_poses(args, scene)
     world = fkcore.forward(scene.skeleton, poses)
     n_frames = poses.n_frames
     targets = _output_names(args.output, n_frames)
-    morph = _morph_weights(scene, args, poses, parts)
+    morph = morph_weights_of(scene, args, poses, parts)
     for note in notes:
         sys.stderr.write(f"fk: note: {scene.source}: {note}\n")
     # Skinning runs over all frames at once; only encoding is per file.
@@ -95,7 +95,7 @@ def run(args) -> int:
     return 0
 
 
-def _mesh_parts(scene, allow_external: bool = False):
+def mesh_parts_of(scene, allow_external: bool = False):
     from fkcore.errors import InputError
 
     if scene.format == "gltf":
@@ -134,7 +134,7 @@ def _output_names(pattern: str, n_frames: int) -> list[str]:
     return names
 
 
-def _morph_weights(scene, args, poses, parts):
+def morph_weights_of(scene, args, poses, parts):
     """Per part: animated morph weights (F, M), or None for the defaults."""
     out = [None] * len(parts)
     if scene.format == "usd":

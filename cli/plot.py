@@ -105,10 +105,10 @@ def _posed_meshes(args, scene, world, poses):
 
     from fkcore.meshes import pose_part
 
-    from .mesh import _mesh_parts, _morph_weights
+    from .mesh import mesh_parts_of, morph_weights_of
 
-    parts, _ = _mesh_parts(scene, getattr(args, "allow_external_assets", False))
-    morph = _morph_weights(scene, args, poses, parts)
+    parts, _ = mesh_parts_of(scene, getattr(args, "allow_external_assets", False))
+    morph = morph_weights_of(scene, args, poses, parts)
     space = None
     if scene.format == "usd":
         from fkcore.formats.usd_meshes import skel_to_world
