@@ -227,8 +227,9 @@ def bench_usd(repeats):
         for i in range(1, n):
             joints.append(joints[int(rng.integers(max(0, i - 3), i))] + f"/j{i}")
         skel.CreateJointsAttr(joints)
-        skel.CreateRestTransformsAttr(Vt.Matrix4dArray(
-            [Gf.Matrix4d(1).SetTranslate(Gf.Vec3d(*rng.normal(size=3))) for _ in joints]))
+        rest = Vt.Matrix4dArray([Gf.Matrix4d(1).SetTranslate(Gf.Vec3d(*rng.normal(size=3))) for _ in joints])
+        skel.CreateRestTransformsAttr(rest)
+        skel.CreateBindTransformsAttr(rest)     # not used here; UsdSkel warns without them
         anim = UsdSkel.Animation.Define(stage, "/R/S/A")
         anim.CreateJointsAttr(joints)
         for t in range(1, k + 1):

@@ -17,11 +17,18 @@ Quaternions are (w, x, y, z) here.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
 from . import transforms
 
 INTERPOLATIONS = ("STEP", "LINEAR", "CUBICSPLINE")
+# Local matrices composed per chunk of frames (8 MB of them): long
+# animations are posed in bounded memory. Measured on a 60-joint stage,
+# smaller chunks were slower (numpy's per-call cost grows with their number
+# and the cache gain did not make up for it), so a chunk is large.
+CHUNK_MATRICES = 65536
 PATHS = ("translation", "rotation", "scale")
 
 
@@ -38,7 +45,9 @@ class Track:
         self.joint = joint
         self.path = path
         self.times = np.asarray(times, dtype=np.float64)
-        self.values = np.asarray(values, dtype=np.float64)
+        # Read-only: ``sample`` may hand out views of the keys.
+        self.values = np.array(values, dtype=np.float64)
+        self.values.flags.writeable = False
         self.interpolation = interpolation
         # glTF rotations are unit quaternions by definition and normalised;
         # USD uses its quaternions as authored (normalize=False).
@@ -61,8 +70,14 @@ class Track:
         s = np.clip((t - t0).reshape(span.shape) / span, 0.0, 1.0)
         at = s.reshape(-1)
         if self.interpolation == "STEP" or np.all((at == 0.0) | (at == 1.0)):
-            # Held values, or every time on a key: the stored values, exactly.
-            out = points[np.where(at >= 1.0, k + 1, k)]
+            # Held values, or every time on a key: the stored values, exactly;
+            # a run of consecutive keys (baked animation sampled at its own
+            # time codes) is a read-only view of them, not a copy.
+            key = np.where(at >= 1.0, k + 1, k)
+            if key[-1] - key[0] == len(key) - 1 and np.all(np.diff(key) == 1):
+                out = points[key[0]:key[-1] + 1]
+            else:
+                out = points[key]
             if self.path == "rotation" and self.normalize:
                 out = _unit(out)
             return out
@@ -126,17 +141,41 @@ class Animation:
     def joints(self) -> list[int]:
         return sorted({j for tr in self.tracks for j in np.atleast_1d(tr.joint).tolist()})
 
-    def local_matrices(self, times) -> dict[int, np.ndarray]:
-        """{joint: local matrices (F, 4, 4)} of every animated joint at ``times``.
+    def local_matrices(self, times) -> LocalMatrices:
+        """{joint: local matrices (F, 4, 4)} of every animated joint at ``times``
+        (and of every root, when roots carry a world transform), composed on
+        demand; see ``LocalMatrices``."""
+        return LocalMatrices(self, times)
 
+    def composed_joints(self) -> list[int]:
+        """The joints ``compose`` gives matrices for, in its column order:
+        the animated ones, then unanimated roots that carry a world transform."""
+        animated = self.joints()
+        if self.roots_to_world is None:
+            return animated
+        return animated + [r for r in self.roots if r not in set(animated)]
+
+    def scratch_size(self, n_frames: int) -> int:
+        """Floats of scratch ``compose`` uses for ``n_frames`` times."""
+        return (16 * len(self.composed_joints()) + 15 * len(self.joints())) * n_frames
+
+    def compose(self, t: np.ndarray, scratch: np.ndarray | None = None) -> np.ndarray:
+        """Local matrices at times ``t`` (shape (m,)), joint-major: shape
+        (len(composed_joints()), m, 4, 4), each joint's frames contiguous.
+
+        ``scratch`` (``scratch_size(m)`` floats) holds the result and the
+        temporaries; the result is a view of it, valid until it is reused.
         A track may animate one joint (``joint`` an int, values per key of
         shape (n,)) or several at once (``joint`` an index array, values per
         key (J, n)); all animated joints are composed in one vectorised call.
         """
-        t = np.asarray(times, dtype=np.float64).reshape(-1)
         n = len(t)
         rest_t, rest_q, rest_s = self.rest_trs
         joints = self.joints()
+        composed = self.composed_joints()
+        if scratch is None:
+            scratch = np.empty(self.scratch_size(n))
+        out = scratch[:16 * len(composed) * n].reshape(len(composed), n, 4, 4)
         column = {j: c for c, j in enumerate(joints)}
         idx = np.array(joints, dtype=np.int64)
         rest_of = {"translation": rest_t, "rotation": rest_q, "scale": rest_s}
@@ -153,20 +192,80 @@ class Animation:
         for path, rest in rest_of.items():
             if path not in parts:
                 parts[path] = np.broadcast_to(rest[idx][None], (n, len(joints), rest.shape[1]))
-        mats = matrix_from_trs(parts["translation"], parts["rotation"], parts["scale"],
-                               normalize=self.normalize)                     # (F, Ja, 4, 4)
-        out = {j: mats[:, c] for j, c in column.items()}
+        # Sampled values are frame-major (m, Ja, n); the matrices come out
+        # joint-major because fkcore.kinematics multiplies one joint's frames
+        # at a time.
+        by_joint = {path: v.transpose(1, 0, 2) for path, v in parts.items()}
+        matrix_from_trs(by_joint["translation"], by_joint["rotation"], by_joint["scale"],
+                        normalize=self.normalize, out=out[:len(joints)], work=scratch[out.size:])
         if self.roots_to_world is not None:
             to_world = self.roots_to_world(t)
-            for j in self.roots:
-                local = out[j] if j in out else np.broadcast_to(self.rest_local[j], (n, 4, 4))
-                out[j] = local @ to_world
+            for c, j in enumerate(composed):
+                if j in self.roots:
+                    local = out[c] if c < len(joints) else self.rest_local[j]
+                    out[c] = local @ to_world
         return out
 
 
-def matrix_from_trs(translation, quat_wxyz, scale, normalize: bool = True) -> np.ndarray:
-    """Row-vector ``S @ R @ T`` (glTF's column-vector ``T * R * S``), shape (..., 4, 4)."""
-    m = transforms.matrix_from_quat_wxyz(quat_wxyz, normalize=normalize)
+class LocalMatrices(Mapping):
+    """An animation's local matrices at many times: {joint: (F, 4, 4)}.
+
+    Indexing composes every frame once (kept). ``chunks()`` instead composes
+    a run of frames at a time into one reused scratch buffer, so that
+    fkcore.kinematics can sample, compose and pose a long animation chunk by
+    chunk with no other temporaries; matrices are joint-major, so each
+    joint's frames are contiguous for its batched matmul.
+    """
+
+    def __init__(self, animation: Animation, times):
+        self.animation = animation
+        self.times = np.asarray(times, dtype=np.float64).reshape(-1)
+        self.joints = animation.composed_joints()
+        self.column = {j: c for c, j in enumerate(self.joints)}
+        self._all: np.ndarray | None = None
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.times)
+
+    def chunks(self):
+        """(start, stop, matrices (len(joints), stop - start, 4, 4)) over all
+        frames; each chunk's matrices are valid until the next is made."""
+        n = self.n_frames
+        if self._all is not None:
+            yield 0, n, self._all
+            return
+        step = self.chunk_frames()
+        scratch = np.empty(self.animation.scratch_size(min(step, n)))
+        for start in range(0, n, step):
+            stop = min(n, start + step)
+            yield start, stop, self.animation.compose(self.times[start:stop], scratch)
+
+    def chunk_frames(self) -> int:
+        return max(1, CHUNK_MATRICES // max(1, len(self.joints)))
+
+    def _composed(self) -> np.ndarray:
+        if self._all is None:
+            full = np.empty((len(self.joints), self.n_frames, 4, 4))
+            for start, stop, mats in self.chunks():
+                full[:, start:stop] = mats
+            self._all = full
+        return self._all
+
+    def __getitem__(self, joint: int) -> np.ndarray:
+        return self._composed()[self.column[joint]]
+
+    def __iter__(self):
+        return iter(self.joints)
+
+    def __len__(self) -> int:
+        return len(self.joints)
+
+
+def matrix_from_trs(translation, quat_wxyz, scale, normalize: bool = True, *, out=None, work=None) -> np.ndarray:
+    """Row-vector ``S @ R @ T`` (glTF's column-vector ``T * R * S``), shape
+    (..., 4, 4); ``out`` and ``work`` as in ``transforms.matrix_from_quat_wxyz``."""
+    m = transforms.matrix_from_quat_wxyz(quat_wxyz, normalize=normalize, out=out, work=work)
     scale = np.asarray(scale, dtype=np.float64)
     if not np.all(scale == 1.0):
         m[..., :3, :3] *= scale[..., :, None]

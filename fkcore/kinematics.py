@@ -20,7 +20,9 @@ Three ways to drive the same walk:
   in the result array itself; chunks run on a thread pool (numpy releases the
   GIL inside its loops), which is how both cores get used.
 * an animation with no angles on top (every value zero): each joint's local
-  matrix is its animated one, so the walk is one batched matmul per joint.
+  matrix is its animated one, so the walk is one batched matmul per joint;
+  the animation is sampled and composed a chunk of frames at a time
+  (``fkcore.animation.LocalMatrices``) and walked chunk by chunk.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ import os
 import numpy as np
 
 from . import transforms
+from .animation import LocalMatrices
 from .poses import Poses
 from .skeleton import Skeleton
 from .stack import SMALL_BATCH, MatrixStack
@@ -163,20 +166,38 @@ def forward(skeleton: Skeleton, poses: Poses | None = None, *, threads: int | No
     return _forward_chunked(skeleton, values, base, threads)
 
 
-def _forward_animated(skeleton: Skeleton, n_frames: int, base: dict) -> np.ndarray:
+def _forward_animated(skeleton: Skeleton, n_frames: int, base) -> np.ndarray:
     """An animation with no angles on top: each joint's local matrix is its
-    animated (or rest) matrix, so the walk is one batched matmul per joint,
-    straight into the frame-major result."""
-    world = np.empty((n_frames, skeleton.n_joints, 4, 4))
-    stack = MatrixStack(n_frames)
+    animated (or rest) matrix, so the walk is one batched matmul per joint.
+
+    An animation's ``LocalMatrices`` are composed and walked a chunk of
+    frames at a time, into one reused scratch buffer; the result is
+    joint-major, so each joint's matmul reads and writes contiguous frames.
+    (Threads did not pay here: measured slower on two cores, as numpy holds
+    the GIL between these short calls.)
+    """
+    world = np.empty((skeleton.n_joints, n_frames, 4, 4))
+    if isinstance(base, LocalMatrices):
+        for start, stop, local in base.chunks():
+            _walk_animated(skeleton, local, base.column, world, start, stop)
+    else:
+        column = {j: c for c, j in enumerate(base)}
+        _walk_animated(skeleton, [base[j] for j in base], column, world, 0, n_frames)
+    return world.transpose(1, 0, 2, 3)
+
+
+def _walk_animated(skeleton: Skeleton, local, column: dict, world: np.ndarray, start: int, stop: int) -> None:
+    """The walk over frames [start, stop): ``local[column[j]]`` is joint j's
+    local matrices there (rest for joints not in ``column``)."""
+    stack = MatrixStack(stop - start)
     rest = skeleton.rest_local
     for j, pops in _walk(skeleton):
         stack.push()
-        local = base[j] if j in base else np.broadcast_to(rest[j], (n_frames, 4, 4))
-        stack._multiply_local_into(local, world[:, j])
+        c = column.get(j)
+        matrix = local[c] if c is not None else np.broadcast_to(rest[j], (stop - start, 4, 4))
+        stack._multiply_local_into(matrix, world[j, start:stop])
         for _ in range(pops):
             stack.pop()
-    return world
 
 
 def _forward_few(skeleton: Skeleton, values: np.ndarray, base: dict) -> np.ndarray:
@@ -307,8 +328,12 @@ def _value_slice(skeleton: Skeleton, j: int) -> slice:
     return slice(start, start + skeleton.channels[j].count)
 
 
-def _base(poses: Poses | None, values: np.ndarray) -> dict:
+def _base(poses: Poses | None, values: np.ndarray):
     base = (poses.base_local if poses is not None else None) or {}
+    if isinstance(base, LocalMatrices):
+        if base.n_frames != values.shape[0]:
+            raise ValueError(f"the animation is sampled at {base.n_frames} times; the poses have {values.shape[0]} frames")
+        return base
     for j, mats in base.items():
         if np.shape(mats) != (values.shape[0], 4, 4):
             raise ValueError(f"base_local[{j}] has shape {np.shape(mats)}; expected ({values.shape[0]}, 4, 4)")

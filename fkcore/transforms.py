@@ -170,11 +170,14 @@ def scaling(factors) -> np.ndarray:
     return m
 
 
-def matrix_from_quat_wxyz(quat_wxyz, normalize: bool = True) -> np.ndarray:
-    """Rotation matrices from quaternions (w, x, y, z).
+def matrix_from_quat_wxyz(quat_wxyz, normalize: bool = True, *, out=None, work=None) -> np.ndarray:
+    """Rotation matrices from quaternions (w, x, y, z), shape (..., 4, 4).
 
     ``normalize=False`` uses the numbers as given, as USD's GfMatrix does
     (a slightly non-unit quaternion then gives a slightly non-rigid matrix).
+    ``out`` (C-contiguous, (..., 4, 4)) receives the matrices; ``work``, at
+    least 15 floats per quaternion, is scratch: callers converting many
+    chunks pass the same buffers to each, so no chunk allocates memory.
     """
     q = np.asarray(quat_wxyz, dtype=np.float64)
     if normalize:
@@ -184,14 +187,24 @@ def matrix_from_quat_wxyz(quat_wxyz, normalize: bool = True) -> np.ndarray:
         q = q / norm
     # Every entry is a fixed combination of the ten products of the
     # components and 1, so all matrices come out of one BLAS product
-    # (F x 11) @ (11 x 16), already in (..., 4, 4) memory order.
-    w, x, y, z = np.ascontiguousarray(q.reshape(-1, 4).T)     # component-major: contiguous rows
-    products = np.empty((11, w.size))
+    # (F x 11) @ (11 x 16), already in (..., 4, 4) memory order of q's
+    # leading axes (a transposed view of q gives transposed matrices, with
+    # this one copy to component-major rows as the only rearrangement).
+    lead = q.shape[:-1]
+    n = q.size // 4
+    if work is None:
+        work = np.empty(15 * n)
+    components = work[:4 * n].reshape((4,) + lead)
+    np.copyto(components, np.moveaxis(q, -1, 0))
+    w, x, y, z = components.reshape(4, n)
+    products = work[4 * n:15 * n].reshape(11, n)
     for row, (a, b) in enumerate(((w, w), (x, x), (y, y), (z, z), (w, x), (w, y), (w, z),
                                   (x, y), (x, z), (y, z))):
         np.multiply(a, b, out=products[row])
     products[10] = 1.0
-    return (products.T @ _QUAT_TO_MATRIX).reshape(q.shape[:-1] + (4, 4))
+    result = np.empty((n, 16)) if out is None else out.reshape(n, 16)
+    np.matmul(products.T, _QUAT_TO_MATRIX, out=result)
+    return result.reshape(lead + (4, 4))
 
 
 def _quat_to_matrix_table() -> np.ndarray:

@@ -122,6 +122,57 @@ def test_random_stages_agree_with_usdskel(tmp_path, seed):
     compare(path, "/World/Char/Skel")
 
 
+def make_baked_stage(path, seed, n_codes):
+    """A stage whose animation has a sample at every time code (as baked
+    animation does), under a moving parent, with one root left unanimated."""
+    rng = np.random.default_rng(seed)
+    stage = Usd.Stage.CreateNew(str(path))
+    stage.SetStartTimeCode(1)
+    stage.SetEndTimeCode(n_codes)
+    op = UsdGeom.Xform.Define(stage, "/World").AddTransformOp()
+    for t in (1, n_codes // 2, n_codes):
+        op.Set(random_matrix(rng), t)
+    UsdSkel.Root.Define(stage, "/World/Char")
+    skel = UsdSkel.Skeleton.Define(stage, "/World/Char/Skel")
+    joints = ["a", "a/b", "a/b/c", "a/d", "e", "e/f"]        # two roots; "e" is not animated
+    skel.CreateJointsAttr(joints)
+    skel.CreateRestTransformsAttr(Vt.Matrix4dArray([random_matrix(rng) for _ in joints]))
+    skel.CreateBindTransformsAttr(Vt.Matrix4dArray([random_matrix(rng, False) for _ in joints]))
+    anim = UsdSkel.Animation.Define(stage, "/World/Char/Skel/Anim")
+    animated = ["e/f", "a/b", "a", "a/d", "a/b/c"]
+    anim.CreateJointsAttr(animated)
+    for t in range(1, n_codes + 1):
+        q = rng.normal(size=(len(animated), 4))
+        q /= np.linalg.norm(q, axis=1, keepdims=True)
+        anim.CreateTranslationsAttr().Set(Vt.Vec3fArray.FromNumpy(rng.normal(size=(len(animated), 3)).astype(np.float32)), t)
+        anim.CreateRotationsAttr().Set(Vt.QuatfArray([Gf.Quatf(*x) for x in q]), t)
+        anim.CreateScalesAttr().Set(Vt.Vec3hArray([Gf.Vec3h(*rng.uniform(0.5, 2, 3)) for _ in animated]), t)
+    UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
+    stage.GetRootLayer().Save()
+    return path
+
+
+def test_long_animations_are_posed_chunk_by_chunk_as_usdskel_poses_them(tmp_path, monkeypatch):
+    """Many frames take the chunked path (sampled, composed and walked a few
+    frames at a time); chunks of 7 frames here, so chunk edges fall everywhere."""
+    import fkcore.animation
+
+    monkeypatch.setattr(fkcore.animation, "CHUNK_MATRICES", 7 * 6)
+    path = make_baked_stage(tmp_path / "baked.usda", 3, n_codes=120)
+    scene = fkcore.load(path)
+    codes = list(scene.default_times)
+    rng = np.random.default_rng(4)
+    for times in (codes, list(rng.uniform(-5, 130, size=150)), codes[40:] + codes[:40]):
+        poses = animation_poses(scene, None, times, None)
+        ours = fkcore.forward(scene.skeleton, poses)
+        theirs = usdskel_world(path, "/World/Char/Skel", times)
+        size = float(np.abs(theirs[..., 3, :3]).max())
+        np.testing.assert_allclose(ours, theirs, atol=1e-6 * size, rtol=0)
+        # The same matrices composed in one piece and walked from a plain dict.
+        whole = fkcore.Poses(poses.values, poses.times, {j: poses.base_local[j] for j in poses.base_local})
+        np.testing.assert_array_equal(fkcore.forward(scene.skeleton, whole), ours)
+
+
 def test_rest_pose_of_a_random_stage_to_1e_9(tmp_path):
     path = make_stage(tmp_path / "rest.usda", 99)
     stage = Usd.Stage.Open(str(path))

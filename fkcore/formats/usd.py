@@ -266,7 +266,8 @@ def _blend_shape_tracks(stage, prim, source) -> dict:
 
 
 def _to_world_sampler(skel_prim, at_default: np.ndarray):
-    """times -> (F, 4, 4): the skeleton prim's local-to-world matrix."""
+    """times -> (F, 4, 4): the skeleton prim's local-to-world matrix; None
+    when that is the identity at every time (nothing to fold into the roots)."""
     from pxr import UsdGeom
 
     varying = False
@@ -277,6 +278,8 @@ def _to_world_sampler(skel_prim, at_default: np.ndarray):
             varying = True
             break
         prim = prim.GetParent()
+    if not varying and np.array_equal(at_default, np.eye(4)):
+        return None
     xformable = UsdGeom.Xformable(skel_prim)
 
     def sample(times):
