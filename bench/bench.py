@@ -50,6 +50,21 @@ def median_time(fn, repeats: int, warmup: int = 1) -> float:
     return statistics.median(times)
 
 
+def paired_median_times(fns, repeats: int, warmup: int = 1) -> list[float]:
+    """Median times of several functions run in turn, so that a ratio of two
+    of them sees the same state of a noisy machine."""
+    for fn in fns:
+        for _ in range(warmup):
+            fn()
+    times = [[] for _ in fns]
+    for _ in range(repeats):
+        for fn, record in zip(fns, times):
+            t0 = time.perf_counter()
+            fn()
+            record.append(time.perf_counter() - t0)
+    return [statistics.median(t) for t in times]
+
+
 # -- the baseline ------------------------------------------------------------
 
 def baseline_forward(skeleton, values: np.ndarray) -> np.ndarray:
@@ -267,22 +282,43 @@ def bench_usd(repeats):
     print(f"  opening the stage and posing: fk {c * 1e3:.1f} ms, UsdSkel {d * 1e3:.1f} ms (fk {d / c:.2f}x as fast)")
 
 
+def smooth_values(skeleton, n_frames: int, seed: int = 2) -> np.ndarray:
+    """Every value a slow sinusoid of its own frequency and phase (30 frames
+    a second): motion as an animation has it, for the trace plot."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n_frames)[:, None] / 30.0
+    freq = rng.uniform(0.1, 0.5, skeleton.n_values)
+    phase = rng.uniform(0, 2 * np.pi, skeleton.n_values)
+    return 0.4 * np.sin(2 * np.pi * freq * t + phase)
+
+
 def bench_plot(repeats):
-    """fk plot: a 1,000-frame trace and a 100-frame grid, beside computing those
-    frames ten times over (the issue's yardstick)."""
+    """fk plot at 1024x768: a 1,000-frame trace of the left hand and a
+    100-frame contact sheet, each beside computing its frames ten times
+    (the issue's yardstick), then writing the PNG."""
+    import tempfile
+
     from fkcore import plot
 
     humanoid = fkcore.load(ROOT / "samples" / "humanoid" / "humanoid.json").skeleton
-    values = random_values(humanoid, 1000) * 0.2
-    poses = fkcore.Poses(values)
-    positions = fkcore.forward(humanoid, poses)[..., 3, :3]
     hand = humanoid.index["l_hand"]
-    trace = median_time(lambda: plot.render(humanoid, positions, plot.PlotSpec(
-        1024, 768, [("side", 90.0, 0.0)], trace=[hand], onion=1)), repeats)
-    grid = median_time(lambda: plot.render(humanoid, positions[:100], plot.PlotSpec(1024, 768, grid=True)), repeats)
-    compute = median_time(lambda: [fkcore.forward(humanoid, poses) for _ in range(10)], repeats)
-    print(f"\nplots (humanoid): 1,000-frame trace {trace * 1e3:.0f} ms, 100-frame grid {grid * 1e3:.0f} ms; "
-          f"computing 1,000 frames ten times {compute * 1e3:.0f} ms")
+    trace_spec = plot.PlotSpec(1024, 768, [("side", 90.0, 0.0)], trace=[hand], onion=1, title="humanoid.json")
+    print("\nplots (humanoid, 1024x768), render (rasterising and text) / computing the frames ten times:")
+    cases = [("1,000-frame trace, smooth motion", smooth_values(humanoid, 1000), trace_spec),
+             ("1,000-frame trace, a random pose each frame", random_values(humanoid, 1000) * 0.2, trace_spec),
+             ("100-frame contact sheet", random_values(humanoid, 100) * 0.2,
+              plot.PlotSpec(1024, 768, grid=True, title="humanoid.json"))]
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, values, spec in cases:
+            poses = fkcore.Poses(values)
+            positions = fkcore.forward(humanoid, poses)[..., 3, :3]
+            image = plot.render(humanoid, positions, spec)
+            render, compute, write = paired_median_times(
+                [lambda: plot.render(humanoid, positions, spec),
+                 lambda: [fkcore.forward(humanoid, poses) for _ in range(10)],
+                 lambda: plot.write_png(str(Path(tmp) / "p.png"), image, False)], repeats)
+            print(f"  {name}: render {render * 1e3:.1f} ms, computing ten times {compute * 1e3:.1f} ms "
+                  f"(render {render / compute:.2f}x of that); PNG writing {write * 1e3:.1f} ms")
 
 
 def bench_batch_and_stream(repeats):
@@ -335,7 +371,7 @@ def main() -> None:
     bench_table(generated_tree(24), big, repeats)
     bench_gltf(repeats)
     bench_usd(repeats)
-    bench_plot(3)
+    bench_plot(repeats)
     bench_batch_and_stream(repeats)
     bench_cli(repeats * 2)
 

@@ -91,9 +91,9 @@ def run(args) -> int:
         with atomic_path(args.output) as tmp:
             plot.write_frames(tmp, frames, args.transparent, fps=args.gif_fps)
     else:
-        image, texts = plot.render(skeleton, positions, spec, labels, meshes=meshes)
+        image = plot.render(skeleton, positions, spec, labels, meshes=meshes)
         with atomic_path(args.output) as tmp_png:
-            plot.write_png(tmp_png, image, texts, args.transparent)
+            plot.write_png(tmp_png, image, args.transparent)
     if not args.quiet:
         sys.stderr.write(f"fk: wrote {args.output} ({width}x{height}, {poses.n_frames} frame(s))\n")
     return 0

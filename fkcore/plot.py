@@ -1,12 +1,13 @@
-"""Skeleton plots rasterised in numpy, written with OpenImageIO.
+"""Skeleton plots drawn with ``fkcore.raster``, written with OpenImageIO.
 
-Orthographic views of joint world positions: bones as anti-aliased lines
-(drawn at 3x and box-filtered down), joints as dots, roots as larger dots
-with a ring, end effectors as rings; chains coloured with the colour-blind
-safe Okabe-Ito palette (left limbs orange, right limbs blue, others from the
-rest of the palette, the trunk in grey). Each panel has a title, an axis
-gizmo and a scale bar in the hierarchy's length unit. Nothing depends on a
-display or a GPU, and the same input gives the same bytes.
+Orthographic views of joint world positions: bones as anti-aliased lines,
+joints as dots, roots as larger dots with a ring, end effectors as rings;
+chains coloured with the colour-blind safe Okabe-Ito palette (left limbs
+orange, right limbs blue, others from the rest of the palette, the trunk in
+grey). Each panel has a title, an axis gizmo and a scale bar in the
+hierarchy's length unit (a contact sheet shares one of each, as its panels
+share one scale). Nothing depends on a display or a GPU, and the same input
+gives the same bytes.
 
 Views are (azimuth, elevation) in degrees about the scene's up axis, from
 the front: front (0, 0), side (90, 0), top (0, 90), iso (45, 30); x, y, z are
@@ -19,13 +20,16 @@ import math
 
 import numpy as np
 
-SUPERSAMPLE = 3
+from .raster import Canvas
+
 # Okabe-Ito: orange, sky blue, bluish green, yellow, blue, vermillion, purple; grey
 ORANGE, SKY, GREEN, YELLOW, BLUE, VERMILLION, PURPLE = (
     (0.902, 0.624, 0.0), (0.337, 0.706, 0.914), (0.0, 0.620, 0.451), (0.941, 0.894, 0.259),
     (0.0, 0.447, 0.698), (0.835, 0.369, 0.0), (0.800, 0.475, 0.655))
 GREY, DARK = (0.45, 0.45, 0.45), (0.15, 0.15, 0.15)
 OTHER_CHAINS = (GREEN, VERMILLION, PURPLE, SKY, YELLOW)
+SHEET_STRIP = 48                # pixels below a contact sheet's panels
+PNG_FILTER_NONE = 0x08          # libpng's PNG_FILTER_NONE
 NAMED_VIEWS = {"front": (0.0, 0.0), "side": (90.0, 0.0), "top": (0.0, 90.0), "iso": (45.0, 30.0)}
 
 
@@ -129,75 +133,6 @@ def _subtree_size(skeleton, j: int) -> int:
     return count
 
 
-class Canvas:
-    """An RGBA float32 image drawn at SUPERSAMPLE times its size, colours
-    kept premultiplied by alpha so that blending and box filtering are plain
-    weighted sums."""
-
-    def __init__(self, width: int, height: int, background, transparent: bool):
-        self.w, self.h = width * SUPERSAMPLE, height * SUPERSAMPLE
-        self.rgb = np.empty((self.h, self.w, 3), dtype=np.float32)     # premultiplied
-        self.alpha = np.empty((self.h, self.w), dtype=np.float32)
-        if transparent:
-            self.rgb.fill(0.0)
-            self.alpha.fill(0.0)
-        else:
-            self.rgb[:] = np.asarray(background, dtype=np.float32)
-            self.alpha.fill(1.0)
-
-    def stamp(self, points: np.ndarray, radius: float, color, opacity: float = 1.0) -> None:
-        """Discs of ``radius`` (output pixels) at ``points`` (N, 2) in output
-        pixel coordinates, vectorised over points and disc pixels. The discs
-        form one coverage mask over their bounding box, blended once, so
-        overlapping discs do not darken each other."""
-        if not len(points):
-            return
-        r = radius * SUPERSAMPLE
-        k = int(math.ceil(r))
-        centre = np.round(np.asarray(points) * SUPERSAMPLE).astype(np.int64)
-        x0, y0 = max(0, int(centre[:, 0].min()) - k), max(0, int(centre[:, 1].min()) - k)
-        x1, y1 = min(self.w, int(centre[:, 0].max()) + k + 1), min(self.h, int(centre[:, 1].max()) + k + 1)
-        if x0 >= x1 or y0 >= y1:
-            return
-        # a local canvas with a k-pixel border, so no disc needs clipping
-        bw, bh = x1 - x0 + 2 * k, y1 - y0 + 2 * k
-        oy, ox = np.mgrid[-k:k + 1, -k:k + 1]
-        inside = ox * ox + oy * oy <= r * r
-        offsets = (oy[inside] * bw + ox[inside]).astype(np.int64)
-        cx, cy = centre[:, 0] - x0 + k, centre[:, 1] - y0 + k
-        keep = (cx >= k) & (cx < bw - k) & (cy >= k) & (cy < bh - k)
-        mask = np.zeros(bh * bw, dtype=bool)
-        mask[((cy[keep] * bw + cx[keep])[:, None] + offsets[None]).ravel()] = True
-        mask = mask.reshape(bh, bw)[k:k + (y1 - y0), k:k + (x1 - x0)]
-        rgb, alpha = self.rgb[y0:y1, x0:x1], self.alpha[y0:y1, x0:x1]
-        # "over" in premultiplied form
-        rgb[mask] = rgb[mask] * (1 - opacity) + np.asarray(color, dtype=np.float32) * opacity
-        alpha[mask] = alpha[mask] * (1 - opacity) + opacity
-
-    def segments(self, a: np.ndarray, b: np.ndarray, width: float, colors, opacity: float = 1.0) -> None:
-        """Thick segments from a (N, 2) to b (N, 2): discs every quarter width."""
-        colors = np.broadcast_to(np.asarray(colors, dtype=float), (len(a), 3))
-        length = np.linalg.norm(b - a, axis=1)
-        steps = np.maximum(1, np.ceil(length * 4 / max(0.5, width))).astype(np.int64)
-        for color in np.unique(colors, axis=0):
-            sel = np.all(colors == color, axis=1)
-            counts = steps[sel] + 1
-            seg = np.repeat(np.arange(sel.sum()), counts)
-            t = (np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)) / np.repeat(steps[sel], counts)
-            pts = a[sel][seg] + (b[sel][seg] - a[sel][seg]) * t[:, None]
-            self.stamp(pts, width / 2, color, opacity)
-
-    def image(self) -> np.ndarray:
-        """(H, W, 4) float RGBA (straight alpha), box-filtered down from the
-        supersampled canvas."""
-        s = SUPERSAMPLE
-        h, w = self.h // s, self.w // s
-        rgb = self.rgb.reshape(h, s, w, s, 3).sum(axis=(1, 3), dtype=np.float32) / (s * s)
-        a = self.alpha.reshape(h, s, w, s).sum(axis=(1, 3), dtype=np.float32)[..., None] / (s * s)
-        straight = np.divide(rgb, a, out=np.zeros_like(rgb), where=a > 0)
-        return np.concatenate([np.minimum(straight, 1.0), a], axis=2)
-
-
 def nice_length(span: float) -> float:
     """A round length (1, 2 or 5 times a power of ten) near a fifth of ``span``."""
     if span <= 0:
@@ -217,30 +152,42 @@ class PlotSpec:
         self.title, self.unit = title, unit
 
 
-def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None, only_frame=None, meshes=None):
-    """The plot as (H, W, 4) float RGBA and the text to put on it.
+def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None, only_frame=None,
+           meshes=None) -> np.ndarray:
+    """The plot as (H, W, 4) float RGBA (straight alpha), texts drawn on.
 
     positions : (F, J, 3) joint world positions. ``only_frame`` draws that
     frame alone, fitted to all frames (an animation's frame: the camera holds
     still). ``meshes`` : per frame, a list of (vertices (V, 3), triangles)
-    drawn as flat-shaded silhouettes behind the skeleton. Returns (image,
-    texts) with texts [(x, y, string, size, rgb)] in output pixels.
+    drawn as flat-shaded silhouettes behind the skeleton.
     """
-    canvas = Canvas(spec.width, spec.height, spec.background, spec.transparent)
+    image = Canvas(spec.width, spec.height, spec.background, spec.transparent)
+    canvas = _Batch(image)           # panels do not overlap: their strokes are drawn together
     texts: list = []
-    colors = chain_colors(skeleton)
+    colors = _bones_by_color(skeleton)
     n_frames = positions.shape[0]
     frame_labels = frame_labels or [f"frame {f}" for f in range(n_frames)]
+    title = spec.title
     if spec.grid and n_frames > 1:
         cols = int(math.ceil(math.sqrt(n_frames * spec.width / spec.height)))
         rows = int(math.ceil(n_frames / cols))
         label, az, el = spec.views[0]
-        pw, ph = spec.width / cols, spec.height / rows
+        # panels above, the sheet's one gizmo and scale bar in a strip below
+        pw, ph = spec.width / cols, (spec.height - SHEET_STRIP) / rows
         fit = _fit(positions, range(n_frames), spec, az, el, pw, ph)   # one scale for every panel
+        r, c = np.divmod(np.arange(n_frames), cols)
+        x0, y0 = c * pw, r * ph
+        view = _View(camera(az, el, spec.up), fit, x0 + pw / 2, y0 + 17 + ph / 2)
+        width = _stroke_width(pw, ph)
+        _skeletons(canvas, texts, skeleton, colors, spec, view.pixels(positions), width, 1.0)
+        for i, joint in enumerate(spec.trace):       # every panel shows the whole path
+            path = view.pixels(np.broadcast_to(positions[:, joint], (n_frames,) + positions[:, joint].shape))
+            _trace(canvas, path, width, i)
         for f in range(n_frames):
-            r, c = divmod(f, cols)
-            _panel(canvas, texts, skeleton, positions, colors, spec, [f], (c * pw, r * ph, pw, ph), az, el, label,
-                   frame_labels[f], fit)
+            texts.append((x0[f] + 8, y0[f] + 38, frame_labels[f], 13, DARK))
+        _gizmo(canvas, texts, spec, az, el, (34, spec.height - 18))
+        _scale_bar(canvas, texts, spec, fit[0], fit[3], (spec.width - 20, spec.height - 18))
+        title = f"{title}   {label}" if title else label
     else:
         shown = [only_frame] if only_frame is not None else _onion_frames(n_frames, spec.onion)
         pw = spec.width / len(spec.views)
@@ -249,10 +196,54 @@ def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None, o
                 if only_frame is not None or meshes else None
             text = frame_labels[shown[-1]] if len(shown) == 1 else f"{frame_labels[shown[0]]} .. {frame_labels[shown[-1]]}"
             _panel(canvas, texts, skeleton, positions, colors, spec, shown, (v * pw, 0.0, pw, float(spec.height)),
-                   az, el, label, text, fit, meshes)
-    if spec.title:
-        texts.append((8, 20, spec.title, 15, DARK))
-    return canvas.image(), texts
+                   az, el, f"{label}   {text}", fit, meshes)
+    if title:
+        texts.append((8, 20, title, 15, DARK))
+    canvas.flush()
+    image.texts(texts)
+    return image.image()
+
+
+def _bones_by_color(skeleton) -> list[tuple[tuple, np.ndarray]]:
+    """[(colour, the joints whose bone to the parent has it)]."""
+    colors = chain_colors(skeleton)
+    groups: dict[tuple, list[int]] = {}
+    for j in np.flatnonzero(skeleton.parents >= 0).tolist():
+        groups.setdefault(tuple(colors[j]), []).append(j)
+    return [(color, np.array(joints)) for color, joints in groups.items()]
+
+
+class _Batch:
+    """Strokes gathered by style (kind, size, colour, opacity) and drawn once
+    per style, in the order styles first appear. Only for panels that do not
+    overlap: a contact sheet of a hundred panels is then a handful of
+    vectorised draw calls instead of a thousand."""
+
+    def __init__(self, canvas: Canvas):
+        self.canvas = canvas
+        self.calls: dict[tuple, list] = {}
+
+    def segments(self, a, b, width: float, color, opacity: float = 1.0) -> None:
+        """Thick segments a (N, 2) -> b (N, 2) of one colour."""
+        key = ("capsules", width / 2, tuple(float(c) for c in color), opacity)
+        self.calls.setdefault(key, []).append((np.asarray(a, dtype=np.float64).reshape(-1, 2),
+                                               np.asarray(b, dtype=np.float64).reshape(-1, 2)))
+
+    def discs(self, centres, radius: float, color, opacity: float = 1.0) -> None:
+        key = ("discs", radius, tuple(float(c) for c in color), opacity)
+        self.calls.setdefault(key, []).append(np.asarray(centres, dtype=np.float64).reshape(-1, 2))
+
+    def triangles(self, points, shades) -> None:
+        self.canvas.triangles(points, shades)      # a silhouette goes behind its panel's strokes
+
+    def flush(self) -> None:
+        for (kind, size, color, opacity), parts in self.calls.items():
+            if kind == "capsules":
+                self.canvas.capsules(np.concatenate([a for a, _ in parts]), np.concatenate([b for _, b in parts]),
+                                     size, color, opacity)
+            else:
+                self.canvas.discs(np.concatenate(parts), size, color, opacity)
+        self.calls.clear()
 
 
 def _onion_frames(n_frames: int, onion: int) -> list[int]:
@@ -264,6 +255,62 @@ def _onion_frames(n_frames: int, onion: int) -> list[int]:
 def _project(points, az, el, up):
     right, img_up, toward = camera(az, el, up)
     return points @ right, points @ img_up, points @ toward
+
+
+class _View:
+    """Projection of world points to pixels: a camera basis, a fit (scale
+    and centre) and the pixel each panel's centre is at (scalars, or one per
+    leading index of the points)."""
+
+    def __init__(self, basis, fit, ox, oy):
+        self.right, self.up, self.toward = basis
+        self.scale, self.cx, self.cy = fit[:3]
+        self.ox, self.oy = np.asarray(ox, dtype=np.float64), np.asarray(oy, dtype=np.float64)
+
+    def pixels(self, points: np.ndarray) -> np.ndarray:
+        """(..., 3) world points to (..., 2) pixels; for per-panel centres,
+        points are (panels, n, 3)."""
+        x, y = points @ self.right, points @ self.up
+        ox = self.ox.reshape(self.ox.shape + (1,) * (x.ndim - self.ox.ndim))
+        oy = self.oy.reshape(self.oy.shape + (1,) * (y.ndim - self.oy.ndim))
+        return np.stack([ox + (x - self.cx) * self.scale, oy - (y - self.cy) * self.scale], axis=-1)
+
+    def depth(self, points: np.ndarray) -> np.ndarray:
+        return points @ self.toward
+
+
+def _stroke_width(pw: float, ph: float) -> float:
+    return max(2.0, min(pw, ph) / 160)
+
+
+def _skeletons(canvas, texts, skeleton, colors, spec, px: np.ndarray, width: float, fade: float,
+               marks: bool = True) -> None:
+    """Skeletons at pixels px (N, J, 2): bones by chain colour (a chain is one
+    stroke: its bones merge), then, with ``marks``, joint dots, root and end
+    effector rings and labels."""
+    parents = skeleton.parents
+    for color, joints in colors:
+        canvas.segments(px[:, parents[joints]].reshape(-1, 2), px[:, joints].reshape(-1, 2), width, color, fade)
+    if not marks:
+        return
+    ends = sorted(skeleton.end_effectors())
+    roots = [j for j in range(skeleton.n_joints) if parents[j] < 0]
+    canvas.discs(px.reshape(-1, 2), width * 1.1, DARK)
+    canvas.discs(px[:, roots].reshape(-1, 2), width * 2.0, DARK)
+    canvas.discs(px[:, roots].reshape(-1, 2), width * 1.0, spec.background)
+    canvas.discs(px[:, ends].reshape(-1, 2), width * 1.7, DARK)
+    canvas.discs(px[:, ends].reshape(-1, 2), width * 0.8, spec.background)
+    if spec.labels:
+        for frame in px:
+            for j in range(skeleton.n_joints):
+                texts.append((frame[j, 0] + width * 2, frame[j, 1] - width * 2, skeleton.names[j], 11, DARK))
+
+
+def _trace(canvas, path: np.ndarray, width: float, i: int) -> None:
+    """Joint paths (..., F, 2) as polylines, the i-th traced joint's colour."""
+    if path.shape[-2] > 1:
+        canvas.segments(path[..., :-1, :].reshape(-1, 2), path[..., 1:, :].reshape(-1, 2), max(1.5, width * 0.6),
+                        OTHER_CHAINS[(i + 1) % len(OTHER_CHAINS)])
 
 
 def _fit(positions, frames, spec, az, el, pw, ph, meshes=None):
@@ -281,57 +328,35 @@ def _fit(positions, frames, spec, az, el, pw, ph, meshes=None):
     return scale, (lo_x + hi_x) / 2, (lo_y + hi_y) / 2, span
 
 
-def _panel(canvas, texts, skeleton, positions, colors, spec, frames, box, az, el, label, frame_text, fit,
-           meshes=None):
+def _panel(canvas, texts, skeleton, positions, colors, spec, frames, box, az, el, caption, fit, meshes=None):
+    """One view of ``frames`` (onion skins: earlier ones fainter) in ``box``
+    (x, y, width, height), with its gizmo, scale bar and caption."""
     x0, y0, pw, ph = box
     scale, cx, cy, span = fit or _fit(positions, frames, spec, az, el, pw, ph)
-    ox, oy = x0 + pw / 2, y0 + 17 + ph / 2
-
-    def to_px(points):
-        x, y, depth = _project(points, az, el, spec.up)
-        return np.stack([ox + (x - cx) * scale, oy - (y - cy) * scale], axis=-1), depth
-
-    width = max(2.0, min(pw, ph) / 160)
+    view = _View(camera(az, el, spec.up), (scale, cx, cy), x0 + pw / 2, y0 + 17 + ph / 2)
+    width = _stroke_width(pw, ph)
     if meshes:
         for vertices, triangles in meshes[frames[-1]]:
-            _silhouette(canvas, vertices, triangles, az, el, spec.up, to_px)
-    parents = skeleton.parents
-    bones = np.flatnonzero(parents >= 0)
-    ends = set(skeleton.end_effectors())
+            _silhouette(canvas, vertices, triangles, view)
     for k, f in enumerate(frames):
-        fade = 1.0 if k == len(frames) - 1 else 0.15 + 0.35 * (k + 1) / len(frames)
-        px, depth = to_px(positions[f])
-        order = bones[np.argsort(-(depth[bones] + depth[parents[bones]]) / 2, kind="stable")]
-        if len(order):
-            bone_colors = np.array([colors[j] for j in order])
-            canvas.segments(px[parents[order]], px[order], width, bone_colors, fade)
-        if k == len(frames) - 1:
-            canvas.stamp(px, width * 1.1, DARK)
-            roots = [j for j in range(skeleton.n_joints) if parents[j] < 0]
-            canvas.stamp(px[roots], width * 2.0, DARK)
-            canvas.stamp(px[roots], width * 1.0, spec.background)
-            canvas.stamp(px[sorted(ends)], width * 1.7, DARK)
-            canvas.stamp(px[sorted(ends)], width * 0.8, spec.background)
-            if spec.labels:
-                for j in range(skeleton.n_joints):
-                    texts.append((px[j, 0] + width * 2, px[j, 1] - width * 2, skeleton.names[j], 11, DARK))
+        last = k == len(frames) - 1
+        fade = 1.0 if last else 0.15 + 0.35 * (k + 1) / len(frames)
+        _skeletons(canvas, texts, skeleton, colors, spec, view.pixels(positions[f])[None], width, fade, marks=last)
     for i, joint in enumerate(spec.trace):
-        path, _ = to_px(positions[:, joint])
-        if len(path) > 1:
-            canvas.segments(path[:-1], path[1:], max(1.5, width * 0.6), OTHER_CHAINS[(i + 1) % len(OTHER_CHAINS)])
+        _trace(canvas, view.pixels(positions[:, joint]), width, i)
     _gizmo(canvas, texts, spec, az, el, (x0 + 34, y0 + ph - 34))
     _scale_bar(canvas, texts, spec, scale, span, (x0 + pw - 20, y0 + ph - 22))
-    texts.append((x0 + 8, y0 + 38, f"{label}   {frame_text}", 13, DARK))
+    texts.append((x0 + 8, y0 + 38, caption, 13, DARK))
 
 
 MESH_LIGHT, MESH_DARK = np.array((0.80, 0.84, 0.90)), np.array((0.45, 0.52, 0.62))
 
 
-def _silhouette(canvas, vertices, triangles, az, el, up, to_px):
+def _silhouette(canvas, vertices, triangles, view: _View):
     """Flat-shaded triangles, far ones first (a painter's order), shaded by
     how squarely they face the camera."""
-    _, _, toward = camera(az, el, up)
-    px, depth = to_px(vertices)
+    toward = view.toward
+    px, depth = view.pixels(vertices), view.depth(vertices)
     tri = np.asarray(triangles)
     if not len(tri):
         return
@@ -340,27 +365,8 @@ def _silhouette(canvas, vertices, triangles, az, el, up, to_px):
     length = np.linalg.norm(normal, axis=1)
     facing = np.abs(normal @ toward) / np.where(length > 0, length, 1.0)
     order = np.argsort(depth[tri].mean(axis=1), kind="stable")
-    s = SUPERSAMPLE
-    pts = px[tri] * s                                                     # (T, 3, 2) in canvas pixels
-    lo = np.clip(np.floor(pts.min(axis=1)).astype(np.int64), 0, [canvas.w - 1, canvas.h - 1])
-    hi = np.clip(np.ceil(pts.max(axis=1)).astype(np.int64), 0, [canvas.w - 1, canvas.h - 1])
-    for t in order:
-        x0, y0 = lo[t]
-        x1, y1 = hi[t]
-        if x1 < x0 or y1 < y0:
-            continue
-        ys, xs = np.mgrid[y0:y1 + 1, x0:x1 + 1]
-        p0, p1, p2 = pts[t]
-        d = (p1[1] - p2[1]) * (p0[0] - p2[0]) + (p2[0] - p1[0]) * (p0[1] - p2[1])
-        if abs(d) < 1e-12:
-            continue
-        w0 = ((p1[1] - p2[1]) * (xs + 0.5 - p2[0]) + (p2[0] - p1[0]) * (ys + 0.5 - p2[1])) / d
-        w1 = ((p2[1] - p0[1]) * (xs + 0.5 - p2[0]) + (p0[0] - p2[0]) * (ys + 0.5 - p2[1])) / d
-        inside = (w0 >= 0) & (w1 >= 0) & (w0 + w1 <= 1)
-        if inside.any():
-            shade = MESH_DARK + (MESH_LIGHT - MESH_DARK) * facing[t]
-            canvas.rgb[ys[inside], xs[inside]] = shade
-            canvas.alpha[ys[inside], xs[inside]] = 1.0
+    shades = MESH_DARK + (MESH_LIGHT - MESH_DARK) * facing[:, None]
+    canvas.triangles(px[tri][order], shades[order])
 
 
 def _gizmo(canvas, texts, spec, az, el, origin):
@@ -387,30 +393,30 @@ def _scale_bar(canvas, texts, spec, scale, span, end):
     texts.append((s[0], s[1] - 9, f"{length:g}{unit}", 11, DARK))
 
 
-def _with_text(image: np.ndarray, texts, transparent: bool) -> np.ndarray:
-    """8-bit pixels of the image with its texts rendered on (OpenImageIO)."""
-    import OpenImageIO as oiio
-
-    channels = 4 if transparent else 3
-    buf = oiio.ImageBuf(np.ascontiguousarray(image[..., :channels], dtype=np.float32))
-    for x, y, text, size, color in texts:
-        rgba = list(color) + ([1.0] if transparent else [])
-        oiio.ImageBufAlgo.render_text(buf, int(round(x)), int(round(y)), text, int(size), "DroidSans", rgba)
-    return buf.get_pixels(oiio.UINT8)
+def _pixels(image: np.ndarray, transparent: bool) -> np.ndarray:
+    """8-bit RGB (RGBA when transparent) pixels of a float image."""
+    scaled = np.multiply(image, np.float32(255.0), dtype=np.float32)
+    np.clip(scaled, 0.0, 255.0, out=scaled)
+    np.add(scaled, np.float32(0.5), out=scaled)         # rounds, as the cast truncates
+    pixels = scaled.astype(np.uint8)
+    return pixels if transparent else np.ascontiguousarray(pixels[..., :3])
 
 
-def write_png(path: str, image: np.ndarray, texts, transparent: bool) -> None:
-    """Put the texts on the image and write it (PNG, 8 bits, RGBA when transparent)."""
-    write_frames(path, [(image, texts)], transparent)
+def write_png(path: str, image: np.ndarray, transparent: bool) -> None:
+    """Write the image as a PNG (8 bits, RGBA when transparent)."""
+    write_frames(path, [image], transparent)
 
 
-def write_frames(path: str, frames, transparent: bool, fps: float | None = None) -> None:
+def write_frames(path: str, images, transparent: bool, fps: float | None = None) -> None:
     """Write one image, or several as the subimages of an animated GIF."""
     import OpenImageIO as oiio
 
-    pixels = [_with_text(image, texts, transparent) for image, texts in frames]
+    pixels = [_pixels(image, transparent) for image in images]
     h, w, channels = pixels[0].shape
     spec = oiio.ImageSpec(w, h, channels, oiio.UINT8)
+    # Plots are mostly flat colour: unfiltered rows compress smaller and
+    # about twice as fast as libpng's adaptive filters (measured).
+    spec.attribute("png:filter", PNG_FILTER_NONE)
     if fps is not None:
         spec.attribute("FramesPerSecond", oiio.TypeRational, [int(round(fps * 1000)), 1000])
         spec.attribute("oiio:Movie", 1)

@@ -58,7 +58,7 @@ def test_joints_are_drawn_where_they_project_and_the_background_elsewhere(tmp_pa
     scene = fkcore.load(SAMPLES / "humanoid" / "humanoid.json")
     positions = fkcore.forward(scene.skeleton)[..., 3, :3]
     spec = plot.PlotSpec(400, 300, [("front", 0.0, 0.0)], "y")
-    image, _ = plot.render(scene.skeleton, positions, spec)
+    image = plot.render(scene.skeleton, positions, spec)
     scale, cx, cy, _ = plot._fit(positions, [0], spec, 0.0, 0.0, 400, 300)
     # front view, Y up: image x follows X, image y falls as Y rises
     px = 200 + (positions[0, :, 0] - cx) * scale
@@ -104,8 +104,8 @@ def test_trace_draws_the_end_effector_path(tmp_path):
     positions = fkcore.forward(scene.skeleton, fkcore.Poses(values))[..., 3, :3]
     tip = scene.skeleton.index["tip2"]
     with_trace = plot.render(scene.skeleton, positions, plot.PlotSpec(300, 300, [("side", 90.0, 0.0)], trace=[tip],
-                                                                      onion=1))[0]
-    without = plot.render(scene.skeleton, positions, plot.PlotSpec(300, 300, [("side", 90.0, 0.0)], onion=1))[0]
+                                                                      onion=1))
+    without = plot.render(scene.skeleton, positions, plot.PlotSpec(300, 300, [("side", 90.0, 0.0)], onion=1))
     assert (np.abs(with_trace - without).sum(axis=2) > 0.1).sum() > 300      # a long curve was added
 
 

@@ -1,0 +1,282 @@
+"""An anti-aliased rasteriser in numpy for ``fk plot``: capsules (thick
+segments and discs), flat triangles and text on an RGBA float canvas.
+
+Coverage is analytic, computed at the output resolution: a pixel's coverage
+by a capsule of radius r is ``clip(r + 0.5 - d, 0, 1)``, d the distance from
+the pixel's centre to the capsule's axis (the area of the pixel that a
+straight edge covers, close to it near the round ends; discs smaller than
+about 1.5 pixels in radius come out a little too large). Capsules are walked
+along their major axis a pixel column at a time over a fixed number of rows,
+so all capsules of a draw call are one vectorised array operation, whatever
+their lengths; discs use coverage stamps precomputed for quarter-pixel
+centre positions. The pixels of one call merge into one
+coverage mask (their union, by maximum) that is blended once, so overlapping
+pieces of a stroke do not darken each other. Colours are kept premultiplied
+by alpha, so blending is a weighted sum.
+
+Triangles (mesh silhouettes) are filled at 3x over their bounding box and
+box-filtered down. Text uses OpenImageIO's font rendering one glyph at a
+time, cached, and is placed and blended here: ``render_text`` costs tens of
+microseconds a call, which a contact sheet of a hundred labels would pay
+hundreds of times.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+TRIANGLE_SUPERSAMPLE = 3
+FONT = "DroidSans"
+
+
+class Canvas:
+    """An RGBA float32 image being drawn, colours premultiplied by alpha."""
+
+    def __init__(self, width: int, height: int, background, transparent: bool):
+        self.w, self.h = int(width), int(height)
+        self.transparent = transparent
+        pixel = (0.0, 0.0, 0.0, 0.0) if transparent else (*background, 1.0)
+        # np.tile, not a broadcast assignment: 8x faster at this size (measured)
+        self.rgba = np.tile(np.asarray(pixel, dtype=np.float32), (self.h, self.w, 1))   # premultiplied
+        # Coverage of the draw call in progress; all zero between calls.
+        self._cover = np.zeros(self.h * self.w, dtype=np.float32)
+
+    # -- drawing ---------------------------------------------------------------
+    def capsules(self, a, b, radius: float, color, opacity: float = 1.0) -> None:
+        """Capsules of ``radius`` around the segments a (N, 2) -> b (N, 2), in
+        pixels (x right, y down, pixel (i, j) covering [i, i+1) x [j, j+1))."""
+        a = np.asarray(a, dtype=np.float64).reshape(-1, 2)
+        b = np.asarray(b, dtype=np.float64).reshape(-1, 2)
+        if not len(a) or radius <= 0:
+            return
+        self._blend(*self._capsule_pixels(a, b, float(radius)), color, opacity)
+
+    def discs(self, centres, radius: float, color, opacity: float = 1.0) -> None:
+        """Discs of ``radius`` pixels, from coverage stamps precomputed for
+        centres on a quarter-pixel grid (a disc moves by at most 1/8 pixel)."""
+        centres = np.asarray(centres, dtype=np.float64).reshape(-1, 2)
+        if not len(centres) or radius <= 0:
+            return
+        offsets, stamps = _disc_stamps(float(radius))
+        q = DISC_SUBPIXELS
+        cell = np.floor(centres * q).astype(np.int64)
+        base, frac = cell // q, cell % q
+        klass = frac[:, 1] * q + frac[:, 0]
+        xs = base[:, 0, None] + offsets[None, :, 0]
+        ys = base[:, 1, None] + offsets[None, :, 1]
+        cover = stamps[klass]                                          # (N, K)
+        inside = (cover > 0) & (xs >= 0) & (xs < self.w) & (ys >= 0) & (ys < self.h)
+        self._blend((ys * self.w + xs)[inside], cover[inside], color, opacity)
+
+    def segments(self, a, b, width: float, color, opacity: float = 1.0) -> None:
+        """Thick segments of ``width`` pixels, blended as one stroke."""
+        self.capsules(a, b, width / 2, color, opacity)
+
+    def triangles(self, points, shades) -> None:
+        """Opaque flat triangles, each over the ones before it (a painter's
+        order): points (T, 3, 2) in pixels, shades (T, 3) RGB."""
+        points = np.asarray(points, dtype=np.float64)
+        if not len(points):
+            return
+        s = TRIANGLE_SUPERSAMPLE
+        x0, y0 = (max(0, int(math.floor(v))) for v in points.reshape(-1, 2).min(axis=0))
+        x1 = min(self.w, int(math.ceil(points[..., 0].max())) + 1)
+        y1 = min(self.h, int(math.ceil(points[..., 1].max())) + 1)
+        if x0 >= x1 or y0 >= y1:
+            return
+        w, h = x1 - x0, y1 - y0
+        rgb = np.zeros((h * s, w * s, 3), dtype=np.float32)
+        cover = np.zeros((h * s, w * s), dtype=np.float32)
+        pts = (points - [x0, y0]) * s
+        lo = np.clip(np.floor(pts.min(axis=1)).astype(np.int64), 0, [w * s - 1, h * s - 1])
+        hi = np.clip(np.ceil(pts.max(axis=1)).astype(np.int64), 0, [w * s - 1, h * s - 1])
+        for t in range(len(pts)):
+            (tx0, ty0), (tx1, ty1) = lo[t], hi[t]
+            if tx1 < tx0 or ty1 < ty0:
+                continue
+            ys, xs = np.mgrid[ty0:ty1 + 1, tx0:tx1 + 1]
+            p0, p1, p2 = pts[t]
+            d = (p1[1] - p2[1]) * (p0[0] - p2[0]) + (p2[0] - p1[0]) * (p0[1] - p2[1])
+            if abs(d) < 1e-12:
+                continue
+            w0 = ((p1[1] - p2[1]) * (xs + 0.5 - p2[0]) + (p2[0] - p1[0]) * (ys + 0.5 - p2[1])) / d
+            w1 = ((p2[1] - p0[1]) * (xs + 0.5 - p2[0]) + (p0[0] - p2[0]) * (ys + 0.5 - p2[1])) / d
+            inside = (w0 >= 0) & (w1 >= 0) & (w0 + w1 <= 1)
+            rgb[ys[inside], xs[inside]] = shades[t]
+            cover[ys[inside], xs[inside]] = 1.0
+        # box filter to the canvas: premultiplied colour and coverage
+        rgb = rgb.reshape(h, s, w, s, 3).mean(axis=(1, 3))
+        cover = cover.reshape(h, s, w, s).mean(axis=(1, 3))
+        region = self.rgba[y0:y1, x0:x1]
+        region *= (1.0 - cover)[..., None]
+        region[..., :3] += rgb
+        region[..., 3] += cover
+
+    def texts(self, items) -> None:
+        """Text items (x, y, string, size, rgb): (x, y) is the start of the
+        baseline, as for OpenImageIO's render_text. Items of one colour are
+        blended together."""
+        by_color: dict[tuple, list] = {}
+        for x, y, string, size, color in items:
+            by_color.setdefault(tuple(float(c) for c in color), []).append((x, y, string, int(size)))
+        for color, group in by_color.items():
+            glyphs, pens = [], []
+            for x, y, string, size in group:
+                pen_x, base_y = int(round(x)), int(round(y))
+                for char in string:
+                    glyph = _glyph(char, size)
+                    glyphs.append(glyph)
+                    pens.append((pen_x, base_y, len(glyph.xs)))
+                    pen_x += glyph.advance
+            if not glyphs:
+                continue
+            px, py, counts = np.array(pens).T
+            xs = np.concatenate([g.xs for g in glyphs]) + np.repeat(px, counts)
+            ys = np.concatenate([g.ys for g in glyphs]) + np.repeat(py, counts)
+            values = np.concatenate([g.values for g in glyphs])
+            ok = (xs >= 0) & (xs < self.w) & (ys >= 0) & (ys < self.h)
+            self._blend((ys * self.w + xs)[ok], values[ok], color, 1.0)
+
+    # -- result ------------------------------------------------------------------
+    def image(self) -> np.ndarray:
+        """(H, W, 4) float RGBA with straight alpha (the canvas itself when
+        opaque: do not draw on after)."""
+        if not self.transparent:
+            return self.rgba            # alpha is 1 everywhere: premultiplied is straight
+        a = self.rgba[..., 3:]
+        out = np.divide(self.rgba, a, out=np.zeros_like(self.rgba), where=a > 0)
+        np.minimum(out, 1.0, out=out)
+        out[..., 3:] = a
+        return out
+
+    # -- internals ---------------------------------------------------------------
+    def _capsule_pixels(self, a: np.ndarray, b: np.ndarray, r: float):
+        """Flat pixel indices and coverages (with repeats) of the capsules.
+
+        Each capsule is walked along its major axis, one pixel column (or
+        row) at a time, over the pixels within reach of its axis there: every
+        element of the (columns, K) arrays below is a pixel near the stroke.
+        """
+        d = b - a
+        x_major = np.abs(d[:, 0]) >= np.abs(d[:, 1])
+        # (u, v): (major, minor) coordinates, u increasing from a to b
+        au, av = np.where(x_major, a[:, 0], a[:, 1]), np.where(x_major, a[:, 1], a[:, 0])
+        bu, bv = np.where(x_major, b[:, 0], b[:, 1]), np.where(x_major, b[:, 1], b[:, 0])
+        flip = au > bu
+        au, bu = np.where(flip, bu, au), np.where(flip, au, bu)
+        av, bv = np.where(flip, bv, av), np.where(flip, av, bv)
+        du, dv = bu - au, bv - av
+        slope = np.divide(dv, du, out=np.zeros_like(du), where=du > 0)
+        inv_length2 = 1.0 / np.maximum(du * du + dv * dv, 1e-12)
+        reach = r + 1.0
+        u0 = np.floor(au - reach).astype(np.int64)
+        columns = np.floor(bu + reach).astype(np.int64) - u0 + 1
+        seg = np.repeat(np.arange(len(a)), columns)
+        u = u0[seg] + (np.arange(len(seg)) - np.repeat(np.cumsum(columns) - columns, columns))
+        # per column (1-D): where the axis is, and the pixel arithmetic
+        uc = u + 0.5
+        au_c, av_c = au[seg], av[seg]
+        v_axis = np.floor(av_c + slope[seg] * (np.clip(uc, au_c, bu[seg]) - au_c))
+        # a covered pixel is within r + 0.5 of the axis, so within 2r + 1 of
+        # v_axis in its column (|slope| <= 1)
+        half = int(math.ceil(2 * r + 1)) + 1
+        rows = np.arange(-half, half + 1, dtype=np.float32)[None]
+        f32 = np.float32
+        eu, ev = du[seg].astype(f32)[:, None], dv[seg].astype(f32)[:, None]
+        pu = (uc - au_c).astype(f32)[:, None]
+        pv = (v_axis + 0.5 - av_c).astype(f32)[:, None] + rows                       # (C, K)
+        t = (pu * eu + pv * ev) * inv_length2[seg].astype(f32)[:, None]
+        np.clip(t, 0, 1, out=t)
+        du_ = pu - t * eu
+        dv_ = pv - t * ev
+        dist = np.sqrt(du_ * du_ + dv_ * dv_)
+        cover = np.subtract(f32(r + 0.5), dist, out=dist)
+        # flat index and bounds, per column where they do not vary along it
+        xm = x_major[seg]
+        u_limit, v_limit = np.where(xm, self.w, self.h), np.where(xm, self.h, self.w)
+        v_first = v_axis.astype(np.int64) - half
+        ok_u = (u >= 0) & (u < u_limit)
+        vi = v_first[:, None] + np.arange(2 * half + 1)[None]
+        inside = (cover > 0) & ok_u[:, None] & (vi >= 0) & (vi < v_limit[:, None])
+        u_step, v_step = np.where(xm, 1, self.w), np.where(xm, self.w, 1)
+        flat = (u * u_step + v_first * v_step)[:, None] + np.arange(2 * half + 1)[None] * v_step[:, None]
+        return flat[inside], np.minimum(cover[inside], f32(1))
+
+    def _blend(self, idx: np.ndarray, values: np.ndarray, color, opacity: float) -> None:
+        """``over`` of ``color`` with the union (maximum) of the coverages.
+
+        ``idx`` may repeat a pixel: every copy gathers the same merged
+        coverage and the same old colour, so every copy writes the same
+        result, and no de-duplication pass is needed.
+        """
+        if not len(idx):
+            return
+        np.maximum.at(self._cover, idx, values)
+        c = self._cover[idx] * np.float32(opacity)
+        self._cover[idx] = 0.0
+        # Pixels move as one 16-byte item each (a complex128 view of the four
+        # float32): numpy's fancy indexing of rows is several times slower.
+        pixels = self.rgba.reshape(-1).view(np.complex128)
+        old = pixels[idx].view(np.float32).reshape(-1, 4)
+        old *= (1.0 - c)[:, None]
+        old += c[:, None] * np.append(np.asarray(color, dtype=np.float32), np.float32(1.0))
+        pixels[idx] = old.reshape(-1).view(np.complex128)
+
+
+DISC_SUBPIXELS = 4
+_DISC_STAMPS: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _disc_stamps(r: float):
+    """Pixel offsets (K, 2) around a disc's cell and the coverage (Q*Q, K)
+    for each of the Q x Q sub-pixel positions of its centre in that cell."""
+    found = _DISC_STAMPS.get(r)
+    if found is None:
+        q, k = DISC_SUBPIXELS, int(math.ceil(r + 1.0))
+        oy, ox = np.mgrid[-k:k + 1, -k:k + 1]
+        offsets = np.stack([ox.ravel(), oy.ravel()], axis=1)
+        centre = (np.arange(q) + 0.5) / q                                 # within the cell
+        cy, cx = np.meshgrid(centre, centre, indexing="ij")
+        dx = offsets[None, :, 0] + 0.5 - cx.reshape(-1, 1)
+        dy = offsets[None, :, 1] + 0.5 - cy.reshape(-1, 1)
+        stamps = np.clip(r + 0.5 - np.hypot(dx, dy), 0.0, 1.0).astype(np.float32)
+        used = np.any(stamps > 0, axis=0)             # drop the square's empty corners
+        found = _DISC_STAMPS[r] = (offsets[used], stamps[:, used])
+    return found
+
+
+class _Glyph:
+    """One character's coverage pixels relative to the pen on the baseline."""
+
+    __slots__ = ("xs", "ys", "values", "advance")
+
+    def __init__(self, xs, ys, values, advance):
+        self.xs, self.ys, self.values, self.advance = xs, ys, values, advance
+
+
+_GLYPHS: dict[tuple[str, int], _Glyph] = {}
+
+
+def _glyph(char: str, size: int) -> _Glyph:
+    glyph = _GLYPHS.get((char, size))
+    if glyph is None:
+        glyph = _GLYPHS[(char, size)] = _render_glyph(char, size)
+    return glyph
+
+
+def _render_glyph(char: str, size: int) -> _Glyph:
+    import OpenImageIO as oiio
+
+    algo = oiio.ImageBufAlgo
+    pad = 2 * size
+    buf = oiio.ImageBuf(oiio.ImageSpec(2 * pad, 2 * pad, 1, oiio.FLOAT))
+    if not char.isspace():
+        algo.render_text(buf, pad, pad, char, size, FONT, [1.0])
+    cover = buf.get_pixels(oiio.FLOAT)[..., 0]
+    ys, xs = np.nonzero(cover)
+    # render_text moves the pen by each glyph's advance: the ink of "l" ends
+    # that much further right after this character than on its own
+    advance = algo.text_size(char + "l", size, FONT).xend - algo.text_size("l", size, FONT).xend
+    return _Glyph(xs - pad, ys - pad, cover[ys, xs].astype(np.float32), int(advance))

@@ -1,0 +1,118 @@
+"""fkcore.raster: analytic coverage, one blend per stroke, text as OpenImageIO draws it."""
+
+import math
+
+import numpy as np
+import pytest
+
+from fkcore import raster
+
+WHITE, BLACK = (1.0, 1.0, 1.0), (0.0, 0.0, 0.0)
+
+
+def ink(canvas):
+    """Per-pixel coverage of black ink on a white canvas."""
+    return 1.0 - canvas.image()[..., 0]
+
+
+@pytest.mark.parametrize("y, r", [(20.0, 1.0), (20.37, 1.7), (31.5, 2.4), (12.81, 0.75)])
+def test_an_axis_aligned_stroke_covers_exactly_its_area_in_every_column(y, r):
+    # Along a straight edge, clip(r + 0.5 - d, 0, 1) is the pixel's exact box coverage.
+    canvas = raster.Canvas(80, 60, WHITE, False)
+    canvas.capsules([[10.3, y]], [[60.8, y]], r, BLACK)
+    columns = ink(canvas)[:, 15:55].sum(axis=0)
+    np.testing.assert_allclose(columns, 2 * r, atol=1e-5)
+    # the same stroke drawn vertically
+    canvas = raster.Canvas(60, 80, WHITE, False)
+    canvas.capsules([[y, 10.3]], [[y, 60.8]], r, BLACK)
+    np.testing.assert_allclose(ink(canvas)[15:55].sum(axis=1), 2 * r, atol=1e-5)
+
+
+@pytest.mark.parametrize("angle", [0.0, 17.0, 45.0, 71.0, 135.0, 200.0, 300.0])
+def test_a_capsule_covers_its_area_at_any_angle(angle):
+    r, length = 2.2, 50.0
+    a = np.array([64.3, 63.7])
+    b = a + length * np.array([math.cos(math.radians(angle)), math.sin(math.radians(angle))])
+    canvas = raster.Canvas(128, 128, WHITE, False)
+    canvas.capsules([a], [b], r, BLACK)
+    area = 2 * r * length + math.pi * r * r
+    assert ink(canvas).sum() == pytest.approx(area, rel=0.02)
+    # the middle of the stroke is solid, one stroke-width away it is untouched
+    mid, normal = (a + b) / 2, np.array([-(b - a)[1], (b - a)[0]]) / length
+    x, y = np.floor(mid).astype(int)
+    assert ink(canvas)[y, x] == pytest.approx(1.0, abs=0.2)
+    x, y = np.floor(mid + normal * (r + 2)).astype(int)
+    assert ink(canvas)[y, x] == 0.0
+
+
+@pytest.mark.parametrize("r", [1.6, 2.2, 4.0])
+def test_discs_cover_their_area_and_their_centre(r):
+    # (fk plot's smallest disc is 1.6 pixels; below about 1.5 the coverage
+    # formula overestimates a disc's area)
+    canvas = raster.Canvas(64, 64, WHITE, False)
+    centres = np.array([[16.3, 16.9], [40.55, 20.1], [20.0, 44.0]])
+    canvas.discs(centres, r, BLACK)
+    cover = ink(canvas)
+    assert cover.sum() == pytest.approx(3 * math.pi * r * r, rel=0.04)
+    for x, y in centres:
+        assert cover[int(y), int(x)] > 0.6
+    assert cover[60, 60] == 0.0
+
+
+def test_one_stroke_blends_once_where_its_pieces_overlap():
+    # Two overlapping segments of one call at half opacity: the overlap is as
+    # dark as the rest (their union is blended), not darker.
+    canvas = raster.Canvas(64, 64, WHITE, False)
+    canvas.capsules([[10, 32], [20, 32]], [[40, 32], [50, 32]], 3.0, BLACK, opacity=0.5)
+    row = ink(canvas)[32]
+    np.testing.assert_allclose(row[12:48], 0.5, atol=1e-6)
+    # a second call over the first darkens it: strokes still layer
+    canvas.capsules([[10, 32]], [[50, 32]], 3.0, BLACK, opacity=0.5)
+    np.testing.assert_allclose(ink(canvas)[32, 12:48], 0.75, atol=1e-6)
+
+
+def test_transparent_canvas_keeps_colour_straight_and_coverage_in_alpha():
+    canvas = raster.Canvas(32, 32, WHITE, True)
+    colour = (0.2, 0.6, 0.9)
+    canvas.capsules([[4, 16.5]], [[28, 16.5]], 1.0, colour, opacity=0.5)
+    image = canvas.image()
+    assert image[0, 0, 3] == 0.0
+    np.testing.assert_allclose(image[16, 10], (*colour, 0.5), atol=1e-6)     # straight colour, half alpha
+    np.testing.assert_allclose(image[17, 10, :3], colour, atol=1e-6)
+
+
+def test_strokes_off_the_canvas_are_clipped_not_wrapped():
+    canvas = raster.Canvas(40, 30, WHITE, False)
+    canvas.capsules([[-50.0, 5.0], [35.0, -20.0]], [[80.0, 5.0], [35.0, 60.0]], 2.0, BLACK)
+    cover = ink(canvas)
+    np.testing.assert_allclose(cover[3:8].sum(axis=0)[:33], 4.0, atol=1e-5)       # the full-width line
+    np.testing.assert_allclose(cover[10:25, 32:39].sum(axis=1), 4.0, atol=1e-5)   # the vertical one
+    assert cover[15, :25].sum() == 0.0                          # no wrap-around into other rows
+
+
+def test_triangles_fill_their_area_with_soft_edges():
+    canvas = raster.Canvas(64, 64, WHITE, False)
+    tri = np.array([[[8.2, 8.7], [56.1, 12.3], [20.4, 55.9]]])
+    canvas.triangles(tri, np.array([BLACK]))
+    (x0, y0), (x1, y1), (x2, y2) = tri[0]
+    area = abs((x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)) / 2
+    cover = ink(canvas)
+    assert cover.sum() == pytest.approx(area, rel=0.01)
+    assert ((cover > 0.05) & (cover < 0.95)).sum() > 50            # edges are anti-aliased
+
+
+@pytest.mark.parametrize("size", [11, 13, 15])
+def test_text_is_drawn_as_openimageio_draws_it(size):
+    import OpenImageIO as oiio
+
+    for text in ("front   frame 17", "t = 0.0333", "l_hand r_elbow /World/Char", "0.5 m", "x"):
+        canvas = raster.Canvas(320, 40, WHITE, False)
+        canvas.texts([(10, 25, text, size, BLACK)])
+        ours = ink(canvas)
+        reference = oiio.ImageBuf(oiio.ImageSpec(320, 40, 1, oiio.FLOAT))
+        oiio.ImageBufAlgo.render_text(reference, 10, 25, text, size, raster.FONT, [1.0])
+        theirs = reference.get_pixels(oiio.FLOAT)[..., 0]
+        assert theirs.sum() > 5
+        # identical but where two glyphs' anti-aliased edges meet
+        assert (np.abs(ours - theirs) > 1e-3).sum() <= 3, text
+        assert np.abs(ours - theirs).max() < 0.15, text
