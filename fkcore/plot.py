@@ -417,6 +417,9 @@ def write_frames(path: str, images, transparent: bool, fps: float | None = None)
     # Plots are mostly flat colour: unfiltered rows compress smaller and
     # about twice as fast as libpng's adaptive filters (measured).
     spec.attribute("png:filter", PNG_FILTER_NONE)
+    # The pixels are straight (unassociated) alpha, as PNG stores them; told
+    # nothing, OpenImageIO takes them for premultiplied and divides by alpha.
+    spec.attribute("oiio:UnassociatedAlpha", 1)
     if fps is not None:
         spec.attribute("FramesPerSecond", oiio.TypeRational, [int(round(fps * 1000)), 1000])
         spec.attribute("oiio:Movie", 1)

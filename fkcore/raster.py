@@ -28,6 +28,8 @@ import math
 import numpy as np
 
 TRIANGLE_SUPERSAMPLE = 3
+# Pixel columns of capsules evaluated at once: about 100 kB per temporary.
+BLOCK_COLUMNS = 2048
 FONT = "DroidSans"
 
 
@@ -156,8 +158,9 @@ class Canvas:
         """Flat pixel indices and coverages (with repeats) of the capsules.
 
         Each capsule is walked along its major axis, one pixel column (or
-        row) at a time, over the pixels within reach of its axis there: every
-        element of the (columns, K) arrays below is a pixel near the stroke.
+        row) at a time, over the pixels within reach of its axis there.
+        Capsules go in blocks of about BLOCK_COLUMNS columns, so that the
+        temporaries stay small and in cache however much is drawn.
         """
         d = b - a
         x_major = np.abs(d[:, 0]) >= np.abs(d[:, 1])
@@ -168,41 +171,61 @@ class Canvas:
         au, bu = np.where(flip, bu, au), np.where(flip, au, bu)
         av, bv = np.where(flip, bv, av), np.where(flip, av, bv)
         du, dv = bu - au, bv - av
-        slope = np.divide(dv, du, out=np.zeros_like(du), where=du > 0)
-        inv_length2 = 1.0 / np.maximum(du * du + dv * dv, 1e-12)
         reach = r + 1.0
         u0 = np.floor(au - reach).astype(np.int64)
         columns = np.floor(bu + reach).astype(np.int64) - u0 + 1
-        seg = np.repeat(np.arange(len(a)), columns)
+        segment = (au, av, bu, du, dv, u0, columns, x_major)
+        ends = np.cumsum(columns)
+        idx, cover = [], []
+        start = 0
+        while start < len(a):
+            stop = max(start + 1, int(np.searchsorted(ends, ends[start] - columns[start] + BLOCK_COLUMNS, "right")))
+            i, c = self._capsule_block([x[start:stop] for x in segment], r)
+            idx.append(i)
+            cover.append(c)
+            start = stop
+        return np.concatenate(idx), np.concatenate(cover)
+
+    def _capsule_block(self, segment, r: float):
+        au, av, bu, du, dv, u0, columns, x_major = segment
+        f32 = np.float32
+        seg = np.repeat(np.arange(len(au)), columns)
         u = u0[seg] + (np.arange(len(seg)) - np.repeat(np.cumsum(columns) - columns, columns))
-        # per column (1-D): where the axis is, and the pixel arithmetic
+        # per column (1-D): where the axis is
         uc = u + 0.5
         au_c, av_c = au[seg], av[seg]
-        v_axis = np.floor(av_c + slope[seg] * (np.clip(uc, au_c, bu[seg]) - au_c))
+        slope = np.divide(dv, du, out=np.zeros_like(du), where=du > 0)[seg]
+        v_axis = np.floor(av_c + slope * (np.clip(uc, au_c, bu[seg]) - au_c))
         # a covered pixel is within r + 0.5 of the axis, so within 2r + 1 of
         # v_axis in its column (|slope| <= 1)
         half = int(math.ceil(2 * r + 1)) + 1
-        rows = np.arange(-half, half + 1, dtype=np.float32)[None]
-        f32 = np.float32
+        width = 2 * half + 1
         eu, ev = du[seg].astype(f32)[:, None], dv[seg].astype(f32)[:, None]
+        inv_length2 = (1.0 / np.maximum(du * du + dv * dv, 1e-12))[seg].astype(f32)[:, None]
         pu = (uc - au_c).astype(f32)[:, None]
-        pv = (v_axis + 0.5 - av_c).astype(f32)[:, None] + rows                       # (C, K)
-        t = (pu * eu + pv * ev) * inv_length2[seg].astype(f32)[:, None]
+        pv = (v_axis + (0.5 - half) - av_c).astype(f32)[:, None] + np.arange(width, dtype=f32)[None]   # (C, K)
+        t = (pu * eu + pv * ev) * inv_length2
         np.clip(t, 0, 1, out=t)
         du_ = pu - t * eu
         dv_ = pv - t * ev
-        dist = np.sqrt(du_ * du_ + dv_ * dv_)
-        cover = np.subtract(f32(r + 0.5), dist, out=dist)
-        # flat index and bounds, per column where they do not vary along it
+        np.multiply(du_, du_, out=du_)
+        np.multiply(dv_, dv_, out=dv_)
+        np.add(du_, dv_, out=du_)
+        cover = np.sqrt(du_, out=du_)
+        np.subtract(f32(r + 0.5), cover, out=cover)
+        # bounds: each column keeps the rows [lo, hi) of its window on the canvas
         xm = x_major[seg]
-        u_limit, v_limit = np.where(xm, self.w, self.h), np.where(xm, self.h, self.w)
         v_first = v_axis.astype(np.int64) - half
-        ok_u = (u >= 0) & (u < u_limit)
-        vi = v_first[:, None] + np.arange(2 * half + 1)[None]
-        inside = (cover > 0) & ok_u[:, None] & (vi >= 0) & (vi < v_limit[:, None])
+        v_limit = np.where(xm, self.h, self.w)
+        on = (u >= 0) & (u < np.where(xm, self.w, self.h))
+        lo = np.where(on, np.clip(-v_first, 0, width), width)
+        hi = np.clip(v_limit - v_first, 0, width)
+        row = np.arange(width)[None]
+        inside = (cover > 0) & (row >= lo[:, None]) & (row < hi[:, None])
+        col, k = np.nonzero(inside)
         u_step, v_step = np.where(xm, 1, self.w), np.where(xm, self.w, 1)
-        flat = (u * u_step + v_first * v_step)[:, None] + np.arange(2 * half + 1)[None] * v_step[:, None]
-        return flat[inside], np.minimum(cover[inside], f32(1))
+        flat = (u * u_step + v_first * v_step)[col] + k * v_step[col]
+        return flat, np.minimum(cover[col, k], f32(1))
 
     def _blend(self, idx: np.ndarray, values: np.ndarray, color, opacity: float) -> None:
         """``over`` of ``color`` with the union (maximum) of the coverages.
@@ -218,10 +241,14 @@ class Canvas:
         self._cover[idx] = 0.0
         # Pixels move as one 16-byte item each (a complex128 view of the four
         # float32): numpy's fancy indexing of rows is several times slower.
+        # (paint + (old - paint) * (1 - c) is old * (1 - c) + paint * c, in place)
         pixels = self.rgba.reshape(-1).view(np.complex128)
+        paint = np.append(np.asarray(color, dtype=np.float32), np.float32(1.0))
         old = pixels[idx].view(np.float32).reshape(-1, 4)
-        old *= (1.0 - c)[:, None]
-        old += c[:, None] * np.append(np.asarray(color, dtype=np.float32), np.float32(1.0))
+        old -= paint
+        np.subtract(np.float32(1.0), c, out=c)
+        old *= c[:, None]
+        old += paint
         pixels[idx] = old.reshape(-1).view(np.complex128)
 
 

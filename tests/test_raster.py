@@ -116,3 +116,24 @@ def test_text_is_drawn_as_openimageio_draws_it(size):
         # identical but where two glyphs' anti-aliased edges meet
         assert (np.abs(ours - theirs) > 1e-3).sum() <= 3, text
         assert np.abs(ours - theirs).max() < 0.15, text
+
+
+def test_transparent_pngs_store_straight_colour(tmp_path):
+    import OpenImageIO as oiio
+
+    from fkcore import plot
+
+    canvas = raster.Canvas(40, 20, WHITE, True)
+    colour = (0.0, 0.447, 0.698)
+    canvas.capsules([[5.0, 10.3]], [[35.0, 10.3]], 2.0, colour, opacity=0.3)
+    path = tmp_path / "t.png"
+    plot.write_png(str(path), canvas.image(), True)
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)             # the bytes as stored
+    image = oiio.ImageInput.open(str(path), config)
+    stored = image.read_image(oiio.UINT8)
+    image.close()
+    drawn = stored[..., 3] > 0
+    assert drawn.sum() > 100 and abs(int(stored[..., 3].max()) - 0.3 * 255) <= 1
+    np.testing.assert_allclose(stored[drawn][:, :3], np.round(np.array(colour) * 255)[None].repeat(drawn.sum(), 0),
+                               atol=1)
