@@ -274,8 +274,7 @@ def bench_usd(repeats):
             q = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(st.GetPrimAtPath("/R/S")))
             return [q.ComputeJointWorldTransforms(UsdGeom.XformCache(c), False) for c in codes]
 
-        a, b = median_time(ours_pose, repeats), median_time(usdskel_pose, repeats)
-        c, d = median_time(ours_all, repeats), median_time(usdskel_all, repeats)
+        a, b, c, d = paired_median_times([ours_pose, usdskel_pose, ours_all, usdskel_all], repeats * 3)
     print(f"\nUSD, {n} joints x 1,000 time codes:")
     print(f"  posing: fk {a * 1e3:.1f} ms, UsdSkel ComputeJointWorldTransforms loop {b * 1e3:.1f} ms "
           f"(fk {b / a:.2f}x as fast)")

@@ -79,7 +79,7 @@ def run(args) -> int:
     world = fkcore.forward(skeleton, poses)
     positions = np.ascontiguousarray(world[..., 3, :3])
     if poses.times is not None:
-        labels = [f"t = {t:g}" for t in poses.times]
+        labels = _time_labels(poses.times, args.grid)
     else:
         labels = [f"frame {f}" for f in range(poses.n_frames)]
     spec = plot.PlotSpec(width, height, plot.parse_views(args.view, up), up, background, args.transparent,
@@ -97,6 +97,20 @@ def run(args) -> int:
     if not args.quiet:
         sys.stderr.write(f"fk: wrote {args.output} ({width}x{height}, {poses.n_frames} frame(s))\n")
     return 0
+
+
+def _time_labels(times, compact: bool) -> list[str]:
+    """"t = 0.0416667" per frame; on a contact sheet, with the fewest decimals
+    that keep every time within a tenth of a step ("t = 0.04", "t = 0.06", ...)."""
+    import numpy as np
+
+    if not compact:
+        return [f"t = {t:g}" for t in times]
+    times = np.asarray(times, dtype=np.float64)
+    steps = np.diff(np.unique(times))
+    step = float(steps.min()) if len(steps) else 1.0
+    decimals = next((d for d in range(7) if np.abs(np.round(times, d) - times).max() <= step / 10 + 1e-12), 6)
+    return [f"t = {t:.{decimals}f}" for t in times]
 
 
 def _posed_meshes(args, scene, world, poses):

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from .raster import Canvas
+from .raster import Canvas, text_width
 
 # Okabe-Ito: orange, sky blue, bluish green, yellow, blue, vermillion, purple; grey
 ORANGE, SKY, GREEN, YELLOW, BLUE, VERMILLION, PURPLE = (
@@ -28,7 +28,9 @@ ORANGE, SKY, GREEN, YELLOW, BLUE, VERMILLION, PURPLE = (
     (0.0, 0.447, 0.698), (0.835, 0.369, 0.0), (0.800, 0.475, 0.655))
 GREY, DARK = (0.45, 0.45, 0.45), (0.15, 0.15, 0.15)
 OTHER_CHAINS = (GREEN, VERMILLION, PURPLE, SKY, YELLOW)
+SHEET_TITLE = 26                # pixels above a contact sheet's panels, for the title
 SHEET_STRIP = 48                # pixels below a contact sheet's panels
+SMALL_PANEL = 160               # pixels: contact-sheet panels below this are "small"
 PNG_FILTER_NONE = 0x08          # libpng's PNG_FILTER_NONE
 NAMED_VIEWS = {"front": (0.0, 0.0), "side": (90.0, 0.0), "top": (0.0, 90.0), "iso": (45.0, 30.0)}
 
@@ -172,21 +174,26 @@ def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None, o
         cols = int(math.ceil(math.sqrt(n_frames * spec.width / spec.height)))
         rows = int(math.ceil(n_frames / cols))
         label, az, el = spec.views[0]
-        # panels above, the sheet's one gizmo and scale bar in a strip below
-        pw, ph = spec.width / cols, (spec.height - SHEET_STRIP) / rows
-        fit = _fit(positions, range(n_frames), spec, az, el, pw, ph)   # one scale for every panel
+        # the title above the panels, the sheet's one gizmo and scale bar in a strip below
+        pw, ph = spec.width / cols, (spec.height - SHEET_TITLE - SHEET_STRIP) / rows
+        # Small panels get a small caption.
+        small = min(pw, ph) < SMALL_PANEL
+        caption_size, caption_band = (11, 16.0) if small else (13, 34.0)
+        fit = _fit(positions, range(n_frames), spec, az, el, pw, ph, top=caption_band)   # one scale for all
         r, c = np.divmod(np.arange(n_frames), cols)
-        x0, y0 = c * pw, r * ph
-        view = _View(camera(az, el, spec.up), fit, x0 + pw / 2, y0 + 17 + ph / 2)
+        x0, y0 = c * pw, SHEET_TITLE + r * ph
+        view = _View(camera(az, el, spec.up), fit, x0 + pw / 2, y0 + caption_band / 2 + ph / 2)
         width = _stroke_width(pw, ph)
-        _skeletons(canvas, texts, skeleton, colors, spec, view.pixels(positions), width, 1.0)
+        px = view.pixels(positions)
+        _skeletons(canvas, texts, skeleton, colors, spec, px, width, 1.0, joint_dots=not _crowded(skeleton, px, width))
         for i, joint in enumerate(spec.trace):       # every panel shows the whole path
             path = view.pixels(np.broadcast_to(positions[:, joint], (n_frames,) + positions[:, joint].shape))
             _trace(canvas, path, width, i)
         for f in range(n_frames):
-            texts.append((x0[f] + 8, y0[f] + 38, frame_labels[f], 13, DARK))
+            texts.append((x0[f] + 4, y0[f] + caption_size + 2, frame_labels[f], caption_size, DARK))
         _gizmo(canvas, texts, spec, az, el, (34, spec.height - 18))
-        _scale_bar(canvas, texts, spec, fit[0], fit[3], (spec.width - 20, spec.height - 18))
+        # a bar about half a figure long: a fifth would be a few pixels here
+        _scale_bar(canvas, texts, spec, fit[0], fit[3] * 2.5, (spec.width - 20, spec.height - 18))
         title = f"{title}   {label}" if title else label
     else:
         shown = [only_frame] if only_frame is not None else _onion_frames(n_frames, spec.onion)
@@ -284,10 +291,10 @@ def _stroke_width(pw: float, ph: float) -> float:
 
 
 def _skeletons(canvas, texts, skeleton, colors, spec, px: np.ndarray, width: float, fade: float,
-               marks: bool = True) -> None:
+               marks: bool = True, joint_dots: bool = True) -> None:
     """Skeletons at pixels px (N, J, 2): bones by chain colour (a chain is one
-    stroke: its bones merge), then, with ``marks``, joint dots, root and end
-    effector rings and labels."""
+    stroke: its bones merge), then, with ``marks``, joint dots (unless
+    ``joint_dots`` is False), root and end effector rings and labels."""
     parents = skeleton.parents
     for color, joints in colors:
         canvas.segments(px[:, parents[joints]].reshape(-1, 2), px[:, joints].reshape(-1, 2), width, color, fade)
@@ -295,15 +302,27 @@ def _skeletons(canvas, texts, skeleton, colors, spec, px: np.ndarray, width: flo
         return
     ends = sorted(skeleton.end_effectors())
     roots = [j for j in range(skeleton.n_joints) if parents[j] < 0]
-    canvas.discs(px.reshape(-1, 2), width * 1.1, DARK)
-    canvas.discs(px[:, roots].reshape(-1, 2), width * 2.0, DARK)
-    canvas.discs(px[:, roots].reshape(-1, 2), width * 1.0, spec.background)
-    canvas.discs(px[:, ends].reshape(-1, 2), width * 1.7, DARK)
-    canvas.discs(px[:, ends].reshape(-1, 2), width * 0.8, spec.background)
+    ring = 1.0 if joint_dots else 0.8           # smaller rings on crowded figures
+    if joint_dots:
+        canvas.discs(px.reshape(-1, 2), width * 1.1, DARK)
+    canvas.discs(px[:, roots].reshape(-1, 2), width * 2.0 * ring, DARK)
+    canvas.discs(px[:, roots].reshape(-1, 2), width * 1.0 * ring, spec.background)
+    canvas.discs(px[:, ends].reshape(-1, 2), width * 1.7 * ring, DARK)
+    canvas.discs(px[:, ends].reshape(-1, 2), width * 0.8 * ring, spec.background)
     if spec.labels:
         for frame in px:
             for j in range(skeleton.n_joints):
                 texts.append((frame[j, 0] + width * 2, frame[j, 1] - width * 2, skeleton.names[j], 11, DARK))
+
+
+def _crowded(skeleton, px: np.ndarray, width: float) -> bool:
+    """Whether bones on screen (px (N, J, 2)) are so short that a dot on every
+    joint would merge the figure into a blob and hide the pose its bones show."""
+    bones = np.flatnonzero(skeleton.parents >= 0)
+    if not len(bones):
+        return False
+    lengths = np.linalg.norm(px[:, bones] - px[:, skeleton.parents[bones]], axis=-1)
+    return float(np.median(lengths)) < 6 * width
 
 
 def _trace(canvas, path: np.ndarray, width: float, i: int) -> None:
@@ -313,7 +332,9 @@ def _trace(canvas, path: np.ndarray, width: float, i: int) -> None:
                         OTHER_CHAINS[(i + 1) % len(OTHER_CHAINS)])
 
 
-def _fit(positions, frames, spec, az, el, pw, ph, meshes=None):
+def _fit(positions, frames, spec, az, el, pw, ph, meshes=None, top: float = 34.0):
+    """(scale, centre x, centre y, span) fitting the frames (and meshes and
+    traces) into a panel pw x ph with margins, ``top`` pixels kept for its caption."""
     pts = positions[list(frames)].reshape(-1, 3)
     if meshes:
         pts = np.concatenate([pts] + [v for f in frames for v, _ in meshes[f]])
@@ -322,7 +343,7 @@ def _fit(positions, frames, spec, az, el, pw, ph, meshes=None):
     x, y, _ = _project(pts, az, el, spec.up)
     lo_x, hi_x, lo_y, hi_y = x.min(), x.max(), y.min(), y.max()
     span = max(hi_x - lo_x, hi_y - lo_y, 1e-9)
-    margin, top = 0.08, 34.0
+    margin = 0.08
     scale = min((pw * (1 - 2 * margin)) / max(hi_x - lo_x, span * 0.05),
                 (ph * (1 - 2 * margin) - top) / max(hi_y - lo_y, span * 0.05))
     return scale, (lo_x + hi_x) / 2, (lo_y + hi_y) / 2, span
@@ -390,7 +411,10 @@ def _scale_bar(canvas, texts, spec, scale, span, end):
     for p in (s, e):
         canvas.segments((p - [0, 5])[None], (p + [0, 5])[None], 2.0, DARK)
     unit = f" {spec.unit}" if spec.unit else ""
-    texts.append((s[0], s[1] - 9, f"{length:g}{unit}", 11, DARK))
+    text = f"{length:g}{unit}"
+    # left-aligned on the bar, unless that would run off the image
+    x = min(s[0], spec.width - 4 - text_width(text, 11))
+    texts.append((x, s[1] - 9, text, 11, DARK))
 
 
 def _pixels(image: np.ndarray, transparent: bool) -> np.ndarray:

@@ -274,6 +274,11 @@ def _disc_stamps(r: float):
     return found
 
 
+def text_width(string: str, size: int) -> int:
+    """Pixels the pen advances over ``string`` (as ``Canvas.texts`` lays it out)."""
+    return sum(_glyph(char, int(size)).advance for char in string)
+
+
 class _Glyph:
     """One character's coverage pixels relative to the pen on the baseline."""
 

@@ -151,3 +151,17 @@ def test_gif_holds_one_frame_per_pose(tmp_path):
         assert (image.spec().width, image.spec().height) == (200, 150)
         count += 1
     assert count == 4
+
+
+@pytest.mark.parametrize("times", [np.arange(9) * 0.25, 1 / 24 + np.arange(99) * 0.02, np.arange(30) / 30,
+                                   np.array([1.0, 2.0, 3.0]), np.array([5.0])])
+def test_contact_sheet_times_are_short_distinct_and_close(times):
+    from cli.plot import _time_labels
+
+    labels = _time_labels(times, compact=True)
+    values = np.array([float(label.removeprefix("t = ")) for label in labels])
+    step = np.diff(times).min() if len(times) > 1 else 1.0
+    assert len(set(labels)) == len(labels)
+    assert np.abs(values - times).max() <= step / 10 + 1e-12
+    assert max(len(label) for label in labels) <= len("t = 0.000")
+    assert _time_labels(times, compact=False)[0] == f"t = {times[0]:g}"
