@@ -28,6 +28,7 @@ import math
 import numpy as np
 
 TRIANGLE_SUPERSAMPLE = 3
+DISC_SUBPIXELS = 4          # disc centres snap to quarter pixels (stamps per position)
 # Pixel columns of capsules evaluated at once: about 100 kB per temporary.
 BLOCK_COLUMNS = 2048
 FONT = "DroidSans"
@@ -118,28 +119,32 @@ class Canvas:
 
     def texts(self, items) -> None:
         """Text items (x, y, string, size, rgb): (x, y) is the start of the
-        baseline, as for OpenImageIO's render_text. Items of one colour are
-        blended together."""
-        by_color: dict[tuple, list] = {}
+        baseline, as for OpenImageIO's render_text. Items of one colour and
+        size are laid out and blended together, vectorised over characters."""
+        groups: dict[tuple, list] = {}
         for x, y, string, size, color in items:
-            by_color.setdefault(tuple(float(c) for c in color), []).append((x, y, string, int(size)))
-        for color, group in by_color.items():
-            glyphs, pens = [], []
-            for x, y, string, size in group:
-                pen_x, base_y = int(round(x)), int(round(y))
-                for char in string:
-                    glyph = _glyph(char, size)
-                    glyphs.append(glyph)
-                    pens.append((pen_x, base_y, len(glyph.xs)))
-                    pen_x += glyph.advance
-            if not glyphs:
+            key = (tuple(float(c) for c in color), int(size))
+            groups.setdefault(key, []).append((int(round(x)), int(round(y)), string))
+        for (color, size), group in groups.items():
+            font = _font(size)
+            numbers = [font.numbers(string) for _, _, string in group]
+            lengths = np.array([len(n) for n in numbers])
+            if not lengths.sum():
                 continue
-            px, py, counts = np.array(pens).T
-            xs = np.concatenate([g.xs for g in glyphs]) + np.repeat(px, counts)
-            ys = np.concatenate([g.ys for g in glyphs]) + np.repeat(py, counts)
-            values = np.concatenate([g.values for g in glyphs])
+            advance, first, count, gx, gy, gv = font.tables()
+            glyph = np.fromiter((g for n in numbers for g in n), dtype=np.int64, count=int(lengths.sum()))
+            item = np.repeat(np.arange(len(group)), lengths)
+            x0, y0 = (np.array([g[k] for g in group]) for k in (0, 1))
+            # pen position of every character: its string's start plus the
+            # advances of the characters before it in that string
+            before = np.cumsum(advance[glyph]) - advance[glyph]
+            pen = x0[item] + before - before[np.cumsum(lengths) - lengths][item]
+            n = count[glyph]
+            pixel = np.repeat(first[glyph] - np.cumsum(n) + n, n) + np.arange(int(n.sum()))
+            xs = gx[pixel] + np.repeat(pen, n)
+            ys = gy[pixel] + np.repeat(y0[item], n)
             ok = (xs >= 0) & (xs < self.w) & (ys >= 0) & (ys < self.h)
-            self._blend((ys * self.w + xs)[ok], values[ok], color, 1.0)
+            self._blend((ys * self.w + xs)[ok], gv[pixel][ok], color, 1.0)
 
     # -- result ------------------------------------------------------------------
     def image(self) -> np.ndarray:
@@ -210,22 +215,24 @@ class Canvas:
         dv_ = pv - t * ev
         np.multiply(du_, du_, out=du_)
         np.multiply(dv_, dv_, out=dv_)
-        np.add(du_, dv_, out=du_)
-        cover = np.sqrt(du_, out=du_)
-        np.subtract(f32(r + 0.5), cover, out=cover)
-        # bounds: each column keeps the rows [lo, hi) of its window on the canvas
+        distance2 = np.add(du_, dv_, out=du_)
+        # covered: closer than r + 0.5 to the axis, and on the canvas (each
+        # column keeps the rows [lo, hi) of its window that are)
+        inside = distance2 < f32((r + 0.5) ** 2)
         xm = x_major[seg]
         v_first = v_axis.astype(np.int64) - half
         v_limit = np.where(xm, self.h, self.w)
         on = (u >= 0) & (u < np.where(xm, self.w, self.h))
-        lo = np.where(on, np.clip(-v_first, 0, width), width)
-        hi = np.clip(v_limit - v_first, 0, width)
-        row = np.arange(width)[None]
-        inside = (cover > 0) & (row >= lo[:, None]) & (row < hi[:, None])
+        if not (on.all() and v_first.min() >= 0 and (v_first + width <= v_limit).all()):
+            lo = np.where(on, np.clip(-v_first, 0, width), width)
+            hi = np.clip(v_limit - v_first, 0, width)
+            row = np.arange(width)[None]
+            inside &= (row >= lo[:, None]) & (row < hi[:, None])
         col, k = np.nonzero(inside)
         u_step, v_step = np.where(xm, 1, self.w), np.where(xm, self.w, 1)
         flat = (u * u_step + v_first * v_step)[col] + k * v_step[col]
-        return flat, np.minimum(cover[col, k], f32(1))
+        cover = f32(r + 0.5) - np.sqrt(distance2[col, k])
+        return flat, np.minimum(cover, f32(1))
 
     def _blend(self, idx: np.ndarray, values: np.ndarray, color, opacity: float) -> None:
         """``over`` of ``color`` with the union (maximum) of the coverages.
@@ -252,7 +259,6 @@ class Canvas:
         pixels[idx] = old.reshape(-1).view(np.complex128)
 
 
-DISC_SUBPIXELS = 4
 _DISC_STAMPS: dict[float, tuple[np.ndarray, np.ndarray]] = {}
 
 
@@ -276,29 +282,56 @@ def _disc_stamps(r: float):
 
 def text_width(string: str, size: int) -> int:
     """Pixels the pen advances over ``string`` (as ``Canvas.texts`` lays it out)."""
-    return sum(_glyph(char, int(size)).advance for char in string)
+    font = _font(int(size))
+    numbers = font.numbers(string)
+    return int(font.tables()[0][numbers].sum()) if numbers else 0
 
 
-class _Glyph:
-    """One character's coverage pixels relative to the pen on the baseline."""
+class _Font:
+    """The glyphs of one size met so far, as flat tables: glyph g's coverage
+    pixels are entries first[g] .. first[g] + count[g] of (xs, ys, values),
+    relative to the pen on the baseline; advance[g] moves the pen."""
 
-    __slots__ = ("xs", "ys", "values", "advance")
+    def __init__(self, size: int):
+        self.size = size
+        self.number: dict[str, int] = {}
+        self.glyphs: list[tuple] = []
+        self._tables = None
 
-    def __init__(self, xs, ys, values, advance):
-        self.xs, self.ys, self.values, self.advance = xs, ys, values, advance
+    def numbers(self, string: str) -> list[int]:
+        numbers = []
+        for char in string:
+            g = self.number.get(char)
+            if g is None:
+                g = self.number[char] = len(self.glyphs)
+                self.glyphs.append(_render_glyph(char, self.size))
+                self._tables = None
+            numbers.append(g)
+        return numbers
+
+    def tables(self):
+        if self._tables is None:
+            count = np.array([len(xs) for xs, _, _, _ in self.glyphs], dtype=np.int64)
+            self._tables = (np.array([adv for _, _, _, adv in self.glyphs], dtype=np.int64),
+                            np.cumsum(count) - count, count,
+                            np.concatenate([xs for xs, _, _, _ in self.glyphs]),
+                            np.concatenate([ys for _, ys, _, _ in self.glyphs]),
+                            np.concatenate([v for _, _, v, _ in self.glyphs]))
+        return self._tables
 
 
-_GLYPHS: dict[tuple[str, int], _Glyph] = {}
+_FONTS: dict[int, _Font] = {}
 
 
-def _glyph(char: str, size: int) -> _Glyph:
-    glyph = _GLYPHS.get((char, size))
-    if glyph is None:
-        glyph = _GLYPHS[(char, size)] = _render_glyph(char, size)
-    return glyph
+def _font(size: int) -> _Font:
+    font = _FONTS.get(size)
+    if font is None:
+        font = _FONTS[size] = _Font(size)
+    return font
 
 
-def _render_glyph(char: str, size: int) -> _Glyph:
+def _render_glyph(char: str, size: int):
+    """(xs, ys, coverage, advance) of one character, from OpenImageIO."""
     import OpenImageIO as oiio
 
     algo = oiio.ImageBufAlgo
@@ -311,4 +344,4 @@ def _render_glyph(char: str, size: int) -> _Glyph:
     # render_text moves the pen by each glyph's advance: the ink of "l" ends
     # that much further right after this character than on its own
     advance = algo.text_size(char + "l", size, FONT).xend - algo.text_size("l", size, FONT).xend
-    return _Glyph(xs - pad, ys - pad, cover[ys, xs].astype(np.float32), int(advance))
+    return xs.astype(np.int64) - pad, ys.astype(np.int64) - pad, cover[ys, xs].astype(np.float32), int(advance)
