@@ -153,7 +153,7 @@ class Animation:
         animated = self.joints()
         if self.roots_to_world is None:
             return animated
-        return animated + [r for r in self.roots if r not in set(animated)]
+        return animated + sorted(set(self.roots) - set(animated))
 
     def scratch_size(self, n_frames: int) -> int:
         """Floats of scratch ``compose`` uses for ``n_frames`` times."""
@@ -213,8 +213,8 @@ class LocalMatrices(Mapping):
     Indexing composes every frame once (kept). ``chunks()`` instead composes
     a run of frames at a time into one reused scratch buffer, so that
     fkcore.kinematics can sample, compose and pose a long animation chunk by
-    chunk with no other temporaries; matrices are joint-major, so each
-    joint's frames are contiguous for its batched matmul.
+    chunk in bounded memory; matrices are joint-major, so each joint's
+    frames are contiguous for its batched matmul.
     """
 
     def __init__(self, animation: Animation, times):
