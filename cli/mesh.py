@@ -83,7 +83,7 @@ def run(args) -> int:
     for f, target in enumerate(targets):
         posed = [PosedPart(part.name, positions[f], part.faces, None if normals is None else normals[f],
                            part.uvs, part.color, part.extras.get("path"), part.extras.get("face_counts"),
-                           part.extras.get("face_indices"))
+                           part.extras.get("face_indices"), normals_per_corner=part.corner_normals is not None)
                  for part, (positions, normals) in zip(parts, posed_parts)]
         if merge and len(posed) > 1:
             posed = [merge_parts(posed, Path(scene.source).stem)]

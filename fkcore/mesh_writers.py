@@ -28,6 +28,7 @@ class PosedPart:
     path: str | None = None        # USD prim path (default: /fk/<name>)
     face_counts: np.ndarray | None = None    # polygons, for USD (default: the triangles)
     face_indices: np.ndarray | None = None
+    normals_per_corner: bool = False         # normals are one per face corner (USD faceVarying)
 
 
 def to_trimesh(part: PosedPart):
@@ -40,13 +41,16 @@ def to_trimesh(part: PosedPart):
         material = PBRMaterial(baseColorFactor=None if part.color is None
                                else [int(round(255 * c)) for c in part.color])
         visual = TextureVisuals(uv=part.uvs, material=material)
-    return trimesh.Trimesh(vertices=part.positions, faces=part.faces, vertex_normals=part.normals,
+    # trimesh keeps normals per vertex only; corner normals stay out
+    vertex_normals = None if part.normals_per_corner else part.normals
+    return trimesh.Trimesh(vertices=part.positions, faces=part.faces, vertex_normals=vertex_normals,
                            visual=visual, process=False, validate=False)
 
 
 def merge_parts(parts: list[PosedPart], name: str) -> PosedPart:
     """One part holding all the parts' vertices one after another (in order),
-    with faces renumbered; normals and UVs kept when every part has them."""
+    with faces renumbered; normals and UVs kept when every part has them
+    (normals: of one kind, all per vertex or all per face corner)."""
     offsets = np.cumsum([0] + [len(p.positions) for p in parts[:-1]])
     counts = [p.face_counts if p.face_counts is not None else np.full(len(p.faces), 3) for p in parts]
     indices = [(p.face_indices if p.face_indices is not None else np.asarray(p.faces).reshape(-1)) + o
@@ -56,11 +60,13 @@ def merge_parts(parts: list[PosedPart], name: str) -> PosedPart:
         values = [getattr(p, attr) for p in parts]
         return None if any(v is None for v in values) else np.concatenate(values)
 
+    per_corner = {p.normals_per_corner for p in parts}
     return PosedPart(name=name, positions=np.concatenate([p.positions for p in parts]),
                      faces=np.concatenate([np.asarray(p.faces) + o for p, o in zip(parts, offsets)]),
-                     normals=joined("normals"), uvs=joined("uvs"),
+                     normals=joined("normals") if len(per_corner) == 1 else None, uvs=joined("uvs"),
                      color=parts[0].color if all(p.color == parts[0].color for p in parts) else None,
-                     path=None, face_counts=np.concatenate(counts), face_indices=np.concatenate(indices))
+                     path=None, face_counts=np.concatenate(counts), face_indices=np.concatenate(indices),
+                     normals_per_corner=per_corner == {True})
 
 
 def write(target: str, parts: list[PosedPart], fmt: str, open_output, **usd_options) -> None:

@@ -41,6 +41,11 @@ class MeshPart:
     morph_positions: np.ndarray | None = None   # (M, V, 3)
     morph_normals: np.ndarray | None = None     # (M, V, 3)
     morph_weights: np.ndarray | None = None     # (M,) default weights
+    # Normals given per face corner instead of per vertex (USD faceVarying,
+    # and uniform ones spread over their faces' corners): corner c is at
+    # point corner_points[c], corners in face order.
+    corner_normals: np.ndarray | None = None    # (C, 3)
+    corner_points: np.ndarray | None = None     # (C,) int
     extras: dict = field(default_factory=dict)
 
     @property
@@ -58,8 +63,10 @@ def pose_part(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | Non
 
     world : (F, J, 4, 4) joint world matrices; morph_weights : (F, M) or None
     (the part's default weights). Returns (positions (F, V, 3), normals
-    (F, V, 3) or None). Vectorised over vertices and frames, in batches of
-    frames that bound the memory the blended matrices take.
+    (F, V, 3), or (F, C, 3) for a part with ``corner_normals``, or None).
+    Vectorised over vertices and frames, in batches of frames that bound the
+    memory the blended matrices take. Corner normals move with their point's
+    skinning; morph targets do not offset them.
 
     A part with ``extras["skinning_method"] == "dualQuaternion"`` is skinned
     by ``dual_quaternion_skin`` in the skeleton's own space, given
@@ -99,16 +106,31 @@ def _pose_batch(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | N
     else:   # static: already where it belongs
         blended = np.broadcast_to(np.eye(4), (n_frames, len(part.positions), 4, 4))
     out = np.einsum("fvi,fvij->fvj", positions, blended[..., :3, :3]) + blended[..., 3, :3]
-    out_normals = None
-    if normals is not None:
-        a = blended[..., :3, :3]
-        cof = np.stack([np.cross(a[..., 1, :], a[..., 2, :]), np.cross(a[..., 2, :], a[..., 0, :]),
-                        np.cross(a[..., 0, :], a[..., 1, :])], axis=-2)
-        det = np.einsum("...i,...i->...", a[..., 0, :], cof[..., 0, :])
-        moved = np.einsum("fvi,fvij->fvj", normals, cof) * np.sign(det)[..., None]
-        length = np.linalg.norm(moved, axis=-1, keepdims=True)
-        out_normals = moved / np.where(length > 0, length, 1.0)
-    return out, out_normals
+    if normals is None and part.corner_normals is None:
+        return out, None
+    if part.skinned and part.extras.get("normals_blend") == "joint_normal_matrices":
+        # UsdSkel (UsdSkelSkinNormalsLBS) blends each joint's normal matrix,
+        # the inverse transpose of its skinning matrix, by the weights.
+        per_joint = _inverse_transposes(joint_matrices[..., :3, :3])               # (F, S, 3, 3)
+        normal_matrices = np.einsum("vk,fvkij->fvij", part.weights, per_joint[:, part.influences])
+    else:
+        # glTF 2.0: the inverse transpose of the blended skinning matrix.
+        normal_matrices = _inverse_transposes(blended[..., :3, :3])
+    if normals is None:      # one normal per face corner, moved as its point is
+        normals = np.broadcast_to(part.corner_normals, (n_frames,) + part.corner_normals.shape)
+        normal_matrices = normal_matrices[:, part.corner_points]
+    moved = np.einsum("fvi,fvij->fvj", normals, normal_matrices)
+    length = np.linalg.norm(moved, axis=-1, keepdims=True)
+    return out, moved / np.where(length > 0, length, 1.0)
+
+
+def _inverse_transposes(a: np.ndarray) -> np.ndarray:
+    """inv(a).T of 3x3 matrices (..., 3, 3), from cofactors (rows of a are
+    vectors, so normals n move as n @ inv(a).T); singular ones give zeros."""
+    cof = np.stack([np.cross(a[..., 1, :], a[..., 2, :]), np.cross(a[..., 2, :], a[..., 0, :]),
+                    np.cross(a[..., 0, :], a[..., 1, :])], axis=-2)
+    det = np.einsum("...i,...i->...", a[..., 0, :], cof[..., 0, :])
+    return cof / np.where(det != 0, det, np.inf)[..., None, None]
 
 
 def dual_quaternion_skin(part: MeshPart, positions, normals, world, skel_to_world):
@@ -156,12 +178,14 @@ def dual_quaternion_skin(part: MeshPart, positions, normals, world, skel_to_worl
     r = transforms.matrix_from_quat_wxyz(real)[..., :3, :3]                 # (F, V, 3, 3)
     skel = np.einsum("fvi,fvij->fvj", scaled, r) + translation
     out = np.einsum("fvi,fij->fvj", skel, skel_to_world[:, :3, :3]) + skel_to_world[:, None, 3, :3]
-    out_normals = None
-    if normals is not None:
-        moved = np.einsum("fvi,fvij->fvj", normals, r)
-        moved = np.einsum("fvi,fij->fvj", moved, np.linalg.inv(skel_to_world[:, :3, :3]).swapaxes(-1, -2))
-        out_normals = moved / np.linalg.norm(moved, axis=-1, keepdims=True)
-    return out, out_normals
+    if normals is None and part.corner_normals is not None:
+        normals = np.broadcast_to(part.corner_normals, (len(r),) + part.corner_normals.shape)
+        r = r[:, part.corner_points]
+    if normals is None:
+        return out, None
+    moved = np.einsum("fvi,fvij->fvj", normals, r)
+    moved = np.einsum("fvi,fij->fvj", moved, np.linalg.inv(skel_to_world[:, :3, :3]).swapaxes(-1, -2))
+    return out, moved / np.linalg.norm(moved, axis=-1, keepdims=True)
 
 
 def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -74,13 +74,26 @@ def test_lbs_matches_openusd_baked_baseline():
     times = [1.0, 5.0, 12.0, 30.0]
     world = fkcore.forward(scene.skeleton, animation_poses(scene, None, times, None))
     baked = Usd.Stage.Open(str(BAKED))
+    kinds = set()
     for part in parts:
-        ours, _ = pose_part(part, world)
+        ours, our_normals = pose_part(part, world)
         prim = baked.GetPrimAtPath(part.name)
+        mesh = UsdGeom.Mesh(prim)
         for f, t in enumerate(times):
             m = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(t))
-            expected = np.array(UsdGeom.Mesh(prim).GetPointsAttr().Get(t)) @ m[:3, :3] + m[3, :3]
+            expected = np.array(mesh.GetPointsAttr().Get(t)) @ m[:3, :3] + m[3, :3]
             np.testing.assert_allclose(ours[f], expected, atol=1e-4 * max(1, np.abs(expected).max()))
+            # the baked normals (vertex or faceVarying), moved to world space like ours
+            baked_normals = mesh.GetNormalsAttr().Get(t)
+            if baked_normals is None:
+                assert our_normals is None
+                continue
+            normals = np.array(baked_normals) @ np.linalg.inv(m[:3, :3]).T
+            normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+            np.testing.assert_allclose(our_normals[f], normals, atol=1e-4)
+            kinds.add(str(mesh.GetNormalsInterpolation()))
+        assert (part.corner_normals is not None) == (mesh.GetNormalsInterpolation() == "faceVarying")
+    assert kinds == {"vertex", "faceVarying"}
 
 
 @pytest.mark.parametrize("ext", ["usda", "usdc", "usdz"])
@@ -102,6 +115,15 @@ def test_written_usd_is_compliant_and_holds_the_points(tmp_path, ext):
         ours, _ = pose_part(part, world)
         np.testing.assert_allclose(got, ours[0].astype(np.float32), atol=0)
         assert list(UsdGeom.Mesh(prim).GetFaceVertexCountsAttr().Get()) == list(part.extras["face_counts"])
+        # normals of the kind the input has: per point, or per face corner (faceVarying)
+        mesh = UsdGeom.Mesh(prim)
+        _, normals = pose_part(part, world)
+        if normals is None:
+            assert not mesh.GetNormalsAttr().HasAuthoredValue()
+            continue
+        np.testing.assert_allclose(np.array(mesh.GetNormalsAttr().Get()), normals[0].astype(np.float32), atol=0)
+        expected = "faceVarying" if part.corner_normals is not None else "vertex"
+        assert mesh.GetNormalsInterpolation() == expected
 
 
 def test_usd_to_glb_validates(tmp_path):
@@ -232,3 +254,38 @@ def Gf_interval(a, b):
     from pxr import Gf
 
     return Gf.Interval(a, b)
+
+
+def test_uniform_primvar_normals_win_and_spread_over_corners(tmp_path):
+    """primvars:normals (indexed, uniform) over the plain normals attribute,
+    as UsdGeom says; a face's normal goes to each of its corners, moved by the
+    mesh's own transform (an unskinned mesh)."""
+    from pxr import Gf, Sdf, Vt
+
+    path = tmp_path / "quad.usda"
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdSkel.Root.Define(stage, "/R")
+    skel = UsdSkel.Skeleton.Define(stage, "/R/S")
+    skel.CreateJointsAttr(["a"])
+    skel.CreateRestTransformsAttr(Vt.Matrix4dArray([Gf.Matrix4d(1)]))
+    skel.CreateBindTransformsAttr(Vt.Matrix4dArray([Gf.Matrix4d(1)]))
+    mesh = UsdGeom.Mesh.Define(stage, "/R/M")
+    mesh.AddRotateZOp().Set(90.0)
+    mesh.CreatePointsAttr([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (2, 0, 0), (2, 1, 0)])
+    mesh.CreateFaceVertexCountsAttr([4, 3])
+    mesh.CreateFaceVertexIndicesAttr([0, 1, 2, 3, 1, 4, 5])
+    mesh.CreateNormalsAttr([(9, 9, 9)] * 6)                       # vertex normals that must lose
+    primvar = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("normals", Sdf.ValueTypeNames.Normal3fArray,
+                                                      UsdGeom.Tokens.uniform)
+    primvar.Set([(1, 0, 0), (0, 0, 1)])
+    primvar.SetIndices(Vt.IntArray([1, 0]))                      # face 0: +z, face 1: +x
+    stage.GetRootLayer().Save()
+    out = tmp_path / "posed.usda"
+    r = run_fk("mesh", path, "-o", out)
+    assert r.returncode == 0, r.stderr.decode()
+    posed = Usd.Stage.Open(str(out))
+    written = UsdGeom.Mesh(posed.GetPrimAtPath("/R/M"))
+    assert written.GetNormalsInterpolation() == "faceVarying"
+    # rotated 90 degrees about z: +z stays, +x turns to +y
+    np.testing.assert_allclose(np.array(written.GetNormalsAttr().Get()),
+                               [(0, 0, 1)] * 4 + [(0, 1, 0)] * 3, atol=1e-6)

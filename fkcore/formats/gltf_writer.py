@@ -164,7 +164,7 @@ def _meshes(doc, buf, parts) -> None:
 
 def _primitive(doc, buf, part) -> dict:
     attributes = {"POSITION": buf.add(part.positions, FLOAT, "VEC3", ARRAY_BUFFER, minmax=True)}
-    if part.normals is not None:
+    if part.normals is not None and not getattr(part, "normals_per_corner", False):   # glTF: per vertex only
         attributes["NORMAL"] = buf.add(part.normals, FLOAT, "VEC3", ARRAY_BUFFER)
     if part.uvs is not None:
         attributes["TEXCOORD_0"] = buf.add(part.uvs, FLOAT, "VEC2", ARRAY_BUFFER)

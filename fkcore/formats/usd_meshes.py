@@ -15,6 +15,9 @@ their elementSize, "vertex" or "constant" (rigid) interpolation, indexing
 the mesh's own ``skel:joints`` order when it has one. Polygons are
 triangulated as fans for formats that need triangles; USD output keeps the
 polygons. Meshes without a skeleton binding follow their world transform.
+Normals blend each joint's normal matrix, as UsdSkelSkinNormalsLBS does
+(glTF's rule, the blended matrix's inverse transpose, differs where a point
+has several joints); faceVarying and uniform normals become per-corner ones.
 """
 
 from __future__ import annotations
@@ -51,7 +54,7 @@ def mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
                              source)
         part = MeshPart(name=str(prim.GetPath()), positions=points, faces=_fan_triangles(counts, indices))
         part.extras.update(path=str(prim.GetPath()), face_counts=counts, face_indices=indices)
-        normals, interp = _normals(mesh, where, source)
+        normals, per_corner = _normals(mesh, counts, indices, len(points), where, source, notes)
         if bound and bound.GetPrim() == skel_prim:
             if bind is None:
                 raise InputError(f"skeleton {skel_prim.GetPath()} has no bindTransforms to skin {prim.GetPath()}",
@@ -63,8 +66,9 @@ def mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
             if method not in ("classicLinear", "dualQuaternion"):
                 raise InputError(f"{where}: unknown skel:skinningMethod {method!r}", source)
             part.extras["skinning_method"] = method
+            part.extras["normals_blend"] = "joint_normal_matrices"     # as UsdSkel skins normals
             if binding.GetBlendShapesAttr().HasAuthoredValue():
-                _blend_shapes(part, binding, prim, where, source, len(points), normals is not None)
+                _blend_shapes(part, binding, prim, where, source, len(points), normals is not None and not per_corner)
         else:
             if bound:
                 notes.append(f"{where}: bound to another skeleton; placed by its transform")
@@ -74,10 +78,10 @@ def mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
             part.extras["static"] = True
             if normals is not None:
                 normals = _move_normals(normals, to_world[:3, :3])
-        if normals is not None and interp == "vertex" and len(normals) == len(points):
+        if per_corner:
+            part.corner_normals, part.corner_points = normals, indices
+        else:
             part.normals = normals
-        elif normals is not None:
-            part.extras["face_varying_normals"] = normals
         parts.append(part)
     return parts, notes
 
@@ -91,12 +95,33 @@ def _array(value, width, what, source) -> np.ndarray:
     return arr
 
 
-def _normals(mesh, where, source):
-    attr = mesh.GetNormalsAttr()
-    value = attr.Get() if attr else None
+def _normals(mesh, counts, indices, n_points, where, source, notes):
+    """(normals, per corner?): per point, or per face corner for faceVarying
+    and uniform (a face's normal on each of its corners) ones; primvars:normals
+    wins over normals, as UsdGeom says. (None, False) when there are none or
+    they do not fit their interpolation (with a note)."""
+    from pxr import UsdGeom
+
+    primvar = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("normals")
+    if primvar and primvar.HasAuthoredValue():
+        value, interp = primvar.ComputeFlattened(), str(primvar.GetInterpolation())
+    else:
+        attr = mesh.GetNormalsAttr()
+        value, interp = (attr.Get() if attr else None), str(mesh.GetNormalsInterpolation())
     if not value:
-        return None, None
-    return _array(value, 3, f"{where}: normals", source), str(mesh.GetNormalsInterpolation())
+        return None, False
+    normals = _array(value, 3, f"{where}: normals", source)
+    n = len(normals)
+    if interp in ("vertex", "varying") and n == n_points:
+        return normals, False
+    if interp == "constant" and n == 1:
+        return np.repeat(normals, n_points, axis=0), False
+    if interp == "faceVarying" and n == len(indices):
+        return normals, True
+    if interp == "uniform" and n == len(counts):
+        return np.repeat(normals, counts, axis=0), True
+    notes.append(f"{where}: normals skipped ({n} of them do not fit {interp} interpolation)")
+    return None, False
 
 
 def _skin(part: MeshPart, binding, sk, bind, where, source, n_points):

@@ -97,9 +97,13 @@ def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarr
             mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.asarray(counts, dtype=np.int32)))
             mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.asarray(indices, dtype=np.int32)))
             mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+            corner_normals = getattr(part, "corner_normals", None)
             if part.normals is not None:
                 mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(part.normals, dtype=np.float32)))
                 mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+            elif corner_normals is not None and len(corner_normals) == len(indices):
+                mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(corner_normals, dtype=np.float32)))
+                mesh.SetNormalsInterpolation(UsdGeom.Tokens.faceVarying)
             if part.skinned:
                 rest_world = points
                 mb = UsdSkel.BindingAPI.Apply(mesh.GetPrim())

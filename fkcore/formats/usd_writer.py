@@ -60,7 +60,8 @@ def write_usd(path: str, parts, *, up_axis: str = "y", meters_per_unit: float = 
             mesh.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]))
             if part.normals is not None:
                 mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(part.normals, dtype=np.float32)))
-                mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+                mesh.SetNormalsInterpolation(UsdGeom.Tokens.faceVarying if part.normals_per_corner
+                                             else UsdGeom.Tokens.vertex)
             mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
         roots = [p for p in stage.GetPseudoRoot().GetChildren()]
         if roots:
