@@ -126,9 +126,11 @@ def test_written_usd_is_compliant_and_holds_the_points(tmp_path, ext):
         assert mesh.GetNormalsInterpolation() == expected
 
 
-def test_usd_to_glb_validates(tmp_path):
+@pytest.mark.parametrize("source", [SAMPLES / "usd" / "usdwg_RiggedFigure" / "RiggedFigure.usdz", LBS],
+                         ids=["RiggedFigure", "lbs (faceVarying normals)"])
+def test_usd_to_glb_validates(tmp_path, source):
     out = tmp_path / "fig.glb"
-    r = run_fk("mesh", SAMPLES / "usd" / "usdwg_RiggedFigure" / "RiggedFigure.usdz", "--time", "10", "-o", out)
+    r = run_fk("mesh", source, "--time", "10", "-o", out)
     assert r.returncode == 0, r.stderr.decode()
     assert validate_gltf(out)[0]["numErrors"] == 0
 
