@@ -192,6 +192,7 @@ class Canvas:
         return np.concatenate(idx), np.concatenate(cover)
 
     def _capsule_block(self, segment, r: float):
+        """``_capsule_pixels`` for one block of capsules (arrays per capsule)."""
         au, av, bu, du, dv, u0, columns, x_major = segment
         f32 = np.float32
         seg = np.repeat(np.arange(len(au)), columns)
@@ -211,11 +212,12 @@ class Canvas:
         pv = (v_axis + (0.5 - half) - av_c).astype(f32)[:, None] + np.arange(width, dtype=f32)[None]   # (C, K)
         t = (pu * eu + pv * ev) * inv_length2
         np.clip(t, 0, 1, out=t)
-        du_ = pu - t * eu
-        dv_ = pv - t * ev
-        np.multiply(du_, du_, out=du_)
-        np.multiply(dv_, dv_, out=dv_)
-        distance2 = np.add(du_, dv_, out=du_)
+        # offset of each pixel centre from its closest point on the axis
+        off_u = pu - t * eu
+        off_v = pv - t * ev
+        np.multiply(off_u, off_u, out=off_u)
+        np.multiply(off_v, off_v, out=off_v)
+        distance2 = np.add(off_u, off_v, out=off_u)
         # covered: closer than r + 0.5 to the axis, and on the canvas (each
         # column keeps the rows [lo, hi) of its window that are)
         inside = distance2 < f32((r + 0.5) ** 2)
