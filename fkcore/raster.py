@@ -202,9 +202,11 @@ class Canvas:
         au_c, av_c = au[seg], av[seg]
         slope = np.divide(dv, du, out=np.zeros_like(du), where=du > 0)[seg]
         v_axis = np.floor(av_c + slope * (np.clip(uc, au_c, bu[seg]) - au_c))
-        # a covered pixel is within r + 0.5 of the axis, so within 2r + 1 of
-        # v_axis in its column (|slope| <= 1)
-        half = int(math.ceil(2 * r + 1)) + 1
+        # A covered pixel centre p is within R = r + 0.5 of its closest axis
+        # point q, and the axis point in p's column is at most |slope| |pu - qu|
+        # from q vertically, so |pv - v_axis| < |dv| + |slope| |du| <= sqrt(2) R
+        # (Cauchy-Schwarz, |slope| <= 1): rows within that of floor(v_axis).
+        half = int(math.ceil(0.5 + math.sqrt(2.0) * (r + 0.5))) - 1
         width = 2 * half + 1
         eu, ev = du[seg].astype(f32)[:, None], dv[seg].astype(f32)[:, None]
         inv_length2 = (1.0 / np.maximum(du * du + dv * dv, 1e-12))[seg].astype(f32)[:, None]

@@ -45,6 +45,25 @@ def test_a_capsule_covers_its_area_at_any_angle(angle):
     assert ink(canvas)[y, x] == 0.0
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_capsules_cover_every_pixel_a_brute_force_evaluation_does(seed):
+    # Each capsule looks only at a few rows per column; evaluating the same
+    # coverage formula at every pixel of the canvas finds nothing it missed.
+    rng = np.random.default_rng(seed)
+    n, r = 40, float(rng.uniform(0.75, 5.0))
+    a, b = rng.uniform(-10, 74, (n, 2)), rng.uniform(-10, 74, (n, 2))
+    b[:5] = a[:5] + rng.uniform(-2, 2, (5, 2))                        # some very short ones
+    canvas = raster.Canvas(64, 64, WHITE, False)
+    canvas.capsules(a, b, r, BLACK)
+    ys, xs = np.mgrid[0:64, 0:64] + 0.5
+    p = np.stack([xs, ys], -1)[:, :, None, :]                          # (64, 64, 1, 2)
+    d = b - a
+    t = np.clip(((p - a) * d).sum(-1) / np.maximum((d * d).sum(-1), 1e-12), 0, 1)
+    distance = np.linalg.norm(p - (a + t[..., None] * d), axis=-1).min(axis=-1)
+    expected = np.clip(r + 0.5 - distance, 0, 1)
+    np.testing.assert_allclose(ink(canvas), expected, atol=2e-5)
+
+
 @pytest.mark.parametrize("r", [1.6, 2.2, 4.0])
 def test_discs_cover_their_area_and_their_centre(r):
     # (fk plot's smallest disc is 1.6 pixels; below about 1.5 the coverage
