@@ -156,3 +156,15 @@ def test_transparent_pngs_store_straight_colour(tmp_path):
     assert drawn.sum() > 100 and abs(int(stored[..., 3].max()) - 0.3 * 255) <= 1
     np.testing.assert_allclose(stored[drawn][:, :3], np.round(np.array(colour) * 255)[None].repeat(drawn.sum(), 0),
                                atol=1)
+
+
+def test_later_triangles_cover_earlier_ones():
+    canvas = raster.Canvas(40, 40, WHITE, False)
+    far = np.array([[[2.0, 2.0], [38.0, 2.0], [2.0, 38.0]]])
+    near = np.array([[[10.0, 10.0], [30.0, 10.0], [10.0, 30.0]]])
+    red, blue = (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)
+    canvas.triangles(np.concatenate([far, near]), np.array([red, blue]))
+    image = canvas.image()
+    np.testing.assert_allclose(image[15, 15, :3], blue)          # both cover it: the later one shows
+    np.testing.assert_allclose(image[5, 5, :3], red)             # only the first covers it
+    np.testing.assert_allclose(image[35, 35, :3], WHITE)         # neither
