@@ -148,7 +148,8 @@ def forward(skeleton: Skeleton, poses: Poses | None = None, *, threads: int | No
     poses : Poses, optional
         Values of shape (F, skeleton.n_values); None is the rest pose (F = 1).
     threads : int, optional
-        Worker threads for many frames; default: all cores.
+        Worker threads for many frames with angles; default: all cores. (An
+        animation with no angles on top is posed on one thread: faster here.)
 
     Returns
     -------
