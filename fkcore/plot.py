@@ -259,11 +259,6 @@ def _onion_frames(n_frames: int, onion: int) -> list[int]:
     return sorted({int(round(v)) for v in np.linspace(0, n_frames - 1, onion)})
 
 
-def _project(points, az, el, up):
-    right, img_up, toward = camera(az, el, up)
-    return points @ right, points @ img_up, points @ toward
-
-
 class _View:
     """Projection of world points to pixels: a camera basis, a fit (scale
     and centre) and the pixel each panel's centre is at (scalars, or one per
@@ -340,7 +335,8 @@ def _fit(positions, frames, spec, az, el, pw, ph, meshes=None, top: float = 34.0
         pts = np.concatenate([pts] + [v for f in frames for v, _ in meshes[f]])
     if spec.trace:       # traces span every frame: fit them too
         pts = np.concatenate([pts, positions[:, spec.trace].reshape(-1, 3)])
-    x, y, _ = _project(pts, az, el, spec.up)
+    right, img_up, _ = camera(az, el, spec.up)
+    x, y = pts @ right, pts @ img_up
     lo_x, hi_x, lo_y, hi_y = x.min(), x.max(), y.min(), y.max()
     span = max(hi_x - lo_x, hi_y - lo_y, 1e-9)
     margin = 0.08

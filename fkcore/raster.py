@@ -74,10 +74,6 @@ class Canvas:
         inside = (cover > 0) & (xs >= 0) & (xs < self.w) & (ys >= 0) & (ys < self.h)
         self._blend((ys * self.w + xs)[inside], cover[inside], color, opacity)
 
-    def segments(self, a, b, width: float, color, opacity: float = 1.0) -> None:
-        """Thick segments of ``width`` pixels, blended as one stroke."""
-        self.capsules(a, b, width / 2, color, opacity)
-
     def triangles(self, points, shades) -> None:
         """Opaque flat triangles, each over the ones before it (a painter's
         order): points (T, 3, 2) in pixels, shades (T, 3) RGB.
