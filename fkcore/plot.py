@@ -179,10 +179,15 @@ def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None, o
         # Small panels get a small caption.
         small = min(pw, ph) < SMALL_PANEL
         caption_size, caption_band = (11, 16.0) if small else (13, 34.0)
-        fit = _fit(positions, range(n_frames), spec, az, el, pw, ph, top=caption_band)   # one scale for all
+        fit = _fit(positions, range(n_frames), spec, az, el, pw, ph, meshes, top=caption_band)   # one scale for all
         r, c = np.divmod(np.arange(n_frames), cols)
         x0, y0 = c * pw, SHEET_TITLE + r * ph
-        view = _View(camera(az, el, spec.up), fit, x0 + pw / 2, y0 + caption_band / 2 + ph / 2)
+        basis = camera(az, el, spec.up)
+        view = _View(basis, fit, x0 + pw / 2, y0 + caption_band / 2 + ph / 2)
+        for f in range(n_frames if meshes else 0):    # each panel's mesh behind its skeleton
+            panel = _View(basis, fit, view.ox[f], view.oy[f])
+            for vertices, triangles in meshes[f]:
+                _silhouette(canvas, vertices, triangles, panel)
         width = _stroke_width(pw, ph)
         px = view.pixels(positions)
         _skeletons(canvas, texts, skeleton, colors, spec, px, width, 1.0, joint_dots=not _crowded(skeleton, px, width))

@@ -165,3 +165,19 @@ def test_contact_sheet_times_are_short_distinct_and_close(times):
     assert np.abs(values - times).max() <= step / 10 + 1e-12
     assert max(len(label) for label in labels) <= len("t = 0.000")
     assert _time_labels(times, compact=False)[0] == f"t = {times[0]:g}"
+
+
+def test_contact_sheet_draws_each_frames_mesh(tmp_path):
+    cesium = SAMPLES / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb"
+    out = tmp_path / "sheet.png"
+    r = run_fk("plot", cesium, "--fps", "2", "--grid", "--mesh", "--size", "400x300", "-o", out, "-q")
+    assert r.returncode == 0, r.stderr.decode()
+    _, px = read(out)
+    mesh = (px[..., 2] > px[..., 0] + 0.05) & (px[..., 2] > 0.5) & (px[..., 2] < 0.95)
+    # the silhouette's blue-grey in every panel of the 2 x 3 sheet (5 frames)
+    rows, cols = np.array_split(np.arange(300), [26, 139, 252])[1:3], np.array_split(np.arange(400), 3)
+    for row in rows:
+        for col in cols:
+            if row is rows[1] and col is cols[2]:
+                continue                       # the empty sixth cell
+            assert mesh[np.ix_(row, col)].sum() > 100
