@@ -315,7 +315,7 @@ def bench_plot(repeats):
             render, compute, write = paired_median_times(
                 [lambda: plot.render(humanoid, positions, spec),
                  lambda: [fkcore.forward(humanoid, poses) for _ in range(10)],
-                 lambda: plot.write_png(str(Path(tmp) / "p.png"), image, False)], repeats)
+                 lambda: plot.write_png(str(Path(tmp) / "p.png"), image)], repeats)
             print(f"  {name}: render {render * 1e3:.1f} ms, computing ten times {compute * 1e3:.1f} ms "
                   f"(render {render / compute:.2f}x of that); PNG writing {write * 1e3:.1f} ms")
 

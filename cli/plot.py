@@ -90,11 +90,11 @@ def run(args) -> int:
         frames = [plot.render(skeleton, positions, spec, labels, only_frame=f, meshes=meshes)
                   for f in range(poses.n_frames)]
         with atomic_path(args.output) as tmp:
-            plot.write_frames(tmp, frames, args.transparent, fps=args.gif_fps)
+            plot.write_frames(tmp, frames, fps=args.gif_fps)
     else:
         image = plot.render(skeleton, positions, spec, labels, meshes=meshes)
         with atomic_path(args.output) as tmp_png:
-            plot.write_png(tmp_png, image, args.transparent)
+            plot.write_png(tmp_png, image)
     if not args.quiet:
         sys.stderr.write(f"fk: wrote {args.output} ({width}x{height}, {poses.n_frames} frame(s))\n")
     return 0

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from .raster import Canvas, text_width
+from .raster import BACKGROUND, Canvas, text_width
 
 # Okabe-Ito: orange, sky blue, bluish green, yellow, blue, vermillion, purple; grey
 ORANGE, SKY, GREEN, YELLOW, BLUE, VERMILLION, PURPLE = (
@@ -156,7 +156,8 @@ class PlotSpec:
 
 def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None, only_frame=None,
            meshes=None) -> np.ndarray:
-    """The plot as (H, W, 4) float RGBA (straight alpha), texts drawn on.
+    """The plot as (H, W, 3) 8-bit RGB pixels ((H, W, 4) RGBA, straight
+    alpha, when ``spec.transparent``), texts drawn on.
 
     positions : (F, J, 3) joint world positions. ``only_frame`` draws that
     frame alone, fitted to all frames (an animation's frame: the camera holds
@@ -213,7 +214,7 @@ def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None, o
         texts.append((8, 20, title, 15, DARK))
     canvas.flush()
     image.texts(texts)
-    return image.image()
+    return image.image8()
 
 
 def _bones_by_color(skeleton) -> list[tuple[tuple, np.ndarray]]:
@@ -242,19 +243,21 @@ class _Batch:
                                                np.asarray(b, dtype=np.float64).reshape(-1, 2)))
 
     def discs(self, centres, radius: float, color, opacity: float = 1.0) -> None:
-        key = ("discs", radius, tuple(float(c) for c in color), opacity)
+        key = ("discs", radius, color if color is BACKGROUND else tuple(float(c) for c in color), opacity)
         self.calls.setdefault(key, []).append(np.asarray(centres, dtype=np.float64).reshape(-1, 2))
 
     def triangles(self, points, shades) -> None:
         self.canvas.triangles(points, shades)      # a silhouette goes behind its panel's strokes
 
     def flush(self) -> None:
+        calls = []
         for (kind, size, color, opacity), parts in self.calls.items():
             if kind == "capsules":
-                self.canvas.capsules(np.concatenate([a for a, _ in parts]), np.concatenate([b for _, b in parts]),
-                                     size, color, opacity)
+                calls.append((kind, np.concatenate([a for a, _ in parts]), np.concatenate([b for _, b in parts]),
+                              size, color, opacity))
             else:
-                self.canvas.discs(np.concatenate(parts), size, color, opacity)
+                calls.append((kind, np.concatenate(parts), size, color, opacity))
+        self.canvas.strokes(calls)
         self.calls.clear()
 
 
@@ -306,9 +309,9 @@ def _skeletons(canvas, texts, skeleton, colors, spec, px: np.ndarray, width: flo
     if joint_dots:
         canvas.discs(px.reshape(-1, 2), width * 1.1, DARK)
     canvas.discs(px[:, roots].reshape(-1, 2), width * 2.0 * ring, DARK)
-    canvas.discs(px[:, roots].reshape(-1, 2), width * 1.0 * ring, spec.background)
+    canvas.discs(px[:, roots].reshape(-1, 2), width * 1.0 * ring, BACKGROUND)    # a hole when transparent
     canvas.discs(px[:, ends].reshape(-1, 2), width * 1.7 * ring, DARK)
-    canvas.discs(px[:, ends].reshape(-1, 2), width * 0.8 * ring, spec.background)
+    canvas.discs(px[:, ends].reshape(-1, 2), width * 0.8 * ring, BACKGROUND)
     if spec.labels:
         for frame in px:
             for j in range(skeleton.n_joints):
@@ -418,25 +421,17 @@ def _scale_bar(canvas, texts, spec, scale, span, end):
     texts.append((x, s[1] - 9, text, 11, DARK))
 
 
-def _pixels(image: np.ndarray, transparent: bool) -> np.ndarray:
-    """8-bit RGB (RGBA when transparent) pixels of a float image."""
-    scaled = np.multiply(image, np.float32(255.0), dtype=np.float32)
-    np.clip(scaled, 0.0, 255.0, out=scaled)
-    np.add(scaled, np.float32(0.5), out=scaled)         # rounds, as the cast truncates
-    pixels = scaled.astype(np.uint8)
-    return pixels if transparent else np.ascontiguousarray(pixels[..., :3])
+def write_png(path: str, image: np.ndarray) -> None:
+    """Write ``render``'s pixels as a PNG (RGBA when they have alpha)."""
+    write_frames(path, [image])
 
 
-def write_png(path: str, image: np.ndarray, transparent: bool) -> None:
-    """Write the image as a PNG (8 bits, RGBA when transparent)."""
-    write_frames(path, [image], transparent)
-
-
-def write_frames(path: str, images, transparent: bool, fps: float | None = None) -> None:
-    """Write one image, or several as the subimages of an animated GIF."""
+def write_frames(path: str, images, fps: float | None = None) -> None:
+    """Write one of ``render``'s images, or several as the subimages of an
+    animated GIF."""
     import OpenImageIO as oiio
 
-    pixels = [_pixels(image, transparent) for image in images]
+    pixels = [np.ascontiguousarray(image, dtype=np.uint8) for image in images]
     h, w, channels = pixels[0].shape
     spec = oiio.ImageSpec(w, h, channels, oiio.UINT8)
     # Plots are mostly flat colour: unfiltered rows compress smaller and

@@ -1,5 +1,5 @@
 """An anti-aliased rasteriser in numpy for ``fk plot``: capsules (thick
-segments and discs), flat triangles and text on an RGBA float canvas.
+segments and discs), flat triangles and text on an 8-bit RGB(A) canvas.
 
 Coverage is analytic, computed at the output resolution: a pixel's coverage
 by a capsule of radius r is ``clip(r + 0.5 - d, 0, 1)``, d the distance from
@@ -11,8 +11,14 @@ so all capsules of a draw call are one vectorised array operation, whatever
 their lengths; discs use coverage stamps precomputed for quarter-pixel
 centre positions. The pixels of one call merge into one
 coverage mask (their union, by maximum) that is blended once, so overlapping
-pieces of a stroke do not darken each other. Colours are kept premultiplied
-by alpha, so blending is a weighted sum.
+pieces of a stroke do not darken each other.
+
+The canvas is the output image itself, 8 bits a channel, premultiplied by
+alpha, each blend rounded to the nearest level, as the 2D libraries of the
+field (cairo, Skia, AGG) keep their image surfaces: a quarter of the memory
+of float pixels to set up and move, and no conversion pass at the end for
+an opaque plot. Rounding once per layer moves a pixel by at most half a
+level a layer; plots stack a handful of layers.
 
 Triangles (mesh silhouettes) are filled at 3x over their bounding box and
 box-filtered down. Text uses OpenImageIO's font rendering one glyph at a
@@ -35,15 +41,28 @@ BLOCK_COLUMNS = 2048
 FONT = "DroidSans"
 
 
+BACKGROUND = None           # a colour that paints the background back (transparent: erases)
+
+
 class Canvas:
-    """An RGBA float32 image being drawn, colours premultiplied by alpha."""
+    """An 8-bit RGB image being drawn (RGBA, premultiplied by alpha, when
+    transparent), stored as (H * W, channels) pixels."""
 
     def __init__(self, width: int, height: int, background, transparent: bool):
         self.w, self.h = int(width), int(height)
         self.transparent = transparent
-        pixel = (0.0, 0.0, 0.0, 0.0) if transparent else (*background, 1.0)
-        # np.tile, not a broadcast assignment: 8x faster at this size (measured)
-        self.rgba = np.tile(np.asarray(pixel, dtype=np.float32), (self.h, self.w, 1))   # premultiplied
+        self.channels = 4 if transparent else 3
+        base = (0.0, 0.0, 0.0, 0.0) if transparent else background
+        self._background = _levels(base)
+        if not self._background.any():
+            self.pixels = np.zeros((self.h * self.w, self.channels), dtype=np.uint8)
+        else:
+            self.pixels = np.empty((self.h * self.w, self.channels), dtype=np.uint8)
+            # one row pixel by pixel, then whole rows: numpy's loops over 3 or 4
+            # channels at a time are slow (an 8x slower fill, measured)
+            rows = self.pixels.reshape(self.h, self.w * self.channels)
+            rows[0] = np.tile(self._background.astype(np.uint8), self.w)
+            rows[1:] = rows[0]
         # Coverage of the draw call in progress; all zero between calls.
         self._cover = np.zeros(self.h * self.w, dtype=np.float32)
 
@@ -51,11 +70,35 @@ class Canvas:
     def capsules(self, a, b, radius: float, color, opacity: float = 1.0) -> None:
         """Capsules of ``radius`` around the segments a (N, 2) -> b (N, 2), in
         pixels (x right, y down, pixel (i, j) covering [i, i+1) x [j, j+1))."""
-        a = np.asarray(a, dtype=np.float64).reshape(-1, 2)
-        b = np.asarray(b, dtype=np.float64).reshape(-1, 2)
-        if not len(a) or radius <= 0:
-            return
-        self._blend(*self._capsule_pixels(a, b, float(radius)), color, opacity)
+        self.strokes([("capsules", a, b, radius, color, opacity)])
+
+    def strokes(self, calls) -> None:
+        """Draw calls in order, each ``("capsules", a, b, radius, color,
+        opacity)`` or ``("discs", centres, radius, color, opacity)``. The
+        capsules of all calls are walked in one pass (numpy's cost per call
+        is most of the cost of a few hundred short bones), then blended call
+        by call."""
+        capsules = [c for c in calls if c[0] == "capsules"]
+        ends = []
+        if capsules:
+            a = [np.asarray(c[1], dtype=np.float64).reshape(-1, 2) for c in capsules]
+            b = [np.asarray(c[2], dtype=np.float64).reshape(-1, 2) for c in capsules]
+            counts = [len(x) if c[3] > 0 else 0 for x, c in zip(a, capsules)]
+            a = np.concatenate([x[:n] for x, n in zip(a, counts)])
+            b = np.concatenate([x[:n] for x, n in zip(b, counts)])
+            if len(a):
+                radii = np.repeat([float(c[3]) for c in capsules], counts)
+                idx, cover, number = self._capsule_pixels(a, b, radii)
+                ends = np.searchsorted(number, np.cumsum(counts), "left")
+        k = 0
+        for call in calls:
+            if call[0] == "discs":
+                self.discs(*call[1:])
+                continue
+            if len(ends):
+                lo, hi = (ends[k - 1] if k else 0), ends[k]
+                self._blend(idx[lo:hi], cover[lo:hi], call[4], call[5])
+            k += 1
 
     def discs(self, centres, radius: float, color, opacity: float = 1.0) -> None:
         """Discs of ``radius`` pixels, from coverage stamps precomputed for
@@ -130,29 +173,32 @@ class Canvas:
         # box filter to the canvas: premultiplied colour and coverage
         rgb = rgb.reshape(h, s, w, s, 3).mean(axis=(1, 3), dtype=np.float32)
         cover = covered.reshape(h, s, w, s).mean(axis=(1, 3), dtype=np.float32)
-        region = self.rgba[y0:y1, x0:x1]
-        region *= (1.0 - cover)[..., None]
-        region[..., :3] += rgb
-        region[..., 3] += cover
+        keep = 1.0 - cover
+        region = self.pixels.reshape(self.h, self.w, self.channels)[y0:y1, x0:x1]
+        for ch, paint in enumerate([rgb[..., 0], rgb[..., 1], rgb[..., 2], cover][:self.channels]):
+            level = region[..., ch].astype(np.float32) * keep + paint * np.float32(255.0) + np.float32(0.5)
+            region[..., ch] = level.astype(np.uint8)
 
     def texts(self, items) -> None:
         """Text items (x, y, string, size, rgb): (x, y) is the start of the
         baseline, as for OpenImageIO's render_text. Items of one colour and
         size are laid out and blended together, vectorised over characters."""
         groups: dict[tuple, list] = {}
-        for x, y, string, size, color in items:
-            key = (tuple(float(c) for c in color), int(size))
-            groups.setdefault(key, []).append((int(round(x)), int(round(y)), string))
+        for item in items:
+            color = item[4]
+            key = (color if type(color) is tuple else tuple(float(c) for c in color), int(item[3]))
+            groups.setdefault(key, []).append(item)
         for (color, size), group in groups.items():
             font = _font(size)
-            numbers = [font.numbers(string) for _, _, string in group]
-            lengths = np.array([len(n) for n in numbers])
-            if not lengths.sum():
+            strings = [item[2] for item in group]
+            glyph = font.numbers("".join(strings))
+            lengths = np.fromiter(map(len, strings), dtype=np.int64, count=len(strings))
+            if not len(glyph):
                 continue
             advance, first, count, gx, gy, gv = font.tables()
-            glyph = np.fromiter((g for n in numbers for g in n), dtype=np.int64, count=int(lengths.sum()))
             item = np.repeat(np.arange(len(group)), lengths)
-            x0, y0 = (np.array([g[k] for g in group]) for k in (0, 1))
+            x0 = np.round(np.fromiter((g[0] for g in group), dtype=np.float64, count=len(group))).astype(np.int64)
+            y0 = np.round(np.fromiter((g[1] for g in group), dtype=np.float64, count=len(group))).astype(np.int64)
             # pen position of every character: its string's start plus the
             # advances of the characters before it in that string
             before = np.cumsum(advance[glyph]) - advance[glyph]
@@ -165,20 +211,31 @@ class Canvas:
             self._blend((ys * self.w + xs)[ok], gv[pixel][ok], color, 1.0)
 
     # -- result ------------------------------------------------------------------
-    def image(self) -> np.ndarray:
-        """(H, W, 4) float RGBA with straight alpha (the canvas itself when
-        opaque: do not draw on after)."""
+    def image8(self) -> np.ndarray:
+        """(H, W, channels) uint8 with straight alpha, as PNG stores it (the
+        canvas itself when opaque: do not draw on after)."""
+        out = self.pixels.reshape(self.h, self.w, self.channels)
         if not self.transparent:
-            return self.rgba            # alpha is 1 everywhere: premultiplied is straight
-        a = self.rgba[..., 3:]
-        out = np.divide(self.rgba, a, out=np.zeros_like(self.rgba), where=a > 0)
-        np.minimum(out, 1.0, out=out)
-        out[..., 3:] = a
+            return out
+        out = out.copy()
+        flat = out.reshape(-1, 4)
+        part = np.flatnonzero((flat[:, 3] > 0) & (flat[:, 3] < 255))     # 0 and 255 need no division
+        alpha = flat[part, 3].astype(np.float32)
+        for ch in range(3):
+            straight = flat[part, ch] * (np.float32(255.0) / alpha) + np.float32(0.5)
+            flat[part, ch] = np.minimum(straight, np.float32(255.0))
+        return out
+
+    def image(self) -> np.ndarray:
+        """(H, W, 4) float RGBA in [0, 1], straight alpha."""
+        out = np.ones((self.h, self.w, 4), dtype=np.float32)
+        out[..., :self.channels] = self.image8() / np.float32(255.0)
         return out
 
     # -- internals ---------------------------------------------------------------
-    def _capsule_pixels(self, a: np.ndarray, b: np.ndarray, r: float):
-        """Flat pixel indices and coverages (with repeats) of the capsules.
+    def _capsule_pixels(self, a: np.ndarray, b: np.ndarray, r: np.ndarray):
+        """Flat pixel indices, coverages and segment numbers (with repeats)
+        of the capsules a (N, 2) -> b (N, 2) of radii r (N,), in segment order.
 
         Each capsule is walked along its major axis, one pixel column (or
         row) at a time, over the pixels within reach of its axis there.
@@ -194,24 +251,24 @@ class Canvas:
         au, bu = np.where(flip, bu, au), np.where(flip, au, bu)
         av, bv = np.where(flip, bv, av), np.where(flip, av, bv)
         du, dv = bu - au, bv - av
-        reach = r + 1.0
-        u0 = np.floor(au - reach).astype(np.int64)
-        columns = np.floor(bu + reach).astype(np.int64) - u0 + 1
-        segment = (au, av, bu, du, dv, u0, columns, x_major)
+        u0 = np.floor(au - (r + 1.0)).astype(np.int64)
+        columns = np.floor(bu + (r + 1.0)).astype(np.int64) - u0 + 1
+        segment = (au, av, bu, du, dv, u0, columns, x_major, r)
         ends = np.cumsum(columns)
-        idx, cover = [], []
+        idx, cover, number = [], [], []
         start = 0
         while start < len(a):
             stop = max(start + 1, int(np.searchsorted(ends, ends[start] - columns[start] + BLOCK_COLUMNS, "right")))
-            i, c = self._capsule_block([x[start:stop] for x in segment], r)
+            i, c, n = self._capsule_block([x[start:stop] for x in segment])
             idx.append(i)
             cover.append(c)
+            number.append(n + start)
             start = stop
-        return np.concatenate(idx), np.concatenate(cover)
+        return np.concatenate(idx), np.concatenate(cover), np.concatenate(number)
 
-    def _capsule_block(self, segment, r: float):
+    def _capsule_block(self, segment):
         """``_capsule_pixels`` for one block of capsules (arrays per capsule)."""
-        au, av, bu, du, dv, u0, columns, x_major = segment
+        au, av, bu, du, dv, u0, columns, x_major, r = segment
         f32 = np.float32
         seg = np.repeat(np.arange(len(au)), columns)
         u = u0[seg] + (np.arange(len(seg)) - np.repeat(np.cumsum(columns) - columns, columns))
@@ -224,7 +281,7 @@ class Canvas:
         # point q, and the axis point in p's column is at most |slope| |pu - qu|
         # from q vertically, so |pv - v_axis| < |dv| + |slope| |du| <= sqrt(2) R
         # (Cauchy-Schwarz, |slope| <= 1): rows within that of floor(v_axis).
-        half = int(math.ceil(0.5 + math.sqrt(2.0) * (r + 0.5))) - 1
+        half = int(math.ceil(0.5 + math.sqrt(2.0) * (float(r.max()) + 0.5))) - 1
         width = 2 * half + 1
         eu, ev = du[seg].astype(f32)[:, None], dv[seg].astype(f32)[:, None]
         inv_length2 = (1.0 / np.maximum(du * du + dv * dv, 1e-12))[seg].astype(f32)[:, None]
@@ -238,9 +295,10 @@ class Canvas:
         np.multiply(off_u, off_u, out=off_u)
         np.multiply(off_v, off_v, out=off_v)
         distance2 = np.add(off_u, off_v, out=off_u)
-        # covered: closer than r + 0.5 to the axis, and on the canvas (each
+        # covered: closer than R = r + 0.5 to the axis, and on the canvas (each
         # column keeps the rows [lo, hi) of its window that are)
-        inside = distance2 < f32((r + 0.5) ** 2)
+        reach = (r + 0.5).astype(f32)
+        inside = distance2 < (reach * reach)[seg][:, None]
         xm = x_major[seg]
         v_first = v_axis.astype(np.int64) - half
         v_limit = np.where(xm, self.h, self.w)
@@ -253,11 +311,13 @@ class Canvas:
         col, k = np.nonzero(inside)
         u_step, v_step = np.where(xm, 1, self.w), np.where(xm, self.w, 1)
         flat = (u * u_step + v_first * v_step)[col] + k * v_step[col]
-        cover = f32(r + 0.5) - np.sqrt(distance2[col, k])
-        return flat, np.minimum(cover, f32(1))
+        number = seg[col]
+        cover = reach[number] - np.sqrt(distance2[col, k])
+        return flat, np.minimum(cover, f32(1)), number
 
     def _blend(self, idx: np.ndarray, values: np.ndarray, color, opacity: float) -> None:
-        """``over`` of ``color`` with the union (maximum) of the coverages.
+        """``over`` of ``color`` (BACKGROUND: the background's) with the union
+        (maximum) of the coverages, rounded to 8 bits.
 
         ``idx`` may repeat a pixel: every copy gathers the same merged
         coverage and the same old colour, so every copy writes the same
@@ -266,19 +326,30 @@ class Canvas:
         if not len(idx):
             return
         np.maximum.at(self._cover, idx, values)
-        c = self._cover[idx] * np.float32(opacity)
+        c = self._cover[idx]
         self._cover[idx] = 0.0
-        # Pixels move as one 16-byte item each (a complex128 view of the four
-        # float32): numpy's fancy indexing of rows is several times slower.
-        # (paint + (old - paint) * (1 - c) is old * (1 - c) + paint * c, in place)
-        pixels = self.rgba.reshape(-1).view(np.complex128)
-        paint = np.append(np.asarray(color, dtype=np.float32), np.float32(1.0))
-        old = pixels[idx].view(np.float32).reshape(-1, 4)
-        old -= paint
-        np.subtract(np.float32(1.0), c, out=c)
-        old *= c[:, None]
-        old += paint
-        pixels[idx] = old.reshape(-1).view(np.complex128)
+        if opacity != 1.0:
+            c *= np.float32(opacity)
+        keep = np.subtract(np.float32(1.0), c)
+        paint = self._background if color is BACKGROUND else _levels((*color, 1.0)[:self.channels])
+        # Channel by channel: numpy's loops over 3 or 4 interleaved channels
+        # are several times slower than over one long strided column. Types
+        # are converted by astype: a cast inside fancy indexing or mixed-type
+        # arithmetic is slower than both together (measured).
+        for ch in range(self.channels):
+            column = self.pixels[:, ch]
+            level = column[idx].astype(np.float32)
+            level *= keep
+            level += c * paint[ch] + np.float32(0.5)       # + 0.5: the cast truncates, so this rounds
+            column[idx] = level.astype(np.uint8)
+
+
+def _levels(color) -> np.ndarray:
+    """8-bit levels (premultiplied: the alpha multiplies the colour) as float32."""
+    color = np.asarray(color, dtype=np.float64)
+    if len(color) == 4:
+        color = np.append(color[:3] * color[3], color[3])
+    return np.round(np.clip(color, 0.0, 1.0) * 255.0).astype(np.float32)
 
 
 _DISC_STAMPS: dict[float, tuple[np.ndarray, np.ndarray]] = {}
@@ -306,7 +377,7 @@ def text_width(string: str, size: int) -> int:
     """Pixels the pen advances over ``string`` (as ``Canvas.texts`` lays it out)."""
     font = _font(int(size))
     numbers = font.numbers(string)
-    return int(font.tables()[0][numbers].sum()) if numbers else 0
+    return int(font.tables()[0][numbers].sum()) if len(numbers) else 0
 
 
 class _Font:
@@ -316,20 +387,27 @@ class _Font:
 
     def __init__(self, size: int):
         self.size = size
-        self.number: dict[str, int] = {}
+        self._lookup = np.full(128, -1, dtype=np.int64)
         self.glyphs: list[tuple] = []
         self._tables = None
 
-    def numbers(self, string: str) -> list[int]:
-        numbers = []
-        for char in string:
-            g = self.number.get(char)
-            if g is None:
-                g = self.number[char] = len(self.glyphs)
-                self.glyphs.append(_render_glyph(char, self.size))
-                self._tables = None
-            numbers.append(g)
-        return numbers
+    def numbers(self, text: str) -> np.ndarray:
+        """The glyph number of every character of ``text``, rendering the new ones."""
+        codes = np.frombuffer(text.encode("utf-32-le", "surrogatepass"), dtype=np.uint32).astype(np.int64)
+        if not len(codes):
+            return codes
+        if codes.max() >= len(self._lookup):            # a code point -> glyph table, grown as met
+            grown = np.full(int(codes.max()) + 1, -1, dtype=np.int64)
+            grown[:len(self._lookup)] = self._lookup
+            self._lookup = grown
+        glyph = self._lookup[codes]
+        if (glyph < 0).any():
+            for code in np.unique(codes[glyph < 0]).tolist():
+                self._lookup[code] = len(self.glyphs)
+                self.glyphs.append(_render_glyph(chr(code), self.size))
+            self._tables = None
+            glyph = self._lookup[codes]
+        return glyph
 
     def tables(self):
         if self._tables is None:
@@ -357,6 +435,8 @@ def _render_glyph(char: str, size: int):
     import OpenImageIO as oiio
 
     algo = oiio.ImageBufAlgo
+    if 0xD800 <= ord(char) < 0xE000:        # a lone surrogate (an undecodable file name's byte) has no glyph
+        char = "?"
     pad = 2 * size
     buf = oiio.ImageBuf(oiio.ImageSpec(2 * pad, 2 * pad, 1, oiio.FLOAT))
     if not char.isspace():

@@ -66,9 +66,10 @@ def test_joints_are_drawn_where_they_project_and_the_background_elsewhere(tmp_pa
     for j, (x, y) in enumerate(zip(px, py)):
         x, y = int(round(x)), int(round(y))
         window = image[y - 3:y + 4, x - 3:x + 4, :3]
-        assert window.max(axis=2).min() < 0.6, scene.skeleton.names[j]   # a dot or ring, not white
-    assert np.all(image[5:15, 380:395, :3] == 1.0)                          # a corner stays background
-    assert np.all(image[150, 380:395, :3] == 1.0)
+        assert window.max(axis=2).min() < 150, scene.skeleton.names[j]   # a dot or ring, not white
+    assert image.dtype == np.uint8 and image.shape == (300, 400, 3)
+    assert np.all(image[5:15, 380:395] == 255)                          # a corner stays background
+    assert np.all(image[150, 380:395] == 255)
 
 
 def test_same_input_same_bytes(tmp_path):
@@ -106,7 +107,8 @@ def test_trace_draws_the_end_effector_path(tmp_path):
     with_trace = plot.render(scene.skeleton, positions, plot.PlotSpec(300, 300, [("side", 90.0, 0.0)], trace=[tip],
                                                                       onion=1))
     without = plot.render(scene.skeleton, positions, plot.PlotSpec(300, 300, [("side", 90.0, 0.0)], onion=1))
-    assert (np.abs(with_trace - without).sum(axis=2) > 0.1).sum() > 300      # a long curve was added
+    changed = np.abs(with_trace.astype(int) - without).sum(axis=2) > 25
+    assert changed.sum() > 300      # a long curve was added
 
 
 @pytest.mark.parametrize("args, message", [
