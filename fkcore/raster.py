@@ -283,18 +283,22 @@ class Canvas:
         # (Cauchy-Schwarz, |slope| <= 1): rows within that of floor(v_axis).
         half = int(math.ceil(0.5 + math.sqrt(2.0) * (float(r.max()) + 0.5))) - 1
         width = 2 * half + 1
-        eu, ev = du[seg].astype(f32)[:, None], dv[seg].astype(f32)[:, None]
-        inv_length2 = (1.0 / np.maximum(du * du + dv * dv, 1e-12))[seg].astype(f32)[:, None]
-        pu = (uc - au_c).astype(f32)[:, None]
-        pv = (v_axis + (0.5 - half) - av_c).astype(f32)[:, None] + np.arange(width, dtype=f32)[None]   # (C, K)
-        t = (pu * eu + pv * ev) * inv_length2
-        np.clip(t, 0, 1, out=t)
-        # offset of each pixel centre from its closest point on the axis
-        off_u = pu - t * eu
-        off_v = pv - t * ev
-        np.multiply(off_u, off_u, out=off_u)
-        np.multiply(off_v, off_v, out=off_v)
-        distance2 = np.add(off_u, off_v, out=off_u)
+        # Distance to the segment, row k of a column's window: along the
+        # column both the offset across the axis (s) and the distance along
+        # it (l) are linear in k, and d^2 = s^2 + (l - clip(l, 0, length))^2.
+        length = np.hypot(du, dv)
+        safe = np.where(length > 0, length, 1.0)
+        nu, nv = np.where(length > 0, du / safe, 1.0), dv / safe          # unit direction (a point: any)
+        pu = uc - au_c
+        pv = v_axis + (0.5 - half) - av_c                                   # row 0's centre
+        nu_c, nv_c = nu[seg], nv[seg]
+        rows = np.arange(width, dtype=f32)[None]
+        across = (pv * nu_c - pu * nv_c).astype(f32)[:, None] + rows * nu_c.astype(f32)[:, None]   # (C, K)
+        along = (pu * nu_c + pv * nv_c).astype(f32)[:, None] + rows * nv_c.astype(f32)[:, None]
+        beyond = along - np.clip(along, f32(0), length[seg].astype(f32)[:, None])
+        np.multiply(across, across, out=across)
+        np.multiply(beyond, beyond, out=beyond)
+        distance2 = np.add(across, beyond, out=across)
         # covered: closer than R = r + 0.5 to the axis, and on the canvas (each
         # column keeps the rows [lo, hi) of its window that are)
         reach = (r + 0.5).astype(f32)
