@@ -36,8 +36,9 @@ import numpy as np
 TRIANGLE_SUPERSAMPLE = 3
 TRIANGLE_BLOCK_SAMPLES = 1 << 18   # triangle samples tested at once
 DISC_SUBPIXELS = 4          # disc centres snap to quarter pixels (stamps per position)
-# Pixel columns of capsules evaluated at once: about 100 kB per temporary.
-BLOCK_COLUMNS = 2048
+# Pixel columns of capsules evaluated at once: up to about 250 kB per
+# temporary, in cache, and few enough blocks that numpy's cost per call stays small.
+BLOCK_COLUMNS = 8192
 FONT = "DroidSans"
 
 
