@@ -55,8 +55,8 @@ class Canvas:
         self.channels = 4 if transparent else 3
         base = (0.0, 0.0, 0.0, 0.0) if transparent else background
         self._background = _levels(base)
-        if not self._background.any():
-            self.pixels = np.zeros((self.h * self.w, self.channels), dtype=np.uint8)
+        if (self._background == self._background[0]).all():          # grey, white, black, transparent
+            self.pixels = np.full((self.h * self.w, self.channels), self._background[0], dtype=np.uint8)
         else:
             self.pixels = np.empty((self.h * self.w, self.channels), dtype=np.uint8)
             # one row pixel by pixel, then whole rows: numpy's loops over 3 or 4
