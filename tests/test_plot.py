@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import fkcore
-from fkcore import plot
+from fkcore import plot, raster
 from tests.conftest import ACTUAL, SAMPLES, run_fk
 
 GOLDEN = {
@@ -183,3 +183,40 @@ def test_contact_sheet_draws_each_frames_mesh(tmp_path):
             if row is rows[1] and col is cols[2]:
                 continue                       # the empty sixth cell
             assert mesh[np.ix_(row, col)].sum() > 100
+
+
+def test_joint_labels_sit_beside_their_joints_without_running_together():
+    # The humanoid from the front has mirrored limbs side by side (r_hip and
+    # l_hip a few pixels apart): labels at one fixed offset would overlap.
+    scene = fkcore.load(SAMPLES / "humanoid" / "humanoid.json")
+    skeleton = scene.skeleton
+    positions = fkcore.forward(skeleton)[..., 3, :3]
+    spec = plot.PlotSpec(480, 360, [("front", 0.0, 0.0)], labels=True)
+    scale, cx, cy, _ = plot._fit(positions, [0], spec, 0.0, 0.0, 480, 360)
+    px = np.stack([240 + (positions[0, :, 0] - cx) * scale, 17 + 180 - (positions[0, :, 1] - cy) * scale], -1)
+    width = plot._stroke_width(480, 360)
+    bones = px[skeleton.parents[skeleton.parents >= 0]], px[skeleton.parents >= 0]
+    spots = plot._label_spots(px, skeleton.names, width, (480, 360), bones)
+    ascent, descent = plot.LABEL_SIZE * 0.75, plot.LABEL_SIZE * 0.25
+    boxes = np.array([[x, y - ascent, x + raster.text_width(n, plot.LABEL_SIZE), y + descent]
+                      for (x, y), n in zip(spots, skeleton.names)])
+    shared = plot._overlap(boxes, boxes)
+    np.fill_diagonal(shared, 0)
+    assert shared.max() == 0                                          # no two labels overlap
+    # each label touches a square of a few stroke widths around its joint
+    near = plot._overlap(np.column_stack([px - 4 * width, px + 4 * width]), boxes).diagonal()
+    assert (near > 0).all()
+    assert ((boxes[:, :2] >= 0) & (boxes[:, 2:] <= [480, 360])).all()
+    # and they are drawn: dark text pixels beside the joints, none without --labels
+    with_labels = plot.render(skeleton, positions, spec)
+    without = plot.render(skeleton, positions, plot.PlotSpec(480, 360, [("front", 0.0, 0.0)]))
+    for (x0, y0, x1, y1) in boxes.astype(int):
+        region = (slice(max(y0, 0), y1 + 1), slice(max(x0, 0), x1 + 1))
+        assert (with_labels[region].astype(int) - without[region]).min() < -100
+
+
+def test_joints_on_one_spot_share_a_label():
+    # from the side, left and right limbs project onto each other
+    points = np.array([[10.0, 10.0], [10.5, 10.2], [40.0, 10.0], [40.0, 10.0], [40.2, 9.9], [40.1, 10.0]])
+    firsts, captions = plot._coincident(points, ["l_hip", "r_hip", "a", "b", "c", "d"], 2.0)
+    assert firsts == [0, 2] and captions == ["l_hip, r_hip", "a, b +2"]
