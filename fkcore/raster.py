@@ -29,6 +29,7 @@ hundreds of times.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -435,6 +436,13 @@ def _font(size: int) -> _Font:
     return font
 
 
+@functools.lru_cache(maxsize=None)
+def _l_end(size: int) -> int:
+    import OpenImageIO as oiio
+
+    return oiio.ImageBufAlgo.text_size("l", size, FONT).xend
+
+
 def _render_glyph(char: str, size: int):
     """(xs, ys, coverage, advance) of one character, from OpenImageIO."""
     import OpenImageIO as oiio
@@ -450,5 +458,5 @@ def _render_glyph(char: str, size: int):
     ys, xs = np.nonzero(cover)
     # render_text moves the pen by each glyph's advance: the ink of "l" ends
     # that much further right after this character than on its own
-    advance = algo.text_size(char + "l", size, FONT).xend - algo.text_size("l", size, FONT).xend
+    advance = algo.text_size(char + "l", size, FONT).xend - _l_end(size)
     return xs.astype(np.int64) - pad, ys.astype(np.int64) - pad, cover[ys, xs].astype(np.float32), int(advance)
