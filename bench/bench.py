@@ -302,7 +302,8 @@ def bench_plot(repeats):
     humanoid = fkcore.load(ROOT / "samples" / "humanoid" / "humanoid.json").skeleton
     hand = humanoid.index["l_hand"]
     trace_spec = plot.PlotSpec(1024, 768, [("side", 90.0, 0.0)], trace=[hand], onion=1, title="humanoid.json")
-    print("\nplots (humanoid, 1024x768), render (rasterising and text) / computing the frames ten times:")
+    print("\nplots (humanoid, 1024x768), render (rasterising and text into the 8-bit image PNG stores) / "
+          "computing the frames ten times:")
     cases = [("1,000-frame trace, smooth motion", smooth_values(humanoid, 1000), trace_spec),
              ("1,000-frame trace, a random pose each frame", random_values(humanoid, 1000) * 0.2, trace_spec),
              ("100-frame contact sheet", random_values(humanoid, 100) * 0.2,
@@ -318,6 +319,17 @@ def bench_plot(repeats):
                  lambda: plot.write_png(str(Path(tmp) / "p.png"), image)], repeats)
             print(f"  {name}: render {render * 1e3:.1f} ms, computing ten times {compute * 1e3:.1f} ms "
                   f"(render {render / compute:.2f}x of that); PNG writing {write * 1e3:.1f} ms")
+        # A command renders once: it also pays for rendering each glyph
+        # from the font and for the disc stamps, which the loop above reuses.
+        from fkcore import raster
+
+        raster._FONTS.clear()
+        raster._DISC_STAMPS.clear()
+        raster._l_end.cache_clear()
+        start = time.perf_counter()
+        plot.render(humanoid, positions, spec)
+        print(f"  {name}, the first render in a process (no glyph or stamp cached yet): "
+              f"{(time.perf_counter() - start) * 1e3:.1f} ms")
 
 
 def bench_batch_and_stream(repeats):
