@@ -66,7 +66,7 @@ class Canvas:
             rows[0] = np.tile(self._background.astype(np.uint8), self.w)
             rows[1:] = rows[0]
         # Coverage of the draw call in progress; all zero between calls.
-        self._cover = np.zeros(self.h * self.w, dtype=np.float32)
+        self._cover = _zeroed_scratch(self.h * self.w)
 
     # -- drawing ---------------------------------------------------------------
     def capsules(self, a, b, radius: float, color, opacity: float = 1.0) -> None:
@@ -81,25 +81,21 @@ class Canvas:
         is most of the cost of a few hundred short bones), then blended call
         by call."""
         capsules = [c for c in calls if c[0] == "capsules"]
-        ends = []
+        pixels = []
         if capsules:
             a = [np.asarray(c[1], dtype=np.float64).reshape(-1, 2) for c in capsules]
             b = [np.asarray(c[2], dtype=np.float64).reshape(-1, 2) for c in capsules]
             counts = [len(x) if c[3] > 0 else 0 for x, c in zip(a, capsules)]
             a = np.concatenate([x[:n] for x, n in zip(a, counts)])
             b = np.concatenate([x[:n] for x, n in zip(b, counts)])
-            if len(a):
-                radii = np.repeat([float(c[3]) for c in capsules], counts)
-                idx, cover, number = self._capsule_pixels(a, b, radii)
-                ends = np.searchsorted(number, np.cumsum(counts), "left")
+            radii = np.repeat([float(c[3]) for c in capsules], counts)
+            pixels = self._capsule_pixels(a, b, radii, np.cumsum(counts))
         k = 0
         for call in calls:
             if call[0] == "discs":
                 self.discs(*call[1:])
                 continue
-            if len(ends):
-                lo, hi = (ends[k - 1] if k else 0), ends[k]
-                self._blend(idx[lo:hi], cover[lo:hi], call[4], call[5])
+            self._blend(*pixels[k], call[4], call[5])
             k += 1
 
     def discs(self, centres, radius: float, color, opacity: float = 1.0) -> None:
@@ -117,7 +113,8 @@ class Canvas:
         ys = base[:, 1, None] + offsets[None, :, 1]
         cover = stamps[klass]                                          # (N, K)
         inside = (cover > 0) & (xs >= 0) & (xs < self.w) & (ys >= 0) & (ys < self.h)
-        self._blend((ys * self.w + xs)[inside], cover[inside], color, opacity)
+        found = np.flatnonzero(inside)                # (a 2-D boolean index is several times slower)
+        self._blend((ys * self.w + xs).ravel()[found], cover.ravel()[found], color, opacity)
 
     def triangles(self, points, shades) -> None:
         """Opaque flat triangles, each over the ones before it (a painter's
@@ -235,15 +232,18 @@ class Canvas:
         return out
 
     # -- internals ---------------------------------------------------------------
-    def _capsule_pixels(self, a: np.ndarray, b: np.ndarray, r: np.ndarray):
-        """Flat pixel indices, coverages and segment numbers (with repeats)
-        of the capsules a (N, 2) -> b (N, 2) of radii r (N,), in segment order.
+    def _capsule_pixels(self, a: np.ndarray, b: np.ndarray, r: np.ndarray, groups=None):
+        """Flat pixel indices and coverages (with repeats) of the capsules
+        a (N, 2) -> b (N, 2) of radii r (N,), one (indices, coverages) per
+        group of capsules (``groups``: where each group ends; default one).
 
         Each capsule is walked along its major axis, one pixel column (or
         row) at a time, over the pixels within reach of its axis there.
         Capsules go in blocks of about BLOCK_COLUMNS columns, so that the
-        temporaries stay small and in cache however much is drawn.
+        temporaries stay small and in cache however much is drawn; a block
+        holds capsules of one group only.
         """
+        groups = [len(a)] if groups is None else [int(g) for g in groups]
         d = b - a
         x_major = np.abs(d[:, 0]) >= np.abs(d[:, 1])
         # (u, v): (major, minor) coordinates, u increasing from a to b
@@ -257,23 +257,30 @@ class Canvas:
         columns = np.floor(bu + (r + 1.0)).astype(np.int64) - u0 + 1
         segment = (au, av, bu, du, dv, u0, columns, x_major, r)
         ends = np.cumsum(columns)
-        idx, cover, number = [], [], []
-        start = 0
-        while start < len(a):
-            stop = max(start + 1, int(np.searchsorted(ends, ends[start] - columns[start] + BLOCK_COLUMNS, "right")))
-            i, c, n = self._capsule_block([x[start:stop] for x in segment])
-            idx.append(i)
-            cover.append(c)
-            number.append(n + start)
-            start = stop
-        return np.concatenate(idx), np.concatenate(cover), np.concatenate(number)
+        out, start = [], 0
+        for group_end in groups:
+            idx, cover = [np.zeros(0, dtype=np.int64)], [np.zeros(0, dtype=np.float32)]
+            while start < group_end:
+                stop = int(np.searchsorted(ends, ends[start] - columns[start] + BLOCK_COLUMNS, "right"))
+                stop = min(max(start + 1, stop), group_end)
+                i, c = self._capsule_block([x[start:stop] for x in segment])
+                idx.append(i)
+                cover.append(c)
+                start = stop
+            out.append((np.concatenate(idx), np.concatenate(cover)))
+        return out
 
     def _capsule_block(self, segment):
-        """``_capsule_pixels`` for one block of capsules (arrays per capsule)."""
+        """``_capsule_pixels`` for one block of capsules (arrays per capsule).
+
+        Arrays are (K, C): a row of the window for every column. numpy's
+        loops run along the last axis, and K is a handful of rows: (C, K)
+        arrays ran several times slower, most of all to find the covered
+        samples (measured)."""
         au, av, bu, du, dv, u0, columns, x_major, r = segment
         f32 = np.float32
         seg = np.repeat(np.arange(len(au)), columns)
-        u = u0[seg] + (np.arange(len(seg)) - np.repeat(np.cumsum(columns) - columns, columns))
+        u = np.arange(len(seg)) + np.repeat(u0 - (np.cumsum(columns) - columns), columns)
         # per column (1-D): where the axis is
         uc = u + 0.5
         au_c, av_c = au[seg], av[seg]
@@ -290,21 +297,24 @@ class Canvas:
         # it (l) are linear in k, and d^2 = s^2 + (l - clip(l, 0, length))^2.
         length = np.hypot(du, dv)
         safe = np.where(length > 0, length, 1.0)
-        nu, nv = np.where(length > 0, du / safe, 1.0), dv / safe          # unit direction (a point: any)
+        nu, nv = np.where(length > 0, du / safe, 1.0)[seg], (dv / safe)[seg]   # unit direction (a point: any)
         pu = uc - au_c
         pv = v_axis + (0.5 - half) - av_c                                   # row 0's centre
-        nu_c, nv_c = nu[seg], nv[seg]
-        rows = np.arange(width, dtype=f32)[None]
-        across = (pv * nu_c - pu * nv_c).astype(f32)[:, None] + rows * nu_c.astype(f32)[:, None]   # (C, K)
-        along = (pu * nu_c + pv * nv_c).astype(f32)[:, None] + rows * nv_c.astype(f32)[:, None]
-        beyond = along - np.clip(along, f32(0), length[seg].astype(f32)[:, None])
+        rows = np.arange(width, dtype=f32)[:, None]
+        across = rows * nu.astype(f32)                                       # (K, C)
+        across += (pv * nu - pu * nv).astype(f32)
+        along = rows * nv.astype(f32)
+        along += (pu * nu + pv * nv).astype(f32)
+        beyond = np.maximum(along, f32(0))
+        np.minimum(beyond, length[seg].astype(f32), out=beyond)          # clip: np.clip is slower with an array bound
+        np.subtract(along, beyond, out=beyond)
         np.multiply(across, across, out=across)
         np.multiply(beyond, beyond, out=beyond)
         distance2 = np.add(across, beyond, out=across)
-        # covered: closer than R = r + 0.5 to the axis, and on the canvas (each
-        # column keeps the rows [lo, hi) of its window that are)
-        reach = (r + 0.5).astype(f32)
-        inside = distance2 < (reach * reach)[seg][:, None]
+        # covered: closer than R to the axis, and on the canvas (each column
+        # keeps the rows [lo, hi) of its window that are)
+        reach = (r + 0.5).astype(f32)[seg]
+        inside = distance2 < reach * reach
         xm = x_major[seg]
         v_first = v_axis.astype(np.int64) - half
         v_limit = np.where(xm, self.h, self.w)
@@ -312,14 +322,17 @@ class Canvas:
         if not (on.all() and v_first.min() >= 0 and (v_first + width <= v_limit).all()):
             lo = np.where(on, np.clip(-v_first, 0, width), width)
             hi = np.clip(v_limit - v_first, 0, width)
-            row = np.arange(width)[None]
-            inside &= (row >= lo[:, None]) & (row < hi[:, None])
-        col, k = np.nonzero(inside)
-        u_step, v_step = np.where(xm, 1, self.w), np.where(xm, self.w, 1)
-        flat = (u * u_step + v_first * v_step)[col] + k * v_step[col]
-        number = seg[col]
-        cover = reach[number] - np.sqrt(distance2[col, k])
-        return flat, np.minimum(cover, f32(1)), number
+            inside &= (rows >= lo) & (rows < hi)
+        # Pixel numbers and coverages of the whole window, then the covered
+        # ones picked out: cheaper than working out each one's column and row.
+        found = np.flatnonzero(inside)
+        v_step = np.where(xm, self.w, 1)
+        pixel = np.arange(width)[:, None] * v_step
+        pixel += np.where(xm, u, u * self.w) + v_first * v_step
+        cover = np.sqrt(distance2, out=distance2)
+        np.subtract(reach, cover, out=cover)
+        np.minimum(cover, f32(1), out=cover)
+        return pixel.ravel()[found], cover.ravel()[found]
 
     def _blend(self, idx: np.ndarray, values: np.ndarray, color, opacity: float) -> None:
         """``over`` of ``color`` (BACKGROUND: the background's) with the union
@@ -356,6 +369,21 @@ def _levels(color) -> np.ndarray:
     if len(color) == 4:
         color = np.append(color[:3] * color[3], color[3])
     return np.round(np.clip(color, 0.0, 1.0) * 255.0).astype(np.float32)
+
+
+_SCRATCH: dict[int, np.ndarray] = {}
+
+
+def _zeroed_scratch(n: int) -> np.ndarray:
+    """A float32 buffer of n zeros, shared by the canvases of one size (every
+    blend leaves it all zero). Fresh zeros cost a page fault where each page
+    is first touched, scattered through the first blends of every canvas: a
+    GIF's frames, or a process plotting many files, would pay them per image.
+    (Canvases of one size are not drawn on by two threads at once in fk.)"""
+    buffer = _SCRATCH.get(n)
+    if buffer is None:
+        buffer = _SCRATCH[n] = np.zeros(n, dtype=np.float32)
+    return buffer
 
 
 _DISC_STAMPS: dict[float, tuple[np.ndarray, np.ndarray]] = {}

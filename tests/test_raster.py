@@ -19,7 +19,7 @@ def coverage(canvas, a, b, r):
     """The coverage the canvas computes for capsules, before it is blended
     and rounded to 8 bits: the union (maximum) per pixel, (H, W)."""
     a, b = np.asarray(a, dtype=float).reshape(-1, 2), np.asarray(b, dtype=float).reshape(-1, 2)
-    idx, cover, _ = canvas._capsule_pixels(a, b, np.full(len(a), float(r)))
+    [(idx, cover)] = canvas._capsule_pixels(a, b, np.full(len(a), float(r)))
     dense = np.zeros(canvas.w * canvas.h)
     np.maximum.at(dense, idx, cover)
     return dense.reshape(canvas.h, canvas.w)
