@@ -350,17 +350,34 @@ class Canvas:
         if opacity != 1.0:
             c *= np.float32(opacity)
         keep = np.subtract(np.float32(1.0), c)
-        paint = self._background if color is BACKGROUND else _levels((*color, 1.0)[:self.channels])
-        # Channel by channel: numpy's loops over 3 or 4 interleaved channels
-        # are several times slower than over one long strided column. Types
-        # are converted by astype: a cast inside fancy indexing or mixed-type
-        # arithmetic is slower than both together (measured).
-        for ch in range(self.channels):
-            column = self.pixels[:, ch]
-            level = column[idx].astype(np.float32)
-            level *= keep
-            level += c * paint[ch] + np.float32(0.5)       # + 0.5: the cast truncates, so this rounds
-            column[idx] = level.astype(np.uint8)
+        paint = self._background if color is BACKGROUND else _paint(color, self.channels)
+        # Planar (channels, n) levels: numpy's loops over 3 or 4 interleaved
+        # channels are several times slower than over long rows, and one
+        # call for all channels costs less than one per channel. Types are
+        # converted by assignment and astype: a cast inside fancy indexing
+        # or mixed-type arithmetic is slower than both together (measured).
+        columns = [self.pixels[:, ch] for ch in range(self.channels)]
+        level = np.empty((self.channels, len(idx)), dtype=np.float32)
+        for ch, column in enumerate(columns):
+            level[ch] = column[idx]
+        level *= keep
+        level += np.multiply.outer(paint, c)
+        level += np.float32(0.5)                        # the cast truncates, so this rounds
+        level = level.astype(np.uint8)
+        for ch, column in enumerate(columns):
+            column[idx] = level[ch]
+
+
+_PAINTS: dict[tuple, np.ndarray] = {}
+
+
+def _paint(color, channels: int) -> np.ndarray:
+    """``_levels`` of an opaque colour, cached (a plot uses a dozen)."""
+    key = (tuple(color), channels)
+    found = _PAINTS.get(key)
+    if found is None:
+        found = _PAINTS[key] = _levels((*color, 1.0)[:channels])
+    return found
 
 
 def _levels(color) -> np.ndarray:
