@@ -86,7 +86,9 @@ def camera(azimuth: float, elevation: float, up: str) -> tuple[np.ndarray, np.nd
     az, el = math.radians(azimuth), math.radians(elevation)
     d = np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
     right = np.array([math.cos(az), 0.0, -math.sin(az)])
-    img_up = np.cross(d, right)
+    # d x right, written out: np.cross takes tens of microseconds for one pair
+    img_up = np.array([d[1] * right[2] - d[2] * right[1], d[2] * right[0] - d[0] * right[2],
+                       d[0] * right[1] - d[1] * right[0]])
     to_world = _canonical_from_world(up).T
     return right @ to_world.T, img_up @ to_world.T, d @ to_world.T
 
