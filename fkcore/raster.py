@@ -344,9 +344,11 @@ class Canvas:
         """
         if not len(idx):
             return
-        np.maximum.at(self._cover, idx, values)
-        c = self._cover[idx]
-        self._cover[idx] = 0.0
+        try:
+            np.maximum.at(self._cover, idx, values)
+            c = self._cover[idx]
+        finally:
+            self._cover[idx] = 0.0          # the scratch is shared: leave it all zero, whatever happens
         if opacity != 1.0:
             c *= np.float32(opacity)
         keep = np.subtract(np.float32(1.0), c)
