@@ -227,3 +227,17 @@ def test_text_survives_characters_without_a_glyph():
     canvas = raster.Canvas(120, 30, WHITE, False)
     canvas.texts([(5, 20, "run\udc80.json", 13, BLACK)])
     assert (canvas.image8() < 128).any()
+
+
+def test_canvases_of_one_size_share_a_scratch_left_clean():
+    first = raster.Canvas(50, 40, WHITE, False)
+    first.capsules([[5, 5]], [[45, 35]], 3.0, BLACK, opacity=0.5)
+    first.discs([[20, 20]], 4.0, BLACK)
+    first.texts([(5, 30, "fk", 13, BLACK)])
+    second = raster.Canvas(50, 40, WHITE, False)
+    assert second._cover is first._cover and not second._cover.any()
+    second.capsules([[5, 5]], [[45, 35]], 3.0, BLACK, opacity=0.5)
+    alone = raster.Canvas(50, 40, WHITE, False)
+    alone._cover = np.zeros(50 * 40, dtype=np.float32)              # a fresh one
+    alone.capsules([[5, 5]], [[45, 35]], 3.0, BLACK, opacity=0.5)
+    np.testing.assert_array_equal(second.image8(), alone.image8())
