@@ -41,8 +41,6 @@ DISC_SUBPIXELS = 4          # disc centres snap to quarter pixels (stamps per po
 # temporary, in cache, and few enough blocks that numpy's cost per call stays small.
 BLOCK_COLUMNS = 8192
 FONT = "DroidSans"
-
-
 BACKGROUND = None           # a colour that paints the background back (transparent: erases)
 
 
@@ -77,9 +75,9 @@ class Canvas:
     def strokes(self, calls) -> None:
         """Draw calls in order, each ``("capsules", a, b, radius, color,
         opacity)`` or ``("discs", centres, radius, color, opacity)``. The
-        capsules of all calls are walked in one pass (numpy's cost per call
-        is most of the cost of a few hundred short bones), then blended call
-        by call."""
+        capsules of all calls are walked together (a contact sheet's
+        thousands of short bones make a few large blocks, not a small one
+        per colour), then blended call by call."""
         capsules = [c for c in calls if c[0] == "capsules"]
         pixels = []
         if capsules:
