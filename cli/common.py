@@ -135,3 +135,25 @@ def parse_times(items: list[str]) -> list[float] | None:
 
 def comma_list(text: str) -> list[str]:
     return [item.strip() for item in text.split(",") if item.strip()]
+
+
+def check_number(value: float, option: str, *, minimum: float | None = None, above: float | None = None,
+                 maximum: float | None = None) -> float:
+    """``value``, if it is a finite number in range; else InputError naming the option."""
+    import math
+
+    from fkcore.errors import InputError
+
+    ok = (math.isfinite(value) and (minimum is None or value >= minimum) and (above is None or value > above)
+          and (maximum is None or value <= maximum))
+    if not ok:
+        if above == 0 and maximum is None:
+            wanted = "a positive number"
+        elif maximum is not None:
+            low = f"above {above:g}" if above is not None else f"from {minimum:g}"
+            wanted = f"a number {low} to {maximum:g}"
+        else:
+            wanted = f"a number of at least {minimum:g}"
+        raise InputError(f"must be {wanted}, got {value:g}", option)
+    return value
+

@@ -100,9 +100,7 @@ def convert_one(args, source: str, target: str) -> None:
 
     kind = TARGETS[Path(target).suffix.lower()]
     scene = common.load_scene(args)
-    fps = 30.0 if args.fps is None else args.fps
-    if not (fps > 0):
-        raise InputError(f"must be a positive number, got {fps:g}", "--fps")
+    fps = common.check_number(30.0 if args.fps is None else args.fps, "--fps", above=0.0)
     sampled_args = args
     if scene.animations and scene.format == "gltf" and not (args.time or args.frames or args.fps or args.animation):
         sampled_args = _with(args, fps=fps)      # the whole glTF animation, at --fps

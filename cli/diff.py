@@ -40,6 +40,12 @@ def run(args) -> int:
 
     from fkcore.compare import compare
 
+    from . import common
+
+    # (a NaN tolerance would let every comparison pass)
+    for option, value in (("--atol", args.atol), ("--rtol", args.rtol), ("--threshold", args.threshold)):
+        common.check_number(value, option, minimum=0.0)
+    common.check_number(args.fail_fraction, "--fail-fraction", minimum=0.0, maximum=1.0)
     result = compare(args.first, args.second, atol=args.atol, rtol=args.rtol, pixel_threshold=args.threshold,
                      fail_fraction=args.fail_fraction)
     if args.json:

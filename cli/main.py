@@ -125,7 +125,11 @@ def _run(run, args) -> int:
     except InputError as err:
         if args.debug:
             raise
-        where = f"{err.source}: " if err.source else ""
+        # an error found computing on the hierarchy (an overflow) names no
+        # file of its own: it is the hierarchy's
+        hierarchy = getattr(args, "hierarchy", None)
+        source = err.source or (hierarchy if isinstance(hierarchy, str) else None)
+        where = f"{source}: " if source else ""
         sys.stderr.write(f"fk: error: {where}{err}\n")
         return exitcodes.BAD_INPUT
     except BrokenPipeError:

@@ -107,13 +107,20 @@ def mesh_parts_of(scene, allow_external: bool = False):
 
         parts, notes = mesh_parts(scene)
     elif scene.format == "json":
+        import numpy as np
+
         from fkcore.geometry import parts_for
 
-        parts, notes = parts_for(scene, allow_external_assets=allow_external), []
+        with np.errstate(over="ignore", invalid="ignore"):     # an overflow is reported below, once
+            parts, notes = parts_for(scene, allow_external_assets=allow_external), []
     else:
         parts, notes = [], []
     if not parts:
         raise InputError("has no meshes to pose", scene.source)
+    from fkcore.meshes import require_finite
+
+    for part in parts:
+        require_finite(part.positions, f"mesh {part.name!r}: its vertices", frames=False)
     return parts, notes
 
 

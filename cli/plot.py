@@ -72,6 +72,8 @@ def run(args) -> int:
         assert len(background) == 3 and all(0 <= v <= 1 for v in background)
     except (ValueError, AssertionError):
         raise InputError(f"expected R,G,B between 0 and 1, got {args.background!r}", "--background") from None
+    # GIF keeps each frame's delay in hundredths of a second
+    common.check_number(args.gif_fps, "--gif-fps", above=0.0, maximum=100.0)
     scene = common.load_scene(args)
     skeleton = scene.skeleton
     up = args.up or (scene.up_axis if scene.up_axis in ("x", "y", "z") else "y")

@@ -33,6 +33,7 @@ import numpy as np
 
 from . import transforms
 from .animation import LocalMatrices
+from .errors import InputError
 from .poses import Poses
 from .skeleton import Skeleton
 from .stack import SMALL_BATCH, MatrixStack
@@ -45,7 +46,25 @@ CHUNK_FRAMES = 16384
 def local_transforms(skeleton: Skeleton, poses: Poses | None = None) -> np.ndarray:
     """Each joint's local matrix ``Motion_j @ Rest_j``, shape (F, J, 4, 4)."""
     values = _values(skeleton, poses)
-    return _local_program(skeleton).run(values, _base(poses, values))
+    with np.errstate(over="ignore", invalid="ignore"):
+        local = _local_program(skeleton).run(values, _base(poses, values))
+    return _finite(skeleton, local, "local")
+
+
+def _finite(skeleton: Skeleton, matrices: np.ndarray, space: str) -> np.ndarray:
+    """``matrices``, once their translations are known to be finite.
+
+    Finite offsets, scales and values can still overflow once composed
+    (1e200 times 1e200); what would come out is inf or nan, which no table,
+    mesh or plot can use. Only the translation row is checked: a few percent
+    of the walk's time, where the whole matrices cost a fifth of it, and an
+    overflow in a rotation part reaches the translations of the joints below."""
+    positions = matrices[..., 3, :3]
+    if not np.isfinite(positions).all():
+        frame, joint = np.argwhere(~np.isfinite(positions).all(axis=-1))[0]
+        raise InputError(f"joint {skeleton.names[joint]!r}: its {space} position is not finite in frame {frame} "
+                         "(the offsets, scales or values overflow)")
+    return matrices
 
 
 class _LocalProgram:
@@ -160,11 +179,15 @@ def forward(skeleton: Skeleton, poses: Poses | None = None, *, threads: int | No
     """
     values = _values(skeleton, poses)
     base = _base(poses, values)
-    if values.shape[0] <= SMALL_BATCH:
-        return _forward_few(skeleton, values, base)
-    if base and not np.any(values):
-        return _forward_animated(skeleton, values.shape[0], base)
-    return _forward_chunked(skeleton, values, base, threads)
+    # (numpy's warnings on overflow would reach stderr: _finite says it once)
+    with np.errstate(over="ignore", invalid="ignore"):
+        if values.shape[0] <= SMALL_BATCH:
+            world = _forward_few(skeleton, values, base)
+        elif base and not np.any(values):
+            world = _forward_animated(skeleton, values.shape[0], base)
+        else:
+            world = _forward_chunked(skeleton, values, base, threads)
+    return _finite(skeleton, world, "world")
 
 
 def _forward_animated(skeleton: Skeleton, n_frames: int, base) -> np.ndarray:
@@ -237,7 +260,8 @@ def _forward_chunked(skeleton: Skeleton, values: np.ndarray, base: dict, threads
     workers = min(len(bounds), threads or os.cpu_count() or 1)
 
     def run(bound):
-        _walk_chunk(skeleton, plan, values, base, by_joint, *bound)
+        with np.errstate(over="ignore", invalid="ignore"):      # a worker thread has numpy's default state
+            _walk_chunk(skeleton, plan, values, base, by_joint, *bound)
 
     if workers <= 1:
         for bound in bounds:

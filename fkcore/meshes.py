@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import InputError
+
 
 @dataclass
 class MeshPart:
@@ -73,16 +75,33 @@ def pose_part(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | Non
     ``skel_to_world`` (F, 4, 4).
     """
     n_frames = world.shape[0]
-    if n_frames > FRAMES_PER_BATCH:
-        def cut(a, s):
-            return None if a is None else a[s:s + FRAMES_PER_BATCH]
+    with np.errstate(over="ignore", invalid="ignore"):      # an overflow is reported below, once
+        if n_frames > FRAMES_PER_BATCH:
+            def cut(a, s):
+                return None if a is None else a[s:s + FRAMES_PER_BATCH]
 
-        batches = [_pose_batch(part, cut(world, s), cut(morph_weights, s), cut(skel_to_world, s))
-                   for s in range(0, n_frames, FRAMES_PER_BATCH)]
-        positions = np.concatenate([b[0] for b in batches])
-        normals = None if batches[0][1] is None else np.concatenate([b[1] for b in batches])
-        return positions, normals
-    return _pose_batch(part, world, morph_weights, skel_to_world)
+            batches = [_pose_batch(part, cut(world, s), cut(morph_weights, s), cut(skel_to_world, s))
+                       for s in range(0, n_frames, FRAMES_PER_BATCH)]
+            positions = np.concatenate([b[0] for b in batches])
+            normals = None if batches[0][1] is None else np.concatenate([b[1] for b in batches])
+        else:
+            positions, normals = _pose_batch(part, world, morph_weights, skel_to_world)
+    require_finite(positions, f"mesh {part.name!r}: its posed vertices")
+    return positions, normals
+
+
+def require_finite(values: np.ndarray, what: str, frames: bool = True) -> np.ndarray:
+    """``values`` (frames first, unless not ``frames``), or InputError naming
+    the first frame where they are not finite: finite inputs can overflow
+    once composed or skinned, and no writer can store what comes out."""
+    values = np.asarray(values)
+    if not np.isfinite(values).all():
+        where = ""
+        if frames:
+            frame = int(np.argwhere(~np.isfinite(values.reshape(len(values), -1)).all(axis=1))[0, 0])
+            where = f" in frame {frame}"
+        raise InputError(f"{what} are not finite{where} (the offsets, scales or values overflow)")
+    return values
 
 
 def _pose_batch(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | None, skel_to_world=None):

@@ -55,6 +55,9 @@ def parse_views(text: str, up: str) -> list[tuple[str, float, float]]:
             except (ValueError, IndexError):
                 raise InputError(f"unknown view {items[i]!r} (front, side, top, iso, x, y, z, or AZIMUTH,ELEVATION)",
                                  "--view") from None
+            if not (math.isfinite(az) and math.isfinite(el)):
+                raise InputError(f"azimuth and elevation must be finite degrees, got {items[i]},{items[i + 1]}",
+                                 "--view")
             views.append((f"az {az:g} el {el:g}", az, el))
             i += 1
         i += 1
@@ -416,13 +419,20 @@ def _fit(positions, frames, spec, az, el, pw, ph, meshes=None, top: float = 34.0
     if spec.trace:       # traces span every frame: fit them too
         pts = np.concatenate([pts, positions[:, spec.trace].reshape(-1, 3)])
     right, img_up, _ = camera(az, el, spec.up)
-    x, y = pts @ right, pts @ img_up
-    lo_x, hi_x, lo_y, hi_y = x.min(), x.max(), y.min(), y.max()
-    span = max(hi_x - lo_x, hi_y - lo_y, 1e-9)
-    margin = 0.08
-    scale = min((pw * (1 - 2 * margin)) / max(hi_x - lo_x, span * 0.05),
-                (ph * (1 - 2 * margin) - top) / max(hi_y - lo_y, span * 0.05))
-    return scale, (lo_x + hi_x) / 2, (lo_y + hi_y) / 2, span
+    with np.errstate(over="ignore", invalid="ignore"):
+        x, y = pts @ right, pts @ img_up
+        lo_x, hi_x, lo_y, hi_y = x.min(), x.max(), y.min(), y.max()
+        span = max(hi_x - lo_x, hi_y - lo_y, 1e-9)
+        margin = 0.08
+        scale = min((pw * (1 - 2 * margin)) / max(hi_x - lo_x, span * 0.05),
+                    (ph * (1 - 2 * margin) - top) / max(hi_y - lo_y, span * 0.05))
+        centre = ((lo_x + hi_x) / 2, (lo_y + hi_y) / 2)
+        reach = max(abs(lo_x - centre[0]), abs(hi_x - centre[0]), abs(lo_y - centre[1]), abs(hi_y - centre[1]))
+    if not (np.isfinite([span, scale, *centre, reach]).all() and scale > 0):
+        from .errors import InputError
+
+        raise InputError("the joints lie too far apart to fit in a plot (their extent overflows a float)")
+    return scale, *centre, span
 
 
 def _panel(canvas, texts, skeleton, positions, colors, spec, frames, box, az, el, caption, fit, meshes=None):

@@ -290,3 +290,68 @@ def test_streaming_100k_frames_in_bounded_memory():
 def test_absurd_sampling_requests_are_refused(args, message):
     r = run_fk("pose", SAMPLES / "gltf" / "SimpleSkin" / "glTF-Embedded" / "SimpleSkin.gltf", *args)
     assert r.returncode == 2 and message in r.stderr, r.stderr
+
+
+OVERFLOWING = ('{"joints": [{"name": "root", "offset": [0, 0, 0]},'
+               ' {"name": "a", "parent": "root", "offset": [1e308, 0, 0]},'
+               ' {"name": "b", "parent": "a", "offset": [1e308, 0, 0]}]}')
+
+
+@pytest.mark.parametrize("command, out", [("pose", "out.csv"), ("pose", "out.json"), ("plot", "out.png"),
+                                          ("mesh", "out.glb")])
+def test_transforms_that_overflow_are_bad_input_not_inf_in_the_output(tmp_path, command, out):
+    # Each offset is finite; their sum is not. Without the check fk wrote
+    # "inf" rows (and "Infinity", which is not JSON), NaN vertices, or crashed.
+    hierarchy = tmp_path / "far.json"
+    hierarchy.write_text(OVERFLOWING)
+    r = run_fk(command, hierarchy, "-o", tmp_path / out)
+    err = r.stderr.decode()
+    assert r.returncode == 2 and err.count("\n") == 1, err                  # no numpy warning before it
+    named = "mesh 'root->a': its vertices" if command == "mesh" else "joint 'b': its world position"
+    assert err.startswith(f"fk: error: {hierarchy}: {named} are not finite" if command == "mesh" else
+                          f"fk: error: {hierarchy}: {named} is not finite in frame 0"), err
+    assert not (tmp_path / out).exists()
+
+
+def test_the_core_reports_an_overflow_on_every_drive(tmp_path):
+    from fkcore.errors import InputError
+
+    far, near = tmp_path / "far.json", tmp_path / "near.json"
+    far.write_text(OVERFLOWING.replace('"offset": [1e308, 0, 0]}]}', '"offset": [1e308, 0, 0], "rotate": "z"}]}'))
+    near.write_text(OVERFLOWING.replace("1e308", "1e300"))
+    skeleton = fkcore.load(far).skeleton
+    for n_frames in (1, 5000):                 # the few-frame and the chunked, threaded walks
+        with pytest.raises(InputError, match="joint 'b': its world position is not finite in frame 0"):
+            fkcore.forward(skeleton, fkcore.Poses(np.zeros((n_frames, skeleton.n_values))))
+    assert np.isfinite(fkcore.forward(fkcore.load(near).skeleton)).all()
+
+
+def test_points_too_far_apart_for_a_plot_are_bad_input(tmp_path):
+    hierarchy = tmp_path / "wide.json"
+    hierarchy.write_text('{"joints": [{"name": "root", "offset": [0, 0, 0]},'
+                         ' {"name": "a", "parent": "root", "offset": [1.5e308, 0, 0]},'
+                         ' {"name": "b", "parent": "root", "offset": [-1.5e308, 0, 0]}]}')
+    r = run_fk("plot", hierarchy, "-o", tmp_path / "x.png")
+    assert r.returncode == 2 and r.stderr.decode() == (
+        f"fk: error: {hierarchy}: the joints lie too far apart to fit in a plot (their extent overflows a float)\n")
+
+
+@pytest.mark.parametrize("args, message", [
+    (["diff", "samples/arm4/arm4.expected.csv", "samples/arm4/arm4.expected.csv", "--atol", "nan"],
+     "--atol: must be a number of at least 0, got nan"),
+    (["diff", "samples/arm4/arm4.expected.csv", "samples/arm4/arm4.expected.csv", "--rtol", "-1"],
+     "--rtol: must be a number of at least 0, got -1"),
+    (["diff", "samples/arm4/arm4.plot.png", "samples/arm4/arm4.plot.png", "--fail-fraction", "1.5"],
+     "--fail-fraction: must be a number from 0 to 1, got 1.5"),
+    (["plot", "samples/arm4/arm4.json", "--gif-fps", "0", "-o", "{tmp}/x.gif"],
+     "--gif-fps: must be a number above 0 to 100, got 0"),
+    (["plot", "samples/arm4/arm4.json", "--view", "30,inf", "-o", "{tmp}/x.png"],
+     "--view: azimuth and elevation must be finite degrees, got 30,inf"),
+    (["convert", "samples/arm4/arm4.json", "--fps", "inf", "-o", "{tmp}/x.glb"],
+     "--fps: must be a positive number, got inf"),
+])
+def test_numbers_given_as_options_must_be_finite_and_in_range(tmp_path, args, message):
+    # (a NaN tolerance let fk diff call any two tables equal)
+    r = run_fk(*[a.replace("{tmp}", str(tmp_path)) for a in args])
+    assert r.returncode == 2 and r.stderr.decode() == f"fk: error: {message}\n"
+    assert not list(tmp_path.iterdir())
