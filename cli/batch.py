@@ -98,7 +98,11 @@ def run(command: str, args, argv_rest: list[str]) -> int:
         stems = [Path(p).stem for p in paths]
         if len(set(stems)) != len(stems):
             raise InputError("two inputs have the same stem; their outputs would collide", output)
-    jobs = os.cpu_count() or 1 if args.jobs == 0 else max(1, args.jobs)
+    if args.jobs < 0:
+        raise InputError(f"must be 0 (one per core) or more, got {args.jobs}", "--jobs")
+    jobs = os.cpu_count() or 1 if args.jobs == 0 else args.jobs
+    if len(paths) == 1 and output is not None and "{stem}" not in output and not Path(output).is_dir():
+        output = None              # one input: its output is the file named, as without --jobs
     argvs = [[command, path, *_with_output(argv_rest, output, path, command)] for path in paths]
     progress = _Progress(len(argvs), enabled=sys.stderr.isatty() and not getattr(args, "quiet", False))
     results = []
