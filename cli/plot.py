@@ -31,7 +31,9 @@ def add_arguments(parser) -> None:
                      help="the PNG to write, or OUT.gif: an animated GIF, one frame per pose (--gif-fps)")
     out.add_argument("--mesh", action="store_true",
                      help="draw the posed mesh (as fk mesh would write it) as a flat-shaded silhouette behind")
-    out.add_argument("--gif-fps", type=float, default=10.0, metavar="N", help="GIF frames per second (default 10)")
+    out.add_argument("--gif-fps", type=float, metavar="N",
+                     help="GIF frames per second (default: the sampling rate of an animation's frames, so it plays "
+                          "in real time, up to 100; else 10)")
     out.add_argument("--view", default="front", metavar="LIST",
                      help="views side by side: front, side, top, iso, x, y, z, or AZIMUTH,ELEVATION (degrees)")
     out.add_argument("--up", choices=("x", "y", "z"), help="the up axis (default: the file's: glTF y, USD upAxis, "
@@ -73,7 +75,8 @@ def run(args) -> int:
     except (ValueError, AssertionError):
         raise InputError(f"expected R,G,B between 0 and 1, got {args.background!r}", "--background") from None
     # GIF keeps each frame's delay in hundredths of a second
-    common.check_number(args.gif_fps, "--gif-fps", above=0.0, maximum=100.0)
+    if args.gif_fps is not None:
+        common.check_number(args.gif_fps, "--gif-fps", above=0.0, maximum=100.0)
     scene = common.load_scene(args)
     skeleton = scene.skeleton
     up = args.up or (scene.up_axis if scene.up_axis in ("x", "y", "z") else "y")
@@ -92,7 +95,7 @@ def run(args) -> int:
         frames = [plot.render(skeleton, positions, spec, labels, only_frame=f, meshes=meshes)
                   for f in range(poses.n_frames)]
         with atomic_path(args.output) as tmp:
-            plot.write_frames(tmp, frames, fps=args.gif_fps)
+            plot.write_frames(tmp, frames, fps=args.gif_fps or _playback_fps(poses.times))
     else:
         image = plot.render(skeleton, positions, spec, labels, meshes=meshes)
         with atomic_path(args.output) as tmp_png:
@@ -100,6 +103,23 @@ def run(args) -> int:
     if not args.quiet:
         sys.stderr.write(f"fk: wrote {args.output} ({width}x{height}, {poses.n_frames} frame(s))\n")
     return 0
+
+
+def _playback_fps(times) -> float:
+    """Frames per second that play sampled times in real time: evenly spaced
+    times at their own rate (the last step may be shorter: --fps includes the
+    animation's end; GIF's limit is 100); frames of an angle set, or uneven
+    times, at 10."""
+    import numpy as np
+
+    if times is None or len(times) < 2:
+        return 10.0
+    steps = np.diff(np.asarray(times, dtype=np.float64))
+    step = float(steps[0])
+    tolerance = 1e-6 * max(1.0, step)
+    if step <= 0 or np.abs(steps[:-1] - step).max(initial=0.0) > tolerance or not 0 < steps[-1] <= step + tolerance:
+        return 10.0
+    return min(100.0, 1.0 / step)
 
 
 def _time_labels(times, compact: bool) -> list[str]:

@@ -155,6 +155,30 @@ def test_gif_holds_one_frame_per_pose(tmp_path):
     assert count == 4
 
 
+def gif_delays(path):
+    """Each frame's delay in hundredths of a second, from the GIF's Graphic
+    Control Extension blocks (read as bytes: what a browser plays)."""
+    raw, delays, k = path.read_bytes(), [], 0
+    while (k := raw.find(b"\x21\xf9\x04", k)) >= 0:
+        delays.append(int.from_bytes(raw[k + 4:k + 6], "little"))
+        k += 8
+    return delays
+
+
+@pytest.mark.parametrize("args, delay", [
+    (["samples/gltf/CesiumMan/glTF-Binary/CesiumMan.glb", "--fps", "25"], 4),      # sampled at 25: real time
+    (["samples/gltf/CesiumMan/glTF-Binary/CesiumMan.glb", "--frames", "0:1:0.5"], 50),
+    (["samples/humanoid/humanoid.json", "-a", "samples/humanoid/humanoid.angles.json"], 10),   # no times: 10/s
+    (["samples/humanoid/humanoid.json", "-a", "samples/humanoid/humanoid.angles.json", "--gif-fps", "50"], 2),
+])
+def test_gifs_play_an_animation_in_real_time(tmp_path, args, delay):
+    out = tmp_path / "a.gif"
+    r = run_fk("plot", *args, "--size", "120x90", "-o", out, "-q")
+    assert r.returncode == 0, r.stderr.decode()
+    delays = gif_delays(out)
+    assert len(delays) > 1 and set(delays) == {delay}
+
+
 @pytest.mark.parametrize("times", [np.arange(9) * 0.25, 1 / 24 + np.arange(99) * 0.02, np.arange(30) / 30,
                                    np.array([1.0, 2.0, 3.0]), np.array([5.0])])
 def test_contact_sheet_times_are_short_distinct_and_close(times):
