@@ -477,15 +477,21 @@ def _silhouette(canvas, vertices, triangles, view: _View):
 
 
 def _gizmo(canvas, texts, spec, az, el, origin):
+    """The world axes as seen in this view, each labelled at its tip; the
+    origin moves in from the image's edges as far as the labels need."""
     right, img_up, _ = camera(az, el, spec.up)
+    arrows = [(np.array([right[axis], -img_up[axis]]) * 24, color, name)
+              for axis, color, name in ((0, VERMILLION, "x"), (1, GREEN, "y"), (2, BLUE, "z"))]
+    # label baselines (x, y), relative to the origin: at the tip, or beside it if seen end-on
+    spots = [(-4.0, 4.0) if np.linalg.norm(v) < 2 else (v[0] * 1.25 - 3, v[1] * 1.25 + 4) for v, _, _ in arrows]
+    xs, ys = [x for x, _ in spots], [y for _, y in spots]
     o = np.array(origin, dtype=float)
-    for axis, color, name in ((0, VERMILLION, "x"), (1, GREEN, "y"), (2, BLUE, "z")):
-        v = np.array([right[axis], -img_up[axis]]) * 24
-        if np.linalg.norm(v) < 2:
-            texts.append((o[0] - 4, o[1] + 4, name, 11, color))       # seen end-on
-            continue
-        canvas.segments(o[None], (o + v)[None], 2.0, color)
-        texts.append((o[0] + v[0] * 1.25 - 3, o[1] + v[1] * 1.25 + 4, name, 11, color))
+    o[0] = min(max(o[0], 4 - min(xs)), spec.width - 10 - max(xs))           # a label is about 6 pixels wide
+    o[1] = min(max(o[1], 12 - min(ys)), spec.height - 4 - max(ys))          # ... and 9 tall above its baseline
+    for (v, color, name), (x, y) in zip(arrows, spots):
+        if np.linalg.norm(v) >= 2:
+            canvas.segments(o[None], (o + v)[None], 2.0, color)
+        texts.append((o[0] + x, o[1] + y, name, 11, color))
 
 
 def _scale_bar(canvas, texts, spec, scale, span, end):
