@@ -244,3 +244,20 @@ def test_joints_on_one_spot_share_a_label():
     points = np.array([[10.0, 10.0], [10.5, 10.2], [40.0, 10.0], [40.0, 10.0], [40.2, 9.9], [40.1, 10.0]])
     firsts, captions = plot._coincident(points, ["l_hip", "r_hip", "a", "b", "c", "d"], 2.0)
     assert firsts == [0, 2] and captions == ["l_hip, r_hip", "a, b +2"]
+
+
+@pytest.mark.parametrize("az, el", [(0, 0), (90, 0), (0, 90), (45, 30), (-90, 0), (180, -60), (270, 89)])
+def test_the_axis_gizmo_keeps_its_labels_inside_the_image(az, el):
+    class Strokes:
+        def segments(self, a, b, width, color):
+            self.ends = getattr(self, "ends", []) + [b[0]]
+
+    spec = plot.PlotSpec(320, 200)
+    for origin in ((34, 200 - 18), (34, 200 - 34)):                 # a contact sheet's and a panel's
+        texts, strokes = [], Strokes()
+        plot._gizmo(strokes, texts, spec, az, el, origin)
+        assert len(texts) == 3
+        for x, y, name, size, _ in texts:
+            assert 0 <= x and x + raster.text_width(name, size) <= 320 and y - 9 >= 0 and y <= 200, (name, x, y)
+        for x, y in getattr(strokes, "ends", []):
+            assert 0 <= x <= 320 and 0 <= y <= 200
