@@ -258,6 +258,7 @@ def test_the_axis_gizmo_keeps_its_labels_inside_the_image(az, el):
         plot._gizmo(strokes, texts, spec, az, el, origin)
         assert len(texts) == 3
         for x, y, name, size, _ in texts:
-            assert 0 <= x and x + raster.text_width(name, size) <= 320 and y - 9 >= 0 and y <= 200, (name, x, y)
+            # (3 pixels clear of the edges: a label against the edge reads as cut off)
+            assert 3 <= x and x + raster.text_width(name, size) <= 317 and y - 9 >= 2 and y <= 197, (name, x, y)
         for x, y in getattr(strokes, "ends", []):
             assert 0 <= x <= 320 and 0 <= y <= 200
