@@ -251,8 +251,10 @@ class Canvas:
         au, bu = np.where(flip, bu, au), np.where(flip, au, bu)
         av, bv = np.where(flip, bv, av), np.where(flip, av, bv)
         du, dv = bu - au, bv - av
-        u0 = np.floor(au - (r + 1.0)).astype(np.int64)
-        columns = np.floor(bu + (r + 1.0)).astype(np.int64) - u0 + 1
+        # the columns whose centres lie within R = r + 0.5 of [au, bu]: no
+        # pixel centre further than that along u is within R of the segment
+        u0 = np.ceil(au - (r + 1.0)).astype(np.int64)
+        columns = np.floor(bu + r).astype(np.int64) - u0 + 1
         segment = (au, av, bu, du, dv, u0, columns, x_major, r)
         ends = np.cumsum(columns)
         out, start = [], 0
