@@ -107,12 +107,16 @@ class Canvas:
         cell = np.floor(centres * q).astype(np.int64)
         base, frac = cell // q, cell % q
         klass = frac[:, 1] * q + frac[:, 0]
-        xs = base[:, 0, None] + offsets[None, :, 0]
-        ys = base[:, 1, None] + offsets[None, :, 1]
         cover = stamps[klass]                                          # (N, K)
-        inside = (cover > 0) & (xs >= 0) & (xs < self.w) & (ys >= 0) & (ys < self.h)
+        pixel = np.add.outer(base[:, 1] * self.w + base[:, 0], offsets[:, 1] * self.w + offsets[:, 0])
+        inside = cover > 0
+        reach = int(np.abs(offsets).max())
+        if not ((base >= reach).all() and (base[:, 0] < self.w - reach).all() and (base[:, 1] < self.h - reach).all()):
+            xs = base[:, 0, None] + offsets[None, :, 0]                # some stamps reach off the canvas
+            ys = base[:, 1, None] + offsets[None, :, 1]
+            inside &= (xs >= 0) & (xs < self.w) & (ys >= 0) & (ys < self.h)
         found = np.flatnonzero(inside)                # (a 2-D boolean index is several times slower)
-        self._blend((ys * self.w + xs).ravel()[found], cover.ravel()[found], color, opacity)
+        self._blend(pixel.ravel()[found], cover.ravel()[found], color, opacity)
 
     def triangles(self, points, shades) -> None:
         """Opaque flat triangles, each over the ones before it (a painter's

@@ -241,3 +241,14 @@ def test_canvases_of_one_size_share_a_scratch_left_clean():
     alone._cover = np.zeros(50 * 40, dtype=np.float32)              # a fresh one
     alone.capsules([[5, 5]], [[45, 35]], 3.0, BLACK, opacity=0.5)
     np.testing.assert_array_equal(second.image8(), alone.image8())
+
+
+def test_discs_over_the_edges_are_clipped_not_wrapped():
+    canvas = raster.Canvas(40, 30, WHITE, False)
+    canvas.discs([[1.2, 15.0], [39.5, 2.0], [20.0, 29.8]], 3.0, BLACK)
+    cover = ink(canvas)
+    inside = raster.Canvas(40, 30, WHITE, False)
+    inside.discs([[20.0, 15.0]], 3.0, BLACK)
+    assert cover[13:18, 36:40].sum() == 0                   # the left disc does not come back on the right
+    assert cover[25:30, 0:3].sum() == 0 and cover[0:4, 0:3].sum() == 0
+    assert 0.25 < cover[10:21, 0:6].sum() / ink(inside).sum() < 0.75      # about half of it is on the canvas
