@@ -427,8 +427,8 @@ def _fit(positions, frames, spec, az, el, pw, ph, meshes=None, top: float = 34.0
         scale = min((pw * (1 - 2 * margin)) / max(hi_x - lo_x, span * 0.05),
                     (ph * (1 - 2 * margin) - top) / max(hi_y - lo_y, span * 0.05))
         centre = ((lo_x + hi_x) / 2, (lo_y + hi_y) / 2)
-        reach = max(abs(lo_x - centre[0]), abs(hi_x - centre[0]), abs(lo_y - centre[1]), abs(hi_y - centre[1]))
-    if not (np.isfinite([span, scale, *centre, reach]).all() and scale > 0):
+        half_extent = max(abs(lo_x - centre[0]), abs(hi_x - centre[0]), abs(lo_y - centre[1]), abs(hi_y - centre[1]))
+    if not (np.isfinite([span, scale, *centre, half_extent]).all() and scale > 0):
         from .errors import InputError
 
         raise InputError("the joints lie too far apart to fit in a plot (their extent overflows a float)")
