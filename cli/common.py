@@ -156,4 +156,3 @@ def check_number(value: float, option: str, *, minimum: float | None = None, abo
             wanted = f"a number of at least {minimum:g}"
         raise InputError(f"must be {wanted}, got {value:g}", option)
     return value
-

@@ -176,6 +176,12 @@ def forward(skeleton: Skeleton, poses: Poses | None = None, *, threads: int | No
         Row-vector matrices; a joint's position is ``world[f, j, 3, :3]``.
         For many frames this is a strided view of frame-minor storage; use
         ``np.ascontiguousarray`` where C order matters.
+
+    Raises
+    ------
+    InputError
+        Where a joint's position comes out inf or nan: finite offsets,
+        scales or values that overflow once composed.
     """
     values = _values(skeleton, poses)
     base = _base(poses, values)
