@@ -355,3 +355,13 @@ def test_numbers_given_as_options_must_be_finite_and_in_range(tmp_path, args, me
     r = run_fk(*[a.replace("{tmp}", str(tmp_path)) for a in args])
     assert r.returncode == 2 and r.stderr.decode() == f"fk: error: {message}\n"
     assert not list(tmp_path.iterdir())
+
+
+def test_a_sum_that_overflows_is_not_taken_for_an_overflowing_transform(tmp_path):
+    # Every position is finite but near the largest double: their sum is not.
+    # The one-sum check must look closer before calling that bad input.
+    hierarchy = tmp_path / "edge.json"
+    hierarchy.write_text('{"joints": [{"name": "root", "offset": [1.5e308, 0, 0]},'
+                         ' {"name": "a", "parent": "root", "offset": [0, 1, 0]}]}')
+    world = fkcore.forward(fkcore.load(hierarchy).skeleton, fkcore.Poses(np.zeros((3, 0))))
+    assert np.isfinite(world).all() and world[0, 1, 3, 0] == 1.5e308
