@@ -52,19 +52,28 @@ def local_transforms(skeleton: Skeleton, poses: Poses | None = None) -> np.ndarr
 
 
 def _finite(skeleton: Skeleton, matrices: np.ndarray, space: str) -> np.ndarray:
-    """``matrices``, once their translations are known to be finite.
+    """``matrices``, once they are known to be finite.
 
     Finite offsets, scales and values can still overflow once composed
     (1e200 times 1e200); what would come out is inf or nan, which no table,
-    mesh or plot can use. One sum of the translations tells (a nan or inf
-    makes it so): about 3 % of the walk's time on 100,000 frames, where summing
-    whole matrices took 10 %; an overflow in a rotation part reaches the
-    translations of the joints below. Only a sum that is not finite gets
-    the element-wise look, which names the joint (or finds that the sum
-    alone overflowed)."""
+    mesh or plot can use. World matrices need only their end effectors'
+    translations summed: a child's translation row is its local row times
+    its parent's matrix, whose last column is (0, 0, 0, 1), so an inf or
+    nan anywhere in a parent's matrix makes the child's translation inf or
+    nan (times 0 too), down to the leaves. (Summing every translation cost
+    7 % of posing a USD animation; whole matrices, 10 % on 100,000 frames.)
+    Only a sum that is not finite gets the element-wise look, which names
+    the first joint (or finds that the sum alone overflowed)."""
     positions = matrices[..., 3, :3]
+    if space == "world":
+        leaves = skeleton.__dict__.get("_fk_leaves")
+        if leaves is None:
+            leaves = skeleton.__dict__["_fk_leaves"] = np.array(skeleton.end_effectors(), dtype=np.intp)
+        checked = positions[:, leaves]
+    else:
+        checked = positions                 # local matrices are not composed: any may be the one
     with np.errstate(over="ignore", invalid="ignore"):
-        if np.isfinite(np.sum(positions)):
+        if np.isfinite(np.sum(checked)):
             return matrices
     bad = ~np.isfinite(positions).all(axis=-1)                          # (F, J)
     if bad.any():

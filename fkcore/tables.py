@@ -87,16 +87,34 @@ def write_table(out: BinaryIO, skeleton: Skeleton, matrices: np.ndarray, spec: T
         raise ValueError(f"unknown table format {spec.fmt!r}")
 
 
-def _blocks(matrices: np.ndarray, spec: TableSpec, joints: np.ndarray):
+def _blocks(matrices: np.ndarray, spec: TableSpec, joints: np.ndarray, skeleton: Skeleton, first_frame: int):
     """Positions (rows, 3) and the optional numeric tail (rows, K) or None."""
     sel = matrices[:, joints]                                   # (F, k, 4, 4)
     positions = sel[..., 3, :3].reshape(-1, 3) + 0.0            # + 0.0: -0.0 -> 0.0
     tail = []
-    if "quat" in spec.columns:
-        tail.append(transforms.quat_wxyz_from_matrix(sel).reshape(-1, 4))
-    if "matrix" in spec.columns:
-        tail.append(sel.reshape(-1, 16))
-    return positions, (np.concatenate(tail, axis=1) + 0.0 if tail else None)
+    with np.errstate(over="ignore", invalid="ignore"):
+        if "quat" in spec.columns:
+            tail.append(transforms.quat_wxyz_from_matrix(sel).reshape(-1, 4))
+        if "matrix" in spec.columns:
+            tail.append(sel.reshape(-1, 16))
+    tail = np.concatenate(tail, axis=1) + 0.0 if tail else None
+    if tail is not None:
+        _require_finite(tail, joints, skeleton, first_frame)
+    return positions, tail
+
+
+def _require_finite(rows: np.ndarray, joints: np.ndarray, skeleton: Skeleton, first_frame: int) -> None:
+    """Rotation columns (one row per frame and joint) must be numbers: forward
+    checks positions, and a rotation part can overflow (scales of 1e200 on
+    two joints) under a position that does not."""
+    if np.isfinite(rows).all():
+        return
+    from .errors import InputError
+
+    row = int(np.argwhere(~np.isfinite(rows).all(axis=1))[0, 0])
+    frame, joint = divmod(row, len(joints))
+    raise InputError(f"joint {skeleton.names[joints[joint]]!r}: its rotation is not finite in frame "
+                     f"{first_frame + frame} (the scales or values overflow)")
 
 
 def _format_numbers(block: np.ndarray, precision: int | None, sep: bytes) -> list[bytes]:
@@ -126,7 +144,7 @@ def _text_cells(skeleton: Skeleton, spec: TableSpec, joints: np.ndarray) -> list
 
 def _delimited_rows(skeleton, matrices, spec, joints, times, first_frame, sep) -> bytes:
     n_frames, k = matrices.shape[0], len(joints)
-    positions, tail = _blocks(matrices, spec, joints)
+    positions, tail = _blocks(matrices, spec, joints, skeleton, first_frame)
     xyz = _format_numbers(positions, spec.precision, sep)
     names = [_quote(str(skeleton.names[j]), sep) for j in joints.tolist()]
     prefixes = [b"%d" % (first_frame + f) + sep + name + sep for f in range(n_frames) for name in names]
@@ -168,7 +186,7 @@ def _rounded(values: list, precision: int | None) -> list:
 def _jsonl_rows(skeleton, matrices, spec, joints, times, first_frame) -> bytes:
     import orjson
 
-    positions, tail = _blocks(matrices, spec, joints)
+    positions, tail = _blocks(matrices, spec, joints, skeleton, first_frame)
     cols = header(skeleton, spec, times is not None)
     text_names = cols[5 + (times is not None):len(cols) - (0 if tail is None else tail.shape[1])]
     tail_names = cols[len(cols) - tail.shape[1]:] if tail is not None else []
@@ -208,8 +226,12 @@ def _write_json(out, skeleton, matrices, spec, joints, times, meta):
             frame["time"] = float(times[f]) + 0.0
         frame["positions"] = numbers(sel[f, :, 3, :3])
         if "quat" in spec.columns:
-            frame["quat_wxyz"] = numbers(transforms.quat_wxyz_from_matrix(sel[f]))
+            with np.errstate(over="ignore", invalid="ignore"):
+                quat = transforms.quat_wxyz_from_matrix(sel[f])
+            _require_finite(quat, joints, skeleton, f)
+            frame["quat_wxyz"] = numbers(quat)
         if "matrix" in spec.columns:
+            _require_finite(sel[f].reshape(-1, 16), joints, skeleton, f)
             frame["matrices"] = numbers(sel[f].reshape(-1, 16))
         frames.append(frame)
     doc = {

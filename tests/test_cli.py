@@ -365,3 +365,43 @@ def test_a_sum_that_overflows_is_not_taken_for_an_overflowing_transform(tmp_path
                          ' {"name": "a", "parent": "root", "offset": [0, 1, 0]}]}')
     world = fkcore.forward(fkcore.load(hierarchy).skeleton, fkcore.Poses(np.zeros((3, 0))))
     assert np.isfinite(world).all() and world[0, 1, 3, 0] == 1.5e308
+
+
+@pytest.mark.parametrize("n_frames", [1, 5000])
+def test_an_overflow_inside_the_tree_shows_at_its_leaves(tmp_path, n_frames):
+    # The check sums the end effectors' positions only: an inf in a parent's
+    # translation reaches every descendant's. The error names the first joint.
+    from fkcore.errors import InputError
+
+    hierarchy = tmp_path / "mid.json"
+    hierarchy.write_text(OVERFLOWING.replace('"offset": [1e308, 0, 0]}]}',
+                                             '"offset": [1e308, 0, 0], "rotate": "z"},'
+                                             ' {"name": "tip", "parent": "b", "offset": [0, 1, 0]}]}'))
+    skeleton = fkcore.load(hierarchy).skeleton
+    with pytest.raises(InputError, match="joint 'b': its world position is not finite in frame 0"):
+        fkcore.forward(skeleton, fkcore.Poses(np.zeros((n_frames, skeleton.n_values))))
+
+
+def test_a_rotation_that_overflows_under_a_finite_position_is_refused_in_tables():
+    # Two scales of 1e200 overflow the rotation part; the joint below sits
+    # on its parent, so positions stay finite (and forward returns them), but
+    # matrix columns would be inf.
+    import io
+
+    from fkcore.errors import InputError
+    from fkcore.skeleton import Channels, Skeleton
+    from fkcore.tables import TableSpec, write_table
+
+    rest = np.tile(np.eye(4), (4, 1, 1))
+    rest[1, :3, :3] *= 1e200
+    rest[2, :3, :3] *= 1e200
+    skeleton = Skeleton(["root", "a", "b", "tip"], [-1, 0, 1, 2], rest, [Channels(rotate="z")] + [Channels()] * 3)
+    world = fkcore.forward(skeleton, fkcore.Poses(np.zeros((5000, 1))))      # (the chunked walk keeps 0 offsets exact)
+    assert np.isfinite(world[..., 3, :3]).all() and not np.isfinite(world).all()
+    for fmt in ("csv", "jsonl", "json"):
+        with pytest.raises(InputError, match="joint 'b': its rotation is not finite in frame 0"):
+            write_table(io.BytesIO(), skeleton, world[:3], TableSpec(fmt=fmt, columns=("matrix",)))
+        # positions, and the rotation as a quaternion (scale drops out), are numbers
+        write_table(out := io.BytesIO(), skeleton, world[:3], TableSpec(fmt=fmt, columns=("quat",)))
+        text = out.getvalue().lower()
+        assert b"inf" not in text and b"nan" not in text
