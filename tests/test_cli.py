@@ -200,10 +200,10 @@ def test_info_tree_and_json():
     assert doc["joints"][1]["children"] == ["link2", "link3"]
 
 
-def test_json_path_imports_no_heavy_library():
+def test_json_path_imports_no_heavy_library(tmp_path):
     code = ("import sys\nfrom cli.main import main\n"
             f"main(['pose', {str(SAMPLES / 'arm4' / 'arm4.json')!r}, '-a', "
-            f"{str(SAMPLES / 'arm4' / 'arm4.angles.csv')!r}, '-o', '/dev/null', '-q'])\n"
+            f"{str(SAMPLES / 'arm4' / 'arm4.angles.csv')!r}, '-o', {str(tmp_path / 'out.csv')!r}, '-q'])\n"
             "heavy = sorted({m.split('.')[0] for m in sys.modules} & {'pxr', 'trimesh', 'OpenImageIO', 'scipy'})\n"
             "print(heavy)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, cwd=ROOT, check=True)
