@@ -1,0 +1,119 @@
+"""Helpers for the hostile-input suites: run fk, assert it refused cleanly.
+
+The contract every bad input is held to (README, "What fk promises"): exit
+code 2, exactly one line on stderr, ``fk: error: SOURCE: problem``, naming
+the file (or option) at fault, no traceback, and nothing created or changed
+in the folder the command ran in. Tests build their hostile files in a
+temporary folder (never a real device node: these tests run as root).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import os
+import resource
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from tests.conftest import ROOT
+
+
+@dataclass
+class Outcome:
+    code: int
+    stdout: bytes
+    stderr: bytes
+    seconds: float = 0.0
+    max_rss_mib: float = 0.0
+
+    @property
+    def error_lines(self) -> list[str]:
+        return self.stderr.decode("utf-8", "replace").splitlines()
+
+
+def run_in_process(*args, stdin: bytes = b"", cwd=None) -> Outcome:
+    """``fk ARGS`` run inside this process (fast: no interpreter start-up),
+    with stdin, stdout and stderr as byte streams of their own."""
+    from cli.main import main
+
+    old = sys.stdin, sys.stdout, sys.stderr
+    out, err = io.BytesIO(), io.BytesIO()
+    sys.stdin = io.TextIOWrapper(io.BytesIO(stdin), encoding="utf-8")
+    sys.stdout = io.TextIOWrapper(out, encoding="utf-8", write_through=True)
+    sys.stderr = io.TextIOWrapper(err, encoding="utf-8", write_through=True)
+    here = os.getcwd()
+    started = time.perf_counter()
+    try:
+        if cwd is not None:
+            os.chdir(cwd)
+        code = main([str(a) for a in args])
+    finally:
+        os.chdir(here)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        sys.stdin, sys.stdout, sys.stderr = old
+    return Outcome(code, out.getvalue(), err.getvalue(), time.perf_counter() - started)
+
+
+def run_subprocess(*args, stdin: bytes | None = None, cwd=None, timeout: float = 60,
+                   memory_mib: int | None = None) -> Outcome:
+    """``fk ARGS`` in a child process, timed, with its peak memory; with
+    ``memory_mib`` its address space is capped there (so a runaway
+    allocation fails fast instead of taking the machine)."""
+    env = dict(os.environ)
+    env.pop("PYTHONWARNINGS", None)
+    env["PYTHONPATH"] = str(ROOT)
+
+    def limit():
+        if memory_mib is not None:
+            resource.setrlimit(resource.RLIMIT_AS, (memory_mib << 20, memory_mib << 20))
+
+    started = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, "-m", "cli.main", *map(str, args)], cwd=cwd or ROOT, env=env,
+                            stdin=subprocess.PIPE if stdin is not None else subprocess.DEVNULL,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=limit)
+    try:
+        out, err = proc.communicate(stdin, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        raise AssertionError(f"fk {' '.join(map(str, args))} ran over {timeout} s") from None
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return Outcome(proc.returncode, out, err, time.perf_counter() - started, usage.ru_maxrss / 1024)
+
+
+def snapshot(folder) -> dict[str, tuple]:
+    """Every entry under ``folder``: kind, mode, size and content hash (or
+    link target), to tell that a command created or changed nothing."""
+    state = {}
+    for dirpath, dirnames, filenames in os.walk(folder):
+        for name in dirnames + filenames:
+            path = Path(dirpath) / name
+            st = path.lstat()
+            if path.is_symlink():
+                state[str(path)] = ("link", os.readlink(path))
+            elif path.is_file():
+                digest = hashlib.sha256(path.read_bytes()).hexdigest()
+                state[str(path)] = ("file", st.st_mode, st.st_size, digest)
+            else:
+                state[str(path)] = ("other", st.st_mode)
+    return state
+
+
+def assert_refused(outcome: Outcome, *names: str, code: int = 2) -> str:
+    """One ``fk: error:`` line on stderr naming every one of ``names``, exit
+    ``code``, nothing on stdout; returns the line."""
+    lines = outcome.error_lines
+    assert outcome.code == code, f"exit {outcome.code}, stderr: {outcome.stderr.decode(errors='replace')[-2000:]}"
+    assert len(lines) == 1, f"expected one line on stderr, got {len(lines)}: {lines[:8]}"
+    line = lines[0]
+    assert line.startswith("fk: error: "), line
+    assert "Traceback" not in line and "internal error" not in line, line
+    for name in names:
+        assert str(name) in line, f"{name!r} not named in {line!r}"
+    assert outcome.stdout == b"", outcome.stdout[:200]
+    return line
