@@ -53,8 +53,9 @@ def run_in_process(*args, stdin: bytes = b"", cwd=None) -> Outcome:
         code = main([str(a) for a in args])
     finally:
         os.chdir(here)
-        sys.stdout.flush()
-        sys.stderr.flush()
+        for stream in (sys.stdin, sys.stdout, sys.stderr):
+            stream.flush()
+            stream.detach()        # closing the wrapper would close the bytes
         sys.stdin, sys.stdout, sys.stderr = old
     return Outcome(code, out.getvalue(), err.getvalue(), time.perf_counter() - started)
 
