@@ -15,6 +15,7 @@ import os
 import resource
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -77,14 +78,36 @@ def run_subprocess(*args, stdin: bytes | None = None, cwd=None, timeout: float =
     proc = subprocess.Popen([sys.executable, "-m", "cli.main", *map(str, args)], cwd=cwd or ROOT, env=env,
                             stdin=subprocess.PIPE if stdin is not None else subprocess.DEVNULL,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=limit)
-    try:
-        out, err = proc.communicate(stdin, timeout=timeout)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.communicate()
-        raise AssertionError(f"fk {' '.join(map(str, args))} ran over {timeout} s") from None
-    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return Outcome(proc.returncode, out, err, time.perf_counter() - started, usage.ru_maxrss / 1024)
+    chunks = {"out": b"", "err": b""}
+
+    def drain(stream, key):
+        chunks[key] = stream.read()
+
+    readers = [threading.Thread(target=drain, args=(proc.stdout, "out")),
+               threading.Thread(target=drain, args=(proc.stderr, "err"))]
+    for reader in readers:
+        reader.start()
+    if stdin is not None:
+        try:
+            proc.stdin.write(stdin)
+        except BrokenPipeError:
+            pass
+        proc.stdin.close()
+    deadline = started + timeout
+    while True:                      # wait4: this child's own peak memory, not all children's
+        pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+        if pid:
+            break
+        if time.perf_counter() > deadline:
+            proc.kill()
+            os.wait4(proc.pid, 0)
+            raise AssertionError(f"fk {' '.join(map(str, args))} ran over {timeout} s")
+        time.sleep(0.005)
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    for reader in readers:
+        reader.join()
+    return Outcome(proc.returncode, chunks["out"], chunks["err"], time.perf_counter() - started,
+                   usage.ru_maxrss / 1024)
 
 
 def snapshot(folder) -> dict[str, tuple]:
