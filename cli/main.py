@@ -62,8 +62,33 @@ def build_parser(name: str) -> tuple[argparse.ArgumentParser, object]:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     module.add_arguments(parser)
+    add_limits(parser)
     parser.add_argument("--debug", action="store_true", help="show a traceback on errors")
     return parser, module
+
+
+def add_limits(parser: argparse.ArgumentParser) -> None:
+    from fkcore.limits import LIMITS, OPTIONS
+
+    group = parser.add_argument_group("limits (what one input may ask of fk; raise them for big jobs)")
+    helps = {"input_mib": "MiB of one input file or stream read whole", "frames": "frames posed or drawn at once",
+             "elements": "vertices, points or array elements in one mesh or accessor"}
+    for field, option in OPTIONS.items():
+        group.add_argument(option, type=int, metavar="N", dest=f"limit_{field}",
+                           help=f"{helps[field]} (default {getattr(LIMITS, field):,})")
+
+
+def apply_limits(args) -> None:
+    """Set fkcore's limits from the --max-* options given."""
+    from fkcore.errors import InputError
+    from fkcore.limits import LIMITS, OPTIONS
+
+    for field, option in OPTIONS.items():
+        value = getattr(args, f"limit_{field}", None)
+        if value is not None:
+            if value < 1:
+                raise InputError(f"must be a positive whole number, got {value}", option)
+            setattr(LIMITS, field, value)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -121,6 +146,7 @@ def _run(run, args) -> int:
     from fkcore.errors import InputError
 
     try:
+        apply_limits(args)
         return int(run(args) or exitcodes.OK)
     except InputError as err:
         if args.debug:

@@ -1,28 +1,82 @@
-"""Reading input files with one set of clear errors."""
+"""Reading input files: one set of clear errors, a size limit enforced while
+reading, and a record of every file read.
+
+The limit is counted on the bytes actually read, never taken from
+``st_size``: ``/dev/zero``, a FIFO or a symlink to either report a size of 0.
+Every file read is recorded (device and inode), so that ``fkcore.output``
+can refuse to write over any input of the command, whichever reader found it
+(a glTF buffer, a USD sublayer, a link mesh).
+"""
 
 from __future__ import annotations
 
+import os
 import sys
-from pathlib import Path
 
 from .errors import InputError
+from .limits import LIMITS
+
+# (st_dev, st_ino) -> the path as given, for every input read so far
+_INPUTS: dict[tuple[int, int], str] = {}
+
+CHUNK = 1 << 20
 
 
-def read_input(path, *, max_bytes: int, what: str) -> bytes:
+def record_input(path) -> None:
+    """Remember ``path`` as an input of this command (nothing if it is gone)."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return
+    _INPUTS.setdefault((st.st_dev, st.st_ino), str(path))
+
+
+def input_named_by(st: os.stat_result) -> str | None:
+    """The input that is the file ``st`` describes, if one was read."""
+    return _INPUTS.get((st.st_dev, st.st_ino))
+
+
+def forget_inputs() -> None:
+    """Start a new command's record (a batch runs many in one process)."""
+    _INPUTS.clear()
+
+
+def read_input(path, *, what: str, max_bytes: int | None = None) -> bytes:
     """The bytes of ``path`` (``"-"``: stdin), or an InputError naming it:
-    missing, a directory (not ``what``), unreadable, or larger than
-    ``max_bytes`` (checked before reading)."""
+    missing, a directory (not ``what``), unreadable, or longer than
+    ``max_bytes`` (default: the ``--max-input-mib`` limit), counted as it is
+    read."""
     source = "<stdin>" if str(path) == "-" else str(path)
+    limit = LIMITS.input_bytes if max_bytes is None else min(max_bytes, LIMITS.input_bytes)
+    raises = " (--max-input-mib raises it)" if limit == LIMITS.input_bytes else ""
     try:
         if str(path) == "-":
-            return sys.stdin.buffer.read()
-        p = Path(path)
-        if p.stat().st_size > max_bytes:
-            raise InputError(f"file is larger than {max_bytes >> 20} MiB; not {what}", source)
-        return p.read_bytes()
+            return _read_limited(sys.stdin.buffer, limit, what, source, raises)
+        with open(path, "rb") as stream:
+            record_input(path)
+            return _read_limited(stream, limit, what, source, raises)
+    except InputError:
+        raise
     except FileNotFoundError:
         raise InputError("no such file", source) from None
     except IsADirectoryError:
         raise InputError(f"is a directory, not {what}", source) from None
-    except OSError as err:
-        raise InputError(f"cannot read: {err.strerror}", source) from None
+    except (OSError, ValueError) as err:      # ValueError: stdin was closed
+        reason = getattr(err, "strerror", None) or "the stream is closed"
+        raise InputError(f"cannot read: {reason}", source) from None
+
+
+def _read_limited(stream, limit: int, what: str, source: str, raises: str) -> bytes:
+    parts, total = [], 0
+    while True:
+        chunk = stream.read(min(CHUNK, limit + 1 - total))
+        if not chunk:
+            return b"".join(parts)
+        parts.append(chunk)
+        total += len(chunk)
+        if total > limit:
+            raise InputError(f"longer than {_mib(limit)}, fk's limit for {what}{raises}", source)
+
+
+def _mib(n: int) -> str:
+    return f"{n / (1 << 20):g} MiB"

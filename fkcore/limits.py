@@ -1,0 +1,46 @@
+"""How much one input may make fk read, allocate or draw: the limits, in one place.
+
+A small hostile file can ask for anything (an accessor of 300 million
+elements, a stage ending at time code 1e7, a 20,000-joint chain); fk checks
+every such request against these limits before it reads or allocates, and
+refuses with a message naming the limit and the option that raises it.
+The command line sets them from its options (``--max-frames``, ...);
+library users may change ``LIMITS`` directly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .errors import InputError
+
+
+@dataclass
+class Limits:
+    input_mib: int = 1024            # one input file or stream, read whole      (--max-input-mib)
+    frames: int = 1_000_000          # frames sampled, read or drawn at once     (--max-frames)
+    elements: int = 100_000_000      # vertices, accessor elements, points, ... (--max-elements)
+
+    @property
+    def input_bytes(self) -> int:
+        return self.input_mib << 20
+
+
+LIMITS = Limits()
+
+OPTIONS = {"input_mib": "--max-input-mib", "frames": "--max-frames", "elements": "--max-elements"}
+
+
+def over(limit: str, wanted: int, what: str, source: str | None) -> InputError:
+    """The error for asking ``wanted`` of ``limit`` (a field of Limits): it
+    names what was asked, the limit and the option that raises it."""
+    allowed = getattr(LIMITS, limit)
+    return InputError(f"{what}: {wanted:,} is over fk's limit of {allowed:,} ({OPTIONS[limit]} raises it)",
+                      source)
+
+
+def check(limit: str, wanted: int, what: str, source: str | None) -> int:
+    """``wanted`` when it is within ``limit``; else the InputError of ``over``."""
+    if wanted > getattr(LIMITS, limit):
+        raise over(limit, wanted, what, source)
+    return wanted
