@@ -45,7 +45,11 @@ def run(args) -> int:
 
     from fkcore.errors import InputError
 
+    from .output import inputs_of, plan
+
     targets = _targets(args)
+    plan([out for _, out in targets] + [_angles_path(out) for _, out in targets if _writes_angles(args, out)],
+         inputs_of(args))
     failures = 0
     for source, target in targets:
         args.hierarchy = source
@@ -96,7 +100,7 @@ def convert_one(args, source: str, target: str) -> None:
     from fkcore.errors import InputError
     from fkcore.formats import gltf_writer, json_writer
 
-    from .output import open_output
+    from .output import all_or_nothing, open_output
 
     kind = TARGETS[Path(target).suffix.lower()]
     scene = common.load_scene(args)
@@ -119,12 +123,12 @@ def convert_one(args, source: str, target: str) -> None:
         from fkcore.formats.json_hierarchy import parse
 
         parse(doc, target)             # what we write must read back: schema and joint checks
-        with open_output(target) as out:
-            out.write(json_writer.encode(doc))
-        if args.angles is not None or args.set:
-            angles_path = str(Path(target).with_suffix("")) + ".angles.json"
-            with open_output(angles_path) as out:
-                out.write(json_writer.encode(json_writer.angles_doc(skeleton, poses.values)))
+        with all_or_nothing():        # the hierarchy and its angle set, or neither
+            with open_output(target) as out:
+                out.write(json_writer.encode(doc))
+            if _writes_angles(args, target):
+                with open_output(_angles_path(target)) as out:
+                    out.write(json_writer.encode(json_writer.angles_doc(skeleton, poses.values)))
         return
     times = np.arange(poses.n_frames) / fps
     if kind in ("gltf", "glb"):
@@ -139,6 +143,15 @@ def convert_one(args, source: str, target: str) -> None:
     usd_skel_writer.write(target, skeleton, world_rest=world_rest, local_frames=frames, fps=fps,
                           up_axis=scene.up_axis, meters_per_unit=_meters_per_unit(scene), parts=parts,
                           root_name=Path(source).stem, source=source)
+
+
+def _writes_angles(args, target: str) -> bool:
+    return TARGETS[Path(target).suffix.lower()] == "json" and (args.angles is not None or bool(args.set))
+
+
+def _angles_path(target: str) -> str:
+    """Where a JSON hierarchy's angle set goes: beside it, as NAME.angles.json."""
+    return str(Path(target).with_suffix("")) + ".angles.json"
 
 
 def _source_parts(scene, args):

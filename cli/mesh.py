@@ -51,15 +51,16 @@ def run(args) -> int:
 
     import fkcore
     from fkcore.errors import InputError
-    from fkcore.mesh_writers import FORMATS, PosedPart, merge_parts, write
+    from fkcore.mesh_writers import FORMATS
     from fkcore.meshes import pose_part
 
-    from .output import open_output
+    from .output import all_or_nothing, inputs_of, plan
 
     fmt = FORMATS.get(Path(args.output).suffix.lower())
     if fmt is None:
         raise InputError(f"cannot write {Path(args.output).suffix or 'a file without extension'!r} "
                          f"(fk mesh writes: {', '.join(FORMATS)})", args.output)
+    plan(_output_names(args.output, 1), inputs_of(args))      # frame 0's name stands for the pattern
     scene = common.load_scene(args)
     parts, notes = mesh_parts_of(scene, getattr(args, "allow_external_assets", False))
     if args.animate:
@@ -68,6 +69,7 @@ def run(args) -> int:
     world = fkcore.forward(scene.skeleton, poses)
     n_frames = poses.n_frames
     targets = _output_names(args.output, n_frames)
+    plan(targets, inputs_of(args))
     morph = morph_weights_of(scene, args, poses, parts)
     for note in notes:
         sys.stderr.write(f"fk: note: {scene.source}: {note}\n")
@@ -80,19 +82,26 @@ def run(args) -> int:
     posed_parts = [pose_part(part, world, morph[k], space) for k, part in enumerate(parts)]
     usd_options = {"up_axis": scene.up_axis, "meters_per_unit": scene.metadata.get("meters_per_unit", 1.0)}
     merge = args.merge or (scene.format == "json" and not args.split)
+    with all_or_nothing():          # every frame's file, or none
+        _write_frames(targets, parts, posed_parts, merge, fmt, Path(scene.source).stem, usd_options)
+    if not args.quiet:
+        what = targets[0] if n_frames == 1 else f"{n_frames} files ({targets[0]} ... {targets[-1]})"
+        sys.stderr.write(f"fk: wrote {what}: {len(parts)} part(s), "
+                         f"{sum(len(p.positions) for p in parts)} vertices, {fmt}\n")
+    return 0
+
+
+def _write_frames(targets, parts, posed_parts, merge, fmt, name, usd_options) -> None:
+    from fkcore.mesh_writers import PosedPart, merge_parts, write
+
     for f, target in enumerate(targets):
         posed = [PosedPart(part.name, positions[f], part.faces, None if normals is None else normals[f],
                            part.uvs, part.color, part.extras.get("path"), part.extras.get("face_counts"),
                            part.extras.get("face_indices"), normals_per_corner=part.corner_normals is not None)
                  for part, (positions, normals) in zip(parts, posed_parts)]
         if merge and len(posed) > 1:
-            posed = [merge_parts(posed, Path(scene.source).stem)]
-        write(target, posed, fmt, open_output, **usd_options)
-    if not args.quiet:
-        what = targets[0] if n_frames == 1 else f"{n_frames} files ({targets[0]} ... {targets[-1]})"
-        sys.stderr.write(f"fk: wrote {what}: {len(parts)} part(s), "
-                         f"{sum(len(p.positions) for p in parts)} vertices, {fmt}\n")
-    return 0
+            posed = [merge_parts(posed, name)]
+        write(target, posed, fmt, **usd_options)
 
 
 def mesh_parts_of(scene, allow_external: bool = False):

@@ -58,11 +58,12 @@ def run(args) -> int:
     from fkcore import plot
     from fkcore.errors import InputError
 
-    from .output import atomic_path
+    from .output import inputs_of, output_path, plan
 
     suffix = Path(args.output).suffix.lower()
     if suffix not in (".png", ".gif"):
         raise InputError("fk plot writes PNG files (.png) or animated GIFs (.gif)", args.output)
+    plan([args.output], inputs_of(args))
     try:
         width, height = (int(v) for v in args.size.lower().split("x"))
     except ValueError:
@@ -94,11 +95,11 @@ def run(args) -> int:
     if suffix == ".gif":
         frames = [plot.render(skeleton, positions, spec, labels, only_frame=f, meshes=meshes)
                   for f in range(poses.n_frames)]
-        with atomic_path(args.output) as tmp:
+        with output_path(args.output) as tmp:
             plot.write_frames(tmp, frames, fps=args.gif_fps or _playback_fps(poses.times))
     else:
         image = plot.render(skeleton, positions, spec, labels, meshes=meshes)
-        with atomic_path(args.output) as tmp_png:
+        with output_path(args.output) as tmp_png:
             plot.write_png(tmp_png, image)
     if not args.quiet:
         sys.stderr.write(f"fk: wrote {args.output} ({width}x{height}, {poses.n_frames} frame(s))\n")

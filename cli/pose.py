@@ -51,8 +51,9 @@ def run(args) -> int:
     from fkcore.errors import InputError
     from fkcore.tables import EXTRA_COLUMNS, TableSpec, write_table
 
-    from .output import open_output
+    from .output import inputs_of, open_output, plan
 
+    plan([args.output], inputs_of(args))
     columns = tuple(common.comma_list(args.columns))
     for col in columns:
         if col not in EXTRA_COLUMNS:

@@ -69,8 +69,10 @@ def merge_parts(parts: list[PosedPart], name: str) -> PosedPart:
                      normals_per_corner=per_corner == {True})
 
 
-def write(target: str, parts: list[PosedPart], fmt: str, open_output, **usd_options) -> None:
+def write(target: str, parts: list[PosedPart], fmt: str, **usd_options) -> None:
     """Write the posed parts to ``target``, whole or not at all."""
+    from .output import open_output
+
     if fmt == "usd":
         from .formats.usd_writer import write_usd
 

@@ -516,7 +516,9 @@ def write_png(path: str, image: np.ndarray) -> None:
 
 def write_frames(path: str, images, fps: float | None = None) -> None:
     """Write one of ``render``'s images, or several as the subimages of an
-    animated GIF."""
+    animated GIF; OSError when any step fails."""
+    import errno
+
     import OpenImageIO as oiio
 
     pixels = [np.ascontiguousarray(image, dtype=np.uint8) for image in images]
@@ -534,9 +536,14 @@ def write_frames(path: str, images, fps: float | None = None) -> None:
         spec.attribute("oiio:Movie", 1)
     out = oiio.ImageOutput.create(path)
     if out is None or not out.open(path, [spec] * len(pixels) if len(pixels) > 1 else spec):
-        raise OSError(oiio.geterror() or f"cannot write {path}")
+        raise OSError(errno.EIO, oiio.geterror() or f"cannot write {path}")
+    # every result is checked: a full disk must not pass for a written image
+    ok = True
     for i, px in enumerate(pixels):
         if i:
-            out.open(path, spec, "AppendSubimage")
-        out.write_image(px)
-    out.close()
+            ok = ok and out.open(path, spec, "AppendSubimage")
+        ok = ok and out.write_image(px)
+    message = out.geterror() if not ok else ""
+    closed = out.close()
+    if not ok or not closed:
+        raise OSError(errno.EIO, message or out.geterror() or oiio.geterror() or "the image was not written whole")

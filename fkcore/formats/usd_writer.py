@@ -9,6 +9,7 @@ first root prim is the stage's defaultPrim.
 from __future__ import annotations
 
 import contextlib
+import errno
 import shutil
 import tempfile
 from pathlib import Path
@@ -19,23 +20,25 @@ import numpy as np
 @contextlib.contextmanager
 def new_stage(path: str):
     """A new stage to fill, saved to ``path`` (.usda, .usdc, or .usdz,
-    packaged) whole or not at all: built in a temporary folder beside it,
-    then renamed over it."""
+    packaged) whole or not at all: built in a scratch folder, then written
+    as ``fkcore.output`` writes every file."""
     from pxr import Sdf, Usd, UsdUtils
 
+    from ..output import output_path
+
     target = Path(path)
-    with tempfile.TemporaryDirectory(prefix=".fk-", dir=target.parent) as tmp:
-        layer_path = Path(tmp) / (target.stem + (".usdc" if target.suffix == ".usdz" else target.suffix))
+    with output_path(path) as out, tempfile.TemporaryDirectory(prefix="fk-usd-") as scratch:
+        layer_path = Path(scratch) / ("stage" + (".usdc" if target.suffix == ".usdz" else target.suffix))
         stage = Usd.Stage.CreateNew(str(layer_path))
         yield stage
-        stage.GetRootLayer().Save()
+        if not stage.GetRootLayer().Save():
+            raise OSError(errno.EIO, "USD could not save the stage")
+        built = layer_path
         if target.suffix == ".usdz":
-            packed = Path(tmp) / target.name
-            if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer_path)), str(packed)):
-                raise OSError(f"could not package {target.name}")
-            layer_path = packed
-        shutil.move(str(layer_path), str(Path(tmp) / "done"))
-        (Path(tmp) / "done").replace(target)
+            built = Path(scratch) / "stage.usdz"
+            if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer_path)), str(built)):
+                raise OSError(errno.EIO, f"could not package {target.name}")
+        shutil.copyfile(built, out)
 
 
 def write_usd(path: str, parts, *, up_axis: str = "y", meters_per_unit: float = 0.01) -> None:

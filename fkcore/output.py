@@ -1,0 +1,350 @@
+"""Writing outputs: whole or not at all, and never over anything the user did
+not name as the output.
+
+Every file fk writes goes through this module. What happens depends on what
+the output path is when fk writes it:
+
+- ``-`` (or no ``-o``): standard output, written as produced.
+- A FIFO, a character device (``/dev/null``), a socket, or a standard stream
+  named as a path (``/dev/stdout``, ``/dev/fd/N``): written through, in
+  order, never renamed over or replaced.
+- A regular file, or a new name: written to a temporary file in the same
+  folder and renamed over it only when complete (atomic), keeping an existing
+  file's mode and owner. A file with several hard links is rewritten in place
+  once the new content is complete, so its links stay one file (as vim and
+  ``rsync --inplace`` do).
+- A symlink: followed; its final target is replaced as above, in the
+  target's own folder; the link stays. No folder is ever created on the far
+  side of a link.
+- Missing folders are created (as ``mkdir -p``) when the output is written,
+  not before: a command that fails creates nothing.
+
+``plan`` checks outputs before any work: a folder, an input of the command
+(the same file, through any link), two outputs of one name, or a folder that
+cannot be created is refused up front. Files read later (glTF buffers, USD
+layers, link meshes: ``fkcore.files`` records them all) are checked again
+when the output is committed.
+
+``all_or_nothing`` groups outputs (the frames of ``fk mesh -o f_{frame}.ply``,
+a converted hierarchy and its angle set): none is renamed into place until
+all are complete. Temporary files still pending are listed in ``PENDING``, so
+a signal handler can remove them (``remove_pending``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import os
+import stat
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import InputError
+from .files import input_named_by
+
+# temporary files and folders not yet renamed into place or removed
+PENDING: set[str] = set()
+
+# standard streams named as paths: written to the descriptor itself
+_FD_PATHS = {"/dev/stdout": 1, "/dev/stderr": 2}
+
+
+@dataclass(frozen=True)
+class Target:
+    """Where an output path leads, found when it is planned or written."""
+
+    name: str                       # the path as the user gave it (for messages)
+    kind: str                       # "stdout", "fd", "stream", "file"
+    path: str | None = None         # where bytes go: the real file (links followed), or the stream's path
+    fd: int | None = None           # "fd": the descriptor
+    existing: os.stat_result | None = None   # "file": the file being replaced, if any
+
+    @property
+    def replaces(self) -> bool:
+        return self.kind == "file"
+
+
+def resolve(name) -> Target:
+    """What writing to ``name`` would mean (see the module's docstring);
+    InputError when it cannot be an output."""
+    if name is None or str(name) == "-":
+        return Target("-", "stdout")
+    name = str(name)
+    if not name:
+        raise InputError("the output name is empty", "-o")
+    fd = _descriptor_named(name)
+    if fd is not None:
+        return Target(name, "fd", fd=fd)
+    try:
+        st = os.stat(name)                       # follows links
+    except FileNotFoundError:
+        st = None
+    except OSError as err:
+        raise InputError(f"cannot write here: {err.strerror}", name) from None
+    if st is not None:
+        if stat.S_ISDIR(st.st_mode):
+            raise InputError("is a folder; give a file name for the output", name)
+        if not stat.S_ISREG(st.st_mode):
+            return Target(name, "stream", path=name)
+        _refuse_input(name, st)
+        return Target(name, "file", path=os.path.realpath(name), existing=st)
+    real = os.path.realpath(name)
+    if os.path.islink(name):
+        # a dangling link: write its target, but create no folder over there
+        if not os.path.isdir(os.path.dirname(real)):
+            raise InputError(f"is a link to {real!r}, whose folder does not exist", name)
+    else:
+        _check_folder_can_exist(Path(real).parent, name)
+    return Target(name, "file", path=real)
+
+
+def plan(outputs, inputs=()) -> list[Target]:
+    """Check every output before any work: each must be writable, none may be
+    an input (``inputs``: paths the command will read, or has read), and no two
+    may lead to the same file."""
+    from .files import record_input
+
+    for path in inputs:
+        if path not in (None, "-"):
+            record_input(path)
+    targets = [resolve(name) for name in outputs]
+    seen: dict[str, str] = {}
+    for target in targets:
+        if target.kind in ("stdout", "fd"):
+            continue
+        key = target.path
+        if key in seen:
+            raise InputError(f"two outputs lead to the same file {key!r} ({seen[key]!r} and {target.name!r})",
+                             target.name)
+        seen[key] = target.name
+    return targets
+
+
+def _descriptor_named(name: str) -> int | None:
+    if name in _FD_PATHS:
+        return _FD_PATHS[name]
+    for prefix in ("/dev/fd/", "/proc/self/fd/"):
+        if name.startswith(prefix) and name[len(prefix):].isdigit():
+            return int(name[len(prefix):])
+    return None
+
+
+def _refuse_input(name: str, st: os.stat_result) -> None:
+    source = input_named_by(st)
+    if source is None:
+        return
+    if os.path.normpath(source) == os.path.normpath(name):
+        what = "is an input of this command"
+    else:
+        what = f"is the same file as the input {source!r}"
+    raise InputError(f"{what}; writing it would destroy the input (choose another output)", name)
+
+
+def _check_folder_can_exist(folder: Path, name: str) -> None:
+    """The folder exists, or could be made: its nearest existing ancestor is
+    a folder (not a file)."""
+    probe = folder
+    while not probe.exists():
+        if probe.is_symlink():
+            raise InputError(f"its folder {str(probe)!r} is a broken link", name)
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        raise InputError(f"cannot make its folder: {str(probe)!r} is not a folder", name)
+
+
+# --- writing ------------------------------------------------------------------
+
+_GROUPS: list[list] = []          # open all_or_nothing groups: commits waiting for the group's end
+
+
+@contextlib.contextmanager
+def open_output(name):
+    """A binary stream writing ``name`` (``None`` or ``-``: stdout), whole or
+    not at all; write errors (a full disk, a file size limit) become one
+    InputError naming the output."""
+    target = resolve(name)
+    if target.kind == "stdout":
+        yield sys.stdout.buffer
+        sys.stdout.buffer.flush()
+        return
+    if target.kind in ("fd", "stream"):
+        with _write_errors(target):
+            if target.kind == "fd":
+                sys.stdout.flush()
+                stream = os.fdopen(os.dup(target.fd), "wb")
+            else:
+                stream = open(target.path, "wb", buffering=0 if _is_fifo(target.path) else -1)
+            with stream:
+                yield stream
+        return
+    with _write_errors(target):
+        tmp = _temporary_beside(target)
+        try:
+            with os.fdopen(os.open(tmp, os.O_WRONLY), "wb") as stream:
+                yield stream
+            _commit(tmp, target)
+        except BaseException:
+            _discard(tmp)
+            raise
+
+
+@contextlib.contextmanager
+def output_path(name):
+    """A path for libraries that write by file name (OpenImageIO, USD), with
+    ``name``'s extension; what they write there becomes ``name`` (as
+    ``open_output`` writes it) when the block ends without error."""
+    target = resolve(name)
+    suffix = Path(str(name)).suffix
+    if target.kind == "file":
+        with _write_errors(target):
+            tmp = _temporary_beside(target, suffix)
+            try:
+                yield tmp
+                _require_written(tmp, target)
+                _commit(tmp, target)
+            except BaseException:
+                _discard(tmp)
+                raise
+        return
+    # a stream: build the file in a private folder, then copy it through
+    import tempfile
+
+    folder = tempfile.mkdtemp(prefix="fk-")
+    PENDING.add(folder)
+    try:
+        tmp = os.path.join(folder, "out" + suffix)
+        yield tmp
+        _require_written(tmp, target)
+        with open(tmp, "rb") as built, open_output(name) as out:
+            while chunk := built.read(1 << 20):
+                out.write(chunk)
+    finally:
+        _discard(folder)
+
+
+@contextlib.contextmanager
+def all_or_nothing():
+    """Outputs written inside the block are renamed into place only when the
+    block ends without error; on any error none of them is."""
+    group: list = []
+    _GROUPS.append(group)
+    try:
+        yield
+    except BaseException:
+        _GROUPS.remove(group)
+        for tmp, _ in group:
+            _discard(tmp)
+        raise
+    _GROUPS.remove(group)
+    for k, (tmp, target) in enumerate(group):
+        try:
+            with _write_errors(target):
+                _place(tmp, target)
+        except BaseException:
+            for rest, _ in group[k:]:
+                _discard(rest)
+            raise
+
+
+def remove_pending() -> None:
+    """Remove every temporary file and folder not yet in place (on a signal)."""
+    for path in list(PENDING):
+        _discard(path)
+
+
+def _commit(tmp: str, target: Target) -> None:
+    if _GROUPS:
+        _GROUPS[-1].append((tmp, target))
+    else:
+        _place(tmp, target)
+
+
+def _place(tmp: str, target: Target) -> None:
+    """Put the complete temporary file where the target is."""
+    # files read after planning (buffers, layers) count as inputs too
+    try:
+        st = os.stat(target.path)
+    except FileNotFoundError:
+        st = None
+    if st is not None:
+        _refuse_input(target.name, st)
+    if st is not None and stat.S_ISREG(st.st_mode) and st.st_nlink > 1:
+        with open(tmp, "rb") as src, open(target.path, "r+b") as dst:
+            while chunk := src.read(1 << 20):
+                dst.write(chunk)
+            dst.truncate()
+        _discard(tmp)
+        return
+    if st is not None and stat.S_ISREG(st.st_mode):
+        _keep_mode_and_owner(tmp, st)
+    os.replace(tmp, target.path)
+    PENDING.discard(tmp)
+
+
+def _temporary_beside(target: Target, suffix: str = ".tmp") -> str:
+    """A new hidden file next to the target's real path, created exclusively
+    (tempfile.mkstemp would do, but importing it costs more than a small
+    ``fk pose``, and it makes files 0600 rather than honouring umask)."""
+    folder = os.path.dirname(target.path)
+    os.makedirs(folder, exist_ok=True)
+    base = os.path.basename(target.path)
+    for _ in range(100):
+        tmp = os.path.join(folder, f".{base}.{os.getpid()}.{os.urandom(4).hex()}{suffix}")
+        try:
+            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+        except FileExistsError:
+            continue
+        PENDING.add(tmp)
+        return tmp
+    raise InputError("cannot create a temporary file beside it", target.name)
+
+
+def _keep_mode_and_owner(tmp: str, st: os.stat_result) -> None:
+    os.chmod(tmp, stat.S_IMODE(st.st_mode))
+    if hasattr(os, "chown"):
+        with contextlib.suppress(OSError):      # only root may give a file away
+            os.chown(tmp, st.st_uid, st.st_gid)
+
+
+def _require_written(tmp: str, target: Target) -> None:
+    """A library that said nothing but wrote nothing has failed."""
+    if not os.path.exists(tmp) or os.path.getsize(tmp) == 0:
+        raise InputError("cannot write: the writer produced no data", target.name)
+
+
+def _discard(path: str) -> None:
+    PENDING.discard(path)
+    with contextlib.suppress(OSError):
+        if os.path.isdir(path) and not os.path.islink(path):
+            import shutil
+
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            os.unlink(path)
+
+
+def _is_fifo(path: str) -> bool:
+    with contextlib.suppress(OSError):
+        return stat.S_ISFIFO(os.stat(path).st_mode)
+    return False
+
+
+# errors that mean the output could not be written, not that fk has a bug
+_WRITE_ERRNOS = {errno.ENOSPC, errno.EFBIG, errno.EDQUOT, errno.EIO, errno.EROFS, errno.EACCES, errno.EPERM,
+                 errno.ENOTDIR, errno.ENAMETOOLONG, errno.EISDIR, errno.ENXIO, errno.ELOOP, errno.EEXIST}
+
+
+@contextlib.contextmanager
+def _write_errors(target: Target):
+    try:
+        yield
+    except BrokenPipeError:
+        raise
+    except OSError as err:
+        if err.errno not in _WRITE_ERRNOS:
+            raise
+        raise InputError(f"cannot write: {err.strerror or err}", target.name) from None
