@@ -24,12 +24,17 @@ usd-core reads the stage; every number fk reports is computed by fkcore
 
 from __future__ import annotations
 
+import math
+import os
+import posixpath
 from pathlib import Path
 
 import numpy as np
 
+from .. import diagnostics, limits
 from ..animation import Animation, Track
 from ..errors import InputError
+from ..files import record_input
 from ..scene import Scene
 from ..skeleton import Channels, JointSpec, Skeleton
 
@@ -41,31 +46,54 @@ SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 
 
 def read(path, *, skeleton=None, allow_external_assets: bool = False, **_options) -> Scene:
-    from pxr import Tf, Usd, UsdGeom, UsdSkel
-
     source = str(path)
+    # USD's own warnings go to descriptor 2; fk says what matters in one line.
+    with diagnostics.library_output():
+        stage = open_stage(path, source, allow_external_assets)
+        return _read_stage(stage, skeleton, source)
+
+
+def open_stage(path, source: str, allow_external_assets: bool = False):
+    """The composed stage of ``path``, after every layer it would read was
+    checked (inside the input's folder unless allowed, a regular file within
+    the size limit) and recorded as an input; or an InputError."""
+    from pxr import Tf, Usd
+
     p = Path(path)
     if not p.is_file():
         raise InputError("no such file" if not p.exists() else "is not a file", source)
-    _check_dependencies(p, source, allow_external_assets)
+    # The checked layers stay open so that the stage composes from them,
+    # not from files read again after the check.
+    layers, files = _checked_layers(p, source, allow_external_assets)
     try:
         stage = Usd.Stage.Open(str(p), Usd.Stage.LoadAll)
     except Tf.ErrorException as err:
-        raise InputError(f"not a USD file, or a broken one: {_first_line(err)}", source) from None
+        raise InputError(f"not a USD file, or a broken one: {diagnostics.tf_error_message(err)}", source) from None
     if stage is None:
         raise InputError("not a USD file", source)
+    _check_used_layers(stage, files, source)
+    del layers
+    return stage
+
+
+def _read_stage(stage, skeleton, source: str) -> Scene:
+    from pxr import Usd, UsdGeom, UsdSkel
+
     skel_prim = _choose_skeleton(stage, skeleton, source)
     skel = UsdSkel.Skeleton(skel_prim)
     where = f"skeleton {skel_prim.GetPath()}"
-    joints = [str(j) for j in (skel.GetJointsAttr().Get() or [])]
+    joints = _tokens(skel.GetJointsAttr(), f"{where}: joints", source)
     if not joints:
         raise InputError(f"{where} has no joints", source)
+    limits.check("elements", len(joints), f"{where}: joints", source)
     parents = _joint_parents(joints, where, source)
     rest = _matrices(skel.GetRestTransformsAttr().Get(), len(joints), f"{where}: restTransforms", source)
     bind_attr = skel.GetBindTransformsAttr().Get()
     bind = _matrices(bind_attr, len(joints), f"{where}: bindTransforms", source) if bind_attr else None
     time = Usd.TimeCode.Default()
     skel_to_world = np.array(UsdGeom.Xformable(skel_prim).ComputeLocalToWorldTransform(time), dtype=np.float64)
+    if not np.all(np.isfinite(skel_to_world)):
+        raise InputError(f"{where}: its world transform (xformOps of it or its ancestors) is not finite", source)
     short = [j.rsplit("/", 1)[-1] for j in joints]
     specs = []
     for i, joint in enumerate(joints):
@@ -77,63 +105,190 @@ def read(path, *, skeleton=None, allow_external_assets: bool = False, **_options
     for name in short:
         counts[name] = counts.get(name, 0) + 1
     sk.aliases = {name: sk.index[joints[i]] for i, name in enumerate(short) if counts[name] == 1 and name not in sk.index}
+    meters_per_unit = _positive_number(UsdGeom.GetStageMetersPerUnit(stage), "metersPerUnit", source)
+    codes_per_second = _positive_number(stage.GetTimeCodesPerSecond(), "timeCodesPerSecond", source)
     animations, default_times, blend_tracks = [], None, {}
     anim_prim = _animation_source(skel_prim)
     if anim_prim is not None:
         blend_tracks = _blend_shape_tracks(stage, anim_prim, source)
         animation = _animation(stage, anim_prim, skel_prim, joints, rest, parents, skel_to_world, source)
         animations.append(animation)
-        start, end = stage.GetStartTimeCode(), stage.GetEndTimeCode()
         if stage.HasAuthoredTimeCodeRange():
-            default_times = np.arange(start, end + 0.5)
+            default_times = _time_code_range(stage, source)
         else:
             default_times = np.unique(np.concatenate([tr.times for tr in animation.tracks])) if animation.tracks else None
-    up = UsdGeom.GetStageUpAxis(stage)
+    up = str(UsdGeom.GetStageUpAxis(stage)).lower()
+    if up not in ("y", "z"):
+        raise InputError(f"upAxis is {up!r}; UsdGeom allows Y or Z", source)
     return Scene(skeleton=sk, source=source, format="usd", name=str(skel_prim.GetPath()),
-                 length_unit=_length_unit(UsdGeom.GetStageMetersPerUnit(stage)), up_axis=str(up).lower(),
+                 length_unit=_length_unit(meters_per_unit), up_axis=up,
                  animations=animations, default_times=default_times,
                  metadata={"stage": stage, "skeleton_prim": skel_prim, "bind": bind,
-                           "meters_per_unit": UsdGeom.GetStageMetersPerUnit(stage),
+                           "meters_per_unit": meters_per_unit,
                            "blend_shape_tracks": blend_tracks,
-                           "skel_to_world": skel_to_world, "time_codes_per_second": stage.GetTimeCodesPerSecond()})
+                           "skel_to_world": skel_to_world, "time_codes_per_second": codes_per_second})
 
 
-def _first_line(err) -> str:
-    text = str(err).strip().splitlines()
-    return text[-1].strip(" -") if text else "unreadable"
+def _positive_number(value, what: str, source: str) -> float:
+    value = float(value)
+    if not (math.isfinite(value) and value > 0):
+        raise InputError(f"{what} is {value:g}; it must be a positive number", source)
+    return value
 
 
-def _check_dependencies(path: Path, source: str, allow_external: bool) -> None:
-    """Refuse composition arcs (sublayers, references, payloads) to layers
-    outside the input's folder unless allowed; checked layer by layer before
-    the stage composes, so nothing outside is read."""
-    if allow_external or path.suffix.lower() == ".usdz":
-        return
-    from pxr import Sdf, Tf
+def _time_code_range(stage, source: str) -> np.ndarray:
+    """Every time code from the stage's start to its end, checked against
+    the frame limit before it is allocated (an end of 1e7 is a small file)."""
+    start, end = stage.GetStartTimeCode(), stage.GetEndTimeCode()
+    if not (math.isfinite(start) and math.isfinite(end)):
+        raise InputError(f"startTimeCode {start:g} and endTimeCode {end:g} must be finite", source)
+    if end < start:
+        raise InputError(f"endTimeCode {end:g} is before startTimeCode {start:g}", source)
+    count = math.floor(end - start + 0.5) + 1
+    limits.check("frames", count, f"time codes {start:g} to {end:g}", source)
+    return start + np.arange(count, dtype=np.float64)
+
+
+# -- which files a stage reads ---------------------------------------------------------
+
+def _checked_layers(path: Path, source: str, allow_external: bool) -> tuple[list, set]:
+    """Open every layer the stage will read, one by one before it composes,
+    and check each asset path it names: sublayers, references and payloads
+    (in variants too) and value clips, in any container (usda, usdc, usdz,
+    packages nested in packages). Returns the open layers and the files
+    checked (resolved paths)."""
+    from pxr import Sdf
 
     folder = path.resolve().parent
-    pending, seen = [str(path)], set()
+    layers, files, seen = [], set(), set()
+    pending = [str(path)]
     while pending:
-        layer_path = pending.pop()
-        if layer_path in seen:
+        identifier = pending.pop()
+        if identifier in seen:
             continue
-        seen.add(layer_path)
-        try:
-            layer = Sdf.Layer.FindOrOpen(layer_path)
-        except Tf.ErrorException as err:
-            raise InputError(f"not a USD file, or a broken one: {_first_line(err)}", source) from None
-        if layer is None:
-            raise InputError(f"refers to {layer_path!r}, which cannot be opened", source)
-        for dep in layer.GetCompositionAssetDependencies():
-            if not dep or not layer.realPath:
-                continue
-            resolved = Path(Sdf.ComputeAssetPathRelativeToLayer(layer, dep)).resolve()
-            if folder != resolved.parent and folder not in resolved.parents:
-                raise InputError(f"refers to {dep!r}, outside the input's folder "
-                                 "(--allow-external-assets to allow)", source)
-            if not resolved.exists():
-                raise InputError(f"refers to {dep!r}, which does not exist", source)
-            pending.append(str(resolved))
+        seen.add(identifier)
+        layer = _open_layer(identifier, source)
+        layers.append(layer)
+        files.add(_layer_file(layer.realPath or identifier))
+        for dep, opens in _asset_paths(layer):
+            anchored = Sdf.ComputeAssetPathRelativeToLayer(layer, dep)
+            target = _check_asset(anchored, dep, folder, source, allow_external, must_exist=opens is not None)
+            files.add(target)
+            if opens:
+                pending.append(anchored)
+    return layers, files
+
+
+def _open_layer(identifier: str, source: str):
+    from pxr import Sdf, Tf
+
+    try:
+        layer = Sdf.Layer.FindOrOpen(identifier)
+    except Tf.ErrorException as err:
+        raise InputError(f"not a USD file, or a broken one: {diagnostics.tf_error_message(err)}", source) from None
+    if layer is None:
+        raise InputError(f"refers to {identifier!r}, which cannot be opened as a USD layer", source)
+    return layer
+
+
+def _asset_paths(layer):
+    """(asset path, opens?) for every path in ``layer`` that makes USD read
+    a file: composition arcs (opens: True, walked in turn), value clips'
+    assets and manifests (True: opened when values are read), and clip
+    templates (None: only their folder is known)."""
+    from pxr import Sdf
+
+    for dep in layer.GetCompositionAssetDependencies():
+        if dep:
+            yield dep, True
+    specs = []
+    layer.Traverse(Sdf.Path.absoluteRootPath,
+                   lambda p: specs.append(p) if p.IsPrimPath() or p.IsPrimVariantSelectionPath() else None)
+    for spec_path in specs:
+        spec = layer.GetPrimAtPath(spec_path)
+        if spec is None:
+            continue
+        if spec.HasInfo("clips"):
+            for clip_set in (spec.GetInfo("clips") or {}).values():
+                yield from _clip_asset_paths(clip_set)
+
+
+def _clip_asset_paths(clip_set):
+    if not isinstance(clip_set, dict):
+        return
+    for asset in clip_set.get("assetPaths") or []:
+        path = getattr(asset, "path", str(asset))
+        if path:
+            yield path, True
+    manifest = clip_set.get("manifestAssetPath")
+    if manifest is not None and getattr(manifest, "path", str(manifest)):
+        yield getattr(manifest, "path", str(manifest)), True
+    template = clip_set.get("templateAssetPath")
+    if template:
+        yield str(template), None
+
+
+def _layer_file(identifier: str) -> str:
+    """The file on disk behind a layer identifier (a package's own file for
+    ``pkg.usdz[inner.usda]``)."""
+    from pxr import Ar, Sdf
+
+    path, _ = Sdf.Layer.SplitIdentifier(identifier)
+    while Ar.IsPackageRelativePath(path):
+        path, _ = Ar.SplitPackageRelativePathOuter(path)
+    return str(Path(path).resolve())
+
+
+def _check_asset(anchored: str, authored: str, folder: Path, source: str, allow_external: bool,
+                 must_exist: bool) -> str:
+    """The resolved file ``anchored`` names, if fk may let USD read it: inside
+    ``folder`` (symlinks followed) unless allowed, inside its package for
+    package paths, a regular file within the size limit. Else InputError."""
+    from pxr import Ar, Sdf
+
+    path, _ = Sdf.Layer.SplitIdentifier(anchored)
+    while Ar.IsPackageRelativePath(path):
+        path, inner = Ar.SplitPackageRelativePathOuter(path)
+        _check_inside_package(inner, authored, source)
+    if not os.path.isabs(path):
+        raise InputError(f"refers to {authored!r}, which is not a file path fk can check", source)
+    resolved = Path(path).resolve()
+    if not allow_external and folder != resolved.parent and folder not in resolved.parents:
+        raise InputError(f"refers to {authored!r}, outside the input's folder "
+                         "(--allow-external-assets to allow)", source)
+    if not must_exist:
+        return str(resolved)
+    if not resolved.exists():
+        raise InputError(f"refers to {authored!r}, which does not exist", source)
+    if not resolved.is_file():
+        raise InputError(f"refers to {authored!r}, which is not a regular file", source)
+    size = resolved.stat().st_size
+    if size > limits.LIMITS.input_bytes:
+        raise limits.over("input_mib", math.ceil(size / (1 << 20)), f"layer {authored!r} (MiB)", source)
+    record_input(resolved)
+    return str(resolved)
+
+
+def _check_inside_package(inner: str, authored: str, source: str) -> None:
+    """Each level of a package-relative path stays inside its package."""
+    from pxr import Ar
+
+    while inner:
+        head, rest = (Ar.SplitPackageRelativePathOuter(inner) if Ar.IsPackageRelativePath(inner) else (inner, ""))
+        normal = posixpath.normpath(head.replace("\\", "/"))
+        if head.startswith("/") or normal == ".." or normal.startswith("../"):
+            raise InputError(f"refers to {authored!r}, outside its package", source)
+        inner = rest
+
+
+def _check_used_layers(stage, files: set, source: str) -> None:
+    """Every layer the composed stage uses was checked above (a second
+    look: an arc the walk missed is refused, not used)."""
+    for layer in stage.GetUsedLayers():
+        if layer.anonymous or not layer.realPath:
+            continue
+        if _layer_file(layer.realPath) not in files:
+            raise InputError(f"uses layer {layer.identifier!r}, which fk did not check", source)
 
 
 def _choose_skeleton(stage, wanted, source):
@@ -154,10 +309,21 @@ def _choose_skeleton(stage, wanted, source):
     return skeletons[0]
 
 
+def _tokens(attr, what: str, source: str) -> list[str]:
+    """A token[] attribute's value as strings ([] when unauthored)."""
+    value = attr.Get() if attr else None
+    if value is None:
+        return []
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or not all(isinstance(v, str) for v in value):
+        raise InputError(f"{what} is {str(attr.GetTypeName())}, not token[]", source)
+    return [str(v) for v in value]
+
+
 def _joint_parents(joints: list[str], where: str, source: str) -> list[int]:
     index = {}
     parents = []
     for i, joint in enumerate(joints):
+        _check_joint_path(joint, where, source)
         if joint in index:
             raise InputError(f"{where}: joint {joint!r} is listed twice", source)
         parent = joint.rsplit("/", 1)[0] if "/" in joint else None
@@ -170,15 +336,43 @@ def _joint_parents(joints: list[str], where: str, source: str) -> list[int]:
     return parents
 
 
+def _check_joint_path(joint: str, where: str, source: str) -> None:
+    """UsdSkel joints are relative prim paths, written in normal form:
+    ``A/B``, never ``/A``, ``A//B``, ``A/../B``, ``A/`` or ``A.x``."""
+    from pxr import Sdf
+
+    ok = bool(joint) and Sdf.Path.IsValidPathString(joint)
+    if ok:
+        path = Sdf.Path(joint)
+        ok = path.IsPrimPath() and not path.IsAbsolutePath() and str(path) == joint and ".." not in joint.split("/")
+    if not ok:
+        raise InputError(f"{where}: joint {joint!r} is not a relative prim path (such as 'Hips/Spine')", source)
+
+
 def _matrices(value, count: int, what: str, source: str) -> np.ndarray:
     if value is None:
         raise InputError(f"{what} is missing", source)
-    arr = np.array(value, dtype=np.float64)
-    if arr.shape != (count, 4, 4):
-        raise InputError(f"{what} holds {len(value)} matrices for {count} joints", source)
+    arr = numeric_array(value, (4, 4), what, source)
+    if len(arr) != count:
+        raise InputError(f"{what} holds {len(arr)} matrices for {count} joints", source)
     if not np.all(np.isfinite(arr)):
         raise InputError(f"{what} holds non-finite numbers", source)
     return arr
+
+
+def numeric_array(value, tail: tuple, what: str, source: str, dtype=np.float64) -> np.ndarray:
+    """``value`` (a Vt array) as an array of shape (n, *tail), or an
+    InputError when it holds something else (strings, other widths, a
+    single value where an array belongs)."""
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None or arr.dtype.kind not in "fiu" or arr.ndim != 1 + len(tail) or arr.shape[1:] != tuple(tail):
+        shape = "x".join(map(str, tail)) if tail else "single"
+        raise InputError(f"{what} is not an array of {shape} numbers", source)
+    limits.check("elements", arr.shape[0], what, source)
+    return arr if dtype is None else arr.astype(dtype, copy=False)
 
 
 def _animation_source(skel_prim):
@@ -201,11 +395,14 @@ def _animation(stage, prim, skel_prim, joints, rest, parents, skel_to_world, sou
 
     anim = UsdSkel.Animation(prim)
     where = f"animation {prim.GetPath()}"
-    anim_joints = [str(j) for j in (anim.GetJointsAttr().Get() or [])]
+    anim_joints = _tokens(anim.GetJointsAttr(), f"{where}: joints", source)
     index = {j: i for i, j in enumerate(joints)}
     unknown = [j for j in anim_joints if j not in index]
     if unknown:
         raise InputError(f"{where}: joint {unknown[0]!r} is not in the skeleton", source)
+    if len(set(anim_joints)) != len(anim_joints):
+        twice = next(j for k, j in enumerate(anim_joints) if j in anim_joints[:k])
+        raise InputError(f"{where}: joint {twice!r} is listed twice", source)
     targets = [index[j] for j in anim_joints]
     held = stage.GetInterpolationType() == Usd.InterpolationTypeHeld
     interpolation = "STEP" if held else "LINEAR"
@@ -215,23 +412,23 @@ def _animation(stage, prim, skel_prim, joints, rest, parents, skel_to_world, sou
                               ("scale", anim.GetScalesAttr(), 3)):
         if not attr or not attr.HasAuthoredValue():
             continue
-        samples = attr.GetTimeSamples()
-        times = np.array(samples if samples else [0.0], dtype=np.float64)
+        what = f"{where}: {path}s"
+        times, samples = _sample_times(attr, len(anim_joints) * width, what, source)
         # An AttributeQuery resolves the attribute once, not at every Get
         # (a third faster over a thousand samples); the samples are viewed
         # as they are stored and converted to float64 in one pass.
         query = Usd.AttributeQuery(attr)
         values = [query.Get(t) for t in samples] if samples else [attr.Get()]
-        arrays = [np.asarray(v) for v in values]
-        if any(a.shape != (len(anim_joints), width) for a in arrays):
-            t, a = next((t, a) for t, a in zip(times, arrays) if a.shape != (len(anim_joints), width))
-            raise InputError(f"{where}: {path}s at time {t:g} hold {len(a) if a.ndim else 0} values for "
+        arrays = [_sample_view(v, width, what, t, source) for t, v in zip(times, values)]
+        bad = next((k for k, a in enumerate(arrays) if len(a) != len(anim_joints)), None)
+        if bad is not None:
+            raise InputError(f"{what} at time {times[bad]:g} hold {len(arrays[bad])} values for "
                              f"{len(anim_joints)} joints", source)
         data = np.stack(arrays).astype(np.float64)             # (K, n_anim, width)
         if path == "rotation":
             data = data[..., [3, 0, 1, 2]]   # Vt quaternion arrays convert as (i, j, k, real)
         if not np.all(np.isfinite(data)):
-            raise InputError(f"{where}: {path}s hold non-finite numbers", source)
+            raise InputError(f"{what} hold non-finite numbers", source)
         storage = _SCALAR_TYPES.get(str(attr.GetTypeName()).removesuffix("[]"))
         # One track for all the animation's joints: sampled in one pass.
         tracks.append(Track(np.array(targets), path, times, data, interpolation if len(times) > 1 else "STEP",
@@ -245,22 +442,48 @@ def _animation(stage, prim, skel_prim, joints, rest, parents, skel_to_world, sou
     return animation
 
 
+def _sample_times(attr, per_sample: int, what: str, source: str) -> tuple[np.ndarray, list]:
+    """(times, the attribute's time samples) of an animated attribute, its
+    count checked against the frame and element limits before any value is
+    read; times [0] for a default value alone."""
+    samples = attr.GetTimeSamples()
+    limits.check("frames", len(samples), f"{what}: time samples", source)
+    limits.check("elements", len(samples) * per_sample, f"{what}: values in all time samples", source)
+    times = np.array(samples if samples else [0.0], dtype=np.float64)
+    if not np.all(np.isfinite(times)):
+        raise InputError(f"{what} have a time sample at a non-finite time", source)
+    return times, list(samples)
+
+
+def _sample_view(value, width: int, what: str, time: float, source: str) -> np.ndarray:
+    if value is None:
+        return np.zeros((0, width))
+    return numeric_array(value, (width,), f"{what} at time {time:g}", source, dtype=None)
+
+
 def _blend_shape_tracks(stage, prim, source) -> dict:
     """{blend shape name: Track of its weight} from a SkelAnimation."""
     from pxr import Usd, UsdSkel
 
     anim = UsdSkel.Animation(prim)
-    names = [str(n) for n in anim.GetBlendShapesAttr().Get() or []]
+    where = f"animation {prim.GetPath()}"
+    names = _tokens(anim.GetBlendShapesAttr(), f"{where}: blendShapes", source)
     attr = anim.GetBlendShapeWeightsAttr()
     if not names or not attr or not attr.HasAuthoredValue():
         return {}
-    samples = attr.GetTimeSamples()
-    times = np.array(samples if samples else [0.0], dtype=np.float64)
-    values = np.array([np.array(attr.Get(t) if samples else attr.Get(), dtype=np.float64) for t in
-                       (samples or [None])])
-    if values.ndim != 2 or values.shape[1] != len(names):
-        raise InputError(f"animation {prim.GetPath()}: blendShapeWeights do not hold one weight per blend shape",
-                         source)
+    if len(set(names)) != len(names):
+        raise InputError(f"{where}: blendShapes names a blend shape twice", source)
+    what = f"{where}: blendShapeWeights"
+    times, samples = _sample_times(attr, len(names), what, source)
+    rows = []
+    for t, value in zip(times, [attr.Get(t) for t in samples] if samples else [attr.Get()]):
+        row = numeric_array(value if value is not None else [], (), f"{what} at time {t:g}", source)
+        if len(row) != len(names):
+            raise InputError(f"{what} at time {t:g} hold {len(row)} weights for {len(names)} blend shapes", source)
+        rows.append(row)
+    values = np.stack(rows)
+    if not np.all(np.isfinite(values)):
+        raise InputError(f"{what} hold non-finite numbers", source)
     held = stage.GetInterpolationType() == Usd.InterpolationTypeHeld
     kind = "STEP" if held or len(times) == 1 else "LINEAR"
     return {name: Track(-1, "weights", times, values[:, [b]], kind, value_dtype=np.float32)

@@ -24,11 +24,23 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import diagnostics, limits
 from ..errors import InputError
 from ..meshes import MeshPart
+from .usd import numeric_array
+
+# A matrix whose smallest singular value is this far below its largest has
+# no inverse worth the name (a zero scale, a collapsed axis).
+SINGULAR = 1e-12
 
 
 def mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
+    # USD's warnings go to descriptor 2; fk's errors say what matters.
+    with diagnostics.library_output():
+        return _mesh_parts(scene)
+
+
+def _mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
     from pxr import Usd, UsdGeom, UsdSkel
 
     stage = scene.metadata["stage"]
@@ -47,11 +59,7 @@ def mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
         mesh = UsdGeom.Mesh(prim)
         where = f"mesh {prim.GetPath()}"
         points = _array(mesh.GetPointsAttr().Get(), 3, f"{where}: points", source)
-        counts = np.array(mesh.GetFaceVertexCountsAttr().Get() or [], dtype=np.int64)
-        indices = np.array(mesh.GetFaceVertexIndicesAttr().Get() or [], dtype=np.int64)
-        if counts.sum() != len(indices) or (len(indices) and (indices.min() < 0 or indices.max() >= len(points))):
-            raise InputError(f"{where}: faceVertexCounts and faceVertexIndices do not fit its {len(points)} points",
-                             source)
+        counts, indices = _faces(mesh, len(points), where, source)
         part = MeshPart(name=str(prim.GetPath()), positions=points, faces=_fan_triangles(counts, indices))
         part.extras.update(path=str(prim.GetPath()), face_counts=counts, face_indices=indices)
         normals, per_corner = _normals(mesh, counts, indices, len(points), where, source, notes)
@@ -74,6 +82,11 @@ def mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
                 notes.append(f"{where}: bound to another skeleton; placed by its transform")
             # rigid: follows its own world transform, as a part of no joint
             to_world = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode.Default()))
+            if not np.all(np.isfinite(to_world)):
+                raise InputError(f"{where}: its world transform (xformOps of it or its ancestors) is not finite",
+                                 source)
+            if normals is not None:
+                _check_invertible(to_world[None, :3, :3], lambda _: f"{where}: its world transform", source)
             part.positions = points @ to_world[:3, :3] + to_world[3, :3]
             part.extras["static"] = True
             if normals is not None:
@@ -89,10 +102,47 @@ def mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
 def _array(value, width, what, source) -> np.ndarray:
     if value is None:
         raise InputError(f"{what} are missing", source)
-    arr = np.array(value, dtype=np.float64).reshape(-1, width)
+    arr = numeric_array(value, (width,), what, source)
     if not np.all(np.isfinite(arr)):
         raise InputError(f"{what} hold non-finite numbers", source)
     return arr
+
+
+def _integers(value, what, source) -> np.ndarray:
+    """An int[] attribute's value as int64 ([] when unauthored)."""
+    if value is None:
+        return np.zeros(0, dtype=np.int64)
+    arr = numeric_array(value, (), what, source, dtype=None)
+    if arr.dtype.kind not in "iu":
+        raise InputError(f"{what} are not whole numbers", source)
+    return arr.astype(np.int64)
+
+
+def _faces(mesh, n_points, where, source) -> tuple[np.ndarray, np.ndarray]:
+    """faceVertexCounts and faceVertexIndices, checked against each other
+    and the points: counts not negative, adding up to the indices, each
+    index naming a point."""
+    counts = _integers(mesh.GetFaceVertexCountsAttr().Get(), f"{where}: faceVertexCounts", source)
+    indices = _integers(mesh.GetFaceVertexIndicesAttr().Get(), f"{where}: faceVertexIndices", source)
+    if len(counts) and counts.min() < 0:
+        face = int(np.argmax(counts < 0))
+        raise InputError(f"{where}: faceVertexCounts[{face}] is {int(counts[face])}", source)
+    if int(counts.sum()) != len(indices):
+        raise InputError(f"{where}: faceVertexCounts add up to {int(counts.sum())} corners, "
+                         f"faceVertexIndices hold {len(indices)}", source)
+    if len(indices) and (indices.min() < 0 or indices.max() >= n_points):
+        k = int(np.argmax((indices < 0) | (indices >= n_points)))
+        raise InputError(f"{where}: faceVertexIndices[{k}] is {int(indices[k])}, not one of its {n_points} points",
+                         source)
+    return counts, indices
+
+
+def _check_invertible(matrices: np.ndarray, name_of, source) -> None:
+    """Refuse singular matrices (where fk must invert them), naming the first."""
+    singular = np.linalg.svd(matrices, compute_uv=False)
+    bad = ~(singular[:, -1] > singular[:, 0] * SINGULAR)
+    if np.any(bad):
+        raise InputError(f"{name_of(int(np.argmax(bad)))} is singular (it has no inverse)", source)
 
 
 def _normals(mesh, counts, indices, n_points, where, source, notes):
@@ -130,12 +180,19 @@ def _skin(part: MeshPart, binding, sk, bind, where, source, n_points):
     if not indices_pv or not weights_pv or not indices_pv.HasValue() or not weights_pv.HasValue():
         raise InputError(f"{where}: bound to the skeleton without primvars:skel:jointIndices/jointWeights", source)
     size = indices_pv.GetElementSize()
+    if size < 1:
+        raise InputError(f"{where}: primvars:skel:jointIndices has elementSize {size}; it must be at least 1", source)
     if weights_pv.GetElementSize() != size:
         raise InputError(f"{where}: jointIndices and jointWeights have different element sizes", source)
-    idx = np.array(indices_pv.Get(), dtype=np.int64)
-    w = np.array(weights_pv.Get(), dtype=np.float64)
-    rigid = indices_pv.GetInterpolation() == "constant"
+    idx = _integers(indices_pv.Get(), f"{where}: primvars:skel:jointIndices", source)
+    w = numeric_array(weights_pv.Get(), (), f"{where}: primvars:skel:jointWeights", source)
+    interpolation = indices_pv.GetInterpolation()
+    if weights_pv.GetInterpolation() != interpolation or interpolation not in ("constant", "vertex"):
+        raise InputError(f"{where}: jointIndices ({interpolation}) and jointWeights "
+                         f"({weights_pv.GetInterpolation()}) must both be vertex or constant", source)
+    rigid = interpolation == "constant"
     expected = size if rigid else size * n_points
+    limits.check("elements", size * n_points, f"{where}: joint influences (points x elementSize)", source)
     if len(idx) != expected or len(w) != expected:
         raise InputError(f"{where}: {len(idx)} joint indices and {len(w)} weights; "
                          f"expected {expected} ({'constant' if rigid else 'vertex'}, elementSize {size})", source)
@@ -146,27 +203,49 @@ def _skin(part: MeshPart, binding, sk, bind, where, source, n_points):
         raise InputError(f"{where}: joint weights must be finite and non-negative", source)
     mesh_joints = binding.GetJointsAttr().Get()
     if mesh_joints:
-        try:
-            order = np.array([sk.index[str(j)] for j in mesh_joints])
-        except KeyError as err:
-            raise InputError(f"{where}: skel:joints names {err.args[0]!r}, not a joint of the skeleton", source) from None
+        names = [str(j) for j in mesh_joints]
+        unknown = next((j for j in names if j not in sk.index), None)
+        if unknown is not None:
+            raise InputError(f"{where}: skel:joints names {unknown!r}, not a joint of the skeleton", source)
+        order = np.array([sk.index[j] for j in names])
     else:
         order = np.arange(sk.n_joints)
     # As UsdSkel does, any index out of range is an error, even at weight 0.
-    if np.any(idx >= len(order)) or np.any(idx < 0):
-        raise InputError(f"{where}: joint index {int(idx.max())} is past the {len(order)} joints it may use", source)
-    geom_bind = np.array(binding.GetGeomBindTransformAttr().Get() or np.eye(4), dtype=np.float64)
+    outside = (idx < 0) | (idx >= len(order))
+    if np.any(outside):
+        value = int(idx.reshape(-1)[np.argmax(outside.reshape(-1))])
+        problem = "is negative" if value < 0 else f"is past the {len(order)} joints it may use"
+        raise InputError(f"{where}: joint index {value} {problem}", source)
+    geom_bind = _geom_bind(binding, where, source)
+    bind_used = bind[order]
+    _check_invertible(bind_used, lambda k: f"{where}: bindTransforms[{int(order[k])}] (joint "
+                                           f"{sk.names[int(order[k])]!r})", source)
     part.positions = part.positions @ geom_bind[:3, :3] + geom_bind[3, :3]
     part.skin_joints = order
-    part.inverse_bind = np.linalg.inv(bind[order])
+    part.inverse_bind = np.linalg.inv(bind_used)
     part.influences = np.where(w != 0, idx, 0)
     part.weights = w
     part.extras["geom_bind"] = geom_bind
 
 
+def _geom_bind(binding, where, source) -> np.ndarray:
+    """primvars:skel:geomBindTransform (identity when unauthored): finite and
+    invertible (normals move by its inverse transpose)."""
+    value = binding.GetGeomBindTransformAttr().Get()
+    if value is None:
+        return np.eye(4)
+    what = f"{where}: primvars:skel:geomBindTransform"
+    matrix = numeric_array([value], (4, 4), what, source)
+    if not np.all(np.isfinite(matrix)):
+        raise InputError(f"{what} holds non-finite numbers", source)
+    _check_invertible(matrix[:, :3, :3], lambda _: what, source)
+    return matrix[0]
+
+
 def _move_normals(normals, a3):
     moved = normals @ np.linalg.inv(a3).T
-    return moved / np.linalg.norm(moved, axis=1, keepdims=True)
+    length = np.linalg.norm(moved, axis=1, keepdims=True)
+    return moved / np.where(length > 0, length, 1.0)      # a zero normal stays zero, not NaN
 
 
 def _fan_triangles(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:
@@ -198,31 +277,47 @@ def _blend_shapes(part: MeshPart, binding, prim, where, source, n_points, has_no
     targets = binding.GetBlendShapeTargetsRel().GetTargets()
     if len(targets) != len(names):
         raise InputError(f"{where}: {len(names)} skel:blendShapes but {len(targets)} skel:blendShapeTargets", source)
+    if len(set(names)) != len(names):
+        raise InputError(f"{where}: skel:blendShapes names a blend shape twice", source)
     offsets, normal_offsets, table = [], [], []
     for name, target in zip(names, targets):
         shape = UsdSkel.BlendShape(prim.GetStage().GetPrimAtPath(target))
         if not shape:
             raise InputError(f"{where}: blend shape target {target} is not a BlendShape", source)
-        indices = shape.GetPointIndicesAttr().Get()
-        indices = np.arange(n_points) if indices is None or len(indices) == 0 else np.array(indices, dtype=np.int64)
-        if np.any(indices < 0) or np.any(indices >= n_points):
-            raise InputError(f"{where}: blend shape {target} has a point index past its {n_points} points", source)
+        what = f"blend shape {target}"
+        indices = _integers(shape.GetPointIndicesAttr().Get(), f"{what}: pointIndices", source)
+        if len(indices) == 0:
+            indices = np.arange(n_points)
+        elif np.any(indices < 0) or np.any(indices >= n_points):
+            raise InputError(f"{where}: {what} has a point index past its {n_points} points", source)
+        elif len(np.unique(indices)) != len(indices):
+            raise InputError(f"{where}: {what} names a point twice in pointIndices", source)
+        inbetweens = shape.GetInbetweens()
+        # every sub-shape is a dense (points, 3) array: count them first
+        limits.check("elements", n_points * (len(offsets) + 1 + len(inbetweens)),
+                     f"{where}: blend shape points (points x sub-shapes)", source)
 
-        def dense(value, what):
+        def dense(value, kind):
             arr = np.zeros((n_points, 3))
             if value is not None and len(value):
-                data = _array(value, 3, f"{where}: blend shape {target} {what}", source)
+                data = _array(value, 3, f"{where}: {what} {kind}", source)
                 if len(data) != len(indices):
-                    raise InputError(f"{where}: blend shape {target} has {len(data)} {what} for "
-                                     f"{len(indices)} points", source)
+                    raise InputError(f"{where}: {what} has {len(data)} {kind} for {len(indices)} points", source)
                 arr[indices] = data
             return arr
 
         subs = [(1.0, dense(shape.GetOffsetsAttr().Get(), "offsets"),
                  dense(shape.GetNormalOffsetsAttr().Get(), "normalOffsets"))]
-        for inbetween in shape.GetInbetweens():
-            subs.append((float(inbetween.GetWeight()), dense(inbetween.GetOffsets(), "inbetween offsets"),
-                         dense(inbetween.GetNormalOffsets(), "inbetween normal offsets")))
+        for inbetween in inbetweens:
+            weight = float(inbetween.GetWeight())
+            label = f"inbetween {inbetween.GetAttr().GetName()}"
+            if not np.isfinite(weight) or weight in (0.0, 1.0):
+                raise InputError(f"{where}: {what}: {label} has weight {weight:g} "
+                                 "(it must be finite, and not 0 or 1)", source)
+            subs.append((weight, dense(inbetween.GetOffsets(), f"{label} offsets"),
+                         dense(inbetween.GetNormalOffsets(), f"{label} normal offsets")))
+        if len({w for w, _, _ in subs}) != len(subs):
+            raise InputError(f"{where}: {what} has two inbetweens at one weight", source)
         subs.sort(key=lambda sub: sub[0])        # by weight; the rest shape at 0 is implicit
         first = len(offsets)
         for _, off, noff in subs:
