@@ -25,7 +25,8 @@ def add_arguments(parser) -> None:
                        help="add the files matching PATTERN, expanded by fk in sorted order ('**' recurses), "
                             "for lists too long for the shell (repeatable)")
     group.add_argument("--jobs", type=int, default=1, metavar="N",
-                       help="files processed in parallel worker processes (default 1; 0: all cores)")
+                       help="files processed in parallel worker processes (default 1; 0: one per usable core; "
+                            "never more than the files)")
 
 
 def inputs(args) -> list[str]:
@@ -94,16 +95,17 @@ def run(command: str, args, argv_rest: list[str]) -> int:
     output = getattr(args, "output", None)
     if output is not None and "{stem}" not in output and not Path(output).is_dir() and len(paths) > 1:
         raise InputError("several inputs need {stem} in the output (e.g. out/{stem}.csv) or a folder", output)
-    if output is not None:
-        stems = [Path(p).stem for p in paths]
-        if len(set(stems)) != len(stems):
-            raise InputError("two inputs have the same stem; their outputs would collide", output)
     if args.jobs < 0:
-        raise InputError(f"must be 0 (one per core) or more, got {args.jobs}", "--jobs")
-    jobs = os.cpu_count() or 1 if args.jobs == 0 else args.jobs
+        raise InputError(f"must be 0 (one per usable core) or more, got {args.jobs}", "--jobs")
+    jobs = worker_count(args.jobs, len(paths))
     if len(paths) == 1 and output is not None and "{stem}" not in output and not Path(output).is_dir():
         output = None              # one input: its output is the file named, as without --jobs
-    argvs = [[command, path, *_with_output(argv_rest, output, path, command)] for path in paths]
+    targets = [_target_for(output, path, command) for path in paths]
+    _refuse_collisions(paths, targets)
+    from .output import inputs_of, plan
+
+    plan([t for t in targets if t is not None], paths + inputs_of(args))
+    argvs = [[command, path, *_with_output(argv_rest, target)] for path, target in zip(paths, targets)]
     progress = _Progress(len(argvs), enabled=sys.stderr.isatty() and not getattr(args, "quiet", False))
     results = []
     if jobs == 1:
@@ -111,13 +113,9 @@ def run(command: str, args, argv_rest: list[str]) -> int:
             results.append(_one(argv))
             progress.step()
     else:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("fork")) as pool:
-            for result in pool.map(_one, argvs, chunksize=max(1, len(argvs) // (jobs * 8))):
-                results.append(result)
-                progress.step()
+        for result in _in_workers(argvs, jobs):
+            results.append(result)
+            progress.step()
     progress.done()
     failed = 0
     for path, (code, out, err) in zip(paths, results):   # input order: the same report whatever --jobs is
@@ -133,34 +131,129 @@ def run(command: str, args, argv_rest: list[str]) -> int:
     return 0
 
 
-def _with_output(argv_rest, output, path, command):
+# workers beyond this many per usable core only cost memory
+MAX_WORKERS_PER_CORE = 4
+
+
+def worker_count(requested: int, n_files: int) -> int:
+    """Workers for a batch: ``requested`` (0: one per usable core), never more
+    than the files, nor than a few per usable core."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    wanted = cores if requested == 0 else requested
+    return max(1, min(wanted, n_files, MAX_WORKERS_PER_CORE * cores))
+
+
+def _target_for(output, path: str, command: str) -> str | None:
+    """The output file of one input: ``{stem}`` replaced by its stem, or
+    ``<folder>/<stem><ext>``; None when the batch writes to stdout."""
+    from fkcore.errors import InputError
+
     if output is None:
-        return argv_rest
+        return None
     stem = Path(path).stem
+    if stem in ("", ".", "..") or "/" in stem or os.sep in stem or "\0" in stem:
+        raise InputError("its name gives no file name to put in {stem}", path)
     if "{stem}" in output:
-        target = output.replace("{stem}", stem)
-    else:
-        target = str(Path(output) / (stem + (DEFAULT_EXTENSIONS.get(command) or "")))
+        return output.replace("{stem}", stem)
+    return str(Path(output) / (stem + (DEFAULT_EXTENSIONS.get(command) or "")))
+
+
+def _refuse_collisions(paths, targets) -> None:
+    from fkcore.errors import InputError
+
+    first: dict[str, str] = {}
+    for path, target in zip(paths, targets):
+        if target is None:
+            continue
+        key = os.path.realpath(target)
+        if key in first:
+            raise InputError(f"{first[key]!r} and {path!r} would both write it (their names are the same)",
+                             target)
+        first[key] = path
+
+
+def _with_output(argv_rest: list[str], target: str | None) -> list[str]:
+    """``argv_rest`` with the value of its (last) -o/--output set to ``target``."""
+    if target is None:
+        return argv_rest
     out = list(argv_rest)
-    i = next(k for k, a in enumerate(out) if a in ("-o", "--output") or a.startswith("--output="))
-    if out[i].startswith("--output="):
-        out[i] = f"--output={target}"
-    else:
-        out[i + 1] = target
-    return out
+    for i in range(len(out) - 1, -1, -1):
+        arg = out[i]
+        if arg in ("-o", "--output") and i + 1 < len(out):
+            out[i + 1] = target
+            return out
+        if arg.startswith("--output="):
+            out[i] = f"--output={target}"
+            return out
+        if arg.startswith("-o") and not arg.startswith("--"):
+            out[i] = "-o" + target
+            return out
+    raise AssertionError("an output was given but not found on the command line")
+
+
+def _in_workers(argvs, jobs):
+    """Results of ``_one`` on each argv, in order, from ``jobs`` forked
+    workers. On any error or signal here the workers are sent SIGTERM and
+    waited for: each removes its temporary files and exits, so nothing is
+    renamed into place after fk has stopped."""
+    import multiprocessing
+
+    pool = multiprocessing.get_context("fork").Pool(jobs, initializer=_start_worker)
+    try:
+        yield from pool.imap(_one, argvs, chunksize=max(1, len(argvs) // (jobs * 8)))
+        pool.close()
+    except BaseException:
+        pool.terminate()
+        raise
+    finally:
+        pool.join()
+
+
+_busy = False      # a worker is running a command (a signal then unwinds it first)
+
+
+def _start_worker() -> None:
+    import signal
+
+    from . import main as cli_main
+
+    def stop(signum, frame):
+        cli_main.received = signum
+        if _busy:
+            raise cli_main.Interrupted(signum)
+        os._exit(128 + signum)
+
+    for number in cli_main.signal_numbers().values():
+        signal.signal(number, stop)
 
 
 def _one(argv) -> tuple[int, str, str]:
-    """Run one fk command in this process, capturing what it prints."""
+    """Run one fk command in this process, capturing what it prints; in a
+    worker that a signal interrupted, exit once the command has cleaned up."""
     import contextlib
     import io
 
     from . import main as cli_main
 
+    global _busy
     out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = cli_main.main(argv)
+    _busy = True
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = cli_main.main(argv)
+    except KeyboardInterrupt:
+        if multiprocessing_worker():
+            os._exit(128 + (cli_main.received or 2))
+        raise
+    finally:
+        _busy = False
     return code, out.getvalue(), err.getvalue()
+
+
+def multiprocessing_worker() -> bool:
+    import multiprocessing
+
+    return multiprocessing.parent_process() is not None
 
 
 class _Progress:

@@ -142,35 +142,104 @@ def _usage_error(message: str) -> int:
 
 
 def _run(run, args) -> int:
-    """``run(args)`` with every error turned into one line and an exit code."""
+    """``run(args)`` with every error turned into one line and an exit code.
+    ``--debug`` prints the traceback before that line; the code stays."""
     from fkcore.errors import InputError
+    from fkcore.files import forget_inputs
+    from fkcore.output import remove_pending
 
+    global _depth
+    forget_inputs()
+    _depth += 1
     try:
         apply_limits(args)
         return int(run(args) or exitcodes.OK)
     except InputError as err:
-        if args.debug:
-            raise
+        _traceback_if(args.debug)
         # an error found computing on the hierarchy (an overflow) names no
         # file of its own: it is the hierarchy's
         hierarchy = getattr(args, "hierarchy", None)
         source = err.source or (hierarchy if isinstance(hierarchy, str) else None)
         where = f"{source}: " if source else ""
-        sys.stderr.write(f"fk: error: {where}{err}\n")
+        _error_line(f"fk: error: {where}{err}")
         return exitcodes.BAD_INPUT
     except BrokenPipeError:
         # The reader went away (``fk pose ... | head``): not an error of ours.
         _silence_stdout()
         return exitcodes.OK
-    except KeyboardInterrupt:
-        sys.stderr.write("fk: interrupted\n")
-        return 130
+    except KeyboardInterrupt as err:       # Ctrl-C, or SIGTERM/SIGHUP (see entry)
+        remove_pending()
+        if _depth > 1:
+            raise                          # a command run by another (batch, check): stop that one too
+        number = getattr(err, "signum", signal_numbers()["SIGINT"])
+        _error_line(f"fk: interrupted ({signal_names().get(number, number)})")
+        return 128 + number
     except Exception as err:  # noqa: BLE001 - the one place that reports bugs
-        if args.debug:
-            raise
-        sys.stderr.write(f"fk: internal error: {type(err).__name__}: {err} "
-                         "(run again with --debug for a traceback)\n")
+        _traceback_if(args.debug)
+        _error_line(f"fk: internal error: {type(err).__name__}: {err} "
+                    "(run again with --debug for a traceback)")
         return exitcodes.INTERNAL
+    finally:
+        _depth -= 1
+
+
+_depth = 0          # commands running in this process: batch and check run others inside
+
+
+def _traceback_if(debug: bool) -> None:
+    if debug:
+        import traceback
+
+        traceback.print_exc()
+
+
+def _error_line(text: str) -> None:
+    """One line on stderr, whatever the text holds (a lone surrogate in a
+    name must not turn an error report into a crash)."""
+    line = " ".join(text.splitlines()) + "\n"
+    stream = getattr(sys.stderr, "buffer", None)
+    if stream is not None:
+        sys.stderr.flush()
+        stream.write(line.encode("utf-8", "backslashreplace"))
+        stream.flush()
+    else:
+        sys.stderr.write(line.encode("utf-8", "backslashreplace").decode("utf-8"))
+
+
+class Interrupted(KeyboardInterrupt):
+    """A termination signal, raised where the program is so that every
+    with-block cleans up (temporary files and folders, worker processes)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+# the signal that interrupted this process, if one did (a batch worker exits on it)
+received: int | None = None
+
+
+def signal_numbers() -> dict[str, int]:
+    import signal
+
+    return {name: int(getattr(signal, name)) for name in ("SIGINT", "SIGTERM", "SIGHUP")}
+
+
+def signal_names() -> dict[int, str]:
+    return {number: name for name, number in signal_numbers().items()}
+
+
+def handle_signals() -> None:
+    """SIGINT, SIGTERM and SIGHUP unwind as Ctrl-C does: cleanup, exit 128+n."""
+    import signal
+
+    def interrupted(signum, frame):
+        global received
+        received = signum
+        raise Interrupted(signum)
+
+    for number in signal_numbers().values():
+        signal.signal(number, interrupted)
 
 
 def _silence_stdout() -> None:
@@ -184,6 +253,7 @@ def _silence_stdout() -> None:
 
 
 def entry() -> None:
+    handle_signals()
     sys.exit(main())
 
 

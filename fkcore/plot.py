@@ -547,3 +547,23 @@ def write_frames(path: str, images, fps: float | None = None) -> None:
     closed = out.close()
     if not ok or not closed:
         raise OSError(errno.EIO, message or out.geterror() or oiio.geterror() or "the image was not written whole")
+    _require_complete(path)
+
+
+# what the last bytes of a complete file are: libpng and giflib may report
+# success on a short write (a full disk, a file size limit)
+_TRAILERS = {".png": b"IEND\xaeB`\x82", ".gif": b"\x3b"}
+
+
+def _require_complete(path: str) -> None:
+    import errno
+    import os
+
+    trailer = _TRAILERS.get(os.path.splitext(path)[1].lower())
+    if trailer is None:
+        return
+    with open(path, "rb") as stream:
+        size = stream.seek(0, os.SEEK_END)
+        stream.seek(max(0, size - len(trailer)))
+        if size < len(trailer) or stream.read() != trailer:
+            raise OSError(errno.EIO, "the image came out cut short (a full disk or a file size limit?)")

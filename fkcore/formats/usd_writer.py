@@ -31,14 +31,29 @@ def new_stage(path: str):
         layer_path = Path(scratch) / ("stage" + (".usdc" if target.suffix == ".usdz" else target.suffix))
         stage = Usd.Stage.CreateNew(str(layer_path))
         yield stage
-        if not stage.GetRootLayer().Save():
-            raise OSError(errno.EIO, "USD could not save the stage")
+        _save(stage)
         built = layer_path
         if target.suffix == ".usdz":
             built = Path(scratch) / "stage.usdz"
             if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer_path)), str(built)):
                 raise OSError(errno.EIO, f"could not package {target.name}")
         shutil.copyfile(built, out)
+
+
+def _save(stage) -> None:
+    """Save the root layer; any failure (a full disk) is an OSError saying
+    USD's own first reason."""
+    import re
+
+    from pxr import Tf
+
+    try:
+        saved = stage.GetRootLayer().Save()
+    except Tf.ErrorException as err:
+        reasons = re.findall(r": '([^']*)'", str(err))
+        raise OSError(errno.EIO, reasons[0] if reasons else "USD could not save the stage") from None
+    if not saved:
+        raise OSError(errno.EIO, "USD could not save the stage")
 
 
 def write_usd(path: str, parts, *, up_axis: str = "y", meters_per_unit: float = 0.01) -> None:

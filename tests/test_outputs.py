@@ -1,0 +1,288 @@
+"""What fk writes, and what it never touches: special files, links, modes,
+inputs, batches, write failures, all-or-nothing outputs.
+
+Every target lives in a temporary folder: the character devices here are
+made with mknod in that folder (these tests run as root in CI), never the
+machine's own /dev nodes.
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import signal
+import stat
+import subprocess
+import sys
+import threading
+
+import pytest
+
+from tests.conftest import ROOT, SAMPLES
+from tests.hostile import assert_refused, run_in_process, run_subprocess, snapshot
+
+ARM = SAMPLES / "arm4" / "arm4.json"
+ARM_ANGLES = SAMPLES / "arm4" / "arm4.angles.csv"
+CESIUM = SAMPLES / "gltf" / "CesiumMan" / "glTF" / "CesiumMan.gltf"
+NULL_DEVICE, FULL_DEVICE = (1, 3), (1, 7)
+
+
+def make_device(path, numbers) -> None:
+    os.mknod(path, 0o666 | stat.S_IFCHR, os.makedev(*numbers))
+
+
+def expected_table() -> bytes:
+    result = run_in_process("pose", ARM, "-a", ARM_ANGLES)
+    assert result.code == 0
+    return result.stdout
+
+
+# --- special files are written through, never replaced --------------------------
+
+def test_a_character_device_is_written_through(tmp_path):
+    device = tmp_path / "null"
+    make_device(device, NULL_DEVICE)
+    for command in (["pose", ARM, "-a", ARM_ANGLES], ["convert", ARM], ["mesh", ARM]):
+        target = device if command[0] == "pose" else tmp_path / "link.glb"
+        if command[0] != "pose":
+            target.unlink(missing_ok=True)
+            target.symlink_to(device)          # .glb names the format; the link leads to the device
+        result = run_in_process(*command, "-o", target, "-q")
+        assert result.code == 0, result.stderr
+        assert stat.S_ISCHR(device.stat().st_mode), "the device was replaced by a file"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link.glb", "null"]
+
+
+def test_a_full_device_is_a_write_error_not_success(tmp_path):
+    device = tmp_path / "full"
+    make_device(device, FULL_DEVICE)
+    line = assert_refused(run_in_process("pose", ARM, "-a", ARM_ANGLES, "-o", device), str(device))
+    assert "No space left" in line
+    assert stat.S_ISCHR(device.stat().st_mode)
+
+
+def test_a_fifo_is_written_through_in_order(tmp_path):
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    got = {}
+
+    def read():
+        with open(fifo, "rb") as stream:
+            got["data"] = stream.read()
+
+    reader = threading.Thread(target=read)
+    reader.start()
+    result = run_subprocess("pose", ARM, "-a", ARM_ANGLES, "-o", fifo, "-q", timeout=30)
+    reader.join(10)
+    assert result.code == 0, result.stderr
+    assert stat.S_ISFIFO(fifo.stat().st_mode)
+    assert got["data"] == expected_table()
+    assert sorted(os.listdir(tmp_path)) == ["pipe"]
+
+
+def test_dev_stdout_is_the_standard_output_stream(tmp_path):
+    result = run_subprocess("pose", ARM, "-a", ARM_ANGLES, "-o", "/dev/stdout", "-q")
+    assert result.code == 0 and result.stdout == expected_table()
+
+
+# --- regular files, links, modes ------------------------------------------------
+
+def test_an_existing_file_keeps_its_mode(tmp_path):
+    target = tmp_path / "t.csv"
+    target.write_bytes(b"old")
+    target.chmod(0o600)
+    assert run_in_process("pose", ARM, "-a", ARM_ANGLES, "-o", target, "-q").code == 0
+    assert stat.S_IMODE(target.stat().st_mode) == 0o600
+    assert target.read_bytes() == expected_table()
+
+
+def test_a_new_file_honours_the_umask(tmp_path):
+    old = os.umask(0o027)
+    try:
+        assert run_in_process("pose", ARM, "-o", tmp_path / "t.csv", "-q").code == 0
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "t.csv").stat().st_mode) == 0o640
+
+
+def test_a_hard_linked_file_stays_linked(tmp_path):
+    target, other = tmp_path / "t.csv", tmp_path / "other-name.csv"
+    target.write_bytes(b"old")
+    os.link(target, other)
+    assert run_in_process("pose", ARM, "-a", ARM_ANGLES, "-o", target, "-q").code == 0
+    assert os.path.samefile(target, other) and other.read_bytes() == expected_table()
+
+
+def test_a_symlink_is_followed_and_stays_a_link(tmp_path):
+    (tmp_path / "real").mkdir()
+    link = tmp_path / "link.csv"
+    link.symlink_to("real/t.csv")
+    assert run_in_process("pose", ARM, "-a", ARM_ANGLES, "-o", link, "-q").code == 0
+    assert link.is_symlink() and (tmp_path / "real" / "t.csv").read_bytes() == expected_table()
+    assert sorted(os.listdir(tmp_path / "real")) == ["t.csv"]       # the temporary file was beside the target
+
+
+def test_no_folder_is_made_on_the_far_side_of_a_link(tmp_path):
+    link = tmp_path / "link.csv"
+    link.symlink_to(tmp_path / "elsewhere" / "deeper" / "t.csv")
+    assert_refused(run_in_process("pose", ARM, "-o", link), str(link))
+    assert not (tmp_path / "elsewhere").exists()
+
+
+def test_missing_output_folders_are_made_only_when_writing(tmp_path):
+    assert run_in_process("pose", ARM, "-o", tmp_path / "a" / "b" / "t.csv", "-q").code == 0
+    assert (tmp_path / "a" / "b" / "t.csv").is_file()
+    # a command that fails makes no folder
+    assert run_in_process("pose", tmp_path / "missing.json", "-o", tmp_path / "c" / "t.csv").code == 2
+    assert not (tmp_path / "c").exists()
+
+
+@pytest.mark.parametrize("output, problem", [
+    ("", "empty"),
+    ("{dir}", "folder"),
+    ("{dir}/file.csv/x.csv", "Not a directory"),
+])
+def test_unusable_output_names_are_refused(tmp_path, output, problem):
+    (tmp_path / "file.csv").write_bytes(b"keep")
+    before = snapshot(tmp_path)
+    line = assert_refused(run_in_process("pose", ARM, "-o", output.format(dir=tmp_path)))
+    assert problem in line
+    assert snapshot(tmp_path) == before
+
+
+# --- inputs are never outputs ---------------------------------------------------
+
+def copy_sample(tmp_path, *names):
+    for name in names:
+        source = next(SAMPLES.glob(f"*/{name}"))
+        (tmp_path / name).write_bytes(source.read_bytes())
+
+
+@pytest.mark.parametrize("argv, culprit", [
+    (["pose", "arm4.json", "-o", "arm4.json"], "arm4.json"),
+    (["pose", "arm4.json", "-a", "arm4.angles.csv", "-o", "arm4.angles.csv"], "arm4.angles.csv"),
+    (["pose", "arm4.json", "-o", "./arm4.json"], "arm4.json"),
+    (["pose", "arm4.json", "-o", "hard.json"], "hard.json"),
+    (["pose", "arm4.json", "-o", "soft.json"], "soft.json"),
+    (["pose", "arm4.json", "planar2.json", "-o", "{stem}.json"], "arm4.json"),
+    (["convert", "arm4.json", "--to", "json", "-o", "."], "arm4.json"),
+    (["convert", "arm4.json", "-a", "arm4.angles.csv", "-o", "arm4.json"], "arm4.json"),
+    (["convert", "planar2.json", "-a", "arm4.angles.json", "-o", "arm4.json"], "arm4.angles.json"),
+    (["mesh", "arm4.json", "-o", "soft.json.glb"], "soft.json.glb"),
+    (["plot", "arm4.json", "-a", "arm4.angles.csv", "-o", "arm4.json.png"], "arm4.json.png"),
+    (["pose", "arm4.json", "--from-list", "list.txt", "-o", "list.txt"], "list.txt"),
+])
+def test_an_output_that_is_an_input_is_refused_before_any_work(tmp_path, argv, culprit):
+    copy_sample(tmp_path, "arm4.json", "arm4.angles.csv", "planar2.json")
+    (tmp_path / "arm4.angles.json").write_text('{"link0": 10}')
+    os.link(tmp_path / "arm4.json", tmp_path / "hard.json")
+    (tmp_path / "soft.json").symlink_to("arm4.json")
+    (tmp_path / "soft.json.glb").symlink_to("arm4.json")
+    (tmp_path / "arm4.json.png").symlink_to("arm4.angles.csv")
+    (tmp_path / "list.txt").write_text("planar2.json\n")
+    before = snapshot(tmp_path)
+    line = assert_refused(run_in_process(*argv, cwd=tmp_path), culprit)
+    assert "input" in line
+    assert snapshot(tmp_path) == before
+
+
+def test_a_buffer_read_by_the_reader_is_not_overwritten(tmp_path):
+    for name in ("CesiumMan.gltf", "CesiumMan_data.bin"):
+        (tmp_path / name).write_bytes((CESIUM.parent / name).read_bytes())
+    (tmp_path / "out.csv").symlink_to("CesiumMan_data.bin")
+    before = snapshot(tmp_path)
+    line = assert_refused(run_in_process("pose", tmp_path / "CesiumMan.gltf", "-o", tmp_path / "out.csv"), "out.csv")
+    assert "CesiumMan_data.bin" in line
+    assert snapshot(tmp_path) == before
+
+
+# --- batches --------------------------------------------------------------------
+
+def test_two_inputs_of_one_name_are_refused_before_any_work(tmp_path):
+    for folder in ("a", "b"):
+        (tmp_path / folder).mkdir()
+        copy_sample(tmp_path / folder, "arm4.json")
+    before = snapshot(tmp_path)
+    line = assert_refused(run_in_process("pose", "a/arm4.json", "b/arm4.json", "-o", "out/{stem}.csv", cwd=tmp_path))
+    assert "a/arm4.json" in line and "b/arm4.json" in line
+    assert snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("name", ["..json", "..", "."])
+def test_a_stem_never_leaves_the_output_folder(tmp_path, name):
+    copy_sample(tmp_path, "arm4.json")
+    (tmp_path / "out").mkdir()
+    if name.endswith(".json"):
+        (tmp_path / name).write_bytes((tmp_path / "arm4.json").read_bytes())
+    before = snapshot(tmp_path)
+    outcome = run_in_process("pose", "arm4.json", name, "-o", "out/{stem}/p.csv", cwd=tmp_path)
+    assert_refused(outcome, name)
+    assert snapshot(tmp_path) == before
+
+
+def test_output_glued_to_its_option_in_a_batch(tmp_path):
+    copy_sample(tmp_path, "arm4.json", "planar2.json")
+    result = run_in_process("pose", "arm4.json", "planar2.json", "-oout/{stem}.csv", "-q", cwd=tmp_path)
+    assert result.code == 0, result.stderr
+    assert sorted(os.listdir(tmp_path / "out")) == ["arm4.csv", "planar2.csv"]
+
+
+# --- write failures: exit 2, one line, nothing left -----------------------------
+
+def limited_file_size(nbytes):
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (nbytes, nbytes))
+    return limit
+
+
+@pytest.mark.parametrize("argv, name", [
+    (["pose", ARM, "-a", ARM_ANGLES], "t.csv"),
+    (["plot", ARM, "-a", ARM_ANGLES], "p.png"),
+    (["plot", ARM, "-a", ARM_ANGLES], "p.gif"),
+    (["mesh", CESIUM, "--time", "0.5"], "m.glb"),
+    (["convert", CESIUM], "c.usda"),
+    (["convert", ARM, "-a", ARM_ANGLES], "c.json"),
+])
+def test_a_file_size_limit_is_a_clean_error(tmp_path, argv, name):
+    """As on a full disk: the write fails, fk says so in one line, exit 2,
+    and neither the output nor a temporary file is left."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env.pop("PYTHONWARNINGS", None)
+    target = tmp_path / name
+    proc = subprocess.run([sys.executable, "-m", "cli.main", *map(str, argv), "-o", str(target)],
+                          capture_output=True, cwd=tmp_path, env=env, timeout=120,
+                          preexec_fn=limited_file_size(100))
+    lines = proc.stderr.decode().splitlines()
+    assert proc.returncode == 2, proc.stderr.decode()
+    assert len(lines) == 1 and lines[0].startswith(f"fk: error: {target}: cannot write"), lines
+    assert os.listdir(tmp_path) == []
+
+
+def test_frames_of_one_mesh_command_are_all_or_nothing(tmp_path):
+    """Frame 2's file is a (made) full device: frames 0 and 1 must not be
+    left behind when it fails."""
+    make_device(tmp_path / "full", FULL_DEVICE)
+    (tmp_path / "f_2.ply").symlink_to("full")
+    before = snapshot(tmp_path)
+    outcome = run_in_process("mesh", ARM, "-a", ARM_ANGLES, "-o", tmp_path / "f_{frame}.ply")
+    assert_refused(outcome, "f_2.ply")
+    assert snapshot(tmp_path) == before
+
+
+# --- --debug adds a traceback, nothing else --------------------------------------
+
+def test_debug_keeps_the_exit_code_and_ends_with_the_error_line(tmp_path):
+    missing = tmp_path / "missing.json"
+    plain = run_subprocess("pose", missing)
+    debug = run_subprocess("pose", missing, "--debug")
+    assert plain.code == debug.code == 2
+    assert "Traceback" in debug.stderr.decode()
+    assert debug.error_lines[-1] == plain.error_lines[0] == f"fk: error: {missing}: no such file"
+
+
+def test_signals_are_handled_in_the_command_line_process_only():
+    """The handlers are installed by entry(), not by main(): a library user
+    (or this test process) keeps its own."""
+    before = signal.getsignal(signal.SIGTERM)
+    run_in_process("pose", ARM)
+    assert signal.getsignal(signal.SIGTERM) is before
