@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import transforms
+from .. import jsontext, transforms
 from ..animation import INTERPOLATIONS, Animation, Track, matrix_from_trs
 from ..scene import Scene
 from ..skeleton import Channels, JointSpec, Skeleton, did_you_mean
@@ -39,10 +39,10 @@ def read(path, *, scene=None, allow_external_uris: bool = False, **_options) -> 
     # Joints follow the file's node order wherever parents already come first
     # (as JSON hierarchies follow theirs), so a written file reads back alike.
     for node_index in sorted(order):
-        node = gltf.item("nodes", node_index, "node")
-        local, trs = _rest_local(gltf, node, node_index)
+        node = gltf.obj("nodes", node_index)
+        local, trs = _rest_local(node)
         components[node_index] = trs
-        has_matrix_of[node_index] = "matrix" in node
+        has_matrix_of[node_index] = node.has("matrix")
         parent = parent_of.get(node_index)
         specs.append(JointSpec(name=names[node_index], parent=None if parent is None else names[parent],
                                rest_local=local, channels=GLTF_CHANNELS, attributes={"node": node_index}))
@@ -53,76 +53,101 @@ def read(path, *, scene=None, allow_external_uris: bool = False, **_options) -> 
     has_matrix = [has_matrix_of[n] for n in nodes_in_order]
     animations = [_animation(gltf, a, joint_of_node, has_matrix, rest_trs) for a in range(len(gltf.items("animations")))]
     return Scene(skeleton=skeleton, source=gltf.source, format="gltf",
-                 name=gltf.item("scenes", scene_index).get("name") if gltf.items("scenes") else None,
+                 name=gltf.obj("scenes", scene_index).str("name") if scene_index is not None else None,
                  length_unit="m", up_axis="y", animations=animations,
                  metadata={"gltf": gltf, "scene_index": scene_index, "joint_of_node": joint_of_node})
 
 
 def _scene_index(gltf: GltfFile, wanted) -> int | None:
-    scenes = gltf.items("scenes")
+    scenes = gltf.objs("scenes")
     if wanted is None:
-        default = gltf.doc.get("scene", 0 if scenes else None)
-        if default is None:
-            return None
-        gltf.item("scenes", default, "scene")
-        return default
-    if isinstance(wanted, str) and not wanted.isdigit():
-        names = [s.get("name") for s in scenes]
+        return gltf.root.index("scene", "scenes", 0 if scenes else None)
+    if isinstance(wanted, str) and not wanted.isdecimal():
+        names = [s.str("name") for s in scenes]
         if wanted not in names:
             raise gltf.error(f"no scene named {wanted!r}{did_you_mean(wanted, [n for n in names if n])}")
         return names.index(wanted)
-    index = int(wanted)
-    gltf.item("scenes", index, "--scene")
-    return index
+    return gltf.index_into("scenes", int(wanted), "--scene")
+
+
+def node_parents(gltf: GltfFile) -> dict[int, int]:
+    """Each node's parent, over every node of the file: the node graph must be
+    a forest (no node with two parents, no cycle), whichever scene is read."""
+    parent_of: dict[int, int] = {}
+    for index, node in enumerate(gltf.objs("nodes")):
+        for child in node.indices("children", "nodes"):
+            if child == index:
+                raise gltf.error(f"node {index} is reached twice: it lists itself among its children")
+            if child in parent_of:
+                raise gltf.error(f"node {child} is reached twice (parents {parent_of[child]} and {index}): "
+                                 "the node hierarchy has a cycle or a shared child")
+            parent_of[child] = index
+    _refuse_cycles(gltf, parent_of)
+    return parent_of
+
+
+def _refuse_cycles(gltf: GltfFile, parent_of: dict[int, int]) -> None:
+    """With one parent per node, a cycle is a chain of parents that loops."""
+    done: set[int] = set()
+    for start in parent_of:
+        chain, node = [], start
+        on_chain: set[int] = set()
+        while node in parent_of and node not in done:
+            if node in on_chain:
+                loop = chain[chain.index(node):] + [node]
+                raise gltf.error(f"node {node} is reached twice: the node hierarchy has a cycle "
+                                 f"({' -> '.join(map(str, reversed(loop)))})")
+            on_chain.add(node)
+            chain.append(node)
+            node = parent_of[node]
+        done.update(chain)
 
 
 def _scene_nodes(gltf: GltfFile, scene_index: int | None) -> tuple[list[int], dict[int, int]]:
     """Nodes of the scene in depth-first order, and each node's parent."""
-    nodes = gltf.items("nodes")
+    all_parents = node_parents(gltf)
+    n_nodes = len(gltf.items("nodes"))
     if scene_index is None:
         # No scenes at all: every node that is nobody's child is a root.
-        children = {c for n in nodes if isinstance(n, dict) for c in n.get("children", [])}
-        roots = [i for i in range(len(nodes)) if i not in children]
+        roots = [i for i in range(n_nodes) if i not in all_parents]
     else:
-        roots = gltf.item("scenes", scene_index, "scene").get("nodes", [])
+        scene = gltf.obj("scenes", scene_index)
+        roots = scene.indices("nodes", "nodes")
+        for r in roots:
+            if r in all_parents:
+                raise gltf.error(f"{scene.at('nodes')}: node {r} is reached twice: it is a root of the scene "
+                                 f"and a child of node {all_parents[r]}")
+        if len(set(roots)) != len(roots):
+            raise gltf.error(f"{scene.at('nodes')}: a node is reached twice: it is listed twice")
     if not roots:
         raise gltf.error("the scene has no nodes")
     order: list[int] = []
     parent_of: dict[int, int] = {}
-    seen: set[int] = set()
     pending = [(r, None) for r in reversed(roots)]
     while pending:
         node_index, parent = pending.pop()
-        node = gltf.item("nodes", node_index, f"node {parent}" if parent is not None else "scene")
-        if node_index in seen:
-            other = parent_of.get(node_index)
-            raise gltf.error(f"node {node_index} is reached twice (parents {other} and {parent}): "
-                             "the node hierarchy has a cycle or a shared child")
-        seen.add(node_index)
         order.append(node_index)
         if parent is not None:
             parent_of[node_index] = parent
-        kids = node.get("children", [])
-        if not isinstance(kids, list):
-            raise gltf.error(f"node {node_index}: children must be a list")
+        kids = gltf.obj("nodes", node_index).indices("children", "nodes")
         pending.extend((k, node_index) for k in reversed(kids))
     return order, parent_of
 
 
 def _joint_names(gltf: GltfFile, order: list[int]) -> dict[int, str]:
-    raw = {i: gltf.item("nodes", i).get("name") for i in order}
+    raw = {i: gltf.obj("nodes", i).str("name") for i in order}
     counts: dict[str, int] = {}
     for name in raw.values():
-        if isinstance(name, str) and name:
+        if name:
             counts[name] = counts.get(name, 0) + 1
     names: dict[int, str] = {}
     taken = {n for n, c in counts.items() if c == 1}
     for i in order:
         name = raw[i]
-        if isinstance(name, str) and name and counts[name] == 1:
+        if name and counts[name] == 1:
             names[i] = name
             continue
-        candidate = f"{name if isinstance(name, str) and name else 'node'}#{i}"
+        candidate = f"{name or 'node'}#{i}"
         while candidate in taken:
             candidate += f"#{i}"
         taken.add(candidate)
@@ -130,72 +155,54 @@ def _joint_names(gltf: GltfFile, order: list[int]) -> dict[int, str]:
     return names
 
 
-def _rest_local(gltf: GltfFile, node: dict, index: int):
-    what = f"node {index}"
-    if "matrix" in node:
-        m = _numbers(gltf, node["matrix"], 16, f"{what}: matrix")
-        local = m.reshape(4, 4)   # column-major for column vectors = row-major for row vectors
+def _rest_local(node):
+    what = node.label
+    if node.has("matrix"):
+        local = node.numbers("matrix", 16).reshape(4, 4)   # column-major for column vectors = row-major for row vectors
         if not np.allclose(local[:, 3], [0, 0, 0, 1], atol=1e-6):
-            raise gltf.error(f"{what}: matrix is not affine (its last row must be 0, 0, 0, 1)")
+            raise node.gltf.error(f"{what}: matrix is not affine (its last row must be 0, 0, 0, 1)")
         local[:, 3] = (0, 0, 0, 1)
-        return local, (local[3, :3].copy(), transforms.quat_wxyz_from_matrix(local), np.linalg.norm(local[:3, :3], axis=1))
-    t = _numbers(gltf, node.get("translation", [0, 0, 0]), 3, f"{what}: translation")
-    xyzw = _numbers(gltf, node.get("rotation", [0, 0, 0, 1]), 4, f"{what}: rotation")
-    s = _numbers(gltf, node.get("scale", [1, 1, 1]), 3, f"{what}: scale")
-    norm = np.linalg.norm(xyzw)
-    if norm < 1e-6:
-        raise gltf.error(f"{what}: rotation quaternion has zero length")
+        with np.errstate(over="ignore", invalid="ignore"):
+            scale = np.linalg.norm(local[:3, :3], axis=1)
+            trs = (local[3, :3].copy(), transforms.quat_wxyz_from_matrix(local), scale)
+        if not all(np.all(np.isfinite(c)) for c in trs):
+            raise node.gltf.error(f"{what}: matrix is too large to take apart into translation, rotation, scale")
+        return local, trs
+    t = node.numbers("translation", 3, [0, 0, 0])
+    xyzw = node.numbers("rotation", 4, [0, 0, 0, 1])
+    s = node.numbers("scale", 3, [1, 1, 1])
+    with np.errstate(over="ignore"):
+        norm = np.linalg.norm(xyzw)
+    if not np.isfinite(norm) or norm < 1e-6:
+        raise node.gltf.error(f"{what}: rotation quaternion has {'zero' if norm < 1e-6 else 'too large a'} length")
     # glTF stores quaternions (x, y, z, w); fk's order is (w, x, y, z).
     q = np.array([xyzw[3], xyzw[0], xyzw[1], xyzw[2]]) / norm
     return matrix_from_trs(t, q, s), (t, q, s)
 
 
-def _numbers(gltf: GltfFile, value, n: int, what: str) -> np.ndarray:
-    if (not isinstance(value, list) or len(value) != n
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
-        raise gltf.error(f"{what} must be {n} numbers")
-    arr = np.array(value, dtype=np.float64)
-    if not np.all(np.isfinite(arr)):
-        raise gltf.error(f"{what} holds a non-finite number")
-    return arr
-
-
 def _animation(gltf: GltfFile, index: int, joint_of_node: dict, has_matrix: list, rest_trs) -> Animation:
-    anim = gltf.item("animations", index, "animation")
-    what = f"animation {index}"
-    samplers = anim.get("samplers", [])
+    anim = gltf.obj("animations", index)
+    what = anim.label
+    samplers = anim.objs("samplers")
     tracks = []
-    for c, channel in enumerate(anim.get("channels", [])):
+    for c, channel in enumerate(anim.objs("channels")):
         where = f"{what}, channel {c}"
-        target = channel.get("target", {}) if isinstance(channel, dict) else {}
-        path = target.get("path")
-        node = target.get("node")
-        if path == "weights" or path not in PATH_SIZES:
-            if path not in ("weights",) and path is not None:
-                raise gltf.error(f"{where}: unknown target path {path!r}")
+        target = channel.obj("target")
+        path = target.raw("path")
+        if not isinstance(path, str) or path not in (*PATH_SIZES, "weights"):
+            raise gltf.error(f"{where}: unknown target path {jsontext.shown(path)} at {target.at('path')}")
+        node = target.index("node", "nodes", None)
+        if path == "weights":
             continue  # morph weights: not joints (fk info reports them)
-        if node not in joint_of_node:
-            if not isinstance(node, int):
-                raise gltf.error(f"{where}: target node {node!r} is not a node index")
-            continue  # a node of another scene
+        if node is None or node not in joint_of_node:
+            continue  # a node of another scene (or of an extension)
         joint = joint_of_node[node]
         if has_matrix[joint]:
             raise gltf.error(f"{where}: node {node} has a matrix, and glTF forbids animating such nodes")
-        sampler_index = channel.get("sampler")
-        if not isinstance(sampler_index, int) or not 0 <= sampler_index < len(samplers):
-            raise gltf.error(f"{where}: sampler {sampler_index!r} is out of range")
-        sampler = samplers[sampler_index]
-        interpolation = sampler.get("interpolation", "LINEAR")
-        if interpolation not in INTERPOLATIONS:
-            raise gltf.error(f"{what}, sampler {sampler_index}: unknown interpolation {interpolation!r}")
-        times = gltf.accessor(sampler.get("input"))
-        values = gltf.accessor(sampler.get("output"))
-        if times.ndim != 2 or times.shape[1] != 1 or times.dtype != np.float64:
-            raise gltf.error(f"{what}, sampler {sampler_index}: input must be a float SCALAR accessor")
-        times = times[:, 0]
-        if np.any(np.diff(times) <= 0):
-            raise gltf.error(f"{what}, sampler {sampler_index}: input times must increase strictly")
+        sampler_index, sampler = channel_sampler(channel, samplers, where)
+        times, values = sampler_keys(gltf, sampler, f"{what}, sampler {sampler_index}")
         n = PATH_SIZES[path]
+        interpolation = sampler.choice("interpolation", INTERPOLATIONS, "LINEAR")
         if values.ndim != 2 or values.shape[1] != n or values.dtype != np.float64:
             raise gltf.error(f"{what}, sampler {sampler_index}: {path} output must be a float "
                              f"(or normalized) VEC{n} accessor")
@@ -208,15 +215,35 @@ def _animation(gltf: GltfFile, index: int, joint_of_node: dict, has_matrix: list
         if path == "rotation":
             values = values[..., [3, 0, 1, 2]]   # (x, y, z, w) -> (w, x, y, z)
         tracks.append(Track(joint, path, times, values, interpolation))
-    name = anim.get("name") if isinstance(anim.get("name"), str) else f"animation{index}"
-    return Animation(name, tracks, rest_trs)
+    name = anim.raw("name")
+    return Animation(name if isinstance(name, str) else f"animation{index}", tracks, rest_trs)
+
+
+def channel_sampler(channel, samplers: list, where: str):
+    """(index, sampler Obj) a channel names, checked against its animation's samplers."""
+    sampler_index = channel.int("sampler")
+    if sampler_index >= len(samplers):
+        raise channel.gltf.error(f"{where}: sampler {sampler_index} is out of range ({len(samplers)} samplers)")
+    return sampler_index, samplers[sampler_index]
+
+
+def sampler_keys(gltf: GltfFile, sampler, what: str) -> tuple[np.ndarray, np.ndarray]:
+    """A sampler's key times (strictly increasing float SCALARs) and its
+    output accessor, decoded."""
+    times = gltf.accessor(sampler.raw("input"), sampler.at("input"))
+    values = gltf.accessor(sampler.raw("output"), sampler.at("output"))
+    if times.ndim != 2 or times.shape[1] != 1 or times.dtype != np.float64:
+        raise gltf.error(f"{what}: input must be a float SCALAR accessor")
+    times = times[:, 0]
+    if np.any(np.diff(times) <= 0):
+        raise gltf.error(f"{what}: input times must increase strictly")
+    return times, values
 
 
 def animation_weights_targets(gltf: GltfFile) -> int:
     """How many channels animate morph weights (not applied to joints)."""
-    return sum(1 for a in gltf.items("animations") for c in a.get("channels", [])
-               if isinstance(c, dict) and c.get("target", {}).get("path") == "weights")
-
+    return sum(1 for a in gltf.objs("animations") for c in a.objs("channels")
+               if c.obj("target").raw("path") == "weights")
 
 
 def describe(scene: Scene) -> dict:
@@ -224,31 +251,31 @@ def describe(scene: Scene) -> dict:
     gltf: GltfFile = scene.metadata["gltf"]
     joint_of_node = scene.metadata["joint_of_node"]
     names = scene.skeleton.names
-    scenes = [{"index": i, "name": s.get("name"), "root_nodes": s.get("nodes", []),
-               "chosen": i == scene.metadata["scene_index"]} for i, s in enumerate(gltf.items("scenes"))]
+    scenes = [{"index": i, "name": s.str("name"), "root_nodes": s.indices("nodes", "nodes"),
+               "chosen": i == scene.metadata["scene_index"]} for i, s in enumerate(gltf.objs("scenes"))]
     skins = []
-    for i, skin in enumerate(gltf.items("skins")):
-        joints = skin.get("joints", [])
-        root = skin.get("skeleton")
-        skins.append({"index": i, "name": skin.get("name"), "joints": len(joints),
+    for i, skin in enumerate(gltf.objs("skins")):
+        joints = skin.indices("joints", "nodes")
+        root = skin.index("skeleton", "nodes", None)
+        skins.append({"index": i, "name": skin.str("name"), "joints": len(joints),
                       "root": names[joint_of_node[root]] if root in joint_of_node else root,
-                      "inverse_bind_matrices": "inverseBindMatrices" in skin})
+                      "inverse_bind_matrices": skin.has("inverseBindMatrices")})
     users: dict[int, list] = {}
-    for n, node in enumerate(gltf.items("nodes")):
-        if isinstance(node, dict) and "mesh" in node:
-            users.setdefault(node["mesh"], []).append((n, node.get("skin")))
+    for n, node in enumerate(gltf.objs("nodes")):
+        if node.has("mesh"):
+            users.setdefault(node.index("mesh", "meshes"), []).append((n, node.index("skin", "skins", None)))
     meshes = []
-    for i, mesh in enumerate(gltf.items("meshes")):
+    for i, mesh in enumerate(gltf.objs("meshes")):
         prims = []
-        for p in mesh.get("primitives", []):
-            attrs = p.get("attributes", {})
-            pos = attrs.get("POSITION")
-            count = gltf.item("accessors", pos, "POSITION").get("count") if pos is not None else 0
-            sets = sorted(k for k in attrs if k.startswith("JOINTS_"))
-            prims.append({"vertices": count, "mode": p.get("mode", 4), "joint_sets": len(sets),
-                          "morph_targets": len(p.get("targets", []))})
+        for p in mesh.objs("primitives"):
+            attrs = p.obj("attributes", None)
+            pos = attrs.raw("POSITION") if attrs is not None else None
+            count = gltf.accessor_count(pos, attrs.at("POSITION")) if pos is not None else 0
+            sets = sorted(k for k in attrs.data if k.startswith("JOINTS_")) if attrs is not None else []
+            prims.append({"vertices": count, "mode": p.int("mode", 4), "joint_sets": len(sets),
+                          "morph_targets": len(p.list("targets"))})
         nodes = users.get(i, [])
-        meshes.append({"index": i, "name": mesh.get("name"), "primitives": prims,
+        meshes.append({"index": i, "name": mesh.str("name"), "primitives": prims,
                        "skinned": any(s is not None for _, s in nodes),
                        "nodes": [names[joint_of_node[n]] for n, _ in nodes if n in joint_of_node]})
     animations = [{"index": i, "name": a.name, "channels": len(a.tracks), "start": a.start, "end": a.end,

@@ -3,32 +3,40 @@
 Reads ``.gltf`` (JSON with external ``.bin`` files or ``data:`` URIs) and
 ``.glb`` (binary container), and decodes accessors of every component type,
 normalized integers, ``byteStride`` and sparse substitution, per the
-specification's "Binary Data Storage" and "Accessors" sections. Every read is
-bounds-checked; a problem is an ``InputError`` naming the object
-("accessor 3: ...").
+specification's "Binary Data Storage" and "Accessors" sections.
+
+Every value of the document is hostile until checked: the JSON passes
+``fkcore.jsontext`` (depth, Unicode, numbers), and readers take values
+through ``Obj``, one typed accessor per kind ("expected a non-negative
+integer at accessors[3].count, got 'abc'"). Counts are checked against what
+the file holds (an accessor within its bufferView, a bufferView within its
+buffer, a buffer against its bytes) and against ``fkcore.limits`` before
+anything is allocated.
 
 External files are resolved against the input's folder and refused when the
 URI escapes it (``..``, absolute paths, other schemes) unless
-``allow_external_uris``.
+``allow_external_uris``; they are read through ``fkcore.files.read_input``
+with its size limit.
 """
 
 from __future__ import annotations
 
 import base64
-import json
+import math
 import struct
 from pathlib import Path
 from urllib.parse import unquote
 
 import numpy as np
 
+from .. import jsontext
 from ..errors import InputError
 from ..files import read_input
+from ..limits import check
 
 GLB_MAGIC = 0x46546C67          # "glTF"
 CHUNK_JSON = 0x4E4F534A         # "JSON"
 CHUNK_BIN = 0x004E4942          # "BIN\0"
-MAX_FILE_BYTES = 2 << 30        # refuse larger inputs before reading them
 
 COMPONENT_TYPES = {
     5120: np.dtype("<i1"), 5121: np.dtype("<u1"), 5122: np.dtype("<i2"),
@@ -40,6 +48,132 @@ TYPE_SHAPES = {
     "SCALAR": (1,), "VEC2": (2,), "VEC3": (3,), "VEC4": (4,),
     "MAT2": (2, 2), "MAT3": (3, 3), "MAT4": (4, 4),
 }
+SPARSE_INDEX_TYPES = (5121, 5123, 5125)
+_MISSING = object()
+# Singular names of the top-level arrays, for messages ("accessor 3: ...").
+_SINGULAR = {"accessors": "accessor", "bufferViews": "bufferView", "buffers": "buffer", "nodes": "node",
+             "meshes": "mesh", "skins": "skin", "scenes": "scene", "animations": "animation",
+             "materials": "material"}
+
+
+class Obj:
+    """One JSON object of the document and its place (``accessors[3]``), with
+    typed reads that refuse a wrong value naming that place.
+
+    ``label`` names the object for other messages ("accessor 3").
+    """
+
+    __slots__ = ("gltf", "data", "place", "label")
+
+    def __init__(self, gltf: "GltfFile", data: dict, place: str, label: str | None = None):
+        self.gltf, self.data, self.place, self.label = gltf, data, place, label or place
+
+    def at(self, key) -> str:
+        if isinstance(key, int):
+            return f"{self.place}[{key}]"
+        return f"{self.place}.{key}" if self.place else str(key)
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def raw(self, key: str, default=None):
+        return self.data.get(key, default)
+
+    def _value(self, key, default, what):
+        if key in self.data:
+            return self.data[key]
+        if default is _MISSING:
+            raise self.gltf.error(f"{self.label}: {key} is missing (expected {what} at {self.at(key)})")
+        return default
+
+    def expected(self, what: str, key, value) -> InputError:
+        return self.gltf.error(f"expected {what} at {self.at(key)}, got {jsontext.shown(value)}")
+
+    def int(self, key: str, default=_MISSING, *, minimum: int = 0) -> int:
+        """A whole number (not a bool, not 2.0) of at least ``minimum``."""
+        what = "a non-negative integer" if minimum == 0 else f"an integer of at least {minimum}"
+        value = self._value(key, default, what)
+        if value is default and default is not _MISSING:
+            return value
+        if not is_int(value) or value < minimum:
+            raise self.expected(what, key, value)
+        return value
+
+    def index(self, key: str, collection: str, default=_MISSING) -> int:
+        """An index into the document's top-level array ``collection``."""
+        value = self._value(key, default, f"an index into {collection}")
+        if value is default and default is not _MISSING:
+            return value
+        return self.gltf.index_into(collection, value, self.at(key))
+
+    def indices(self, key: str, collection: str, default=()) -> list[int]:
+        """A list of indices into ``collection``."""
+        return [self.gltf.index_into(collection, v, f"{self.at(key)}[{i}]")
+                for i, v in enumerate(self.list(key, default))]
+
+    def bool(self, key: str, default: bool) -> bool:
+        value = self._value(key, default, "true or false")
+        if not isinstance(value, bool):
+            raise self.expected("true or false", key, value)
+        return value
+
+    def str(self, key: str, default=None):
+        value = self._value(key, default, "a string")
+        if value is default:
+            return value
+        if not isinstance(value, str):
+            raise self.expected("a string", key, value)
+        return value
+
+    def choice(self, key: str, choices, default=_MISSING):
+        """One of ``choices`` (compared only when the value is hashable)."""
+        value = self._value(key, default, f"one of {', '.join(map(repr, choices))}")
+        if value is default and default is not _MISSING:
+            return value
+        if isinstance(value, (list, dict, bool, float)) or value not in choices:
+            raise self.gltf.error(f"{self.label}: unknown {key} {jsontext.shown(value)} at {self.at(key)} "
+                                  f"(expected one of {', '.join(map(repr, choices))})")
+        return value
+
+    def list(self, key: str, default=()) -> list:
+        value = self._value(key, list(default) if default is not _MISSING else default, "a list")
+        if not isinstance(value, list):
+            raise self.expected("a list", key, value)
+        return value
+
+    def obj(self, key: str, default=_MISSING) -> "Obj | None":
+        value = self._value(key, default, "an object")
+        if value is default and default is not _MISSING:
+            return value
+        if not isinstance(value, dict):
+            raise self.expected("an object", key, value)
+        return Obj(self.gltf, value, self.at(key), f"{self.label}: {key}")
+
+    def objs(self, key: str) -> list["Obj"]:
+        """The objects of the list at ``key`` (none when absent)."""
+        out = []
+        for i, value in enumerate(self.list(key)):
+            if not isinstance(value, dict):
+                raise self.gltf.error(f"expected an object at {self.at(key)}[{i}], got {jsontext.shown(value)}")
+            out.append(Obj(self.gltf, value, f"{self.at(key)}[{i}]", f"{self.label}, {key} {i}"))
+        return out
+
+    def numbers(self, key: str, n: int | None, default=_MISSING) -> np.ndarray:
+        """``n`` (any number when None) finite numbers as float64."""
+        value = self._value(key, default, f"{n} numbers")
+        if not isinstance(value, list) or (n is not None and len(value) != n) or not all(map(is_number, value)):
+            count = f"{n} numbers" if n is not None else "a list of numbers"
+            raise self.gltf.error(f"{self.label}: {key} must be {count} (at {self.at(key)}, "
+                                  f"got {jsontext.shown(value)})")
+        return np.array(value, dtype=np.float64)
+
+
+def is_int(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 class GltfFile:
@@ -49,7 +183,7 @@ class GltfFile:
         self.path = Path(path)
         self.source = str(path)
         self.allow_external_uris = allow_external_uris
-        data = read_input(self.path, max_bytes=MAX_FILE_BYTES, what="a glTF file")
+        data = read_input(self.path, what="a glTF file")
         self._glb_bin: bytes | None = None
         if data[:4] == b"glTF":
             text = self._split_glb(data)
@@ -58,26 +192,31 @@ class GltfFile:
         else:
             text = data
         try:
-            self.doc = json.loads(text.decode("utf-8-sig"), parse_constant=_reject_constant)
-        except UnicodeDecodeError:
-            raise self.error("not glTF: the JSON is not UTF-8 text") from None
-        except json.JSONDecodeError as err:
-            raise self.error(f"not glTF: invalid JSON ({err.msg}, line {err.lineno}, column {err.colno})") from None
+            decoded = text.decode("utf-8-sig")
+        except UnicodeDecodeError as err:
+            raise self.error(f"not glTF: the JSON is not UTF-8 text (byte {err.start})") from None
+        try:
+            self.doc = jsontext.loads(decoded, self.source)
         except InputError as err:
-            raise err.with_source(self.source)
+            if str(err).startswith("invalid JSON"):
+                raise self.error(f"not glTF: {err}") from None
+            raise
         if not isinstance(self.doc, dict) or not isinstance(self.doc.get("asset"), dict):
             raise self.error("not glTF: no \"asset\" object")
-        version = str(self.doc["asset"].get("version", ""))
-        if not version.startswith("2."):
+        self.root = Obj(self, self.doc, "", "glTF")
+        version = self.root.obj("asset").raw("version", "")
+        if not isinstance(version, str) or not version.startswith("2."):
             raise self.error(f"glTF version {version or '?'} is not supported (fk reads glTF 2.0)")
         self._buffers: dict[int, bytes] = {}
         self._accessors: dict[int, np.ndarray] = {}
         # Refuse escaping or missing buffer files up front, whether or not
         # this run reads them: the same file must not pass one command and
         # fail another.
-        for index, buf in enumerate(self.items("buffers")):
-            uri = buf.get("uri") if isinstance(buf, dict) else None
-            if isinstance(uri, str) and not uri.startswith("data:"):
+        for index in range(len(self.items("buffers"))):
+            buf = self.obj("buffers", index)
+            uri = buf.str("uri")
+            buf.int("byteLength", minimum=1)
+            if uri is not None and not uri.startswith("data:"):
                 target = self._external_path(uri, f"buffer {index}")
                 if not target.is_file():
                     raise self.error(f"buffer {index}: missing file {uri!r}")
@@ -88,19 +227,36 @@ class GltfFile:
 
     # -- JSON access ----------------------------------------------------------
     def items(self, key: str) -> list:
+        """The top-level array ``key`` (empty when absent)."""
         value = self.doc.get(key, [])
         if not isinstance(value, list):
-            raise self.error(f"\"{key}\" must be a list")
+            raise self.error(f"expected a list at {key}, got {jsontext.shown(value)}")
         return value
 
-    def item(self, key: str, index, what: str | None = None) -> dict:
+    def index_into(self, key: str, index, place: str) -> int:
+        """``index``, checked as an index into the top-level array ``key``."""
         items = self.items(key)
-        if not isinstance(index, int) or isinstance(index, bool) or not 0 <= index < len(items):
-            raise self.error(f"{what or key}: index {index!r} is out of range ({len(items)} {key})")
-        obj = items[index]
-        if not isinstance(obj, dict):
-            raise self.error(f"{key}[{index}] is not an object")
-        return obj
+        if not is_int(index):
+            raise self.error(f"expected an index into {key} at {place}, got {jsontext.shown(index)}")
+        if not 0 <= index < len(items):
+            raise self.error(f"{place}: index {index} is out of range (the file has {len(items)} {key})")
+        return index
+
+    def obj(self, key: str, index, place: str | None = None) -> Obj:
+        """Object ``index`` of the top-level array ``key``, as an Obj; ``place``
+        names where the index came from (for an index out of range)."""
+        index = self.index_into(key, index, place or f"{key}[{jsontext.shown(index)}]")
+        value = self.items(key)[index]
+        if not isinstance(value, dict):
+            raise self.error(f"expected an object at {key}[{index}], got {jsontext.shown(value)}")
+        return Obj(self, value, f"{key}[{index}]", f"{_SINGULAR.get(key, key)} {index}")
+
+    def objs(self, key: str) -> list[Obj]:
+        """Every object of the top-level array ``key``."""
+        return [self.obj(key, i) for i in range(len(self.items(key)))]
+
+    def item(self, key: str, index, what: str | None = None) -> dict:
+        return self.obj(key, index, what).data
 
     # -- GLB ------------------------------------------------------------------
     def _split_glb(self, data: bytes) -> bytes:
@@ -126,6 +282,8 @@ class GltfFile:
         if not chunks or chunks[0][0] != CHUNK_JSON:
             raise self.error("GLB: the first chunk is not JSON")
         for chunk_type, payload in chunks[1:]:
+            if chunk_type == CHUNK_JSON:
+                raise self.error("GLB: more than one JSON chunk")
             if chunk_type == CHUNK_BIN:
                 if self._glb_bin is not None:
                     raise self.error("GLB: more than one BIN chunk")
@@ -136,17 +294,13 @@ class GltfFile:
     def buffer(self, index: int) -> bytes:
         if index in self._buffers:
             return self._buffers[index]
-        buf = self.item("buffers", index, "buffer")
-        length = buf.get("byteLength")
-        if not isinstance(length, int) or length < 1:
-            raise self.error(f"buffer {index}: byteLength must be a positive integer")
-        uri = buf.get("uri")
+        buf = self.obj("buffers", index)
+        length = buf.int("byteLength", minimum=1)
+        uri = buf.str("uri")
         if uri is None:
             if index != 0 or self._glb_bin is None:
                 raise self.error(f"buffer {index} has no uri (only buffer 0 of a .glb may use the BIN chunk)")
             data = self._glb_bin
-        elif not isinstance(uri, str):
-            raise self.error(f"buffer {index}: uri must be a string")
         else:
             data = self.resolve_uri(uri, f"buffer {index}")
         if len(data) < length:
@@ -165,89 +319,93 @@ class GltfFile:
                 raise self.error(f"{what}: the data: URI is not valid base64") from None
         target = self._external_path(uri, what)
         try:
-            if target.stat().st_size > MAX_FILE_BYTES:
-                raise self.error(f"{what}: {uri!r} is larger than {MAX_FILE_BYTES >> 20} MiB")
-            return target.read_bytes()
-        except FileNotFoundError:
-            raise self.error(f"{what}: missing file {uri!r}") from None
-        except OSError as err:
-            raise self.error(f"{what}: cannot read {uri!r}: {err.strerror}") from None
+            return read_input(target, what="a glTF buffer")
+        except InputError as err:
+            raise self.error(f"{what}: {jsontext.shown(uri)}: {err}") from None
 
     def _external_path(self, uri: str, what: str) -> Path:
         """The file a relative URI names, refused when it leaves the input's folder."""
         if ":" in uri.split("/")[0] or uri.startswith(("/", "\\")):
             if not self.allow_external_uris:
-                raise self.error(f"{what}: uri {uri!r} is absolute or has a scheme; "
+                raise self.error(f"{what}: uri {jsontext.shown(uri)} is absolute or has a scheme; "
                                  "fk reads only files beside the input (--allow-external-uris to allow)")
         folder = self.path.resolve().parent
-        target = (folder / unquote(uri)).resolve()
+        try:
+            target = (folder / unquote(uri)).resolve()
+        except (OSError, ValueError) as err:          # a NUL byte, a symlink loop
+            raise self.error(f"{what}: uri {jsontext.shown(uri)} names no usable file ({err})") from None
         if not self.allow_external_uris and folder not in target.parents:
-            raise self.error(f"{what}: uri {uri!r} escapes the input's folder (--allow-external-uris to allow)")
+            raise self.error(f"{what}: uri {jsontext.shown(uri)} escapes the input's folder "
+                             "(--allow-external-uris to allow)")
         return target
 
-    def buffer_view(self, index: int, what: str) -> tuple[bytes, int, int, int | None]:
-        """(buffer bytes, view start, view length, byteStride or None)."""
-        view = self.item("bufferViews", index, what)
-        buf = self.buffer(_int(view.get("buffer"), f"bufferView {index}: buffer", self))
-        offset = _int(view.get("byteOffset", 0), f"bufferView {index}: byteOffset", self)
-        length = _int(view.get("byteLength"), f"bufferView {index}: byteLength", self)
-        stride = view.get("byteStride")
-        if stride is not None:
-            stride = _int(stride, f"bufferView {index}: byteStride", self)
-            if not 4 <= stride <= 252 or stride % 4:
-                raise self.error(f"bufferView {index}: byteStride {stride} must be a multiple of 4 in 4..252")
+    def buffer_view(self, index, place: str) -> tuple[bytes, int, int, int | None]:
+        """(buffer bytes, view start, view length, byteStride or None) of the
+        bufferView ``index`` (taken from ``place``)."""
+        view = self.obj("bufferViews", index, place)
+        what = view.label
+        buf = self.buffer(view.index("buffer", "buffers"))
+        offset = view.int("byteOffset", 0)
+        length = view.int("byteLength", minimum=1)
+        stride = view.int("byteStride", None, minimum=4)
+        if stride is not None and (stride > 252 or stride % 4):
+            raise self.error(f"{what}: byteStride {stride} must be a multiple of 4 in 4..252")
         if offset + length > len(buf):
-            raise self.error(f"bufferView {index}: bytes {offset}..{offset + length} lie outside its buffer "
+            raise self.error(f"{what}: bytes {offset}..{offset + length} lie outside its buffer "
                              f"({len(buf)} bytes)")
         return buf, offset, length, stride
 
     # -- accessors ---------------------------------------------------------------
-    def accessor(self, index: int) -> np.ndarray:
+    def accessor(self, index, place: str | None = None) -> np.ndarray:
         """Decoded accessor: float64 for floats and normalized integers, else
-        the integer type widened to int64; shape (count,) + element shape."""
+        the integer type widened to int64; shape (count,) + element shape.
+        ``place`` names where the index came from."""
+        index = self.index_into("accessors", index, place or "an accessor index")
         if index not in self._accessors:
             self._accessors[index] = self._decode(index)
         return self._accessors[index]
 
+    def accessor_count(self, index, place: str) -> int:
+        """An accessor's stated count, checked, without decoding it."""
+        return self.obj("accessors", index, place).int("count", minimum=1)
+
     def _decode(self, index: int) -> np.ndarray:
-        acc = self.item("accessors", index, "accessor")
-        what = f"accessor {index}"
-        ctype = acc.get("componentType")
-        if ctype not in COMPONENT_TYPES:
-            raise self.error(f"{what}: unknown componentType {ctype!r}")
-        kind = acc.get("type")
-        if kind not in TYPE_SHAPES:
-            raise self.error(f"{what}: unknown type {kind!r}")
-        count = _int(acc.get("count"), f"{what}: count", self)
-        if count < 1:
-            raise self.error(f"{what}: count must be at least 1")
-        normalized = bool(acc.get("normalized", False))
-        if normalized and ctype in (5125, 5126):
-            raise self.error(f"{what}: normalized is only for byte and short components")
+        acc = self.obj("accessors", index)
+        ctype = acc.choice("componentType", tuple(COMPONENT_TYPES))
+        kind = acc.choice("type", tuple(TYPE_SHAPES))
+        count = acc.int("count", minimum=1)
         shape = TYPE_SHAPES[kind]
+        check("elements", count * int(np.prod(shape)), f"{acc.label}: the numbers in its {count:,} {kind} elements",
+              self.source)
+        normalized = acc.bool("normalized", False)
+        if normalized and ctype in (5125, 5126):
+            raise self.error(f"{acc.label}: normalized is only for byte and short components")
         dtype = COMPONENT_TYPES[ctype]
-        if "bufferView" in acc:
-            raw = self._read_elements(acc, index, dtype, shape, count)
+        if acc.has("bufferView"):
+            out = self._converted(self._read_elements(acc, dtype, shape, count), ctype, normalized, acc.label)
         else:
-            raw = np.zeros((count,) + shape, dtype=dtype)   # all zeros, then sparse
-        if "sparse" in acc:
-            raw = self._apply_sparse(acc["sparse"], raw, index, dtype, shape, count)
-        if ctype == 5126:
-            out = raw.astype(np.float64)
-        elif normalized:
-            out = raw.astype(np.float64) / NORMALIZE[ctype]
-            if ctype in (5120, 5122):
-                out = np.maximum(out, -1.0)
-        else:
-            out = raw.astype(np.int64)
-        if out.dtype == np.float64 and not np.all(np.isfinite(out)):
-            raise self.error(f"{what}: holds NaN or infinite numbers")
+            # All zeros (then sparse): calloc'd, so untouched pages cost nothing.
+            out = np.zeros((count,) + shape, dtype=np.float64 if ctype == 5126 or normalized else np.int64)
+        sparse = acc.obj("sparse", None)
+        if sparse is not None:
+            self._apply_sparse(sparse, out, dtype, shape, count, ctype, normalized)
         return out
 
-    def _read_elements(self, acc: dict, index: int, dtype, shape, count) -> np.ndarray:
-        what = f"accessor {index}"
-        buf, view_start, view_length, stride = self.buffer_view(acc["bufferView"], what)
-        offset = _int(acc.get("byteOffset", 0), f"{what}: byteOffset", self)
+    def _converted(self, raw: np.ndarray, ctype: int, normalized: bool, label: str) -> np.ndarray:
+        if ctype == 5126:
+            out = raw.astype(np.float64)
+            if not np.all(np.isfinite(out)):
+                raise self.error(f"{label}: holds NaN or infinite numbers")
+            return out
+        if normalized:
+            out = raw.astype(np.float64) / NORMALIZE[ctype]
+            return np.maximum(out, -1.0) if ctype in (5120, 5122) else out
+        return raw.astype(np.int64)
+
+    def _read_elements(self, acc: Obj, dtype, shape, count) -> np.ndarray:
+        what = acc.label
+        buf, view_start, view_length, stride = self.buffer_view(acc.raw("bufferView"), acc.at("bufferView"))
+        offset = acc.int("byteOffset", 0)
         size = dtype.itemsize
         # Matrix columns start on 4-byte boundaries (spec: "Data Alignment").
         if len(shape) == 2 and shape[0] * size % 4:
@@ -279,41 +437,26 @@ class GltfFile:
         rows = np.lib.stride_tricks.as_strided(base[offset:], shape=(count, n * size), strides=(stride, 1))
         return rows.copy().view(dtype).reshape((count,) + shape)
 
-    def _apply_sparse(self, sparse, raw, index, dtype, shape, count) -> np.ndarray:
-        what = f"accessor {index}: sparse"
-        if not isinstance(sparse, dict):
-            raise self.error(f"{what} must be an object")
-        n = _int(sparse.get("count"), f"{what}.count", self)
-        ind, val = sparse.get("indices"), sparse.get("values")
-        if not isinstance(ind, dict) or not isinstance(val, dict):
-            raise self.error(f"{what} needs indices and values")
-        itype = ind.get("componentType")
-        if itype not in (5121, 5123, 5125):
-            raise self.error(f"{what}.indices: componentType must be 5121, 5123 or 5125")
+    def _apply_sparse(self, sparse: Obj, out: np.ndarray, dtype, shape, count, ctype, normalized) -> None:
+        """Substitute the sparse values into ``out`` (already converted), in place."""
+        what = sparse.label
+        n = sparse.int("count", minimum=1)
+        if n > count:
+            raise self.error(f"{what}: count {n} is more than the accessor's {count} elements")
+        ind, val = sparse.obj("indices"), sparse.obj("values")
+        itype = ind.choice("componentType", SPARSE_INDEX_TYPES)
         idx = self._plain_block(ind, COMPONENT_TYPES[itype], (), n, f"{what}.indices").astype(np.int64)
         if np.any(idx >= count):
             raise self.error(f"{what}.indices: index {int(idx.max())} is past the accessor's count {count}")
         if np.any(np.diff(idx) <= 0):
             raise self.error(f"{what}.indices must be strictly increasing")
         values = self._plain_block(val, dtype, shape, n, f"{what}.values")
-        out = raw.copy()
-        out[idx] = values
-        return out
+        out[idx] = self._converted(values, ctype, normalized, f"{what}.values")
 
-    def _plain_block(self, ref: dict, dtype, shape, count, what) -> np.ndarray:
-        buf, view_start, view_length, _ = self.buffer_view(ref.get("bufferView"), what)
-        offset = _int(ref.get("byteOffset", 0), f"{what}.byteOffset", self)
+    def _plain_block(self, ref: Obj, dtype, shape, count, what) -> np.ndarray:
+        buf, view_start, view_length, _ = self.buffer_view(ref.raw("bufferView"), ref.at("bufferView"))
+        offset = ref.int("byteOffset", 0)
         n = count * int(np.prod(shape or (1,)))
         if offset + n * dtype.itemsize > view_length:
             raise self.error(f"{what}: {count} elements run past the end of the bufferView")
         return np.frombuffer(buf, dtype=dtype, count=n, offset=view_start + offset).reshape((count,) + shape)
-
-
-def _int(value, what: str, gltf: GltfFile) -> int:
-    if not isinstance(value, int) or isinstance(value, bool) or value < 0:
-        raise gltf.error(f"{what} must be a non-negative integer, got {value!r}")
-    return value
-
-
-def _reject_constant(name: str):
-    raise InputError(f"{name} is not a number (JSON has no {name})")

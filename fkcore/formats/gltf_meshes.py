@@ -9,11 +9,17 @@ when absent). Points and lines are skipped, and said so.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from ..animation import INTERPOLATIONS, Track
+from ..limits import check
 from ..meshes import MeshPart
+from .gltf import channel_sampler, sampler_keys
 from .gltf_container import GltfFile
+
+SET_NAME = re.compile(r"JOINTS_(\d+)")
 
 TRIANGLES, TRIANGLE_STRIP, TRIANGLE_FAN = 4, 5, 6
 
@@ -24,20 +30,22 @@ def mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
     joint_of_node = scene.metadata["joint_of_node"]
     parts, notes = [], []
     for node_index, joint in joint_of_node.items():
-        node = gltf.item("nodes", node_index)
-        if "mesh" not in node:
+        node = gltf.obj("nodes", node_index)
+        if not node.has("mesh"):
             continue
-        mesh = gltf.item("meshes", node["mesh"], f"node {node_index}: mesh")
+        mesh_index = node.index("mesh", "meshes")
+        mesh = gltf.obj("meshes", mesh_index)
         skin = None
-        if "skin" in node:
-            skin = _skin(gltf, node["skin"], joint_of_node, f"node {node_index}")
-        for p, prim in enumerate(mesh.get("primitives", [])):
-            where = f"mesh {node['mesh']}, primitive {p}"
-            mode = prim.get("mode", TRIANGLES)
+        if node.has("skin"):
+            skin = _skin(gltf, node.index("skin", "skins"), joint_of_node)
+        primitives = mesh.objs("primitives")
+        for p, prim in enumerate(primitives):
+            where = f"mesh {mesh_index}, primitive {p}"
+            mode = prim.int("mode", TRIANGLES)
             if mode not in (TRIANGLES, TRIANGLE_STRIP, TRIANGLE_FAN):
                 notes.append(f"{where}: skipped (mode {mode}: points or lines, not triangles)")
                 continue
-            name = f"{scene.skeleton.names[joint]}" + (f".{p}" if len(mesh.get("primitives", [])) > 1 else "")
+            name = f"{scene.skeleton.names[joint]}" + (f".{p}" if len(primitives) > 1 else "")
             part = _primitive(gltf, prim, where, name, joint, skin, node, mesh)
             part.extras["node"] = node_index
             part.extras["joint_node"] = joint          # the joint whose node holds it
@@ -45,34 +53,36 @@ def mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
     return parts, notes
 
 
-def _skin(gltf: GltfFile, index, joint_of_node, where):
-    skin = gltf.item("skins", index, f"{where}: skin")
-    nodes = skin.get("joints")
-    if not isinstance(nodes, list) or not nodes:
-        raise gltf.error(f"skin {index}: joints must be a non-empty list")
+def _skin(gltf: GltfFile, index: int, joint_of_node):
+    skin = gltf.obj("skins", index)
+    nodes = skin.indices("joints", "nodes")
+    if not nodes:
+        raise gltf.error(f"skin {index}: joints must be a non-empty list (at {skin.at('joints')})")
     missing = [n for n in nodes if n not in joint_of_node]
     if missing:
         raise gltf.error(f"skin {index}: joint node {missing[0]} is not in the chosen scene")
     joints = np.array([joint_of_node[n] for n in nodes])
-    if "inverseBindMatrices" in skin:
-        ibm = gltf.accessor(skin["inverseBindMatrices"])
-        if ibm.shape != (len(nodes), 4, 4):
-            raise gltf.error(f"skin {index}: inverseBindMatrices must be {len(nodes)} MAT4 values, got shape {ibm.shape}")
+    if skin.has("inverseBindMatrices"):
+        ibm = gltf.accessor(skin.raw("inverseBindMatrices"), skin.at("inverseBindMatrices"))
+        if ibm.shape != (len(nodes), 4, 4) or ibm.dtype != np.float64:
+            raise gltf.error(f"skin {index}: inverseBindMatrices must be {len(nodes)} float MAT4 values, "
+                             f"got shape {ibm.shape}")
     else:
         ibm = np.broadcast_to(np.eye(4), (len(nodes), 4, 4))
     return index, joints, ibm
 
 
-def _primitive(gltf: GltfFile, prim: dict, where: str, name: str, joint: int, skin, node: dict, mesh: dict):
-    attrs = prim.get("attributes", {})
-    if "POSITION" not in attrs:
+def _primitive(gltf: GltfFile, prim, where: str, name: str, joint: int, skin, node, mesh):
+    attrs = prim.obj("attributes")
+    if not attrs.has("POSITION"):
         raise gltf.error(f"{where}: no POSITION attribute")
-    positions = _float_attr(gltf, attrs["POSITION"], 3, f"{where}: POSITION")
+    positions = _float_attr(gltf, attrs, "POSITION", 3, f"{where}: POSITION")
     n = len(positions)
-    normals = _float_attr(gltf, attrs["NORMAL"], 3, f"{where}: NORMAL", n) if "NORMAL" in attrs else None
-    uvs = _float_attr(gltf, attrs["TEXCOORD_0"], 2, f"{where}: TEXCOORD_0", n) if "TEXCOORD_0" in attrs else None
-    if "indices" in prim:
-        indices = gltf.accessor(prim["indices"])
+    normals = _float_attr(gltf, attrs, "NORMAL", 3, f"{where}: NORMAL", n) if attrs.has("NORMAL") else None
+    uvs = _float_attr(gltf, attrs, "TEXCOORD_0", 2, f"{where}: TEXCOORD_0", n) if attrs.has("TEXCOORD_0") else None
+    mode = prim.int("mode", TRIANGLES)
+    if prim.has("indices"):
+        indices = gltf.accessor(prim.raw("indices"), prim.at("indices"))
         if indices.dtype != np.int64 or indices.shape[1:] != (1,):
             raise gltf.error(f"{where}: indices must be an integer SCALAR accessor")
         indices = indices[:, 0]
@@ -80,7 +90,9 @@ def _primitive(gltf: GltfFile, prim: dict, where: str, name: str, joint: int, sk
             raise gltf.error(f"{where}: index {int(indices.max())} is past the {n} vertices")
     else:
         indices = np.arange(n)
-    faces = _triangles(indices, prim.get("mode", TRIANGLES))
+    if mode != TRIANGLES:       # a strip or fan of k indices makes k - 2 triangles
+        check("elements", 3 * max(0, len(indices) - 2), f"{where}: the corners of its triangles", gltf.source)
+    faces = _triangles(indices, mode)
     part = MeshPart(name=name, positions=positions, faces=faces, normals=normals, uvs=uvs,
                     color=_base_color(gltf, prim))
     if skin is None:
@@ -91,24 +103,29 @@ def _primitive(gltf: GltfFile, prim: dict, where: str, name: str, joint: int, sk
         part.skin_joints, part.inverse_bind = skin_joints, np.asarray(ibm, dtype=np.float64)
         part.influences, part.weights = influences, weights
         part.extras["skin"] = skin_index
-    targets = prim.get("targets", [])
+    targets = prim.objs("targets")
     if targets:
+        # Every target is a full copy of the vertices: bound them all together.
+        check("elements", len(targets) * n * 3 * (2 if normals is not None else 1),
+              f"{where}: the numbers of its {len(targets):,} morph targets", gltf.source)
         part.morph_positions = np.stack([
-            _float_attr(gltf, t["POSITION"], 3, f"{where}: target {i} POSITION", n) if "POSITION" in t
+            _float_attr(gltf, t, "POSITION", 3, f"{where}: target {i} POSITION", n) if t.has("POSITION")
             else np.zeros((n, 3)) for i, t in enumerate(targets)])
         if normals is not None:
             part.morph_normals = np.stack([
-                _float_attr(gltf, t["NORMAL"], 3, f"{where}: target {i} NORMAL", n) if "NORMAL" in t
+                _float_attr(gltf, t, "NORMAL", 3, f"{where}: target {i} NORMAL", n) if t.has("NORMAL")
                 else np.zeros((n, 3)) for i, t in enumerate(targets)])
-        defaults = node.get("weights", mesh.get("weights", [0.0] * len(targets)))
+        holder = node if node.has("weights") else mesh
+        defaults = holder.numbers("weights", None, [0.0] * len(targets))
         if len(defaults) != len(targets):
-            raise gltf.error(f"{where}: {len(defaults)} default weights for {len(targets)} morph targets")
-        part.morph_weights = np.array(defaults, dtype=np.float64)
+            raise gltf.error(f"{where}: {len(defaults)} default weights for {len(targets)} morph targets "
+                             f"(at {holder.at('weights')})")
+        part.morph_weights = defaults
     return part
 
 
-def _float_attr(gltf, index, width, what, count=None) -> np.ndarray:
-    data = gltf.accessor(index)
+def _float_attr(gltf, attrs, key, width, what, count=None) -> np.ndarray:
+    data = gltf.accessor(attrs.raw(key), attrs.at(key))
     if data.dtype != np.float64 or data.shape[1:] != (width,):
         raise gltf.error(f"{what}: must be a float VEC{width} accessor")
     if count is not None and len(data) != count:
@@ -133,15 +150,24 @@ def _triangles(indices: np.ndarray, mode: int) -> np.ndarray:
 
 
 def _influences(gltf, attrs, where, n_vertices, n_joints):
-    sets = sorted(int(k.split("_")[1]) for k in attrs if k.startswith("JOINTS_"))
+    sets = []
+    for key in attrs.data:
+        if key.startswith("JOINTS_"):
+            match = SET_NAME.fullmatch(key)
+            if not match:
+                raise gltf.error(f"{where}: attribute {key!r} is not JOINTS_<n> (at {attrs.at(key)})")
+            sets.append(int(match.group(1)))
+    sets.sort()
     if not sets:
         raise gltf.error(f"{where}: a skinned primitive needs JOINTS_0 and WEIGHTS_0")
+    # Every set adds 4 influences per vertex, and posing blends each of them.
+    check("elements", n_vertices * 4 * len(sets), f"{where}: its skin influences", gltf.source)
     idx, w = [], []
     for s in sets:
-        if f"WEIGHTS_{s}" not in attrs:
+        if not attrs.has(f"WEIGHTS_{s}"):
             raise gltf.error(f"{where}: JOINTS_{s} has no WEIGHTS_{s}")
-        j = gltf.accessor(attrs[f"JOINTS_{s}"])
-        weights = gltf.accessor(attrs[f"WEIGHTS_{s}"])
+        j = gltf.accessor(attrs.raw(f"JOINTS_{s}"), attrs.at(f"JOINTS_{s}"))
+        weights = gltf.accessor(attrs.raw(f"WEIGHTS_{s}"), attrs.at(f"WEIGHTS_{s}"))
         if j.dtype != np.int64 or j.shape[1:] != (4,):
             raise gltf.error(f"{where}: JOINTS_{s} must be an unsigned byte or short VEC4 accessor")
         if weights.dtype != np.float64 or weights.shape[1:] != (4,):
@@ -161,31 +187,51 @@ def _influences(gltf, attrs, where, n_vertices, n_joints):
     return np.where(used, influences, 0), weights
 
 
-def _base_color(gltf: GltfFile, prim: dict):
-    if "material" not in prim:
+def _base_color(gltf: GltfFile, prim):
+    if not prim.has("material"):
         return None
-    material = gltf.item("materials", prim["material"], "material")
-    factor = material.get("pbrMetallicRoughness", {}).get("baseColorFactor")
-    return tuple(float(v) for v in factor) if isinstance(factor, list) and len(factor) == 4 else None
+    material = gltf.obj("materials", prim.raw("material"), prim.at("material"))
+    pbr = material.obj("pbrMetallicRoughness", None)
+    if pbr is None or not pbr.has("baseColorFactor"):
+        return None
+    return tuple(float(v) for v in pbr.numbers("baseColorFactor", 4))
 
 
 def morph_weight_tracks(scene, animation_index: int) -> dict[int, Track]:
-    """{node index: Track of morph weights} of one animation."""
+    """{node index: Track of morph weights} of one animation, one weight per
+    morph target of the node's mesh."""
     gltf: GltfFile = scene.metadata["gltf"]
-    anim = gltf.item("animations", animation_index, "animation")
+    anim = gltf.obj("animations", animation_index)
+    samplers = anim.objs("samplers")
     tracks = {}
-    for channel in anim.get("channels", []):
-        target = channel.get("target", {})
-        if target.get("path") != "weights" or target.get("node") is None:
+    for c, channel in enumerate(anim.objs("channels")):
+        target = channel.obj("target")
+        node = target.index("node", "nodes", None)
+        if target.raw("path") != "weights" or node is None:
             continue
-        sampler = anim["samplers"][channel["sampler"]]
-        interpolation = sampler.get("interpolation", "LINEAR")
-        if interpolation not in INTERPOLATIONS:
-            raise gltf.error(f"animation {animation_index}: unknown interpolation {interpolation!r}")
-        times = gltf.accessor(sampler["input"])[:, 0]
-        values = gltf.accessor(sampler["output"]).astype(np.float64).reshape(-1)
+        where = f"{anim.label}, channel {c}"
+        sampler_index, sampler = channel_sampler(channel, samplers, where)
+        what = f"{anim.label}, sampler {sampler_index}"
+        interpolation = sampler.choice("interpolation", INTERPOLATIONS, "LINEAR")
+        times, values = sampler_keys(gltf, sampler, what)
+        if values.dtype != np.float64 or values.shape[1:] != (1,):
+            raise gltf.error(f"{what}: weights output must be a float (or normalized) SCALAR accessor")
         per_key = 3 if interpolation == "CUBICSPLINE" else 1
-        count = len(values) // (per_key * len(times))
+        count = _morph_target_count(gltf, node)
+        if len(values) != per_key * len(times) * count:
+            raise gltf.error(f"{what}: {len(values)} weights for {len(times)} key times and the "
+                             f"{count} morph targets of node {node} ({interpolation} needs {per_key} per key)")
         values = values.reshape((len(times), 3, count) if per_key == 3 else (len(times), count))
-        tracks[target["node"]] = Track(-1, "weights", times, values, interpolation)
+        tracks[node] = Track(-1, "weights", times, values, interpolation)
     return tracks
+
+
+def _morph_target_count(gltf: GltfFile, node_index: int) -> int:
+    """How many morph targets the mesh of a node has (every primitive has as many)."""
+    node = gltf.obj("nodes", node_index)
+    if not node.has("mesh"):
+        raise gltf.error(f"node {node_index}: its morph weights are animated, but it has no mesh")
+    counts = {len(p.list("targets")) for p in gltf.obj("meshes", node.raw("mesh"), node.at("mesh")).objs("primitives")}
+    if len(counts) != 1:
+        raise gltf.error(f"{node.label}: the primitives of its mesh have different numbers of morph targets")
+    return counts.pop()
