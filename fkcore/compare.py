@@ -11,13 +11,15 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from . import diagnostics, limits
 from .errors import InputError
-from .files import read_input
+from .files import read_input, record_input
 
 TABLE_SUFFIXES = (".csv", ".tsv", ".json", ".jsonl", ".ndjson")
 MESH_SUFFIXES = (".glb", ".gltf", ".obj", ".ply", ".stl", ".usda", ".usdc", ".usdz")
@@ -47,54 +49,199 @@ def kind_of(path) -> str:
 
 def compare(a, b, *, atol=DEFAULT_ATOL, rtol=DEFAULT_RTOL, pixel_threshold=DEFAULT_PIXEL_THRESHOLD,
             fail_fraction=DEFAULT_FAIL_FRACTION, worst=5) -> Comparison:
+    tolerances = {"atol": atol, "rtol": rtol, "threshold": pixel_threshold, "fail_fraction": fail_fraction}
+    for name, value in tolerances.items():
+        problem = tolerance_problem(name, value)
+        if problem:
+            raise InputError(problem, f"--{name.replace('_', '-')}")
     ka, kb = kind_of(a), kind_of(b)
     if ka != kb:
         raise InputError(f"is a {ka}, and {b} is a {kb}: nothing to compare", str(a))
     if ka == "table":
-        return compare_tables(read_table(a), read_table(b), atol, rtol, worst)
+        return compare_tables(read_table(a), read_table(b), atol, rtol, worst, sources=(str(a), str(b)))
     if ka == "mesh":
         return compare_meshes(a, b, atol, rtol, worst)
     return compare_images(a, b, pixel_threshold, fail_fraction)
 
 
+def tolerance_problem(name: str, value) -> str | None:
+    """What is wrong with a tolerance (atol, rtol, threshold, fail_fraction),
+    or None: it must be a finite number of at least 0 (at most 1 for
+    fail_fraction). A NaN tolerance would let every comparison pass."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return f"{name} must be a number, got {type(value).__name__} {value!r}"
+    if not math.isfinite(value) or value < 0 or (name == "fail_fraction" and value > 1):
+        wanted = "a number from 0 to 1" if name == "fail_fraction" else "a finite number of at least 0"
+        return f"{name} must be {wanted}, got {value!r}"
+    return None
+
+
 # -- tables -------------------------------------------------------------------------
 
+# Columns fk writes as numbers: a cell of one that is not a number is a broken table.
+NUMERIC_COLUMNS = frozenset(["x", "y", "z", "time", "node", "qw", "qx", "qy", "qz",
+                             *(f"m{r}{c}" for r in range(4) for c in range(4))])
+
+
 def read_table(path) -> dict:
-    """{(frame, joint): {column: value}} of a joint table (CSV, TSV, JSON, JSON Lines)."""
+    """{(frame, joint): {column: value}} of a joint table (CSV, TSV, JSON,
+    JSON Lines); every row has the same columns, numbers are floats. A table
+    that is not one (ragged rows, a frame that is not a whole number, a
+    repeated row, text in a numeric column, no rows) is an InputError naming
+    the row."""
     source = str(path)
-    text = read_input(path, max_bytes=4 << 30, what="a joint table").decode("utf-8-sig", errors="replace")
-    suffix = Path(source).suffix.lower()
-    rows: dict = {}
+    data = read_input(path, max_bytes=4 << 30, what="a joint table")
     try:
-        if suffix in (".csv", ".tsv"):
-            reader = csv.DictReader(io.StringIO(text), delimiter="\t" if suffix == ".tsv" else ",")
-            for row in reader:
-                rows[(int(row["frame"]), row["joint"])] = {k: v for k, v in row.items() if k not in ("frame", "joint")}
-        elif suffix == ".json":
-            doc = json.loads(text)
-            for fr in doc["frames"]:
-                for j, name in enumerate(doc["joints"]):
-                    cells = dict(zip("xyz", fr["positions"][j]))
-                    for key, cols in (("quat_wxyz", ("qw", "qx", "qy", "qz")),
-                                      ("matrices", [f"m{r}{c}" for r in range(4) for c in range(4)])):
-                        if key in fr:
-                            cells.update(zip(cols, fr[key][j]))
-                    if "time" in fr:
-                        cells["time"] = fr["time"]
-                    rows[(int(fr["frame"]), name)] = cells
-        else:
-            for line in text.splitlines():
-                if line.strip():
-                    obj = json.loads(line)
-                    rows[(int(obj.pop("frame")), obj.pop("joint"))] = obj
-    except (KeyError, ValueError, TypeError) as err:
-        raise InputError(f"not a joint table ({type(err).__name__}: {err})", source) from None
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise InputError(f"not UTF-8 text (byte {err.start})", source) from None
+    suffix = Path(source).suffix.lower()
+    if suffix in (".csv", ".tsv"):
+        rows = _csv_rows(text, "\t" if suffix == ".tsv" else ",", source)
+    elif suffix == ".json":
+        rows = _json_table_rows(text, source)
+    else:
+        rows = _jsonl_rows(text, source)
     if not rows:
         raise InputError("the table has no rows", source)
     return rows
 
 
-def compare_tables(a: dict, b: dict, atol, rtol, worst=5) -> Comparison:
+def _add_row(rows: dict, where: dict, frame, joint, cells: dict, where_text: str, source: str) -> None:
+    """Put one row in ``rows``, refusing a (frame, joint) seen before."""
+    if isinstance(frame, bool) or not isinstance(frame, int):
+        raise InputError(f"{where_text}: frame {frame!r} is not a whole number", source)
+    if not isinstance(joint, str):
+        raise InputError(f"{where_text}: joint {joint!r} is not a name", source)
+    key = (frame, joint)
+    if key in rows:
+        raise InputError(f"{where_text}: frame {frame}, joint {joint!r} is in the table twice "
+                         f"(first at {where[key]})", source)
+    for column in NUMERIC_COLUMNS.intersection(cells):
+        value = cells[column]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InputError(f"{where_text}: column {column!r} holds {value!r}, not a number", source)
+        cells[column] = float(value)
+    rows[key] = cells
+    where[key] = where_text
+    limits.check("elements", len(rows) * (len(cells) + 2), "table cells", source)
+
+
+def _csv_rows(text: str, delimiter: str, source: str) -> dict:
+    reader = csv.reader(io.StringIO(text, newline=""), delimiter=delimiter)
+    rows, where = {}, {}
+    try:
+        header = next(reader, None)
+        if header is None:
+            raise InputError("the table is empty", source)
+        _check_header(header, source)
+        frame_at, joint_at = header.index("frame"), header.index("joint")
+        for fields in reader:
+            line = f"row {reader.line_num}"
+            if not fields:
+                continue
+            if len(fields) != len(header):
+                raise InputError(f"{line} has {len(fields)} fields, the header {len(header)}", source)
+            cells = {}
+            for name, value in zip(header, fields):
+                cells[name] = _csv_number(value) if name in NUMERIC_COLUMNS else value
+            frame = _whole_number(cells.pop("frame"))
+            joint = cells.pop("joint")
+            _add_row(rows, where, frame, joint, cells, line, source)
+    except csv.Error as err:
+        raise InputError(f"row {reader.line_num}: not CSV ({err})", source) from None
+    del frame_at, joint_at
+    return rows
+
+
+def _check_header(header: list[str], source: str) -> None:
+    for needed in ("frame", "joint"):
+        if needed not in header:
+            raise InputError(f"the header has no {needed!r} column (not a joint table)", source)
+    seen = set()
+    for name in header:
+        if name == "" or name in seen:
+            raise InputError(f"the header has {'an empty' if name == '' else 'a repeated'} column name "
+                             f"{name!r}", source)
+        seen.add(name)
+
+
+def _csv_number(text: str):
+    """A CSV cell as a float, or the text itself when it is not a number."""
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def _whole_number(value):
+    if isinstance(value, str):
+        try:
+            return int(value)
+        except ValueError:
+            return value
+    return value
+
+
+def _load_json(text: str, source: str, where: str = ""):
+    try:
+        return json.loads(text)
+    except RecursionError:
+        raise InputError(f"{where}JSON nested too deeply", source) from None
+    except ValueError as err:
+        raise InputError(f"{where}not JSON ({err})", source) from None
+
+
+def _json_table_rows(text: str, source: str) -> dict:
+    doc = _load_json(text, source)
+    if not isinstance(doc, dict) or not isinstance(doc.get("frames"), list) or not isinstance(doc.get("joints"), list):
+        raise InputError("not an fk joint table (a JSON object with 'joints' and 'frames' lists)", source)
+    joints = doc["joints"]
+    rows, where = {}, {}
+    for k, fr in enumerate(doc["frames"]):
+        here = f"frames[{k}]"
+        if not isinstance(fr, dict):
+            raise InputError(f"{here} is not an object", source)
+        blocks = {"positions": list("xyz")}
+        for key, cols in (("quat_wxyz", ["qw", "qx", "qy", "qz"]),
+                          ("matrices", [f"m{r}{c}" for r in range(4) for c in range(4)])):
+            if key in fr:
+                blocks[key] = cols
+        for key, cols in blocks.items():
+            block = fr.get(key)
+            if not isinstance(block, list) or len(block) != len(joints) or any(
+                    not isinstance(v, list) or len(v) != len(cols) for v in block):
+                raise InputError(f"{here}: {key!r} must hold {len(joints)} lists of {len(cols)} numbers", source)
+        for j, name in enumerate(joints):
+            cells = {}
+            for key, cols in blocks.items():
+                cells.update(zip(cols, fr[key][j]))
+            if "time" in fr:
+                cells["time"] = fr["time"]
+            _add_row(rows, where, fr.get("frame"), name, cells, f"{here} joint {j}", source)
+    return rows
+
+
+def _jsonl_rows(text: str, source: str) -> dict:
+    rows, where, columns = {}, {}, None
+    for n, line in enumerate(text.splitlines(), 1):
+        if not line.strip():
+            continue
+        here = f"line {n}"
+        obj = _load_json(line, source, f"{here}: ")
+        if not isinstance(obj, dict) or "frame" not in obj or "joint" not in obj:
+            raise InputError(f"{here}: not a table row (an object with 'frame' and 'joint')", source)
+        if columns is None:
+            columns = (set(obj), n)
+        elif set(obj) != columns[0]:
+            raise InputError(f"{here}: its keys differ from line {columns[1]}'s "
+                             f"({', '.join(sorted(set(obj) ^ columns[0]))})", source)
+        frame, joint = obj.pop("frame"), obj.pop("joint")
+        _add_row(rows, where, frame, joint, obj, here, source)
+    return rows
+
+
+def compare_tables(a: dict, b: dict, atol, rtol, worst=5, sources=("first table", "second table")) -> Comparison:
     only_a, only_b = sorted(set(a) - set(b)), sorted(set(b) - set(a))
     if only_a or only_b:
         first = (only_a or only_b)[0]
@@ -102,14 +249,16 @@ def compare_tables(a: dict, b: dict, atol, rtol, worst=5) -> Comparison:
         return Comparison(False, f"rows differ: {len(only_a)} only in the first table, {len(only_b)} only in the "
                                  f"second (e.g. frame {first[0]}, joint {first[1]!r} in the {side})")
     keys = sorted(a)
-    columns = [c for c in a[keys[0]] if c in b[keys[0]] and _is_number(a[keys[0]][c])]
-    va = np.array([[float(a[k][c]) for c in columns] for k in keys])
-    vb = np.array([[float(b[k][c]) for c in columns] for k in keys])
-    error = np.abs(va - vb)
-    bad = error > atol + rtol * np.abs(vb)
-    text_cols = [c for c in a[keys[0]] if c not in columns and c in b[keys[0]]]
+    shared = [c for c in a[keys[0]] if c in b[keys[0]]]
+    columns = [c for c in shared if all(_is_number(t[k][c]) for t in (a, b) for k in keys)]
+    if not columns:
+        raise InputError(f"shares no numeric column with {sources[1]}", sources[0])
+    va = np.array([[float(a[k][c]) for c in columns] for k in keys], dtype=np.float64)
+    vb = np.array([[float(b[k][c]) for c in columns] for k in keys], dtype=np.float64)
+    bad, error = _beyond_tolerance(va, vb, np.abs(vb), atol, rtol)
+    text_cols = [c for c in shared if c not in columns]
     text_diff = [(k, c) for k in keys for c in text_cols if str(a[k][c]) != str(b[k][c])]
-    order = np.argsort(-error, axis=None)[:worst]
+    order = np.argsort(-error, axis=None, kind="stable")[:worst]
     worst_rows = [{"frame": keys[i][0], "joint": keys[i][1], "column": columns[c], "a": float(va[i, c]),
                    "b": float(vb[i, c]), "error": float(error[i, c])}
                   for i, c in (np.unravel_index(o, error.shape) for o in order) if error.size]
@@ -120,13 +269,33 @@ def compare_tables(a: dict, b: dict, atol, rtol, worst=5) -> Comparison:
                                 f"largest difference {biggest:.3g}", worst_rows)
     summary = (f"tables differ: {n_bad} of {bad.size} values beyond atol {atol:g}, rtol {rtol:g}"
                + (f", {len(text_diff)} text cells differ" if text_diff else ""))
-    if worst_rows:
+    if worst_rows and n_bad:
         w = worst_rows[0]
         summary += f"; worst: frame {w['frame']}, joint {w['joint']!r}, {w['column']}: {w['a']!r} vs {w['b']!r}"
+    elif text_diff:
+        (frame, joint), column = text_diff[0]
+        summary += f"; first: frame {frame}, joint {joint!r}, {column}: {a[(frame, joint)][column]!r} vs " \
+                   f"{b[(frame, joint)][column]!r}"
     return Comparison(False, summary, worst_rows)
 
 
+def _beyond_tolerance(va, vb, scale, atol, rtol) -> tuple[np.ndarray, np.ndarray]:
+    """(which values differ, their errors for ranking). Equal means
+    identical (an infinity equals itself) or within atol + rtol * scale;
+    NaN is never equal to anything, and ranks as the worst error."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        error = np.abs(va - vb)
+        equal = (va == vb) | (error <= atol + rtol * scale)
+    error = np.where(equal & ~np.isfinite(error), 0.0, error)
+    error = np.where(np.isnan(error), np.inf, error)
+    return ~equal, error
+
+
 def _is_number(value) -> bool:
+    if isinstance(value, bool):
+        return False
+    if isinstance(value, (int, float)):
+        return True
     try:
         float(value)
         return value != ""
@@ -141,26 +310,85 @@ def read_mesh(path) -> tuple[np.ndarray, int]:
     meshes in one file follow one another."""
     source = str(path)
     if not Path(source).is_file():
-        raise InputError("no such file", source)
+        raise InputError("no such file" if not Path(source).exists() else "is not a file", source)
     suffix = Path(source).suffix.lower()
     if suffix.startswith(".usd"):
-        from pxr import Usd, UsdGeom
+        return _read_usd_mesh(source)
+    return _read_trimesh(source, suffix)
 
-        stage = Usd.Stage.Open(source)
+
+def _read_usd_mesh(source: str) -> tuple[np.ndarray, int]:
+    from pxr import UsdGeom
+
+    from .formats.usd import numeric_array, open_stage
+
+    with diagnostics.library_output():
+        stage = open_stage(source, source)
         meshes = [UsdGeom.Mesh(p) for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)]
         if not meshes:
             raise InputError("has no Mesh prims", source)
-        points = [np.array(m.GetPointsAttr().Get(), dtype=np.float64) for m in meshes]
-        return np.concatenate(points), sum(len(m.GetFaceVertexCountsAttr().Get() or []) for m in meshes)
+        points, faces, total = [], 0, 0
+        for mesh in meshes:
+            what = f"mesh {mesh.GetPath()}: points"
+            value = mesh.GetPointsAttr().Get()
+            if value is None:
+                raise InputError(f"{what} are missing", source)
+            total += len(value)
+            limits.check("elements", total, "vertices", source)
+            points.append(numeric_array(value, (3,), what, source))
+            faces += len(mesh.GetFaceVertexCountsAttr().Get() or [])
+    return np.concatenate(points), faces
+
+
+def _read_trimesh(source: str, suffix: str) -> tuple[np.ndarray, int]:
     import trimesh
 
+    data = read_input(source, what="a mesh")
+    resolver = _confined_resolver(Path(source).resolve().parent, source)
     try:
-        loaded = trimesh.load(source, process=False)
-    except Exception as err:  # trimesh raises many kinds
-        raise InputError(f"cannot read the mesh: {err}", source) from None
+        with diagnostics.library_output():
+            loaded = trimesh.load(io.BytesIO(data), file_type=suffix.lstrip("."), process=False, resolver=resolver)
+    except InputError:
+        raise
+    except Exception as err:  # trimesh raises many kinds  # noqa: BLE001
+        raise InputError(f"cannot read the mesh: {type(err).__name__}: {' '.join(str(err).split())[:200]}",
+                         source) from None
     geoms = list(loaded.geometry.values()) if hasattr(loaded, "geometry") else [loaded]
-    return (np.concatenate([np.asarray(g.vertices, dtype=np.float64) for g in geoms]),
-            sum(len(g.faces) for g in geoms))
+    if not all(hasattr(g, "vertices") and hasattr(g, "faces") for g in geoms):
+        raise InputError("holds geometry that is not a triangle mesh", source)
+    limits.check("elements", sum(len(g.vertices) for g in geoms), "vertices", source)
+    vertices = [np.asarray(g.vertices, dtype=np.float64).reshape(-1, 3) for g in geoms]
+    if not vertices:
+        raise InputError("has no meshes", source)
+    return np.concatenate(vertices), sum(len(g.faces) for g in geoms)
+
+
+def _confined_resolver(folder: Path, source: str):
+    """A trimesh resolver that reads only files inside ``folder`` (a glTF's
+    buffers, an OBJ's materials): ``..``, absolute paths and symlinks out are
+    refused, as fk's own glTF reader refuses them."""
+    from trimesh.resolvers import Resolver
+
+    class Confined(Resolver):
+        def __init__(self):
+            pass
+
+        def get(self, name):
+            target = (folder / str(name).strip()).resolve()
+            if folder not in target.parents:
+                raise InputError(f"refers to {name!r}, outside its folder", source)
+            return read_input(target, what="a file the mesh refers to")
+
+        def write(self, name, data):
+            raise InputError("trimesh tried to write beside the mesh", source)
+
+        def namespaced(self, namespace):
+            return self
+
+        def keys(self):
+            return []
+
+    return Confined()
 
 
 def compare_meshes(a, b, atol, rtol, worst=5) -> Comparison:
@@ -169,10 +397,13 @@ def compare_meshes(a, b, atol, rtol, worst=5) -> Comparison:
     if va.shape != vb.shape or fa != fb:
         return Comparison(False, f"meshes differ in size: {len(va)} vertices, {fa} faces against "
                                  f"{len(vb)} vertices, {fb} faces")
-    distance = np.linalg.norm(va - vb, axis=1)
-    limit = atol + rtol * np.linalg.norm(vb, axis=1)
-    n_bad = int((distance > limit).sum())
-    order = np.argsort(-distance)[:worst]
+    with np.errstate(invalid="ignore", over="ignore"):
+        distance = np.linalg.norm(va - vb, axis=1)
+        scale = np.linalg.norm(vb, axis=1)
+    same = np.all(va == vb, axis=1)       # identical vertices (infinite ones too) are equal
+    bad, distance = _beyond_tolerance(np.where(same, 0.0, distance), np.zeros_like(distance), scale, atol, rtol)
+    n_bad = int(bad.sum())
+    order = np.argsort(-distance, kind="stable")[:worst]
     worst_rows = [{"vertex": int(i), "distance": float(distance[i])} for i in order]
     biggest = float(distance.max()) if len(distance) else 0.0
     if n_bad:
@@ -184,27 +415,67 @@ def compare_meshes(a, b, atol, rtol, worst=5) -> Comparison:
 
 # -- images ------------------------------------------------------------------------
 
+def read_image(path):
+    """An OpenImageIO ImageBuf with its pixels read, or an InputError naming
+    the file: missing, not a regular file, too large, not an image, or broken
+    (a truncated PNG is bad input, not a difference). What libpng prints on
+    the way is kept off stderr."""
+    import OpenImageIO as oiio
+
+    source = str(path)
+    p = Path(source)
+    if not p.is_file():
+        raise InputError("no such file" if not p.exists() else "is not a file", source)
+    size = p.stat().st_size
+    if size > limits.LIMITS.input_bytes:
+        raise limits.over("input_mib", math.ceil(size / (1 << 20)), "image file (MiB)", source)
+    record_input(p)
+    with diagnostics.library_output():
+        buf = oiio.ImageBuf(source)
+        spec = buf.spec() if not buf.has_error else None
+        if spec is not None and not buf.has_error:
+            limits.check("elements", spec.width * spec.height * max(spec.depth, 1) * spec.nchannels,
+                         "pixel values", source)
+            buf.read(0, 0, True)
+        error = buf.geterror() if buf.has_error else ""
+        oiio.geterror()                     # clear what the failed read left behind
+    if error or spec is None or spec.width * spec.height == 0:
+        reason = " ".join(error.split())[:200] or "no pixels"
+        raise InputError(f"cannot read the image: {reason}", source)
+    return buf
+
+
 def compare_images(a, b, pixel_threshold, fail_fraction) -> Comparison:
     import OpenImageIO as oiio
 
-    bufs = []
-    for path in (a, b):
-        if not Path(str(path)).is_file():
-            raise InputError("no such file", str(path))
-        buf = oiio.ImageBuf(str(path))
-        if buf.has_error:
-            raise InputError(f"cannot read the image: {buf.geterror()}", str(path))
-        bufs.append(buf)
+    bufs = [read_image(a), read_image(b)]
     sa, sb = bufs[0].spec(), bufs[1].spec()
     if (sa.width, sa.height, sa.nchannels) != (sb.width, sb.height, sb.nchannels):
         return Comparison(False, f"images differ in size: {sa.width}x{sa.height}x{sa.nchannels} against "
                                  f"{sb.width}x{sb.height}x{sb.nchannels}")
-    result = oiio.ImageBufAlgo.compare(bufs[0], bufs[1], pixel_threshold, pixel_threshold)
+    with diagnostics.library_output():
+        result = oiio.ImageBufAlgo.compare(bufs[0], bufs[1], pixel_threshold, pixel_threshold)
     total = sa.width * sa.height
-    fraction = result.nfail / total
+    # OpenImageIO counts a NaN pixel as passing (NaN > threshold is false)
+    nfail = int(result.nfail) + _nan_pixels_passed(bufs, pixel_threshold)
+    fraction = nfail / total
     worst = [{"x": int(result.maxx), "y": int(result.maxy), "channel": int(result.maxc), "error": float(result.maxerror)}]
-    text = (f"{result.nfail} of {total} pixels ({fraction:.2%}) differ by more than {pixel_threshold:.3g}; "
+    text = (f"{nfail} of {total} pixels ({fraction:.2%}) differ by more than {pixel_threshold:.3g}; "
             f"largest {result.maxerror:.3g} at ({result.maxx}, {result.maxy})")
-    if fraction > fail_fraction:
+    if fraction > fail_fraction or nfail > int(result.nfail):
         return Comparison(False, "images differ: " + text, worst)
     return Comparison(True, "images equal within tolerance: " + text, worst)
+
+
+def _nan_pixels_passed(bufs, threshold) -> int:
+    """Pixels with a NaN channel in either float image that OpenImageIO did
+    not already fail on another channel: NaN is never equal to anything."""
+    import OpenImageIO as oiio
+
+    if not any(buf.spec().format.basetype in (oiio.FLOAT, oiio.HALF, oiio.DOUBLE) for buf in bufs):
+        return 0
+    pa, pb = (np.asarray(buf.get_pixels(oiio.FLOAT), dtype=np.float64) for buf in bufs)
+    nan = np.any(np.isnan(pa) | np.isnan(pb), axis=-1)
+    with np.errstate(invalid="ignore"):
+        failed = np.any(np.abs(pa - pb) > threshold, axis=-1)
+    return int(np.count_nonzero(nan & ~failed))
