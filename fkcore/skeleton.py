@@ -268,12 +268,16 @@ def _parents_first(joints: Sequence[JointSpec], by_name: dict[str, int], source)
 
 def _find_cycle(joints, by_name, placed: set[int]) -> list[str]:
     start = next(i for i in range(len(joints)) if i not in placed)
-    seen: list[int] = []
+    seen: dict[int, int] = {}          # joint -> its place on the walk (a dict: long cycles stay linear)
     i = start
     while i not in seen:
-        seen.append(i)
+        seen[i] = len(seen)
         i = by_name[joints[i].parent]
-    loop = seen[seen.index(i):] + [i]
+    walk = list(seen)
+    loop = walk[seen[i]:] + [i]
+    if len(loop) > 12:                 # name a long cycle by its ends
+        loop = loop[:5] + [f"... ({len(loop) - 10:,} more)"] + loop[-5:]
+        return [joints[k].name if isinstance(k, int) else k for k in loop]
     return [joints[k].name for k in loop]
 
 

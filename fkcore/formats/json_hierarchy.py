@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import transforms
+from .. import jsontext, transforms
 from ..errors import InputError
 from ..files import read_input
 from ..scene import Scene
@@ -46,13 +46,9 @@ def read(path, **_options) -> Scene:
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as err:
-        raise InputError(f"not UTF-8 text (byte {err.start}); not a JSON hierarchy", source) from None
-    try:
-        doc = json.loads(text, parse_constant=_constant, object_pairs_hook=_no_duplicate_keys)
-    except json.JSONDecodeError as err:
-        raise InputError(f"invalid JSON: {err.msg} (line {err.lineno}, column {err.colno})", source) from None
-    except InputError as err:
-        raise err.with_source(source)
+        line = data.count(b"\n", 0, err.start) + 1
+        raise InputError(f"not UTF-8 text (line {line}, byte {err.start}); not a JSON hierarchy", source) from None
+    doc = jsontext.parse(text, source, object_pairs_hook=_no_duplicate_keys)
     return parse(doc, source)
 
 
@@ -60,6 +56,9 @@ def parse(doc, source: str = "<hierarchy>") -> Scene:
     """Build a Scene from an already-parsed JSON document."""
     import fastjsonschema
 
+    # Numbers are checked below, where a message can say which value of
+    # which joint; the walk refuses what no later step could handle.
+    jsontext.check_values(doc, source, place=lambda path: _place(doc, path), finite=False)
     try:
         _validator()(doc)
     except fastjsonschema.JsonSchemaValueException as err:
@@ -77,6 +76,19 @@ def parse(doc, source: str = "<hierarchy>") -> Scene:
     return Scene(skeleton=skeleton, source=source, format="json", name=doc.get("name"),
                  length_unit=doc.get("length_unit"), up_axis=doc.get("up", "y"),
                  metadata={"geometry": geometry, "angle_scale": angle_scale})
+
+
+def _place(doc, path) -> str:
+    """A JSON path in the user's words: ``joint 'a': offset[1]``."""
+    if len(path) >= 2 and path[0] == "joints" and isinstance(path[1], int):
+        try:
+            name = doc["joints"][path[1]]["name"]
+        except (KeyError, TypeError, IndexError):
+            name = None
+        label = f"joint {name!r}" if isinstance(name, str) else f"joint {path[1]}"
+        rest = jsontext.path_text(path[2:]) if len(path) > 2 else ""
+        return f"{label}: {rest}" if rest else label
+    return f"hierarchy: {jsontext.path_text(path)}" if path else "hierarchy"
 
 
 def _check_numbers(value, where: str, source: str) -> None:
@@ -164,10 +176,6 @@ def _unit_axis(value, key, fail) -> tuple[float, float, float]:
     return tuple(float(v) for v in axis / norm)
 
 
-def _constant(name: str):
-    raise InputError(f"{name} is not a number (JSON has no {name})")
-
-
 def _no_duplicate_keys(pairs):
     obj = {}
     for key, value in pairs:
@@ -193,9 +201,10 @@ def _schema_message(err, doc) -> str:
     if match:
         index = int(match.group(1))
         try:
-            label = f"joint {doc['joints'][index]['name']!r}"
+            name = doc["joints"][index]["name"]
         except (KeyError, TypeError, IndexError):
-            label = f"joint {index}"
+            name = None
+        label = f"joint {name!r}" if isinstance(name, str) and len(name) <= 200 else f"joint {index}"
         field = where[match.end():].lstrip(".")
     else:
         label, field = "hierarchy", where[len("data"):].lstrip(".")
@@ -204,17 +213,25 @@ def _schema_message(err, doc) -> str:
     if err.rule == "additionalProperties" and isinstance(err.value, dict):
         allowed = set(_properties_at(match is not None))
         extra = sorted(set(err.value) - allowed)
-        return f"{subject}: unknown key{'s' if len(extra) > 1 else ''} {', '.join(map(repr, extra))} " \
+        shown = ", ".join(map(repr, extra[:5])) + (f" and {len(extra) - 5:,} more" if len(extra) > 5 else "")
+        return f"{subject}: unknown key{'s' if len(extra) > 1 else ''} {shown} " \
                f"(known: {', '.join(sorted(allowed))})"
     if err.rule == "oneOf" and key in _FORMS:
-        return f"{subject} must be {_FORMS[key]}; got {json.dumps(err.value)}"
+        return f"{subject} must be {_FORMS[key]}; got {_json_shown(err.value)}"
     if err.rule in ("minItems", "maxItems") and isinstance(err.value, list):
         return f"{subject} has {len(err.value)} item(s); it must {err.message.split(' must ', 1)[1]}"
     if err.rule == "const":
-        return f"{subject} must be {json.dumps(err.rule_definition)}; got {json.dumps(err.value)}"
+        return f"{subject} must be {json.dumps(err.rule_definition)}; got {_json_shown(err.value)}"
     if err.rule == "enum":
-        return f"{subject} must be one of {', '.join(map(json.dumps, err.rule_definition))}; got {json.dumps(err.value)}"
+        return f"{subject} must be one of {', '.join(map(json.dumps, err.rule_definition))}; got {_json_shown(err.value)}"
     return err.message.replace(where, subject, 1)
+
+
+def _json_shown(value, width: int = 60) -> str:
+    """``value`` as JSON, cut to ``width`` characters (a hostile value may be huge)."""
+    text = json.dumps(value) if not isinstance(value, (list, dict)) or len(value) <= 16 else \
+        f"a {'list' if isinstance(value, list) else 'object'} of {len(value):,} items"
+    return text if len(text) <= width else text[: width - 3] + "..."
 
 
 def _properties_at(in_joint: bool) -> list[str]:
