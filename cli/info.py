@@ -10,6 +10,10 @@ from __future__ import annotations
 
 from . import common
 
+# Levels of the tree drawn with their own indentation; deeper joints are
+# drawn at this indentation with their level number.
+MAX_DRAWN_DEPTH = 32
+
 
 def add_arguments(parser) -> None:
     common.add_hierarchy(parser)
@@ -90,18 +94,23 @@ def render_tree(scene) -> str:
         return "  ".join(parts)
 
     # Iterative walk: deep chains must not hit Python's recursion limit.
-    pending = [(r, "", "", True) for r in reversed(sk.roots)]
+    # Indentation grows only to MAX_DRAWN_DEPTH levels (a 20,000-joint chain
+    # drawn in full would print gigabytes); deeper lines say their level.
+    pending = [(r, "", "", 0) for r in reversed(sk.roots)]
     while pending:
-        j, lead, branch, _ = pending.pop()
-        lines.append(f"{lead}{branch}{label(j)}")
+        j, lead, branch, depth = pending.pop()
+        level = f"[level {depth}] " if depth > MAX_DRAWN_DEPTH else ""
+        lines.append(f"{lead}{branch}{level}{label(j)}")
         kids = sk.children[j]
         if sk.parents[j] < 0:
             child_lead = ""
+        elif depth >= MAX_DRAWN_DEPTH:
+            child_lead = lead
         else:
             child_lead = lead + ("    " if branch == "└── " else "│   ")
         for i, k in reversed(list(enumerate(kids))):
             last = i == len(kids) - 1
-            pending.append((k, child_lead, "└── " if last else "├── ", last))
+            pending.append((k, child_lead, "└── " if last else "├── ", depth + 1))
     return "\n".join(lines) + "\n"
 
 
