@@ -29,8 +29,10 @@ from typing import Sequence
 
 import numpy as np
 
+from . import jsontext
 from .errors import InputError
 from .files import read_input
+from .limits import LIMITS, check
 from .skeleton import Skeleton, did_you_mean
 
 ANGLE_UNITS = {"deg": math.pi / 180.0, "degrees": math.pi / 180.0, "rad": 1.0, "radians": 1.0}
@@ -166,7 +168,8 @@ def _read_text(path, source: str) -> str:
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as err:
-        raise InputError(f"not UTF-8 text (byte {err.start})", source) from None
+        line = data.count(b"\n", 0, err.start) + 1
+        raise InputError(f"not UTF-8 text (line {line}, byte {err.start})", source) from None
 
 
 def _guess_format(path, text: str) -> str:
@@ -185,21 +188,26 @@ def _guess_format(path, text: str) -> str:
         try:
             json.loads(text)
             return "json"
-        except ValueError:
+        except (ValueError, RecursionError):
             return "jsonl"
     first = text.split("\n", 1)[0]
     return "tsv" if "\t" in first else "csv"
 
 
-def _reject_constant(name: str):
-    raise InputError(f"{name} is not a number (JSON has no {name})")
-
-
 def _load_json(text: str, source: str):
-    try:
-        return json.loads(text, parse_constant=_reject_constant)
-    except json.JSONDecodeError as err:
-        raise InputError(f"invalid JSON: {err.msg} (line {err.lineno}, column {err.colno})", source) from None
+    doc = jsontext.parse(text, source)
+    # Values and times are checked as numbers where they are used; the walk
+    # (for lone surrogates and integers too large for a float) runs only when
+    # the text could hold them, so large angle sets are not walked twice.
+    if jsontext.may_need_checking(text):
+        jsontext.check_values(doc, source, finite=False)
+    return doc
+
+
+def _check_frames(n_frames: int, skeleton: Skeleton, source: str) -> None:
+    """Refuse more frames (or frame values) than fk's limits before allocating them."""
+    check("frames", n_frames, "frames in the angle set", source)
+    check("elements", n_frames * skeleton.n_values, f"values in its {n_frames:,} frames", source)
 
 
 def _from_json(doc, skeleton: Skeleton, source: str, default_scale: float) -> Poses:
@@ -213,6 +221,7 @@ def _from_json(doc, skeleton: Skeleton, source: str, default_scale: float) -> Po
         if not isinstance(frames, list) or not frames:
             raise InputError("\"frames\" must be a non-empty list of pose objects", source)
         scale = _unit_scale(doc.get("units"), source) if "units" in doc else default_scale
+        _check_frames(len(frames), skeleton, source)
         times = _times(doc.get("times"), len(frames), source)
     else:
         frames = [{k: v for k, v in doc.items() if k != "units"}]
@@ -228,13 +237,18 @@ def _from_json(doc, skeleton: Skeleton, source: str, default_scale: float) -> Po
 
 def _from_jsonl(text: str, skeleton: Skeleton, source: str, default_scale: float) -> Poses:
     rows, times = [], []
+    walk = jsontext.may_need_checking(text)
     for lineno, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
             continue
+        if len(rows) == LIMITS.frames:
+            _check_frames(len(rows) + 1, skeleton, source)
         try:
-            obj = json.loads(line, parse_constant=_reject_constant)
-        except json.JSONDecodeError as err:
-            raise InputError(f"line {lineno}: invalid JSON: {err.msg}", source) from None
+            obj = jsontext.parse(line, None)
+            if walk:
+                jsontext.check_values(obj, None, finite=False)
+        except InputError as err:
+            raise InputError(f"line {lineno}: {err}", source) from None
         if not isinstance(obj, dict):
             raise InputError(f"line {lineno}: each line is one pose object", source)
         scale = _unit_scale(obj.pop("units"), source) if "units" in obj else default_scale
@@ -247,6 +261,7 @@ def _from_jsonl(text: str, skeleton: Skeleton, source: str, default_scale: float
         rows.append(row)
     if not rows:
         raise InputError("the angle set holds no frames", source)
+    _check_frames(len(rows), skeleton, source)
     return Poses(np.array(rows), _times(times, len(rows), source) if times[0] is not None else None)
 
 
@@ -274,6 +289,8 @@ def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimi
             targets.append(None)
             continue
         if col == "time":
+            if "time" in targets:
+                raise InputError("the header names the column 'time' twice", source)
             targets.append("time")
             continue
         v = _column_value(col, skeleton, source)
@@ -284,7 +301,8 @@ def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimi
     body = "\n".join(lines[1:])
     if not body:
         raise InputError("the angle set has a header but no frames", source)
-    rows = list(csv.reader(io.StringIO(body), delimiter=delimiter))
+    rows = _csv_rows(body, delimiter, source)
+    _check_frames(len(rows), skeleton, source)
     for r, row in enumerate(rows):
         if len(row) != len(header):
             raise InputError(f"row {r + 1}: {len(row)} fields, the header has {len(header)}", source)
@@ -303,9 +321,27 @@ def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimi
     for c, target in enumerate(targets):
         if target == "time":
             times = table[:, c].copy()
+            if not np.all(np.isfinite(times)):
+                r = int(np.argwhere(~np.isfinite(times))[0, 0])
+                raise InputError(f"row {r + 1}, column 'time': not a finite number: {rows[r][c]!r}", source)
         elif target is not None:
             values[:, target] = table[:, c] * (scale if skeleton.value_is_angle[target] else 1.0)
     return Poses(values, times)
+
+
+def _csv_rows(body: str, delimiter: str, source: str) -> list[list[str]]:
+    """The rows of a table body; the csv module's own errors (a field over its
+    size limit, a NUL byte) named by row."""
+    reader = csv.reader(io.StringIO(body), delimiter=delimiter)
+    rows = []
+    try:
+        for row in reader:
+            rows.append(row)
+            if len(rows) > LIMITS.frames:
+                check("frames", len(rows), "frames in the angle set", source)
+    except csv.Error as err:
+        raise InputError(f"row {len(rows) + 1}: not a table row ({err})", source) from None
+    return rows
 
 
 def _column_value(col: str, skeleton: Skeleton, source: str) -> int:
@@ -358,7 +394,7 @@ def _value_owner(skeleton: Skeleton, v: int) -> tuple[str, int]:
 
 
 def _unit_scale(unit, source: str) -> float:
-    if unit not in ANGLE_UNITS:
+    if not isinstance(unit, str) or unit not in ANGLE_UNITS:
         raise InputError(f"unknown angle unit {unit!r} (use \"deg\" or \"rad\")", source)
     return ANGLE_UNITS[unit]
 
