@@ -112,17 +112,23 @@ def parse_frames(text: str | None) -> list[float] | None:
         raise InputError(f"expected START:END[:STEP] with END >= START and STEP > 0, got {text!r}", "--frames")
     start, end = numbers[0], numbers[1]
     step = numbers[2] if len(numbers) == 3 else 1.0
-    from fkcore.sampling import MAX_FRAMES
+    from fkcore.sampling import check_frame_count
 
-    if not all(map(math.isfinite, numbers)) or (end - start) / step + 1 > MAX_FRAMES:
-        raise InputError(f"{text!r} asks for more than {MAX_FRAMES:,} frames", "--frames")
-    count = int((end - start) / step + 1e-9) + 1
+    if not all(map(math.isfinite, numbers)):
+        raise InputError(f"expected finite numbers START:END[:STEP], got {text!r}", "--frames")
+    span = (end - start) / step      # may overflow to inf (-1e308:1e308)
+    count = check_frame_count(math.floor(span + 1e-9) + 1 if math.isfinite(span) else span, f"{text!r} asks for", "--frames")
     return [start + k * step for k in range(count)]
 
 
 def parse_times(items: list[str]) -> list[float] | None:
     from fkcore.errors import InputError
 
+    from fkcore.sampling import check_frame_count
+
+    # Count before converting: each value becomes a frame.
+    n_values = sum(item.count(",") + 1 for item in items)
+    check_frame_count(n_values, f"{n_values:,} values are", "--time")
     times = []
     for item in items:
         for part in comma_list(item):

@@ -7,12 +7,23 @@ import math
 import numpy as np
 
 from .errors import InputError
+from .limits import LIMITS, OPTIONS
 from .poses import Poses
 from .skeleton import did_you_mean
 
 DEFAULT_FPS = 30.0
-# A guard against absurd requests (--fps 1e9 on a long animation).
-MAX_FRAMES = 10_000_000
+
+
+def check_frame_count(count: float, request: str, source: str) -> int:
+    """``count`` frames (it may be a float, even inf), or the InputError that
+    names the request ("'0:1e7' asks for", "5e+06 fps over 2 s is"), fk's
+    frame limit and the option that raises it; checked before anything is
+    allocated."""
+    if not math.isfinite(count) or count > LIMITS.frames:
+        shown = f"{count:,.0f}" if math.isfinite(count) else "unboundedly many"
+        raise InputError(f"{request} more than fk samples at once: {shown} frames, over fk's limit "
+                         f"of {LIMITS.frames:,} ({OPTIONS['frames']} raises it)", source)
+    return int(count)
 
 
 def pick_animation(scene, wanted):
@@ -25,7 +36,7 @@ def pick_animation(scene, wanted):
     names = [a.name for a in animations]
     if wanted in names:
         return animations[names.index(wanted)]
-    if str(wanted).isdigit() and int(wanted) < len(animations):
+    if str(wanted).isdecimal() and int(wanted) < len(animations):
         return animations[int(wanted)]
     raise InputError(f"no animation {wanted!r}{did_you_mean(wanted, names)} "
                      f"(it has: {', '.join(names)})", scene.source)
@@ -33,6 +44,7 @@ def pick_animation(scene, wanted):
 
 def sample_times(animation, times, fps) -> np.ndarray:
     if times:
+        check_frame_count(len(times), f"{len(times):,} times are", "--time")
         t = np.array(times, dtype=np.float64)
         if not np.all(np.isfinite(t)):
             raise InputError("times must be finite", "--time")
@@ -40,9 +52,9 @@ def sample_times(animation, times, fps) -> np.ndarray:
     fps = DEFAULT_FPS if fps is None else fps
     if not (math.isfinite(fps) and fps > 0):
         raise InputError(f"must be a positive number, got {fps:g}", "--fps")
-    count = int(math.floor(animation.duration * fps + 1e-9)) + 1
-    if count > MAX_FRAMES:
-        raise InputError(f"{count} frames is more than fk samples at once ({MAX_FRAMES})", "--fps")
+    span = animation.duration * fps                   # inf for a huge fps: refused below
+    wanted = math.floor(span + 1e-9) + 1 if math.isfinite(span) else math.inf
+    count = check_frame_count(wanted, f"{fps:g} fps over {animation.duration:g} s is", "--fps")
     t = animation.start + np.arange(count) / fps
     if t[-1] < animation.end - 1e-9:
         t = np.append(t, animation.end)      # the end is always included
