@@ -19,6 +19,7 @@ Vertices are generated in a fixed order, so outputs compare vertex by vertex.
 
 from __future__ import annotations
 
+import io
 import math
 from pathlib import Path
 
@@ -26,7 +27,13 @@ import numpy as np
 
 from . import transforms
 from .errors import InputError
+from .files import read_input
+from .limits import check
 from .meshes import MeshPart
+
+# Mesh files store vertices as 32-bit floats (glTF, STL, USD points): link
+# geometry must fit in them.
+FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 DEFAULT_SEGMENTS = 16
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".glb", ".gltf")
@@ -57,12 +64,27 @@ def parts_for(scene, *, allow_external_assets: bool = False) -> list[MeshPart]:
         j = sk.index[name]
         for k, spec in enumerate(shapes):
             where = f"joint {name!r}: geometry {k}" if len(shapes) > 1 else f"joint {name!r}: geometry"
-            positions, faces = _shape(spec, sk, j, folder, angle_scale, allow_external_assets, where, scene.source)
+            with np.errstate(over="ignore", invalid="ignore"):     # an overflow is refused just below
+                positions, faces = _shape(spec, sk, j, folder, angle_scale, allow_external_assets, where,
+                                          scene.source)
+            _require_storable(positions, where, scene.source)
             color = spec.get("color")
             color = None if color is None else tuple(color) + (1.0,) * (4 - len(color))   # RGB gets alpha 1
             parts.append(MeshPart(name=name if len(shapes) == 1 else f"{name}.{k}", positions=positions,
                                   faces=faces, joint=j, color=color))
     return parts
+
+
+def _require_storable(positions: np.ndarray, where: str, source: str) -> None:
+    """Generated vertices must be finite and fit in a 32-bit float (a radius
+    of 1e308, a zero quaternion or a huge scale must not reach a file as inf)."""
+    if not np.all(np.isfinite(positions)):
+        raise InputError(f"{where}: its vertices are not finite (its sizes, scale or rotation overflow "
+                         "or are degenerate)", source)
+    largest = float(np.abs(positions).max()) if positions.size else 0.0
+    if largest > FLOAT32_MAX:
+        raise InputError(f"{where}: its vertices reach {largest:g}, beyond what mesh files store "
+                         f"(32-bit floats, up to {FLOAT32_MAX:.3g})", source)
 
 
 def _shape(spec, sk, j, folder, angle_scale, allow_external, where, source):
@@ -196,23 +218,69 @@ def box(width: float, depth: float, length: float):
 
 
 def load_mesh_file(folder: Path, name: str, allow_external: bool, where: str, source: str):
-    """Vertices and triangles of a mesh file beside the hierarchy, in file order."""
-    path = (folder / name).resolve()
-    if not allow_external and folder not in path.parents:
+    """Vertices and triangles of a mesh file beside the hierarchy, in file order.
+
+    The path is checked after resolving it (``..`` and symlinks included):
+    it must lie in the hierarchy's folder unless ``allow_external``. The file
+    is read through ``read_input`` (its size limit, the record of inputs) and
+    handed to trimesh as bytes, with a resolver that reads the files it
+    references (a .gltf's buffers, an .obj's materials) by the same rules.
+    """
+    path = _asset_path(folder, folder / name, allow_external)
+    if path is None:
         raise InputError(f"{where}: mesh file {name!r} is outside the hierarchy's folder "
                          "(--allow-external-assets to allow)", source)
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise InputError(f"{where}: cannot read mesh file {name!r} (fk reads {', '.join(MESH_SUFFIXES)})", source)
     if not path.is_file():
         raise InputError(f"{where}: mesh file {name!r} does not exist", source)
+    try:
+        data = read_input(path, what="a link mesh file")
+    except InputError as err:
+        raise InputError(f"{where}: mesh file {name!r}: {err}", source) from None
     import trimesh
 
     try:
-        loaded = trimesh.load(str(path), process=False, force="mesh")
+        loaded = trimesh.load(io.BytesIO(data), file_type=path.suffix.lower()[1:], process=False, force="mesh",
+                              resolver=_confined_resolver(trimesh, path, folder, allow_external))
+        positions = np.asarray(loaded.vertices, dtype=np.float64)
+        faces = np.asarray(loaded.faces, dtype=np.int64).reshape(-1, 3)
     except Exception as err:  # trimesh raises many kinds; all mean "unreadable"
-        raise InputError(f"{where}: cannot read mesh file {name!r}: {err}", source) from None
-    positions = np.asarray(loaded.vertices, dtype=np.float64)
-    faces = np.asarray(loaded.faces, dtype=np.int64)
+        raise InputError(f"{where}: cannot read mesh file {name!r}: {_short(err)}", source) from None
+    check("elements", positions.size + faces.size, f"{where}: the numbers of mesh file {name!r}", source)
     if not len(positions) or not np.all(np.isfinite(positions)):
         raise InputError(f"{where}: mesh file {name!r} has no usable vertices", source)
+    if len(faces) and (faces.min() < 0 or faces.max() >= len(positions)):
+        raise InputError(f"{where}: mesh file {name!r} has faces whose corners are past its "
+                         f"{len(positions)} vertices", source)
     return positions, faces
+
+
+def _asset_path(folder: Path, wanted: Path, allow_external: bool) -> Path | None:
+    """``wanted`` resolved (symlinks followed), or None when it leaves ``folder``."""
+    try:
+        path = wanted.resolve()
+    except (OSError, ValueError):        # a symlink loop, a NUL byte
+        return None
+    if not allow_external and folder not in path.parents:
+        return None
+    return path
+
+
+def _confined_resolver(trimesh, mesh_path: Path, folder: Path, allow_external: bool):
+    """A trimesh resolver for the files a mesh file references: relative to
+    the mesh, inside ``folder`` unless ``allow_external``, read with limits."""
+
+    class Confined(trimesh.resolvers.FilePathResolver):
+        def get(self, asset: str) -> bytes:
+            path = _asset_path(folder, Path(self.parent) / asset.strip(), allow_external)
+            if path is None:
+                raise ValueError(f"{asset!r} is outside the hierarchy's folder (--allow-external-assets to allow)")
+            return read_input(path, what="a link mesh's asset")
+
+    return Confined(str(mesh_path), allow_anywhere=True)
+
+
+def _short(err: Exception, width: int = 200) -> str:
+    text = str(err) or type(err).__name__
+    return text if len(text) <= width else text[: width - 3] + "..."

@@ -19,7 +19,7 @@ are renormalised. Everything is vectorised over vertices and frames.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -57,6 +57,10 @@ class MeshPart:
 
 # Frames skinned per batch: the blended matrices take F x V x 128 bytes.
 FRAMES_PER_BATCH = 16
+# Vertex-frames (times their influences) blended at once: a batch's blended
+# matrices stay near 64 MB however large the mesh, so posing costs about
+# what its output does.
+BLEND_BUDGET = 1 << 19
 
 
 def pose_part(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | None = None,
@@ -66,9 +70,10 @@ def pose_part(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | Non
     world : (F, J, 4, 4) joint world matrices; morph_weights : (F, M) or None
     (the part's default weights). Returns (positions (F, V, 3), normals
     (F, V, 3), or (F, C, 3) for a part with ``corner_normals``, or None).
-    Vectorised over vertices and frames, in batches of frames that bound the
-    memory the blended matrices take. Corner normals move with their point's
-    skinning; morph targets do not offset them.
+    Vectorised over vertices and frames, in batches of frames (and of
+    vertices, for large meshes) that bound the memory the blended matrices
+    take. Corner normals move with their point's skinning; morph targets do
+    not offset them.
 
     A part with ``extras["skinning_method"] == "dualQuaternion"`` is skinned
     by ``dual_quaternion_skin`` in the skeleton's own space, given
@@ -80,14 +85,41 @@ def pose_part(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | Non
             def cut(a, s):
                 return None if a is None else a[s:s + FRAMES_PER_BATCH]
 
-            batches = [_pose_batch(part, cut(world, s), cut(morph_weights, s), cut(skel_to_world, s))
+            batches = [_pose_vertex_batches(part, cut(world, s), cut(morph_weights, s), cut(skel_to_world, s))
                        for s in range(0, n_frames, FRAMES_PER_BATCH)]
             positions = np.concatenate([b[0] for b in batches])
             normals = None if batches[0][1] is None else np.concatenate([b[1] for b in batches])
         else:
-            positions, normals = _pose_batch(part, world, morph_weights, skel_to_world)
+            positions, normals = _pose_vertex_batches(part, world, morph_weights, skel_to_world)
     require_finite(positions, f"mesh {part.name!r}: its posed vertices")
     return positions, normals
+
+
+def _pose_vertex_batches(part: MeshPart, world, morph_weights, skel_to_world):
+    """``_pose_batch`` over runs of vertices, each small enough for BLEND_BUDGET
+    (a part with per-corner normals goes whole: its corners index any vertex)."""
+    n_vertices = len(part.positions)
+    per_vertex = world.shape[0] * (1 if part.influences is None else max(1, part.influences.shape[1]))
+    step = max(1, BLEND_BUDGET // max(1, per_vertex))
+    if n_vertices <= step or part.corner_normals is not None:
+        return _pose_batch(part, world, morph_weights, skel_to_world)
+    runs = [_pose_batch(_vertex_run(part, slice(s, s + step)), world, morph_weights, skel_to_world)
+            for s in range(0, n_vertices, step)]
+    positions = np.concatenate([r[0] for r in runs], axis=1)
+    normals = None if runs[0][1] is None else np.concatenate([r[1] for r in runs], axis=1)
+    return positions, normals
+
+
+def _vertex_run(part: MeshPart, run: slice) -> MeshPart:
+    """The part restricted to a run of its vertices (faces are not posed)."""
+    def cut(a, axis=0):
+        if a is None:
+            return None
+        return a[run] if axis == 0 else a[:, run]
+
+    return replace(part, positions=part.positions[run], normals=cut(part.normals), uvs=cut(part.uvs),
+                   influences=cut(part.influences), weights=cut(part.weights),
+                   morph_positions=cut(part.morph_positions, 1), morph_normals=cut(part.morph_normals, 1))
 
 
 def require_finite(values: np.ndarray, what: str, frames: bool = True) -> np.ndarray:
