@@ -30,15 +30,62 @@ from pathlib import Path
 
 COMMANDS = ("pose", "mesh", "plot", "convert")
 TOLERANCE_KEYS = ("atol", "rtol", "threshold", "fail_fraction")
+CASE_KEYS = ("name", "command", "input", "args", "expected", *TOLERANCE_KEYS)
+# options of a case's command whose values are files it reads or writes
+PATH_OPTIONS = ("hierarchy", "inputs", "angles")
+# options a case may not use: fk check chooses the output, and runs one input
+# inside the manifest's folder
+REFUSED_OPTIONS = {"output": "-o", "from_list": "--from-list", "glob": "--glob", "debug": "--debug"}
+OUTSIDE_OPTIONS = {"allow_external_assets": "--allow-external-assets", "allow_external_uris": "--allow-external-uris"}
+_OUTPUT_PLACEHOLDER = "\0fk-check-output"
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("manifest", metavar="MANIFEST", help="the suite (.toml or .json)")
     parser.add_argument("--update", action="store_true", help="rewrite the expected files of cases that differ")
     parser.add_argument("--junit", metavar="OUT.xml", help="also write a JUnit XML report")
+    parser.add_argument("--allow-outside", action="store_true",
+                        help="let the manifest's paths (inputs, expected files, paths in args) lie outside "
+                             "its folder")
 
 
-def load_manifest(path) -> tuple[list[dict], dict]:
+def load_manifest(path, allow_outside: bool = False) -> tuple[list[dict], dict]:
+    """(cases, defaults) of a manifest, every value checked: its type, its
+    tolerances, its command's arguments, and every path in it inside the
+    manifest's folder (unless ``allow_outside``). InputError names the case."""
+    from fkcore.errors import InputError
+
+    source = str(path)
+    doc = _parse_manifest(path)
+    if not isinstance(doc, dict):
+        raise InputError("not a valid manifest: it is not a table of [defaults] and [[case]]", source)
+    unknown = set(doc) - {"case", "defaults"}
+    if unknown:
+        raise InputError(f"unknown top-level key(s) {', '.join(sorted(map(str, unknown)))} "
+                         "(a manifest has [defaults] and [[case]])", source)
+    cases, defaults = doc.get("case", []), doc.get("defaults", {})
+    if not isinstance(defaults, dict):
+        raise InputError("[defaults] is not a table", source)
+    _check_tolerances(defaults, "defaults", source, only_tolerances=True)
+    if not isinstance(cases, list) or not cases:
+        raise InputError("the manifest has no [[case]] entries", source)
+    folder = Path(path).resolve().parent
+    names = set()
+    for i, case in enumerate(cases):
+        where = f"case {i + 1}"
+        if not isinstance(case, dict):
+            raise InputError(f"{where} is not a table", source)
+        if isinstance(case.get("name"), str) and case["name"]:
+            where = f"case {i + 1} ({case['name']!r})"
+        _check_case(case, where, folder, allow_outside, source)
+        case.setdefault("name", Path(case["expected"]).name)
+        if case["name"] in names:
+            raise InputError(f"{where}: the name {case['name']!r} is used twice", source)
+        names.add(case["name"])
+    return cases, defaults
+
+
+def _parse_manifest(path):
     from fkcore.errors import InputError
     from fkcore.files import read_input
 
@@ -47,57 +94,145 @@ def load_manifest(path) -> tuple[list[dict], dict]:
         if str(path).endswith(".json"):
             import json
 
-            doc = json.loads(data)
-        else:
-            import tomllib
+            return json.loads(data)
+        import tomllib
 
-            doc = tomllib.loads(data.decode("utf-8"))
+        return tomllib.loads(data.decode("utf-8"))
+    except RecursionError:
+        raise InputError("not a valid manifest: nested too deeply", str(path)) from None
     except (ValueError, UnicodeDecodeError) as err:
         raise InputError(f"not a valid manifest: {err}", str(path)) from None
-    cases, defaults = doc.get("case", []), doc.get("defaults", {})
-    if not isinstance(cases, list) or not cases:
-        raise InputError("the manifest has no [[case]] entries", str(path))
-    names = set()
-    for i, case in enumerate(cases):
-        where = f"case {i + 1}"
-        for key in ("command", "input", "expected"):
-            if not isinstance(case.get(key), str):
-                raise InputError(f"{where}: {key!r} is missing or not a string", str(path))
-        if case["command"] not in COMMANDS:
-            raise InputError(f"{where}: command {case['command']!r} is not one of {', '.join(COMMANDS)}", str(path))
-        unknown = set(case) - {"name", "command", "input", "args", "expected", *TOLERANCE_KEYS}
+
+
+def _check_case(case: dict, where: str, folder: Path, allow_outside: bool, source: str) -> None:
+    from fkcore.compare import kind_of
+    from fkcore.errors import InputError
+
+    unknown = set(case) - set(CASE_KEYS)
+    if unknown:
+        raise InputError(f"{where}: unknown key(s) {', '.join(sorted(map(str, unknown)))}", source)
+    for key in ("command", "input", "expected"):
+        if not isinstance(case.get(key), str) or not case[key]:
+            raise InputError(f"{where}: {key!r} is missing or not a string", source)
+    if "name" in case and (not isinstance(case["name"], str) or not case["name"]):
+        raise InputError(f"{where}: 'name' must be a non-empty string", source)
+    if case["command"] not in COMMANDS:
+        raise InputError(f"{where}: command {case['command']!r} is not one of {', '.join(COMMANDS)}", source)
+    args = case.get("args", [])
+    if not isinstance(args, list) or not all(isinstance(a, str) for a in args):
+        raise InputError(f"{where}: 'args' must be a list of strings", source)
+    _check_tolerances(case, where, source)
+    try:
+        kind_of(case["expected"])
+    except InputError as err:
+        raise InputError(f"{where}: expected {case['expected']!r}: {err}", source) from None
+    paths = [("input", case["input"]), ("expected", case["expected"])]
+    paths += _paths_in_args(case, where, allow_outside, source)
+    if not allow_outside:
+        for what, value in paths:
+            if not _inside(folder, value):
+                raise InputError(f"{where}: {what} {value!r} lies outside the manifest's folder "
+                                 "(--allow-outside to allow)", source)
+
+
+def _check_tolerances(table: dict, where: str, source: str, only_tolerances: bool = False) -> None:
+    from fkcore.compare import tolerance_problem
+    from fkcore.errors import InputError
+
+    if only_tolerances:
+        unknown = set(table) - set(TOLERANCE_KEYS)
         if unknown:
-            raise InputError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}", str(path))
-        case.setdefault("name", Path(case["expected"]).name)
-        if case["name"] in names:
-            raise InputError(f"{where}: the name {case['name']!r} is used twice", str(path))
-        names.add(case["name"])
-    return cases, defaults
+            raise InputError(f"{where}: unknown key(s) {', '.join(sorted(map(str, unknown)))} "
+                             f"(it holds {', '.join(TOLERANCE_KEYS)})", source)
+    for key in TOLERANCE_KEYS:
+        if key in table:
+            problem = tolerance_problem(key, table[key])
+            if problem:
+                raise InputError(f"{where}: {problem}", source)
+
+
+def _paths_in_args(case: dict, where: str, allow_outside: bool, source: str) -> list[tuple[str, str]]:
+    """The files a case's command line names, found by its own parser;
+    options that choose the output, a batch, a traceback or reading outside
+    the folder are refused."""
+    from fkcore.errors import InputError
+
+    ns = _parse_case_args(case, where, source)
+    for dest, option in REFUSED_OPTIONS.items():
+        value = getattr(ns, dest, None)
+        if value and value != _OUTPUT_PLACEHOLDER:
+            raise InputError(f"{where}: args may not use {option} (fk check runs one input into its own output)",
+                             source)
+    for dest, option in OUTSIDE_OPTIONS.items():
+        if getattr(ns, dest, False) and not allow_outside:
+            raise InputError(f"{where}: args may not use {option} (--allow-outside to allow)", source)
+    found = []
+    for dest in PATH_OPTIONS:
+        value = getattr(ns, dest, None)
+        values = value if isinstance(value, list) else [value]
+        strings = [v for v in values if isinstance(v, str) and v != "-"]
+        if dest in ("hierarchy", "inputs") and len(strings) > 1:
+            raise InputError(f"{where}: args name more inputs ({', '.join(strings[1:])}); a case runs one", source)
+        found += [(f"{'--' + dest if dest == 'angles' else 'input'}", v) for v in strings]
+    return found
+
+
+def _parse_case_args(case: dict, where: str, source: str):
+    """The case's command line parsed as its command would parse it; an
+    argparse complaint becomes an InputError naming the case."""
+    import contextlib
+    import io
+
+    from fkcore.errors import InputError
+
+    from . import main as cli_main
+
+    parser, _ = cli_main.build_parser(case["command"])
+
+    def refuse(message):
+        raise InputError(f"{where}: args are not valid for fk {case['command']}: {message}", source)
+
+    parser.error = refuse
+    argv = ["-o", _OUTPUT_PLACEHOLDER, case["input"], *case.get("args", [])]
+    try:
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            return parser.parse_args(argv)
+    except SystemExit:               # --help, --version
+        refuse("it asks for help, not a run")
+
+
+def _inside(folder: Path, value: str) -> bool:
+    """Whether ``value`` (relative to ``folder``, links followed) names a
+    file inside ``folder``."""
+    return folder in (folder / value).resolve().parents
 
 
 def run(args) -> int:
     import contextlib
+    import dataclasses
     import io
     import os
-    import shutil
     import sys
     import tempfile
     import time
 
     from fkcore.compare import compare
     from fkcore.errors import InputError
+    from fkcore.limits import LIMITS
 
     from . import main as cli_main
 
-    cases, defaults = load_manifest(args.manifest)
+    cases, defaults = load_manifest(args.manifest, getattr(args, "allow_outside", False))
     folder = Path(args.manifest).resolve().parent
     results = []
+    limits_of_check = dataclasses.asdict(LIMITS)
     with tempfile.TemporaryDirectory(prefix="fk-check-") as tmp:
-        for case in cases:
+        for number, case in enumerate(cases, 1):
             started = time.perf_counter()
             expected = folder / case["expected"]
-            out = Path(tmp) / (case["name"].replace("/", "_") + Path(case["expected"]).suffix)
-            argv = [case["command"], case["input"], *map(str, case.get("args", [])), "-o", str(out), "-q"]
+            # named by number: a case's name is only a label
+            out = Path(tmp) / f"case{number}{Path(case['expected']).suffix}"
+            argv = [case["command"], case["input"], *case.get("args", []), "-o", str(out), "-q"]
             err = io.StringIO()
             cwd = os.getcwd()
             try:
@@ -106,6 +241,7 @@ def run(args) -> int:
                     code = cli_main.main(argv)
             finally:
                 os.chdir(cwd)
+                _restore_limits(LIMITS, limits_of_check)     # a case's --max-* holds for that case only
             if code != 0:
                 outcome = ("error", err.getvalue().strip().splitlines()[-1] if err.getvalue().strip()
                            else f"fk {case['command']} exited {code}")
@@ -122,8 +258,7 @@ def run(args) -> int:
                 except InputError as e:
                     outcome = ("error", f"{e.source}: {e}" if e.source else str(e))
             if outcome[0] == "fail" and args.update and code == 0:
-                expected.parent.mkdir(parents=True, exist_ok=True)
-                shutil.copyfile(out, expected)
+                _update_expected(out, expected, args.manifest, cases)
                 outcome = ("updated", f"{case['expected']} rewritten ({outcome[1]})")
             results.append((case, outcome, time.perf_counter() - started))
             label = {"ok": "ok     ", "fail": "FAIL   ", "error": "ERROR  ", "updated": "UPDATED"}[outcome[0]]
@@ -137,6 +272,33 @@ def run(args) -> int:
     if any(o[0] == "error" for _, o, _ in results):
         return 2 if not passed and all(o[0] == "error" for _, o, _ in results) else 1
     return 0 if failed == 0 else 1
+
+
+def _restore_limits(limits, values: dict) -> None:
+    for field, value in values.items():
+        setattr(limits, field, value)
+
+
+def _update_expected(out: Path, expected: Path, manifest, cases) -> None:
+    """Write the case's output over its expected file, whole or not at all
+    (through open_output). The comparison read the expected file, which
+    made it an input; it is the one input --update may replace, so the
+    record starts again from the manifest and the files its cases read."""
+    import shutil
+
+    from fkcore.files import forget_inputs, record_input
+
+    from .output import open_output
+
+    forget_inputs()
+    folder = Path(manifest).resolve().parent
+    record_input(manifest)
+    for case in cases:
+        for name in (case["input"], *case.get("args", [])):
+            if (folder / name).resolve() != expected.resolve():
+                record_input(folder / name)
+    with open_output(str(expected)) as stream, open(out, "rb") as produced:
+        shutil.copyfileobj(produced, stream)
 
 
 def _write_junit(path, manifest, results) -> None:
