@@ -113,9 +113,11 @@ def run(command: str, args, argv_rest: list[str]) -> int:
             results.append(_one(argv))
             progress.step()
     else:
-        for result in _in_workers(argvs, jobs):
+        def collect(result):
             results.append(result)
             progress.step()
+
+        _in_workers(argvs, jobs, collect)
     progress.done()
     failed = 0
     for path, (code, out, err) in zip(paths, results):   # input order: the same report whatever --jobs is
@@ -191,31 +193,144 @@ def _with_output(argv_rest: list[str], target: str | None) -> list[str]:
     raise AssertionError("an output was given but not found on the command line")
 
 
-def _in_workers(argvs, jobs):
-    """Results of ``_one`` on each argv, in order, from ``jobs`` forked
-    workers. On any error or signal here the workers are sent SIGTERM and
-    waited for: each removes its temporary files and exits, so nothing is
-    renamed into place after fk has stopped."""
-    import multiprocessing
+def _in_workers(argvs, jobs, on_result) -> None:
+    """``on_result(_one(argv))`` for each argv, in input order, from ``jobs``
+    forked workers, each given one file at a time. On any error or signal
+    here the workers are sent SIGTERM and waited for: each removes its
+    temporary files and exits, so nothing is renamed into place after fk has
+    stopped."""
+    import selectors
 
-    pool = multiprocessing.get_context("fork").Pool(jobs, initializer=_start_worker)
+    workers: dict[int, _Worker] = {}
+    waiting = list(range(len(argvs)))[::-1]          # popped from the end: input order
+    done: dict[int, tuple] = {}
+    selector = selectors.DefaultSelector()
+    interrupted = True
     try:
-        yield from pool.imap(_one, argvs, chunksize=max(1, len(argvs) // (jobs * 8)))
-        pool.close()
-    except BaseException:
-        pool.terminate()
-        raise
+        for _ in range(jobs):
+            worker = _Worker.start(others=workers.values())
+            workers[worker.results] = worker
+            selector.register(worker.results, selectors.EVENT_READ)
+            worker.give(waiting.pop(), argvs)
+        for index in range(len(argvs)):
+            while index not in done:
+                for key, _ in selector.select():
+                    worker = workers[key.fd]
+                    finished, result = worker.receive()
+                    done[finished] = result
+                    if waiting:
+                        worker.give(waiting.pop(), argvs)
+            on_result(done.pop(index))
+        interrupted = False
     finally:
-        pool.join()
+        for worker in workers.values():
+            worker.stop(signal_first=interrupted)
+        selector.close()
+
+
+class _Worker:
+    """A forked process running ``_one`` on the argvs sent down its pipe."""
+
+    def __init__(self, pid: int, tasks: int, results: int):
+        self.pid, self.tasks, self.results, self.index = pid, tasks, results, None
+
+    @classmethod
+    def start(cls, others) -> "_Worker":
+        task_read, task_write = os.pipe()
+        result_read, result_write = os.pipe()
+        pid = os.fork()
+        if pid == 0:                       # the worker: never returns into the parent's code
+            code = 0
+            try:
+                for fd in [task_write, result_read] + [fd for w in others for fd in (w.tasks, w.results)]:
+                    os.close(fd)           # the other workers' pipes end when the parent closes them
+                _serve(task_read, result_write)
+            except BaseException:
+                code = 1
+            finally:
+                os._exit(code)
+        os.close(task_read)
+        os.close(result_write)
+        return cls(pid, task_write, result_read)
+
+    def give(self, index: int, argvs) -> None:
+        self.index = index
+        _send(self.tasks, (index, argvs[index]))
+
+    def receive(self) -> tuple[int, tuple]:
+        message = _receive(self.results)
+        if message is None:
+            raise RuntimeError(f"batch worker {self.pid} died running file {self.index}")
+        return message
+
+    def stop(self, signal_first: bool) -> None:
+        import signal
+
+        if signal_first:
+            with _suppress_os_errors():
+                os.kill(self.pid, signal.SIGTERM)
+        for fd in (self.tasks, self.results):
+            with _suppress_os_errors():
+                os.close(fd)           # a worker waiting for a task reads EOF and exits
+        with _suppress_os_errors():
+            os.waitpid(self.pid, 0)
+
+
+def _serve(tasks: int, results: int) -> None:
+    _start_worker()
+    while (task := _receive(tasks)) is not None:
+        index, argv = task
+        _send(results, (index, _one(argv)))
+
+
+def _send(fd: int, value) -> None:
+    import pickle
+
+    data = pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL)
+    data = len(data).to_bytes(8, "little") + data
+    while data:
+        data = data[os.write(fd, data):]
+
+
+def _receive(fd: int):
+    """The next value sent down ``fd``, or None at its end."""
+    import pickle
+
+    header = _read_exactly(fd, 8)
+    if header is None:
+        return None
+    body = _read_exactly(fd, int.from_bytes(header, "little"))
+    return None if body is None else pickle.loads(body)
+
+
+def _read_exactly(fd: int, n: int) -> bytes | None:
+    parts, left = [], n
+    while left:
+        chunk = os.read(fd, min(left, 1 << 20))
+        if not chunk:
+            return None
+        parts.append(chunk)
+        left -= len(chunk)
+    return b"".join(parts)
+
+
+def _suppress_os_errors():
+    import contextlib
+
+    return contextlib.suppress(OSError)
 
 
 _busy = False      # a worker is running a command (a signal then unwinds it first)
+_in_worker = False
 
 
 def _start_worker() -> None:
     import signal
 
     from . import main as cli_main
+
+    global _in_worker
+    _in_worker = True
 
     def stop(signum, frame):
         cli_main.received = signum
@@ -242,18 +357,12 @@ def _one(argv) -> tuple[int, str, str]:
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
             code = cli_main.main(argv)
     except KeyboardInterrupt:
-        if multiprocessing_worker():
+        if _in_worker:
             os._exit(128 + (cli_main.received or 2))
         raise
     finally:
         _busy = False
     return code, out.getvalue(), err.getvalue()
-
-
-def multiprocessing_worker() -> bool:
-    import multiprocessing
-
-    return multiprocessing.parent_process() is not None
 
 
 class _Progress:

@@ -258,4 +258,8 @@ def entry() -> None:
 
 
 if __name__ == "__main__":
-    entry()
+    # run as cli.main, not __main__: batch and check import cli.main, and the
+    # state here (commands running, the signal received) must be one module's
+    from cli.main import entry as _entry
+
+    _entry()

@@ -1,0 +1,119 @@
+"""SIGINT, SIGTERM and SIGHUP: exit 128+n, no temporary files or folders
+left, no worker left running, nothing renamed into place afterwards."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import ROOT, SAMPLES
+
+HUMANOID = SAMPLES / "humanoid" / "humanoid.json"
+
+
+def start_fk(*args, cwd, stdin=subprocess.DEVNULL) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env.pop("PYTHONWARNINGS", None)
+    return subprocess.Popen([sys.executable, "-m", "cli.main", *map(str, args)], cwd=cwd, env=env,
+                            stdin=stdin, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)
+
+
+def wait_for(condition, timeout=30.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, "timed out waiting"
+        time.sleep(0.02)
+
+
+def children_of(pid: int) -> list[int]:
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                found.append(int(entry.name))
+    return found
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP])
+def test_a_signal_during_a_streamed_write_leaves_no_temporary_file(tmp_path, signum):
+    proc = start_fk("pose", HUMANOID, "-a", "-", "-o", tmp_path / "out.csv", cwd=tmp_path, stdin=subprocess.PIPE)
+    proc.stdin.write(b"root.0\n1\n2\n")
+    proc.stdin.flush()
+    wait_for(lambda: any(p.name.endswith(".tmp") for p in tmp_path.iterdir()))   # writing has begun
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 128 + signum
+    assert err.decode().splitlines() == [f"fk: interrupted ({signal.Signals(signum).name})"]
+    assert os.listdir(tmp_path) == []
+
+
+def slow_inputs(folder: Path, count: int) -> list[Path]:
+    """Hierarchies whose tables take a while: each with a long angle set."""
+    doc = json.loads(HUMANOID.read_text())
+    frames = {"frames": [{"root": [i % 360, 0, 0, 0, 0, 0]} for i in range(60_000)]}
+    (folder / "long.angles.json").write_text(json.dumps(frames))
+    paths = []
+    for k in range(count):
+        path = folder / f"h{k}.json"
+        path.write_text(json.dumps(doc))
+        paths.append(path)
+    return paths
+
+
+def test_sigterm_to_a_batch_stops_its_workers_and_renames_nothing_afterwards(tmp_path):
+    inputs = slow_inputs(tmp_path, 6)
+    out = tmp_path / "out"
+    proc = start_fk("pose", *inputs, "-a", tmp_path / "long.angles.json", "--jobs", "2",
+                    "-o", out / "{stem}.csv", "-q", cwd=tmp_path)
+    wait_for(lambda: len(children_of(proc.pid)) >= 2)
+    workers = children_of(proc.pid)
+    wait_for(lambda: out.is_dir() and any(p.name.endswith(".tmp") for p in out.iterdir()), timeout=60)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM, err.decode()
+    assert "fk: interrupted (SIGTERM)" in err.decode()
+    assert not any(alive(pid) for pid in workers)
+    finished = sorted(p.name for p in out.iterdir())
+    assert not any(name.endswith(".tmp") or name.startswith(".") for name in finished)
+    time.sleep(1.0)
+    assert sorted(p.name for p in out.iterdir()) == finished       # nothing renamed into place later
+
+
+def test_sigterm_to_fk_check_removes_its_temporary_folder(tmp_path):
+    slow_inputs(tmp_path, 1)
+    (tmp_path / "h0.expected.csv").write_text("frame,joint,x,y,z\n")
+    (tmp_path / "suite.toml").write_text(
+        '[[case]]\ncommand = "pose"\ninput = "h0.json"\nargs = ["-a", "long.angles.json"]\n'
+        'expected = "h0.expected.csv"\n')
+    env_tmp = tmp_path / "tmp"
+    env_tmp.mkdir()
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "TMPDIR": str(env_tmp)}
+    proc = subprocess.Popen([sys.executable, "-m", "cli.main", "check", "suite.toml"], cwd=tmp_path, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    # the case's table is being written inside check's temporary folder
+    wait_for(lambda: any(f.name.endswith(".tmp") for d in env_tmp.iterdir() for f in d.iterdir()))
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM, err.decode()
+    assert list(env_tmp.iterdir()) == []
+    assert (tmp_path / "h0.expected.csv").read_text() == "frame,joint,x,y,z\n"
