@@ -123,6 +123,8 @@ def _shape(spec, sk, j, folder, angle_scale, allow_external, where, source):
     m[:3, :3] = np.diag(np.broadcast_to(np.asarray(scale, dtype=np.float64), (3,)))
     if "rotation" in spec:
         rot = np.asarray(spec["rotation"], dtype=np.float64)
+        if rot.size == 4 and not 0.0 < np.linalg.norm(rot) < np.inf:
+            raise InputError(f"{where}: rotation quaternion [w, x, y, z] has zero or too large a length", source)
         m = m @ (transforms.rotation_yaw_pitch_roll(*(rot * angle_scale)) if rot.size == 3
                  else transforms.matrix_from_quat_wxyz(rot))
     if shape not in ("sphere", "mesh"):

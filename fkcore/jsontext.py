@@ -71,7 +71,7 @@ def check_values(doc, source: str | None, *, place=None, finite: bool = True) ->
                 raise InputError(f"{place(path)}: nested more deeply than fk reads (at most {MAX_DEPTH} levels)",
                                  source)
             for key, item in value.items():
-                if not _is_unicode(key):
+                if not is_unicode(key):
                     raise InputError(f"{place(path)}: key {key!r} is not valid Unicode (a lone surrogate)", source)
                 pending.append((item, path + (key,)))
         elif isinstance(value, list):
@@ -80,7 +80,7 @@ def check_values(doc, source: str | None, *, place=None, finite: bool = True) ->
                                  source)
             pending.extend((item, path + (i,)) for i, item in enumerate(value))
         elif isinstance(value, str):
-            if not _is_unicode(value):
+            if not is_unicode(value):
                 raise InputError(f"{place(path)}: {shown(value)} is not valid Unicode (a lone surrogate)", source)
         elif isinstance(value, bool):
             continue
@@ -117,7 +117,7 @@ def shown(value, width: int = 40) -> str:
     return text if len(text) <= width else text[: width - 3] + "..."
 
 
-def _is_unicode(text: str) -> bool:
+def is_unicode(text: str) -> bool:
     try:
         text.encode("utf-8")
     except UnicodeEncodeError:

@@ -85,7 +85,7 @@ def _place(doc, path) -> str:
             name = doc["joints"][path[1]]["name"]
         except (KeyError, TypeError, IndexError):
             name = None
-        label = f"joint {name!r}" if isinstance(name, str) else f"joint {path[1]}"
+        label = f"joint {name!r}" if _printable_name(name) else f"joint {path[1]}"
         rest = jsontext.path_text(path[2:]) if len(path) > 2 else ""
         return f"{label}: {rest}" if rest else label
     return f"hierarchy: {jsontext.path_text(path)}" if path else "hierarchy"
@@ -204,7 +204,7 @@ def _schema_message(err, doc) -> str:
             name = doc["joints"][index]["name"]
         except (KeyError, TypeError, IndexError):
             name = None
-        label = f"joint {name!r}" if isinstance(name, str) and len(name) <= 200 else f"joint {index}"
+        label = f"joint {name!r}" if _printable_name(name) else f"joint {index}"
         field = where[match.end():].lstrip(".")
     else:
         label, field = "hierarchy", where[len("data"):].lstrip(".")
@@ -225,6 +225,11 @@ def _schema_message(err, doc) -> str:
     if err.rule == "enum":
         return f"{subject} must be one of {', '.join(map(json.dumps, err.rule_definition))}; got {_json_shown(err.value)}"
     return err.message.replace(where, subject, 1)
+
+
+def _printable_name(name) -> bool:
+    """Whether a joint's name can label it in a message (else its index does)."""
+    return isinstance(name, str) and len(name) <= 200 and jsontext.is_unicode(name)
 
 
 def _json_shown(value, width: int = 60) -> str:
