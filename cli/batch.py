@@ -34,10 +34,14 @@ def inputs(args) -> list[str]:
 
     paths = list(args.hierarchy)
     if args.from_list:
+        from fkcore.files import read_input
+
+        data = read_input(args.from_list, what="a list of files")
         try:
-            text = sys.stdin.read() if args.from_list == "-" else Path(args.from_list).read_text()
-        except OSError as err:
-            raise InputError(f"cannot read: {err.strerror}", args.from_list) from None
+            text = data.decode("utf-8")
+        except UnicodeDecodeError as err:
+            line = data[:err.start].count(b"\n") + 1
+            raise InputError(f"line {line}: not UTF-8 text", "<stdin>" if args.from_list == "-" else args.from_list) from None
         paths += [line.strip() for line in text.splitlines() if line.strip() and not line.startswith("#")]
     import glob
 

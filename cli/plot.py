@@ -83,6 +83,10 @@ def run(args) -> int:
     up = args.up or (scene.up_axis if scene.up_axis in ("x", "y", "z") else "y")
     trace = [skeleton.resolve(n, "--trace") for n in common.comma_list(args.trace or "")]
     poses = common.load_poses(args, scene)
+    from fkcore import limits
+
+    images = poses.n_frames if suffix == ".gif" else 1
+    limits.check("pixels", width * height * images, f"pixels in {images} image(s) of {width}x{height}", "--size")
     world = fkcore.forward(skeleton, poses)
     positions = np.ascontiguousarray(world[..., 3, :3])
     if poses.times is not None:

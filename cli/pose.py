@@ -121,7 +121,9 @@ def _stream(args, skeleton, spec, out) -> int:
     from fkcore.errors import InputError
     from fkcore.tables import write_table
 
-    stdin = sys.stdin.buffer
+    from fkcore.files import stdin_stream
+
+    stdin = stdin_stream()
     first = stdin.readline()
     if not first.strip():
         raise InputError("the angle set is empty", "<stdin>")
@@ -133,7 +135,7 @@ def _stream(args, skeleton, spec, out) -> int:
         except ValueError:
             jsonl = None                  # one JSON document over several lines: read it whole
     if jsonl is None:
-        text = (first + stdin.read()).decode("utf-8-sig")
+        text = _decoded(first + stdin.read(), 0)
         poses = angle_sets.parse_angles(text, skeleton, fmt="json", source="<stdin>", angle_unit=args.angle_unit)
         batches = iter([poses])
     else:
@@ -141,6 +143,8 @@ def _stream(args, skeleton, spec, out) -> int:
         batches = _batches(stdin, first if jsonl else None, header, skeleton, args, "jsonl" if jsonl else
                            ("tsv" if b"\t" in first else "csv"))
     frame = 0
+    if not jsonl and jsonl is not None:
+        batches = _not_empty(batches)
     for poses in batches:
         if args.set:
             poses = angle_sets.apply_sets(poses, skeleton, args.set, angle_unit=args.angle_unit)
@@ -153,6 +157,30 @@ def _stream(args, skeleton, spec, out) -> int:
     return frame
 
 
+def _decoded(data: bytes, first_line: int) -> str:
+    """``data`` as text; InputError naming the stream's line that is not UTF-8."""
+    from fkcore.errors import InputError
+
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        line = first_line + data[:err.start].count(b"\n") + 1
+        raise InputError(f"line {line}: not UTF-8 text", "<stdin>") from None
+
+
+def _not_empty(batches):
+    """The batches of a CSV stream, which must hold at least one frame (a
+    header alone is refused, as it is from a file)."""
+    from fkcore.errors import InputError
+
+    any_frames = False
+    for poses in batches:
+        any_frames = True
+        yield poses
+    if not any_frames:
+        raise InputError("the angle set has a header but no frames", "<stdin>")
+
+
 def _batches(stdin, first_data, header, skeleton, args, fmt):
     from fkcore import poses as angle_sets
 
@@ -160,7 +188,7 @@ def _batches(stdin, first_data, header, skeleton, args, fmt):
     done = 0
 
     def parse(chunk):
-        text = ((header or b"") + b"".join(chunk)).decode("utf-8-sig")
+        text = (header or b"").decode("utf-8-sig", "replace") + _decoded(b"".join(chunk), done + (header is not None))
         try:
             return angle_sets.parse_angles(text, skeleton, fmt=fmt, source="<stdin>", angle_unit=args.angle_unit)
         except Exception as err:

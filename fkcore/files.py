@@ -41,6 +41,14 @@ def forget_inputs() -> None:
     _INPUTS.clear()
 
 
+def stdin_stream():
+    """Standard input as bytes; InputError when the process has none (``<&-``)."""
+    stream = getattr(sys.stdin, "buffer", None)
+    if stream is None or stream.closed:
+        raise InputError("standard input is closed", "<stdin>")
+    return stream
+
+
 def read_input(path, *, what: str, max_bytes: int | None = None) -> bytes:
     """The bytes of ``path`` (``"-"``: stdin), or an InputError naming it:
     missing, a directory (not ``what``), unreadable, or longer than
@@ -51,7 +59,7 @@ def read_input(path, *, what: str, max_bytes: int | None = None) -> bytes:
     raises = " (--max-input-mib raises it)" if limit == LIMITS.input_bytes else ""
     try:
         if str(path) == "-":
-            return _read_limited(sys.stdin.buffer, limit, what, source, raises)
+            return _read_limited(stdin_stream(), limit, what, source, raises)
         with open(path, "rb") as stream:
             record_input(path)
             return _read_limited(stream, limit, what, source, raises)

@@ -20,6 +20,7 @@ class Limits:
     input_mib: int = 1024            # one input file or stream, read whole      (--max-input-mib)
     frames: int = 1_000_000          # frames sampled, read or drawn at once     (--max-frames)
     elements: int = 100_000_000      # vertices, accessor elements, points, ... (--max-elements)
+    pixels: int = 100_000_000        # pixels one plot draws, all frames of a GIF (--max-pixels)
 
     @property
     def input_bytes(self) -> int:
@@ -28,7 +29,8 @@ class Limits:
 
 LIMITS = Limits()
 
-OPTIONS = {"input_mib": "--max-input-mib", "frames": "--max-frames", "elements": "--max-elements"}
+OPTIONS = {"input_mib": "--max-input-mib", "frames": "--max-frames", "elements": "--max-elements",
+           "pixels": "--max-pixels"}
 
 
 def over(limit: str, wanted: int, what: str, source: str | None) -> InputError:

@@ -100,7 +100,9 @@ def chain_colors(skeleton) -> list[tuple]:
     """A colour per joint: left limbs orange, right limbs blue, the trunk grey,
     other branches from the rest of the palette."""
     colors: list = [None] * skeleton.n_joints
-    next_other = iter(OTHER_CHAINS * 100)
+    import itertools
+
+    next_other = itertools.cycle(OTHER_CHAINS)      # any number of branches: the palette repeats
 
     def side(name: str):
         n = name.rsplit("/", 1)[-1].lower()
