@@ -315,7 +315,9 @@ def _tokens(attr, what: str, source: str) -> list[str]:
     if value is None:
         return []
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or not all(isinstance(v, str) for v in value):
-        raise InputError(f"{what} is {str(attr.GetTypeName())}, not token[]", source)
+        stack = attr.GetPropertyStack()        # the authored type, where the schema's differs
+        authored = str(stack[0].typeName) if stack else type(value).__name__
+        raise InputError(f"{what} is {authored}, not token[]", source)
     return [str(v) for v in value]
 
 
