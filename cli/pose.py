@@ -124,7 +124,8 @@ def _stream(args, skeleton, spec, out) -> int:
     from fkcore.files import stdin_stream
 
     stdin = stdin_stream()
-    first = stdin.readline()
+    lines = _lines(stdin)
+    first = next(lines, b"")
     if not first.strip():
         raise InputError("the angle set is empty", "<stdin>")
     jsonl = first.lstrip().startswith(b"{")
@@ -135,12 +136,14 @@ def _stream(args, skeleton, spec, out) -> int:
         except ValueError:
             jsonl = None                  # one JSON document over several lines: read it whole
     if jsonl is None:
-        text = _decoded(first + stdin.read(), 0)
+        from fkcore.files import read_input
+
+        text = _decoded(first + read_input("-", what="an angle set"), 0)
         poses = angle_sets.parse_angles(text, skeleton, fmt="json", source="<stdin>", angle_unit=args.angle_unit)
         batches = iter([poses])
     else:
         header = None if jsonl else first
-        batches = _batches(stdin, first if jsonl else None, header, skeleton, args, "jsonl" if jsonl else
+        batches = _batches(lines, first if jsonl else None, header, skeleton, args, "jsonl" if jsonl else
                            ("tsv" if b"\t" in first else "csv"))
     frame = 0
     if not jsonl and jsonl is not None:
@@ -155,6 +158,22 @@ def _stream(args, skeleton, spec, out) -> int:
         out.flush()
         frame += poses.n_frames
     return frame
+
+
+def _lines(stdin):
+    """The stream's lines, each within the --max-input-mib limit (a stream
+    without newlines must not be read into memory whole)."""
+    from fkcore.errors import InputError
+    from fkcore.limits import LIMITS
+
+    limit = LIMITS.input_bytes
+    number = 0
+    while line := stdin.readline(limit + 1):
+        number += 1
+        if len(line) > limit:
+            raise InputError(f"line {number} is longer than {LIMITS.input_mib} MiB, fk's limit for one line "
+                             "(--max-input-mib raises it)", "<stdin>")
+        yield line
 
 
 def _decoded(data: bytes, first_line: int) -> str:
@@ -181,7 +200,7 @@ def _not_empty(batches):
         raise InputError("the angle set has a header but no frames", "<stdin>")
 
 
-def _batches(stdin, first_data, header, skeleton, args, fmt):
+def _batches(stream_lines, first_data, header, skeleton, args, fmt):
     from fkcore import poses as angle_sets
 
     lines = [first_data] if first_data is not None else []
@@ -196,7 +215,7 @@ def _batches(stdin, first_data, header, skeleton, args, fmt):
                 err.args = (f"{err.args[0]} (in the batch of frames from {done})",) + err.args[1:]
             raise
 
-    for line in stdin:
+    for line in stream_lines:
         if not line.strip():
             continue
         lines.append(line)

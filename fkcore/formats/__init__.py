@@ -27,6 +27,8 @@ READERS: dict[str, tuple[str, str, str]] = {
 def reader_for(path) -> tuple[object, str]:
     """The reading function for ``path``'s extension, and the format's name."""
     suffix = Path(str(path)).suffix.lower()
+    if Path(str(path)).is_dir():
+        raise InputError("is a folder, not a hierarchy file", str(path))
     try:
         module_name, function, name = READERS[suffix]
     except KeyError:
