@@ -62,6 +62,10 @@ def open_stage(path, source: str, allow_external_assets: bool = False):
     p = Path(path)
     if not p.is_file():
         raise InputError("no such file" if not p.exists() else "is not a file", source)
+    size = p.stat().st_size
+    if size > limits.LIMITS.input_bytes:
+        raise limits.over("input_mib", math.ceil(size / (1 << 20)), "the stage's size in MiB", source)
+    record_input(p)
     # The checked layers stay open so that the stage composes from them,
     # not from files read again after the check.
     layers, files = _checked_layers(p, source, allow_external_assets)
