@@ -651,3 +651,101 @@ def test_a_frame_request_over_the_limit_fails_fast_in_bounded_memory(tmp_path):
     outcome = run_subprocess("pose", path, "--fps", "5000000", timeout=20, memory_mib=1500)
     assert_refused(outcome, "--fps", "--max-frames")
     assert outcome.seconds < 20
+
+
+# -- random values into valid files: accepted, or refused cleanly ------------------------
+
+JSON_VALUES = st.recursive(
+    st.none() | st.booleans() | st.integers(-3, 5) | st.integers() | st.integers(-2 ** 1100, 2 ** 1100)
+    | st.floats() | st.sampled_from(["", "x", "\ud800", "SCALAR", "LINEAR", "rotation", "../x.bin"])
+    | st.text(max_size=4),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=3), inner, max_size=3),
+    max_leaves=8)
+
+
+def json_paths(value, path=()):
+    """Every place of a document: the paths of its values, containers included."""
+    yield path
+    if isinstance(value, dict):
+        for key, item in value.items():
+            yield from json_paths(item, path + (key,))
+    elif isinstance(value, list):
+        for i, item in enumerate(value):
+            yield from json_paths(item, path + (i,))
+
+
+def substituted(doc, path, value):
+    doc = json.loads(json.dumps(doc))
+    if not path:
+        return value
+    target = doc
+    for key in path[:-1]:
+        target = target[key]
+    target[path[-1]] = value
+    return doc
+
+
+def assert_clean(outcome) -> None:
+    """Exit 0, or a clean refusal; never an internal error or a traceback."""
+    if outcome.code == 0:
+        return
+    lines = outcome.error_lines
+    assert outcome.code == 2, outcome.stderr.decode("utf-8", "replace")[-1000:]
+    assert len(lines) == 1 and lines[0].startswith("fk: error: "), lines[:5]
+
+
+def _dumped(doc) -> str:
+    return json.dumps(doc)          # NaN and Infinity are written as such: fk must refuse them
+
+
+GLTF_BASE = skinned_doc()
+GLTF_PATHS = [p for p in json_paths(GLTF_BASE) if not (p[:1] == ("buffers",) and p[-1:] == ("uri",))]
+FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+@FUZZ
+@given(path=st.sampled_from(GLTF_PATHS), value=JSON_VALUES)
+def test_random_values_in_a_gltf_are_accepted_or_refused_cleanly(tmp_path_factory, path, value):
+    folder = tmp_path_factory.mktemp("fuzz")
+    gltf = folder / "m.gltf"
+    gltf.write_text(_dumped(substituted(GLTF_BASE, path, value)))
+    assert_clean(run_in_process("mesh", gltf, "--time", "0.25", "-o", folder / "out.glb", "-q"))
+    assert_clean(run_in_process("info", gltf))
+    assert_clean(run_in_process("pose", gltf, "--fps", "4", "-o", folder / "out.csv", "-q"))
+
+
+HIERARCHY_BASE = {"name": "arm", "angle_unit": "deg", "joints": [
+    {"name": "root", "rotate": "ypr", "limits": [[-90, 90], [-90, 90], [-90, 90]],
+     "geometry": [{"shape": "box", "size": [0.2, 0.1]}, {"shape": "sphere", "radius": 0.2, "segments": 8}]},
+    {"name": "j1", "parent": "root", "offset": [0, 0, 1], "rotate": [0, 1, 0], "rest_rotation": [1, 0, 0, 0],
+     "geometry": {"shape": "capsule", "radius": 0.1, "rotation": [0, 0, 10], "scale": [1, 1, 2]}},
+    {"name": "tip", "parent": "j1", "offset": [0, 0, 1], "translate": "z", "rest_scale": [1, 1, 1],
+     "geometry": {"shape": "cone", "direction": [1, 0, 0], "color": [1, 0, 0]}},
+]}
+HIERARCHY_PATHS = list(json_paths(HIERARCHY_BASE))
+
+
+@FUZZ
+@given(path=st.sampled_from(HIERARCHY_PATHS), value=JSON_VALUES)
+def test_random_values_in_a_hierarchy_are_accepted_or_refused_cleanly(tmp_path_factory, path, value):
+    folder = tmp_path_factory.mktemp("fuzz")
+    hierarchy = folder / "h.json"
+    hierarchy.write_text(_dumped(substituted(HIERARCHY_BASE, path, value)))
+    assert_clean(run_in_process("mesh", hierarchy, "-o", folder / "out.glb", "-q"))
+    assert_clean(run_in_process("info", hierarchy))
+    assert_clean(run_in_process("pose", hierarchy, "--set", "tip=1", "-o", folder / "out.csv", "-q"))
+
+
+ANGLES_BASE = {"units": "deg", "times": [0.0, 0.5], "frames": [{"root": [1, 2, 3], "j1": 4}, {"tip": 0.5}]}
+
+
+@FUZZ
+@given(path=st.sampled_from(list(json_paths(ANGLES_BASE))), value=JSON_VALUES, suffix=st.sampled_from(
+    [".json", ".jsonl", ".csv", ""]))
+def test_random_angle_sets_are_accepted_or_refused_cleanly(tmp_path_factory, path, value, suffix):
+    folder = tmp_path_factory.mktemp("fuzz")
+    hierarchy = folder / "h.json"
+    hierarchy.write_text(json.dumps(HIERARCHY_BASE))
+    angles = folder / f"a{suffix}"
+    angles.write_text(_dumped(substituted(ANGLES_BASE, path, value)))
+    assert_clean(run_in_process("pose", hierarchy, "-a", angles, "-o", folder / "out.csv", "-q"))
