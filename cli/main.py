@@ -118,6 +118,9 @@ def main(argv: list[str] | None = None) -> int:
     rest = argv[position + 1:]
     args = parser.parse_args(rest)
     args.debug = args.debug or debug
+    from fkcore import diagnostics
+
+    diagnostics.SHOW_LIBRARY_OUTPUT = args.debug      # libraries' own messages: only with --debug
     if isinstance(getattr(args, "hierarchy", None), list):
         from . import batch
 

@@ -111,44 +111,20 @@ STREAM_BATCH = 4096
 
 
 def _stream(args, skeleton, spec, out) -> int:
-    """``-a -``: read CSV or JSON Lines from stdin and write rows as they come,
-    in batches of frames, so an endless stream runs in bounded memory."""
-    import json
-    import sys
-
+    """``-a -``: read CSV or JSON Lines from stdin and write the rows of the
+    frames that have arrived whenever the input pauses (and every
+    STREAM_BATCH frames), so a slow producer sees its rows at once and an
+    endless stream runs in bounded memory."""
     import fkcore
     from fkcore import poses as angle_sets
-    from fkcore.errors import InputError
+    from fkcore.files import stdin_stream
+    from fkcore.limits import LIMITS
+    from fkcore.streams import line_batches
     from fkcore.tables import write_table
 
-    from fkcore.files import stdin_stream
-
-    stdin = stdin_stream()
-    lines = _lines(stdin)
-    first = next(lines, b"")
-    if not first.strip():
-        raise InputError("the angle set is empty", "<stdin>")
-    jsonl = first.lstrip().startswith(b"{")
-    if jsonl:
-        try:
-            if "frames" in json.loads(first):
-                jsonl = None              # a whole angle-set document on one line
-        except ValueError:
-            jsonl = None                  # one JSON document over several lines: read it whole
-    if jsonl is None:
-        from fkcore.files import read_input
-
-        text = _decoded(first + read_input("-", what="an angle set"), 0)
-        poses = angle_sets.parse_angles(text, skeleton, fmt="json", source="<stdin>", angle_unit=args.angle_unit)
-        batches = iter([poses])
-    else:
-        header = None if jsonl else first
-        batches = _batches(lines, first if jsonl else None, header, skeleton, args, "jsonl" if jsonl else
-                           ("tsv" if b"\t" in first else "csv"))
+    batches = line_batches(stdin_stream(), max_lines=STREAM_BATCH, max_line_bytes=LIMITS.input_bytes)
     frame = 0
-    if not jsonl and jsonl is not None:
-        batches = _not_empty(batches)
-    for poses in batches:
+    for poses in _angle_batches(batches, skeleton, args):
         if args.set:
             poses = angle_sets.apply_sets(poses, skeleton, args.set, angle_unit=args.angle_unit)
         poses = angle_sets.check_limits(poses, skeleton, clamp=args.clamp, source="<stdin>")
@@ -160,20 +136,66 @@ def _stream(args, skeleton, spec, out) -> int:
     return frame
 
 
-def _lines(stdin):
-    """The stream's lines, each within the --max-input-mib limit (a stream
-    without newlines must not be read into memory whole)."""
+def _angle_batches(batches, skeleton, args):
+    """Poses from batches of stdin's lines: CSV/TSV (the first line is the
+    header), JSON Lines, or one JSON document (read whole)."""
+    import json
+
+    from fkcore import poses as angle_sets
     from fkcore.errors import InputError
     from fkcore.limits import LIMITS
 
-    limit = LIMITS.input_bytes
-    number = 0
-    while line := stdin.readline(limit + 1):
-        number += 1
-        if len(line) > limit:
-            raise InputError(f"line {number} is longer than {LIMITS.input_mib} MiB, fk's limit for one line "
-                             "(--max-input-mib raises it)", "<stdin>")
-        yield line
+    head = []
+    for batch in batches:                          # the first line that is not blank
+        head = [line for line in batch if line.strip()] if not head else head
+        if head:
+            break
+    if not head:
+        raise InputError("the angle set is empty", "<stdin>")
+    first = head[0]
+    kind = "jsonl" if first.lstrip().startswith(b"{") else ("tsv" if b"\t" in first else "csv")
+    if kind == "jsonl":
+        try:
+            whole = "frames" in json.loads(first)   # a whole angle-set document on one line
+        except ValueError:
+            whole = True                            # one JSON document over several lines
+        if whole:
+            data, size = list(head), sum(map(len, head))
+            for batch in batches:
+                data += batch
+                size += sum(map(len, batch))
+                if size > LIMITS.input_bytes:
+                    raise InputError(f"longer than {LIMITS.input_mib} MiB, fk's limit for an angle set "
+                                     "(--max-input-mib raises it)", "<stdin>")
+            yield angle_sets.parse_angles(_decoded(b"".join(data), 0), skeleton, fmt="json", source="<stdin>",
+                                          angle_unit=args.angle_unit)
+            return
+    header = None if kind == "jsonl" else first
+    rest = head if kind == "jsonl" else head[1:]
+    done = 0                                       # data lines parsed so far
+    any_frames = False
+    for lines in _with_first(rest, batches):
+        lines = [line for line in lines if line.strip()]
+        if not lines:
+            continue
+        text = (header or b"").decode("utf-8-sig", "replace") + _decoded(b"".join(lines), done + (header is not None))
+        try:
+            poses = angle_sets.parse_angles(text, skeleton, fmt=kind, source="<stdin>", angle_unit=args.angle_unit)
+        except InputError as err:
+            if done:
+                err.args = (f"{err.args[0]} (in the batch of frames from {done})",) + err.args[1:]
+            raise
+        any_frames = True
+        done += len(lines)
+        yield poses
+    if not any_frames:
+        raise InputError("the angle set has a header but no frames", "<stdin>")
+
+
+def _with_first(first, batches):
+    if first:
+        yield first
+    yield from batches
 
 
 def _decoded(data: bytes, first_line: int) -> str:
@@ -185,43 +207,3 @@ def _decoded(data: bytes, first_line: int) -> str:
     except UnicodeDecodeError as err:
         line = first_line + data[:err.start].count(b"\n") + 1
         raise InputError(f"line {line}: not UTF-8 text", "<stdin>") from None
-
-
-def _not_empty(batches):
-    """The batches of a CSV stream, which must hold at least one frame (a
-    header alone is refused, as it is from a file)."""
-    from fkcore.errors import InputError
-
-    any_frames = False
-    for poses in batches:
-        any_frames = True
-        yield poses
-    if not any_frames:
-        raise InputError("the angle set has a header but no frames", "<stdin>")
-
-
-def _batches(stream_lines, first_data, header, skeleton, args, fmt):
-    from fkcore import poses as angle_sets
-
-    lines = [first_data] if first_data is not None else []
-    done = 0
-
-    def parse(chunk):
-        text = (header or b"").decode("utf-8-sig", "replace") + _decoded(b"".join(chunk), done + (header is not None))
-        try:
-            return angle_sets.parse_angles(text, skeleton, fmt=fmt, source="<stdin>", angle_unit=args.angle_unit)
-        except Exception as err:
-            if hasattr(err, "args") and err.args and done:
-                err.args = (f"{err.args[0]} (in the batch of frames from {done})",) + err.args[1:]
-            raise
-
-    for line in stream_lines:
-        if not line.strip():
-            continue
-        lines.append(line)
-        if len(lines) >= STREAM_BATCH:
-            yield parse(lines)
-            done += len(lines)
-            lines = []
-    if lines:
-        yield parse(lines)

@@ -180,7 +180,7 @@ def test_batch_needs_a_pattern_or_folder(tmp_path):
     assert r.returncode == 0, r.stderr.decode()
     assert (tmp_path / "one.csv").read_bytes() == run_fk("pose", files[0]).stdout
     r = run_fk("pose", *files, "--jobs", "-1", "-o", tmp_path / "{stem}.csv")
-    assert r.returncode == 2 and r.stderr == b"fk: error: --jobs: must be 0 (one per core) or more, got -1\n"
+    assert r.returncode == 2 and r.stderr == b"fk: error: --jobs: must be 0 (one per usable core) or more, got -1\n"
 
 
 def test_glob_expands_in_the_tool(tmp_path):
