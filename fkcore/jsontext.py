@@ -118,6 +118,8 @@ def shown(value, width: int = 40) -> str:
 
 
 def is_unicode(text: str) -> bool:
+    if text.isascii():                  # constant time: a megabyte of base64 is not copied
+        return True
     try:
         text.encode("utf-8")
     except UnicodeEncodeError:

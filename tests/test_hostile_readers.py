@@ -213,6 +213,7 @@ GLTF_CASES = [
     ("skin-index-bool", _set(["nodes", 3, "skin"], False), None, ["nodes[3].skin"]),
     ("skin-joints-string", _set(["skins", 0, "joints"], ["0", 1]), None, ["skins[0].joints[0]"]),
     ("skin-joints-dict", _set(["skins", 0, "joints"], {"0": 0}), None, ["skins[0].joints"]),
+    ("skin-joints-duplicate", _set(["skins", 0, "joints"], [0, 0]), None, ["skin 0", "listed twice"]),
     ("skin-ibm-count", _set(["skins", 0, "joints"], [0, 1, 2]), None, ["skin 0", "inverseBindMatrices"]),
     ("position-index-range", _set(["meshes", 0, "primitives", 0, "attributes", "POSITION"], 99), None,
      ["attributes.POSITION", "out of range"]),

@@ -107,9 +107,14 @@ class Obj:
         return self.gltf.index_into(collection, value, self.at(key))
 
     def indices(self, key: str, collection: str, default=()) -> list[int]:
-        """A list of indices into ``collection``."""
-        return [self.gltf.index_into(collection, v, f"{self.at(key)}[{i}]")
-                for i, v in enumerate(self.list(key, default))]
+        """A list of indices into ``collection`` (places are formatted only for
+        the first bad one: a list may hold a million)."""
+        values = self.list(key, default)
+        size = len(self.gltf.items(collection))
+        for i, v in enumerate(values):
+            if not is_int(v) or not 0 <= v < size:
+                self.gltf.index_into(collection, v, f"{self.at(key)}[{i}]")
+        return values
 
     def bool(self, key: str, default: bool) -> bool:
         value = self._value(key, default, "true or false")

@@ -58,6 +58,8 @@ def _skin(gltf: GltfFile, index: int, joint_of_node):
     nodes = skin.indices("joints", "nodes")
     if not nodes:
         raise gltf.error(f"skin {index}: joints must be a non-empty list (at {skin.at('joints')})")
+    if len(set(nodes)) != len(nodes):
+        raise gltf.error(f"skin {index}: a node is listed twice in its joints (at {skin.at('joints')})")
     missing = [n for n in nodes if n not in joint_of_node]
     if missing:
         raise gltf.error(f"skin {index}: joint node {missing[0]} is not in the chosen scene")
