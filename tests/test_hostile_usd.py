@@ -399,19 +399,11 @@ def test_usd_warnings_do_not_precede_the_error_line(tmp_path):
 
 
 def test_the_pass_through_shows_the_library_output(tmp_path):
-    """With SHOW_LIBRARY_OUTPUT on (fk --debug sets it) what USD printed goes
-    on to stderr, before fk's line."""
-    from fkcore import diagnostics
-
+    """fk --debug passes on what USD printed, before fk's line, with the
+    same exit code."""
     (tmp_path / "other.usda").write_text('#usda 1.0\ndef "Here" {\n}\n')
     path = tmp_path / "case.usda"
     path.write_text(WARNING_STAGE)
-    old = diagnostics.SHOW_LIBRARY_OUTPUT
-    diagnostics.SHOW_LIBRARY_OUTPUT = True
-    try:
-        outcome = run_in_process("pose", path)
-    finally:
-        diagnostics.SHOW_LIBRARY_OUTPUT = old
+    outcome = run_subprocess("pose", path, "--debug", timeout=60)
     assert outcome.code == 2
-    assert "Missing" in diagnostics.captured()
     assert b"Warning" in outcome.stderr and outcome.error_lines[-1].startswith("fk: error: ")
