@@ -64,6 +64,7 @@ def write_table(out: BinaryIO, skeleton: Skeleton, matrices: np.ndarray, spec: T
     ``with_header`` writes the CSV/TSV header line.
     """
     joints = np.arange(skeleton.n_joints) if spec.joints is None else np.asarray(spec.joints)
+    _require_unicode_names(skeleton)
     if spec.fmt == "json":
         _write_json(out, skeleton, matrices, spec, joints, times, meta or {})
         return
@@ -85,6 +86,22 @@ def write_table(out: BinaryIO, skeleton: Skeleton, matrices: np.ndarray, spec: T
                                   None if times is None else times[start:stop], start + frame_offset))
     else:
         raise ValueError(f"unknown table format {spec.fmt!r}")
+
+
+def _require_unicode_names(skeleton: Skeleton) -> None:
+    """Names must be valid Unicode to be written (readers refuse lone
+    surrogates; this keeps any other source from failing mid-table with an
+    encoding error)."""
+    from .errors import InputError
+    from .jsontext import is_unicode
+
+    for name in skeleton.names:
+        if not is_unicode(name):
+            raise InputError(f"joint {name!r}: its name is not valid Unicode (a lone surrogate)")
+    for column, values in skeleton.attributes.items():
+        for value in values:
+            if isinstance(value, str) and not is_unicode(value):
+                raise InputError(f"{column} {value!r} is not valid Unicode (a lone surrogate)")
 
 
 def _blocks(matrices: np.ndarray, spec: TableSpec, joints: np.ndarray, skeleton: Skeleton, first_frame: int):

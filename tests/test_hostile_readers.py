@@ -750,3 +750,16 @@ def test_random_angle_sets_are_accepted_or_refused_cleanly(tmp_path_factory, pat
     angles = folder / f"a{suffix}"
     angles.write_text(_dumped(substituted(ANGLES_BASE, path, value)))
     assert_clean(run_in_process("pose", hierarchy, "-a", angles, "-o", folder / "out.csv", "-q"))
+
+
+@pytest.mark.parametrize("fmt", ["csv", "json", "jsonl"])
+def test_a_table_of_names_that_are_not_unicode_is_refused_not_a_crash(fmt):
+    import io
+
+    from fkcore.errors import InputError
+    from fkcore.skeleton import JointSpec, Skeleton
+    from fkcore.tables import TableSpec, write_table
+
+    skeleton = Skeleton.from_joints([JointSpec("ok", None, np.eye(4)), JointSpec("\udc80", "ok", np.eye(4))])
+    with pytest.raises(InputError, match="not valid Unicode"):
+        write_table(io.BytesIO(), skeleton, np.tile(np.eye(4), (1, 2, 1, 1)), TableSpec(fmt=fmt))
