@@ -240,6 +240,8 @@ GLTF_CASES = [
     ("interpolation-list", _set(["animations", 0, "samplers", 0, "interpolation"], ["LINEAR"]), None,
      ["interpolation"]),
     ("input-not-times", _set(["animations", 0, "samplers", 0, "input"], 5), None, ["input must be a float"]),
+    ("channel-twice", lambda d: d["animations"][0]["channels"].append(d["animations"][0]["channels"][0]), None,
+     ["channel 1", "already animated by channel 0"]),
     ("animations-dict", _set(["animations"], {"a": 1}), None, ["animations"]),
     ("scene-range", _set(["scene"], 3), None, ["scene", "out of range"]),
     ("scene-string", _set(["scene"], "0"), None, ["scene"]),

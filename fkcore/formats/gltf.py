@@ -185,6 +185,7 @@ def _animation(gltf: GltfFile, index: int, joint_of_node: dict, has_matrix: list
     what = anim.label
     samplers = anim.objs("samplers")
     tracks = []
+    targeted: dict[tuple, int] = {}
     for c, channel in enumerate(anim.objs("channels")):
         where = f"{what}, channel {c}"
         target = channel.obj("target")
@@ -192,6 +193,10 @@ def _animation(gltf: GltfFile, index: int, joint_of_node: dict, has_matrix: list
         if not isinstance(path, str) or path not in (*PATH_SIZES, "weights"):
             raise gltf.error(f"{where}: unknown target path {jsontext.shown(path)} at {target.at('path')}")
         node = target.index("node", "nodes", None)
+        # glTF allows one channel per (node, path): duplicates would only
+        # multiply the sampling work (a small file of 100,000 channels)
+        if node is not None and targeted.setdefault((node, path), c) != c:
+            raise gltf.error(f"{where}: node {node} {path} is already animated by channel {targeted[(node, path)]}")
         if path == "weights":
             continue  # morph weights: not joints (fk info reports them)
         if node is None or node not in joint_of_node:
