@@ -60,6 +60,7 @@ def parts_for(scene, *, allow_external_assets: bool = False) -> list[MeshPart]:
         if not parts:
             raise InputError("has no bones of any length to draw, and no geometry", scene.source)
         return parts
+    numbers = 0                 # of all vertices made so far: a small file can ask for millions of shapes
     for name, shapes in specs.items():
         j = sk.index[name]
         for k, spec in enumerate(shapes):
@@ -68,6 +69,8 @@ def parts_for(scene, *, allow_external_assets: bool = False) -> list[MeshPart]:
                 positions, faces = _shape(spec, sk, j, folder, angle_scale, allow_external_assets, where,
                                           scene.source)
             _require_storable(positions, where, scene.source)
+            numbers += positions.size
+            check("elements", numbers, "the vertex numbers of the hierarchy's link geometry", scene.source)
             color = spec.get("color")
             color = None if color is None else tuple(color) + (1.0,) * (4 - len(color))   # RGB gets alpha 1
             parts.append(MeshPart(name=name if len(shapes) == 1 else f"{name}.{k}", positions=positions,

@@ -765,3 +765,20 @@ def test_a_table_of_names_that_are_not_unicode_is_refused_not_a_crash(fmt):
     skeleton = Skeleton.from_joints([JointSpec("ok", None, np.eye(4)), JointSpec("\udc80", "ok", np.eye(4))])
     with pytest.raises(InputError, match="not valid Unicode"):
         write_table(io.BytesIO(), skeleton, np.tile(np.eye(4), (1, 2, 1, 1)), TableSpec(fmt=fmt))
+
+
+def test_one_mesh_on_many_nodes_is_counted_once_per_node(tmp_path):
+    doc = skinned_doc()
+    for node in doc["nodes"]:
+        node.pop("skin", None)
+        node["mesh"] = 0                         # 3 vertices on each of 4 nodes: 36 numbers
+    path = write_gltf(tmp_path, doc)
+    refused_in(tmp_path, "mesh", path, "--max-elements", "30", "-o", tmp_path / "o.glb",
+               names=[str(path), "the scene's meshes", "--max-elements"])
+
+
+def test_many_link_shapes_are_counted_together(tmp_path):
+    shapes = [{"shape": "sphere", "segments": 256}] * 200      # 200 x 32,514 vertices from a 7 KB file
+    path = _with_geometry(tmp_path, shapes)
+    refused_in(tmp_path, "mesh", path, "--max-elements", "1000000", "-o", tmp_path / "o.glb",
+               names=[str(path), "link geometry", "--max-elements"])

@@ -29,6 +29,7 @@ def mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
     gltf: GltfFile = scene.metadata["gltf"]
     joint_of_node = scene.metadata["joint_of_node"]
     parts, notes = [], []
+    numbers = 0                 # of every part's vertices: one mesh may hang on thousands of nodes
     for node_index, joint in joint_of_node.items():
         node = gltf.obj("nodes", node_index)
         if not node.has("mesh"):
@@ -47,6 +48,8 @@ def mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
                 continue
             name = f"{scene.skeleton.names[joint]}" + (f".{p}" if len(primitives) > 1 else "")
             part = _primitive(gltf, prim, where, name, joint, skin, node, mesh)
+            numbers += part.positions.size
+            check("elements", numbers, "the vertex numbers of the scene's meshes", gltf.source)
             part.extras["node"] = node_index
             part.extras["joint_node"] = joint          # the joint whose node holds it
             parts.append(part)
