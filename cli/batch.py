@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-DEFAULT_EXTENSIONS = {"pose": ".csv", "plot": ".png", "mesh": ".glb", "info": None}
+DEFAULT_EXTENSIONS = {"pose": ".csv", "plot": ".png", "mesh": ".glb", "info": None}   # convert: --to
 
 
 def add_arguments(parser) -> None:
@@ -97,14 +97,19 @@ def run(command: str, args, argv_rest: list[str]) -> int:
     if not paths:
         raise InputError("no hierarchy files given", "--from-list")
     output = getattr(args, "output", None)
-    if output is not None and "{stem}" not in output and not Path(output).is_dir() and len(paths) > 1:
-        raise InputError("several inputs need {stem} in the output (e.g. out/{stem}.csv) or a folder", output)
+    folder = output is not None and "{stem}" not in output and (output.endswith("/") or Path(output).is_dir())
+    if output is not None and "{stem}" not in output and not folder and len(paths) > 1:
+        raise InputError("several inputs need {stem} in the output (e.g. out/{stem}.csv) or a folder "
+                         "(an existing one, or OUT/ with a slash)", output)
     if args.jobs < 0:
         raise InputError(f"must be 0 (one per usable core) or more, got {args.jobs}", "--jobs")
     jobs = worker_count(args.jobs, len(paths))
-    if len(paths) == 1 and output is not None and "{stem}" not in output and not Path(output).is_dir():
+    if len(paths) == 1 and output is not None and "{stem}" not in output and not folder:
         output = None              # one input: its output is the file named, as without --jobs
-    targets = [_target_for(output, path, command) for path in paths]
+    extension = _extension(command, args)
+    if folder and output is not None and not extension:
+        raise InputError("give the target format with --to to write into a folder", output)
+    targets = [_target_for(output, path, extension) for path in paths]
     _refuse_collisions(paths, targets)
     from .output import inputs_of, plan
 
@@ -149,7 +154,17 @@ def worker_count(requested: int, n_files: int) -> int:
     return max(1, min(wanted, n_files, MAX_WORKERS_PER_CORE * cores))
 
 
-def _target_for(output, path: str, command: str) -> str | None:
+def _extension(command: str, args) -> str:
+    """What a batch's files are called in an output folder: ``--to`` for
+    convert, else the command's default."""
+    if command == "convert":
+        from .convert import target_extension
+
+        return target_extension(args) or ""
+    return DEFAULT_EXTENSIONS.get(command) or ""
+
+
+def _target_for(output, path: str, extension: str) -> str | None:
     """The output file of one input: ``{stem}`` replaced by its stem, or
     ``<folder>/<stem><ext>``; None when the batch writes to stdout."""
     from fkcore.errors import InputError
@@ -161,7 +176,7 @@ def _target_for(output, path: str, command: str) -> str | None:
         raise InputError("its name gives no file name to put in {stem}", path)
     if "{stem}" in output:
         return output.replace("{stem}", stem)
-    return str(Path(output) / (stem + (DEFAULT_EXTENSIONS.get(command) or "")))
+    return str(Path(output) / (stem + extension))
 
 
 def _refuse_collisions(paths, targets) -> None:

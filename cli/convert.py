@@ -16,8 +16,8 @@ keeps the angle set beside it, as OUT with .angles.json; JSON cannot hold a
 glTF or USD animation (it has no translation or scale keys per joint).
 A JSON hierarchy's link geometry goes into glTF and USD as rigid meshes.
 
-A batch converts every good file, reports each bad one, and exits 2 if any
-failed.
+A batch (several inputs, --glob, --from-list, --jobs) converts every good
+file, reports each bad one, and exits 2 if any failed.
 """
 
 from __future__ import annotations
@@ -30,11 +30,12 @@ TARGETS = {".json": "json", ".gltf": "gltf", ".glb": "glb", ".usda": "usd", ".us
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("inputs", metavar="IN", nargs="+", help="hierarchy files (.json, .gltf, .glb, .usd*)")
+    common.add_hierarchy(parser)
     parser.add_argument("-o", "--output", metavar="OUT", required=True,
-                        help="output file, or a folder with --to (or with several inputs)")
-    parser.add_argument("--to", metavar="EXT", help="target format for a folder output: json, gltf, glb, usda, usdc, usdz")
-    common.add_input_options(parser)
+                        help="output file; a folder (or OUT/ ending in a slash, made if missing) with --to; "
+                             "'-' with --to: stdout; several inputs: a folder or a {stem} pattern")
+    parser.add_argument("--to", metavar="EXT", help="target format: json, gltf, glb, usda, usdc, usdz "
+                                                    "(needed for a folder or stdout; else from OUT's extension)")
     common.add_angles(parser)
     common.add_times(parser)
     parser.add_argument("-q", "--quiet", action="store_true", help="no note on stderr per file written")
@@ -43,52 +44,49 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     import sys
 
-    from fkcore.errors import InputError
-
     from .output import inputs_of, plan
 
-    targets = _targets(args)
-    plan([out for _, out in targets] + [_angles_path(out) for _, out in targets if _writes_angles(args, out)],
-         inputs_of(args))
-    failures = 0
-    for source, target in targets:
-        args.hierarchy = source
-        try:
-            convert_one(args, source, target)
-        except InputError as err:
-            if len(targets) == 1:
-                raise
-            failures += 1
-            where = f"{err.source}: " if err.source else ""
-            sys.stderr.write(f"fk: error: {where}{err}\n")
-            continue
-        if not args.quiet:
-            sys.stderr.write(f"fk: wrote {target}\n")
-    if failures:
-        sys.stderr.write(f"fk: {failures} of {len(targets)} files failed\n")
-        return 2
+    target = target_of(args, args.hierarchy)
+    written = [target] + ([_angles_path(target)] if _writes_angles(args, target) else [])
+    plan(written, inputs_of(args))
+    convert_one(args, args.hierarchy, target)
+    if not args.quiet and target != "-":
+        sys.stderr.write(f"fk: wrote {' and '.join(written)}\n")
     return 0
 
 
-def _targets(args) -> list[tuple[str, str]]:
+def target_extension(args) -> str | None:
+    """The extension --to names ('.usdc'), or None without --to."""
     from fkcore.errors import InputError
 
-    out = Path(args.output)
-    if args.to is not None or len(args.inputs) > 1 or out.is_dir():
-        ext = "." + (args.to or "").lstrip(".").lower()
-        if ext not in TARGETS:
-            raise InputError(f"give the target format with --to ({', '.join(t.lstrip('.') for t in TARGETS)})",
-                             "--to")
-        if not out.is_dir():
-            raise InputError("is not a folder (several inputs, or --to, write into a folder)", str(out))
-        stems = [Path(p).stem for p in args.inputs]
-        if len(set(stems)) != len(stems):
-            raise InputError("two inputs have the same name; their outputs would collide", str(out))
-        return [(p, str(out / (Path(p).stem + ext))) for p in args.inputs]
-    if out.suffix.lower() not in TARGETS:
-        raise InputError(f"cannot write {out.suffix or 'a file without extension'!r} "
-                         f"(fk convert writes: {', '.join(TARGETS)})", str(out))
-    return [(args.inputs[0], str(out))]
+    if args.to is None:
+        return None
+    ext = "." + args.to.lstrip(".").lower()
+    if ext not in TARGETS:
+        raise InputError(f"cannot write {args.to!r} (choose from {', '.join(t.lstrip('.') for t in TARGETS)})",
+                         "--to")
+    return ext
+
+
+def target_of(args, source: str) -> str:
+    """The file one conversion writes: OUT, or OUT/<stem><ext> for a folder."""
+    from fkcore.errors import InputError
+
+    ext = target_extension(args)
+    out = args.output
+    if out == "-" or out.endswith("/") or Path(out).is_dir():
+        if ext is None:
+            what = "stdout" if out == "-" else "a folder"
+            raise InputError(f"give the target format with --to to write to {what} "
+                             f"({', '.join(t.lstrip('.') for t in TARGETS)})", out)
+        return out if out == "-" else str(Path(out) / (Path(source).stem + ext))
+    suffix = Path(out).suffix.lower()
+    if suffix not in TARGETS:
+        raise InputError(f"cannot write {suffix or 'a file without extension'!r} "
+                         f"(fk convert writes: {', '.join(TARGETS)})", out)
+    if ext is not None and ext != suffix:
+        raise InputError(f"--to {args.to} does not match the extension {suffix}", out)
+    return out
 
 
 def convert_one(args, source: str, target: str) -> None:
@@ -102,7 +100,7 @@ def convert_one(args, source: str, target: str) -> None:
 
     from .output import all_or_nothing, open_output
 
-    kind = TARGETS[Path(target).suffix.lower()]
+    kind = TARGETS[target_extension(args) if target == "-" else Path(target).suffix.lower()]
     scene = common.load_scene(args)
     fps = common.check_number(30.0 if args.fps is None else args.fps, "--fps", above=0.0)
     sampled_args = args
@@ -142,11 +140,11 @@ def convert_one(args, source: str, target: str) -> None:
     world_rest = fkcore.forward(skeleton)[0]
     usd_skel_writer.write(target, skeleton, world_rest=world_rest, local_frames=frames, fps=fps,
                           up_axis=scene.up_axis, meters_per_unit=_meters_per_unit(scene), parts=parts,
-                          root_name=Path(source).stem, source=source)
+                          root_name=Path(source).stem, source=source, suffix=target_extension(args))
 
 
 def _writes_angles(args, target: str) -> bool:
-    return TARGETS[Path(target).suffix.lower()] == "json" and (args.angles is not None or bool(args.set))
+    return target != "-" and TARGETS[Path(target).suffix.lower()] == "json" and (args.angles is not None or bool(args.set))
 
 
 def _angles_path(target: str) -> str:

@@ -24,8 +24,8 @@ from __future__ import annotations
 def add_arguments(parser) -> None:
     from fkcore.compare import DEFAULT_ATOL, DEFAULT_RTOL
 
-    parser.add_argument("first", metavar="A")
-    parser.add_argument("second", metavar="B")
+    parser.add_argument("first", metavar="A", help="the output to check: a joint table, a mesh or an image")
+    parser.add_argument("second", metavar="B", help="what it should be (the expected file), of the same kind")
     parser.add_argument("--atol", type=float, default=DEFAULT_ATOL, help=f"absolute tolerance (default {DEFAULT_ATOL:g})")
     parser.add_argument("--rtol", type=float, default=DEFAULT_RTOL, help=f"relative tolerance (default {DEFAULT_RTOL:g})")
     parser.add_argument("--threshold", type=float, default=2.0 / 255,

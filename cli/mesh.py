@@ -24,6 +24,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from . import common
+from .text import count
 
 
 def add_arguments(parser) -> None:
@@ -31,8 +32,8 @@ def add_arguments(parser) -> None:
     common.add_angles(parser)
     common.add_times(parser)
     parser.add_argument("-o", "--output", metavar="OUT", required=True,
-                        help="output file (.glb, .gltf, .obj, .ply, .stl); with several frames a "
-                             "pattern such as out_{frame:04d}.glb")
+                        help="output file (.glb, .gltf, .obj, .ply, .stl, .usda, .usdc, .usdz); with several "
+                             "frames a pattern such as out_{frame:04d}.glb")
     parser.add_argument("--animate", action="store_true",
                         help="glTF or USD: one file holding every frame as an animation of the joints the "
                              "(rigid) parts hang on, frame k at k/fps seconds (glTF) or time code k (USD)")
@@ -86,8 +87,8 @@ def run(args) -> int:
         _write_frames(targets, parts, posed_parts, merge, fmt, Path(scene.source).stem, usd_options)
     if not args.quiet:
         what = targets[0] if n_frames == 1 else f"{n_frames} files ({targets[0]} ... {targets[-1]})"
-        sys.stderr.write(f"fk: wrote {what}: {len(parts)} part(s), "
-                         f"{sum(len(p.positions) for p in parts)} vertices, {fmt}\n")
+        vertices = count(sum(len(p.positions) for p in parts), "vertex", "vertices")
+        sys.stderr.write(f"fk: wrote {what}: {count(len(parts), 'part')}, {vertices}, {fmt}\n")
     return 0
 
 
@@ -206,5 +207,5 @@ def _animate(args, scene, parts, fmt) -> int:
                               local_frames=frames, fps=fps, up_axis=scene.up_axis,
                               meters_per_unit=_meters_per_unit(scene), parts=parts, source=scene.source)
     if not args.quiet:
-        sys.stderr.write(f"fk: wrote {args.output}: {poses.n_frames} frame(s) animated, {len(parts)} part(s)\n")
+        sys.stderr.write(f"fk: wrote {args.output}: {count(poses.n_frames, 'frame')} animated, {count(len(parts), 'part')}\n")
     return 0

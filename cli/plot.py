@@ -20,6 +20,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from . import common
+from .text import count
 
 
 def add_arguments(parser) -> None:
@@ -106,7 +107,7 @@ def run(args) -> int:
         with output_path(args.output) as tmp_png:
             plot.write_png(tmp_png, image)
     if not args.quiet:
-        sys.stderr.write(f"fk: wrote {args.output} ({width}x{height}, {poses.n_frames} frame(s))\n")
+        sys.stderr.write(f"fk: wrote {args.output} ({width}x{height}, {count(poses.n_frames, 'frame')})\n")
     return 0
 
 

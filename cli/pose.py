@@ -17,6 +17,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from . import common
+from .text import count
 
 EXTENSION_FORMATS = {".csv": "csv", ".tsv": "tsv", ".json": "json", ".jsonl": "jsonl", ".ndjson": "jsonl"}
 
@@ -41,7 +42,7 @@ def add_arguments(parser) -> None:
     out.add_argument("-q", "--quiet", action="store_true", help="no note on stderr after writing OUT")
     out.add_argument("--explain", metavar="JOINT",
                      help="instead of the table: the matrix-stack operations, with each matrix, that place JOINT")
-    out.add_argument("--frame", type=int, default=0, metavar="K", help="the frame --explain explains (default 0)")
+    out.add_argument("--frame", type=int, metavar="K", help="the frame --explain explains (default 0)")
 
 
 def run(args) -> int:
@@ -60,7 +61,13 @@ def run(args) -> int:
             raise InputError(f"unknown column set {col!r} (choose from {', '.join(EXTRA_COLUMNS)})", "--columns")
     if args.precision is not None and not 1 <= args.precision <= 17:
         raise InputError("digits must be between 1 and 17", "--precision")
-    fmt = args.format or EXTENSION_FORMATS.get(Path(args.output or "").suffix.lower(), "csv")
+    suffix = Path(args.output or "").suffix.lower()
+    if args.format is None and suffix and suffix not in EXTENSION_FORMATS:
+        raise InputError(f"cannot write {suffix!r} tables (fk pose writes: {', '.join(EXTENSION_FORMATS)}; "
+                         "or say which with --format)", args.output)
+    fmt = args.format or EXTENSION_FORMATS.get(suffix, "csv")
+    if args.frame is not None and args.explain is None:
+        raise InputError("--frame picks the frame --explain explains; give --explain JOINT too", "--frame")
 
     scene = common.load_scene(args)
     skeleton = scene.skeleton
@@ -73,7 +80,7 @@ def run(args) -> int:
             n_frames = _stream(args, skeleton, TableSpec(fmt=fmt, columns=columns, joints=joints,
                                                          precision=args.precision, space=args.space), out)
         if args.output and args.output != "-" and not args.quiet:
-            sys.stderr.write(f"fk: wrote {args.output} ({n_frames} frame(s), streamed, {fmt})\n")
+            sys.stderr.write(f"fk: wrote {args.output} ({count(n_frames, 'frame')}, streamed, {fmt})\n")
         return 0
     poses = common.load_poses(args, scene)
     if args.explain is not None:
@@ -88,7 +95,7 @@ def run(args) -> int:
         write_table(out, skeleton, matrices, spec, times=poses.times, meta=meta)
     if args.output and args.output != "-" and not args.quiet:
         n_joints = skeleton.n_joints if joints is None else len(joints)
-        sys.stderr.write(f"fk: wrote {args.output} ({poses.n_frames} frame(s) x {n_joints} joint(s), {fmt})\n")
+        sys.stderr.write(f"fk: wrote {args.output} ({count(poses.n_frames, 'frame')} x {count(n_joints, 'joint')}, {fmt})\n")
     return 0
 
 
@@ -99,8 +106,9 @@ def _explain(args, skeleton, poses) -> int:
     from fkcore.explain import explain
 
     joint = skeleton.resolve(args.explain, "--explain")
+    args.frame = 0 if args.frame is None else args.frame
     if not 0 <= args.frame < poses.n_frames:
-        raise InputError(f"frame {args.frame} is not among the {poses.n_frames} frame(s)", "--frame")
+        raise InputError(f"frame {args.frame} is not among the {count(poses.n_frames, 'frame')}", "--frame")
     base = {j: m[args.frame] for j, m in (poses.base_local or {}).items()}
     sys.stdout.write(explain(skeleton, poses.values[args.frame], joint, base))
     return 0

@@ -42,12 +42,12 @@ def joint_tokens(skeleton) -> list[str]:
 
 def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarray | None = None,
           codes=None, fps: float = 30.0, up_axis: str = "y", meters_per_unit: float = 1.0,
-          parts=(), root_name: str = "Root", source: str = "") -> None:
+          parts=(), root_name: str = "Root", source: str = "", suffix: str | None = None) -> None:
     from pxr import Gf, UsdGeom, UsdSkel, Vt
 
     from .usd_writer import new_stage
 
-    with new_stage(path) as stage:
+    with new_stage(path, suffix) as stage:
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if up_axis == "z" else UsdGeom.Tokens.y)
         UsdGeom.SetStageMetersPerUnit(stage, meters_per_unit)
         root_name = re.sub(r"[^A-Za-z0-9_]", "_", root_name) or "Root"

@@ -18,25 +18,26 @@ import numpy as np
 
 
 @contextlib.contextmanager
-def new_stage(path: str):
+def new_stage(path: str, suffix: str | None = None):
     """A new stage to fill, saved to ``path`` (.usda, .usdc, or .usdz,
-    packaged) whole or not at all: built in a scratch folder, then written
-    as ``fkcore.output`` writes every file."""
+    packaged; ``suffix`` says which for a path without one, such as ``-``)
+    whole or not at all: built in a scratch folder, then written as
+    ``fkcore.output`` writes every file."""
     from pxr import Sdf, Usd, UsdUtils
 
     from ..output import output_path
 
-    target = Path(path)
+    suffix = (suffix or Path(path).suffix).lower()
     with output_path(path) as out, tempfile.TemporaryDirectory(prefix="fk-usd-") as scratch:
-        layer_path = Path(scratch) / ("stage" + (".usdc" if target.suffix == ".usdz" else target.suffix))
+        layer_path = Path(scratch) / ("stage" + (".usdc" if suffix == ".usdz" else suffix))
         stage = Usd.Stage.CreateNew(str(layer_path))
         yield stage
         _save(stage)
         built = layer_path
-        if target.suffix == ".usdz":
+        if suffix == ".usdz":
             built = Path(scratch) / "stage.usdz"
             if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer_path)), str(built)):
-                raise OSError(errno.EIO, f"could not package {target.name}")
+                raise OSError(errno.EIO, f"could not package {path}")
         shutil.copyfile(built, out)
 
 
