@@ -128,9 +128,12 @@ def run(command: str, args, argv_rest: list[str]) -> int:
 
         _in_workers(argvs, jobs, collect)
     progress.done()
+    sys.stdout.flush()
+    sys.stdout.buffer.write(joined_output(command, args, paths, [out if code == 0 else b""
+                                                                 for code, out, _ in results]))
+    sys.stdout.buffer.flush()
     failed = 0
     for path, (code, out, err) in zip(paths, results):   # input order: the same report whatever --jobs is
-        sys.stdout.write(out)
         for line in err.splitlines(keepends=True):
             if line.startswith("fk: error: ") and path not in line:
                 line = f"fk: error: {path}: {line[len('fk: error: '):]}"    # say which file of the batch
@@ -361,8 +364,9 @@ def _start_worker() -> None:
         signal.signal(number, stop)
 
 
-def _one(argv) -> tuple[int, str, str]:
-    """Run one fk command in this process, capturing what it prints; in a
+def _one(argv) -> tuple[int, bytes, str]:
+    """Run one fk command in this process, capturing what it prints (stdout
+    as bytes: tables and documents are written to its binary buffer); in a
     worker that a signal interrupted, exit once the command has cleaned up."""
     import contextlib
     import io
@@ -370,18 +374,97 @@ def _one(argv) -> tuple[int, str, str]:
     from . import main as cli_main
 
     global _busy
-    out, err = io.StringIO(), io.StringIO()
+    out, err = io.BytesIO(), io.StringIO()
+    text_out = io.TextIOWrapper(out, encoding="utf-8", write_through=True)
     _busy = True
     try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        with contextlib.redirect_stdout(text_out), contextlib.redirect_stderr(err):
             code = cli_main.main(argv)
+        text_out.flush()
+        printed = out.getvalue()
     except KeyboardInterrupt:
         if _in_worker:
             os._exit(128 + (cli_main.received or 2))
         raise
     finally:
         _busy = False
-    return code, out.getvalue(), err.getvalue()
+    return code, printed, err.getvalue()
+
+
+def joined_output(command: str, args, paths, outputs: list[bytes]) -> bytes:
+    """What a batch writes to stdout: one table with a leading ``file`` column
+    (fk pose), one JSON array or JSON Lines (fk info --json), else each
+    file's output in turn. ``outputs`` are the files' outputs, in input
+    order; failed files have none."""
+    fmt = getattr(args, "format", None)
+    if command == "info" and getattr(args, "json", False) or fmt in ("json", "jsonl"):
+        return _joined_json(paths, outputs, lines=fmt == "jsonl")
+    if command == "pose":
+        return _joined_tables(paths, outputs, b"\t" if fmt == "tsv" else b",")
+    return b"\n".join(out for out in outputs if out)      # fk info's trees, a blank line apart
+
+
+def _joined_json(paths, outputs, lines: bool) -> bytes:
+    """Each file's document (or JSON Lines rows) with ``"file"`` first."""
+    import json
+
+    documents = []
+    for path, out in zip(paths, outputs):
+        cell = json.dumps(path).encode()
+        if lines:        # rows as fk writes them: compact
+            documents += [b'{"file":' + cell + (b"," + row[1:] if row.strip() != b"{}" else b"}")
+                          for row in out.splitlines() if row.strip()]
+        elif out.strip():    # documents as fk writes them: indented by two
+            doc = out.strip()
+            documents.append(b'{\n  "file": ' + cell + (b"," + doc[1:] if doc != b"{}" else b"\n}"))
+    if lines:
+        return b"".join(d + b"\n" for d in documents)
+    return b"[" + b",\n".join(documents) + b"]\n"
+
+
+def _joined_tables(paths, outputs, sep: bytes) -> bytes:
+    """One CSV/TSV table of the files' tables, a ``file`` column first. Files
+    of other formats have other columns (glTF's node, USD's short_name, a
+    time): the joined header is their union in order of appearance, cells a
+    file lacks left empty."""
+    import csv
+    import io
+
+    tables = [(path, out) for path, out in zip(paths, outputs) if out]
+    if not tables:
+        return b""
+    headers = [out.split(b"\n", 1)[0] for _, out in tables]
+    delimiter = sep.decode()
+    if all(h == headers[0] for h in headers):     # the common case: rows pass through as they are
+        parts = [b"file" + sep + headers[0] + b"\n"]
+        for path, out in tables:
+            prefix = _cell(path, delimiter) + sep
+            body = out.split(b"\n", 1)[1] if b"\n" in out else b""
+            parts += [prefix + row + b"\n" for row in body.split(b"\n") if row]
+        return b"".join(parts)
+    columns: list[str] = []
+    parsed = []
+    for path, out in tables:
+        rows = list(csv.reader(io.StringIO(out.decode("utf-8")), delimiter=delimiter))
+        columns += [c for c in rows[0] if c not in columns]
+        parsed.append((path, rows))
+    text = io.StringIO()
+    writer = csv.writer(text, delimiter=delimiter, lineterminator="\n")
+    writer.writerow(["file", *columns])
+    for path, rows in parsed:
+        where = {c: k for k, c in enumerate(rows[0])}
+        for row in rows[1:]:
+            writer.writerow([path, *(row[where[c]] if c in where else "" for c in columns)])
+    return text.getvalue().encode("utf-8")
+
+
+def _cell(value: str, delimiter: str) -> bytes:
+    import csv
+    import io
+
+    text = io.StringIO()
+    csv.writer(text, delimiter=delimiter, lineterminator="").writerow([value])
+    return text.getvalue().encode("utf-8")
 
 
 class _Progress:
