@@ -10,4 +10,5 @@ DESCRIPTIONS = (
     (DIFFERENT, "a comparison found differences"),
     (BAD_INPUT, "bad usage or bad input (one line on stderr names the file and the problem)"),
     (INTERNAL, "internal error, a bug in fk (run again with --debug for a traceback)"),
+    ("128+n", "stopped by signal n (130: Ctrl-C, 143: SIGTERM); temporary files removed"),
 )

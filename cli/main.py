@@ -22,6 +22,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "diff": ("cli.diff", "compare two joint tables, meshes or images within tolerances (exit 1 when they differ)"),
     "check": ("cli.check", "run a regression suite from a manifest: commands, expected files, tolerances"),
     "info": ("cli.info", "describe a hierarchy: the joint tree, channels, roots and end effectors"),
+    "help": ("cli.help", "show the help of fk or of one command (fk help pose)"),
+    "completion": ("cli.completion", "print shell completion for bash, zsh or fish (eval \"$(fk completion bash)\")"),
 }
 
 
@@ -34,7 +36,7 @@ def _version() -> str:
 def _top_help() -> str:
     width = max(len(n) for n in COMMANDS)
     lines = [
-        "usage: fk [--version] [--debug] <command> [options] HIERARCHY ...",
+        "usage: fk [-V] [--debug] <command> [options] HIERARCHY ...",
         "",
         "Forward kinematics on a matrix stack: joint hierarchies (JSON, glTF 2.0,",
         "USD) and angle sets in; joint tables, posed meshes and converted files out.",
@@ -43,28 +45,82 @@ def _top_help() -> str:
         *(f"  {name:<{width}}  {summary}" for name, (_, summary) in COMMANDS.items()),
         "",
         "options:",
-        "  -h, --help   show this help (fk <command> --help: that command's options)",
-        "  --version    print the version",
-        "  --debug      show a traceback on errors",
+        "  -h, --help     show this help (fk help COMMAND, or fk COMMAND --help: its options)",
+        "  -V, --version  print the version",
+        "  --debug        show a traceback on errors",
         "",
         "exit codes:",
-        *(f"  {code}  {text}" for code, text in exitcodes.DESCRIPTIONS),
+        *(f"  {code!s:<5}  {text}" for code, text in exitcodes.DESCRIPTIONS),
     ]
     return "\n".join(lines) + "\n"
+
+
+class UsageError(Exception):
+    """A command line argparse could not take: one error line, exit 2."""
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse as scripts want it: no abbreviated options (``--column``
+    must not quietly mean ``--columns``), and errors as one line with a
+    did-you-mean instead of the usage block."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        kwargs.setdefault("formatter_class", argparse.RawDescriptionHelpFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str):
+        raise UsageError(f"{_plain(message, self)}; 'fk {self.prog.split()[-1]} --help' lists the options")
+
+
+def _plain(message: str, parser: argparse.ArgumentParser) -> str:
+    """argparse's message, put the way fk says things: the option first,
+    unknown options with a did-you-mean."""
+    from fkcore.skeleton import did_you_mean
+
+    if message.startswith("unrecognized arguments: "):
+        words = message[len("unrecognized arguments: "):].split()
+        options = [w for w in words if w.startswith("-")]
+        if options:
+            known = [o for action in parser._actions for o in action.option_strings]
+            name = options[0].split("=", 1)[0]
+            return f"{name}: unknown option{did_you_mean(name, known)}"
+        return f"{words[0]}: unexpected argument"
+    if message.startswith("argument "):
+        head, _, rest = message[len("argument "):].partition(": ")
+        return f"{head.split('/')[-1]}: {rest}"
+    return message
 
 
 def build_parser(name: str) -> tuple[argparse.ArgumentParser, object]:
     """The parser of one subcommand, and its module."""
     module = importlib.import_module(COMMANDS[name][0])
-    parser = argparse.ArgumentParser(
-        prog=f"fk {name}",
-        description=module.__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    module.add_arguments(parser)
-    add_limits(parser)
-    parser.add_argument("--debug", action="store_true", help="show a traceback on errors")
+    parser = Parser(prog=f"fk {name}", description=module.__doc__)
+    configure(parser, module)
     return parser, module
+
+
+def configure(parser: argparse.ArgumentParser, module) -> None:
+    """A subcommand's options: its own, then the limits and --debug."""
+    module.add_arguments(parser)
+    if getattr(module, "TAKES_LIMITS", True):
+        add_limits(parser)
+    parser.add_argument("--debug", action="store_true", help="show a traceback on errors")
+
+
+def full_parser() -> argparse.ArgumentParser:
+    """Every subcommand in one parser, for shell completion and the man page
+    (fk itself builds only the chosen command's parser: fast start-up)."""
+    parser = Parser(prog="fk", description="forward kinematics on a matrix stack: joint hierarchies (JSON, glTF 2.0, "
+                                           "USD) and angle sets in; joint tables, posed meshes, plots and converted "
+                                           "files out")
+    parser.add_argument("-V", "--version", action="store_true", help="print the version")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module_name, summary) in COMMANDS.items():
+        module = importlib.import_module(module_name)
+        configure(commands.add_parser(name, help=summary, description=module.__doc__,
+                                      formatter_class=argparse.RawDescriptionHelpFormatter), module)
+    return parser
 
 
 def add_limits(parser: argparse.ArgumentParser) -> None:
@@ -93,13 +149,17 @@ def apply_limits(args) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    if argv is None and "_ARGCOMPLETE" in __import__("os").environ:      # the shell asks for completions
+        from .completion import complete
+
+        complete()
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     front = [a for a in argv[: _command_position(argv)]]
     if not argv or "-h" in front or "--help" in front:
         sys.stdout.write(_top_help())
         return exitcodes.OK if argv else exitcodes.BAD_INPUT
-    if "--version" in front:
+    if "--version" in front or "-V" in front:
         sys.stdout.write(f"fk {_version()}\n")
         return exitcodes.OK
     position = _command_position(argv)
@@ -112,11 +172,21 @@ def main(argv: list[str] | None = None) -> int:
         return _usage_error(f"unknown command {name!r}{did_you_mean(name, COMMANDS)} "
                             f"(choose from {', '.join(COMMANDS)})")
     unknown_front = [a for a in front if a != "--debug"]
+    if name == "help":
+        from .help import show
+
+        return show(argv[position + 1:])
     if unknown_front:
         return _usage_error(f"unknown option {unknown_front[0]!r} before the command")
     parser, module = build_parser(name)
     rest = argv[position + 1:]
-    args = parser.parse_args(rest)
+    try:
+        args = parser.parse_args(rest)
+        if isinstance(getattr(args, "hierarchy", None), list) and not (args.hierarchy or args.from_list
+                                                                         or args.glob):
+            parser.error("HIERARCHY: give one or more files (or --from-list, --glob)")
+    except UsageError as err:
+        return _usage_error(str(err))
     args.debug = args.debug or debug
     from fkcore import diagnostics
 
@@ -124,8 +194,6 @@ def main(argv: list[str] | None = None) -> int:
     if isinstance(getattr(args, "hierarchy", None), list):
         from . import batch
 
-        if not args.hierarchy and not args.from_list and not args.glob:
-            parser.error("the following arguments are required: HIERARCHY (or --from-list, --glob)")
         if batch.is_batch(args):
             per_file = batch.command_line_without_inputs(rest, args)
             return _run(lambda a: batch.run(name, a, per_file), args)
@@ -141,7 +209,7 @@ def _command_position(argv: list[str]) -> int:
 
 
 def _usage_error(message: str) -> int:
-    sys.stderr.write(f"usage: fk [--version] [--debug] <command> ...\nfk: error: {message}\n")
+    _error_line(f"fk: error: {message}")
     return exitcodes.BAD_INPUT
 
 

@@ -183,7 +183,8 @@ def test_version_and_help():
     v = run_fk("--version")
     assert v.returncode == 0 and v.stdout.decode().strip() == f"fk {fkcore.__version__}"
     h = run_fk("--help").stdout.decode()
-    for word in ("pose", "info", "exit codes", "0  done", "1  a comparison found differences", "2  bad usage"):
+    for word in ("pose", "info", "exit codes", "0      done", "1      a comparison found differences",
+                 "2      bad usage", "128+n  stopped by signal n"):
         assert word in h
     p = run_fk("pose", "--help").stdout.decode()
     assert "--angles" in p and "--columns" in p and "frame, joint, x, y, z" in p
