@@ -79,12 +79,14 @@ def load_poses(args, scene):
     for all.
     """
     from fkcore import poses
+    from fkcore.limits import check_posing
     from fkcore.sampling import animation_poses
 
     skeleton = scene.skeleton
     if args.angles is not None:
         angles = poses.read_angles(args.angles, skeleton, angle_unit=args.angle_unit,
                                    sets=args.set, clamp=args.clamp)
+        check_posing(angles.n_frames, skeleton.n_joints, args.angles if args.angles != "-" else "<stdin>")
     elif args.set:
         angles = poses.sets_only(skeleton, args.set, angle_unit=args.angle_unit, clamp=args.clamp)
     else:

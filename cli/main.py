@@ -136,10 +136,15 @@ def add_limits(parser: argparse.ArgumentParser) -> None:
 
 
 def apply_limits(args) -> None:
-    """Set fkcore's limits from the --max-* options given."""
+    """Set fkcore's limits from the --max-* options given (on the defaults,
+    for a command of its own; a command run inside batch or check keeps the
+    outer one's)."""
     from fkcore.errors import InputError
-    from fkcore.limits import LIMITS, OPTIONS
+    from fkcore.limits import LIMITS, OPTIONS, Limits
 
+    if _depth == 1:
+        for field in OPTIONS:
+            setattr(LIMITS, field, getattr(Limits(), field))
     for field, option in OPTIONS.items():
         value = getattr(args, f"limit_{field}", None)
         if value is not None:

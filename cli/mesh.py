@@ -80,6 +80,9 @@ def run(args) -> int:
         from fkcore.formats.usd_meshes import skel_to_world
 
         space = np.broadcast_to(skel_to_world(scene, poses.times), (n_frames, 4, 4))
+    from fkcore.limits import check_posed_vertices
+
+    check_posed_vertices(poses.n_frames, sum(len(p.positions) for p in parts), scene.source)
     posed_parts = [pose_part(part, world, morph[k], space) for k, part in enumerate(parts)]
     usd_options = {"up_axis": scene.up_axis, "meters_per_unit": scene.metadata.get("meters_per_unit", 1.0)}
     merge = args.merge or (scene.format == "json" and not args.split)

@@ -157,5 +157,8 @@ def _posed_meshes(args, scene, world, poses):
         from fkcore.formats.usd_meshes import skel_to_world
 
         space = np.broadcast_to(skel_to_world(scene, poses.times), (poses.n_frames, 4, 4))
+    from fkcore.limits import check_posed_vertices
+
+    check_posed_vertices(poses.n_frames, sum(len(p.positions) for p in parts), scene.source)
     posed = [pose_part(part, world, morph[k], space)[0] for k, part in enumerate(parts)]
     return [[(posed[k][f], part.faces) for k, part in enumerate(parts)] for f in range(poses.n_frames)]

@@ -165,7 +165,7 @@ def _angle_batches(batches, skeleton, args):
     if kind == "jsonl":
         try:
             whole = "frames" in json.loads(first)   # a whole angle-set document on one line
-        except ValueError:
+        except (ValueError, RecursionError):
             whole = True                            # one JSON document over several lines
         if whole:
             data, size = list(head), sum(map(len, head))

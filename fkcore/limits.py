@@ -46,3 +46,16 @@ def check(limit: str, wanted: int, what: str, source: str | None) -> int:
     if wanted > getattr(LIMITS, limit):
         raise over(limit, wanted, what, source)
     return wanted
+
+
+def check_posing(frames: int, joints: int, source: str | None) -> None:
+    """Posing ``frames`` x ``joints`` makes arrays of 16 numbers per joint
+    and frame (world and local matrices): counted against the element limit
+    before they are allocated."""
+    check("elements", frames * joints * 16, f"{frames:,} frames x {joints:,} joints x 16 matrix numbers", source)
+
+
+def check_posed_vertices(frames: int, vertices: int, source: str | None) -> None:
+    """Posed meshes hold 3 numbers per vertex and frame (and as many for
+    normals): counted against the element limit before posing."""
+    check("elements", frames * vertices * 3, f"{frames:,} frames x {vertices:,} vertices x 3 coordinates", source)

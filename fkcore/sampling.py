@@ -69,5 +69,8 @@ def animation_poses(scene, wanted, times, fps) -> Poses | None:
         times = list(scene.default_times)
     animation = pick_animation(scene, wanted)
     t = sample_times(animation, times, fps)
+    from .limits import check_posing
+
+    check_posing(len(t), scene.skeleton.n_joints, scene.source)
     base = animation.local_matrices(t)
     return Poses(np.zeros((len(t), scene.skeleton.n_values)), t, base)

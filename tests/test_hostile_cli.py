@@ -179,3 +179,32 @@ def test_no_option_silently_switches_a_batch_off(tmp_path):
                              "-o", "out/{stem}.ply", cwd=tmp_path)
     assert outcome.code == 0, outcome.stderr
     assert sorted(os.listdir(tmp_path / "out")) == ["a.ply", "b.ply"]
+
+
+# --- what posing would allocate is counted first -------------------------------
+
+HUMANOID = str(SAMPLES / "humanoid" / "humanoid.json")
+HUMANOID_ANGLES = str(SAMPLES / "humanoid" / "humanoid.angles.json")
+
+
+@pytest.mark.parametrize("argv", [
+    ["pose", HUMANOID, "-a", HUMANOID_ANGLES, "--max-elements", "1000"],
+    ["pose", CESIUM, "--fps", "60", "--max-elements", "10000"],
+    ["mesh", CESIUM, "--fps", "30", "--max-elements", "100000", "-o", "{tmp}/m_{{frame}}.ply"],
+    ["plot", CESIUM, "--fps", "30", "--mesh", "--grid", "--max-elements", "100000", "-o", "{tmp}/p.png"],
+])
+def test_posing_beyond_the_element_limit_is_refused_before_allocating(tmp_path, argv):
+    argv = [a.format(tmp=tmp_path) for a in argv]
+    line = assert_refused(run_in_process(*argv))
+    assert "--max-elements raises it" in line
+    assert os.listdir(tmp_path) == []
+
+
+def test_limits_given_to_one_command_do_not_hold_for_the_next():
+    assert run_in_process("pose", HUMANOID, "-a", HUMANOID_ANGLES, "--max-elements", "1000").code == 2
+    assert run_in_process("pose", HUMANOID, "-a", HUMANOID_ANGLES).code == 0
+
+
+def test_a_deeply_nested_first_line_on_stdin_is_bad_input(tmp_path):
+    deep = b"{" + b'"a":[' * 5000 + b"]" * 5000 + b"}\n"
+    assert_refused(run_in_process("pose", ARM, "-a", "-", stdin=deep), "<stdin>")
