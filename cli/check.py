@@ -125,7 +125,7 @@ def _check_case(case: dict, where: str, folder: Path, allow_outside: bool, sourc
     try:
         kind_of(case["expected"])
     except InputError as err:
-        raise InputError(f"{where}: expected {case['expected']!r}: {err}", source) from None
+        raise InputError(f"{where}: expected {case['expected']!r}: {err.message}", source) from None
     paths = [("input", case["input"]), ("expected", case["expected"])]
     paths += _paths_in_args(case, where, allow_outside, source)
     if not allow_outside:
@@ -256,7 +256,7 @@ def run(args) -> int:
                     result = compare(out, expected, **options)
                     outcome = ("ok" if result.equal else "fail", result.summary)
                 except InputError as e:
-                    outcome = ("error", f"{e.source}: {e}" if e.source else str(e))
+                    outcome = ("error", str(e))
             if outcome[0] == "fail" and args.update and code == 0:
                 _update_expected(out, expected, args.manifest, cases)
                 outcome = ("updated", f"{case['expected']} rewritten ({outcome[1]})")

@@ -238,7 +238,7 @@ def _run(run, args) -> int:
         hierarchy = getattr(args, "hierarchy", None)
         source = err.source or (hierarchy if isinstance(hierarchy, str) else None)
         where = f"{source}: " if source else ""
-        _error_line(f"fk: error: {where}{err}")
+        _error_line(f"fk: error: {where}{err.message}")
         return exitcodes.BAD_INPUT
     except BrokenPipeError:
         # The reader went away (``fk pose ... | head``): not an error of ours.

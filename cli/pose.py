@@ -191,7 +191,7 @@ def _angle_batches(batches, skeleton, args):
             poses = angle_sets.parse_angles(text, skeleton, fmt=kind, source="<stdin>", angle_unit=args.angle_unit)
         except InputError as err:
             if done:
-                err.args = (f"{err.args[0]} (in the batch of frames from {done})",) + err.args[1:]
+                err.message = f"{err.message} (in the batch of frames from {done})"
             raise
         any_frames = True
         done += len(lines)

@@ -14,13 +14,18 @@ class FkError(Exception):
 class InputError(FkError, ValueError):
     """A file or value given to fk is unusable.
 
-    ``source`` names the file (or ``<stdin>``, ``--set``) the problem is in, so
-    the message can say where to look; ``str(error)`` is the problem itself.
+    ``source`` names the file (or ``<stdin>``, ``--set``) the problem is in,
+    ``message`` is the problem itself; ``str(error)`` is both, as
+    ``"FILE: problem"``, so a script that prints the error says where to look.
     """
 
     def __init__(self, message: str, source: str | None = None):
         super().__init__(message)
+        self.message = message
         self.source = source
+
+    def __str__(self) -> str:
+        return f"{self.source}: {self.message}" if self.source else self.message
 
     def with_source(self, source: str) -> "InputError":
         if self.source is None:

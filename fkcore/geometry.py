@@ -242,7 +242,7 @@ def load_mesh_file(folder: Path, name: str, allow_external: bool, where: str, so
     try:
         data = read_input(path, what="a link mesh file")
     except InputError as err:
-        raise InputError(f"{where}: mesh file {name!r}: {err}", source) from None
+        raise InputError(f"{where}: mesh file {name!r}: {err.message}", source) from None
     import trimesh
 
     try:

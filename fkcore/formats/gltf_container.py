@@ -203,8 +203,8 @@ class GltfFile:
         try:
             self.doc = jsontext.loads(decoded, self.source)
         except InputError as err:
-            if str(err).startswith("invalid JSON"):
-                raise self.error(f"not glTF: {err}") from None
+            if err.message.startswith("invalid JSON"):
+                raise self.error(f"not glTF: {err.message}") from None
             raise
         if not isinstance(self.doc, dict) or not isinstance(self.doc.get("asset"), dict):
             raise self.error("not glTF: no \"asset\" object")
@@ -326,7 +326,7 @@ class GltfFile:
         try:
             return read_input(target, what="a glTF buffer")
         except InputError as err:
-            raise self.error(f"{what}: {jsontext.shown(uri)}: {err}") from None
+            raise self.error(f"{what}: {jsontext.shown(uri)}: {err.message}") from None
 
     def _external_path(self, uri: str, what: str) -> Path:
         """The file a relative URI names, refused when it leaves the input's folder."""
