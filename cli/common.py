@@ -25,6 +25,8 @@ def add_input_options(parser: argparse.ArgumentParser) -> None:
                        help="glTF: let buffer URIs point outside the input's folder")
     group.add_argument("--skeleton", metavar="PRIM_PATH",
                        help="USD: the Skeleton prim to read (needed when the stage has several)")
+    group.add_argument("--input-format", choices=("json", "gltf", "glb", "usda", "usdc", "usdz"),
+                       help="the format of a hierarchy read from stdin ('-'), when its content does not tell")
     group.add_argument("--allow-external-assets", action="store_true",
                        help="USD: let sublayers, references and payloads, and JSON: link mesh files, lie outside the input's folder")
 
@@ -36,10 +38,12 @@ def add_times(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--time", metavar="T[,T...]", action="append", default=[],
                        help="sample the animation at these times: seconds (glTF) or time codes (USD); repeatable")
     group.add_argument("--frames", metavar="START:END[:STEP]",
-                       help="sample at START, START+STEP, ... up to END included (default STEP 1)")
+                       help="sample the animation at START, START+STEP, ... up to END included (default STEP 1), "
+                            "in the file's own time: seconds (glTF) or time codes (USD); not frames of an angle set")
     group.add_argument("--fps", type=float, metavar="N",
-                       help="sample the whole animation at N frames per second, end included "
-                            "(--animation alone samples at 30)")
+                       help="sample the file's animation at N frames per second, end included (--animation alone "
+                            "samples at 30); fk convert and fk mesh --animate: also the rate of the written "
+                            "animation, so with an angle set on a file without animation it only times its frames")
 
 
 def add_angles(parser: argparse.ArgumentParser) -> None:
@@ -67,6 +71,13 @@ def load_scene(args):
         options["skeleton"] = args.skeleton
     if getattr(args, "allow_external_assets", False):
         options["allow_external_assets"] = True
+    if args.hierarchy == "-":
+        from fkcore.errors import InputError
+
+        if getattr(args, "angles", None) == "-":
+            raise InputError("the hierarchy and the angle set cannot both come from stdin", "-a")
+        if getattr(args, "input_format", None):
+            options["input_format"] = args.input_format
     return fkcore.load(args.hierarchy, **options)
 
 

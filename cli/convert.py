@@ -47,6 +47,10 @@ def run(args) -> int:
     from .output import inputs_of, plan
 
     target = target_of(args, args.hierarchy)
+    if target == "-" and target_extension(args) not in (".json", ".gltf", ".usda"):
+        from .output import refuse_binary_terminal
+
+        refuse_binary_terminal(target, target_extension(args).lstrip("."))
     written = [target] + ([_angles_path(target)] if _writes_angles(args, target) else [])
     plan(written, inputs_of(args))
     convert_one(args, args.hierarchy, target)
@@ -106,6 +110,8 @@ def convert_one(args, source: str, target: str) -> None:
     sampled_args = args
     if scene.animations and scene.format == "gltf" and not (args.time or args.frames or args.fps or args.animation):
         sampled_args = _with(args, fps=fps)      # the whole glTF animation, at --fps
+    elif not scene.animations:
+        sampled_args = _with(args, fps=None)     # nothing to sample: --fps only times the frames written
     poses = common.load_poses(sampled_args, scene)
     frames = fkcore.local_transforms(scene.skeleton, poses) if poses.n_frames > 1 else None
     skeleton = scene.skeleton

@@ -34,6 +34,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("-o", "--output", metavar="OUT", required=True,
                         help="output file (.glb, .gltf, .obj, .ply, .stl, .usda, .usdc, .usdz); with several "
                              "frames a pattern such as out_{frame:04d}.glb")
+    parser.add_argument("--to", metavar="EXT", help="the format to write (needed with -o -, stdout): "
+                                                    "glb, gltf, obj, ply, stl, usda, usdc, usdz")
     parser.add_argument("--animate", action="store_true",
                         help="glTF or USD: one file holding every frame as an animation of the joints the "
                              "(rigid) parts hang on, frame k at k/fps seconds (glTF) or time code k (USD)")
@@ -55,12 +57,13 @@ def run(args) -> int:
     from fkcore.mesh_writers import FORMATS
     from fkcore.meshes import pose_part
 
-    from .output import all_or_nothing, inputs_of, plan
+    from .output import all_or_nothing, inputs_of, plan, refuse_binary_terminal
 
-    fmt = FORMATS.get(Path(args.output).suffix.lower())
-    if fmt is None:
-        raise InputError(f"cannot write {Path(args.output).suffix or 'a file without extension'!r} "
-                         f"(fk mesh writes: {', '.join(FORMATS)})", args.output)
+    suffix = output_suffix(args.output, args.to, FORMATS, "fk mesh")
+    fmt = FORMATS[suffix]
+    if args.output == "-":
+        if suffix not in TEXT_SUFFIXES:
+            refuse_binary_terminal(args.output, suffix.lstrip("."))
     plan(_output_names(args.output, 1), inputs_of(args))      # frame 0's name stands for the pattern
     scene = common.load_scene(args)
     parts, notes = mesh_parts_of(scene, getattr(args, "allow_external_assets", False))
@@ -84,11 +87,12 @@ def run(args) -> int:
 
     check_posed_vertices(poses.n_frames, sum(len(p.positions) for p in parts), scene.source)
     posed_parts = [pose_part(part, world, morph[k], space) for k, part in enumerate(parts)]
-    usd_options = {"up_axis": scene.up_axis, "meters_per_unit": scene.metadata.get("meters_per_unit", 1.0)}
+    usd_options = {"up_axis": scene.up_axis, "meters_per_unit": scene.metadata.get("meters_per_unit", 1.0),
+                   "suffix": suffix}
     merge = args.merge or (scene.format == "json" and not args.split)
     with all_or_nothing():          # every frame's file, or none
         _write_frames(targets, parts, posed_parts, merge, fmt, Path(scene.source).stem, usd_options)
-    if not args.quiet:
+    if not args.quiet and args.output != "-":
         what = targets[0] if n_frames == 1 else f"{n_frames} files ({targets[0]} ... {targets[-1]})"
         vertices = count(sum(len(p.positions) for p in parts), "vertex", "vertices")
         sys.stderr.write(f"fk: wrote {what}: {count(len(parts), 'part')}, {vertices}, {fmt}\n")
@@ -106,6 +110,32 @@ def _write_frames(targets, parts, posed_parts, merge, fmt, name, usd_options) ->
         if merge and len(posed) > 1:
             posed = [merge_parts(posed, name)]
         write(target, posed, fmt, **usd_options)
+
+
+FORMATS_OF_ANIMATE = (".glb", ".gltf", ".usda", ".usdc", ".usdz")
+# formats written as text: fine on a terminal
+TEXT_SUFFIXES = (".gltf", ".obj", ".usda")
+
+
+def output_suffix(output: str, to: str | None, formats, command: str) -> str:
+    """The extension that picks the format: OUT's, or --to's (needed for -)."""
+    from fkcore.errors import InputError
+
+    wanted = None if to is None else "." + to.lstrip(".").lower()
+    choices = ", ".join(f.lstrip(".") for f in formats)
+    if wanted is not None and wanted not in formats:
+        raise InputError(f"cannot write {to!r} ({command} writes: {choices})", "--to")
+    if output == "-":
+        if wanted is None:
+            raise InputError(f"give the format with --to to write to stdout ({choices})", "-o")
+        return wanted
+    suffix = Path(output).suffix.lower()
+    if suffix not in formats:
+        raise InputError(f"cannot write {suffix or 'a file without extension'!r} ({command} writes: {choices})",
+                         output)
+    if wanted is not None and wanted != suffix:
+        raise InputError(f"--to {to} does not match the extension {suffix}", output)
+    return suffix
 
 
 def mesh_parts_of(scene, allow_external: bool = False):
@@ -208,7 +238,8 @@ def _animate(args, scene, parts, fmt) -> int:
 
         usd_skel_writer.write(args.output, scene.skeleton, world_rest=fkcore.forward(scene.skeleton)[0],
                               local_frames=frames, fps=fps, up_axis=scene.up_axis,
-                              meters_per_unit=_meters_per_unit(scene), parts=parts, source=scene.source)
+                              meters_per_unit=_meters_per_unit(scene), parts=parts, source=scene.source,
+                              suffix=output_suffix(args.output, args.to, FORMATS_OF_ANIMATE, "fk mesh --animate"))
     if not args.quiet:
         sys.stderr.write(f"fk: wrote {args.output}: {count(poses.n_frames, 'frame')} animated, {count(len(parts), 'part')}\n")
     return 0

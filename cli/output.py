@@ -4,7 +4,7 @@ command's options name, which no output may be."""
 
 from __future__ import annotations
 
-from fkcore.output import all_or_nothing, open_output, output_path, plan  # noqa: F401
+from fkcore.output import all_or_nothing, open_output, output_path, plan, refuse_binary_terminal  # noqa: F401
 
 # options whose values are files the command reads
 _INPUT_OPTIONS = ("hierarchy", "inputs", "angles", "from_list", "manifest")

@@ -30,6 +30,7 @@ def add_arguments(parser) -> None:
     out = parser.add_argument_group("plot")
     out.add_argument("-o", "--output", metavar="OUT.png", required=True,
                      help="the PNG to write, or OUT.gif: an animated GIF, one frame per pose (--gif-fps)")
+    out.add_argument("--to", choices=("png", "gif"), help="the format to write (needed with -o -, stdout)")
     out.add_argument("--mesh", action="store_true",
                      help="draw the posed mesh (as fk mesh would write it) as a flat-shaded silhouette behind")
     out.add_argument("--gif-fps", type=float, metavar="N",
@@ -59,11 +60,13 @@ def run(args) -> int:
     from fkcore import plot
     from fkcore.errors import InputError
 
-    from .output import inputs_of, output_path, plan
+    from .output import inputs_of, output_path, plan, refuse_binary_terminal
 
-    suffix = Path(args.output).suffix.lower()
-    if suffix not in (".png", ".gif"):
-        raise InputError("fk plot writes PNG files (.png) or animated GIFs (.gif)", args.output)
+    from .mesh import output_suffix
+
+    suffix = output_suffix(args.output, args.to, (".png", ".gif"), "fk plot")
+    if args.output == "-":
+        refuse_binary_terminal(args.output, suffix.lstrip("."))
     plan([args.output], inputs_of(args))
     try:
         width, height = (int(v) for v in args.size.lower().split("x"))
@@ -100,13 +103,13 @@ def run(args) -> int:
     if suffix == ".gif":
         frames = [plot.render(skeleton, positions, spec, labels, only_frame=f, meshes=meshes)
                   for f in range(poses.n_frames)]
-        with output_path(args.output) as tmp:
+        with output_path(args.output, suffix) as tmp:
             plot.write_frames(tmp, frames, fps=args.gif_fps or _playback_fps(poses.times))
     else:
         image = plot.render(skeleton, positions, spec, labels, meshes=meshes)
-        with output_path(args.output) as tmp_png:
+        with output_path(args.output, suffix) as tmp_png:
             plot.write_png(tmp_png, image)
-    if not args.quiet:
+    if not args.quiet and args.output != "-":
         sys.stderr.write(f"fk: wrote {args.output} ({width}x{height}, {count(poses.n_frames, 'frame')})\n")
     return 0
 

@@ -70,7 +70,8 @@ def merge_parts(parts: list[PosedPart], name: str) -> PosedPart:
 
 
 def write(target: str, parts: list[PosedPart], fmt: str, **usd_options) -> None:
-    """Write the posed parts to ``target``, whole or not at all."""
+    """Write the posed parts to ``target``, whole or not at all (USD: give
+    ``suffix`` when ``target`` has none, as ``-`` has not)."""
     from .output import open_output
 
     if fmt == "usd":

@@ -122,6 +122,16 @@ def plan(outputs, inputs=()) -> list[Target]:
     return targets
 
 
+def refuse_binary_terminal(name, what: str) -> None:
+    """Binary data (``what``: "glb", "png") is not for a terminal: refused,
+    with a hint, when ``name`` is stdout and stdout is one."""
+    target = resolve(name)
+    fd = 1 if target.kind == "stdout" else target.fd
+    if fd is not None and os.isatty(fd):
+        raise InputError(f"will not write binary {what} data to a terminal; redirect it (> out.{what}) "
+                         "or pipe it to a program", target.name)
+
+
 def _descriptor_named(name: str) -> int | None:
     if name in _FD_PATHS:
         return _FD_PATHS[name]
@@ -193,12 +203,13 @@ def open_output(name):
 
 
 @contextlib.contextmanager
-def output_path(name):
+def output_path(name, suffix: str | None = None):
     """A path for libraries that write by file name (OpenImageIO, USD), with
-    ``name``'s extension; what they write there becomes ``name`` (as
-    ``open_output`` writes it) when the block ends without error."""
+    ``name``'s extension (or ``suffix``, for ``-``); what they write there
+    becomes ``name`` (as ``open_output`` writes it) when the block ends
+    without error."""
     target = resolve(name)
-    suffix = Path(str(name)).suffix
+    suffix = suffix or Path(str(name)).suffix
     if target.kind == "file":
         with _write_errors(target):
             tmp = _temporary_beside(target, suffix)

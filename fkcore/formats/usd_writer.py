@@ -57,12 +57,13 @@ def _save(stage) -> None:
         raise OSError(errno.EIO, "USD could not save the stage")
 
 
-def write_usd(path: str, parts, *, up_axis: str = "y", meters_per_unit: float = 0.01) -> None:
+def write_usd(path: str, parts, *, up_axis: str = "y", meters_per_unit: float = 0.01,
+              suffix: str | None = None) -> None:
     """Write ``parts`` (PosedPart with extras ``path``, ``face_counts``,
     ``face_indices``) to ``path``; the format follows the extension."""
     from pxr import Gf, Sdf, UsdGeom, Vt
 
-    with new_stage(path) as stage:
+    with new_stage(path, suffix) as stage:
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if up_axis == "z" else UsdGeom.Tokens.y)
         UsdGeom.SetStageMetersPerUnit(stage, meters_per_unit)
         for part in parts:
