@@ -34,7 +34,7 @@ import numpy as np
 from . import transforms
 from .animation import LocalMatrices
 from .errors import InputError
-from .poses import Poses
+from .poses import Poses, as_poses
 from .skeleton import Skeleton
 from .stack import SMALL_BATCH, MatrixStack
 
@@ -43,8 +43,14 @@ from .stack import SMALL_BATCH, MatrixStack
 CHUNK_FRAMES = 16384
 
 
-def local_transforms(skeleton: Skeleton, poses: Poses | None = None) -> np.ndarray:
-    """Each joint's local matrix ``Motion_j @ Rest_j``, shape (F, J, 4, 4)."""
+def local_transforms(skeleton: Skeleton, poses=None) -> np.ndarray:
+    """Each joint's local matrix ``Motion_j @ Rest_j``, shape (F, J, 4, 4).
+
+    ``poses`` takes the same forms as in ``forward``: a ``Poses``, a mapping
+    ``{"link0": 30}`` (one pose, degrees), a list of mappings (frames), a
+    numpy array (F, n_values) or (n_values,) in radians, or None (rest).
+    """
+    poses = as_poses(poses, skeleton, what="local_transforms(poses)")
     values = _values(skeleton, poses)
     with np.errstate(over="ignore", invalid="ignore"):
         local = _local_program(skeleton).run(values, _base(poses, values))
@@ -174,14 +180,36 @@ def _local_program(skeleton: Skeleton) -> _LocalProgram:
     return program
 
 
-def forward(skeleton: Skeleton, poses: Poses | None = None, *, threads: int | None = None) -> np.ndarray:
+def forward(skeleton: Skeleton, poses=None, *, threads: int | None = None) -> np.ndarray:
     """World matrices of every joint in every frame.
+
+    ::
+
+        world = fkcore.forward(skeleton, {"link0": 30, "link1": -45})   # (1, J, 4, 4)
+        world = fkcore.forward(skeleton, [{"link0": 0}, {"link0": 90}])  # (2, J, 4, 4)
 
     Parameters
     ----------
     skeleton : Skeleton
-    poses : Poses, optional
-        Values of shape (F, skeleton.n_values); None is the rest pose (F = 1).
+    poses : optional; one of
+        * ``Poses`` (``fkcore.read_angles``): values of shape
+          (F, skeleton.n_values), radians for angles, with its animation's
+          local matrices if it has them.
+        * a mapping, one pose (F = 1), read as an angle-set JSON pose is:
+          joint name -> a number or a list of numbers in the joint's value
+          order (``skeleton.channels[j].value_names()``); angles in degrees
+          (``"units": "rad"`` in the mapping says radians), translations in
+          the hierarchy's length unit; joints not named stay at rest.
+          ``{"frames": [...], "units": ..., "times": ...}`` is F frames.
+          Names, units, value counts, finiteness and the joints' limits are
+          checked as for a file (``InputError``).
+        * a list (or tuple) of such mappings: F frames, one pose each.
+        * a numpy array of shape (F, skeleton.n_values) or
+          (skeleton.n_values,) (F = 1): values in pose-vector order
+          (``skeleton.value_labels()``), radians for angles, lengths for
+          translations; only the shape is checked (``ValueError``).
+        * None: the rest pose (F = 1).
+        Any other type is a ``TypeError`` naming these.
     threads : int, optional
         Worker threads for many frames with angles; default: all cores. (An
         animation with no angles on top is posed on one thread: faster here.)
@@ -195,10 +223,17 @@ def forward(skeleton: Skeleton, poses: Poses | None = None, *, threads: int | No
 
     Raises
     ------
+    TypeError
+        ``poses`` is none of the forms above.
+    ValueError
+        An array (or ``Poses``) of the wrong shape.
     InputError
-        Where a joint's position comes out inf or nan: finite offsets,
-        scales or values that overflow once composed.
+        A mapping that is not a valid pose (unknown joint, wrong number of
+        values, a value outside its limits); or where a joint's position
+        comes out inf or nan: finite offsets, scales or values that overflow
+        once composed.
     """
+    poses = as_poses(poses, skeleton, what="forward(poses)")
     values = _values(skeleton, poses)
     base = _base(poses, values)
     # (numpy's warnings on overflow would reach stderr: _finite says it once)

@@ -10,6 +10,8 @@ Formats (the README's "Angle sets" section is the reference):
   ``<joint>.1``, ... (or ``<joint>.yaw``, ``<joint>.tx``, ...). Optional
   ``frame`` and ``time`` columns.
 * ``--set joint=v[,v...]`` on the command line, over every frame.
+* In Python (``as_poses``, behind ``fkcore.forward``): a mapping is one pose
+  as a JSON pose document, a list of mappings is frames.
 
 Angles are degrees unless the file says ``"units": "rad"`` (or the caller
 passes ``angle_unit="rad"``); they are converted to radians here, once.
@@ -25,7 +27,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -108,11 +110,12 @@ def apply_sets(poses: Poses, skeleton: Skeleton, sets: Sequence[str], *,
         if not sep or not name:
             raise InputError(f"expected JOINT=VALUE[,VALUE...], got {item!r}", "--set")
         j = skeleton.resolve(name.strip(), "--set")
+        texts = [v.strip() for v in raw.split(",")]
         try:
-            numbers = [float(v) for v in raw.split(",")]
+            numbers = [float(v) for v in texts]
         except ValueError:
             raise InputError(f"joint {name!r}: values must be numbers, got {raw!r}", "--set") from None
-        row = _joint_row(skeleton, j, numbers, scale, "--set")
+        row = _joint_row(skeleton, j, numbers, scale, "--set", texts=texts)
         values[:, _slice(skeleton, j)] = row
     return Poses(values, poses.times, poses.base_local)
 
@@ -122,6 +125,70 @@ def sets_only(skeleton: Skeleton, sets: Sequence[str], *, angle_unit: str | None
     """One frame from ``--set`` items alone (no angle-set file)."""
     poses = apply_sets(rest(skeleton), skeleton, sets, angle_unit=angle_unit)
     return check_limits(poses, skeleton, clamp=clamp, source="--set")
+
+
+def as_poses(poses, skeleton: Skeleton, *, what: str = "poses") -> Poses | None:
+    """``poses`` in any form ``fkcore.forward`` takes, as Poses (None stays None).
+
+    * ``Poses`` (``read_angles``, ``sets_only``, ...): as it is.
+    * A mapping: one pose as a JSON pose document is, ``{"link0": 30, "j1":
+      [30, 45, 0]}``: joint name -> a number or a list of numbers, angles in
+      degrees (``"units": "rad"`` says radians), translations in the
+      hierarchy's length unit; ``{"frames": [...], "units": ..., "times":
+      ...}`` is many frames. Names, units, value counts, finiteness and
+      limits are checked as for an angle-set file (InputError).
+    * A list (or tuple) of mappings: frames, one pose each, in degrees.
+    * A numpy array of shape (F, n_values) or (n_values,): values in the
+      skeleton's value order (``skeleton.value_labels()``), radians for
+      angles; checked only for its shape (ValueError).
+
+    Anything else is a TypeError naming these forms.
+    """
+    if poses is None or isinstance(poses, Poses):
+        return poses
+    if isinstance(poses, np.ndarray):
+        values = poses[np.newaxis] if poses.ndim == 1 else poses
+        return Poses(values)
+    if isinstance(poses, Mapping):
+        doc = _json_like(poses)
+    elif isinstance(poses, (list, tuple)) and poses and all(isinstance(p, Mapping) for p in poses):
+        doc = {"frames": _json_like(poses)}
+    else:
+        raise TypeError(_wanted(poses, what))
+    return check_limits(_from_json(doc, skeleton, what, ANGLE_UNITS["deg"]), skeleton, clamp=False, source=what)
+
+
+def _json_like(value):
+    """A mapping as the JSON document it stands for: mappings become dicts,
+    tuples and numpy arrays lists, numpy numbers Python numbers (anything
+    else is left for the pose checks to name)."""
+    if isinstance(value, Mapping):
+        return {key: _json_like(v) for key, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_like(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic) and not isinstance(value, np.bool_):
+        return value.item()
+    return value
+
+
+def _wanted(poses, what: str) -> str:
+    if isinstance(poses, (str, Path)):
+        hint = "; to read an angle-set file, use fkcore.read_angles(path, skeleton)"
+    elif isinstance(poses, (list, tuple)) and poses and all(isinstance(p, (int, float)) for p in poses):
+        hint = "; for values in pose-vector order, give np.array([...]) in radians"
+    else:
+        hint = ""
+    if isinstance(poses, (list, tuple)) and not poses:
+        got = f"an empty {type(poses).__name__}"
+    elif isinstance(poses, (list, tuple)):
+        got = f"a {type(poses).__name__} holding {type(next(p for p in poses if not isinstance(p, Mapping))).__name__}"
+    else:
+        got = type(poses).__name__
+    return (f"{what} must be a Poses (fkcore.read_angles), a mapping of joint name -> a number or a list of numbers, degrees for angles "
+            f"(one pose, as an angle-set JSON pose), a list of such mappings (frames), a numpy array "
+            f"of shape (frames, n_values) or (n_values,) in radians, or None (the rest pose); got {got}{hint}")
 
 
 def combine(angles: Poses, animated: Poses, *, source: str) -> Poses:
@@ -146,7 +213,8 @@ def check_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str) 
     if not np.all(np.isfinite(poses.values)):
         f, v = np.argwhere(~np.isfinite(poses.values))[0]
         joint, k = _value_owner(skeleton, v)
-        raise InputError(f"joint {joint!r}: value {k} is not finite (frame {f})", source)
+        label = value_label(skeleton, skeleton.index[joint], k)
+        raise InputError(f"frame {f}: joint {joint!r}: {label} is not finite ({float(poses.values[f, v])!r})", source)
     outside = (poses.values < lo) | (poses.values > hi)
     if not outside.any():
         return poses
@@ -163,8 +231,18 @@ def check_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str) 
 
 # -- reading -------------------------------------------------------------------
 
+# The first bytes of hierarchy files no angle set starts with.
+_HIERARCHY_MAGIC = ((b"glTF", "a binary glTF (GLB) file"), (b"#usda", "a USD layer"),
+                    (b"PXR-USDC", "a USD layer"))
+
+
 def _read_text(path, source: str) -> str:
     data = read_input(path, max_bytes=MAX_ANGLE_FILE_BYTES, what="an angle set")
+    for magic, what in _HIERARCHY_MAGIC:
+        if data.startswith(magic):
+            raise InputError(f"this is {what}, {_HIERARCHY_HINT}", source)
+    if data.startswith(b"PK\x03\x04") and Path(str(path)).suffix.lower() == ".usdz":
+        raise InputError(f"this is a USD package, {_HIERARCHY_HINT}", source)
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as err:
@@ -213,10 +291,14 @@ def _check_frames(n_frames: int, skeleton: Skeleton, source: str) -> None:
 def _from_json(doc, skeleton: Skeleton, source: str, default_scale: float) -> Poses:
     if not isinstance(doc, dict):
         raise InputError("an angle set is a JSON object (one pose, or {\"frames\": [...]})", source)
+    other = _other_document(doc, skeleton)
+    if other:
+        raise InputError(other, source)
     if "frames" in doc:
-        unknown = set(doc) - {"frames", "units", "times", "format", "version"}
+        unknown = sorted(map(str, set(doc) - {"frames", "units", "times", "format", "version"}))
         if unknown:
-            raise InputError(f"unknown key(s) beside \"frames\": {', '.join(sorted(unknown))}", source)
+            raise InputError(f"unknown key{'s' if len(unknown) > 1 else ''} beside \"frames\": "
+                             f"{', '.join(unknown)}", source)
         frames = doc["frames"]
         if not isinstance(frames, list) or not frames:
             raise InputError("\"frames\" must be a non-empty list of pose objects", source)
@@ -230,9 +312,37 @@ def _from_json(doc, skeleton: Skeleton, source: str, default_scale: float) -> Po
     values = np.zeros((len(frames), skeleton.n_values))
     for f, frame in enumerate(frames):
         if not isinstance(frame, dict):
-            raise InputError(f"frame {f}: a pose is an object of joint: value(s)", source)
-        _fill_row(values[f], frame, skeleton, scale, source, f)
+            raise InputError(f"frame {f}: a pose is an object of joint name: a number or a list of numbers", source)
+        _fill_row(values[f], frame, skeleton, scale, source, f"frame {f}: " if "frames" in doc else "")
     return Poses(values, times)
+
+
+# What a document that is not an angle set is, by keys no angle set has (a
+# key that names one of the skeleton's joints is a joint, whatever it says).
+_HIERARCHY_HINT = "not an angle set (give it as the HIERARCHY argument)"
+
+
+def _other_document(doc: dict, skeleton: Skeleton) -> str | None:
+    """What ``doc`` is, when it is a joint hierarchy, a glTF document or a
+    joint table given as an angle set; None when it may be an angle set."""
+    def has(key, kind):
+        return key in doc and isinstance(doc[key], kind) and skeleton.lookup(key) is None
+
+    fmt = doc.get("format") if skeleton.lookup("format") is None else None
+    if fmt == "fk-hierarchy" or (has("joints", list) and fmt is None and "frames" not in doc):
+        return f"this is a joint hierarchy, {_HIERARCHY_HINT}"
+    if has("asset", dict):
+        return f"this is a glTF document, {_HIERARCHY_HINT}"
+    if fmt == "fk-table" or _is_table_row(doc, skeleton):
+        return ("this is a joint table (what fk pose writes), not an angle set "
+                "(an angle set holds joint values: {\"<joint>\": number or [numbers]}, or {\"frames\": [...]})")
+    return None
+
+
+def _is_table_row(obj: dict, skeleton: Skeleton) -> bool:
+    """Whether ``obj`` is a row of a JSON Lines joint table: a ``joint`` name
+    and its position, where the skeleton has no joints of those names."""
+    return all(k in obj and skeleton.lookup(k) is None for k in ("joint", "x", "y", "z"))
 
 
 def _from_jsonl(text: str, skeleton: Skeleton, source: str, default_scale: float) -> Poses:
@@ -248,16 +358,18 @@ def _from_jsonl(text: str, skeleton: Skeleton, source: str, default_scale: float
             if walk:
                 jsontext.check_values(obj, None, finite=False)
         except InputError as err:
-            raise InputError(f"line {lineno}: {err}", source) from None
+            raise InputError(f"line {lineno}: {err.message}", source) from None
         if not isinstance(obj, dict):
             raise InputError(f"line {lineno}: each line is one pose object", source)
         scale = _unit_scale(obj.pop("units"), source) if "units" in obj else default_scale
         times.append(obj.pop("time", None))
         if (times[-1] is None) != (times[0] is None):
             raise InputError(f"line {lineno}: give \"time\" on every line or on none", source)
+        if not rows and _is_table_row(obj, skeleton):
+            raise InputError(f"line {lineno}: {_other_document(obj, skeleton)}", source)
         obj.pop("frame", None)
         row = np.zeros(skeleton.n_values)
-        _fill_row(row, obj, skeleton, scale, source, len(rows))
+        _fill_row(row, obj, skeleton, scale, source, f"line {lineno}: ")
         rows.append(row)
     if not rows:
         raise InputError("the angle set holds no frames", source)
@@ -265,15 +377,16 @@ def _from_jsonl(text: str, skeleton: Skeleton, source: str, default_scale: float
     return Poses(np.array(rows), _times(times, len(rows), source) if times[0] is not None else None)
 
 
-def _fill_row(row: np.ndarray, frame: dict, skeleton: Skeleton, scale: float, source: str, f: int):
+def _fill_row(row: np.ndarray, frame: dict, skeleton: Skeleton, scale: float, source: str, where: str):
+    """One pose object into ``row``; ``where`` leads messages ("frame 3: ", "line 4: ")."""
     for name, value in frame.items():
-        j = skeleton.lookup(name)
+        j = skeleton.lookup(name) if isinstance(name, str) else None
         if j is None:
-            raise InputError(f"frame {f}: unknown joint {name!r}{did_you_mean(name, skeleton.names)}", source)
+            raise InputError(f"{where}unknown joint {name!r}{did_you_mean(name, skeleton.names)}", source)
         numbers = value if isinstance(value, list) else [value]
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in numbers):
-            raise InputError(f"frame {f}: joint {name!r}: values must be numbers", source)
-        row[_slice(skeleton, j)] = _joint_row(skeleton, j, numbers, scale, source, f)
+            raise InputError(f"{where}joint {name!r}: values must be numbers", source)
+        row[_slice(skeleton, j)] = _joint_row(skeleton, j, numbers, scale, source, where)
 
 
 def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimiter: str) -> Poses:
@@ -282,6 +395,9 @@ def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimi
         raise InputError("the angle set is empty", source)
     header = next(csv.reader([lines[0]], delimiter=delimiter))
     header = [h.strip() for h in header]
+    if all(c in header and skeleton.lookup(c) is None for c in ("joint", "x", "y", "z")):
+        raise InputError("this is a joint table (what fk pose writes), not an angle set "
+                         "(an angle set has a column per joint value: <joint> or <joint>.<i>)", source)
     targets = []                       # column -> value index, "time", or None (ignored)
     seen: dict[int, str] = {}
     for col in header:
@@ -325,7 +441,14 @@ def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimi
                 r = int(np.argwhere(~np.isfinite(times))[0, 0])
                 raise InputError(f"row {r + 1}, column 'time': not a finite number: {rows[r][c]!r}", source)
         elif target is not None:
-            values[:, target] = table[:, c] * (scale if skeleton.value_is_angle[target] else 1.0)
+            column = table[:, c]
+            if not np.all(np.isfinite(column)):
+                r = int(np.argmax(~np.isfinite(column)))
+                joint, k = _value_owner(skeleton, target)
+                raise InputError(f"row {r + 1} (frame {r}): joint {joint!r}: "
+                                 f"{value_label(skeleton, skeleton.index[joint], k)} is not finite "
+                                 f"({_cut(rows[r][c].strip())})", source)
+            values[:, target] = column * (scale if skeleton.value_is_angle[target] else 1.0)
     return Poses(values, times)
 
 
@@ -371,15 +494,38 @@ def _column_value(col: str, skeleton: Skeleton, source: str) -> int:
     return int(skeleton.value_start[j]) + k
 
 
-def _joint_row(skeleton: Skeleton, j: int, numbers: Sequence[float], scale: float, source: str, f=None):
+def _joint_row(skeleton: Skeleton, j: int, numbers: Sequence[float], scale: float, source: str,
+               where: str = "", texts: Sequence[str] | None = None):
+    """Joint j's values in fk's units (radians for angles), checked: as many
+    as the joint takes, every one finite. ``where`` leads the message
+    ("frame 3: "); ``texts`` are the numbers as given, shown when one is not
+    finite."""
     ch = skeleton.channels[j]
-    where = f"frame {f}: " if f is not None else ""
     if len(numbers) != ch.count:
         what = "is fixed (no values)" if ch.count == 0 else f"takes {ch.count} value{'s' if ch.count > 1 else ''} ({ch.describe()})"
         raise InputError(f"{where}joint {skeleton.names[j]!r} {what}, got {len(numbers)}", source)
     row = np.array(numbers, dtype=np.float64)
+    if not np.all(np.isfinite(row)):
+        k = int(np.argmax(~np.isfinite(row)))
+        shown = _cut(texts[k]) if texts is not None else repr(float(row[k]))
+        raise InputError(f"{where}joint {skeleton.names[j]!r}: {value_label(skeleton, j, k)} "
+                         f"is not finite ({shown})", source)
     row[: ch.rotation_count] *= scale
     return row
+
+
+def value_label(skeleton: Skeleton, j: int, k: int) -> str:
+    """Value k (from 0) of joint j in a message: by its place counted from 1,
+    of how many, and its name: ``value 2 of 3 (pitch)``."""
+    ch = skeleton.channels[j]
+    names = ch.value_names()
+    name = f" ({names[k]})" if k < len(names) else ""
+    return f"value {k + 1} of {ch.count}{name}"
+
+
+def _cut(text: str, width: int = 40) -> str:
+    """A value's text as given, cut to ``width`` characters (it may be huge)."""
+    return text if len(text) <= width else text[: width - 3] + "..."
 
 
 def _slice(skeleton: Skeleton, j: int) -> slice:
