@@ -281,6 +281,15 @@ def _find_cycle(joints, by_name, placed: set[int]) -> list[str]:
     return [joints[k].name for k in loop]
 
 
+def counted(n: int, noun: str, plural: str | None = None) -> str:
+    """``n`` and its noun for a message: '1 scene', '2 scenes', '1 mesh', '3
+    meshes' (``plural`` where adding s is wrong; nouns ending in s, sh, ch or
+    x take es)."""
+    if n == 1:
+        return f"{n:,} {noun}"
+    return f"{n:,} {plural or noun + ('es' if noun.endswith(('s', 'sh', 'ch', 'x')) else 's')}"
+
+
 def did_you_mean(word: str, choices) -> str:
     close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=0.5)
     return f" (did you mean {close[0]!r}?)" if close else ""

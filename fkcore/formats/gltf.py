@@ -22,7 +22,7 @@ import numpy as np
 from .. import jsontext, transforms
 from ..animation import INTERPOLATIONS, Animation, Track, matrix_from_trs
 from ..scene import Scene
-from ..skeleton import Channels, JointSpec, Skeleton, did_you_mean
+from ..skeleton import Channels, JointSpec, Skeleton, counted, did_you_mean
 from .gltf_container import GltfFile
 
 GLTF_CHANNELS = Channels(rotate="ypr")
@@ -228,7 +228,7 @@ def channel_sampler(channel, samplers: list, where: str):
     """(index, sampler Obj) a channel names, checked against its animation's samplers."""
     sampler_index = channel.int("sampler")
     if sampler_index >= len(samplers):
-        raise channel.gltf.error(f"{where}: sampler {sampler_index} is out of range ({len(samplers)} samplers)")
+        raise channel.gltf.error(f"{where}: sampler {sampler_index} is out of range ({counted(len(samplers), 'sampler')})")
     return sampler_index, samplers[sampler_index]
 
 
@@ -288,5 +288,5 @@ def describe(scene: Scene) -> dict:
     weights = animation_weights_targets(gltf)
     out = {"scenes": scenes, "skins": skins, "meshes": meshes, "animations": animations}
     if weights:
-        out["ignored"] = [f"{weights} animation channel(s) of morph target weights (fk poses joints only)"]
+        out["ignored"] = [f"{counted(weights, 'animation channel')} of morph target weights (fk poses joints only)"]
     return out

@@ -33,6 +33,7 @@ from .. import jsontext
 from ..errors import InputError
 from ..files import read_input
 from ..limits import check
+from ..skeleton import counted
 
 GLB_MAGIC = 0x46546C67          # "glTF"
 CHUNK_JSON = 0x4E4F534A         # "JSON"
@@ -54,6 +55,11 @@ _MISSING = object()
 _SINGULAR = {"accessors": "accessor", "bufferViews": "bufferView", "buffers": "buffer", "nodes": "node",
              "meshes": "mesh", "skins": "skin", "scenes": "scene", "animations": "animation",
              "materials": "material"}
+
+
+def singular(key: str) -> str:
+    """One item of the top-level array ``key``: "meshes" -> "mesh"."""
+    return _SINGULAR.get(key, key[:-1] if key.endswith("s") else key)
 
 
 class Obj:
@@ -244,7 +250,8 @@ class GltfFile:
         if not is_int(index):
             raise self.error(f"expected an index into {key} at {place}, got {jsontext.shown(index)}")
         if not 0 <= index < len(items):
-            raise self.error(f"{place}: index {index} is out of range (the file has {len(items)} {key})")
+            raise self.error(f"{place}: index {index} is out of range (the file has "
+                             f"{counted(len(items), singular(key), key)})")
         return index
 
     def obj(self, key: str, index, place: str | None = None) -> Obj:
@@ -254,7 +261,7 @@ class GltfFile:
         value = self.items(key)[index]
         if not isinstance(value, dict):
             raise self.error(f"expected an object at {key}[{index}], got {jsontext.shown(value)}")
-        return Obj(self, value, f"{key}[{index}]", f"{_SINGULAR.get(key, key)} {index}")
+        return Obj(self, value, f"{key}[{index}]", f"{singular(key)} {index}")
 
     def objs(self, key: str) -> list[Obj]:
         """Every object of the top-level array ``key``."""
