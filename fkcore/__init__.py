@@ -7,6 +7,14 @@ The public API (used by scripts outside the project; keep these names)::
     world = fkcore.forward(scene.skeleton, poses)           # (F, J, 4, 4)
     positions = world[..., 3, :3]                           # (F, J, 3)
 
+    fkcore.forward(scene.skeleton, {"link0": 30})           # one pose, degrees: (1, J, 4, 4)
+    fkcore.forward(scene.skeleton, [{"link0": 0}, {"link0": 90}])   # frames: (2, J, 4, 4)
+
+``forward`` and ``local_transforms`` take a ``Poses``, a mapping of joint ->
+value(s) read as an angle-set JSON pose (degrees; checked as a file is), a
+list of such mappings, a numpy array (F, n_values) or (n_values,) in radians,
+or None (the rest pose); anything else is a TypeError.
+
 Conventions (row vectors, rotation sign, yaw-pitch-roll, quaternion order,
 units) are stated once, in ``fkcore.transforms`` and the README.
 
