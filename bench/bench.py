@@ -180,7 +180,7 @@ def bench_table(skeleton, n_frames, repeats):
 
 def bench_cli(repeats):
     arm4 = ROOT / "samples" / "arm4"
-    fk = [sys.executable, "-m", "cli.main"]
+    fk = [sys.executable, "-m", "fk_cli.main"]
     commands = {
         'python -c "import numpy"': [sys.executable, "-c", "import numpy"],
         "fk --version": fk + ["--version"],
@@ -338,7 +338,7 @@ def bench_batch_and_stream(repeats):
     import tempfile
 
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
-    fk = [sys.executable, "-m", "cli.main"]
+    fk = [sys.executable, "-m", "fk_cli.main"]
     sources = [ROOT / "samples" / n / f"{n}.json" for n in ("arm4", "planar2", "humanoid")]
     with tempfile.TemporaryDirectory() as tmp:
         files = []

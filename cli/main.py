@@ -13,17 +13,17 @@ import sys
 
 from . import exitcodes
 
-# name -> (module, one-line summary)
+# name -> (module, relative to this package, one-line summary)
 COMMANDS: dict[str, tuple[str, str]] = {
-    "pose": ("cli.pose", "compute joint positions for angle sets: write the joint coordinate table"),
-    "mesh": ("cli.mesh", "write the posed mesh: skinned and rigid meshes moved by their joints"),
-    "plot": ("cli.plot", "draw skeletons to PNG: views, onion skins, contact sheets, joint traces"),
-    "convert": ("cli.convert", "convert hierarchies and their animation between JSON, glTF and USD"),
-    "diff": ("cli.diff", "compare two joint tables, meshes or images within tolerances (exit 1 when they differ)"),
-    "check": ("cli.check", "run a regression suite from a manifest: commands, expected files, tolerances"),
-    "info": ("cli.info", "describe a hierarchy: the joint tree, channels, roots and end effectors"),
-    "help": ("cli.help", "show the help of fk or of one command (fk help pose)"),
-    "completion": ("cli.completion", "print shell completion for bash, zsh or fish (eval \"$(fk completion bash)\")"),
+    "pose": (".pose", "compute joint positions for angle sets: write the joint coordinate table"),
+    "mesh": (".mesh", "write the posed mesh: skinned and rigid meshes moved by their joints"),
+    "plot": (".plot", "draw skeletons to PNG: views, onion skins, contact sheets, joint traces"),
+    "convert": (".convert", "convert hierarchies and their animation between JSON, glTF and USD"),
+    "diff": (".diff", "compare two joint tables, meshes or images within tolerances (exit 1 when they differ)"),
+    "check": (".check", "run a regression suite from a manifest: commands, expected files, tolerances"),
+    "info": (".info", "describe a hierarchy: the joint tree, channels, roots and end effectors"),
+    "help": (".help", "show the help of fk or of one command (fk help pose)"),
+    "completion": (".completion", "print shell completion for bash, zsh or fish (eval \"$(fk completion bash)\")"),
 }
 
 
@@ -94,7 +94,7 @@ def _plain(message: str, parser: argparse.ArgumentParser) -> str:
 
 def build_parser(name: str) -> tuple[argparse.ArgumentParser, object]:
     """The parser of one subcommand, and its module."""
-    module = importlib.import_module(COMMANDS[name][0])
+    module = importlib.import_module(COMMANDS[name][0], __package__)
     parser = Parser(prog=f"fk {name}", description=module.__doc__)
     configure(parser, module)
     return parser, module
@@ -117,7 +117,7 @@ def full_parser() -> argparse.ArgumentParser:
     parser.add_argument("-V", "--version", action="store_true", help="print the version")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module_name, summary) in COMMANDS.items():
-        module = importlib.import_module(module_name)
+        module = importlib.import_module(module_name, __package__)
         configure(commands.add_parser(name, help=summary, description=module.__doc__,
                                       formatter_class=argparse.RawDescriptionHelpFormatter), module)
     return parser
@@ -335,8 +335,9 @@ def entry() -> None:
 
 
 if __name__ == "__main__":
-    # run as cli.main, not __main__: batch and check import cli.main, and the
-    # state here (commands running, the signal received) must be one module's
-    from cli.main import entry as _entry
+    # run as the package's main module, not as __main__: batch and check
+    # import it, and the state here (commands running, the signal received)
+    # must be one module's
+    import importlib as _importlib
 
-    _entry()
+    _importlib.import_module(".main", __spec__.parent).entry()

@@ -1,6 +1,6 @@
 """The man page, generated from fk's own parsers (argparse-manpage):
 
-  python -m cli.manpage > docs/fk.1      # then: man ./docs/fk.1
+  python -m fk_cli.manpage > docs/fk.1      # then: man ./docs/fk.1
 
 tests/test_cli_habits.py checks that docs/fk.1 is what this prints now.
 """

@@ -20,12 +20,12 @@ GOLDEN_ATOL = 1e-12     # our tables against the committed expected tables
 
 
 def run_fk(*args, stdin: bytes | None = None, cwd=None, env=None) -> subprocess.CompletedProcess:
-    """Run ``fk`` as a user would, in a subprocess (python -m cli.main)."""
+    """Run ``fk`` as a user would, in a subprocess (python -m fk_cli.main)."""
     full_env = dict(os.environ)
     full_env.pop("PYTHONWARNINGS", None)
     if env:
         full_env.update(env)
-    return subprocess.run([sys.executable, "-m", "cli.main", *map(str, args)], input=stdin,
+    return subprocess.run([sys.executable, "-m", "fk_cli.main", *map(str, args)], input=stdin,
                           capture_output=True, cwd=cwd or ROOT, env=full_env, timeout=120)
 
 

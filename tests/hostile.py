@@ -39,7 +39,7 @@ class Outcome:
 def run_in_process(*args, stdin: bytes = b"", cwd=None) -> Outcome:
     """``fk ARGS`` run inside this process (fast: no interpreter start-up),
     with stdin, stdout and stderr as byte streams of their own."""
-    from cli.main import main
+    from fk_cli.main import main
 
     old = sys.stdin, sys.stdout, sys.stderr
     out, err = io.BytesIO(), io.BytesIO()
@@ -75,7 +75,7 @@ def run_subprocess(*args, stdin: bytes | None = None, cwd=None, timeout: float =
             resource.setrlimit(resource.RLIMIT_AS, (memory_mib << 20, memory_mib << 20))
 
     started = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "cli.main", *map(str, args)], cwd=cwd or ROOT, env=env,
+    proc = subprocess.Popen([sys.executable, "-m", "fk_cli.main", *map(str, args)], cwd=cwd or ROOT, env=env,
                             stdin=subprocess.PIPE if stdin is not None else subprocess.DEVNULL,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=limit)
     chunks = {"out": b"", "err": b""}

@@ -202,7 +202,7 @@ def test_info_tree_and_json():
 
 
 def test_json_path_imports_no_heavy_library(tmp_path):
-    code = ("import sys\nfrom cli.main import main\n"
+    code = ("import sys\nfrom fk_cli.main import main\n"
             f"main(['pose', {str(SAMPLES / 'arm4' / 'arm4.json')!r}, '-a', "
             f"{str(SAMPLES / 'arm4' / 'arm4.angles.csv')!r}, '-o', {str(tmp_path / 'out.csv')!r}, '-q'])\n"
             "heavy = sorted({m.split('.')[0] for m in sys.modules} & {'pxr', 'trimesh', 'OpenImageIO', 'scipy'})\n"
@@ -214,7 +214,7 @@ def test_json_path_imports_no_heavy_library(tmp_path):
 def test_broken_pipe_is_not_an_error():
     hierarchy = SAMPLES / "humanoid" / "humanoid.json"
     big = {"frames": [{"root": [i % 360, 0, 0, 0, 0, 0]} for i in range(3000)]}
-    cmd = f"{sys.executable} -m cli.main pose {hierarchy} -a - | head -n 2"
+    cmd = f"{sys.executable} -m fk_cli.main pose {hierarchy} -a - | head -n 2"
     result = subprocess.run(["bash", "-o", "pipefail", "-c", cmd], input=json.dumps(big).encode(),
                             capture_output=True, cwd=ROOT)
     assert result.stdout.decode().splitlines()[0] == "frame,joint,x,y,z"
@@ -248,7 +248,7 @@ def test_streaming_100k_frames_in_bounded_memory():
     hierarchy = SAMPLES / "humanoid" / "humanoid.json"
     n = 100_000
     stream = ("l_knee,r_elbow\n" + "".join(f"{i % 150},{(i * 7) % 150}\n" for i in range(n))).encode()
-    proc = subprocess.Popen([sys.executable, "-m", "cli.main", "pose", hierarchy, "-a", "-"], cwd=ROOT,
+    proc = subprocess.Popen([sys.executable, "-m", "fk_cli.main", "pose", hierarchy, "-a", "-"], cwd=ROOT,
                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     counted = {"lines": 0, "last": b""}
 

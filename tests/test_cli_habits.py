@@ -52,16 +52,16 @@ def test_the_shell_is_answered_from_the_parsers(line, expected):
     env = {**os.environ, "PYTHONPATH": str(ROOT), "_ARGCOMPLETE": "1", "_ARGCOMPLETE_IFS": "\n",
            "COMP_LINE": line, "COMP_POINT": str(len(line))}
     # argcomplete answers on descriptor 8 and talks on 9, as its shell code sets them up
-    proc = subprocess.run(["bash", "-c", f"{sys.executable} -m cli.main 8>&1 9>&2"], env=env, cwd=ROOT,
+    proc = subprocess.run(["bash", "-c", f"{sys.executable} -m fk_cli.main 8>&1 9>&2"], env=env, cwd=ROOT,
                           capture_output=True, timeout=60)
     assert proc.returncode == 0, proc.stderr.decode()
     assert expected in [word.strip() for word in proc.stdout.decode().split("\n")]
 
 
 def test_the_man_page_is_generated_from_the_parsers():
-    from cli.manpage import manpage
+    from fk_cli.manpage import manpage
 
     committed = (ROOT / "docs" / "fk.1").read_text()
-    assert committed == manpage(), "docs/fk.1 is stale: python -m cli.manpage > docs/fk.1"
+    assert committed == manpage(), "docs/fk.1 is stale: python -m fk_cli.manpage > docs/fk.1"
     for command in ("fk pose", "fk convert", "--max-frames", "128+n"):
         assert command.replace("-", "\\-") in committed

@@ -135,7 +135,7 @@ def test_json_target_refuses_foreign_animation(tmp_path):
 def test_random_hierarchies_round_trip_through_gltf_usd_and_json(tmp_path):
     from hypothesis import HealthCheck, given, settings
 
-    from cli.main import main
+    from fk_cli.main import main
     from tests.test_kinematics import hierarchies, random_frames
 
     counter = iter(range(10_000))

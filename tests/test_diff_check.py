@@ -198,7 +198,7 @@ def test_glob_expands_in_the_tool(tmp_path):
 def test_batch_keeps_option_values_that_look_like_inputs():
     import argparse
 
-    from cli.batch import command_line_without_inputs
+    from fk_cli.batch import command_line_without_inputs
 
     args = argparse.Namespace(hierarchy=["x.json", "y.json"])
     rest = ["x.json", "-a", "x.json", "y.json", "--jobs", "2", "--glob=*.json", "-q", "-o", "o/{stem}.csv"]

@@ -342,7 +342,7 @@ def test_info_lists_scenes_skins_meshes_animations():
     text = run_fk("info", KHRONOS[4]).stdout.decode()
     assert "22 joints" in text
     assert "0: Armature, 19 joints, root Skeleton_torso_joint_1" in text
-    assert "0: Cesium_Man, skinned, 1 primitive(s), 3273 vertices, on Cesium_Man" in text
+    assert "0: Cesium_Man, skinned, 1 primitive, 3273 vertices, on Cesium_Man" in text
     assert "0: animation0, 57 channels on 19 joints, 0.0416666 to 2 s" in text
     doc = json.loads(run_fk("info", KHRONOS[0], "--json").stdout)
     assert doc["format"] == "gltf" and doc["n_joints"] == 3

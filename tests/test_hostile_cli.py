@@ -118,7 +118,7 @@ def test_bad_streams_on_stdin_are_refused(tmp_path, data, named):
 @pytest.mark.parametrize("argv", [["pose", ARM, "-a", "-"], ["pose", ARM, "--from-list", "-"]])
 def test_a_closed_stdin_is_bad_input(argv):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.run([sys.executable, "-m", "cli.main", *argv], capture_output=True, env=env,
+    proc = subprocess.run([sys.executable, "-m", "fk_cli.main", *argv], capture_output=True, env=env,
                           stdin=subprocess.DEVNULL, cwd=ROOT, timeout=60,
                           preexec_fn=lambda: os.close(0))
     assert proc.returncode == 2
@@ -155,7 +155,7 @@ def test_an_endless_input_is_cut_at_the_read_limit(tmp_path, argv):
 
 def test_undecodable_bytes_in_arguments_still_give_one_line():
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.run([sys.executable.encode(), b"-m", b"cli.main", b"pose", ARM.encode(),
+    proc = subprocess.run([sys.executable.encode(), b"-m", b"fk_cli.main", b"pose", ARM.encode(),
                            b"--joints", b"link\xff"], capture_output=True, env=env, cwd=ROOT, timeout=60)
     lines = proc.stderr.decode("utf-8", "replace").splitlines()
     assert proc.returncode == 2 and len(lines) == 1 and lines[0].startswith("fk: error: "), lines

@@ -249,7 +249,7 @@ def test_a_file_size_limit_is_a_clean_error(tmp_path, argv, name):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     env.pop("PYTHONWARNINGS", None)
     target = tmp_path / name
-    proc = subprocess.run([sys.executable, "-m", "cli.main", *map(str, argv), "-o", str(target)],
+    proc = subprocess.run([sys.executable, "-m", "fk_cli.main", *map(str, argv), "-o", str(target)],
                           capture_output=True, cwd=tmp_path, env=env, timeout=120,
                           preexec_fn=limited_file_size(100))
     lines = proc.stderr.decode().splitlines()

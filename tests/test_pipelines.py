@@ -73,7 +73,7 @@ def test_binary_output_to_a_terminal_is_refused_with_a_hint(argv):
     """stdout is a pseudo-terminal this test opened (no device of the machine's)."""
     primary, secondary = os.openpty()
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.run([sys.executable, "-m", "cli.main", *map(str, argv), "-o", "-"], stdout=secondary,
+    proc = subprocess.run([sys.executable, "-m", "fk_cli.main", *map(str, argv), "-o", "-"], stdout=secondary,
                           stderr=subprocess.PIPE, env=env, cwd=ROOT, timeout=60)
     os.close(secondary)
     os.close(primary)

@@ -123,7 +123,7 @@ def test_bad_options(tmp_path, args, message):
     r = run_fk("plot", SAMPLES / "arm4" / "arm4.json", *args, "-o", out)
     assert r.returncode == 2 and message.encode() in r.stderr and not out.exists()
     r = run_fk("plot", SAMPLES / "arm4" / "arm4.json", "-o", tmp_path / "x.jpg")
-    assert r.returncode == 2 and b"writes PNG files (.png) or animated GIFs" in r.stderr
+    assert r.returncode == 2 and b"cannot write '.jpg' (fk plot writes: png, gif)" in r.stderr
 
 
 def test_mesh_silhouette_sits_behind_the_skeleton(tmp_path):
@@ -182,7 +182,7 @@ def test_gifs_play_an_animation_in_real_time(tmp_path, args, delay):
 @pytest.mark.parametrize("times", [np.arange(9) * 0.25, 1 / 24 + np.arange(99) * 0.02, np.arange(30) / 30,
                                    np.array([1.0, 2.0, 3.0]), np.array([5.0])])
 def test_contact_sheet_times_are_short_distinct_and_close(times):
-    from cli.plot import _time_labels
+    from fk_cli.plot import _time_labels
 
     labels = _time_labels(times, compact=True)
     values = np.array([float(label.removeprefix("t = ")) for label in labels])

@@ -21,7 +21,7 @@ HUMANOID = SAMPLES / "humanoid" / "humanoid.json"
 def start_fk(*args, cwd, stdin=subprocess.DEVNULL) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     env.pop("PYTHONWARNINGS", None)
-    return subprocess.Popen([sys.executable, "-m", "cli.main", *map(str, args)], cwd=cwd, env=env,
+    return subprocess.Popen([sys.executable, "-m", "fk_cli.main", *map(str, args)], cwd=cwd, env=env,
                             stdin=stdin, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             start_new_session=True)
 
@@ -108,7 +108,7 @@ def test_sigterm_to_fk_check_removes_its_temporary_folder(tmp_path):
     env_tmp = tmp_path / "tmp"
     env_tmp.mkdir()
     env = {**os.environ, "PYTHONPATH": str(ROOT), "TMPDIR": str(env_tmp)}
-    proc = subprocess.Popen([sys.executable, "-m", "cli.main", "check", "suite.toml"], cwd=tmp_path, env=env,
+    proc = subprocess.Popen([sys.executable, "-m", "fk_cli.main", "check", "suite.toml"], cwd=tmp_path, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     # the case's table is being written inside check's temporary folder
     wait_for(lambda: any(f.name.endswith(".tmp") for d in env_tmp.iterdir() for f in d.iterdir()))

@@ -40,7 +40,7 @@ class PipeLines:
                                           (None, [b'{"link0": 10}\n', b'{"link0": 30}\n'])])
 def test_rows_come_out_while_the_producer_is_still_running(header, rows):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.Popen([sys.executable, "-m", "cli.main", "pose", ARM, "-a", "-", "--joints", "tip3"],
+    proc = subprocess.Popen([sys.executable, "-m", "fk_cli.main", "pose", ARM, "-a", "-", "--joints", "tip3"],
                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
     out = PipeLines(proc.stdout)
     try:

@@ -1,0 +1,25 @@
+"""What the distribution installs: its own names, no top-level 'cli'."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import zipfile
+
+from tests.conftest import ROOT
+
+
+def test_the_wheel_installs_fk_cli_and_fkcore_and_no_cli(tmp_path):
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q",
+                    "-w", str(tmp_path), str(ROOT)], check=True, capture_output=True, timeout=300)
+    (wheel,) = tmp_path.glob("fkstack-*.whl")
+    tops = {name.split("/")[0] for name in zipfile.ZipFile(wheel).namelist()}
+    assert {"fk_cli", "fkcore"} <= tops
+    assert "cli" not in tops
+    entry_points = next(n for n in zipfile.ZipFile(wheel).namelist() if n.endswith("entry_points.txt"))
+    assert "fk = fk_cli.main:entry" in zipfile.ZipFile(wheel).read(entry_points).decode()
+
+
+def test_python_m_fkcore_runs_the_command(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "fkcore", "-V"], capture_output=True, cwd=tmp_path, timeout=60)
+    assert out.returncode == 0 and out.stdout.decode().startswith("fk ")
