@@ -222,6 +222,10 @@ def run(args) -> int:
 
     from . import main as cli_main
 
+    if args.junit:
+        from .output import plan
+
+        plan([args.junit], [args.manifest])          # the report must not be written over the suite
     cases, defaults = load_manifest(args.manifest, getattr(args, "allow_outside", False))
     folder = Path(args.manifest).resolve().parent
     results = []
