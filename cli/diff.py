@@ -48,6 +48,7 @@ def run(args) -> int:
     common.check_number(args.fail_fraction, "--fail-fraction", minimum=0.0, maximum=1.0)
     result = compare(args.first, args.second, atol=args.atol, rtol=args.rtol, pixel_threshold=args.threshold,
                      fail_fraction=args.fail_fraction)
+    args.verdict = 0 if result.equal else 1         # stands even if the reader of the report goes away
     if args.json:
         import orjson
 
@@ -59,4 +60,4 @@ def run(args) -> int:
             for w in result.worst:
                 sys.stdout.write("  " + ", ".join(f"{k} {v!r}" if isinstance(v, str) else f"{k} {v:g}"
                                                    for k, v in w.items()) + "\n")
-    return 0 if result.equal else 1
+    return args.verdict

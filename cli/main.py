@@ -241,9 +241,10 @@ def _run(run, args) -> int:
         _error_line(f"fk: error: {where}{err.message}")
         return exitcodes.BAD_INPUT
     except BrokenPipeError:
-        # The reader went away (``fk pose ... | head``): not an error of ours.
+        # The reader went away (``fk pose ... | head``): not an error of ours,
+        # but a comparison's verdict stands (fk diff A B | head -1)
         _silence_stdout()
-        return exitcodes.OK
+        return getattr(args, "verdict", exitcodes.OK)
     except KeyboardInterrupt as err:       # Ctrl-C, or SIGTERM/SIGHUP (see entry)
         remove_pending()
         if _depth > 1:
@@ -330,8 +331,23 @@ def _silence_stdout() -> None:
 
 
 def entry() -> None:
+    from fkcore.errors import InputError
+    from fkcore.output import checked_stdout
+
     handle_signals()
-    sys.exit(main())
+    checked_stdout()
+    try:
+        code = main()
+    except SystemExit as done:                 # argparse's --help
+        code = done.code if isinstance(done.code, int) else exitcodes.BAD_INPUT
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _silence_stdout()
+    except InputError as err:                 # stdout could not take what fk printed
+        _error_line(f"fk: error: {err}")
+        code = exitcodes.BAD_INPUT
+    sys.exit(code)
 
 
 if __name__ == "__main__":

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import io
 import os
 import stat
 import sys
@@ -178,8 +179,11 @@ def open_output(name):
     InputError naming the output."""
     target = resolve(name)
     if target.kind == "stdout":
-        yield sys.stdout.buffer
-        sys.stdout.buffer.flush()
+        stream = getattr(sys.stdout, "buffer", None)
+        if stream is None:
+            raise InputError("standard output is closed", "-o")
+        yield stream
+        stream.flush()
         return
     if target.kind in ("fd", "stream"):
         with _write_errors(target):
@@ -346,7 +350,8 @@ def _is_fifo(path: str) -> bool:
 
 # errors that mean the output could not be written, not that fk has a bug
 _WRITE_ERRNOS = {errno.ENOSPC, errno.EFBIG, errno.EDQUOT, errno.EIO, errno.EROFS, errno.EACCES, errno.EPERM,
-                 errno.ENOTDIR, errno.ENAMETOOLONG, errno.EISDIR, errno.ENXIO, errno.ELOOP, errno.EEXIST}
+                 errno.ENOTDIR, errno.ENAMETOOLONG, errno.EISDIR, errno.ENXIO, errno.ELOOP, errno.EEXIST,
+                 errno.EBADF}
 
 
 @contextlib.contextmanager
@@ -359,3 +364,52 @@ def _write_errors(target: Target):
         if err.errno not in _WRITE_ERRNOS:
             raise
         raise InputError(f"cannot write: {err.strerror or err}", target.name) from None
+
+
+class StandardOutput(io.RawIOBase):
+    """Descriptor 1 as the command line's stdout: a failed write (a full
+    disk, a file size limit, a closed descriptor) is one InputError naming
+    stdout; a closed pipe stays BrokenPipeError (fk then ends quietly)."""
+
+    def __init__(self, fd: int | None):
+        self.fd = fd
+        self.failed = False        # reported once; what is still buffered is dropped
+
+    def writable(self) -> bool:
+        return True
+
+    def fileno(self) -> int:
+        if self.fd is None:
+            raise OSError(errno.EBADF, "standard output is closed")
+        return self.fd
+
+    def isatty(self) -> bool:
+        return self.fd is not None and os.isatty(self.fd)
+
+    def write(self, data) -> int:
+        if self.failed:
+            return len(data)
+        if self.fd is None:
+            self.failed = True
+            raise InputError("standard output is closed", "<stdout>")
+        try:
+            return os.write(self.fd, data)
+        except BrokenPipeError:
+            raise
+        except OSError as err:
+            self.failed = True
+            raise InputError(f"cannot write: {err.strerror}", "<stdout>") from None
+
+
+def checked_stdout() -> None:
+    """Make sys.stdout a stream whose write errors are InputErrors (see
+    StandardOutput); called once by the command line."""
+    old = sys.stdout
+    fd = None
+    try:
+        fd = old.fileno() if old is not None else None
+    except (OSError, ValueError, AttributeError):
+        fd = None
+    buffer = io.BufferedWriter(StandardOutput(fd), 1 << 16)
+    sys.stdout = io.TextIOWrapper(buffer, encoding="utf-8", errors="backslashreplace",
+                                  line_buffering=bool(fd is not None and os.isatty(fd)))
