@@ -314,10 +314,29 @@ def handle_signals() -> None:
     def interrupted(signum, frame):
         global received
         received = signum
+        if _importing(frame):
+            # a module being imported (pxr's C++ start-up above all) may catch
+            # the exception and go on: raise it once the import is done
+            signal.setitimer(signal.ITIMER_REAL, 0.01)
+            return
         raise Interrupted(signum)
+
+    def retry(signum, frame):
+        if received is not None:
+            interrupted(received, frame)
 
     for number in signal_numbers().values():
         signal.signal(number, interrupted)
+    signal.signal(signal.SIGALRM, retry)
+
+
+def _importing(frame) -> bool:
+    """Whether ``frame`` runs inside an import."""
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib"):
+            return True
+        frame = frame.f_back
+    return False
 
 
 def _silence_stdout() -> None:

@@ -117,3 +117,27 @@ def test_sigterm_to_fk_check_removes_its_temporary_folder(tmp_path):
     assert proc.returncode == 128 + signal.SIGTERM, err.decode()
     assert list(env_tmp.iterdir()) == []
     assert (tmp_path / "h0.expected.csv").read_text() == "frame,joint,x,y,z\n"
+
+
+def test_a_signal_while_usd_is_imported_still_stops_fk(tmp_path):
+    """pxr's start-up catches exceptions raised inside it: a signal that lands
+    during the import must still end fk with 128+n and leave nothing (the
+    handler waits for the import to finish). Signals at several moments of
+    the start-up; each run either stops cleanly or had already finished."""
+    cesium = SAMPLES / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb"
+    stopped = 0
+    for k, delay in enumerate((0.05, 0.1, 0.15, 0.2, 0.25)):
+        out = tmp_path / f"run{k}"
+        out.mkdir()
+        proc = start_fk("convert", cesium, "--fps", "240", "-o", out / "x.usdz", cwd=out)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+        if proc.returncode == 0:
+            assert (out / "x.usdz").stat().st_size > 0
+            continue
+        stopped += 1
+        assert proc.returncode == 128 + signal.SIGTERM, err.decode()
+        assert err.decode().splitlines() == ["fk: interrupted (SIGTERM)"]
+        assert [p.name for p in out.iterdir()] in ([], ["x.usdz"])    # complete, if renamed at all
+    assert stopped >= 3
