@@ -4,6 +4,15 @@ Each comparator returns a ``Comparison``: equal or not, a one-line summary,
 and the worst differences (for tables: by frame and joint). Tolerances are
 ``|a - b| <= atol + rtol * |b|`` for numbers and, for images, a per-pixel
 threshold with a fraction of pixels allowed to fail (as OpenImageIO's idiff).
+
+Values that are not finite are equal only when identical: inf equals inf,
+-inf equals -inf, NaN equals nothing (not even NaN). The tolerance holds
+between finite values only, so an infinity in the expected file (B) cannot
+widen it to accept anything. CSV and TSV tables may hold ``inf``, ``-inf``
+and ``nan`` cells (compared so); JSON and JSON Lines tables hold finite
+numbers only: JSON has no infinity, and a number too large for a double
+(``1e400``) is bad input naming its place, not read as infinity. A mesh
+whose faces use a vertex it does not have is bad input.
 """
 
 from __future__ import annotations
@@ -56,12 +65,17 @@ def compare(a, b, *, atol=DEFAULT_ATOL, rtol=DEFAULT_RTOL, pixel_threshold=DEFAU
             raise InputError(problem, f"--{name.replace('_', '-')}")
     ka, kb = kind_of(a), kind_of(b)
     if ka != kb:
-        raise InputError(f"is a {ka}, and {b} is a {kb}: nothing to compare", str(a))
+        raise InputError(f"is {_a(ka)}, and {b} is {_a(kb)}: nothing to compare", str(a))
     if ka == "table":
         return compare_tables(read_table(a), read_table(b), atol, rtol, worst, sources=(str(a), str(b)))
     if ka == "mesh":
         return compare_meshes(a, b, atol, rtol, worst)
     return compare_images(a, b, pixel_threshold, fail_fraction)
+
+
+def _a(kind: str) -> str:
+    """``kind`` with its article: 'a table', 'a mesh', 'an image'."""
+    return f"{'an' if kind[0] in 'aeiou' else 'a'} {kind}"
 
 
 def tolerance_problem(name: str, value) -> str | None:
@@ -107,8 +121,10 @@ def read_table(path) -> dict:
     return rows
 
 
-def _add_row(rows: dict, where: dict, frame, joint, cells: dict, where_text: str, source: str) -> None:
-    """Put one row in ``rows``, refusing a (frame, joint) seen before."""
+def _add_row(rows: dict, where: dict, frame, joint, cells: dict, where_text: str, source: str,
+             finite: bool = False) -> None:
+    """Put one row in ``rows``, refusing a (frame, joint) seen before (and,
+    when ``finite``, as for JSON, a number that is not finite)."""
     if isinstance(frame, bool) or not isinstance(frame, int):
         raise InputError(f"{where_text}: frame {frame!r} is not a whole number", source)
     if not isinstance(joint, str):
@@ -120,8 +136,14 @@ def _add_row(rows: dict, where: dict, frame, joint, cells: dict, where_text: str
     for column in NUMERIC_COLUMNS.intersection(cells):
         value = cells[column]
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise InputError(f"{where_text}: column {column!r} holds {value!r}, not a number", source)
-        cells[column] = float(value)
+            raise InputError(f"{where_text}: column {column!r} holds {_shown(value)}, not a number", source)
+        try:
+            cells[column] = float(value)
+        except OverflowError:
+            cells[column] = math.inf
+        if finite and not math.isfinite(cells[column]):
+            raise InputError(f"{where_text}: column {column!r} holds a number too large for a double "
+                             "(it overflows to infinity; JSON has no infinity)", source)
     rows[key] = cells
     where[key] = where_text
     limits.check("elements", len(rows) * (len(cells) + 2), "table cells", source)
@@ -183,13 +205,32 @@ def _whole_number(value):
     return value
 
 
+def _shown(value) -> str:
+    from .jsontext import shown
+
+    return shown(value)
+
+
+def _no_duplicate_keys(pairs):
+    obj = {}
+    for key, value in pairs:
+        if key in obj:
+            raise InputError(f"key {_shown(key)} appears twice in one object")
+        obj[key] = value
+    return obj
+
+
 def _load_json(text: str, source: str, where: str = ""):
+    """A JSON document of a table: not JSON, NaN or Infinity (JSON has
+    neither), nesting too deep and keys given twice in one object are
+    InputErrors, led by ``where`` ("line 3: ")."""
+    from . import jsontext
+
     try:
-        return json.loads(text)
-    except RecursionError:
-        raise InputError(f"{where}JSON nested too deeply", source) from None
-    except ValueError as err:
-        raise InputError(f"{where}not JSON ({err})", source) from None
+        return jsontext.parse(text, None, object_pairs_hook=_no_duplicate_keys)
+    except InputError as err:
+        message = err.message.replace("invalid JSON: ", "not JSON: ", 1)
+        raise InputError(f"{where}{message}", source) from None
 
 
 def _json_table_rows(text: str, source: str) -> dict:
@@ -218,7 +259,7 @@ def _json_table_rows(text: str, source: str) -> dict:
                 cells.update(zip(cols, fr[key][j]))
             if "time" in fr:
                 cells["time"] = fr["time"]
-            _add_row(rows, where, fr.get("frame"), name, cells, f"{here} joint {j}", source)
+            _add_row(rows, where, fr.get("frame"), name, cells, f"{here} joint {j}", source, finite=True)
     return rows
 
 
@@ -237,7 +278,7 @@ def _jsonl_rows(text: str, source: str) -> dict:
             raise InputError(f"{here}: its keys differ from line {columns[1]}'s "
                              f"({', '.join(sorted(set(obj) ^ columns[0]))})", source)
         frame, joint = obj.pop("frame"), obj.pop("joint")
-        _add_row(rows, where, frame, joint, obj, here, source)
+        _add_row(rows, where, frame, joint, obj, here, source, finite=True)
     return rows
 
 
@@ -255,7 +296,8 @@ def compare_tables(a: dict, b: dict, atol, rtol, worst=5, sources=("first table"
         raise InputError(f"shares no numeric column with {sources[1]}", sources[0])
     va = np.array([[float(a[k][c]) for c in columns] for k in keys], dtype=np.float64)
     vb = np.array([[float(b[k][c]) for c in columns] for k in keys], dtype=np.float64)
-    bad, error = _beyond_tolerance(va, vb, np.abs(vb), atol, rtol)
+    with np.errstate(invalid="ignore"):
+        bad, error = _beyond_tolerance(va, vb, np.abs(vb), atol, rtol)
     text_cols = [c for c in shared if c not in columns]
     text_diff = [(k, c) for k in keys for c in text_cols if str(a[k][c]) != str(b[k][c])]
     order = np.argsort(-error, axis=None, kind="stable")[:worst]
@@ -279,13 +321,19 @@ def compare_tables(a: dict, b: dict, atol, rtol, worst=5, sources=("first table"
     return Comparison(False, summary, worst_rows)
 
 
-def _beyond_tolerance(va, vb, scale, atol, rtol) -> tuple[np.ndarray, np.ndarray]:
+def _beyond_tolerance(va, vb, scale, atol, rtol, finite=None) -> tuple[np.ndarray, np.ndarray]:
     """(which values differ, their errors for ranking). Equal means
-    identical (an infinity equals itself) or within atol + rtol * scale;
-    NaN is never equal to anything, and ranks as the worst error."""
+    identical (an infinity equals itself, and only itself) or, where both
+    values are finite (``finite``, default: va and vb are), within atol +
+    rtol * scale, the scale capped at the largest double (an infinite
+    expected value never makes the tolerance infinite); NaN is never equal
+    to anything, and ranks as the worst error."""
     with np.errstate(invalid="ignore", over="ignore"):
+        if finite is None:
+            finite = np.isfinite(va) & np.isfinite(vb)
         error = np.abs(va - vb)
-        equal = (va == vb) | (error <= atol + rtol * scale)
+        tolerance = atol + rtol * np.minimum(np.where(np.isnan(scale), np.inf, scale), np.finfo(np.float64).max)
+        equal = (va == vb) | (finite & (error <= tolerance))
     error = np.where(equal & ~np.isfinite(error), 0.0, error)
     error = np.where(np.isnan(error), np.inf, error)
     return ~equal, error
@@ -336,6 +384,8 @@ def _read_usd_mesh(source: str) -> tuple[np.ndarray, int]:
             total += len(value)
             limits.check("elements", total, "vertices", source)
             points.append(numeric_array(value, (3,), what, source))
+            indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get() or [], dtype=np.int64)
+            _check_face_indices(indices, len(value), f"mesh {mesh.GetPath()}: faceVertexIndices", source)
             faces += len(mesh.GetFaceVertexCountsAttr().Get() or [])
     return np.concatenate(points), faces
 
@@ -357,10 +407,27 @@ def _read_trimesh(source: str, suffix: str) -> tuple[np.ndarray, int]:
     if not all(hasattr(g, "vertices") and hasattr(g, "faces") for g in geoms):
         raise InputError("holds geometry that is not a triangle mesh", source)
     limits.check("elements", sum(len(g.vertices) for g in geoms), "vertices", source)
+    for k, g in enumerate(geoms):
+        _check_face_indices(np.asarray(g.faces, dtype=np.int64), len(g.vertices),
+                            f"mesh {k + 1}: faces" if len(geoms) > 1 else "faces", source)
     vertices = [np.asarray(g.vertices, dtype=np.float64).reshape(-1, 3) for g in geoms]
     if not vertices:
         raise InputError("has no meshes", source)
     return np.concatenate(vertices), sum(len(g.faces) for g in geoms)
+
+
+def _check_face_indices(indices: np.ndarray, n_vertices: int, what: str, source: str) -> None:
+    """Refuse faces that use a vertex the mesh does not have (a PLY face
+    ``3 0 1 99999`` of a 3-vertex mesh): the mesh is broken, and comparing
+    its vertices alone would call it equal."""
+    if not indices.size:
+        return
+    bad = (indices < 0) | (indices >= n_vertices)
+    if bad.any():
+        at = np.unravel_index(int(np.argmax(bad)), indices.shape)
+        place = f"face {at[0]}" if indices.ndim == 2 else f"index {at[0]}"
+        raise InputError(f"{what}: {place} uses vertex {int(indices[at])}, but the mesh has "
+                         f"{n_vertices:,} vertices (0 to {n_vertices - 1:,})", source)
 
 
 def _confined_resolver(folder: Path, source: str):
@@ -401,7 +468,9 @@ def compare_meshes(a, b, atol, rtol, worst=5) -> Comparison:
         distance = np.linalg.norm(va - vb, axis=1)
         scale = np.linalg.norm(vb, axis=1)
     same = np.all(va == vb, axis=1)       # identical vertices (infinite ones too) are equal
-    bad, distance = _beyond_tolerance(np.where(same, 0.0, distance), np.zeros_like(distance), scale, atol, rtol)
+    finite = np.all(np.isfinite(va), axis=1) & np.all(np.isfinite(vb), axis=1)
+    bad, distance = _beyond_tolerance(np.where(same, 0.0, distance), np.zeros_like(distance), scale, atol, rtol,
+                                      finite=finite | same)
     n_bad = int(bad.sum())
     order = np.argsort(-distance, kind="stable")[:worst]
     worst_rows = [{"vertex": int(i), "distance": float(distance[i])} for i in order]

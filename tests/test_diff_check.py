@@ -113,7 +113,7 @@ def test_a_failing_case_fails_and_update_rewrites_it(tmp_path):
     ("", "no [[case]] entries"),
     ('[[case]]\ncommand = "dance"\ninput = "a"\nexpected = "b.csv"\n', "command 'dance'"),
     ('[[case]]\ninput = "a"\nexpected = "b.csv"\n', "'command' is missing"),
-    ('[[case]]\ncommand = "pose"\ninput = "a"\nexpected = "b.csv"\ncolour = 1\n', "unknown key(s) colour"),
+    ('[[case]]\ncommand = "pose"\ninput = "a"\nexpected = "b.csv"\ncolour = 1\n', "unknown key colour"),
     ("[[case]\n", "not a valid manifest"),
 ])
 def test_bad_manifests_exit_2(tmp_path, text, message):

@@ -44,7 +44,7 @@ def _table_cases():
          json.dumps({"joints": ["a", "b"], "frames": [{"frame": 0, "positions": [[0, 0, 0]]}]}),
          ["frames[0]", "'positions' must hold 2 lists of 3 numbers"]),
         ("json-not-a-table", "b.json", "[1, 2, 3]", ["not an fk joint table"]),
-        ("json-deeply-nested", "b.json", "[" * 100_000, ["nested too deeply"]),
+        ("json-deeply-nested", "b.json", "[" * 100_000, ["nested more deeply than fk reads"]),
     ]
 
 
