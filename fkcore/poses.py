@@ -25,6 +25,7 @@ import csv
 import io
 import json
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -110,11 +111,12 @@ def apply_sets(poses: Poses, skeleton: Skeleton, sets: Sequence[str], *,
         if not sep or not name:
             raise InputError(f"expected JOINT=VALUE[,VALUE...], got {item!r}", "--set")
         j = skeleton.resolve(name.strip(), "--set")
-        texts = [v.strip() for v in raw.split(",")]
+        texts = [v.strip(_SPACE) for v in raw.split(",")]
         try:
-            numbers = [float(v) for v in texts]
+            numbers = [parse_number(v) for v in texts]
         except ValueError:
-            raise InputError(f"joint {name!r}: values must be numbers, got {raw!r}", "--set") from None
+            raise InputError(f"joint {name!r}: values must be numbers (plain decimals such as -12.5 or "
+                             f"1e-3), got {raw!r}", "--set") from None
         row = _joint_row(skeleton, j, numbers, scale, "--set", texts=texts)
         values[:, _slice(skeleton, j)] = row
     return Poses(values, poses.times, poses.base_local)
@@ -224,8 +226,9 @@ def check_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str) 
     joint, k = _value_owner(skeleton, v)
     unit, scale = ("deg", 180.0 / math.pi) if skeleton.value_is_angle[v] else ("", 1.0)
     shown = f"{poses.values[f, v] * scale:g}{' ' + unit if unit else ''}"
+    label = value_label(skeleton, skeleton.index[joint], k)
     raise InputError(
-        f"joint {joint!r}: value {k} = {shown} is outside its limits "
+        f"joint {joint!r}: {label} = {shown} is outside its limits "
         f"[{lo[v] * scale:g}, {hi[v] * scale:g}] (frame {f}; --clamp clamps instead)", source)
 
 
@@ -272,8 +275,20 @@ def _guess_format(path, text: str) -> str:
     return "tsv" if "\t" in first else "csv"
 
 
+def no_duplicate_keys(pairs):
+    """A JSON object from its (key, value) pairs, as ``object_pairs_hook``:
+    a key given twice in one object is an InputError naming it (``json``
+    alone keeps the last, so ``{"link0": 1, "link0": 2}`` would pose at 2)."""
+    obj = {}
+    for key, value in pairs:
+        if key in obj:
+            raise InputError(f"key {jsontext.shown(key)} appears twice in one object")
+        obj[key] = value
+    return obj
+
+
 def _load_json(text: str, source: str):
-    doc = jsontext.parse(text, source)
+    doc = jsontext.parse(text, source, object_pairs_hook=no_duplicate_keys)
     # Values and times are checked as numbers where they are used; the walk
     # (for lone surrogates and integers too large for a float) runs only when
     # the text could hold them, so large angle sets are not walked twice.
@@ -354,7 +369,7 @@ def _from_jsonl(text: str, skeleton: Skeleton, source: str, default_scale: float
         if len(rows) == LIMITS.frames:
             _check_frames(len(rows) + 1, skeleton, source)
         try:
-            obj = jsontext.parse(line, None)
+            obj = jsontext.parse(line, None, object_pairs_hook=no_duplicate_keys)
             if walk:
                 jsontext.check_values(obj, None, finite=False)
         except InputError as err:
@@ -393,7 +408,11 @@ def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimi
     lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
     if not lines:
         raise InputError("the angle set is empty", source)
-    header = next(csv.reader([lines[0]], delimiter=delimiter))
+    try:
+        header = next(csv.reader([lines[0]], delimiter=delimiter, strict=True))
+    except csv.Error as err:
+        reason = "a quote is opened and never closed" if "unexpected end of data" in str(err) else str(err)
+        raise InputError(f"the header is not a table row ({reason})", source) from None
     header = [h.strip() for h in header]
     if all(c in header and skeleton.lookup(c) is None for c in ("joint", "x", "y", "z")):
         raise InputError("this is a joint table (what fk pose writes), not an angle set "
@@ -422,16 +441,7 @@ def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimi
     for r, row in enumerate(rows):
         if len(row) != len(header):
             raise InputError(f"row {r + 1}: {len(row)} fields, the header has {len(header)}", source)
-    try:
-        table = np.array(rows, dtype=np.float64) if rows else np.zeros((0, len(header)))
-    except ValueError:
-        for r, row in enumerate(rows):
-            for c, cell in enumerate(row):
-                try:
-                    float(cell)
-                except ValueError:
-                    raise InputError(f"row {r + 1}, column {header[c]!r}: not a number: {cell!r}", source) from None
-        raise
+    table = _table_numbers(body, rows, header, delimiter, source)
     values = np.zeros((len(rows), skeleton.n_values))
     times = None
     for c, target in enumerate(targets):
@@ -452,10 +462,55 @@ def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimi
     return Poses(values, times)
 
 
+# A number as fk reads it from text (CSV cells, --set values): an optional
+# sign, ASCII digits with an optional point, an optional exponent; or the
+# words inf, infinity and nan (read, then refused as not finite where a
+# value must be finite). Python's float() also takes "1_000", digits of other
+# scripts ("\u0663") and surrounding Unicode spaces: none of those is a number here.
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|[+-]?(?:inf|infinity|nan)",
+                     re.IGNORECASE)
+_SPACE = " \t"
+
+
+def parse_number(text: str) -> float:
+    """``text`` (spaces and tabs around it allowed) as a float, when it is a
+    plain decimal number (see ``_NUMBER``); else ValueError. The one parser
+    of numbers in angle-set tables and ``--set``."""
+    stripped = text.strip(_SPACE)
+    if not _NUMBER.fullmatch(stripped):
+        raise ValueError(f"not a number: {text!r}")
+    return float(stripped)
+
+
+def _table_numbers(body: str, rows: list[list[str]], header: list[str], delimiter: str,
+                   source: str) -> np.ndarray:
+    """The cells of a table as floats (rows x columns), every cell read by
+    ``parse_number``'s rules; a cell that is not a number is named by row and
+    column. A body of only digits, signs, points, exponents, spaces and
+    delimiters holds nothing float() reads more loosely, and is converted at
+    once."""
+    if not rows:
+        return np.zeros((0, len(header)))
+    plain = re.compile(f"[0-9eE+\\-. \t\n{re.escape(delimiter)}]*")
+    if plain.fullmatch(body):
+        try:
+            return np.array(rows, dtype=np.float64)
+        except ValueError:
+            pass                          # an empty cell or a stray sign: named below
+    table = np.empty((len(rows), len(header)))
+    for r, row in enumerate(rows):
+        for c, cell in enumerate(row):
+            try:
+                table[r, c] = parse_number(cell)
+            except ValueError:
+                raise InputError(f"row {r + 1}, column {header[c]!r}: not a number: {_cut(cell)!r}", source) from None
+    return table
+
+
 def _csv_rows(body: str, delimiter: str, source: str) -> list[list[str]]:
     """The rows of a table body; the csv module's own errors (a field over its
-    size limit, a NUL byte) named by row."""
-    reader = csv.reader(io.StringIO(body), delimiter=delimiter)
+    size limit, a NUL byte, a quote that is never closed) named by row."""
+    reader = csv.reader(io.StringIO(body), delimiter=delimiter, strict=True)
     rows = []
     try:
         for row in reader:
@@ -463,7 +518,8 @@ def _csv_rows(body: str, delimiter: str, source: str) -> list[list[str]]:
             if len(rows) > LIMITS.frames:
                 check("frames", len(rows), "frames in the angle set", source)
     except csv.Error as err:
-        raise InputError(f"row {len(rows) + 1}: not a table row ({err})", source) from None
+        reason = "a quote is opened and never closed" if "unexpected end of data" in str(err) else str(err)
+        raise InputError(f"row {len(rows) + 1}: not a table row ({reason})", source) from None
     return rows
 
 

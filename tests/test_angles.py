@@ -107,7 +107,7 @@ def test_errors_name_joint_and_place(text, fmt, message):
 def test_limits_fail_or_clamp(tmp_path):
     path = tmp_path / "a.json"
     path.write_text('{"frames": [{"j1": [10, 0, 0]}, {"j1": [120, 0, 0]}]}')
-    with pytest.raises(InputError, match=r"joint 'j1': value 0 = 120 deg is outside its limits \[-90, 90\] \(frame 1"):
+    with pytest.raises(InputError, match=r"joint 'j1': value 1 of 3 \(yaw\) = 120 deg is outside its limits \[-90, 90\] \(frame 1"):
         fkcore.read_angles(path, SK)
     clamped = fkcore.read_angles(path, SK, clamp=True)
     assert clamped.values[1, 1] == pytest.approx(math.pi / 2)
