@@ -195,6 +195,26 @@ class Skeleton:
                              source)
         return j
 
+    def resolve_list(self, names, option: str | None = None) -> list[int]:
+        """Indices of the joints a comma-separated list names (``"a, b"``, or
+        a list of names), in its order, for an option such as ``--joints``:
+        every name resolved as ``resolve`` does; a list naming no joint
+        (``","``) or one joint twice (by name or alias) is an InputError
+        naming ``option``."""
+        items = names.split(",") if isinstance(names, str) else list(names)
+        items = [str(item).strip() for item in items]
+        items = [item for item in items if item]
+        if not items:
+            raise InputError(f"names no joint (give a comma-separated list of joint names, got {names!r})", option)
+        found: dict[int, str] = {}
+        for item in items:
+            j = self.resolve(item, option)
+            if j in found:
+                same = f"{item!r}" if found[j] == item else f"{found[j]!r} and {item!r}"
+                raise InputError(f"joint {self.names[j]!r} is named twice ({same}); name each joint once", option)
+            found[j] = item
+        return list(found)
+
     @classmethod
     def from_joints(cls, joints: Sequence[JointSpec], source: str | None = None) -> "Skeleton":
         """Validate and order joints: parents first, otherwise as given."""
