@@ -61,8 +61,7 @@ def load_manifest(path, allow_outside: bool = False) -> tuple[list[dict], dict]:
         raise InputError("not a valid manifest: it is not a table of [defaults] and [[case]]", source)
     unknown = set(doc) - {"case", "defaults"}
     if unknown:
-        raise InputError(f"unknown top-level key(s) {', '.join(sorted(map(str, unknown)))} "
-                         "(a manifest has [defaults] and [[case]])", source)
+        raise InputError(f"unknown top-level {_keys(unknown)} (a manifest has [defaults] and [[case]])", source)
     cases, defaults = doc.get("case", []), doc.get("defaults", {})
     if not isinstance(defaults, dict):
         raise InputError("[defaults] is not a table", source)
@@ -85,6 +84,12 @@ def load_manifest(path, allow_outside: bool = False) -> tuple[list[dict], dict]:
     return cases, defaults
 
 
+def _keys(names) -> str:
+    """'key x' or 'keys x, y' for a message about unknown keys."""
+    names = sorted(map(str, names))
+    return f"key{'s' if len(names) > 1 else ''} {', '.join(names)}"
+
+
 def _parse_manifest(path):
     from fkcore.errors import InputError
     from fkcore.files import read_input
@@ -94,10 +99,16 @@ def _parse_manifest(path):
         if str(path).endswith(".json"):
             import json
 
-            return json.loads(data)
+            from fkcore.poses import no_duplicate_keys
+
+            # a key given twice ("expected" in one case) is refused, not the
+            # last one kept; NaN is read, for the tolerance check to name
+            return json.loads(data, object_pairs_hook=no_duplicate_keys)
         import tomllib
 
         return tomllib.loads(data.decode("utf-8"))
+    except InputError as err:
+        raise InputError(f"not a valid manifest: {err.message}", str(path)) from None
     except RecursionError:
         raise InputError("not a valid manifest: nested too deeply", str(path)) from None
     except (ValueError, UnicodeDecodeError) as err:
@@ -110,7 +121,7 @@ def _check_case(case: dict, where: str, folder: Path, allow_outside: bool, sourc
 
     unknown = set(case) - set(CASE_KEYS)
     if unknown:
-        raise InputError(f"{where}: unknown key(s) {', '.join(sorted(map(str, unknown)))}", source)
+        raise InputError(f"{where}: unknown {_keys(unknown)}", source)
     for key in ("command", "input", "expected"):
         if not isinstance(case.get(key), str) or not case[key]:
             raise InputError(f"{where}: {key!r} is missing or not a string", source)
@@ -142,8 +153,7 @@ def _check_tolerances(table: dict, where: str, source: str, only_tolerances: boo
     if only_tolerances:
         unknown = set(table) - set(TOLERANCE_KEYS)
         if unknown:
-            raise InputError(f"{where}: unknown key(s) {', '.join(sorted(map(str, unknown)))} "
-                             f"(it holds {', '.join(TOLERANCE_KEYS)})", source)
+            raise InputError(f"{where}: unknown {_keys(unknown)} (it holds {', '.join(TOLERANCE_KEYS)})", source)
     for key in TOLERANCE_KEYS:
         if key in table:
             problem = tolerance_problem(key, table[key])
