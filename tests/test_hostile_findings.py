@@ -1,0 +1,209 @@
+"""Findings of a hostile-input hunt, one test (or a few) each: every input is
+built here, in a temporary folder, and each test fails without its fix.
+
+Bad input is exit 2 with one ``fk: error: FILE: problem`` line naming the
+file (and the place), nothing on stdout and nothing written; a comparison
+that must find a difference exits 1.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+
+import pytest
+
+from fkcore.errors import InputError
+from tests.hostile import assert_refused, run_in_process, snapshot
+
+TABLE_HEADER = "frame,joint,x,y,z\n"
+
+
+def _write(path, text):
+    path.write_text(text, encoding="utf-8") if isinstance(text, str) else path.write_bytes(text)
+    return path
+
+
+def _chain(path, joints=None, **extra):
+    joints = joints or [{"name": "link0", "rotate": "z"},
+                        {"name": "link1", "parent": "link0", "rotate": "ypr", "offset": [1, 0, 0],
+                         "limits": [[-90, 90], [-90, 90], [-90, 90]]}]
+    return _write(path, json.dumps({"joints": joints, **extra}))
+
+
+def _refused_unchanged(tmp_path, *args, names=(), stdin=b""):
+    before = snapshot(tmp_path)
+    outcome = run_in_process(*args, stdin=stdin, cwd=tmp_path)
+    line = assert_refused(outcome, *names)
+    assert snapshot(tmp_path) == before
+    return line
+
+
+# -- 1: infinities in the expected file ---------------------------------------------
+
+@pytest.mark.parametrize("a_cells, b_cells", [
+    ("1,2,3", "inf,2,3"),           # a finite value against inf in B
+    ("1,2,3", "1,-inf,3"),
+    ("inf,2,3", "-inf,2,3"),        # inf against -inf
+    ("1,2,3", "inf,-inf,inf"),
+    ("nan,2,3", "nan,2,3"),         # NaN equals nothing, not even NaN
+])
+def test_non_finite_values_differ_unless_identical(tmp_path, a_cells, b_cells):
+    a = _write(tmp_path / "a.csv", TABLE_HEADER + f"0,j,{a_cells}\n")
+    b = _write(tmp_path / "b.csv", TABLE_HEADER + f"0,j,{b_cells}\n")
+    outcome = run_in_process("diff", a, b)
+    assert outcome.code == 1, outcome.stdout
+    assert b"tables differ" in outcome.stdout
+
+
+def test_identical_infinities_are_equal_and_finite_tolerance_still_holds(tmp_path):
+    a = _write(tmp_path / "a.csv", TABLE_HEADER + "0,j,inf,-inf,1e308\n")
+    b = _write(tmp_path / "b.csv", TABLE_HEADER + "0,j,inf,-inf,-1e308\n")
+    outcome = run_in_process("diff", a, a)
+    assert outcome.code == 0, outcome.stdout
+    outcome = run_in_process("diff", a, b)          # the difference overflows: still a difference
+    assert outcome.code == 1 and b"1 of 3 values" in outcome.stdout, outcome.stdout
+
+
+def test_a_json_number_that_overflows_is_bad_input(tmp_path):
+    table = {"joints": ["j"], "frames": [{"frame": 0, "positions": [[0, 0, 0]]}]}
+    a = _write(tmp_path / "a.json", json.dumps(table))
+    b = _write(tmp_path / "b.json", json.dumps(table).replace("[[0, 0, 0]]", "[[1e400, 0, 0]]"))
+    _refused_unchanged(tmp_path, "diff", a, b, names=("b.json", "frames[0]", "'x'", "too large"))
+    rows = _write(tmp_path / "b.jsonl", '{"frame": 0, "joint": "j", "x": 0, "y": -1e999, "z": 0}\n')
+    other = _write(tmp_path / "a.jsonl", '{"frame": 0, "joint": "j", "x": 0, "y": 0, "z": 0}\n')
+    _refused_unchanged(tmp_path, "diff", other, rows, names=("b.jsonl", "line 1", "'y'", "too large"))
+
+
+def test_fk_check_fails_an_expected_file_of_infinities(tmp_path):
+    _chain(tmp_path / "h.json")
+    _write(tmp_path / "expected.csv", TABLE_HEADER + "0,link0,inf,-inf,inf\n0,link1,inf,-inf,inf\n")
+    _write(tmp_path / "suite.toml", '[[case]]\ncommand = "pose"\ninput = "h.json"\nexpected = "expected.csv"\n')
+    outcome = run_in_process("check", "suite.toml", cwd=tmp_path)
+    assert outcome.code == 1, outcome.stdout
+    assert b"FAIL" in outcome.stdout and b"0 passed, 1 failed" in outcome.stdout
+
+
+def test_mesh_vertices_at_infinity_in_b_differ(tmp_path):
+    a = _write(tmp_path / "a.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    b = _write(tmp_path / "b.obj", "v 0 0 0\nv inf 0 0\nv 0 1 0\nf 1 2 3\n")
+    outcome = run_in_process("diff", a, b)
+    assert outcome.code == 1 and b"meshes differ" in outcome.stdout, outcome.stdout
+
+
+# -- 2: mesh faces that use vertices the mesh does not have ------------------------------
+
+def test_ply_face_index_out_of_range_is_bad_input(tmp_path):
+    obj = _write(tmp_path / "m.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    ply = _write(tmp_path / "m_face_huge.ply",
+                 "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                 "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+                 "0 0 0\n1 0 0\n0 1 0\n3 0 1 99999\n")
+    _refused_unchanged(tmp_path, "diff", obj, ply, names=("m_face_huge.ply", "99999", "3 vertices"))
+    _refused_unchanged(tmp_path, "diff", ply, obj, names=("m_face_huge.ply", "99999"))
+
+
+# -- 3: keys given twice ----------------------------------------------------------------
+
+@pytest.mark.parametrize("name, text", [
+    ("a.json", '{"link0": 1, "link0": 2}'),
+    ("f.json", '{"frames": [{"link0": 1, "link0": 2}]}'),
+    ("a.jsonl", '{"link0": 1}\n{"link0": 1, "link0": 2}\n'),
+])
+def test_angle_sets_with_a_key_twice_are_refused(tmp_path, name, text):
+    _chain(tmp_path / "h.json")
+    _write(tmp_path / name, text)
+    _refused_unchanged(tmp_path, "pose", "h.json", "-a", name, names=(name, "'link0'", "twice"))
+
+
+def test_json_manifest_with_expected_twice_is_refused(tmp_path):
+    _chain(tmp_path / "h.json")
+    _write(tmp_path / "suite.json", '{"case": [{"command": "pose", "input": "h.json", '
+                                     '"expected": "a.csv", "expected": "b.csv"}]}')
+    _refused_unchanged(tmp_path, "check", "suite.json", names=("suite.json", "'expected'", "twice"))
+
+
+# -- 4: numbers as plain decimals only -----------------------------------------------
+
+@pytest.mark.parametrize("text, names", [
+    ('link0\n"1\n', ["row 1", "never closed"]),              # an unterminated quote
+    ('"link0\n1\n', ["header", "never closed"]),
+    ("link0\n1_000\n", ["row 1", "'link0'", "'1_000'"]),
+    ("link0\n\u0663\n", ["row 1", "'link0'", "not a number"]),   # ARABIC-INDIC DIGIT THREE
+    ("link0\n\u00a01\n", ["row 1", "not a number"]),         # a no-break space
+    ("link0\n0x10\n", ["row 1", "not a number"]),
+])
+def test_csv_cells_must_be_plain_numbers(tmp_path, text, names):
+    _chain(tmp_path / "h.json")
+    _write(tmp_path / "a.csv", text)
+    _refused_unchanged(tmp_path, "pose", "h.json", "-a", "a.csv", names=("a.csv", *names))
+
+
+@pytest.mark.parametrize("value", ["1_000", "\u0663", "1e", "+-1", " \u20071"])
+def test_set_values_must_be_plain_numbers(tmp_path, value):
+    _chain(tmp_path / "h.json")
+    _refused_unchanged(tmp_path, "pose", "h.json", "--set", f"link0={value}",
+                       names=("--set", "'link0'", "must be numbers"))
+
+
+@pytest.mark.parametrize("value", ["1", "-1.5", "+.5", "5.", "1e-3", "2E+1", '"7"'])
+def test_plain_numbers_are_still_read(tmp_path, value):
+    _chain(tmp_path / "h.json")
+    _write(tmp_path / "a.csv", f"link0\n{value}\n")
+    assert run_in_process("pose", "h.json", "-a", "a.csv", cwd=tmp_path).code == 0
+    assert run_in_process("pose", "h.json", "--set", f"link0={value.strip().strip(chr(34))}",
+                          cwd=tmp_path).code == 0
+
+
+@pytest.mark.parametrize("word", ["inf", "-Infinity", "nan"])
+def test_non_finite_words_are_still_refused_as_not_finite(tmp_path, word):
+    _chain(tmp_path / "h.json")
+    _write(tmp_path / "a.csv", f"link0\n{word}\n")
+    _refused_unchanged(tmp_path, "pose", "h.json", "-a", "a.csv", names=("a.csv", "not finite"))
+    _refused_unchanged(tmp_path, "pose", "h.json", "--set", f"link0={word}", names=("--set", "not finite"))
+
+
+# -- 5: joint lists ----------------------------------------------------------------------
+
+def test_skeleton_resolve_list_refuses_duplicates_and_empty_lists(tmp_path):
+    import fkcore
+
+    skeleton = fkcore.load(_chain(tmp_path / "h.json")).skeleton
+    assert skeleton.resolve_list("link1, link0", "--joints") == [1, 0]
+    assert skeleton.resolve_list(["link0"], "--trace") == [0]
+    with pytest.raises(InputError) as err:
+        skeleton.resolve_list("link0,link0", "--joints")
+    assert err.value.source == "--joints" and "'link0'" in err.value.message and "twice" in err.value.message
+    for empty in (",", "", " , "):
+        with pytest.raises(InputError) as err:
+            skeleton.resolve_list(empty, "--joints")
+        assert err.value.source == "--joints" and "names no joint" in err.value.message
+    with pytest.raises(InputError, match="did you mean 'link1'"):
+        skeleton.resolve_list("link0,lnk1", "--joints")
+
+
+# -- 12: messages ------------------------------------------------------------------------
+
+def test_limits_message_counts_values_from_one_and_names_them(tmp_path):
+    _chain(tmp_path / "h.json")
+    _write(tmp_path / "a.json", '{"frames": [{"link1": [10, 0, 0]}, {"link1": [120, 0, 0]}]}')
+    line = _refused_unchanged(tmp_path, "pose", "h.json", "-a", "a.json", names=("a.json",))
+    assert ("joint 'link1': value 1 of 3 (yaw) = 120 deg is outside its limits [-90, 90] "
+            "(frame 1; --clamp clamps instead)") in line
+
+
+def test_comparing_a_mesh_with_an_image_says_an_image(tmp_path):
+    a = _write(tmp_path / "a.obj", "v 0 0 0\n")
+    line = _refused_unchanged(tmp_path, "diff", a, tmp_path / "b.png", names=("a.obj",))
+    assert "is a mesh, and" in line and "is an image" in line
+
+
+def test_manifest_unknown_key_is_counted(tmp_path):
+    _write(tmp_path / "suite.toml", '[[case]]\ncommand = "pose"\ninput = "h.json"\nexpected = "a.csv"\n'
+                                    'colour = 1\n')
+    line = _refused_unchanged(tmp_path, "check", "suite.toml", names=("suite.toml", "unknown key colour"))
+    assert "key(s)" not in line
+    _write(tmp_path / "suite.toml", '[defaults]\natoll = 1\nrtoll = 2\n[[case]]\ncommand = "pose"\n'
+                                    'input = "h.json"\nexpected = "a.csv"\n')
+    _refused_unchanged(tmp_path, "check", "suite.toml", names=("unknown keys atoll, rtoll",))
