@@ -33,6 +33,41 @@ import numpy as np
 PLANES = {0: (1, 2), 1: (2, 0), 2: (0, 1)}
 AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
 
+# Norms between these are computed directly; outside them (or not finite)
+# the vector is first divided by its largest component, so that squaring
+# neither overflows (1e308) nor underflows (1e-320) to a wrong length.
+_SAFE_NORM_RANGE = (1e-150, 1e150)
+
+
+def vector_norm(v, axis: int = -1, keepdims: bool = False) -> np.ndarray:
+    """Euclidean lengths along ``axis``, without overflow or underflow: a
+    vector of huge or tiny components gets its true length (infinity only
+    when the length itself is beyond a double, or a component is), and no
+    numpy warning is raised."""
+    v = np.asarray(v, dtype=np.float64)
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        n = np.linalg.norm(v, axis=axis, keepdims=True)
+        risky = ~((n > _SAFE_NORM_RANGE[0]) & (n < _SAFE_NORM_RANGE[1]))
+        if risky.any():
+            big = np.max(np.abs(v), axis=axis, keepdims=True)
+            safe = np.where((big > 0) & np.isfinite(big), big, 1.0)
+            scaled = big * np.linalg.norm(v / safe, axis=axis, keepdims=True)
+            scaled = np.where(np.isfinite(big), scaled, big)
+            n = np.where(risky, scaled, n)
+    return n if keepdims else np.squeeze(n, axis=axis)
+
+
+def unit_vectors(v, axis: int = -1) -> np.ndarray:
+    """``v`` divided by its length along ``axis``, computed safely (each
+    vector is divided by its largest component first); a zero vector stays
+    zero, a vector with a non-finite component gives NaN."""
+    v = np.asarray(v, dtype=np.float64)
+    with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
+        big = np.max(np.abs(v), axis=axis, keepdims=True)
+        scaled = np.divide(v, big, out=np.zeros_like(v), where=big > 0)
+        n = np.linalg.norm(scaled, axis=axis, keepdims=True)
+        return np.divide(scaled, n, out=np.zeros_like(v), where=n > 0)
+
 
 def sincos(angle_rad):
     """``(cos, sin)`` of angles, from one tangent of the half angle.
@@ -103,10 +138,11 @@ def rotation_axis(axis, angle_rad) -> np.ndarray:
     D3DXMatrixRotationAxis but in the right-handed sense of ``rotation_x``.
     """
     axis = np.asarray(axis, dtype=np.float64)
-    norm = np.linalg.norm(axis, axis=-1, keepdims=True)
-    if np.any(norm == 0):
+    if not np.all(np.isfinite(axis)):
+        raise ValueError("rotation axis is not finite")
+    if np.any(np.all(axis == 0, axis=-1)):
         raise ValueError("rotation axis has zero length")
-    k = axis / norm
+    k = unit_vectors(axis)
     angle_rad = np.asarray(angle_rad, dtype=np.float64)
     shape = np.broadcast_shapes(k.shape[:-1], angle_rad.shape)
     k = np.broadcast_to(k, shape + (3,))
@@ -181,10 +217,10 @@ def matrix_from_quat_wxyz(quat_wxyz, normalize: bool = True, *, out=None, work=N
     """
     q = np.asarray(quat_wxyz, dtype=np.float64)
     if normalize:
-        norm = np.linalg.norm(q, axis=-1, keepdims=True)
+        norm = vector_norm(q, keepdims=True)
         if np.any(norm == 0):
             raise ValueError("quaternion has zero length")
-        q = q / norm
+        q = q / norm if np.all((norm > _SAFE_NORM_RANGE[0]) & (norm < _SAFE_NORM_RANGE[1])) else unit_vectors(q)
     # Every entry is a fixed combination of the ten products of the
     # components and 1, so all matrices come out of one BLAS product
     # (F x 11) @ (11 x 16), already in (..., 4, 4) memory order of q's
@@ -235,8 +271,7 @@ def quat_wxyz_from_matrix(matrix) -> np.ndarray:
     gives the quaternion of its rotation. Shape ``(..., 4)``.
     """
     m = np.asarray(matrix, dtype=np.float64)[..., :3, :3]
-    norms = np.linalg.norm(m, axis=-1, keepdims=True)
-    r = np.divide(m, norms, out=np.zeros_like(m), where=norms > 0)
+    r = unit_vectors(m)
     # r is the transpose of the column-vector rotation: R_col[i, j] = r[j, i].
     d0, d1, d2 = r[..., 0, 0], r[..., 1, 1], r[..., 2, 2]
     a12, a20, a01 = r[..., 1, 2] - r[..., 2, 1], r[..., 2, 0] - r[..., 0, 2], r[..., 0, 1] - r[..., 1, 0]
