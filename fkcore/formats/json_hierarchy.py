@@ -20,7 +20,7 @@ from .. import jsontext, transforms
 from ..errors import InputError
 from ..files import read_input
 from ..scene import Scene
-from ..skeleton import Channels, JointSpec, Skeleton
+from ..skeleton import Channels, JointSpec, Skeleton, counted
 
 SCHEMA_FILE = "hierarchy-v1.json"
 # A hierarchy is a small text file; refuse anything absurdly large up front.
@@ -38,6 +38,19 @@ def _validator():
     import fastjsonschema  # compiled once per process, only when JSON is read
 
     return fastjsonschema.compile(schema())
+
+
+@lru_cache(maxsize=1)
+def _shape_validator():
+    """One geometry shape's schema alone: the joint's ``geometry`` is one
+    shape or a list of them (a oneOf), whose own failure says only that
+    neither form matched; this finds the key that is wrong."""
+    import fastjsonschema
+
+    whole = schema()
+    # the same $schema and $id as the whole schema: its "#/definitions/..." resolve within it
+    alone = {key: whole[key] for key in ("$schema", "$id", "definitions") if key in whole}
+    return fastjsonschema.compile({**alone, "$ref": "#/definitions/geometry"})
 
 
 def read(path, **_options) -> Scene:
@@ -133,7 +146,8 @@ def _joint(raw: dict, angle_scale: float, source: str) -> JointSpec:
     if "limits" in raw:
         pairs = raw["limits"]
         if len(pairs) != channels.count:
-            fail(f"limits has {len(pairs)} pair(s); the joint has {channels.count} value(s) ({channels.describe()})")
+            fail(f"limits has {counted(len(pairs), 'pair')}; the joint has {counted(channels.count, 'value')} "
+                 f"({channels.describe()})")
         limits = []
         for k, (lo, hi) in enumerate(pairs):
             if not (math.isfinite(lo) and math.isfinite(hi)):
@@ -170,10 +184,11 @@ def _unit_axis(value, key, fail) -> tuple[float, float, float]:
     axis = np.array(value, dtype=np.float64)
     if not np.all(np.isfinite(axis)):
         fail(f"{key} axis holds a non-finite number")
-    norm = float(np.linalg.norm(axis))
-    if norm == 0.0:
-        fail(f"{key} axis [0, 0, 0] has no direction")
-    return tuple(float(v) for v in axis / norm)
+    if not np.any(axis):
+        fail(f"{key} axis {_json_shown(value)} has no direction")
+    # divided by its largest component first: [1e308, 1e308, 0] and
+    # [1e-320, 0, 0] are directions too, though their squares are not doubles
+    return tuple(float(v) for v in transforms.unit_vectors(axis))
 
 
 def _no_duplicate_keys(pairs):
@@ -218,8 +233,75 @@ def _schema_message(err, doc) -> str:
                f"(known: {', '.join(sorted(allowed))})"
     if err.rule == "oneOf" and key in _FORMS:
         return f"{subject} must be {_FORMS[key]}; got {_json_shown(err.value)}"
+    if err.rule == "oneOf" and key == "geometry" and field == key:
+        return _geometry_message(err.value, subject)
+    return _rule_message(err, where, subject)
+
+
+def _geometry_message(value, subject: str) -> str:
+    """What is wrong with a joint's ``geometry`` (one shape or a list),
+    naming the shape's key and what it may hold."""
+    import fastjsonschema
+
+    if isinstance(value, list) and not value:
+        return f"{subject} is an empty list (give one shape, or a list of shapes)"
+    shapes = list(enumerate(value)) if isinstance(value, list) else [(None, value)]
+    for index, shape in shapes:
+        here = subject if index is None else f"{subject}[{index}]"
+        if not isinstance(shape, dict):
+            return f"{here} must be a shape object ({{\"shape\": \"box\", ...}}); got {_json_shown(shape)}"
+        try:
+            _shape_validator()(shape)
+        except fastjsonschema.JsonSchemaValueException as inner:
+            name = inner.name or "data"
+            field = name[len("data"):].lstrip(".")
+            if inner.rule == "additionalProperties" and isinstance(inner.value, dict):
+                allowed = set(schema()["definitions"]["geometry"]["properties"])
+                extra = sorted(set(inner.value) - allowed)
+                shown = ", ".join(map(repr, extra[:5])) + (f" and {len(extra) - 5:,} more" if len(extra) > 5 else "")
+                return f"{here}: unknown key{'s' if len(extra) > 1 else ''} {shown} " \
+                       f"(known: {', '.join(sorted(allowed))})"
+            return _rule_message(inner, name, f"{here}.{field}" if field else here)
+    return f"{subject} must be one shape object or a list of them; got {_json_shown(value)}"
+
+
+def _range_text(definition) -> str | None:
+    """What a numeric schema allows, in words: 'a whole number from 3 to
+    256', 'a number above 0', 'a number from 0 to 1'; None when it is not
+    a plain number."""
+    if not isinstance(definition, dict) or definition.get("type") not in ("number", "integer"):
+        return None
+    noun = "a whole number" if definition["type"] == "integer" else "a number"
+    low = ("from", definition["minimum"]) if "minimum" in definition else \
+        ("above", definition["exclusiveMinimum"]) if "exclusiveMinimum" in definition else None
+    high = ("to", definition["maximum"]) if "maximum" in definition else \
+        ("below", definition["exclusiveMaximum"]) if "exclusiveMaximum" in definition else None
+    if low and high:
+        if low[0] == "from" and high[0] == "to":
+            return f"{noun} from {low[1]:g} to {high[1]:g}"
+        return f"{noun} {low[0]} {low[1]:g} and {high[0]} {high[1]:g}"
+    if low:
+        return f"{noun} of at least {low[1]:g}" if low[0] == "from" else f"{noun} above {low[1]:g}"
+    if high:
+        return f"{noun} of at most {high[1]:g}" if high[0] == "to" else f"{noun} below {high[1]:g}"
+    return noun
+
+
+_SCALE_FORMS = "a number above 0, or [sx, sy, sz]"
+
+
+def _rule_message(err, where: str, subject: str) -> str:
+    """A schema failure of one value (at ``where``, fastjsonschema's name)
+    in the user's words, led by ``subject``."""
+    ranged = _range_text(err.definition)
+    bounded = isinstance(err.definition, dict) and any(
+        k in err.definition for k in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"))
+    if err.rule in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum", "type") and ranged and bounded:
+        return f"{subject} must be {ranged}; got {_json_shown(err.value)}"
+    if err.rule == "oneOf" and subject.endswith(".scale"):
+        return f"{subject} must be {_SCALE_FORMS}; got {_json_shown(err.value)}"
     if err.rule in ("minItems", "maxItems") and isinstance(err.value, list):
-        return f"{subject} has {len(err.value)} item(s); it must {err.message.split(' must ', 1)[1]}"
+        return f"{subject} has {counted(len(err.value), 'item')}; it must {err.message.split(' must ', 1)[1]}"
     if err.rule == "const":
         return f"{subject} must be {json.dumps(err.rule_definition)}; got {_json_shown(err.value)}"
     if err.rule == "enum":
