@@ -32,27 +32,43 @@ def decompose(m: np.ndarray, what: str):
     """(translation (..., 3), rotation wxyz (..., 4), scale (..., 3)) of
     row-vector matrices S @ R @ T; refuses shear and mirroring."""
     a = m[..., :3, :3]
-    scale = np.linalg.norm(a, axis=-1)
+    scale = transforms.vector_norm(a)           # no overflow: rows of 1e308 have length 1e308
+    if not np.all(np.isfinite(scale)):
+        raise InputError("a joint transform's scale is too large for a double (its rows' lengths overflow)", what)
     if np.any(scale <= 0):
-        raise InputError(f"{what}: a joint transform has zero scale, which glTF cannot hold")
-    r = a / scale[..., :, None]
+        raise InputError("a joint transform has zero scale, which glTF cannot hold", what)
+    r = transforms.unit_vectors(a)
     # float32 sources are orthonormal to about 1e-6 only; real shear is far larger
     if not np.allclose(np.swapaxes(r, -1, -2) @ r, np.eye(3), atol=1e-4) or np.any(np.linalg.det(r) < 0):
-        raise InputError(f"{what}: a joint transform has shear or a mirror, which glTF TRS cannot hold")
+        raise InputError("a joint transform has shear or a mirror, which glTF TRS cannot hold", what)
     return m[..., 3, :3].copy(), transforms.quat_wxyz_from_matrix(r), scale
 
 
 UINT16 = 5123
+# glTF's numbers are 32-bit floats (its accessors, and readers' node TRS)
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def _check_float32(values, what: str, source: str) -> None:
+    """Refuse values a 32-bit float cannot hold (they would become infinity)."""
+    values = np.asarray(values, dtype=np.float64)
+    if values.size and np.max(np.abs(values)) > FLOAT32_MAX:
+        worst = float(values.flat[int(np.argmax(np.abs(values)))])
+        raise InputError(f"{what} {worst:g} is beyond glTF's 32-bit floats (at most {FLOAT32_MAX:.3g} in size); "
+                         "convert to USD, which holds doubles", source)
 
 
 class _Buffer:
-    def __init__(self, doc):
+    def __init__(self, doc, source: str = ""):
         self.doc = doc
         self.blob = bytearray()
+        self.source = source
 
-    def add(self, array: np.ndarray, component: int, kind: str, target=None, minmax=False) -> int:
+    def add(self, array: np.ndarray, component: int, kind: str, target=None, minmax=False, what="a value") -> int:
         while len(self.blob) % 4:
             self.blob.append(0)
+        if component == FLOAT:
+            _check_float32(array, what, self.source)
         data = np.ascontiguousarray(array, dtype=np.float32 if component == FLOAT else np.uint32)
         view = {"buffer": 0, "byteOffset": len(self.blob), "byteLength": data.nbytes}
         if target:
@@ -88,9 +104,11 @@ def encode(skeleton, *, local_frames: np.ndarray | None = None, times: np.ndarra
     doc = {"asset": {"version": "2.0", "generator": "fk"}, "scene": 0,
            "scenes": [{"nodes": [int(r) for r in skeleton.roots]}], "nodes": [],
            "bufferViews": [], "accessors": [], "buffers": []}
-    buf = _Buffer(doc)
+    buf = _Buffer(doc, source)
     t, q, s = decompose(skeleton.rest_local, source)
     for j, name in enumerate(skeleton.names):
+        _check_float32(t[j], f"joint {name!r}: its rest translation", source)
+        _check_float32(s[j], f"joint {name!r}: its rest scale", source)
         node = {"name": name}
         if np.any(t[j]):
             node["translation"] = [float(v) for v in t[j]]
@@ -155,7 +173,8 @@ def _meshes(doc, buf, parts) -> None:
             part = group[0]
             doc.setdefault("skins", []).append({
                 "joints": [int(j) for j in part.skin_joints],
-                "inverseBindMatrices": buf.add(np.asarray(part.inverse_bind).reshape(-1, 16), FLOAT, "MAT4"),
+                "inverseBindMatrices": buf.add(np.asarray(part.inverse_bind).reshape(-1, 16), FLOAT, "MAT4",
+                                               what=f"mesh {part.name!r}: an inverse bind matrix value"),
             })
             doc["nodes"][node_index]["skin"] = len(doc["skins"]) - 1
     if not doc["materials"]:
@@ -163,7 +182,8 @@ def _meshes(doc, buf, parts) -> None:
 
 
 def _primitive(doc, buf, part) -> dict:
-    attributes = {"POSITION": buf.add(part.positions, FLOAT, "VEC3", ARRAY_BUFFER, minmax=True)}
+    attributes = {"POSITION": buf.add(part.positions, FLOAT, "VEC3", ARRAY_BUFFER, minmax=True,
+                                      what=f"mesh {part.name!r}: a vertex coordinate")}
     if part.normals is not None and not getattr(part, "normals_per_corner", False):   # glTF: per vertex only
         attributes["NORMAL"] = buf.add(part.normals, FLOAT, "VEC3", ARRAY_BUFFER)
     if part.uvs is not None:
@@ -191,7 +211,7 @@ def _animation(doc, buf, local_frames, times, rest, source):
     if len(q) > 1:
         turns = np.where(np.sum(q[1:] * q[:-1], axis=-1) < 0, -1.0, 1.0)      # (F - 1, J)
         q[1:] *= np.cumprod(turns, axis=0)[..., None]
-    key_times = buf.add(times[:, None], FLOAT, "SCALAR", minmax=True)
+    key_times = buf.add(times[:, None], FLOAT, "SCALAR", minmax=True, what="a key time")
     channels, samplers = [], []
     for j in range(local_frames.shape[1]):
         for path, values, at_rest, kind in (
@@ -201,7 +221,9 @@ def _animation(doc, buf, local_frames, times, rest, source):
             same = np.all(values == at_rest) or (path == "rotation" and np.all(values == -at_rest))
             if same:
                 continue                                          # the node's rest value holds throughout
-            samplers.append({"input": key_times, "output": buf.add(values, FLOAT, kind), "interpolation": "LINEAR"})
+            name = doc["nodes"][j]["name"]
+            output = buf.add(values, FLOAT, kind, what=f"joint {name!r}: an animated {path} value")
+            samplers.append({"input": key_times, "output": output, "interpolation": "LINEAR"})
             channels.append({"sampler": len(samplers) - 1, "target": {"node": j, "path": path}})
     if channels:
         doc["animations"] = [{"name": "fk", "channels": channels, "samplers": samplers}]
