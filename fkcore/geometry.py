@@ -237,8 +237,10 @@ def load_mesh_file(folder: Path, name: str, allow_external: bool, where: str, so
                          "(--allow-external-assets to allow)", source)
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise InputError(f"{where}: cannot read mesh file {name!r} (fk reads {', '.join(MESH_SUFFIXES)})", source)
-    if not path.is_file():
+    if not path.exists():
         raise InputError(f"{where}: mesh file {name!r} does not exist", source)
+    if not path.is_file():
+        raise InputError(f"{where}: mesh file {name!r} is not a regular file ({_kind_of(path)})", source)
     try:
         data = read_input(path, what="a link mesh file")
     except InputError as err:
@@ -259,6 +261,18 @@ def load_mesh_file(folder: Path, name: str, allow_external: bool, where: str, so
         raise InputError(f"{where}: mesh file {name!r} has faces whose corners are past its "
                          f"{len(positions)} vertices", source)
     return positions, faces
+
+
+def _kind_of(path: Path) -> str:
+    """What a path that is not a regular file is, for a message."""
+    import stat
+
+    mode = path.stat().st_mode
+    for test, what in ((stat.S_ISDIR, "a folder"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return what
+    return "not a file"
 
 
 def _asset_path(folder: Path, wanted: Path, allow_external: bool) -> Path | None:
