@@ -207,3 +207,109 @@ def test_manifest_unknown_key_is_counted(tmp_path):
     _write(tmp_path / "suite.toml", '[defaults]\natoll = 1\nrtoll = 2\n[[case]]\ncommand = "pose"\n'
                                     'input = "h.json"\nexpected = "a.csv"\n')
     _refused_unchanged(tmp_path, "check", "suite.toml", names=("unknown keys atoll, rtoll",))
+
+
+# -- 6: rotation axes of huge or tiny components -----------------------------------------
+
+@pytest.mark.parametrize("axis", [[1e308, 1e308, 0], [1e-320, 0, 0], [-1e308, 0, 1e-320]])
+def test_axes_of_extreme_components_are_directions(tmp_path, axis):
+    _write(tmp_path / "h.json", json.dumps({"joints": [
+        {"name": "a", "rotate": axis}, {"name": "b", "parent": "a", "offset": [0, 1, 0]}]}))
+    outcome = run_in_process("pose", "h.json", "--set", "a=90", cwd=tmp_path)
+    assert outcome.code == 0, outcome.stderr
+    assert outcome.stderr == b""                     # no numpy warnings either
+
+
+def test_zero_axis_is_quoted_as_given(tmp_path):
+    _write(tmp_path / "h.json", '{"joints": [{"name": "a", "rotate": [0, 0.0, -0]}]}')
+    line = _refused_unchanged(tmp_path, "pose", "h.json", names=("h.json", "joint 'a'", "no direction"))
+    assert "rotate axis [0, 0.0, 0] has no direction" in line
+
+
+def test_unit_vectors_and_norms_do_not_overflow():
+    import warnings
+
+    import numpy as np
+
+    from fkcore import transforms
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert transforms.vector_norm([1e308, 1e308, 0]) == pytest.approx(1e308 * 2 ** 0.5)
+        assert transforms.vector_norm([1e-320, 0, 0]) == 1e-320
+        assert np.allclose(transforms.unit_vectors([1e308, 1e308, 0]), [2 ** -0.5, 2 ** -0.5, 0])
+        assert np.allclose(transforms.unit_vectors([1e-320, 0, 0]), [1, 0, 0])
+        assert np.isinf(transforms.vector_norm([np.inf, 0, 0]))
+        m = transforms.rotation_axis([1e-320, 0, 0], 0.5)
+        assert np.allclose(m, transforms.rotation_x(0.5))
+
+
+# -- 7: a rest scale too large for glTF ----------------------------------------------------
+
+@pytest.mark.parametrize("key, value, said", [
+    ("rest_scale", [1e308, 1e308, 1e308], "rest scale"),
+    ("offset", [1e300, 0, 0], "rest translation"),
+])
+def test_rest_values_beyond_gltf_floats_are_one_clear_line(tmp_path, key, value, said):
+    _write(tmp_path / "big.json", json.dumps({"joints": [{"name": "a", key: value}]}))
+    for out in ("x.glb", "x.gltf"):
+        line = _refused_unchanged(tmp_path, "convert", "big.json", "-o", out,
+                                  names=("big.json", "joint 'a'", said, "32-bit"))
+        assert line.count("big.json") == 1 and "shear" not in line
+
+
+def test_decompose_names_its_source_once():
+    import numpy as np
+
+    from fkcore.formats.gltf_writer import decompose
+
+    m = np.eye(4)
+    m[0, :3] = [1, 1, 0]                  # shear
+    with pytest.raises(InputError) as err:
+        decompose(m[None], "s.json")
+    assert err.value.source == "s.json" and "s.json" not in err.value.message
+    big = np.diag([1e308, 1e308, 1e308, 1.0])
+    t, q, s = decompose(big[None], "s.json")          # a scale of 1e308 is a scale, not a shear
+    assert np.allclose(s, 1e308) and np.allclose(q, [1, 0, 0, 0])
+
+
+# -- 12: counted words in hierarchy messages ---------------------------------------------
+
+@pytest.mark.parametrize("joint, said", [
+    ({"name": "a", "rotate": "x", "limits": [[0, 1], [0, 1]]}, "limits has 2 pairs; the joint has 1 value (rotate x)"),
+    ({"name": "a", "rotate": "xy", "limits": [[0, 1]]}, "limits has 1 pair; the joint has 2 values"),
+    ({"name": "a", "offset": [0]}, "offset has 1 item; it must"),
+])
+def test_hierarchy_counts_agree_with_their_numbers(tmp_path, joint, said):
+    _write(tmp_path / "h.json", json.dumps({"joints": [joint]}))
+    line = _refused_unchanged(tmp_path, "pose", "h.json", names=("h.json", said))
+    assert "(s)" not in line
+
+
+# -- 13: geometry keys out of range --------------------------------------------------------
+
+@pytest.mark.parametrize("geometry, said", [
+    ({"shape": "cylinder", "segments": 10 ** 9}, "geometry.segments must be a whole number from 3 to 256"),
+    ({"shape": "box", "length": 0}, "geometry.length must be a number above 0; got 0"),
+    ([{"shape": "box"}, {"shape": "box", "color": [1, 2, 0]}], "geometry[1].color[1] must be a number from 0 to 1"),
+    ({"shape": "sphere", "scale": -1}, "geometry.scale must be a number above 0, or [sx, sy, sz]"),
+    ({"shape": "box", "colour": [1, 0, 0]}, "geometry: unknown key 'colour'"),
+    ([], "geometry is an empty list"),
+])
+def test_geometry_schema_messages_name_the_key(tmp_path, geometry, said):
+    _write(tmp_path / "h.json", json.dumps({"joints": [{"name": "a", "geometry": geometry}]}))
+    line = _refused_unchanged(tmp_path, "mesh", "h.json", "-o", "out.obj",
+                              names=("h.json", "joint 'a'", said))
+    assert "exactly by one definition" not in line
+
+
+# -- 14: a link mesh that is not a regular file ------------------------------------------
+
+def test_link_mesh_that_is_a_device_is_not_a_regular_file(tmp_path):
+    os.mknod(tmp_path / "null.obj", 0o666 | stat.S_IFCHR, os.makedev(1, 3))
+    (tmp_path / "folder.obj").mkdir()
+    for name, kind in (("null.obj", "a character device"), ("folder.obj", "a folder")):
+        _write(tmp_path / "h.json", json.dumps({"joints": [{"name": "a", "geometry": {"shape": "mesh", "file": name}}]}))
+        line = _refused_unchanged(tmp_path, "mesh", "h.json", "-o", "out.obj",
+                                  names=("h.json", repr(name), "not a regular file", kind))
+        assert "does not exist" not in line
