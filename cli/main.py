@@ -246,12 +246,10 @@ def _run(run, args) -> int:
         _silence_stdout()
         return getattr(args, "verdict", exitcodes.OK)
     except KeyboardInterrupt as err:       # Ctrl-C, or SIGTERM/SIGHUP (see entry)
-        remove_pending()
         if _depth > 1:
+            remove_pending()
             raise                          # a command run by another (batch, check): stop that one too
-        number = getattr(err, "signum", signal_numbers()["SIGINT"])
-        _error_line(f"fk: interrupted ({signal_names().get(number, number)})")
-        return 128 + number
+        return _interrupted(err)
     except Exception as err:  # noqa: BLE001 - the one place that reports bugs
         _traceback_if(args.debug)
         _error_line(f"fk: internal error: {type(err).__name__}: {err} "
@@ -262,6 +260,16 @@ def _run(run, args) -> int:
 
 
 _depth = 0          # commands running in this process: batch and check run others inside
+
+
+def _interrupted(err: KeyboardInterrupt) -> int:
+    """Clean up after a signal; say so; the exit code 128+n."""
+    from fkcore.output import remove_pending
+
+    remove_pending()
+    number = getattr(err, "signum", signal_numbers()["SIGINT"])
+    _error_line(f"fk: interrupted ({signal_names().get(number, number)})")
+    return 128 + number
 
 
 def _traceback_if(debug: bool) -> None:
@@ -284,13 +292,7 @@ def _error_line(text: str) -> None:
         sys.stderr.write(line.encode("utf-8", "backslashreplace").decode("utf-8"))
 
 
-class Interrupted(KeyboardInterrupt):
-    """A termination signal, raised where the program is so that every
-    with-block cleans up (temporary files and folders, worker processes)."""
-
-    def __init__(self, signum: int):
-        super().__init__(signum)
-        self.signum = signum
+from fkcore.errors import Interrupted  # noqa: E402  (raised by the signal handlers below)
 
 
 # the signal that interrupted this process, if one did (a batch worker exits on it)
@@ -316,9 +318,14 @@ def handle_signals() -> None:
         received = signum
         if _importing(frame):
             # a module being imported (pxr's C++ start-up above all) may catch
-            # the exception and go on: raise it once the import is done
-            signal.setitimer(signal.ITIMER_REAL, 0.01)
+            # the exception and go on: raise it once the import is done (the
+            # timer tries again; no output is committed meanwhile)
+            from fkcore import output
+
+            output.STOP_SIGNAL = signum
+            signal.setitimer(signal.ITIMER_REAL, 0.002)
             return
+        signal.setitimer(signal.ITIMER_REAL, 0)
         raise Interrupted(signum)
 
     def retry(signum, frame):
@@ -359,6 +366,8 @@ def entry() -> None:
         code = main()
     except SystemExit as done:                 # argparse's --help
         code = done.code if isinstance(done.code, int) else exitcodes.BAD_INPUT
+    except KeyboardInterrupt as err:           # a signal before a command ran (or after)
+        code = _interrupted(err)
     try:
         sys.stdout.flush()
     except BrokenPipeError:
@@ -366,6 +375,9 @@ def entry() -> None:
     except InputError as err:                 # stdout could not take what fk printed
         _error_line(f"fk: error: {err}")
         code = exitcodes.BAD_INPUT
+    import signal
+
+    signal.setitimer(signal.ITIMER_REAL, 0)        # no retry of a signal left to fire while Python shuts down
     sys.exit(code)
 
 

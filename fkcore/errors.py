@@ -33,5 +33,14 @@ class InputError(FkError, ValueError):
         return self
 
 
+class Interrupted(KeyboardInterrupt):
+    """A termination signal (SIGINT, SIGTERM, SIGHUP), raised where the
+    program is so that every with-block cleans up; ``signum`` says which."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
 class StackUnderflowError(FkError, IndexError):
     """``MatrixStack.pop`` on a stack holding only its last entry."""

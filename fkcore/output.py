@@ -48,6 +48,10 @@ from .files import input_named_by
 # temporary files and folders not yet renamed into place or removed
 PENDING: set[str] = set()
 
+# a termination signal that came at a moment it could not be raised (inside
+# an import): nothing is committed once it is set
+STOP_SIGNAL: int | None = None
+
 # standard streams named as paths: written to the descriptor itself
 _FD_PATHS = {"/dev/stdout": 1, "/dev/stderr": 2}
 
@@ -280,6 +284,10 @@ def _commit(tmp: str, target: Target) -> None:
 
 def _place(tmp: str, target: Target) -> None:
     """Put the complete temporary file where the target is."""
+    if STOP_SIGNAL is not None:
+        from .errors import Interrupted
+
+        raise Interrupted(STOP_SIGNAL)
     # files read after planning (buffers, layers) count as inputs too
     try:
         st = os.stat(target.path)

@@ -46,6 +46,16 @@ def children_of(pid: int) -> list[int]:
     return found
 
 
+def catches(pid: int, signum: int) -> bool:
+    """Whether process ``pid`` has a handler for ``signum`` (its SigCgt mask)."""
+    try:
+        status = (Path("/proc") / str(pid) / "status").read_text()
+    except OSError:
+        return False
+    mask = int(next(line.split()[1] for line in status.splitlines() if line.startswith("SigCgt:")), 16)
+    return bool(mask >> (signum - 1) & 1)
+
+
 def alive(pid: int) -> bool:
     try:
         state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
@@ -126,10 +136,11 @@ def test_a_signal_while_usd_is_imported_still_stops_fk(tmp_path):
     the start-up; each run either stops cleanly or had already finished."""
     cesium = SAMPLES / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb"
     stopped = 0
-    for k, delay in enumerate((0.05, 0.1, 0.15, 0.2, 0.25)):
+    for k, delay in enumerate((0.0, 0.03, 0.06, 0.1, 0.15)):
         out = tmp_path / f"run{k}"
         out.mkdir()
         proc = start_fk("convert", cesium, "--fps", "240", "-o", out / "x.usdz", cwd=out)
+        wait_for(lambda: catches(proc.pid, signal.SIGTERM))     # fk's handlers are in place
         time.sleep(delay)
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=60)
