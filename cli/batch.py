@@ -85,7 +85,10 @@ def _takes_value(option: str) -> bool:
 
 
 def is_batch(args) -> bool:
-    return len(args.hierarchy) > 1 or bool(args.from_list) or bool(args.glob) or args.jobs != 1
+    """Several inputs, a list or pattern of them, --jobs, or an output folder
+    (OUT/, with its slash: the one input's output goes inside it)."""
+    into_folder = (getattr(args, "output", None) or "").endswith("/")
+    return len(args.hierarchy) > 1 or bool(args.from_list) or bool(args.glob) or args.jobs != 1 or into_folder
 
 
 def run(command: str, args, argv_rest: list[str]) -> int:

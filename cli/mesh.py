@@ -175,6 +175,7 @@ def _output_names(pattern: str, n_frames: int) -> list[str]:
             raise InputError(f"{n_frames} frames need a pattern with {{frame}}, such as "
                              f"{Path(pattern).stem}_{{frame:04d}}{Path(pattern).suffix}", pattern)
         return [pattern]
+    _check_frame_pattern(pattern)
     try:
         names = [pattern.format(frame=f) for f in range(n_frames)]
     except (KeyError, IndexError, ValueError) as err:
@@ -182,6 +183,34 @@ def _output_names(pattern: str, n_frames: int) -> list[str]:
     if len(set(names)) != len(names):
         raise InputError("the output pattern gives several frames the same name", pattern)
     return names
+
+
+# how {frame} may be written: a whole number, at most this wide
+FRAME_TYPES = ("", "d", "n", "x", "X", "o", "b")
+MAX_FRAME_WIDTH = 32
+
+
+def _check_frame_pattern(pattern: str) -> None:
+    """Only {frame} fields, formatted as whole numbers of a sane width (a
+    width of 99999999999 allocated 100 GB; {frame:c} made path characters)."""
+    import re
+    import string
+
+    from fkcore.errors import InputError
+
+    try:
+        fields = [(name, spec, conversion) for _, name, spec, conversion in string.Formatter().parse(pattern)
+                  if name is not None]
+    except ValueError as err:
+        raise InputError(f"bad output pattern ({err}); use {{frame}}, e.g. out_{{frame:04d}}.glb", pattern) from None
+    for name, spec, conversion in fields:
+        shape = re.fullmatch(r"(?:.?[<>=^])?[+\- ]?#?0?(\d*)[,_]?([a-zA-Z]?)", spec or "")
+        if name != "frame" or conversion or shape is None or shape.group(2) not in FRAME_TYPES:
+            raise InputError(f"bad output pattern field {{{name}{'!' + conversion if conversion else ''}"
+                             f"{':' + spec if spec else ''}}}: use {{frame}} with a number format, "
+                             "e.g. out_{frame:04d}.glb", pattern)
+        if shape.group(1) and int(shape.group(1)) > MAX_FRAME_WIDTH:
+            raise InputError(f"the {{frame}} width {shape.group(1)} is over {MAX_FRAME_WIDTH}", pattern)
 
 
 def morph_weights_of(scene, args, poses, parts):

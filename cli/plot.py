@@ -80,6 +80,8 @@ def run(args) -> int:
     except (ValueError, AssertionError):
         raise InputError(f"expected R,G,B between 0 and 1, got {args.background!r}", "--background") from None
     # GIF keeps each frame's delay in hundredths of a second
+    if args.onion < 1:
+        raise InputError(f"must be 1 or more, got {args.onion}", "--onion")
     if args.gif_fps is not None:
         common.check_number(args.gif_fps, "--gif-fps", above=0.0, maximum=100.0)
     scene = common.load_scene(args)
@@ -98,7 +100,7 @@ def run(args) -> int:
     else:
         labels = [f"frame {f}" for f in range(poses.n_frames)]
     spec = plot.PlotSpec(width, height, plot.parse_views(args.view, up), up, background, args.transparent,
-                         args.labels, args.grid, trace, max(1, args.onion), Path(scene.source).name, scene.length_unit)
+                         args.labels, args.grid, trace, args.onion, Path(scene.source).name, scene.length_unit)
     meshes = _posed_meshes(args, scene, world, poses) if args.mesh else None
     if suffix == ".gif":
         frames = [plot.render(skeleton, positions, spec, labels, only_frame=f, meshes=meshes)

@@ -31,6 +31,19 @@ class PosedPart:
     normals_per_corner: bool = False         # normals are one per face corner (USD faceVarying)
 
 
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def require_float32(values: np.ndarray, what: str) -> None:
+    """InputError unless every value is finite and fits a 32-bit float."""
+    from .errors import InputError
+
+    with np.errstate(invalid="ignore"):
+        fits = np.isfinite(values).all() and np.abs(values).max(initial=0.0) <= FLOAT32_MAX
+    if not fits:
+        raise InputError(f"{what} are not finite or overflow the 32-bit floats meshes are written in")
+
+
 def to_trimesh(part: PosedPart):
     import trimesh
     from trimesh.visual import TextureVisuals
@@ -71,7 +84,11 @@ def merge_parts(parts: list[PosedPart], name: str) -> PosedPart:
 
 def write(target: str, parts: list[PosedPart], fmt: str, **usd_options) -> None:
     """Write the posed parts to ``target``, whole or not at all (USD: give
-    ``suffix`` when ``target`` has none, as ``-`` has not)."""
+    ``suffix`` when ``target`` has none, as ``-`` has not). Every format
+    stores 32-bit floats: a vertex beyond their range is refused, naming the
+    part, before anything is written."""
+    for part in parts:
+        require_float32(part.positions, f"mesh {part.name!r}: its posed vertices")
     from .output import open_output
 
     if fmt == "usd":

@@ -101,7 +101,7 @@ def resolve(name) -> Target:
         if not os.path.isdir(os.path.dirname(real)):
             raise InputError(f"is a link to {real!r}, whose folder does not exist", name)
     else:
-        _check_folder_can_exist(Path(real).parent, name)
+        _check_folder_can_exist(Path(name).parent, name)
     return Target(name, "file", path=real)
 
 
@@ -162,8 +162,8 @@ def _check_folder_can_exist(folder: Path, name: str) -> None:
     a folder (not a file)."""
     probe = folder
     while not probe.exists():
-        if probe.is_symlink():
-            raise InputError(f"its folder {str(probe)!r} is a broken link", name)
+        if probe.is_symlink():      # folders are never made on the far side of a link
+            raise InputError(f"its folder {str(probe)!r} is a link to a folder that does not exist", name)
         if probe.parent == probe:
             break
         probe = probe.parent
@@ -306,6 +306,7 @@ def _place(tmp: str, target: Target) -> None:
         _keep_mode_and_owner(tmp, st)
     os.replace(tmp, target.path)
     PENDING.discard(tmp)
+    _MADE_FOR.pop(tmp, None)
 
 
 def _temporary_beside(target: Target, suffix: str = ".tmp") -> str:
@@ -313,7 +314,7 @@ def _temporary_beside(target: Target, suffix: str = ".tmp") -> str:
     (tempfile.mkstemp would do, but importing it costs more than a small
     ``fk pose``, and it makes files 0600 rather than honouring umask)."""
     folder = os.path.dirname(target.path)
-    os.makedirs(folder, exist_ok=True)
+    made = _make_folders(folder)
     base = os.path.basename(target.path)
     for _ in range(100):
         tmp = os.path.join(folder, f".{base}.{os.getpid()}.{os.urandom(4).hex()}{suffix}")
@@ -322,8 +323,28 @@ def _temporary_beside(target: Target, suffix: str = ".tmp") -> str:
         except FileExistsError:
             continue
         PENDING.add(tmp)
+        if made:
+            _MADE_FOR[tmp] = made
         return tmp
     raise InputError("cannot create a temporary file beside it", target.name)
+
+
+# folders made for a temporary file, removed again if it is discarded
+_MADE_FOR: dict[str, list[str]] = {}
+
+
+def _make_folders(folder: str) -> list[str]:
+    """``mkdir -p folder``; the folders it made, deepest first."""
+    missing = []
+    probe = folder
+    while probe and not os.path.isdir(probe):
+        missing.append(probe)
+        parent = os.path.dirname(probe)
+        if parent == probe:
+            break
+        probe = parent
+    os.makedirs(folder, exist_ok=True)
+    return missing
 
 
 def _keep_mode_and_owner(tmp: str, st: os.stat_result) -> None:
@@ -340,6 +361,8 @@ def _require_written(tmp: str, target: Target) -> None:
 
 
 def _discard(path: str) -> None:
+    """Remove a temporary file or folder, and the folders made for it if
+    nothing else came into them."""
     PENDING.discard(path)
     with contextlib.suppress(OSError):
         if os.path.isdir(path) and not os.path.islink(path):
@@ -348,6 +371,9 @@ def _discard(path: str) -> None:
             shutil.rmtree(path, ignore_errors=True)
         else:
             os.unlink(path)
+    for folder in _MADE_FOR.pop(path, []):
+        with contextlib.suppress(OSError):
+            os.rmdir(folder)          # fails, as it should, once something else is inside
 
 
 def _is_fifo(path: str) -> bool:

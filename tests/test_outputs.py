@@ -8,6 +8,7 @@ machine's own /dev nodes.
 
 from __future__ import annotations
 
+import json
 import os
 import resource
 import signal
@@ -286,3 +287,76 @@ def test_signals_are_handled_in_the_command_line_process_only():
     before = signal.getsignal(signal.SIGTERM)
     run_in_process("pose", ARM)
     assert signal.getsignal(signal.SIGTERM) is before
+
+
+# --- found by the hostile hunt ---------------------------------------------------
+
+@pytest.mark.parametrize("suffix", ["stl", "glb", "usda", "ply"])
+def test_vertices_beyond_32_bit_floats_are_refused_not_written_as_inf(tmp_path, suffix):
+    doc = json.loads(ARM.read_text())
+    doc["joints"][0]["offset"] = [0, 0, 1e100]
+    (tmp_path / "big.json").write_text(json.dumps(doc))
+    line = assert_refused(run_in_process("mesh", tmp_path / "big.json", "-o", tmp_path / f"b.{suffix}"), "big.json")
+    assert "32-bit" in line
+    assert sorted(os.listdir(tmp_path)) == ["big.json"]
+
+
+def test_an_output_folder_with_a_slash_takes_one_input_too(tmp_path):
+    assert run_in_process("pose", ARM, "-o", f"{tmp_path}/out/", "-q").code == 0
+    assert os.listdir(tmp_path / "out") == ["arm4.csv"]
+
+
+def test_no_folder_is_made_through_a_dangling_link_in_the_path(tmp_path):
+    (tmp_path / "dangle").symlink_to("nowhere/deep")
+    assert_refused(run_in_process("pose", ARM, "-o", tmp_path / "dangle" / "a.csv"), "dangle")
+    assert sorted(os.listdir(tmp_path)) == ["dangle"]
+
+
+def test_a_failed_stream_leaves_no_folder_it_made(tmp_path):
+    outcome = run_in_process("pose", ARM, "-a", "-", "-o", tmp_path / "a" / "b" / "x.csv", stdin=b"nosuch\n1\n")
+    assert_refused(outcome, "nosuch")
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("pattern", ["f_{frame:99999999999d}.ply", "f_{frame:c}.ply", "f_{frame!r}.ply",
+                                     "f_{stem}.ply", "f_{frame.real}.ply", "f_{0}.ply"])
+def test_frame_patterns_are_whole_numbers_of_a_sane_width(tmp_path, pattern):
+    outcome = run_subprocess("mesh", ARM, "-a", ARM_ANGLES, "-o", tmp_path / pattern, memory_mib=1500)
+    assert_refused(outcome, pattern)
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("argv", [["pose", ARM], ["info", ARM, "--json"], ["-V"], ["pose", "--help"],
+                                  ["diff", SAMPLES / "arm4" / "arm4.expected.csv",
+                                   SAMPLES / "planar2" / "planar2.expected.csv"]])
+def test_stdout_on_a_full_disk_is_one_error_line(tmp_path, argv):
+    make_device(tmp_path / "full", FULL_DEVICE)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    with open(tmp_path / "full", "wb") as full:
+        proc = subprocess.run([sys.executable, "-m", "fk_cli.main", *map(str, argv)], stdout=full,
+                              stderr=subprocess.PIPE, env=env, cwd=ROOT, timeout=60)
+    assert proc.returncode == 2
+    assert proc.stderr.decode().splitlines() == ["fk: error: <stdout>: cannot write: No space left on device"]
+
+
+def test_a_closed_stdout_is_one_error_line():
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.run([sys.executable, "-m", "fk_cli.main", "pose", str(ARM)], stderr=subprocess.PIPE,
+                          env=env, cwd=ROOT, timeout=60, preexec_fn=lambda: os.close(1))
+    assert proc.returncode == 2
+    assert proc.stderr.decode().splitlines() == ["fk: error: <stdout>: standard output is closed"]
+
+
+def test_a_comparison_keeps_its_verdict_when_the_reader_goes_away(tmp_path):
+    a, b = SAMPLES / "arm4" / "arm4.expected.csv", SAMPLES / "planar2" / "planar2.expected.csv"
+    cmd = f"{sys.executable} -m fk_cli.main diff {a} {b} | head -c 1 > {tmp_path / 'first'}; exit ${{PIPESTATUS[0]}}"
+    proc = subprocess.run(["bash", "-c", cmd], capture_output=True, cwd=ROOT, timeout=60)
+    assert proc.returncode == 1, proc.stderr
+
+
+def test_the_junit_report_is_never_written_over_the_manifest(tmp_path):
+    manifest = tmp_path / "suite.toml"
+    manifest.write_text((SAMPLES / "check.toml").read_text())
+    before = snapshot(tmp_path)
+    assert_refused(run_in_process("check", manifest, "--junit", manifest), "suite.toml")
+    assert snapshot(tmp_path) == before
