@@ -50,7 +50,11 @@ def read(path, *, skeleton=None, allow_external_assets: bool = False, **_options
     # USD's own warnings go to descriptor 2; fk says what matters in one line.
     with diagnostics.library_output():
         stage = open_stage(path, source, allow_external_assets)
-        return _read_stage(stage, skeleton, source)
+        try:
+            return _read_stage(stage, skeleton, source)
+        except UnicodeDecodeError as err:       # a name or string of a binary layer that is not UTF-8
+            raise InputError(f"holds a name or string that is not UTF-8 text ({_cut(err)}); USD's text is UTF-8",
+                             source) from None
 
 
 def open_stage(path, source: str, allow_external_assets: bool = False):
@@ -72,7 +76,7 @@ def open_stage(path, source: str, allow_external_assets: bool = False):
     try:
         stage = Usd.Stage.Open(str(p), Usd.Stage.LoadAll)
     except Tf.ErrorException as err:
-        raise InputError(f"not a USD file, or a broken one: {diagnostics.tf_error_message(err)}", source) from None
+        raise InputError(f"not a USD file, or a broken one: {_tf_message(err)}", source) from None
     if stage is None:
         raise InputError("not a USD file", source)
     _check_used_layers(stage, files, source)
@@ -183,13 +187,58 @@ def _checked_layers(path: Path, source: str, allow_external: bool) -> tuple[list
     return layers, files
 
 
+def _tf_message(err) -> str:
+    """``diagnostics.tf_error_message``, or what can be said when USD's
+    message itself cannot be read (it quotes bytes that are not UTF-8)."""
+    try:
+        return diagnostics.tf_error_message(err)
+    except UnicodeDecodeError:
+        return "it holds text that is not UTF-8 (USD's text is UTF-8)"
+
+
+def _cut(err: UnicodeDecodeError) -> str:
+    return f"byte {err.object[err.start:err.start + 1]!r}" if isinstance(err.object, bytes) else "a byte"
+
+
+def _check_text_layer(identifier: str, source: str) -> None:
+    """A .usda layer on disk must be UTF-8 text: a byte that is not (in a
+    comment, a doc string, a joint token) is refused naming the layer, its
+    line and column. USD itself fails with a message Python cannot decode."""
+    path = Path(identifier)
+    try:
+        if not path.is_file():
+            return                       # a layer inside a package, or an anonymous one
+        with open(path, "rb") as stream:
+            if stream.read(5) != b"#usda":
+                return
+            data = b"#usda" + stream.read()
+    except OSError:
+        return                           # USD says what is wrong with it
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data.count(b"\n", 0, err.start) + 1
+        column = err.start - (data.rfind(b"\n", 0, err.start) + 1) + 1
+        layer = "" if _same_file(path, source) else f"layer {identifier!r}: "
+        raise InputError(f"{layer}not UTF-8 text at line {line}, column {column} (byte {err.start}: "
+                         f"{data[err.start:err.start + 1]!r}); USD text layers are UTF-8", source) from None
+
+
+def _same_file(path: Path, source: str) -> bool:
+    try:
+        return path.resolve() == Path(source).resolve()
+    except (OSError, ValueError):
+        return False
+
+
 def _open_layer(identifier: str, source: str):
     from pxr import Sdf, Tf
 
+    _check_text_layer(identifier, source)
     try:
         layer = Sdf.Layer.FindOrOpen(identifier)
     except Tf.ErrorException as err:
-        raise InputError(f"not a USD file, or a broken one: {diagnostics.tf_error_message(err)}", source) from None
+        raise InputError(f"not a USD file, or a broken one: {_tf_message(err)}", source) from None
     if layer is None:
         raise InputError(f"refers to {identifier!r}, which cannot be opened as a USD layer", source)
     return layer
@@ -315,7 +364,10 @@ def _choose_skeleton(stage, wanted, source):
 
 def _tokens(attr, what: str, source: str) -> list[str]:
     """A token[] attribute's value as strings ([] when unauthored)."""
-    value = attr.Get() if attr else None
+    try:
+        value = attr.Get() if attr else None
+    except UnicodeDecodeError as err:
+        raise InputError(f"{what} holds a token that is not UTF-8 text ({_cut(err)})", source) from None
     if value is None:
         return []
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or not all(isinstance(v, str) for v in value):
