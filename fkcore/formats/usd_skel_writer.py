@@ -21,22 +21,56 @@ import numpy as np
 from .gltf_writer import decompose
 
 
-def joint_tokens(skeleton) -> list[str]:
-    """USD joint paths for the skeleton's joints, unique among siblings."""
+_VALID_ELEMENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def joint_elements(skeleton) -> list[str]:
+    """The last path element of each joint's USD path, unique among its
+    siblings. A name already valid as a USD path element keeps it; a name
+    that is not ("a b", "a/b", "1st") is sanitised (its last "/" part,
+    characters USD does not allow as ``_``, a leading digit after ``_``)
+    and, if that clashes with a sibling (a kept name, or another sanitised
+    one), takes the first free suffix ``_1``, ``_2``, ... So ``--set a_b=...``
+    on the converted file still moves the joint that was called ``a_b``."""
+    elements: list[str | None] = [None] * skeleton.n_joints
+    groups: dict[int, list[int]] = {}
+    for j, p in enumerate(skeleton.parents.tolist()):
+        groups.setdefault(int(p), []).append(j)
+    for kids in groups.values():
+        used = {skeleton.names[j] for j in kids if _VALID_ELEMENT.fullmatch(skeleton.names[j])}
+        for j in kids:
+            name = skeleton.names[j]
+            if _VALID_ELEMENT.fullmatch(name):
+                elements[j] = name
+                continue
+            base = re.sub(r"[^A-Za-z0-9_]", "_", name.rsplit("/", 1)[-1]) or "joint"
+            if base[0].isdigit():
+                base = "_" + base
+            candidate, k = base, 1
+            while candidate in used:
+                candidate, k = f"{base}_{k}", k + 1
+            used.add(candidate)
+            elements[j] = candidate
+    return elements
+
+
+def joint_tokens(skeleton, source: str | None = None) -> list[str]:
+    """USD joint paths for the skeleton's joints (``root/arm/hand``), unique
+    among siblings (see ``joint_elements``). UsdSkel spells every joint by
+    its whole path, so a long chain's tokens grow with the square of its
+    length: their total characters are counted against the element limit
+    before any is built."""
+    from .. import limits
+
+    elements = joint_elements(skeleton)
+    lengths = [0] * skeleton.n_joints
+    for j, p in enumerate(skeleton.parents.tolist()):
+        lengths[j] = len(elements[j]) + (lengths[p] + 1 if p >= 0 else 0)
+    limits.check("elements", sum(lengths), "characters of joint paths (UsdSkel names each joint by its "
+                 "whole path)", source)
     tokens: list[str] = []
-    used: dict[str, set] = {}
-    for j, name in enumerate(skeleton.names):
-        element = re.sub(r"[^A-Za-z0-9_]", "_", name.rsplit("/", 1)[-1]) or "joint"
-        if element[0].isdigit():
-            element = "_" + element
-        p = int(skeleton.parents[j])
-        prefix = tokens[p] + "/" if p >= 0 else ""
-        siblings = used.setdefault(prefix, set())
-        candidate, k = element, 1
-        while candidate in siblings:
-            candidate, k = f"{element}_{k}", k + 1
-        siblings.add(candidate)
-        tokens.append(prefix + candidate)
+    for j, p in enumerate(skeleton.parents.tolist()):
+        tokens.append(f"{tokens[p]}/{elements[j]}" if p >= 0 else elements[j])
     return tokens
 
 
@@ -47,6 +81,7 @@ def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarr
 
     from .usd_writer import new_stage
 
+    tokens = joint_tokens(skeleton, source)           # refused here, before any stage, if too long
     with new_stage(path, suffix) as stage:
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if up_axis == "z" else UsdGeom.Tokens.y)
         UsdGeom.SetStageMetersPerUnit(stage, meters_per_unit)
@@ -56,7 +91,6 @@ def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarr
         root = UsdSkel.Root.Define(stage, f"/{root_name}")
         stage.SetDefaultPrim(root.GetPrim())
         skel = UsdSkel.Skeleton.Define(stage, f"/{root_name}/Skel")
-        tokens = joint_tokens(skeleton)
         skel.CreateJointsAttr(Vt.TokenArray(tokens))
         skel.CreateRestTransformsAttr(Vt.Matrix4dArray.FromNumpy(np.ascontiguousarray(skeleton.rest_local)))
         bind = _bind_transforms(skeleton, world_rest, parts, source)
