@@ -16,12 +16,16 @@ import numpy as np
 from ..animation import INTERPOLATIONS, Track
 from ..limits import check
 from ..meshes import MeshPart
+from ..skeleton import counted
 from .gltf import channel_sampler, sampler_keys
 from .gltf_container import GltfFile
 
 SET_NAME = re.compile(r"JOINTS_(\d+)")
 
 TRIANGLES, TRIANGLE_STRIP, TRIANGLE_FAN = 4, 5, 6
+# glTF 2.0's primitive modes; any other value is not a primitive fk (or a viewer) can read
+MODES = {0: "POINTS", 1: "LINES", 2: "LINE_LOOP", 3: "LINE_STRIP", 4: "TRIANGLES", 5: "TRIANGLE_STRIP",
+         6: "TRIANGLE_FAN"}
 
 
 def mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
@@ -43,6 +47,9 @@ def mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
         for p, prim in enumerate(primitives):
             where = f"mesh {mesh_index}, primitive {p}"
             mode = prim.int("mode", TRIANGLES)
+            if mode not in MODES:
+                allowed = ", ".join(f"{k} {v}" for k, v in MODES.items())
+                raise gltf.error(f"{prim.at('mode')} is {mode}, not a glTF primitive mode ({allowed})")
             if mode not in (TRIANGLES, TRIANGLE_STRIP, TRIANGLE_FAN):
                 notes.append(f"{where}: skipped (mode {mode}: points or lines, not triangles)")
                 continue
@@ -185,7 +192,7 @@ def _influences(gltf, attrs, where, n_vertices, n_joints):
     used = weights != 0
     if np.any(influences[used] >= n_joints) or np.any(influences < 0):
         bad = int(influences[used].max())
-        raise gltf.error(f"{where}: joint index {bad} is past the skin's {n_joints} joints")
+        raise gltf.error(f"{where}: joint index {bad} is past the skin's {counted(n_joints, 'joint')}")
     if np.any(weights < 0):
         raise gltf.error(f"{where}: negative skin weight")
     # an index with weight 0 may be anything; point it at joint 0 so it is safe
