@@ -313,3 +313,119 @@ def test_link_mesh_that_is_a_device_is_not_a_regular_file(tmp_path):
         line = _refused_unchanged(tmp_path, "mesh", "h.json", "-o", "out.obj",
                                   names=("h.json", repr(name), "not a regular file", kind))
         assert "does not exist" not in line
+
+
+# -- 8: bytes that are not UTF-8 in a .usda ------------------------------------------------
+
+USDA = b"""#usda 1.0
+(
+    defaultPrim = "Root"
+)
+# cafe
+def SkelRoot "Root"
+{
+    def Skeleton "Skel"
+    {
+        uniform token[] joints = ["a", "a/b"]
+        uniform matrix4d[] restTransforms = [((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,0,1)), ((1,0,0,0),(0,1,0,0),(0,0,1,0),(1,0,0,1))]
+    }
+}
+"""
+
+
+@pytest.mark.parametrize("old, new, line", [
+    (b"# cafe", b"# caf\xe9", "line 5"),                                     # a comment
+    (b'defaultPrim = "Root"', b'defaultPrim = "Root"\n    doc = "caf\xe9"', "line 4"),   # doc
+    (b'"a/b"', b'"a/b\xe9"', "line 10"),                                       # a joint token
+])
+@pytest.mark.parametrize("command", ["pose", "info"])
+def test_usda_bytes_that_are_not_utf8_are_bad_input(tmp_path, old, new, line, command):
+    assert run_in_process("pose", _write(tmp_path / "ok.usda", USDA)).code == 0
+    (tmp_path / "ok.usda").unlink()
+    _write(tmp_path / "bad.usda", USDA.replace(old, new))
+    _refused_unchanged(tmp_path, command, "bad.usda", names=("bad.usda", "not UTF-8", line))
+
+
+def test_a_sublayer_that_is_not_utf8_is_named(tmp_path):
+    _write(tmp_path / "bad.usda", USDA.replace(b"# cafe", b"# caf\xe9"))
+    _write(tmp_path / "top.usda", b"#usda 1.0\n(\n    subLayers = [@bad.usda@]\n)\n")
+    _refused_unchanged(tmp_path, "pose", "top.usda", names=("top.usda", "bad.usda", "not UTF-8", "line 5"))
+
+
+# -- 9: joint names converted to USD keep their names -------------------------------------
+
+def test_usd_joint_names_valid_as_they_are_are_kept(tmp_path):
+    from fkcore.formats.usd_skel_writer import joint_tokens
+    import fkcore
+
+    joints = [{"name": "root"}, {"name": "a b", "parent": "root"}, {"name": "a_b", "parent": "root"},
+              {"name": "x/b", "parent": "root"}, {"name": "b", "parent": "root"},
+              {"name": "y/b_1", "parent": "root"}, {"name": "b_1", "parent": "root"},
+              {"name": "9", "parent": "root"}, {"name": "_9", "parent": "root"}]
+    skeleton = fkcore.load(_chain(tmp_path / "h.json", joints)).skeleton
+    tokens = dict(zip(skeleton.names, joint_tokens(skeleton)))
+    for kept in ("root", "a_b", "b", "b_1", "_9"):
+        assert tokens[kept] == ("root" if kept == "root" else f"root/{kept}")
+    assert len(set(tokens.values())) == len(tokens)
+    assert tokens["a b"] == "root/a_b_1" and tokens["x/b"] == "root/b_2" and tokens["9"] == "root/_9_1"
+
+
+def test_set_on_a_converted_file_moves_the_joint_of_that_name(tmp_path):
+    _chain(tmp_path / "h.json", [{"name": "root"}, {"name": "a b", "parent": "root", "rotate": "z"},
+                                 {"name": "a_b", "parent": "root", "rotate": "z", "offset": [1, 0, 0]},
+                                 {"name": "tip", "parent": "a_b", "offset": [1, 0, 0]}])
+    assert run_in_process("convert", "h.json", "-o", "h.usda", cwd=tmp_path).code == 0
+    outcome = run_in_process("pose", "h.usda", "--set", "a_b=90,0,0", cwd=tmp_path)
+    assert outcome.code == 0, outcome.stderr
+    rows = {line.split(",")[1]: line.split(",") for line in outcome.stdout.decode().splitlines()[1:]}
+    assert "root/a_b" in rows and "root/a_b/tip" in rows
+    tip = [float(v) for v in rows["root/a_b/tip"][2:5]]
+    assert tip != pytest.approx([2.0, 0.0, 0.0])          # the joint called a_b turned, and moved its tip
+
+
+# -- 10: long chains to USD ----------------------------------------------------------------
+
+def test_a_long_chain_to_usd_is_refused_fast_by_the_element_limit(tmp_path):
+    from tests.hostile import run_subprocess
+
+    joints = [{"name": "link0"}] + [{"name": f"link{i}", "parent": f"link{i - 1}", "offset": [0, 1, 0]}
+                                    for i in range(1, 20_000)]
+    _write(tmp_path / "chain.json", json.dumps({"joints": joints}))
+    before = snapshot(tmp_path)
+    outcome = run_subprocess("convert", "chain.json", "-o", "chain.usda", cwd=tmp_path, timeout=60, memory_mib=1500)
+    assert_refused(outcome, "chain.json", "characters of joint paths", "--max-elements")
+    assert snapshot(tmp_path) == before
+    assert outcome.max_rss_mib < 600
+
+
+# -- 11, 12: glTF primitives --------------------------------------------------------------
+
+def _gltf_triangle(tmp_path, mode=None, joints_index=None):
+    from tests.gltf_builder import Builder
+
+    b = Builder()
+    b.node(name="root")
+    prim = {"attributes": {"POSITION": b.accessor([[0, 0, 0], [1, 0, 0], [0, 1, 0]])}}
+    if mode is not None:
+        prim["mode"] = mode
+    if joints_index is not None:
+        prim["attributes"]["JOINTS_0"] = b.accessor([[joints_index, 0, 0, 0]] * 3, component=5121)
+        prim["attributes"]["WEIGHTS_0"] = b.accessor([[1, 0, 0, 0]] * 3)
+        b.doc["skins"] = [{"joints": [0]}]
+        b.doc["nodes"][0]["skin"] = 0
+    b.doc["meshes"] = [{"primitives": [{"attributes": dict(prim["attributes"])}, prim]}]
+    b.doc["nodes"][0]["mesh"] = 0
+    return b.write_gltf(tmp_path / "m.gltf")
+
+
+def test_a_primitive_mode_glTF_does_not_have_is_named(tmp_path):
+    _gltf_triangle(tmp_path, mode=9)
+    line = _refused_unchanged(tmp_path, "mesh", "m.gltf", "-o", "out.obj",
+                              names=("m.gltf", "meshes[0].primitives[1].mode", "9", "4 TRIANGLES"))
+    assert "no meshes" not in line
+
+
+def test_skin_joint_count_is_counted(tmp_path):
+    _gltf_triangle(tmp_path, joints_index=3)
+    line = _refused_unchanged(tmp_path, "mesh", "m.gltf", "-o", "out.obj", names=("m.gltf", "joint index 3"))
+    assert "the skin's 1 joint" in line and "1 joints" not in line
