@@ -30,7 +30,7 @@ def pick_animation(scene, wanted):
     """The animation named (or numbered) ``wanted``; the first when None."""
     animations = scene.animations
     if not animations:
-        raise InputError("has no animation to sample (drop --animation, --time and --fps)", scene.source)
+        raise InputError("has no animation to sample (drop --animation, --time, --frames and --fps)", scene.source)
     if wanted is None:
         return animations[0]
     names = [a.name for a in animations]

@@ -429,3 +429,9 @@ def test_skin_joint_count_is_counted(tmp_path):
     _gltf_triangle(tmp_path, joints_index=3)
     line = _refused_unchanged(tmp_path, "mesh", "m.gltf", "-o", "out.obj", names=("m.gltf", "joint index 3"))
     assert "the skin's 1 joint" in line and "1 joints" not in line
+
+
+def test_no_animation_to_sample_names_frames_too(tmp_path):
+    _chain(tmp_path / "h.json")
+    _refused_unchanged(tmp_path, "pose", "h.json", "--frames", "0:3",
+                       names=("h.json", "no animation to sample", "--frames"))
