@@ -124,7 +124,7 @@ def test_joint_index_past_the_skin_is_refused(tmp_path):
     out = tmp_path / "x.glb"
     r = run_fk("mesh", path, "-o", out)
     assert r.returncode == 2
-    assert r.stderr.decode() == f"fk: error: {path}: mesh 0, primitive 0: joint index 1 is past the skin's 1 joints\n"
+    assert r.stderr.decode() == f"fk: error: {path}: mesh 0, primitive 0: joint index 1 is past the skin's 1 joint\n"
     assert not out.exists()
 
 
