@@ -103,10 +103,13 @@ def test_sigterm_to_a_batch_stops_its_workers_and_renames_nothing_afterwards(tmp
     assert proc.returncode == 128 + signal.SIGTERM, err.decode()
     assert "fk: interrupted (SIGTERM)" in err.decode()
     assert not any(alive(pid) for pid in workers)
-    finished = sorted(p.name for p in out.iterdir())
+    def listing():      # the folder itself is gone when no file was finished: it was made for them
+        return sorted(p.name for p in out.iterdir()) if out.exists() else []
+
+    finished = listing()
     assert not any(name.endswith(".tmp") or name.startswith(".") for name in finished)
     time.sleep(1.0)
-    assert sorted(p.name for p in out.iterdir()) == finished       # nothing renamed into place later
+    assert listing() == finished       # nothing renamed into place later
 
 
 def test_sigterm_to_fk_check_removes_its_temporary_folder(tmp_path):
