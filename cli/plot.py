@@ -87,7 +87,7 @@ def run(args) -> int:
     scene = common.load_scene(args)
     skeleton = scene.skeleton
     up = args.up or (scene.up_axis if scene.up_axis in ("x", "y", "z") else "y")
-    trace = [skeleton.resolve(n, "--trace") for n in common.comma_list(args.trace or "")]
+    trace = skeleton.resolve_list(args.trace, "--trace") if args.trace else []
     poses = common.load_poses(args, scene)
     from fkcore import limits
 

@@ -73,7 +73,7 @@ def run(args) -> int:
     skeleton = scene.skeleton
     joints = None
     if args.joints:
-        joints = [skeleton.resolve(name, "--joints") for name in common.comma_list(args.joints)]
+        joints = skeleton.resolve_list(args.joints, "--joints")
     if args.angles == "-" and args.explain is None and fmt in ("csv", "tsv", "jsonl") and not (
             args.time or args.frames or args.fps or args.animation):
         with open_output(args.output) as out:

@@ -208,3 +208,12 @@ def test_limits_given_to_one_command_do_not_hold_for_the_next():
 def test_a_deeply_nested_first_line_on_stdin_is_bad_input(tmp_path):
     deep = b"{" + b'"a":[' * 5000 + b"]" * 5000 + b"}\n"
     assert_refused(run_in_process("pose", ARM, "-a", "-", stdin=deep), "<stdin>")
+
+
+@pytest.mark.parametrize("argv, named", [(["pose", ARM, "--joints", "link0,link0"], "link0"),
+                                         (["pose", ARM, "--joints", ","], "--joints"),
+                                         (["plot", ARM, "--trace", "tip2,tip2", "-o", "{tmp}/p.png"], "tip2")])
+def test_joint_lists_name_each_joint_once(tmp_path, argv, named):
+    argv = [a.format(tmp=tmp_path) for a in argv]
+    assert_refused(run_in_process(*argv), named)
+    assert os.listdir(tmp_path) == []
