@@ -99,7 +99,7 @@ def _parse_manifest(path):
         if str(path).endswith(".json"):
             import json
 
-            from fkcore.poses import no_duplicate_keys
+            from fkcore.jsontext import no_duplicate_keys
 
             # a key given twice ("expected" in one case) is refused, not the
             # last one kept; NaN is read, for the tolerance check to name

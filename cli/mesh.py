@@ -53,7 +53,6 @@ def run(args) -> int:
     import numpy as np
 
     import fkcore
-    from fkcore.errors import InputError
     from fkcore.mesh_writers import FORMATS
     from fkcore.meshes import pose_part
 

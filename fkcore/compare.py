@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -211,15 +210,6 @@ def _shown(value) -> str:
     return shown(value)
 
 
-def _no_duplicate_keys(pairs):
-    obj = {}
-    for key, value in pairs:
-        if key in obj:
-            raise InputError(f"key {_shown(key)} appears twice in one object")
-        obj[key] = value
-    return obj
-
-
 def _load_json(text: str, source: str, where: str = ""):
     """A JSON document of a table: not JSON, NaN or Infinity (JSON has
     neither), nesting too deep and keys given twice in one object are
@@ -227,7 +217,7 @@ def _load_json(text: str, source: str, where: str = ""):
     from . import jsontext
 
     try:
-        return jsontext.parse(text, None, object_pairs_hook=_no_duplicate_keys)
+        return jsontext.parse(text, None, object_pairs_hook=jsontext.no_duplicate_keys)
     except InputError as err:
         message = err.message.replace("invalid JSON: ", "not JSON: ", 1)
         raise InputError(f"{where}{message}", source) from None

@@ -57,6 +57,18 @@ def parse(text: str, source: str | None, *, object_pairs_hook=None):
         raise InputError(f"invalid JSON: an integer has thousands of digits{where}", source) from None
 
 
+def no_duplicate_keys(pairs):
+    """A JSON object from its (key, value) pairs, as ``object_pairs_hook``:
+    a key given twice in one object is an InputError naming it (``json``
+    alone keeps the last, so ``{"link0": 1, "link0": 2}`` would pose at 2)."""
+    obj = {}
+    for key, value in pairs:
+        if key in obj:
+            raise InputError(f"key {shown(key)} appears twice in one object")
+        obj[key] = value
+    return obj
+
+
 def check_values(doc, source: str | None, *, place=None, finite: bool = True) -> None:
     """Refuse, naming the place (``place(path)`` formats a path of keys and
     indices; default ``joints[3].name``): nesting deeper than MAX_DEPTH,

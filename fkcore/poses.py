@@ -275,20 +275,8 @@ def _guess_format(path, text: str) -> str:
     return "tsv" if "\t" in first else "csv"
 
 
-def no_duplicate_keys(pairs):
-    """A JSON object from its (key, value) pairs, as ``object_pairs_hook``:
-    a key given twice in one object is an InputError naming it (``json``
-    alone keeps the last, so ``{"link0": 1, "link0": 2}`` would pose at 2)."""
-    obj = {}
-    for key, value in pairs:
-        if key in obj:
-            raise InputError(f"key {jsontext.shown(key)} appears twice in one object")
-        obj[key] = value
-    return obj
-
-
 def _load_json(text: str, source: str):
-    doc = jsontext.parse(text, source, object_pairs_hook=no_duplicate_keys)
+    doc = jsontext.parse(text, source, object_pairs_hook=jsontext.no_duplicate_keys)
     # Values and times are checked as numbers where they are used; the walk
     # (for lone surrogates and integers too large for a float) runs only when
     # the text could hold them, so large angle sets are not walked twice.
@@ -369,7 +357,7 @@ def _from_jsonl(text: str, skeleton: Skeleton, source: str, default_scale: float
         if len(rows) == LIMITS.frames:
             _check_frames(len(rows) + 1, skeleton, source)
         try:
-            obj = jsontext.parse(line, None, object_pairs_hook=no_duplicate_keys)
+            obj = jsontext.parse(line, None, object_pairs_hook=jsontext.no_duplicate_keys)
             if walk:
                 jsontext.check_values(obj, None, finite=False)
         except InputError as err:

@@ -61,7 +61,7 @@ def read(path, **_options) -> Scene:
     except UnicodeDecodeError as err:
         line = data.count(b"\n", 0, err.start) + 1
         raise InputError(f"not UTF-8 text (line {line}, byte {err.start}); not a JSON hierarchy", source) from None
-    doc = jsontext.parse(text, source, object_pairs_hook=_no_duplicate_keys)
+    doc = jsontext.parse(text, source, object_pairs_hook=jsontext.no_duplicate_keys)
     return parse(doc, source)
 
 
@@ -189,15 +189,6 @@ def _unit_axis(value, key, fail) -> tuple[float, float, float]:
     # divided by its largest component first: [1e308, 1e308, 0] and
     # [1e-320, 0, 0] are directions too, though their squares are not doubles
     return tuple(float(v) for v in transforms.unit_vectors(axis))
-
-
-def _no_duplicate_keys(pairs):
-    obj = {}
-    for key, value in pairs:
-        if key in obj:
-            raise InputError(f"key {key!r} appears twice in one object")
-        obj[key] = value
-    return obj
 
 
 _JOINT_PATH = re.compile(r"^data\.joints\[(\d+)\]")
