@@ -35,7 +35,9 @@ CASE_KEYS = ("name", "command", "input", "args", "expected", *TOLERANCE_KEYS)
 PATH_OPTIONS = ("hierarchy", "inputs", "angles")
 # options a case may not use: fk check chooses the output, and runs one input
 # inside the manifest's folder
-REFUSED_OPTIONS = {"output": "-o", "from_list": "--from-list", "glob": "--glob", "debug": "--debug"}
+REFUSED_OPTIONS = {"output": "-o", "from_list": "--from-list", "glob": "--glob", "debug": "--debug",
+                   # these change what is written: the expected file's extension says that
+                   "explain": "--explain", "format": "--format", "to": "--to"}
 OUTSIDE_OPTIONS = {"allow_external_assets": "--allow-external-assets", "allow_external_uris": "--allow-external-uris"}
 _OUTPUT_PLACEHOLDER = "\0fk-check-output"
 
@@ -173,6 +175,8 @@ def _paths_in_args(case: dict, where: str, allow_outside: bool, source: str) -> 
         if value and value != _OUTPUT_PLACEHOLDER:
             raise InputError(f"{where}: args may not use {option} (fk check runs one input into its own output)",
                              source)
+    if getattr(ns, "angles", None) == "-":
+        raise InputError(f"{where}: args may not read stdin (-a -): a case's angle set is a file", source)
     for dest, option in OUTSIDE_OPTIONS.items():
         if getattr(ns, dest, False) and not allow_outside:
             raise InputError(f"{where}: args may not use {option} (--allow-outside to allow)", source)
@@ -239,6 +243,7 @@ def run(args) -> int:
     cases, defaults = load_manifest(args.manifest, getattr(args, "allow_outside", False))
     folder = Path(args.manifest).resolve().parent
     results = []
+    args.verdict = 1            # until every case has run: a closed pipe must not read as a pass
     limits_of_check = dataclasses.asdict(LIMITS)
     with tempfile.TemporaryDirectory(prefix="fk-check-") as tmp:
         for number, case in enumerate(cases, 1):
@@ -280,12 +285,14 @@ def run(args) -> int:
     passed = sum(1 for _, o, _ in results if o[0] in ("ok", "updated"))
     failed = len(results) - passed
     updated = sum(1 for _, o, _ in results if o[0] == "updated")
+    if any(o[0] == "error" for _, o, _ in results):
+        args.verdict = 2 if not passed and all(o[0] == "error" for _, o, _ in results) else 1
+    else:
+        args.verdict = 0 if failed == 0 else 1
     sys.stdout.write(f"{passed} passed, {failed} failed" + (f" ({updated} updated)" if updated else "") + "\n")
     if args.junit:
         _write_junit(args.junit, args.manifest, results)
-    if any(o[0] == "error" for _, o, _ in results):
-        return 2 if not passed and all(o[0] == "error" for _, o, _ in results) else 1
-    return 0 if failed == 0 else 1
+    return args.verdict
 
 
 def _restore_limits(limits, values: dict) -> None:

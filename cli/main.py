@@ -264,8 +264,13 @@ _depth = 0          # commands running in this process: batch and check run othe
 
 def _interrupted(err: KeyboardInterrupt) -> int:
     """Clean up after a signal; say so; the exit code 128+n."""
+    import signal
+
     from fkcore.output import remove_pending
 
+    global _unwinding
+    _unwinding = True                          # the output module may have raised it: no retry after this
+    signal.setitimer(signal.ITIMER_REAL, 0)
     remove_pending()
     number = getattr(err, "signum", signal_numbers()["SIGINT"])
     _error_line(f"fk: interrupted ({signal_names().get(number, number)})")
@@ -295,6 +300,9 @@ def _error_line(text: str) -> None:
 from fkcore.errors import Interrupted  # noqa: E402  (raised by the signal handlers below)
 
 
+# a signal's exception is on its way up: later signals wait for the cleanup
+_unwinding = False
+
 # the signal that interrupted this process, if one did (a batch worker exits on it)
 received: int | None = None
 
@@ -314,7 +322,9 @@ def handle_signals() -> None:
     import signal
 
     def interrupted(signum, frame):
-        global received
+        global received, _unwinding
+        if _unwinding:
+            return                  # already stopping: let the cleanup finish
         received = signum
         if _importing(frame):
             # a module being imported (pxr's C++ start-up above all) may catch
@@ -326,10 +336,11 @@ def handle_signals() -> None:
             signal.setitimer(signal.ITIMER_REAL, 0.002)
             return
         signal.setitimer(signal.ITIMER_REAL, 0)
+        _unwinding = True
         raise Interrupted(signum)
 
     def retry(signum, frame):
-        if received is not None:
+        if received is not None and not _unwinding:
             interrupted(received, frame)
 
     for number in signal_numbers().values():

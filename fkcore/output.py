@@ -318,13 +318,15 @@ def _temporary_beside(target: Target, suffix: str = ".tmp") -> str:
     base = os.path.basename(target.path)
     for _ in range(100):
         tmp = os.path.join(folder, f".{base}.{os.getpid()}.{os.urandom(4).hex()}{suffix}")
-        try:
-            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-        except FileExistsError:
-            continue
-        PENDING.add(tmp)
+        PENDING.add(tmp)              # listed before it exists: a signal in between cannot leak it
         if made:
             _MADE_FOR[tmp] = made
+        try:
+            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+        except FileExistsError:       # another's: never ours to remove
+            PENDING.discard(tmp)
+            _MADE_FOR.pop(tmp, None)
+            continue
         return tmp
     raise InputError("cannot create a temporary file beside it", target.name)
 
@@ -363,7 +365,6 @@ def _require_written(tmp: str, target: Target) -> None:
 def _discard(path: str) -> None:
     """Remove a temporary file or folder, and the folders made for it if
     nothing else came into them."""
-    PENDING.discard(path)
     with contextlib.suppress(OSError):
         if os.path.isdir(path) and not os.path.islink(path):
             import shutil
@@ -371,6 +372,7 @@ def _discard(path: str) -> None:
             shutil.rmtree(path, ignore_errors=True)
         else:
             os.unlink(path)
+    PENDING.discard(path)             # only once it is gone: a signal meanwhile leaves it listed
     for folder in _MADE_FOR.pop(path, []):
         with contextlib.suppress(OSError):
             os.rmdir(folder)          # fails, as it should, once something else is inside
