@@ -81,9 +81,20 @@ def test_a_fifo_is_written_through_in_order(tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["pipe"]
 
 
-def test_dev_stdout_is_the_standard_output_stream(tmp_path):
-    result = run_subprocess("pose", ARM, "-a", ARM_ANGLES, "-o", "/dev/stdout", "-q")
+@pytest.mark.parametrize("name", ["/proc/self/fd/1", "/dev/fd/1"])
+def test_a_descriptor_named_as_a_path_is_written_through(name):
+    """(Named through /proc, where no file can be created: were the
+    write-through broken, nothing of the machine's could be replaced.)"""
+    result = run_subprocess("pose", ARM, "-a", ARM_ANGLES, "-o", name, "-q")
     assert result.code == 0 and result.stdout == expected_table()
+
+
+def test_dev_stdout_and_stderr_are_their_descriptors():
+    """Checked without writing: /dev/stdout is the machine's own link."""
+    from fkcore.output import resolve
+
+    assert (resolve("/dev/stdout").kind, resolve("/dev/stdout").fd) == ("fd", 1)
+    assert (resolve("/dev/stderr").kind, resolve("/dev/stderr").fd) == ("fd", 2)
 
 
 # --- regular files, links, modes ------------------------------------------------
