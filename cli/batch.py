@@ -53,37 +53,6 @@ def inputs(args) -> list[str]:
     return paths
 
 
-def command_line_without_inputs(rest: list[str], args) -> list[str]:
-    """The subcommand's arguments less the hierarchy paths and the batch
-    options: what runs once per file. A path is dropped only where argparse
-    took it as a positional (not as the value of an option such as -a)."""
-    batch_options = ("--from-list", "--jobs", "--glob")
-    positional = list(args.hierarchy)
-    out, i = [], 0
-    while i < len(rest):
-        arg = rest[i]
-        if arg in batch_options:
-            i += 2
-            continue
-        if arg.startswith(tuple(o + "=" for o in batch_options)):
-            i += 1
-            continue
-        if positional and arg == positional[0] and (not out or not _takes_value(out[-1])):
-            positional.pop(0)
-            i += 1
-            continue
-        out.append(arg)
-        i += 1
-    return out
-
-
-def _takes_value(option: str) -> bool:
-    """Whether ``option`` (the token before) consumes the next token as its value."""
-    flags = {"-q", "--quiet", "--clamp", "--split", "--merge", "--animate", "--labels", "--grid", "--transparent",
-             "--mesh", "--json", "--debug", "--allow-external-uris", "--allow-external-assets"}
-    return option.startswith("-") and "=" not in option and option not in flags
-
-
 def is_batch(args) -> bool:
     """Several inputs, a list or pattern of them, --jobs, or an output folder
     (OUT/, with its slash: the one input's output goes inside it)."""
@@ -91,9 +60,9 @@ def is_batch(args) -> bool:
     return len(args.hierarchy) > 1 or bool(args.from_list) or bool(args.glob) or args.jobs != 1 or into_folder
 
 
-def run(command: str, args, argv_rest: list[str]) -> int:
-    """Run ``command`` for every input; ``argv_rest`` is the command line
-    without the hierarchy paths, --from-list and --jobs."""
+def run(command: str, module, args) -> int:
+    """Run ``command`` (its ``module``'s run) for every input, each on a copy
+    of the parsed options with its own input and output."""
     from fkcore.errors import InputError
 
     paths = inputs(args)
@@ -117,19 +86,19 @@ def run(command: str, args, argv_rest: list[str]) -> int:
     from .output import inputs_of, plan
 
     plan([t for t in targets if t is not None], paths + inputs_of(args))
-    argvs = [[command, path, *_with_output(argv_rest, target)] for path, target in zip(paths, targets)]
-    progress = _Progress(len(argvs), enabled=sys.stderr.isatty() and not getattr(args, "quiet", False))
+    tasks = [(module.__name__, _for_one(args, path, target)) for path, target in zip(paths, targets)]
+    progress = _Progress(len(tasks), enabled=sys.stderr.isatty() and not getattr(args, "quiet", False))
     results = []
     if jobs == 1:
-        for argv in argvs:
-            results.append(_one(argv))
+        for task in tasks:
+            results.append(_one(task))
             progress.step()
     else:
         def collect(result):
             results.append(result)
             progress.step()
 
-        _in_workers(argvs, jobs, collect)
+        _in_workers(tasks, jobs, collect)
     progress.done()
     sys.stdout.flush()
     sys.stdout.buffer.write(joined_output(command, args, paths, [out if code == 0 else b""
@@ -199,27 +168,20 @@ def _refuse_collisions(paths, targets) -> None:
         first[key] = path
 
 
-def _with_output(argv_rest: list[str], target: str | None) -> list[str]:
-    """``argv_rest`` with the value of its (last) -o/--output set to ``target``."""
-    if target is None:
-        return argv_rest
-    out = list(argv_rest)
-    for i in range(len(out) - 1, -1, -1):
-        arg = out[i]
-        if arg in ("-o", "--output") and i + 1 < len(out):
-            out[i + 1] = target
-            return out
-        if arg.startswith("--output="):
-            out[i] = f"--output={target}"
-            return out
-        if arg.startswith("-o") and not arg.startswith("--"):
-            out[i] = "-o" + target
-            return out
-    raise AssertionError("an output was given but not found on the command line")
+def _for_one(args, path: str, target: str | None):
+    """A copy of the batch's options for one input: its path and output, no
+    batch options of its own."""
+    import argparse
+
+    one = argparse.Namespace(**vars(args))
+    one.hierarchy, one.from_list, one.glob, one.jobs = path, None, [], 1
+    if target is not None:
+        one.output = target
+    return one
 
 
-def _in_workers(argvs, jobs, on_result) -> None:
-    """``on_result(_one(argv))`` for each argv, in input order, from ``jobs``
+def _in_workers(tasks, jobs, on_result) -> None:
+    """``on_result(_one(task))`` for each task, in input order, from ``jobs``
     forked workers, each given one file at a time. On any error or signal
     here the workers are sent SIGTERM and waited for: each removes its
     temporary files and exits, so nothing is renamed into place after fk has
@@ -227,7 +189,7 @@ def _in_workers(argvs, jobs, on_result) -> None:
     import selectors
 
     workers: dict[int, _Worker] = {}
-    waiting = list(range(len(argvs)))[::-1]          # popped from the end: input order
+    waiting = list(range(len(tasks)))[::-1]          # popped from the end: input order
     done: dict[int, tuple] = {}
     selector = selectors.DefaultSelector()
     interrupted = True
@@ -236,15 +198,15 @@ def _in_workers(argvs, jobs, on_result) -> None:
             worker = _Worker.start(others=workers.values())
             workers[worker.results] = worker
             selector.register(worker.results, selectors.EVENT_READ)
-            worker.give(waiting.pop(), argvs)
-        for index in range(len(argvs)):
+            worker.give(waiting.pop(), tasks)
+        for index in range(len(tasks)):
             while index not in done:
                 for key, _ in selector.select():
                     worker = workers[key.fd]
                     finished, result = worker.receive()
                     done[finished] = result
                     if waiting:
-                        worker.give(waiting.pop(), argvs)
+                        worker.give(waiting.pop(), tasks)
             on_result(done.pop(index))
         interrupted = False
     finally:
@@ -254,7 +216,7 @@ def _in_workers(argvs, jobs, on_result) -> None:
 
 
 class _Worker:
-    """A forked process running ``_one`` on the argvs sent down its pipe."""
+    """A forked process running ``_one`` on the tasks sent down its pipe."""
 
     def __init__(self, pid: int, tasks: int, results: int):
         self.pid, self.tasks, self.results, self.index = pid, tasks, results, None
@@ -278,9 +240,9 @@ class _Worker:
         os.close(result_write)
         return cls(pid, task_write, result_read)
 
-    def give(self, index: int, argvs) -> None:
+    def give(self, index: int, tasks) -> None:
         self.index = index
-        _send(self.tasks, (index, argvs[index]))
+        _send(self.tasks, (index, tasks[index]))
 
     def receive(self) -> tuple[int, tuple]:
         message = _receive(self.results)
@@ -303,9 +265,9 @@ class _Worker:
 
 def _serve(tasks: int, results: int) -> None:
     _start_worker()
-    while (task := _receive(tasks)) is not None:
-        index, argv = task
-        _send(results, (index, _one(argv)))
+    while (message := _receive(tasks)) is not None:
+        index, task = message
+        _send(results, (index, _one(task)))
 
 
 def _send(fd: int, value) -> None:
@@ -367,22 +329,26 @@ def _start_worker() -> None:
         signal.signal(number, stop)
 
 
-def _one(argv) -> tuple[int, bytes, str]:
-    """Run one fk command in this process, capturing what it prints (stdout
-    as bytes: tables and documents are written to its binary buffer); in a
-    worker that a signal interrupted, exit once the command has cleaned up."""
+def _one(task) -> tuple[int, bytes, str]:
+    """Run one input's command (``task``: its module's name and options) in
+    this process, capturing what it prints (stdout as bytes: tables and
+    documents are written to its binary buffer); in a worker that a signal
+    interrupted, exit once the command has cleaned up."""
     import contextlib
+    import importlib
     import io
 
     from . import main as cli_main
 
     global _busy
+    module_name, args = task
+    module = importlib.import_module(module_name)
     out, err = io.BytesIO(), io.StringIO()
     text_out = io.TextIOWrapper(out, encoding="utf-8", write_through=True)
     _busy = True
     try:
         with contextlib.redirect_stdout(text_out), contextlib.redirect_stderr(err):
-            code = cli_main.main(argv)
+            code = cli_main.run_command(module.run, args)
         text_out.flush()
         printed = out.getvalue()
     except KeyboardInterrupt:

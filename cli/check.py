@@ -215,6 +215,23 @@ def _parse_case_args(case: dict, where: str, source: str):
         refuse("it asks for help, not a run")
 
 
+def _case_namespace(case: dict, number: int, args, folder: Path, out: Path):
+    """The case's options as its command parses them, its paths made the
+    manifest folder's (no chdir: the case runs where fk runs), writing
+    ``out``."""
+    ns = _parse_case_args(case, f"case {number}", str(args.manifest))
+    for dest in PATH_OPTIONS:
+        value = getattr(ns, dest, None)
+        if isinstance(value, list):
+            setattr(ns, dest, [str(folder / v) for v in value])
+        elif isinstance(value, str) and value != "-":
+            setattr(ns, dest, str(folder / value))
+    if isinstance(ns.hierarchy, list):
+        ns.hierarchy = ns.hierarchy[0]        # a case is one input (checked when the manifest was read)
+    ns.output, ns.quiet, ns.debug = str(out), True, args.debug
+    return ns
+
+
 def _inside(folder: Path, value: str) -> bool:
     """Whether ``value`` (relative to ``folder``, links followed) names a
     file inside ``folder``."""
@@ -224,8 +241,8 @@ def _inside(folder: Path, value: str) -> bool:
 def run(args) -> int:
     import contextlib
     import dataclasses
+    import importlib
     import io
-    import os
     import sys
     import tempfile
     import time
@@ -251,15 +268,13 @@ def run(args) -> int:
             expected = folder / case["expected"]
             # named by number: a case's name is only a label
             out = Path(tmp) / f"case{number}{Path(case['expected']).suffix}"
-            argv = [case["command"], case["input"], *case.get("args", []), "-o", str(out), "-q"]
+            case_args = _case_namespace(case, number, args, folder, out)
+            module = importlib.import_module(cli_main.COMMANDS[case["command"]][0], __package__)
             err = io.StringIO()
-            cwd = os.getcwd()
             try:
-                os.chdir(folder)
                 with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-                    code = cli_main.main(argv)
+                    code = cli_main.run_command(module.run, case_args)
             finally:
-                os.chdir(cwd)
                 _restore_limits(LIMITS, limits_of_check)     # a case's --max-* holds for that case only
             if code != 0:
                 outcome = ("error", err.getvalue().strip().splitlines()[-1] if err.getvalue().strip()

@@ -186,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
     parser, module = build_parser(name)
     rest = argv[position + 1:]
     try:
-        args = parser.parse_args(rest)
+        args = parser.parse_intermixed_args(rest)      # inputs may stand between options
         if isinstance(getattr(args, "hierarchy", None), list) and not (args.hierarchy or args.from_list
                                                                          or args.glob):
             parser.error("HIERARCHY: give one or more files (or --from-list, --glob)")
@@ -200,10 +200,9 @@ def main(argv: list[str] | None = None) -> int:
         from . import batch
 
         if batch.is_batch(args):
-            per_file = batch.command_line_without_inputs(rest, args)
-            return _run(lambda a: batch.run(name, a, per_file), args)
+            return run_command(lambda a: batch.run(name, module, a), args)
         args.hierarchy = args.hierarchy[0]
-    return _run(module.run, args)
+    return run_command(module.run, args)
 
 
 def _command_position(argv: list[str]) -> int:
@@ -218,7 +217,7 @@ def _usage_error(message: str) -> int:
     return exitcodes.BAD_INPUT
 
 
-def _run(run, args) -> int:
+def run_command(run, args) -> int:
     """``run(args)`` with every error turned into one line and an exit code.
     ``--debug`` prints the traceback before that line; the code stays."""
     from fkcore.errors import InputError

@@ -195,11 +195,14 @@ def test_glob_expands_in_the_tool(tmp_path):
     assert run_fk("pose").returncode == 2
 
 
-def test_batch_keeps_option_values_that_look_like_inputs():
-    import argparse
-
-    from fk_cli.batch import command_line_without_inputs
-
-    args = argparse.Namespace(hierarchy=["x.json", "y.json"])
-    rest = ["x.json", "-a", "x.json", "y.json", "--jobs", "2", "--glob=*.json", "-q", "-o", "o/{stem}.csv"]
-    assert command_line_without_inputs(rest, args) == ["-a", "x.json", "-q", "-o", "o/{stem}.csv"]
+def test_batch_keeps_option_values_that_look_like_inputs(tmp_path):
+    """Each file runs on a copy of the parsed options: an option's value that
+    is also a batch input's path stays the option's value."""
+    files = _batch_inputs(tmp_path, n=2, bad=False)
+    angles = tmp_path / "one.angles.json"
+    angles.write_text('{"frames": [{}, {}]}')
+    r = run_fk("pose", files[0], "-a", angles, files[1], "--jobs", "2", "-q", "-o", tmp_path / "o" / "{stem}.csv")
+    assert r.returncode == 0, r.stderr.decode()
+    for path in files:
+        table = (tmp_path / "o" / f"{path.stem}.csv").read_text().splitlines()
+        assert {row.split(",")[0] for row in table[1:]} == {"0", "1"}        # both files got the 2 frames
