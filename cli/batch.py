@@ -307,26 +307,17 @@ def _suppress_os_errors():
     return contextlib.suppress(OSError)
 
 
-_busy = False      # a worker is running a command (a signal then unwinds it first)
-_in_worker = False
-
-
 def _start_worker() -> None:
-    import signal
-
+    """A worker keeps fk's signal handlers (forked with it); between files it
+    is idle, and a signal then ends it at once."""
     from . import main as cli_main
 
     global _in_worker
     _in_worker = True
+    cli_main.worker_idle = True
 
-    def stop(signum, frame):
-        cli_main.received = signum
-        if _busy:
-            raise cli_main.Interrupted(signum)
-        os._exit(128 + signum)
 
-    for number in cli_main.signal_numbers().values():
-        signal.signal(number, stop)
+_in_worker = False
 
 
 def _one(task) -> tuple[int, bytes, str]:
@@ -340,12 +331,11 @@ def _one(task) -> tuple[int, bytes, str]:
 
     from . import main as cli_main
 
-    global _busy
     module_name, args = task
     module = importlib.import_module(module_name)
     out, err = io.BytesIO(), io.StringIO()
     text_out = io.TextIOWrapper(out, encoding="utf-8", write_through=True)
-    _busy = True
+    cli_main.worker_idle = False
     try:
         with contextlib.redirect_stdout(text_out), contextlib.redirect_stderr(err):
             code = cli_main.run_command(module.run, args)
@@ -356,7 +346,7 @@ def _one(task) -> tuple[int, bytes, str]:
             os._exit(128 + (cli_main.received or 2))
         raise
     finally:
-        _busy = False
+        cli_main.worker_idle = _in_worker
     return code, printed, err.getvalue()
 
 

@@ -250,6 +250,11 @@ def run_command(run, args) -> int:
             raise                          # a command run by another (batch, check): stop that one too
         return _interrupted(err)
     except Exception as err:  # noqa: BLE001 - the one place that reports bugs
+        if received is not None:           # a library's cleanup failed under a signal's exception
+            if _depth > 1:
+                remove_pending()
+                raise Interrupted(received) from None
+            return _interrupted(Interrupted(received))
         _traceback_if(args.debug)
         _error_line(f"fk: internal error: {type(err).__name__}: {err} "
                     "(run again with --debug for a traceback)")
@@ -271,6 +276,7 @@ def _interrupted(err: KeyboardInterrupt) -> int:
     _unwinding = True                          # the output module may have raised it: no retry after this
     signal.setitimer(signal.ITIMER_REAL, 0)
     remove_pending()
+    _unwinding = False
     number = getattr(err, "signum", signal_numbers()["SIGINT"])
     _error_line(f"fk: interrupted ({signal_names().get(number, number)})")
     return 128 + number
@@ -299,8 +305,11 @@ def _error_line(text: str) -> None:
 from fkcore.errors import Interrupted  # noqa: E402  (raised by the signal handlers below)
 
 
-# a signal's exception is on its way up: later signals wait for the cleanup
+# a signal's exception is on its way up: a second signal exits after removing temporary files
 _unwinding = False
+
+# a batch worker waiting for its next file: a signal ends it at once
+worker_idle = False
 
 # the signal that interrupted this process, if one did (a batch worker exits on it)
 received: int | None = None
@@ -317,26 +326,28 @@ def signal_names() -> dict[int, str]:
 
 
 def handle_signals() -> None:
-    """SIGINT, SIGTERM and SIGHUP unwind as Ctrl-C does: cleanup, exit 128+n."""
+    """SIGINT, SIGTERM and SIGHUP unwind as Ctrl-C does: cleanup, exit 128+n.
+    A batch worker between files exits at once; a second signal while fk
+    cleans up removes the temporary files and exits."""
+    import os
     import signal
 
+    from fkcore import output
+
     def interrupted(signum, frame):
-        global received, _unwinding
-        if _unwinding:
-            return                  # already stopping: let the cleanup finish
+        global received
+        if _unwinding or worker_idle:
+            output.remove_pending()
+            os._exit(128 + signum)
         received = signum
         if _importing(frame):
             # a module being imported (pxr's C++ start-up above all) may catch
             # the exception and go on: raise it once the import is done (the
             # timer tries again; no output is committed meanwhile)
-            from fkcore import output
-
             output.STOP_SIGNAL = signum
-            signal.setitimer(signal.ITIMER_REAL, 0.002)
+            signal.setitimer(signal.ITIMER_REAL, 0.02)
             return
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        _unwinding = True
-        raise Interrupted(signum)
+        stop(signum)
 
     def retry(signum, frame):
         if received is not None and not _unwinding:
@@ -345,6 +356,16 @@ def handle_signals() -> None:
     for number in signal_numbers().values():
         signal.signal(number, interrupted)
     signal.signal(signal.SIGALRM, retry)
+
+
+def stop(signum: int):
+    """Raise the signal's Interrupted, once: no retry fires after it."""
+    import signal
+
+    global _unwinding
+    _unwinding = True
+    signal.setitimer(signal.ITIMER_REAL, 0)
+    raise Interrupted(signum)
 
 
 def _importing(frame) -> bool:
@@ -378,6 +399,10 @@ def entry() -> None:
         code = done.code if isinstance(done.code, int) else exitcodes.BAD_INPUT
     except KeyboardInterrupt as err:           # a signal before a command ran (or after)
         code = _interrupted(err)
+    except Exception:                          # a library's cleanup failing under our signal's exception
+        if received is None:
+            raise
+        code = _interrupted(Interrupted(received))
     try:
         sys.stdout.flush()
     except BrokenPipeError:

@@ -91,11 +91,16 @@ def resolve(name) -> Target:
     if st is not None:
         if stat.S_ISDIR(st.st_mode):
             raise InputError("is a folder; give a file name for the output", name)
-        if not stat.S_ISREG(st.st_mode):
+        fd = _standard_stream_of(st)
+        if fd is not None:           # a link (any path) to this process's stdin/stdout/stderr
+            return Target(name, "fd", fd=fd)
+        if not stat.S_ISREG(st.st_mode) or _in_system_folder(os.path.realpath(name)):
             return Target(name, "stream", path=name)
         _refuse_input(name, st)
         return Target(name, "file", path=os.path.realpath(name), existing=st)
     real = os.path.realpath(name)
+    if _in_system_folder(real):
+        raise InputError(f"will not create a file in {os.path.dirname(real)!r}", name)
     if os.path.islink(name):
         # a dangling link: write its target, but create no folder over there
         if not os.path.isdir(os.path.dirname(real)):
@@ -135,6 +140,26 @@ def refuse_binary_terminal(name, what: str) -> None:
     if fd is not None and os.isatty(fd):
         raise InputError(f"will not write binary {what} data to a terminal; redirect it (> out.{what}) "
                          "or pipe it to a program", target.name)
+
+
+def _standard_stream_of(st: os.stat_result) -> int | None:
+    """0, 1 or 2 when ``st`` is the file this process's stdin, stdout or
+    stderr is (so ``-o link-to-stdout >> log`` appends to the log instead of
+    replacing it)."""
+    for fd in (1, 2, 0):
+        try:
+            own = os.fstat(fd)
+        except OSError:
+            continue
+        if (own.st_dev, own.st_ino) == (st.st_dev, st.st_ino):
+            return fd
+    return None
+
+
+def _in_system_folder(path: str) -> bool:
+    """/dev and /proc hold the machine's nodes: nothing there is ever
+    renamed over or created, whatever a link leads to."""
+    return path == "/dev" or path.startswith(("/dev/", "/proc/")) and not path.startswith("/dev/shm/")
 
 
 def _descriptor_named(name: str) -> int | None:
@@ -255,18 +280,21 @@ def all_or_nothing():
         yield
     except BaseException:
         _GROUPS.remove(group)
-        for tmp, _ in group:
+        for tmp, _ in reversed(group):
             _discard(tmp)
         raise
     _GROUPS.remove(group)
-    for k, (tmp, target) in enumerate(group):
-        try:
-            with _write_errors(target):
-                _place(tmp, target)
-        except BaseException:
-            for rest, _ in group[k:]:
-                _discard(rest)
-            raise
+    try:
+        for tmp, target in group:       # every check first: a refusal leaves none in place
+            _check_placing(target)
+        with _signals_held():           # then the renames, which a signal cannot split
+            for tmp, target in group:
+                with _write_errors(target):
+                    _place(tmp, target, checked=True)
+    except BaseException:
+        for tmp, _ in reversed(group):  # deepest first: the folders made for them go too
+            _discard(tmp)
+        raise
 
 
 def remove_pending() -> None:
@@ -282,24 +310,27 @@ def _commit(tmp: str, target: Target) -> None:
         _place(tmp, target)
 
 
-def _place(tmp: str, target: Target) -> None:
-    """Put the complete temporary file where the target is."""
+def _check_placing(target: Target) -> os.stat_result | None:
+    """What stands where the target goes, once it may be replaced: not while
+    a deferred signal is pending, never an input (files read after planning,
+    such as buffers and layers, count too)."""
     if STOP_SIGNAL is not None:
         from .errors import Interrupted
 
         raise Interrupted(STOP_SIGNAL)
-    # files read after planning (buffers, layers) count as inputs too
     try:
         st = os.stat(target.path)
     except FileNotFoundError:
-        st = None
-    if st is not None:
-        _refuse_input(target.name, st)
+        return None
+    _refuse_input(target.name, st)
+    return st
+
+
+def _place(tmp: str, target: Target, checked: bool = False) -> None:
+    """Put the complete temporary file where the target is."""
+    st = _check_placing(target) if not checked else _stat_or_none(target.path)
     if st is not None and stat.S_ISREG(st.st_mode) and st.st_nlink > 1:
-        with open(tmp, "rb") as src, open(target.path, "r+b") as dst:
-            while chunk := src.read(1 << 20):
-                dst.write(chunk)
-            dst.truncate()
+        _rewrite_in_place(tmp, target.path)
         _discard(tmp)
         return
     if st is not None and stat.S_ISREG(st.st_mode):
@@ -307,6 +338,50 @@ def _place(tmp: str, target: Target) -> None:
     os.replace(tmp, target.path)
     PENDING.discard(tmp)
     _MADE_FOR.pop(tmp, None)
+
+
+def _rewrite_in_place(tmp: str, path: str) -> None:
+    """Copy the complete new content over a hard-linked file: its space is
+    reserved first (a full disk fails before the file is touched), and no
+    signal can stop the copy half-way."""
+    size = os.path.getsize(tmp)
+    with open(tmp, "rb") as src, open(path, "r+b") as dst:
+        if size and hasattr(os, "posix_fallocate"):
+            try:
+                os.posix_fallocate(dst.fileno(), 0, size)
+            except OSError as err:
+                if err.errno not in (errno.EOPNOTSUPP, errno.EINVAL):   # a file system that cannot reserve
+                    raise
+        with _signals_held():
+            while chunk := src.read(1 << 20):
+                dst.write(chunk)
+            dst.truncate()
+            dst.flush()
+
+
+def _stat_or_none(path: str) -> os.stat_result | None:
+    try:
+        return os.stat(path)
+    except FileNotFoundError:
+        return None
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """SIGINT, SIGTERM and SIGHUP wait until the block is done (then they are
+    delivered as usual)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    held = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _temporary_beside(target: Target, suffix: str = ".tmp") -> str:
