@@ -75,6 +75,9 @@ def run(command: str, module, args) -> int:
                          "(an existing one, or OUT/ with a slash)", output)
     if args.jobs < 0:
         raise InputError(f"must be 0 (one per usable core) or more, got {args.jobs}", "--jobs")
+    if len(paths) > 1 and "-" in (getattr(args, "angles", None), *paths):
+        raise InputError("stdin can feed one file, not a batch: give the angle set or hierarchy as a file",
+                         "-a" if getattr(args, "angles", None) == "-" else "-")
     jobs = worker_count(args.jobs, len(paths))
     if len(paths) == 1 and output is not None and "{stem}" not in output and not folder:
         output = None              # one input: its output is the file named, as without --jobs
@@ -394,7 +397,8 @@ def _joined_tables(paths, outputs, sep: bytes) -> bytes:
         return b""
     headers = [out.split(b"\n", 1)[0] for _, out in tables]
     delimiter = sep.decode()
-    if all(h == headers[0] for h in headers):     # the common case: rows pass through as they are
+    plain = not any(b'"' in out for _, out in tables)      # no quoted cell: a newline ends a row
+    if plain and all(h == headers[0] for h in headers):   # the common case: rows pass through as they are
         parts = [b"file" + sep + headers[0] + b"\n"]
         for path, out in tables:
             prefix = _cell(path, delimiter) + sep

@@ -47,6 +47,11 @@ def run(args) -> int:
     from .output import inputs_of, plan
 
     target = target_of(args, args.hierarchy)
+    if target == "-" and target_extension(args) == ".json" and (args.angles is not None or args.set):
+        from fkcore.errors import InputError
+
+        raise InputError("a JSON hierarchy's angle set is written beside it as NAME.angles.json: give -o FILE "
+                         "(or write the animation to stdout as --to glb or usda)", "-o")
     if target == "-" and target_extension(args) not in (".json", ".gltf", ".usda"):
         from .output import refuse_binary_terminal
 

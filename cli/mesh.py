@@ -171,8 +171,9 @@ def _output_names(pattern: str, n_frames: int) -> list[str]:
 
     if "{" not in pattern:
         if n_frames > 1:
-            raise InputError(f"{n_frames} frames need a pattern with {{frame}}, such as "
-                             f"{Path(pattern).stem}_{{frame:04d}}{Path(pattern).suffix}", pattern)
+            example = "out_{frame:04d}.glb" if pattern == "-" else \
+                f"{Path(pattern).stem}_{{frame:04d}}{Path(pattern).suffix}"
+            raise InputError(f"{n_frames} frames need a pattern with {{frame}}, such as {example}", pattern)
         return [pattern]
     _check_frame_pattern(pattern)
     try:

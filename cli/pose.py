@@ -130,7 +130,12 @@ def _stream(args, skeleton, spec, out) -> int:
     from fkcore.streams import line_batches
     from fkcore.tables import write_table
 
-    batches = line_batches(stdin_stream(), max_lines=STREAM_BATCH, max_line_bytes=LIMITS.input_bytes)
+    from fkcore.limits import check_posing
+
+    check_posing(1, skeleton.n_joints, "<stdin>")
+    # a batch's matrices within --max-elements too, however many joints
+    per_batch = max(1, min(STREAM_BATCH, LIMITS.elements // (16 * skeleton.n_joints)))
+    batches = line_batches(stdin_stream(), max_lines=per_batch, max_line_bytes=LIMITS.input_bytes)
     frame = 0
     for poses in _angle_batches(batches, skeleton, args):
         if args.set:

@@ -14,8 +14,8 @@ the output path is when fk writes it:
   once the new content is complete, so its links stay one file (as vim and
   ``rsync --inplace`` do).
 - A symlink: followed; its final target is replaced as above, in the
-  target's own folder; the link stays. No folder is ever created on the far
-  side of a link.
+  target's own folder; the link stays. No folder is ever made through a
+  dangling link.
 - Missing folders are created (as ``mkdir -p``) when the output is written,
   not before: a command that fails creates nothing.
 
@@ -64,11 +64,6 @@ class Target:
     kind: str                       # "stdout", "fd", "stream", "file"
     path: str | None = None         # where bytes go: the real file (links followed), or the stream's path
     fd: int | None = None           # "fd": the descriptor
-    existing: os.stat_result | None = None   # "file": the file being replaced, if any
-
-    @property
-    def replaces(self) -> bool:
-        return self.kind == "file"
 
 
 def resolve(name) -> Target:
@@ -97,7 +92,7 @@ def resolve(name) -> Target:
         if not stat.S_ISREG(st.st_mode) or _in_system_folder(os.path.realpath(name)):
             return Target(name, "stream", path=name)
         _refuse_input(name, st)
-        return Target(name, "file", path=os.path.realpath(name), existing=st)
+        return Target(name, "file", path=os.path.realpath(name))
     real = os.path.realpath(name)
     if _in_system_folder(real):
         raise InputError(f"will not create a file in {os.path.dirname(real)!r}", name)
@@ -187,7 +182,7 @@ def _check_folder_can_exist(folder: Path, name: str) -> None:
     a folder (not a file)."""
     probe = folder
     while not probe.exists():
-        if probe.is_symlink():      # folders are never made on the far side of a link
+        if probe.is_symlink():      # folders are never made through a dangling link
             raise InputError(f"its folder {str(probe)!r} is a link to a folder that does not exist", name)
         if probe.parent == probe:
             break

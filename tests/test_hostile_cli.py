@@ -217,3 +217,45 @@ def test_joint_lists_name_each_joint_once(tmp_path, argv, named):
     argv = [a.format(tmp=tmp_path) for a in argv]
     assert_refused(run_in_process(*argv), named)
     assert os.listdir(tmp_path) == []
+
+
+# --- found by the review ----------------------------------------------------------
+
+def test_a_streamed_batch_of_frames_stays_within_the_element_limit(tmp_path):
+    """A 2,000-joint chain streamed: each batch of frames is cut to fit
+    --max-elements (4,096 frames of it would be 1 GB of matrices)."""
+    joints = [{"name": f"j{i}", "parent": f"j{i - 1}" if i else None, "offset": [0, 0, 1], "rotate": "x"}
+              for i in range(2000)]
+    (tmp_path / "chain.json").write_text(json.dumps({"joints": joints}))
+    rows = b"j0\n" + b"1\n" * 50
+    outcome = run_subprocess("pose", tmp_path / "chain.json", "-a", "-", "--joints", "j1999",
+                             "--max-elements", "200000", stdin=rows, memory_mib=1500, timeout=60)
+    assert outcome.code == 0, outcome.stderr
+    assert outcome.stdout.count(b"\n") == 51
+    line = assert_refused(run_in_process("pose", tmp_path / "chain.json", "-a", "-", "--max-elements", "1000",
+                                         stdin=rows), "<stdin>")
+    assert "--max-elements" in line
+
+
+@pytest.mark.parametrize("argv", [["pose", ARM, str(SAMPLES / "planar2" / "planar2.json"), "-a", "-"],
+                                  ["pose", "-", ARM]])
+def test_stdin_cannot_feed_a_batch(argv):
+    assert "stdin" in assert_refused(run_in_process(*argv, stdin=b"link0\n1\n"))
+
+
+def test_a_joined_table_keeps_quoted_cells_whole(tmp_path):
+    import csv
+    import io
+
+    doc = {"joints": [{"name": "a\nb"}, {"name": "c,d", "parent": "a\nb", "offset": [0, 1, 0]}]}
+    (tmp_path / "q.json").write_text(json.dumps(doc))
+    outcome = run_in_process("pose", tmp_path / "q.json", ARM)
+    assert outcome.code == 0, outcome.stderr
+    rows = list(csv.reader(io.StringIO(outcome.stdout.decode())))
+    assert [r[2] for r in rows[1:3]] == ["a\nb", "c,d"]
+    assert {len(r) for r in rows} == {6}
+
+
+def test_a_json_hierarchy_with_its_angle_set_needs_a_file(tmp_path):
+    line = assert_refused(run_in_process("convert", ARM, "-a", ARM_ANGLES, "--to", "json", "-o", "-"), "-o")
+    assert "angles.json" in line
