@@ -27,7 +27,7 @@ import numpy as np
 
 from . import diagnostics, limits
 from .errors import InputError
-from .files import read_input, record_input
+from .files import checked_file, read_input
 
 TABLE_SUFFIXES = (".csv", ".tsv", ".json", ".jsonl", ".ndjson")
 MESH_SUFFIXES = (".glb", ".gltf", ".obj", ".ply", ".stl", ".usda", ".usdc", ".usdz")
@@ -482,13 +482,7 @@ def read_image(path):
     import OpenImageIO as oiio
 
     source = str(path)
-    p = Path(source)
-    if not p.is_file():
-        raise InputError("no such file" if not p.exists() else "is not a file", source)
-    size = p.stat().st_size
-    if size > limits.LIMITS.input_bytes:
-        raise limits.over("input_mib", math.ceil(size / (1 << 20)), "image file (MiB)", source)
-    record_input(p)
+    checked_file(source, "image file", source)
     with diagnostics.library_output():
         buf = oiio.ImageBuf(source)
         spec = buf.spec() if not buf.has_error else None

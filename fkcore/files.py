@@ -49,6 +49,24 @@ def stdin_stream():
     return stream
 
 
+def checked_file(path, what: str, source: str) -> None:
+    """For libraries that read a file by name (USD, OpenImageIO): it must be
+    a regular file (a FIFO would hang them, /dev/zero never end) within
+    --max-input-mib, and is recorded as an input; else an InputError."""
+    import math
+    from pathlib import Path
+
+    from .limits import over
+
+    p = Path(path)
+    if not p.is_file():
+        raise InputError("no such file" if not p.exists() else "is not a regular file", source)
+    size = p.stat().st_size
+    if size > LIMITS.input_bytes:
+        raise over("input_mib", math.ceil(size / (1 << 20)), f"{what} (MiB)", source)
+    record_input(p)
+
+
 def read_input(path, *, what: str, max_bytes: int | None = None) -> bytes:
     """The bytes of ``path`` (``"-"``: stdin), or an InputError naming it:
     missing, a directory (not ``what``), unreadable, or longer than

@@ -34,7 +34,7 @@ import numpy as np
 from .. import diagnostics, limits
 from ..animation import Animation, Track
 from ..errors import InputError
-from ..files import record_input
+from ..files import checked_file
 from ..scene import Scene
 from ..skeleton import Channels, JointSpec, Skeleton
 
@@ -64,12 +64,7 @@ def open_stage(path, source: str, allow_external_assets: bool = False):
     from pxr import Tf, Usd
 
     p = Path(path)
-    if not p.is_file():
-        raise InputError("no such file" if not p.exists() else "is not a file", source)
-    size = p.stat().st_size
-    if size > limits.LIMITS.input_bytes:
-        raise limits.over("input_mib", math.ceil(size / (1 << 20)), "the stage's size in MiB", source)
-    record_input(p)
+    checked_file(p, "the stage", source)
     # The checked layers stay open so that the stage composes from them,
     # not from files read again after the check.
     layers, files = _checked_layers(p, source, allow_external_assets)
@@ -315,10 +310,7 @@ def _check_asset(anchored: str, authored: str, folder: Path, source: str, allow_
         raise InputError(f"refers to {authored!r}, which does not exist", source)
     if not resolved.is_file():
         raise InputError(f"refers to {authored!r}, which is not a regular file", source)
-    size = resolved.stat().st_size
-    if size > limits.LIMITS.input_bytes:
-        raise limits.over("input_mib", math.ceil(size / (1 << 20)), f"layer {authored!r} (MiB)", source)
-    record_input(resolved)
+    checked_file(resolved, f"layer {authored!r}", source)
     return str(resolved)
 
 
