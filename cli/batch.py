@@ -206,8 +206,19 @@ def _in_workers(tasks, jobs, on_result) -> None:
             while index not in done:
                 for key, _ in selector.select():
                     worker = workers[key.fd]
-                    finished, result = worker.receive()
-                    done[finished] = result
+                    message = worker.receive()
+                    if message is None:             # killed (the OOM killer, a stray signal): that file failed
+                        selector.unregister(key.fd)
+                        del workers[key.fd]
+                        done[worker.index] = worker.death(tasks)
+                        if not waiting:
+                            continue
+                        worker = _Worker.start(others=workers.values())
+                        workers[worker.results] = worker
+                        selector.register(worker.results, selectors.EVENT_READ)
+                    else:
+                        finished, result = message
+                        done[finished] = result
                     if waiting:
                         worker.give(waiting.pop(), tasks)
             on_result(done.pop(index))
@@ -247,11 +258,25 @@ class _Worker:
         self.index = index
         _send(self.tasks, (index, tasks[index]))
 
-    def receive(self) -> tuple[int, tuple]:
-        message = _receive(self.results)
-        if message is None:
-            raise RuntimeError(f"batch worker {self.pid} died running file {self.index}")
-        return message
+    def receive(self) -> tuple[int, tuple] | None:
+        """(file index, result), or None when the worker died."""
+        return _receive(self.results)
+
+    def death(self, tasks) -> tuple[int, bytes, str]:
+        """The result of the file a dead worker was running: failed, saying how."""
+        import signal
+
+        self.stop(signal_first=False)
+        status = getattr(self, "status", 0)
+        how = (f"killed by {signal.Signals(-status).name}" if status < 0 else f"exited {status}")
+        options = tasks[self.index][1]
+        output = getattr(options, "output", None)
+        if output not in (None, "-"):
+            # what it left half-written: its temporary files carry its pid
+            for leftover in Path(output).parent.glob(f".*.{self.pid}.*"):
+                with _suppress_os_errors():
+                    leftover.unlink()
+        return 2, b"", f"fk: error: {options.hierarchy}: the worker running it died ({how})\n"
 
     def stop(self, signal_first: bool) -> None:
         import signal
@@ -263,7 +288,8 @@ class _Worker:
             with _suppress_os_errors():
                 os.close(fd)           # a worker waiting for a task reads EOF and exits
         with _suppress_os_errors():
-            os.waitpid(self.pid, 0)
+            _, status = os.waitpid(self.pid, 0)
+            self.status = os.waitstatus_to_exitcode(status)
 
 
 def _serve(tasks: int, results: int) -> None:

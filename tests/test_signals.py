@@ -155,3 +155,23 @@ def test_a_signal_while_usd_is_imported_still_stops_fk(tmp_path):
         assert err.decode().splitlines() == ["fk: interrupted (SIGTERM)"]
         assert [p.name for p in out.iterdir()] in ([], ["x.usdz"])    # complete, if renamed at all
     assert stopped >= 3
+
+
+def test_a_worker_that_dies_fails_its_file_and_the_batch_goes_on(tmp_path):
+    """A worker killed outright (as the OOM killer does) fails the file it was
+    running, its half-written file is removed, and the other files are
+    written by a new worker."""
+    inputs = slow_inputs(tmp_path, 4)
+    out = tmp_path / "out"
+    proc = start_fk("pose", *inputs, "-a", tmp_path / "long.angles.json", "--jobs", "2",
+                    "-o", out / "{stem}.csv", "-q", cwd=tmp_path)
+    wait_for(lambda: out.is_dir() and any(p.name.endswith(".tmp") for p in out.iterdir()), timeout=60)
+    victim = int(next(p.name for p in out.iterdir() if p.name.endswith(".tmp")).split(".")[-3])
+    os.kill(victim, signal.SIGKILL)
+    _, err = proc.communicate(timeout=120)
+    lines = err.decode().splitlines()
+    assert proc.returncode == 2, err.decode()
+    assert any("the worker running it died (killed by SIGKILL)" in line for line in lines)
+    assert lines[-1] == "fk: 1 of 4 files failed"
+    names = sorted(p.name for p in out.iterdir())
+    assert len(names) == 3 and not any(n.startswith(".") for n in names)
