@@ -29,7 +29,6 @@ INTERPOLATIONS = ("STEP", "LINEAR", "CUBICSPLINE")
 # smaller chunks were slower (numpy's per-call cost grows with their number
 # and the cache gain did not make up for it), so a chunk is large.
 CHUNK_MATRICES = 65536
-PATHS = ("translation", "rotation", "scale")
 
 
 class Track:

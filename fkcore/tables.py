@@ -26,7 +26,6 @@ import numpy as np
 from . import transforms
 from .skeleton import Skeleton
 
-FORMATS = ("csv", "tsv", "json", "jsonl")
 EXTRA_COLUMNS = ("parent", "quat", "matrix")
 # Rows formatted per batch: bounds memory for long animations.
 ROWS_PER_BATCH = 65536

@@ -42,7 +42,6 @@ USD_CHANNELS = Channels(rotate="ypr")
 # Scalar storage of USD value types: interpolated values are rounded to it.
 _SCALAR_TYPES = {"float3": np.float32, "quatf": np.float32, "half3": np.float16, "quath": np.float16,
                  "double3": None, "quatd": None}
-SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 
 
 def read(path, *, skeleton=None, allow_external_assets: bool = False, **_options) -> Scene:
