@@ -50,11 +50,9 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     import sys
 
-    import numpy as np
-
     import fkcore
+    from fkcore import posing
     from fkcore.mesh_writers import FORMATS
-    from fkcore.meshes import pose_part
 
     from .output import all_or_nothing, inputs_of, plan, refuse_binary_terminal
 
@@ -65,7 +63,7 @@ def run(args) -> int:
             refuse_binary_terminal(args.output, suffix.lstrip("."))
     plan(_output_names(args.output, 1), inputs_of(args))      # frame 0's name stands for the pattern
     scene = common.load_scene(args)
-    parts, notes = mesh_parts_of(scene, getattr(args, "allow_external_assets", False))
+    parts, notes = posing.mesh_parts(scene, getattr(args, "allow_external_assets", False))
     if args.animate:
         return _animate(args, scene, parts, fmt)
     poses = common.load_poses(args, scene)
@@ -73,19 +71,10 @@ def run(args) -> int:
     n_frames = poses.n_frames
     targets = _output_names(args.output, n_frames)
     plan(targets, inputs_of(args))
-    morph = morph_weights_of(scene, args, poses, parts)
     for note in notes:
         sys.stderr.write(f"fk: note: {scene.source}: {note}\n")
     # Skinning runs over all frames at once; only encoding is per file.
-    space = None
-    if scene.format == "usd":
-        from fkcore.formats.usd_meshes import skel_to_world
-
-        space = np.broadcast_to(skel_to_world(scene, poses.times), (n_frames, 4, 4))
-    from fkcore.limits import check_posed_vertices
-
-    check_posed_vertices(poses.n_frames, sum(len(p.positions) for p in parts), scene.source)
-    posed_parts = [pose_part(part, world, morph[k], space) for k, part in enumerate(parts)]
+    posed_parts = posing.pose_meshes(scene, parts, poses, world, getattr(args, "animation", None))
     usd_options = {"up_axis": scene.up_axis, "meters_per_unit": scene.metadata.get("meters_per_unit", 1.0),
                    "suffix": suffix}
     merge = args.merge or (scene.format == "json" and not args.split)
@@ -137,35 +126,6 @@ def output_suffix(output: str, to: str | None, formats, command: str) -> str:
     return suffix
 
 
-def mesh_parts_of(scene, allow_external: bool = False):
-    from fkcore.errors import InputError
-
-    if scene.format == "gltf":
-        from fkcore.formats.gltf_meshes import mesh_parts
-
-        parts, notes = mesh_parts(scene)
-    elif scene.format == "usd":
-        from fkcore.formats.usd_meshes import mesh_parts
-
-        parts, notes = mesh_parts(scene)
-    elif scene.format == "json":
-        import numpy as np
-
-        from fkcore.geometry import parts_for
-
-        with np.errstate(over="ignore", invalid="ignore"):     # an overflow is reported below, once
-            parts, notes = parts_for(scene, allow_external_assets=allow_external), []
-    else:
-        parts, notes = [], []
-    if not parts:
-        raise InputError("has no meshes to pose", scene.source)
-    from fkcore.meshes import require_finite
-
-    for part in parts:
-        require_finite(part.positions, f"mesh {part.name!r}: its vertices", frames=False)
-    return parts, notes
-
-
 def _output_names(pattern: str, n_frames: int) -> list[str]:
     from fkcore.errors import InputError
 
@@ -211,27 +171,6 @@ def _check_frame_pattern(pattern: str) -> None:
                              "e.g. out_{frame:04d}.glb", pattern)
         if shape.group(1) and int(shape.group(1)) > MAX_FRAME_WIDTH:
             raise InputError(f"the {{frame}} width {shape.group(1)} is over {MAX_FRAME_WIDTH}", pattern)
-
-
-def morph_weights_of(scene, args, poses, parts):
-    """Per part: animated morph weights (F, M), or None for the defaults."""
-    out = [None] * len(parts)
-    if scene.format == "usd":
-        from fkcore.formats.usd_meshes import blend_shape_weights
-
-        return [blend_shape_weights(scene, part, poses.times) for part in parts]
-    if scene.format != "gltf" or poses.times is None or not scene.animations:
-        return out
-    from fkcore.formats.gltf_meshes import morph_weight_tracks
-    from fkcore.sampling import pick_animation
-
-    animation = pick_animation(scene, getattr(args, "animation", None))
-    tracks = morph_weight_tracks(scene, scene.animations.index(animation))
-    for k, part in enumerate(parts):
-        node = part.extras.get("node")
-        if part.morph_positions is not None and node in tracks:
-            out[k] = tracks[node].sample(poses.times)
-    return out
 
 
 def _animate(args, scene, parts, fmt) -> int:

@@ -149,21 +149,9 @@ def _time_labels(times, compact: bool) -> list[str]:
 
 def _posed_meshes(args, scene, world, poses):
     """Per frame: [(vertices, triangles)] of the posed mesh parts."""
-    import numpy as np
+    from fkcore import posing
 
-    from fkcore.meshes import pose_part
-
-    from .mesh import mesh_parts_of, morph_weights_of
-
-    parts, _ = mesh_parts_of(scene, getattr(args, "allow_external_assets", False))
-    morph = morph_weights_of(scene, args, poses, parts)
-    space = None
-    if scene.format == "usd":
-        from fkcore.formats.usd_meshes import skel_to_world
-
-        space = np.broadcast_to(skel_to_world(scene, poses.times), (poses.n_frames, 4, 4))
-    from fkcore.limits import check_posed_vertices
-
-    check_posed_vertices(poses.n_frames, sum(len(p.positions) for p in parts), scene.source)
-    posed = [pose_part(part, world, morph[k], space)[0] for k, part in enumerate(parts)]
+    parts, _ = posing.mesh_parts(scene, getattr(args, "allow_external_assets", False))
+    posed = [positions for positions, _ in posing.pose_meshes(scene, parts, poses, world,
+                                                              getattr(args, "animation", None))]
     return [[(posed[k][f], part.faces) for k, part in enumerate(parts)] for f in range(poses.n_frames)]
