@@ -339,11 +339,11 @@ def _suppress_os_errors():
 def _start_worker() -> None:
     """A worker keeps fk's signal handlers (forked with it); between files it
     is idle, and a signal then ends it at once."""
-    from . import main as cli_main
+    from . import signals
 
     global _in_worker
     _in_worker = True
-    cli_main.worker_idle = True
+    signals.worker_idle = True
 
 
 _in_worker = False
@@ -359,12 +359,13 @@ def _one(task) -> tuple[int, bytes, str]:
     import io
 
     from . import main as cli_main
+    from . import signals
 
     module_name, args = task
     module = importlib.import_module(module_name)
     out, err = io.BytesIO(), io.StringIO()
     text_out = io.TextIOWrapper(out, encoding="utf-8", write_through=True)
-    cli_main.worker_idle = False
+    signals.worker_idle = False
     try:
         with contextlib.redirect_stdout(text_out), contextlib.redirect_stderr(err):
             code = cli_main.run_command(module.run, args)
@@ -372,10 +373,10 @@ def _one(task) -> tuple[int, bytes, str]:
         printed = out.getvalue()
     except KeyboardInterrupt:
         if _in_worker:
-            os._exit(128 + (cli_main.received or 2))
+            os._exit(128 + (signals.received or 2))
         raise
     finally:
-        cli_main.worker_idle = _in_worker
+        signals.worker_idle = _in_worker
     return code, printed, err.getvalue()
 
 

@@ -11,7 +11,9 @@ import argparse
 import importlib
 import sys
 
-from . import exitcodes
+from fkcore.errors import Interrupted
+
+from . import exitcodes, signals
 
 # name -> (module, relative to this package, one-line summary)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -250,11 +252,11 @@ def run_command(run, args) -> int:
             raise                          # a command run by another (batch, check): stop that one too
         return _interrupted(err)
     except Exception as err:  # noqa: BLE001 - the one place that reports bugs
-        if received is not None:           # a library's cleanup failed under a signal's exception
+        if signals.received is not None:   # a library's cleanup failed under a signal's exception
             if _depth > 1:
                 remove_pending()
-                raise Interrupted(received) from None
-            return _interrupted(Interrupted(received))
+                raise Interrupted(signals.received) from None
+            return _interrupted(Interrupted(signals.received))
         _traceback_if(args.debug)
         _error_line(f"fk: internal error: {type(err).__name__}: {err} "
                     "(run again with --debug for a traceback)")
@@ -268,17 +270,8 @@ _depth = 0          # commands running in this process: batch and check run othe
 
 def _interrupted(err: KeyboardInterrupt) -> int:
     """Clean up after a signal; say so; the exit code 128+n."""
-    import signal
-
-    from fkcore.output import remove_pending
-
-    global _unwinding
-    _unwinding = True                          # the output module may have raised it: no retry after this
-    signal.setitimer(signal.ITIMER_REAL, 0)
-    remove_pending()
-    _unwinding = False
-    number = getattr(err, "signum", signal_numbers()["SIGINT"])
-    _error_line(f"fk: interrupted ({signal_names().get(number, number)})")
+    number = signals.clean_up(err)
+    _error_line(f"fk: interrupted ({signals.HANDLED.get(number, number)})")
     return 128 + number
 
 
@@ -302,81 +295,6 @@ def _error_line(text: str) -> None:
         sys.stderr.write(line.encode("utf-8", "backslashreplace").decode("utf-8"))
 
 
-from fkcore.errors import Interrupted  # noqa: E402  (raised by the signal handlers below)
-
-
-# a signal's exception is on its way up: a second signal exits after removing temporary files
-_unwinding = False
-
-# a batch worker waiting for its next file: a signal ends it at once
-worker_idle = False
-
-# the signal that interrupted this process, if one did (a batch worker exits on it)
-received: int | None = None
-
-
-def signal_numbers() -> dict[str, int]:
-    import signal
-
-    return {name: int(getattr(signal, name)) for name in ("SIGINT", "SIGTERM", "SIGHUP")}
-
-
-def signal_names() -> dict[int, str]:
-    return {number: name for name, number in signal_numbers().items()}
-
-
-def handle_signals() -> None:
-    """SIGINT, SIGTERM and SIGHUP unwind as Ctrl-C does: cleanup, exit 128+n.
-    A batch worker between files exits at once; a second signal while fk
-    cleans up removes the temporary files and exits."""
-    import os
-    import signal
-
-    from fkcore import output
-
-    def interrupted(signum, frame):
-        global received
-        if _unwinding or worker_idle:
-            output.remove_pending()
-            os._exit(128 + signum)
-        received = signum
-        if _importing(frame):
-            # a module being imported (pxr's C++ start-up above all) may catch
-            # the exception and go on: raise it once the import is done (the
-            # timer tries again; no output is committed meanwhile)
-            output.STOP_SIGNAL = signum
-            signal.setitimer(signal.ITIMER_REAL, 0.02)
-            return
-        stop(signum)
-
-    def retry(signum, frame):
-        if received is not None and not _unwinding:
-            interrupted(received, frame)
-
-    for number in signal_numbers().values():
-        signal.signal(number, interrupted)
-    signal.signal(signal.SIGALRM, retry)
-
-
-def stop(signum: int):
-    """Raise the signal's Interrupted, once: no retry fires after it."""
-    import signal
-
-    global _unwinding
-    _unwinding = True
-    signal.setitimer(signal.ITIMER_REAL, 0)
-    raise Interrupted(signum)
-
-
-def _importing(frame) -> bool:
-    """Whether ``frame`` runs inside an import."""
-    while frame is not None:
-        if frame.f_code.co_filename.startswith("<frozen importlib"):
-            return True
-        frame = frame.f_back
-    return False
-
-
 def _silence_stdout() -> None:
     import os
 
@@ -391,7 +309,7 @@ def entry() -> None:
     from fkcore.errors import InputError
     from fkcore.output import checked_stdout
 
-    handle_signals()
+    signals.install()
     checked_stdout()
     try:
         code = main()
@@ -400,9 +318,9 @@ def entry() -> None:
     except KeyboardInterrupt as err:           # a signal before a command ran (or after)
         code = _interrupted(err)
     except Exception:                          # a library's cleanup failing under our signal's exception
-        if received is None:
+        if signals.received is None:
             raise
-        code = _interrupted(Interrupted(received))
+        code = _interrupted(Interrupted(signals.received))
     try:
         sys.stdout.flush()
     except BrokenPipeError:
@@ -410,15 +328,13 @@ def entry() -> None:
     except InputError as err:                 # stdout could not take what fk printed
         _error_line(f"fk: error: {err}")
         code = exitcodes.BAD_INPUT
-    import signal
-
-    signal.setitimer(signal.ITIMER_REAL, 0)        # no retry of a signal left to fire while Python shuts down
+    signals.cancel_retry()                     # no retry of a signal left to fire while Python shuts down
     sys.exit(code)
 
 
 if __name__ == "__main__":
     # run as the package's main module, not as __main__: batch and check
-    # import it, and the state here (commands running, the signal received)
+    # import it, and the state here (the commands running) and in signals
     # must be one module's
     import importlib as _importlib
 
