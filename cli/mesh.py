@@ -54,7 +54,7 @@ def run(args) -> int:
     from fkcore import posing
     from fkcore.mesh_writers import FORMATS
 
-    from .output import all_or_nothing, inputs_of, plan, refuse_binary_terminal
+    from .output import all_or_nothing, inputs_of, output_suffix, plan, refuse_binary_terminal
 
     suffix = output_suffix(args.output, args.to, FORMATS, "fk mesh")
     fmt = FORMATS[suffix]
@@ -103,27 +103,6 @@ def _write_frames(targets, parts, posed_parts, merge, fmt, name, usd_options) ->
 FORMATS_OF_ANIMATE = (".glb", ".gltf", ".usda", ".usdc", ".usdz")
 # formats written as text: fine on a terminal
 TEXT_SUFFIXES = (".gltf", ".obj", ".usda")
-
-
-def output_suffix(output: str, to: str | None, formats, command: str) -> str:
-    """The extension that picks the format: OUT's, or --to's (needed for -)."""
-    from fkcore.errors import InputError
-
-    wanted = None if to is None else "." + to.lstrip(".").lower()
-    choices = ", ".join(f.lstrip(".") for f in formats)
-    if wanted is not None and wanted not in formats:
-        raise InputError(f"cannot write {to!r} ({command} writes: {choices})", "--to")
-    if output == "-":
-        if wanted is None:
-            raise InputError(f"give the format with --to to write to stdout ({choices})", "-o")
-        return wanted
-    suffix = Path(output).suffix.lower()
-    if suffix not in formats:
-        raise InputError(f"cannot write {suffix or 'a file without extension'!r} ({command} writes: {choices})",
-                         output)
-    if wanted is not None and wanted != suffix:
-        raise InputError(f"--to {to} does not match the extension {suffix}", output)
-    return suffix
 
 
 def _output_names(pattern: str, n_frames: int) -> list[str]:
@@ -182,7 +161,7 @@ def _animate(args, scene, parts, fmt) -> int:
     import fkcore
     from fkcore.errors import InputError
 
-    from .output import open_output
+    from .output import open_output, output_suffix
 
     if fmt not in ("glb", "gltf", "usd"):
         raise InputError("--animate writes glTF or USD (.glb, .gltf, .usda, .usdc, .usdz)", args.output)

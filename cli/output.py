@@ -19,3 +19,26 @@ def inputs_of(args) -> list[str]:
             if isinstance(item, str) and item != "-":
                 names.append(item)
     return names
+
+
+def output_suffix(output: str, to: str | None, formats, command: str) -> str:
+    """The extension that picks the format: OUT's, or --to's (needed for -)."""
+    from pathlib import Path
+
+    from fkcore.errors import InputError
+
+    wanted = None if to is None else "." + to.lstrip(".").lower()
+    choices = ", ".join(f.lstrip(".") for f in formats)
+    if wanted is not None and wanted not in formats:
+        raise InputError(f"cannot write {to!r} ({command} writes: {choices})", "--to")
+    if output == "-":
+        if wanted is None:
+            raise InputError(f"give the format with --to to write to stdout ({choices})", "-o")
+        return wanted
+    suffix = Path(output).suffix.lower()
+    if suffix not in formats:
+        raise InputError(f"cannot write {suffix or 'a file without extension'!r} ({command} writes: {choices})",
+                         output)
+    if wanted is not None and wanted != suffix:
+        raise InputError(f"--to {to} does not match the extension {suffix}", output)
+    return suffix

@@ -60,9 +60,7 @@ def run(args) -> int:
     from fkcore import plot
     from fkcore.errors import InputError
 
-    from .output import inputs_of, output_path, plan, refuse_binary_terminal
-
-    from .mesh import output_suffix
+    from .output import inputs_of, output_path, output_suffix, plan, refuse_binary_terminal
 
     suffix = output_suffix(args.output, args.to, (".png", ".gif"), "fk plot")
     if args.output == "-":
