@@ -35,7 +35,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import fkcore  # noqa: E402
-from fkcore.formats.json_hierarchy import parse  # noqa: E402
+from fkcore.formats.json import parse  # noqa: E402
 from fkcore.tables import TableSpec, write_table  # noqa: E402
 
 
@@ -201,7 +201,7 @@ def bench_cli(repeats):
 
 def bench_gltf(repeats):
     """Animated glTF: sampling plus forward, and skinning, on the largest sample."""
-    from fkcore.formats.gltf_meshes import mesh_parts
+    from fkcore.formats.gltf.meshes import mesh_parts
     from fkcore.meshes import pose_part
     from fkcore.sampling import animation_poses
 

@@ -7,8 +7,11 @@ import math
 
 
 def add_hierarchy(parser: argparse.ArgumentParser, many: bool = True) -> None:
+    from fkcore.formats import REGISTRY
+
+    kinds = ", ".join(f"{'/'.join(e.reads)} ({e.label})" for e in REGISTRY if e.reads)
     parser.add_argument("hierarchy", metavar="HIERARCHY", nargs="*" if many else None,
-                        help="joint hierarchy: .json (fk's format), .gltf or .glb (glTF 2.0), .usd/.usda/.usdc/.usdz"
+                        help=f"joint hierarchy: {kinds}"
                              + ("; several files (or --from-list) run as a batch, with {stem} in -o" if many else ""))
     add_input_options(parser)
     if many:
@@ -25,7 +28,9 @@ def add_input_options(parser: argparse.ArgumentParser) -> None:
                        help="glTF: let buffer URIs point outside the input's folder")
     group.add_argument("--skeleton", metavar="PRIM_PATH",
                        help="USD: the Skeleton prim to read (needed when the stage has several)")
-    group.add_argument("--input-format", choices=("json", "gltf", "glb", "usda", "usdc", "usdz"),
+    from fkcore.formats import INPUT_FORMATS
+
+    group.add_argument("--input-format", choices=tuple(INPUT_FORMATS),
                        help="the format of a hierarchy read from stdin ('-'), when its content does not tell")
     group.add_argument("--allow-external-assets", action="store_true",
                        help="USD: let sublayers, references and payloads, and JSON: link mesh files, lie outside the input's folder")

@@ -9,9 +9,10 @@ Meshes without a skin follow their node. JSON hierarchies draw their link
 geometry (or, with none, every bone as the tutorial's tapered cylinder),
 each link rigidly attached to its joint. Each primitive keeps its vertex
 count and order; parts are written as one mesh per frame (--merge, the
-default for JSON) or one node each (--split, the default for glTF and USD). The format comes from OUT's extension: .glb, .gltf, .obj,
-.ply, .stl, .usda, .usdc, .usdz. Several frames (--time T1,T2, --fps) need a pattern in OUT with
-{frame} (Python format syntax), such as out_{frame:04d}.glb.
+default for JSON) or one node each (--split, the default for glTF and USD).
+The format comes from OUT's extension (see -o). Several frames
+(--time T1,T2, --fps) need a pattern in OUT with {frame} (Python format
+syntax), such as out_{frame:04d}.glb.
 
 examples:
   fk mesh samples/gltf/CesiumMan/glTF-Binary/CesiumMan.glb --time 1.0 -o man.glb
@@ -28,16 +29,18 @@ from .text import count
 
 
 def add_arguments(parser) -> None:
+    from fkcore.formats import names, suffixes
+
     common.add_hierarchy(parser)
     common.add_angles(parser)
     common.add_times(parser)
     parser.add_argument("-o", "--output", metavar="OUT", required=True,
-                        help="output file (.glb, .gltf, .obj, .ply, .stl, .usda, .usdc, .usdz); with several "
+                        help=f"output file ({', '.join(suffixes('meshes'))}); with several "
                              "frames a pattern such as out_{frame:04d}.glb")
     parser.add_argument("--to", metavar="EXT", help="the format to write (needed with -o -, stdout): "
-                                                    "glb, gltf, obj, ply, stl, usda, usdc, usdz")
+                                                    + names("meshes"))
     parser.add_argument("--animate", action="store_true",
-                        help="glTF or USD: one file holding every frame as an animation of the joints the "
+                        help=f"{names('animations')}: one file holding every frame as an animation of the joints the "
                              "(rigid) parts hang on, frame k at k/fps seconds (glTF) or time code k (USD)")
     layout = parser.add_mutually_exclusive_group()
     layout.add_argument("--split", action="store_true",
@@ -51,21 +54,19 @@ def run(args) -> int:
     import sys
 
     import fkcore
-    from fkcore import posing
-    from fkcore.mesh_writers import FORMATS
+    from fkcore import formats, posing
+    from fkcore.formats.base import MeshExport
 
     from .output import all_or_nothing, inputs_of, output_suffix, plan, refuse_binary_terminal
 
-    suffix = output_suffix(args.output, args.to, FORMATS, "fk mesh")
-    fmt = FORMATS[suffix]
-    if args.output == "-":
-        if suffix not in TEXT_SUFFIXES:
-            refuse_binary_terminal(args.output, suffix.lstrip("."))
+    suffix = output_suffix(args.output, args.to, formats.suffixes("meshes"), "fk mesh")
+    if args.output == "-" and suffix not in formats.suffixes("text"):
+        refuse_binary_terminal(args.output, suffix.lstrip("."))
     plan(_output_names(args.output, 1), inputs_of(args))      # frame 0's name stands for the pattern
     scene = common.load_scene(args)
     parts, notes = posing.mesh_parts(scene, getattr(args, "allow_external_assets", False))
     if args.animate:
-        return _animate(args, scene, parts, fmt)
+        return _animate(args, scene, parts, suffix)
     poses = common.load_poses(args, scene)
     world = fkcore.forward(scene.skeleton, poses)
     n_frames = poses.n_frames
@@ -74,35 +75,27 @@ def run(args) -> int:
     for note in notes:
         sys.stderr.write(f"fk: note: {scene.source}: {note}\n")
     # Skinning runs over all frames at once; only encoding is per file.
-    posed_parts = posing.pose_meshes(scene, parts, poses, world, getattr(args, "animation", None))
-    usd_options = {"up_axis": scene.up_axis, "meters_per_unit": scene.metadata.get("meters_per_unit", 1.0),
-                   "suffix": suffix}
-    merge = args.merge or (scene.format == "json" and not args.split)
+    posed = posing.pose_meshes(scene, parts, poses, world, getattr(args, "animation", None))
+    export = MeshExport(suffix=suffix, up_axis=scene.up_axis, meters_per_unit=scene.meters_per_unit,
+                                source=scene.source)
+    merge = args.merge or (formats.of(scene).merges_meshes and not args.split)
     with all_or_nothing():          # every frame's file, or none
-        _write_frames(targets, parts, posed_parts, merge, fmt, Path(scene.source).stem, usd_options)
+        for f, target in enumerate(targets):
+            meshes = posing.frame_meshes(parts, posed, f)
+            if merge and len(meshes) > 1:
+                meshes = [merge_meshes(meshes, Path(scene.source).stem)]
+            formats.write_meshes(target, meshes, export)
     if not args.quiet and args.output != "-":
         what = targets[0] if n_frames == 1 else f"{n_frames} files ({targets[0]} ... {targets[-1]})"
         vertices = count(sum(len(p.positions) for p in parts), "vertex", "vertices")
-        sys.stderr.write(f"fk: wrote {what}: {count(len(parts), 'part')}, {vertices}, {fmt}\n")
+        sys.stderr.write(f"fk: wrote {what}: {count(len(parts), 'part')}, {vertices}, {suffix.lstrip('.')}\n")
     return 0
 
 
-def _write_frames(targets, parts, posed_parts, merge, fmt, name, usd_options) -> None:
-    from fkcore.mesh_writers import PosedPart, merge_parts, write
+def merge_meshes(meshes, name):
+    from fkcore.meshes import merge
 
-    for f, target in enumerate(targets):
-        posed = [PosedPart(part.name, positions[f], part.faces, None if normals is None else normals[f],
-                           part.uvs, part.color, part.extras.get("path"), part.extras.get("face_counts"),
-                           part.extras.get("face_indices"), normals_per_corner=part.corner_normals is not None)
-                 for part, (positions, normals) in zip(parts, posed_parts)]
-        if merge and len(posed) > 1:
-            posed = [merge_parts(posed, name)]
-        write(target, posed, fmt, **usd_options)
-
-
-FORMATS_OF_ANIMATE = (".glb", ".gltf", ".usda", ".usdc", ".usdz")
-# formats written as text: fine on a terminal
-TEXT_SUFFIXES = (".gltf", ".obj", ".usda")
+    return merge(meshes, name)
 
 
 def _output_names(pattern: str, n_frames: int) -> list[str]:
@@ -152,41 +145,28 @@ def _check_frame_pattern(pattern: str) -> None:
             raise InputError(f"the {{frame}} width {shape.group(1)} is over {MAX_FRAME_WIDTH}", pattern)
 
 
-def _animate(args, scene, parts, fmt) -> int:
-    """One glTF or USD file: the skeleton animated, rigid parts on their joints."""
+def _animate(args, scene, parts, suffix) -> int:
+    """One file: the skeleton animated, rigid parts on their joints."""
     import sys
 
     import numpy as np
 
     import fkcore
+    from fkcore import formats
     from fkcore.errors import InputError
+    from fkcore.formats.base import SceneExport
 
-    from .output import open_output, output_suffix
-
-    if fmt not in ("glb", "gltf", "usd"):
-        raise InputError("--animate writes glTF or USD (.glb, .gltf, .usda, .usdc, .usdz)", args.output)
+    if suffix not in formats.suffixes("animations"):
+        kinds = " or ".join(e.label for e in formats.REGISTRY if e.animations)
+        raise InputError(f"--animate writes {kinds} ({', '.join(formats.suffixes('animations'))})", args.output)
     if any(p.skinned or p.joint is None for p in parts):
         raise InputError("--animate carries rigid link geometry only; this file has skinned or static "
                          "meshes (write one file per frame instead)", scene.source)
     poses = common.load_poses(args, scene)
-    frames = fkcore.local_transforms(scene.skeleton, poses)
     fps = 30.0 if args.fps is None else args.fps
-    if fmt in ("glb", "gltf"):
-        from fkcore.formats import gltf_writer
-
-        data = gltf_writer.encode(scene.skeleton, local_frames=frames, times=np.arange(poses.n_frames) / fps,
-                                  parts=parts, binary=fmt == "glb", source=scene.source)
-        with open_output(args.output) as out:
-            out.write(data)
-    else:
-        from fkcore.formats import usd_skel_writer
-
-        from .convert import _meters_per_unit
-
-        usd_skel_writer.write(args.output, scene.skeleton, world_rest=fkcore.forward(scene.skeleton)[0],
-                              local_frames=frames, fps=fps, up_axis=scene.up_axis,
-                              meters_per_unit=_meters_per_unit(scene), parts=parts, source=scene.source,
-                              suffix=output_suffix(args.output, args.to, FORMATS_OF_ANIMATE, "fk mesh --animate"))
+    export = SceneExport(scene=scene, suffix=suffix, local_frames=fkcore.local_transforms(scene.skeleton, poses),
+                                 times=np.arange(poses.n_frames) / fps, fps=fps, meshes=parts, poses=poses)
+    formats.writer_for(suffix, "animations").write(args.output, export)
     if not args.quiet:
         sys.stderr.write(f"fk: wrote {args.output}: {count(poses.n_frames, 'frame')} animated, {count(len(parts), 'part')}\n")
     return 0

@@ -195,8 +195,8 @@ class Animation:
         # joint-major because fkcore.kinematics multiplies one joint's frames
         # at a time.
         by_joint = {path: v.transpose(1, 0, 2) for path, v in parts.items()}
-        matrix_from_trs(by_joint["translation"], by_joint["rotation"], by_joint["scale"],
-                        normalize=self.normalize, out=out[:len(joints)], work=scratch[out.size:])
+        transforms.compose_trs(by_joint["translation"], by_joint["rotation"], by_joint["scale"],
+                               normalize=self.normalize, out=out[:len(joints)], work=scratch[out.size:])
         if self.roots_to_world is not None:
             to_world = self.roots_to_world(t)
             for c, j in enumerate(composed):
@@ -259,17 +259,6 @@ class LocalMatrices(Mapping):
 
     def __len__(self) -> int:
         return len(self.joints)
-
-
-def matrix_from_trs(translation, quat_wxyz, scale, normalize: bool = True, *, out=None, work=None) -> np.ndarray:
-    """Row-vector ``S @ R @ T`` (glTF's column-vector ``T * R * S``), shape
-    (..., 4, 4); ``out`` and ``work`` as in ``transforms.matrix_from_quat_wxyz``."""
-    m = transforms.matrix_from_quat_wxyz(quat_wxyz, normalize=normalize, out=out, work=work)
-    scale = np.asarray(scale, dtype=np.float64)
-    if not np.all(scale == 1.0):
-        m[..., :3, :3] *= scale[..., :, None]
-    m[..., 3, :3] = translation
-    return m
 
 
 def slerp(q0: np.ndarray, q1: np.ndarray, s: np.ndarray) -> np.ndarray:

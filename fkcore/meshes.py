@@ -1,6 +1,6 @@
 """Meshes attached to a skeleton, and posing them: rigid or skinned.
 
-A ``MeshPart`` is one primitive as a reader found it: vertices in its own
+A ``Mesh`` is one primitive as a reader found it: vertices in its own
 space, triangles, optional normals, UVs and colour, and either
 
 * rigid: it follows one joint (``joint``): ``v' = v @ World_joint``; or
@@ -19,7 +19,7 @@ are renormalised. Everything is vectorised over vertices and frames.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -27,10 +27,13 @@ from .errors import InputError
 
 
 @dataclass
-class MeshPart:
+class Mesh:
+    """One mesh, as a reader found it or as posed: the one mesh type readers
+    return, posing moves and writers take."""
+
     name: str
     positions: np.ndarray                  # (V, 3)
-    faces: np.ndarray                      # (T, 3) int
+    faces: np.ndarray                      # (T, 3) int: triangles
     normals: np.ndarray | None = None      # (V, 3)
     uvs: np.ndarray | None = None          # (V, 2)
     color: tuple | None = None             # base colour RGBA, 0..1
@@ -40,6 +43,11 @@ class MeshPart:
     inverse_bind: np.ndarray | None = None # (S, 4, 4)
     influences: np.ndarray | None = None   # (V, K) indices into skin_joints
     weights: np.ndarray | None = None      # (V, K)
+    skinning_method: str = "classicLinear" # or "dualQuaternion" (UsdSkel)
+    # how skinned normals move: "blended" (the inverse transpose of the
+    # blended matrix, glTF) or "per_joint" (each joint's normal matrix
+    # blended, as UsdSkel does)
+    normals_blend: str = "blended"
     morph_positions: np.ndarray | None = None   # (M, V, 3)
     morph_normals: np.ndarray | None = None     # (M, V, 3)
     morph_weights: np.ndarray | None = None     # (M,) default weights
@@ -48,11 +56,54 @@ class MeshPart:
     # point corner_points[c], corners in face order.
     corner_normals: np.ndarray | None = None    # (C, 3)
     corner_points: np.ndarray | None = None     # (C,) int
-    extras: dict = field(default_factory=dict)
+    # the faces as authored, when they are polygons: (counts (P,), indices (C,))
+    polygons: tuple | None = None
+    path: str | None = None                # its place in the source's hierarchy, as a USD-style path
+    origin: object = None                  # the reader's own typed record of where it came from
 
     @property
     def skinned(self) -> bool:
         return self.skin_joints is not None
+
+    def face_lists(self) -> tuple[np.ndarray, np.ndarray]:
+        """(counts, indices) of its faces: the polygons as authored, else the triangles."""
+        if self.polygons is not None:
+            return self.polygons
+        return np.full(len(self.faces), 3), np.asarray(self.faces).reshape(-1)
+
+    def posed(self, positions: np.ndarray, normals: np.ndarray | None) -> "Mesh":
+        """This mesh's faces, colours and UVs at posed ``positions`` (V, 3)
+        and ``normals`` (per vertex, or per corner for a mesh with corner
+        normals): a static mesh in world space."""
+        per_corner = self.corner_normals is not None
+        return Mesh(name=self.name, positions=positions, faces=self.faces, uvs=self.uvs, color=self.color,
+                    normals=None if per_corner else normals, corner_normals=normals if per_corner else None,
+                    corner_points=self.corner_points if per_corner else None, polygons=self.polygons,
+                    path=self.path)
+
+
+def merge(meshes: list[Mesh], name: str) -> Mesh:
+    """One static mesh holding the meshes' vertices one after another (in
+    order), faces renumbered; normals and UVs kept when every mesh has them
+    (normals: of one kind, all per vertex or all per face corner)."""
+    offsets = np.cumsum([0] + [len(m.positions) for m in meshes[:-1]])
+    lists = [m.face_lists() for m in meshes]
+
+    def joined(attr):
+        values = [getattr(m, attr) for m in meshes]
+        return None if any(v is None for v in values) else np.concatenate(values)
+
+    per_corner = {m.corner_normals is not None for m in meshes}
+    corners = per_corner == {True}
+    return Mesh(name=name, positions=np.concatenate([m.positions for m in meshes]),
+                faces=np.concatenate([np.asarray(m.faces) + o for m, o in zip(meshes, offsets)]),
+                normals=joined("normals") if per_corner == {False} else None,
+                corner_normals=joined("corner_normals") if corners else None,
+                corner_points=np.concatenate([m.corner_points + o for m, o in zip(meshes, offsets)]) if corners else None,
+                uvs=joined("uvs"),
+                color=meshes[0].color if all(m.color == meshes[0].color for m in meshes) else None,
+                polygons=(np.concatenate([c for c, _ in lists]),
+                          np.concatenate([i + o for (_, i), o in zip(lists, offsets)])))
 
 
 # Frames skinned per batch: the blended matrices take F x V x 128 bytes.
@@ -63,7 +114,7 @@ FRAMES_PER_BATCH = 16
 BLEND_BUDGET = 1 << 19
 
 
-def pose_part(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | None = None,
+def pose_part(part: Mesh, world: np.ndarray, morph_weights: np.ndarray | None = None,
               skel_to_world: np.ndarray | None = None):
     """Posed positions and normals of one part for every frame.
 
@@ -75,7 +126,7 @@ def pose_part(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | Non
     take. Corner normals move with their point's skinning; morph targets do
     not offset them.
 
-    A part with ``extras["skinning_method"] == "dualQuaternion"`` is skinned
+    A part with ``skinning_method == "dualQuaternion"`` is skinned
     by ``dual_quaternion_skin`` in the skeleton's own space, given
     ``skel_to_world`` (F, 4, 4).
     """
@@ -95,7 +146,7 @@ def pose_part(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | Non
     return positions, normals
 
 
-def _pose_vertex_batches(part: MeshPart, world, morph_weights, skel_to_world):
+def _pose_vertex_batches(part: Mesh, world, morph_weights, skel_to_world):
     """``_pose_batch`` over runs of vertices, each small enough for BLEND_BUDGET
     (a part with per-corner normals goes whole: its corners index any vertex)."""
     n_vertices = len(part.positions)
@@ -110,7 +161,7 @@ def _pose_vertex_batches(part: MeshPart, world, morph_weights, skel_to_world):
     return positions, normals
 
 
-def _vertex_run(part: MeshPart, run: slice) -> MeshPart:
+def _vertex_run(part: Mesh, run: slice) -> Mesh:
     """The part restricted to a run of its vertices (faces are not posed)."""
     def cut(a, axis=0):
         if a is None:
@@ -136,7 +187,7 @@ def require_finite(values: np.ndarray, what: str, frames: bool = True) -> np.nda
     return values
 
 
-def _pose_batch(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | None, skel_to_world=None):
+def _pose_batch(part: Mesh, world: np.ndarray, morph_weights: np.ndarray | None, skel_to_world=None):
     n_frames = world.shape[0]
     positions = np.broadcast_to(part.positions, (n_frames,) + part.positions.shape)
     normals = None if part.normals is None else np.broadcast_to(part.normals, (n_frames,) + part.normals.shape)
@@ -146,7 +197,7 @@ def _pose_batch(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | N
         positions = positions + np.einsum("fm,mvc->fvc", w, part.morph_positions)
         if normals is not None and part.morph_normals is not None:
             normals = normals + np.einsum("fm,mvc->fvc", w, part.morph_normals)
-    if part.skinned and part.extras.get("skinning_method") == "dualQuaternion":
+    if part.skinned and part.skinning_method == "dualQuaternion":
         return dual_quaternion_skin(part, positions, normals, world, skel_to_world)
     if part.skinned:
         joint_matrices = part.inverse_bind[None] @ world[:, part.skin_joints]        # (F, S, 4, 4)
@@ -159,7 +210,7 @@ def _pose_batch(part: MeshPart, world: np.ndarray, morph_weights: np.ndarray | N
     out = np.einsum("fvi,fvij->fvj", positions, blended[..., :3, :3]) + blended[..., 3, :3]
     if normals is None and part.corner_normals is None:
         return out, None
-    if part.skinned and part.extras.get("normals_blend") == "joint_normal_matrices":
+    if part.skinned and part.normals_blend == "per_joint":
         # UsdSkel (UsdSkelSkinNormalsLBS) blends each joint's normal matrix,
         # the inverse transpose of its skinning matrix, by the weights.
         per_joint = _inverse_transposes(joint_matrices[..., :3, :3])               # (F, S, 3, 3)
@@ -184,7 +235,7 @@ def _inverse_transposes(a: np.ndarray) -> np.ndarray:
     return cof / np.where(det != 0, det, np.inf)[..., None, None]
 
 
-def dual_quaternion_skin(part: MeshPart, positions, normals, world, skel_to_world):
+def dual_quaternion_skin(part: Mesh, positions, normals, world, skel_to_world):
     """Dual-quaternion skinning as UsdSkel defines it (skel:skinningMethod
     "dualQuaternion"), in the skeleton's space, then moved to world space.
 

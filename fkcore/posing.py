@@ -3,8 +3,9 @@ poses, the one place ``fk mesh`` and ``fk plot --mesh`` get them from.
 
 Skinned parts follow linear (or dual-quaternion) blend skinning with morph
 targets or blend shapes applied first, rigid parts their joint, static parts
-their node (``fkcore.meshes.pose_part``); a USD skeleton's own world
-transform places the result in stage space.
+their node (``fkcore.meshes.pose_part``). What is format-specific (where
+the meshes are, their animated morph weights, the space skinning happens
+in) comes from the scene's format, through ``fkcore.formats.base.Format``.
 """
 
 from __future__ import annotations
@@ -14,62 +15,42 @@ import numpy as np
 from .errors import InputError
 
 
-def mesh_parts(scene, allow_external_assets: bool = False):
-    """The scene's mesh parts and notes on what was left out; InputError
-    when it has none, or when a part's vertices are not finite."""
-    if scene.format == "gltf":
-        from .formats.gltf_meshes import mesh_parts as gltf_parts
-
-        parts, notes = gltf_parts(scene)
-    elif scene.format == "usd":
-        from .formats.usd_meshes import mesh_parts as usd_parts
-
-        parts, notes = usd_parts(scene)
-    elif scene.format == "json":
-        from .geometry import parts_for
-
-        with np.errstate(over="ignore", invalid="ignore"):     # an overflow is reported below, once
-            parts, notes = parts_for(scene, allow_external_assets=allow_external_assets), []
-    else:
-        parts, notes = [], []
-    if not parts:
-        raise InputError("has no meshes to pose", scene.source)
+def scene_meshes(scene, allow_external_assets: bool = False, stand_ins: bool = True):
+    """The scene's meshes (``fkcore.meshes.Mesh``) and notes on what was left
+    out, from its format; InputError when a mesh's vertices are not finite.
+    ``stand_ins``: a format that can draw bones when it has no meshes does."""
+    from .formats import of
     from .meshes import require_finite
 
+    parts, notes = of(scene).mesh_parts(scene, allow_external_assets=allow_external_assets, stand_ins=stand_ins)
     for part in parts:
         require_finite(part.positions, f"mesh {part.name!r}: its vertices", frames=False)
+    return parts, notes
+
+
+def mesh_parts(scene, allow_external_assets: bool = False):
+    """``scene_meshes``, with stand-ins; InputError when there are none."""
+    parts, notes = scene_meshes(scene, allow_external_assets)
+    if not parts:
+        raise InputError("has no meshes to pose", scene.source)
     return parts, notes
 
 
 def morph_weights(scene, parts, poses, animation=None) -> list:
     """Per part: animated morph (blend shape) weights (F, M), or None for the
     part's defaults; ``animation`` names the glTF animation sampled."""
-    if scene.format == "usd":
-        from .formats.usd_meshes import blend_shape_weights
+    from .formats import of
 
-        return [blend_shape_weights(scene, part, poses.times) for part in parts]
-    out = [None] * len(parts)
-    if scene.format != "gltf" or poses.times is None or not scene.animations:
-        return out
-    from .formats.gltf_meshes import morph_weight_tracks
-    from .sampling import pick_animation
-
-    tracks = morph_weight_tracks(scene, scene.animations.index(pick_animation(scene, animation)))
-    for k, part in enumerate(parts):
-        node = part.extras.get("node")
-        if part.morph_positions is not None and node in tracks:
-            out[k] = tracks[node].sample(poses.times)
-    return out
+    return of(scene).morph_weights(scene, parts, poses.times, animation)
 
 
 def scene_space(scene, poses) -> np.ndarray | None:
     """(F, 4, 4): what takes skinned points into the scene's world space
     (USD: the skeleton prim's world transform), or None (already there)."""
-    if scene.format != "usd":
-        return None
-    from .formats.usd_meshes import skel_to_world
+    from .formats import of
 
-    return np.broadcast_to(skel_to_world(scene, poses.times), (poses.n_frames, 4, 4))
+    space = of(scene).scene_space(scene, poses.times)
+    return None if space is None else np.broadcast_to(space, (poses.n_frames, 4, 4))
 
 
 def pose_meshes(scene, parts, poses, world, animation=None) -> list[tuple]:
@@ -83,3 +64,9 @@ def pose_meshes(scene, parts, poses, world, animation=None) -> list[tuple]:
     morph = morph_weights(scene, parts, poses, animation)
     space = scene_space(scene, poses)
     return [pose_part(part, world, morph[k], space) for k, part in enumerate(parts)]
+
+
+def frame_meshes(parts, posed, frame: int) -> list:
+    """The posed meshes of one frame: static ``Mesh``es in world space."""
+    return [part.posed(positions[frame], None if normals is None else normals[frame])
+            for part, (positions, normals) in zip(parts, posed)]

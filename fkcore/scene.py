@@ -20,7 +20,10 @@ class Scene:
     animations : the file's animations (``fkcore.animation.Animation``)
     default_times : times to pose when none are asked for (USD: the stage's
         time codes when it has an animation), or None for the rest pose
-    metadata : what a format keeps for its own later steps (meshes, skins)
+    meters_per_unit : metres per unit of length (USD states it; else from
+        ``length_unit``, metres when unknown)
+    state : the reading format's own typed record for its later steps
+        (meshes, skins, ``fk info``); only that format's package reads it
     """
 
     skeleton: Skeleton
@@ -31,4 +34,12 @@ class Scene:
     up_axis: str = "y"
     animations: list = field(default_factory=list)
     default_times: object = None
-    metadata: dict = field(default_factory=dict)
+    meters_per_unit: float | None = None
+    state: object = None
+
+    def __post_init__(self):
+        if self.meters_per_unit is None:
+            self.meters_per_unit = METERS_PER_UNIT.get(self.length_unit or "m", 1.0)
+
+
+METERS_PER_UNIT = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048}

@@ -98,6 +98,7 @@ def _identity(shape) -> np.ndarray:
     return m
 
 
+
 def identity(shape=()) -> np.ndarray:
     """Identity matrices, shape ``shape + (4, 4)``."""
     return _identity(shape)
@@ -291,3 +292,52 @@ def quat_wxyz_from_matrix(matrix) -> np.ndarray:
     q = np.take_along_axis(rows, pick[..., None, None], axis=-2)[..., 0, :]
     q /= np.linalg.norm(q, axis=-1, keepdims=True)
     return np.where(q[..., :1] < 0, -q, q)
+
+
+# Quaternion order: fk holds (w, x, y, z) everywhere; glTF and USD's Vt
+# arrays store (x, y, z, w). Files are converted with these two, at the edge.
+def wxyz_from_xyzw(q) -> np.ndarray:
+    """(..., 4) quaternions (x, y, z, w), as glTF and Vt store them, in fk's (w, x, y, z)."""
+    return np.asarray(q)[..., [3, 0, 1, 2]]
+
+
+def xyzw_from_wxyz(q) -> np.ndarray:
+    """(..., 4) quaternions in fk's (w, x, y, z), as glTF and Vt store them (x, y, z, w)."""
+    return np.asarray(q)[..., [1, 2, 3, 0]]
+
+
+def compose_trs(translation, quat_wxyz, scale, normalize: bool = True, *, out=None, work=None) -> np.ndarray:
+    """Row-vector ``S @ R @ T`` (glTF's and USD's column-vector ``T * R * S``),
+    shape (..., 4, 4); ``out`` and ``work`` as in ``matrix_from_quat_wxyz``."""
+    m = matrix_from_quat_wxyz(quat_wxyz, normalize=normalize, out=out, work=work)
+    scale = np.asarray(scale, dtype=np.float64)
+    if not np.all(scale == 1.0):
+        m[..., :3, :3] *= scale[..., :, None]
+    m[..., 3, :3] = translation
+    return m
+
+
+def decompose_trs(matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(translation (..., 3), rotation (w, x, y, z) (..., 4), scale (..., 3))
+    of row-vector matrices ``S @ R @ T``: the inverse of ``compose_trs`` for
+    positive scale without shear (``trs_problem`` says whether a matrix is one)."""
+    m = np.asarray(matrix, dtype=np.float64)
+    with np.errstate(over="ignore", invalid="ignore"):
+        return m[..., 3, :3].copy(), quat_wxyz_from_matrix(m), vector_norm(m[..., :3, :3])
+
+
+def trs_problem(matrix) -> str | None:
+    """Why ``matrix`` (..., 4, 4) is not translation, rotation and positive
+    scale (so TRS files such as glTF cannot hold it exactly): "overflow",
+    "zero scale" or "shear", or None."""
+    a = np.asarray(matrix, dtype=np.float64)[..., :3, :3]
+    scale = vector_norm(a)
+    if not np.all(np.isfinite(scale)):
+        return "overflow"
+    if np.any(scale <= 0):
+        return "zero scale"
+    r = unit_vectors(a)
+    # float32 sources are orthonormal to about 1e-6 only; real shear is far larger
+    if not np.allclose(np.swapaxes(r, -1, -2) @ r, np.eye(3), atol=1e-4) or np.any(np.linalg.det(r) < 0):
+        return "shear"
+    return None

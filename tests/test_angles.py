@@ -7,7 +7,7 @@ import pytest
 
 import fkcore
 from fkcore.errors import InputError
-from fkcore.formats.json_hierarchy import parse
+from fkcore.formats.json import parse
 from fkcore.poses import apply_sets, parse_angles, sets_only
 
 DOC = {"joints": [

@@ -11,7 +11,7 @@ import pytest
 
 import fkcore
 from fkcore.errors import InputError
-from fkcore.formats.json_hierarchy import parse
+from fkcore.formats.json import parse
 from fkcore.poses import sets_only
 from tests.conftest import ROOT, SAMPLES, run_fk
 from tests.gltf_builder import Builder

@@ -66,7 +66,7 @@ def test_json_to_json_keeps_channels_and_the_angle_set(tmp_path):
     doc = json.loads(out.read_text())
     import jsonschema
 
-    from fkcore.formats.json_hierarchy import schema
+    from fkcore.formats.json import schema
 
     jsonschema.validate(doc, schema())
     joints = {j["name"]: j for j in doc["joints"]}

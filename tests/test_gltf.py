@@ -304,7 +304,7 @@ def test_external_uris_allowed_on_request(tmp_path):
 
 
 def test_accessor_decoding_of_each_component_type(tmp_path):
-    from fkcore.formats.gltf_container import GltfFile
+    from fkcore.formats.gltf.container import GltfFile
 
     b = Builder()
     b.node(name="a")
@@ -326,7 +326,7 @@ def test_accessor_decoding_of_each_component_type(tmp_path):
 
 
 def test_byte_matrices_keep_columns_on_4_byte_boundaries(tmp_path):
-    from fkcore.formats.gltf_container import GltfFile
+    from fkcore.formats.gltf.container import GltfFile
 
     b = Builder()
     b.node(name="a")

@@ -8,8 +8,8 @@ import pytest
 
 import fkcore
 from fkcore.errors import InputError
-from fkcore.formats import json_hierarchy
-from fkcore.formats.json_hierarchy import parse
+from fkcore.formats import json as json_hierarchy
+from fkcore.formats.json import parse
 from tests import reference as ref
 
 ISSUE_EXAMPLE = {"joints": [

@@ -261,7 +261,7 @@ def test_rest_values_beyond_gltf_floats_are_one_clear_line(tmp_path, key, value,
 def test_decompose_names_its_source_once():
     import numpy as np
 
-    from fkcore.formats.gltf_writer import decompose
+    from fkcore.formats.base import require_trs as decompose
 
     m = np.eye(4)
     m[0, :3] = [1, 1, 0]                  # shear
@@ -355,7 +355,7 @@ def test_a_sublayer_that_is_not_utf8_is_named(tmp_path):
 # -- 9: joint names converted to USD keep their names -------------------------------------
 
 def test_usd_joint_names_valid_as_they_are_are_kept(tmp_path):
-    from fkcore.formats.usd_skel_writer import joint_tokens
+    from fkcore.formats.usd.writer import joint_tokens
     import fkcore
 
     joints = [{"name": "root"}, {"name": "a b", "parent": "root"}, {"name": "a_b", "parent": "root"},

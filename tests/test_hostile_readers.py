@@ -406,7 +406,7 @@ def test_a_zero_accessor_under_the_limit_costs_no_memory(tmp_path):
 def test_vertex_batches_pose_a_mesh_as_one_batch_does(monkeypatch):
     import fkcore
     from fkcore import meshes
-    from fkcore.formats.gltf_meshes import mesh_parts
+    from fkcore.formats.gltf.meshes import mesh_parts
     from fkcore.sampling import animation_poses
     from tests.conftest import SAMPLES
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import fkcore
-from fkcore.geometry import DEFAULT_SEGMENTS, parts_for
+from fkcore.formats.json.links import DEFAULT_SEGMENTS, parts_for
 from tests.conftest import SAMPLES, read_csv_table, run_fk, validate_gltf
 
 ARM4 = SAMPLES / "arm4" / "arm4.json"

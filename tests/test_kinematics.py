@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 import fkcore
 from fkcore import kinematics
-from fkcore.formats.json_hierarchy import parse
+from fkcore.formats.json import parse
 from tests import reference as ref
 
 ROTATE = st.sampled_from([None, "x", "y", "z", "ypr", "xyz", "zxy", "zxz", "xy",

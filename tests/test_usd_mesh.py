@@ -5,7 +5,7 @@ import pytest
 from pxr import Usd, UsdGeom, UsdSkel
 
 import fkcore
-from fkcore.formats.usd_meshes import mesh_parts
+from fkcore.formats.usd.meshes import mesh_parts
 from fkcore.meshes import pose_part
 from fkcore.sampling import animation_poses
 from tests.conftest import SAMPLES, run_fk, validate_gltf
@@ -114,7 +114,7 @@ def test_written_usd_is_compliant_and_holds_the_points(tmp_path, ext):
         got = np.array(UsdGeom.Mesh(prim).GetPointsAttr().Get())
         ours, _ = pose_part(part, world)
         np.testing.assert_allclose(got, ours[0].astype(np.float32), atol=0)
-        assert list(UsdGeom.Mesh(prim).GetFaceVertexCountsAttr().Get()) == list(part.extras["face_counts"])
+        assert list(UsdGeom.Mesh(prim).GetFaceVertexCountsAttr().Get()) == list(part.polygons[0])
         # normals of the kind the input has: per point, or per face corner (faceVarying)
         mesh = UsdGeom.Mesh(prim)
         _, normals = pose_part(part, world)
@@ -187,13 +187,13 @@ def dqs_stage(path, seed, scale=False):
 
 @pytest.mark.parametrize("seed, scale", [(1, False), (2, False), (3, True), (4, True)])
 def test_dual_quaternion_skinning_agrees_with_usdskel(tmp_path, seed, scale):
-    from fkcore.formats.usd_meshes import skel_to_world
+    from fkcore.formats.usd.meshes import skel_to_world
 
     path = dqs_stage(tmp_path / f"dqs{seed}.usda", seed, scale)
     scene = fkcore.load(path)
     parts, _ = mesh_parts(scene)
     (part,) = [p for p in parts if p.skinned]
-    assert part.extras["skinning_method"] == "dualQuaternion"
+    assert part.skinning_method == "dualQuaternion"
     times = [1.0, 2.0, 3.3, 4.0, 6.0]
     world = fkcore.forward(scene.skeleton, animation_poses(scene, None, times, None))
     ours, _ = pose_part(part, world, None, skel_to_world(scene, times))

@@ -1,50 +1,116 @@
-"""File formats, registered by extension in one table.
+"""File formats: one package each (``fkcore/formats/<name>/``), registered
+in the one table below.
 
-Each entry names a module and the function in it; modules are imported only
-when a file of theirs is read, so reading JSON never imports pxr, trimesh or
-OpenImageIO.
+Every list of suffixes fk shows or checks (what ``fk`` reads, what ``fk
+convert`` and ``fk mesh`` write, what may go to a terminal) derives from
+``REGISTRY``. A package is imported only when a file of its format is read
+or written, so reading JSON never imports pxr, trimesh or OpenImageIO.
+Adding a format: its package with a ``FORMAT`` (see ``base.Format``) and
+one line here.
 """
 
 from __future__ import annotations
 
 import importlib
+from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import InputError
 
-# extension -> (module, function, format name)
-READERS: dict[str, tuple[str, str, str]] = {
-    ".json": ("fkcore.formats.json_hierarchy", "read", "json"),
-    ".gltf": ("fkcore.formats.gltf", "read", "gltf"),
-    ".glb": ("fkcore.formats.gltf", "read", "gltf"),
-    ".usd": ("fkcore.formats.usd", "read", "usd"),
-    ".usda": ("fkcore.formats.usd", "read", "usd"),
-    ".usdc": ("fkcore.formats.usd", "read", "usd"),
-    ".usdz": ("fkcore.formats.usd", "read", "usd"),
-}
+
+@dataclass(frozen=True)
+class Entry:
+    name: str                      # the scene's format name ("gltf")
+    label: str                     # how help texts name it
+    reads: tuple = ()              # suffixes of hierarchies it reads
+    hierarchies: tuple = ()        # suffixes it writes a skeleton with its animation to (fk convert)
+    animations: tuple = ()         # ... and with rigid meshes animated (fk mesh --animate)
+    meshes: tuple = ()             # suffixes it writes posed meshes to (fk mesh)
+    text: tuple = ()               # suffixes written as text (fine on a terminal)
+
+    @property
+    def module(self) -> str:
+        return f"{__name__}.{self.name}"
 
 
-def reader_for(path) -> tuple[object, str]:
-    """The reading function for ``path``'s extension, and the format's name."""
+REGISTRY: tuple[Entry, ...] = (
+    Entry("json", "fk's JSON hierarchy", reads=(".json",), hierarchies=(".json",), text=(".json",)),
+    Entry("gltf", "glTF 2.0", reads=(".gltf", ".glb"), hierarchies=(".gltf", ".glb"), animations=(".glb", ".gltf"),
+          meshes=(".glb", ".gltf"), text=(".gltf",)),
+    Entry("meshfiles", "OBJ, PLY, STL (trimesh)", meshes=(".obj", ".ply", ".stl"), text=(".obj",)),
+    Entry("usd", "USD", reads=(".usd", ".usda", ".usdc", ".usdz"), hierarchies=(".usda", ".usdc", ".usdz"),
+          animations=(".usda", ".usdc", ".usdz"), meshes=(".usda", ".usdc", ".usdz"), text=(".usda",)),
+)
+
+# what a hierarchy on stdin may be named as (--input-format): every suffix
+# read, less USD's generic .usd (the content says .usda or .usdc)
+INPUT_FORMATS = {s.lstrip("."): s for e in REGISTRY for s in e.reads if s != ".usd"}
+
+
+def suffixes(role: str) -> tuple[str, ...]:
+    """Every suffix of a role ("reads", "hierarchies", "animations",
+    "meshes", "text"), in registry order."""
+    return tuple(s for e in REGISTRY for s in getattr(e, role))
+
+
+def names(role: str) -> str:
+    """The suffixes of a role for help texts: "glb, gltf, obj, ..."."""
+    return ", ".join(s.lstrip(".") for s in suffixes(role))
+
+
+def entry_for(suffix: str, role: str) -> Entry | None:
+    suffix = suffix.lower()
+    return next((e for e in REGISTRY if suffix in getattr(e, role)), None)
+
+
+def get(name: str):
+    """The ``Format`` object of a format name (a scene's ``format``)."""
+    entry = next((e for e in REGISTRY if e.name == name), None)
+    if entry is None:
+        raise KeyError(name)
+    return importlib.import_module(entry.module).FORMAT
+
+
+def of(scene):
+    """The ``Format`` a scene was read by."""
+    return get(scene.format)
+
+
+def writer_for(suffix: str, role: str):
+    """The ``Format`` writing ``suffix`` for a role ("hierarchies",
+    "animations", "meshes"), or None when no format does."""
+    entry = entry_for(suffix, role)
+    return None if entry is None else importlib.import_module(entry.module).FORMAT
+
+
+def reader_for(path):
+    """The ``Format`` reading ``path``'s extension; InputError for a folder
+    or a suffix no format reads."""
     suffix = Path(str(path)).suffix.lower()
     if Path(str(path)).is_dir():
         raise InputError("is a folder, not a hierarchy file", str(path))
-    try:
-        module_name, function, name = READERS[suffix]
-    except KeyError:
-        known = ", ".join(sorted(READERS))
+    entry = entry_for(suffix, "reads")
+    if entry is None:
+        known = ", ".join(sorted(suffixes("reads")))
         what = f"'{suffix}'" if suffix else "a file with no extension"
-        raise InputError(f"cannot read {what} (fk reads: {known})", str(path)) from None
-    return getattr(importlib.import_module(module_name), function), name
+        raise InputError(f"cannot read {what} (fk reads: {known})", str(path))
+    return importlib.import_module(entry.module).FORMAT
+
+
+def write_meshes(target: str, meshes: list, export) -> None:
+    """Posed meshes to ``target`` in the format of ``export.suffix``, whole or
+    not at all. Every mesh file stores 32-bit floats: a vertex beyond their
+    range is refused, naming the mesh, before anything is written."""
+    from .base import require_float32
+
+    for mesh in meshes:
+        require_float32(mesh.positions, f"mesh {mesh.name!r}: its posed vertices")
+    writer_for(export.suffix, "meshes").write_meshes(target, meshes, export)
 
 
 def describe(scene) -> dict:
     """Format-specific sections for ``fk info`` (empty when the format has none)."""
-    for module_name, _, name in READERS.values():
-        if name == scene.format:
-            fn = getattr(importlib.import_module(module_name), "describe", None)
-            return fn(scene) if fn else {}
-    return {}
+    return of(scene).describe(scene)
 
 
 def load(path, **options):
@@ -59,50 +125,29 @@ def load(path, **options):
     - ``skeleton`` (USD): the Skeleton prim's path, when the stage has several
     - ``allow_external_assets`` (USD layers, JSON link mesh files): let them
       leave the file's folder
-    - ``input_format`` (stdin): ``"json"``, ``"gltf"``, ``"glb"``, ``"usda"``,
-      ``"usdc"`` or ``"usdz"``
+    - ``input_format`` (stdin): one of ``INPUT_FORMATS`` (``"json"``,
+      ``"gltf"``, ``"glb"``, ``"usda"``, ...)
     """
     if str(path) == "-":
         return _load_stdin(options)
     options.pop("input_format", None)
-    read, _ = reader_for(path)
-    return read(path, **options)
+    return reader_for(path).read(path, **options)
 
 
-# what a hierarchy on stdin is, from its first bytes
-INPUT_FORMATS = {"json": ".json", "gltf": ".gltf", "glb": ".glb", "usda": ".usda", "usdc": ".usdc", "usdz": ".usdz"}
+# formats fk recognises on stdin but does not read yet
+_NOT_YET = ((b"HIERARCHY", "bvh"), (b"<?xml", "urdf"), (b"<robot", "urdf"))
 
 
 def sniff(data: bytes) -> str | None:
-    """The format of a hierarchy from its content, or None."""
+    """The format of a hierarchy from its content (an ``INPUT_FORMATS``
+    name, "bvh" or "urdf"), or None."""
+    for entry in REGISTRY:
+        if entry.reads:
+            suffix = importlib.import_module(entry.module).FORMAT.sniff(data)
+            if suffix:
+                return suffix.lstrip(".")
     head = data[:4096].lstrip()
-    if data.startswith(b"glTF"):
-        return "glb"
-    if data.startswith(b"PXR-USDC"):
-        return "usdc"
-    if data.startswith(b"PK\x03\x04"):
-        return "usdz"
-    if head.startswith(b"#usda"):
-        return "usda"
-    if head.startswith(b"{"):
-        return "gltf" if _top_level_keys(data) & {"asset", "accessors", "nodes"} else "json"
-    if head.startswith(b"HIERARCHY"):
-        return "bvh"
-    if head.startswith(b"<?xml") or head.startswith(b"<robot"):
-        return "urdf"
-    return None
-
-
-def _top_level_keys(data: bytes) -> set:
-    """The keys of a JSON object (empty when it is not one, or not JSON: the
-    reader then says what is wrong)."""
-    import json
-
-    try:
-        doc = json.loads(data)
-    except (ValueError, RecursionError):
-        return set()
-    return set(doc) if isinstance(doc, dict) else set()
+    return next((name for start, name in _NOT_YET if head.startswith(start)), None)
 
 
 def _load_stdin(options):
@@ -129,9 +174,8 @@ def _load_stdin(options):
     path = f"{folder}/stdin{INPUT_FORMATS[fmt]}"
     with open(path, "wb") as stream:
         stream.write(data)
-    read, _ = reader_for(path)
     try:
-        scene = read(path, **options)
+        scene = reader_for(path).read(path, **options)
     except InputError as err:
         err.message = err.message.replace(path, "<stdin>").replace(folder, "<stdin's folder>")
         if err.source in (None, path):

@@ -16,11 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import jsontext, transforms
-from ..errors import InputError
-from ..files import read_input
-from ..scene import Scene
-from ..skeleton import Channels, JointSpec, Skeleton, counted
+from ... import jsontext, transforms
+from ...errors import InputError
+from ...files import read_input
+from ...scene import Scene
+from ...skeleton import Channels, JointSpec, Skeleton, counted
+from .state import JsonState
 
 SCHEMA_FILE = "hierarchy-v1.json"
 # A hierarchy is a small text file; refuse anything absurdly large up front.
@@ -30,7 +31,7 @@ MAX_BYTES = 64 << 20
 @lru_cache(maxsize=1)
 def schema() -> dict:
     """The JSON Schema of the format, as shipped in the package."""
-    return json.loads((Path(__file__).resolve().parent.parent / "schemas" / SCHEMA_FILE).read_text("utf-8"))
+    return json.loads((Path(__file__).resolve().parents[2] / "schemas" / SCHEMA_FILE).read_text("utf-8"))
 
 
 @lru_cache(maxsize=1)
@@ -88,7 +89,7 @@ def parse(doc, source: str = "<hierarchy>") -> Scene:
             geometry[raw["name"]] = shapes
     return Scene(skeleton=skeleton, source=source, format="json", name=doc.get("name"),
                  length_unit=doc.get("length_unit"), up_axis=doc.get("up", "y"),
-                 metadata={"geometry": geometry, "angle_scale": angle_scale})
+                 state=JsonState(geometry=geometry, angle_scale=angle_scale))
 
 
 def _place(doc, path) -> str:

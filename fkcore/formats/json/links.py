@@ -25,11 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import transforms
-from .errors import InputError
-from .files import read_input
-from .limits import check
-from .meshes import MeshPart
+from ... import transforms
+from ...errors import InputError
+from ...files import read_input
+from ...limits import check
+from ...meshes import Mesh
 
 # Mesh files store vertices as 32-bit floats (glTF, STL, USD points): link
 # geometry must fit in them.
@@ -39,13 +39,13 @@ DEFAULT_SEGMENTS = 16
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".glb", ".gltf")
 
 
-def parts_for(scene, *, allow_external_assets: bool = False) -> list[MeshPart]:
+def parts_for(scene, *, allow_external_assets: bool = False) -> list[Mesh]:
     """Mesh parts of a JSON hierarchy: its geometry, or default bones."""
     sk = scene.skeleton
-    specs = scene.metadata.get("geometry", {})
-    angle_scale = scene.metadata.get("angle_scale", math.pi / 180.0)
+    specs = scene.state.geometry
+    angle_scale = scene.state.angle_scale
     folder = Path(scene.source).resolve().parent
-    parts: list[MeshPart] = []
+    parts: list[Mesh] = []
     if not specs:
         for j in range(sk.n_joints):
             for child in sk.children[j]:
@@ -55,7 +55,7 @@ def parts_for(scene, *, allow_external_assets: bool = False) -> list[MeshPart]:
                     continue
                 positions, faces = frustum(0.1 * length, 0.01 * length, length, DEFAULT_SEGMENTS)
                 positions = positions @ _align_z(offset)[:3, :3]
-                parts.append(MeshPart(name=f"{sk.names[j]}->{sk.names[child]}", positions=positions,
+                parts.append(Mesh(name=f"{sk.names[j]}->{sk.names[child]}", positions=positions,
                                       faces=faces, joint=j))
         if not parts:
             raise InputError("has no bones of any length to draw, and no geometry", scene.source)
@@ -73,7 +73,7 @@ def parts_for(scene, *, allow_external_assets: bool = False) -> list[MeshPart]:
             check("elements", numbers, "the vertex numbers of the hierarchy's link geometry", scene.source)
             color = spec.get("color")
             color = None if color is None else tuple(color) + (1.0,) * (4 - len(color))   # RGB gets alpha 1
-            parts.append(MeshPart(name=name if len(shapes) == 1 else f"{name}.{k}", positions=positions,
+            parts.append(Mesh(name=name if len(shapes) == 1 else f"{name}.{k}", positions=positions,
                                   faces=faces, joint=j, color=color))
     return parts
 

@@ -31,12 +31,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import diagnostics, limits
-from ..animation import Animation, Track
-from ..errors import InputError
-from ..files import checked_file
-from ..scene import Scene
-from ..skeleton import Channels, JointSpec, Skeleton
+from ... import diagnostics, limits
+from ...animation import Animation, Track
+from ...errors import InputError
+from ...files import checked_file
+from ...scene import METERS_PER_UNIT, Scene
+from ...skeleton import Channels, JointSpec, Skeleton
+from .state import UsdState
 
 USD_CHANNELS = Channels(rotate="ypr")
 # Scalar storage of USD value types: interpolated values are rounded to it.
@@ -125,10 +126,9 @@ def _read_stage(stage, skeleton, source: str) -> Scene:
     return Scene(skeleton=sk, source=source, format="usd", name=str(skel_prim.GetPath()),
                  length_unit=_length_unit(meters_per_unit), up_axis=up,
                  animations=animations, default_times=default_times,
-                 metadata={"stage": stage, "skeleton_prim": skel_prim, "bind": bind,
-                           "meters_per_unit": meters_per_unit,
-                           "blend_shape_tracks": blend_tracks,
-                           "skel_to_world": skel_to_world, "time_codes_per_second": codes_per_second})
+                 meters_per_unit=meters_per_unit,
+                 state=UsdState(stage=stage, skeleton_prim=skel_prim, bind=bind, blend_shape_tracks=blend_tracks,
+                                skel_to_world=skel_to_world, time_codes_per_second=codes_per_second))
 
 
 def _positive_number(value, what: str, source: str) -> float:
@@ -567,17 +567,13 @@ def _to_world_sampler(skel_prim, at_default: np.ndarray):
 def _rest_components(rest: np.ndarray):
     """Translation, rotation (w, x, y, z) and scale of each rest transform,
     for the components an animation leaves unanimated."""
-    from .. import transforms
+    from ... import transforms
 
-    t = rest[:, 3, :3].copy()
-    s = np.linalg.norm(rest[:, :3, :3], axis=2)
-    q = transforms.quat_wxyz_from_matrix(rest)
-    return t, q, s
+    return transforms.decompose_trs(rest)
 
 
 def _length_unit(meters_per_unit: float) -> str:
-    named = {1.0: "m", 0.01: "cm", 0.001: "mm", 0.0254: "in", 0.3048: "ft"}
-    for value, name in named.items():
+    for name, value in METERS_PER_UNIT.items():
         if abs(meters_per_unit - value) < 1e-12:
             return name
     return f"{meters_per_unit:g} m"
@@ -587,8 +583,8 @@ def describe(scene: Scene) -> dict:
     """What ``fk info`` reports for a stage: skeletons, animation, skinned meshes."""
     from pxr import UsdGeom, UsdSkel
 
-    stage = scene.metadata["stage"]
-    chosen = scene.metadata["skeleton_prim"]
+    stage = scene.state.stage
+    chosen = scene.state.skeleton_prim
     skeletons = []
     for prim in stage.Traverse():
         if prim.IsA(UsdSkel.Skeleton):
@@ -623,4 +619,4 @@ def describe(scene: Scene) -> dict:
             "blend_shapes": len(binding.GetBlendShapesAttr().Get() or []),
         })
     return {"skeletons": skeletons, "skel_animations": animations, "skinned_meshes": meshes,
-            "time_codes_per_second": scene.metadata["time_codes_per_second"]}
+            "time_codes_per_second": scene.state.time_codes_per_second}

@@ -1,4 +1,4 @@
-"""USD meshes bound to the chosen Skeleton, as ``fkcore.meshes.MeshPart``s.
+"""USD meshes bound to the chosen Skeleton, as ``fkcore.meshes.Mesh``s.
 
 UsdSkel's skinning, restated in fk's terms (row vectors): a skinned point
 ``p`` with geomBindTransform ``G`` lands at
@@ -24,28 +24,29 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import diagnostics, limits
-from ..errors import InputError
-from ..meshes import MeshPart
-from .usd import numeric_array
+from ... import diagnostics, limits
+from ...errors import InputError
+from ...meshes import Mesh
+from .reader import numeric_array
+from .state import UsdMeshOrigin
 
 # A matrix whose smallest singular value is this far below its largest has
 # no inverse worth the name (a zero scale, a collapsed axis).
 SINGULAR = 1e-12
 
 
-def mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
+def mesh_parts(scene) -> tuple[list[Mesh], list[str]]:
     # USD's warnings go to descriptor 2; fk's errors say what matters.
     with diagnostics.library_output():
         return _mesh_parts(scene)
 
 
-def _mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
+def _mesh_parts(scene) -> tuple[list[Mesh], list[str]]:
     from pxr import Usd, UsdGeom, UsdSkel
 
-    stage = scene.metadata["stage"]
-    skel_prim = scene.metadata["skeleton_prim"]
-    bind = scene.metadata["bind"]
+    stage = scene.state.stage
+    skel_prim = scene.state.skeleton_prim
+    bind = scene.state.bind
     sk = scene.skeleton
     source = scene.source
     parts, notes = [], []
@@ -60,21 +61,21 @@ def _mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
         where = f"mesh {prim.GetPath()}"
         points = _array(mesh.GetPointsAttr().Get(), 3, f"{where}: points", source)
         counts, indices = _faces(mesh, len(points), where, source)
-        part = MeshPart(name=str(prim.GetPath()), positions=points, faces=_fan_triangles(counts, indices))
-        part.extras.update(path=str(prim.GetPath()), face_counts=counts, face_indices=indices)
+        part = Mesh(name=str(prim.GetPath()), positions=points, faces=_fan_triangles(counts, indices),
+                    polygons=(counts, indices), path=str(prim.GetPath()), origin=UsdMeshOrigin())
         normals, per_corner = _normals(mesh, counts, indices, len(points), where, source, notes)
         if bound and bound.GetPrim() == skel_prim:
             if bind is None:
                 raise InputError(f"skeleton {skel_prim.GetPath()} has no bindTransforms to skin {prim.GetPath()}",
                                  source)
-            _skin(part, binding, sk, bind, where, source, len(points))
+            geom_bind = _skin(part, binding, sk, bind, where, source, len(points))
             if normals is not None:
-                normals = _move_normals(normals, part.extras["geom_bind"][:3, :3])
+                normals = _move_normals(normals, geom_bind[:3, :3])
             method = str(binding.GetSkinningMethodAttr().Get() or "classicLinear")
             if method not in ("classicLinear", "dualQuaternion"):
                 raise InputError(f"{where}: unknown skel:skinningMethod {method!r}", source)
-            part.extras["skinning_method"] = method
-            part.extras["normals_blend"] = "joint_normal_matrices"     # as UsdSkel skins normals
+            part.skinning_method = method
+            part.normals_blend = "per_joint"     # as UsdSkel skins normals
             if binding.GetBlendShapesAttr().HasAuthoredValue():
                 _blend_shapes(part, binding, prim, where, source, len(points), normals is not None and not per_corner)
         else:
@@ -88,7 +89,6 @@ def _mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
             if normals is not None:
                 _check_invertible(to_world[None, :3, :3], lambda _: f"{where}: its world transform", source)
             part.positions = points @ to_world[:3, :3] + to_world[3, :3]
-            part.extras["static"] = True
             if normals is not None:
                 normals = _move_normals(normals, to_world[:3, :3])
         if per_corner:
@@ -174,7 +174,8 @@ def _normals(mesh, counts, indices, n_points, where, source, notes):
     return None, False
 
 
-def _skin(part: MeshPart, binding, sk, bind, where, source, n_points):
+def _skin(part: Mesh, binding, sk, bind, where, source, n_points) -> np.ndarray:
+    """Bind ``part`` to the skeleton's joints; returns its geomBindTransform."""
     indices_pv = binding.GetJointIndicesPrimvar()
     weights_pv = binding.GetJointWeightsPrimvar()
     if not indices_pv or not weights_pv or not indices_pv.HasValue() or not weights_pv.HasValue():
@@ -225,7 +226,7 @@ def _skin(part: MeshPart, binding, sk, bind, where, source, n_points):
     part.inverse_bind = np.linalg.inv(bind_used)
     part.influences = np.where(w != 0, idx, 0)
     part.weights = w
-    part.extras["geom_bind"] = geom_bind
+    return geom_bind
 
 
 def _geom_bind(binding, where, source) -> np.ndarray:
@@ -265,10 +266,10 @@ def skel_to_world(scene, times) -> np.ndarray:
     n = 1 if times is None else len(times)
     if scene.animations and times is not None and scene.animations[0].roots_to_world is not None:
         return np.asarray(scene.animations[0].roots_to_world(np.asarray(times, dtype=np.float64)))
-    return np.broadcast_to(scene.metadata["skel_to_world"], (n, 4, 4))
+    return np.broadcast_to(scene.state.skel_to_world, (n, 4, 4))
 
 
-def _blend_shapes(part: MeshPart, binding, prim, where, source, n_points, has_normals):
+def _blend_shapes(part: Mesh, binding, prim, where, source, n_points, has_normals):
     """The mesh's blend shapes as morph targets, one per non-null sub-shape
     (primary and inbetweens), and the table to weigh them by."""
     from pxr import UsdSkel
@@ -327,7 +328,7 @@ def _blend_shapes(part: MeshPart, binding, prim, where, source, n_points, has_no
     part.morph_positions = np.stack(offsets)
     part.morph_normals = np.stack(normal_offsets) if has_normals else None
     part.morph_weights = np.zeros(len(offsets))
-    part.extras["blend_shapes"] = table
+    part.origin.blend_shapes = table
 
 
 def sub_shape_weights(table, blend_weights: np.ndarray, n_sub: int) -> np.ndarray:
@@ -353,15 +354,15 @@ def sub_shape_weights(table, blend_weights: np.ndarray, n_sub: int) -> np.ndarra
     return out
 
 
-def blend_shape_weights(scene, part: MeshPart, times) -> np.ndarray | None:
+def blend_shape_weights(scene, part: Mesh, times) -> np.ndarray | None:
     """Sub-shape weights (F, n_sub) of a part at ``times`` from the bound
     SkelAnimation's blendShapeWeights; None when the part has no blend shapes."""
-    table = part.extras.get("blend_shapes")
+    table = part.origin.blend_shapes if isinstance(part.origin, UsdMeshOrigin) else None
     if not table:
         return None
     n = 1 if times is None else len(times)
     weights = np.zeros((n, len(table)))
-    tracks = scene.metadata.get("blend_shape_tracks") or {}
+    tracks = scene.state.blend_shape_tracks or {}
     for b, (name, _, _) in enumerate(table):
         if name in tracks and times is not None:
             weights[:, b] = tracks[name].sample(np.asarray(times, dtype=np.float64))[:, 0]

@@ -21,32 +21,17 @@ import struct
 
 import numpy as np
 
-from .. import transforms
-from ..errors import InputError
+from ... import transforms
+from ...errors import InputError
+from ..base import FLOAT32_MAX, require_trs
+from .state import GltfMeshOrigin
 
 FLOAT, UINT32 = 5126, 5125
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 
 
-def decompose(m: np.ndarray, what: str):
-    """(translation (..., 3), rotation wxyz (..., 4), scale (..., 3)) of
-    row-vector matrices S @ R @ T; refuses shear and mirroring."""
-    a = m[..., :3, :3]
-    scale = transforms.vector_norm(a)           # no overflow: rows of 1e308 have length 1e308
-    if not np.all(np.isfinite(scale)):
-        raise InputError("a joint transform's scale is too large for a double (its rows' lengths overflow)", what)
-    if np.any(scale <= 0):
-        raise InputError("a joint transform has zero scale, which glTF cannot hold", what)
-    r = transforms.unit_vectors(a)
-    # float32 sources are orthonormal to about 1e-6 only; real shear is far larger
-    if not np.allclose(np.swapaxes(r, -1, -2) @ r, np.eye(3), atol=1e-4) or np.any(np.linalg.det(r) < 0):
-        raise InputError("a joint transform has shear or a mirror, which glTF TRS cannot hold", what)
-    return m[..., 3, :3].copy(), transforms.quat_wxyz_from_matrix(r), scale
-
-
 UINT16 = 5123
 # glTF's numbers are 32-bit floats (its accessors, and readers' node TRS)
-FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 def _check_float32(values, what: str, source: str) -> None:
@@ -105,7 +90,7 @@ def encode(skeleton, *, local_frames: np.ndarray | None = None, times: np.ndarra
            "scenes": [{"nodes": [int(r) for r in skeleton.roots]}], "nodes": [],
            "bufferViews": [], "accessors": [], "buffers": []}
     buf = _Buffer(doc, source)
-    t, q, s = decompose(skeleton.rest_local, source)
+    t, q, s = require_trs(skeleton.rest_local, source)
     for j, name in enumerate(skeleton.names):
         _check_float32(t[j], f"joint {name!r}: its rest translation", source)
         _check_float32(s[j], f"joint {name!r}: its rest scale", source)
@@ -113,7 +98,7 @@ def encode(skeleton, *, local_frames: np.ndarray | None = None, times: np.ndarra
         if np.any(t[j]):
             node["translation"] = [float(v) for v in t[j]]
         if not np.allclose(q[j], [1, 0, 0, 0], atol=0, rtol=0):
-            node["rotation"] = [float(v) for v in q[j][[1, 2, 3, 0]]]     # (w, x, y, z) -> glTF (x, y, z, w)
+            node["rotation"] = [float(v) for v in transforms.xyzw_from_wxyz(q[j])]
         if np.any(s[j] != 1.0):
             node["scale"] = [float(v) for v in s[j]]
         if skeleton.children[j]:
@@ -123,6 +108,13 @@ def encode(skeleton, *, local_frames: np.ndarray | None = None, times: np.ndarra
         _meshes(doc, buf, parts)
     if local_frames is not None and len(local_frames) > 1:
         _animation(doc, buf, local_frames, np.asarray(times, dtype=np.float64), (t, q, s), source)
+    return _finish(doc, buf, binary)
+
+
+def _finish(doc, buf, binary: bool) -> bytes:
+    """The document with its buffer: GLB, or glTF with the buffer embedded."""
+    if not doc.get("materials", True):
+        del doc["materials"]
     doc["buffers"].append({"byteLength": len(buf.blob)})
     if not doc["accessors"]:
         del doc["accessors"], doc["bufferViews"], doc["buffers"]
@@ -131,6 +123,19 @@ def encode(skeleton, *, local_frames: np.ndarray | None = None, times: np.ndarra
     if buf.blob:
         doc["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64.b64encode(bytes(buf.blob)).decode()
     return json.dumps(doc, indent=1).encode()
+
+
+def encode_meshes(meshes, *, binary: bool = True, source: str = "") -> bytes:
+    """The glTF bytes of posed meshes: one root node per mesh (its name),
+    identity transforms, vertices in world space, in their own order."""
+    doc = {"asset": {"version": "2.0", "generator": "fk"}, "scene": 0,
+           "scenes": [{"nodes": list(range(len(meshes)))}], "nodes": [], "meshes": [], "materials": [],
+           "bufferViews": [], "accessors": [], "buffers": []}
+    buf = _Buffer(doc, source)
+    for k, mesh in enumerate(meshes):
+        doc["nodes"].append({"name": mesh.name, "mesh": k})
+        doc["meshes"].append({"name": mesh.name, "primitives": [_primitive(doc, buf, mesh)]})
+    return _finish(doc, buf, binary)
 
 
 def _meshes(doc, buf, parts) -> None:
@@ -150,7 +155,7 @@ def _meshes(doc, buf, parts) -> None:
     for part in parts:
         if not part.skinned:
             continue
-        preferred = part.extras.get("joint_node") if hasattr(part, "extras") else None
+        preferred = part.origin.joint_node if isinstance(part.origin, GltfMeshOrigin) else None
         if preferred is None or preferred in taken:
             preferred = next((j for j in free if j not in taken), None)
         if preferred is None:
@@ -184,7 +189,7 @@ def _meshes(doc, buf, parts) -> None:
 def _primitive(doc, buf, part) -> dict:
     attributes = {"POSITION": buf.add(part.positions, FLOAT, "VEC3", ARRAY_BUFFER, minmax=True,
                                       what=f"mesh {part.name!r}: a vertex coordinate")}
-    if part.normals is not None and not getattr(part, "normals_per_corner", False):   # glTF: per vertex only
+    if part.normals is not None:         # glTF holds normals per vertex only: corner normals stay out
         attributes["NORMAL"] = buf.add(part.normals, FLOAT, "VEC3", ARRAY_BUFFER)
     if part.uvs is not None:
         attributes["TEXCOORD_0"] = buf.add(part.uvs, FLOAT, "VEC2", ARRAY_BUFFER)
@@ -204,7 +209,7 @@ def _primitive(doc, buf, part) -> dict:
 
 
 def _animation(doc, buf, local_frames, times, rest, source):
-    t, q, s = decompose(local_frames, source)                     # (F, J, ...)
+    t, q, s = require_trs(local_frames, source)                   # (F, J, ...)
     rest_t, rest_q, rest_s = rest
     # Keep consecutive keys on one hemisphere so LINEAR keys read naturally:
     # each key's sign is the product of the sign changes before it.
@@ -216,7 +221,7 @@ def _animation(doc, buf, local_frames, times, rest, source):
     for j in range(local_frames.shape[1]):
         for path, values, at_rest, kind in (
                 ("translation", t[:, j], rest_t[j], "VEC3"),
-                ("rotation", q[:, j][:, [1, 2, 3, 0]], rest_q[j][[1, 2, 3, 0]], "VEC4"),
+                ("rotation", transforms.xyzw_from_wxyz(q[:, j]), transforms.xyzw_from_wxyz(rest_q[j]), "VEC4"),
                 ("scale", s[:, j], rest_s[j], "VEC3")):
             same = np.all(values == at_rest) or (path == "rotation" and np.all(values == -at_rest))
             if same:

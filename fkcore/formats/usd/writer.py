@@ -1,4 +1,7 @@
-"""Writing skeletons and their animation as a UsdSkel stage.
+"""Writing USD stages: skeletons with their animation and meshes (UsdSkel),
+and posed meshes.
+
+``write``: a skeleton and its animation.
 
 The stage holds ``/<Root>`` (a SkelRoot, the default prim) with a Skeleton
 ``Skel``: joints as paths of sanitised joint names (a name becomes the last
@@ -10,6 +13,14 @@ and scales (half3, as the schema fixes them) at time codes ``codes``.
 Rigid parts become Meshes bound to their joint with constant-interpolation
 skinning, points in the joint's frame and the joint's bind transform as
 geomBindTransform.
+
+``write_meshes``: posed meshes, one Mesh prim each under its source's prim
+path (else ``/fk/<name>``; parents become Xforms), points in world space,
+identity transforms, the polygons as they were, normals where known, and
+the input's upAxis and metersPerUnit. The first root prim is the stage's
+defaultPrim.
+
+Both write Mesh prims with ``define_mesh``.
 """
 
 from __future__ import annotations
@@ -18,7 +29,9 @@ import re
 
 import numpy as np
 
-from .gltf_writer import decompose
+from ... import transforms
+from ..base import require_trs
+from .stage import new_stage, prim_name, set_units
 
 
 _VALID_ELEMENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -43,9 +56,7 @@ def joint_elements(skeleton) -> list[str]:
             if _VALID_ELEMENT.fullmatch(name):
                 elements[j] = name
                 continue
-            base = re.sub(r"[^A-Za-z0-9_]", "_", name.rsplit("/", 1)[-1]) or "joint"
-            if base[0].isdigit():
-                base = "_" + base
+            base = prim_name(name.rsplit("/", 1)[-1], "joint")
             candidate, k = base, 1
             while candidate in used:
                 candidate, k = f"{base}_{k}", k + 1
@@ -60,7 +71,7 @@ def joint_tokens(skeleton, source: str | None = None) -> list[str]:
     its whole path, so a long chain's tokens grow with the square of its
     length: their total characters are counted against the element limit
     before any is built."""
-    from .. import limits
+    from ... import limits
 
     elements = joint_elements(skeleton)
     lengths = [0] * skeleton.n_joints
@@ -77,17 +88,12 @@ def joint_tokens(skeleton, source: str | None = None) -> list[str]:
 def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarray | None = None,
           codes=None, fps: float = 30.0, up_axis: str = "y", meters_per_unit: float = 1.0,
           parts=(), root_name: str = "Root", source: str = "", suffix: str | None = None) -> None:
-    from pxr import Gf, UsdGeom, UsdSkel, Vt
-
-    from .usd_writer import new_stage
+    from pxr import Gf, UsdSkel, Vt
 
     tokens = joint_tokens(skeleton, source)           # refused here, before any stage, if too long
     with new_stage(path, suffix) as stage:
-        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if up_axis == "z" else UsdGeom.Tokens.y)
-        UsdGeom.SetStageMetersPerUnit(stage, meters_per_unit)
-        root_name = re.sub(r"[^A-Za-z0-9_]", "_", root_name) or "Root"
-        if root_name[0].isdigit():
-            root_name = "_" + root_name
+        set_units(stage, up_axis, meters_per_unit)
+        root_name = prim_name(root_name, "Root")
         root = UsdSkel.Root.Define(stage, f"/{root_name}")
         stage.SetDefaultPrim(root.GetPrim())
         skel = UsdSkel.Skeleton.Define(stage, f"/{root_name}/Skel")
@@ -101,14 +107,14 @@ def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarr
             codes = np.arange(len(local_frames), dtype=np.float64) if codes is None else np.asarray(codes, float)
             anim = UsdSkel.Animation.Define(stage, skel.GetPath().AppendChild("Anim"))
             anim.CreateJointsAttr(Vt.TokenArray(tokens))
-            t, q, s = decompose(local_frames, source)
+            t, q, s = require_trs(local_frames, source)
             translations, rotations, scales = (anim.CreateTranslationsAttr(), anim.CreateRotationsAttr(),
                                                anim.CreateScalesAttr())
             for f, code in enumerate(codes):
                 translations.Set(Vt.Vec3fArray.FromNumpy(t[f].astype(np.float32)), float(code))
                 # Vt quaternion arrays hold (i, j, k, real): reorder from (w, x, y, z).
-                rotations.Set(Vt.QuatfArray.FromNumpy(np.ascontiguousarray(q[f][:, [1, 2, 3, 0]], np.float32)),
-                              float(code))
+                rotations.Set(Vt.QuatfArray.FromNumpy(np.ascontiguousarray(transforms.xyzw_from_wxyz(q[f]),
+                                                                           np.float32)), float(code))
                 scales.Set(Vt.Vec3hArray.FromNumpy(np.ascontiguousarray(s[f], np.float16)), float(code))
             UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
             stage.SetStartTimeCode(float(codes[0]))
@@ -116,28 +122,12 @@ def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarr
             stage.SetTimeCodesPerSecond(float(fps))
         taken: set = set()
         for k, part in enumerate(parts):
-            name = re.sub(r"[^A-Za-z0-9_]", "_", part.name.rsplit("/", 1)[-1]) or f"mesh{k}"
-            name = "_" + name if name[0].isdigit() else name
+            name = prim_name(part.name.rsplit("/", 1)[-1], f"mesh{k}")
             while name in taken:
                 name += "_"
             taken.add(name)
-            mesh = UsdGeom.Mesh.Define(stage, f"/{root_name}/{name}")
+            mesh = define_mesh(stage, f"/{root_name}/{name}", part)
             points = np.asarray(part.positions, dtype=np.float32)
-            mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points))
-            counts = part.extras.get("face_counts") if hasattr(part, "extras") else None
-            indices = part.extras.get("face_indices") if hasattr(part, "extras") else None
-            if counts is None:
-                counts, indices = np.full(len(part.faces), 3), np.asarray(part.faces).reshape(-1)
-            mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.asarray(counts, dtype=np.int32)))
-            mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.asarray(indices, dtype=np.int32)))
-            mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-            corner_normals = getattr(part, "corner_normals", None)
-            if part.normals is not None:
-                mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(part.normals, dtype=np.float32)))
-                mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
-            elif corner_normals is not None and len(corner_normals) == len(indices):
-                mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(corner_normals, dtype=np.float32)))
-                mesh.SetNormalsInterpolation(UsdGeom.Tokens.faceVarying)
             if part.skinned:
                 rest_world = points
                 mb = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
@@ -146,8 +136,7 @@ def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarr
                     Vt.IntArray.FromNumpy(np.asarray(part.skin_joints)[part.influences].astype(np.int32).reshape(-1)))
                 mb.CreateJointWeightsPrimvar(False, size).Set(
                     Vt.FloatArray.FromNumpy(np.asarray(part.weights, dtype=np.float32).reshape(-1)))
-                method = part.extras.get("skinning_method") if hasattr(part, "extras") else None
-                if method == "dualQuaternion":
+                if part.skinning_method == "dualQuaternion":
                     mb.CreateSkinningMethodAttr().Set("dualQuaternion")
             elif part.joint is None:                        # static: already in world space
                 rest_world = points
@@ -157,15 +146,61 @@ def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarr
                 mb.CreateJointIndicesPrimvar(True, 1).Set(Vt.IntArray([int(part.joint)]))
                 mb.CreateJointWeightsPrimvar(True, 1).Set(Vt.FloatArray([1.0]))
                 mb.CreateGeomBindTransformAttr(Gf.Matrix4d(*bind[part.joint].ravel().tolist()))
-            mesh.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, rest_world.min(0))),
-                                                 Gf.Vec3f(*map(float, rest_world.max(0)))]))
+            _set_extent(mesh, rest_world)
+
+
+def write_meshes(path: str, meshes, *, up_axis: str = "y", meters_per_unit: float = 0.01,
+                 suffix: str | None = None) -> None:
+    """Posed meshes to ``path`` (``suffix`` says which USD file type for a
+    path without one, such as ``-``)."""
+    from pxr import Sdf, UsdGeom
+
+    with new_stage(path, suffix) as stage:
+        set_units(stage, up_axis, meters_per_unit)
+        for mesh in meshes:
+            prim_path = Sdf.Path(mesh.path or "/fk/" + prim_name(mesh.name))
+            for ancestor in reversed(prim_path.GetParentPath().GetPrefixes()):
+                if not stage.GetPrimAtPath(ancestor):
+                    UsdGeom.Xform.Define(stage, ancestor)
+            _set_extent(define_mesh(stage, prim_path, mesh), mesh.positions)
+        roots = list(stage.GetPseudoRoot().GetChildren())
+        if roots:
+            stage.SetDefaultPrim(roots[0])
+
+
+def define_mesh(stage, path, mesh):
+    """A Mesh prim at ``path`` holding ``mesh``'s points, faces (its polygons
+    as authored, else its triangles) and normals: per vertex, or its corner
+    normals as faceVarying; no subdivision."""
+    from pxr import UsdGeom, Vt
+
+    prim = UsdGeom.Mesh.Define(stage, path)
+    counts, indices = mesh.face_lists()
+    prim.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(mesh.positions, dtype=np.float32)))
+    prim.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.asarray(counts, dtype=np.int32)))
+    prim.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.asarray(indices, dtype=np.int32)))
+    prim.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    if mesh.normals is not None:
+        prim.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(mesh.normals, dtype=np.float32)))
+        prim.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+    elif mesh.corner_normals is not None and len(mesh.corner_normals) == len(indices):
+        prim.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(mesh.corner_normals, dtype=np.float32)))
+        prim.SetNormalsInterpolation(UsdGeom.Tokens.faceVarying)
+    return prim
+
+
+def _set_extent(mesh, points) -> None:
+    from pxr import Gf, Vt
+
+    points = np.asarray(points, dtype=np.float32)
+    mesh.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, points.min(0))), Gf.Vec3f(*map(float, points.max(0)))]))
 
 
 def _bind_transforms(skeleton, world_rest, parts, source) -> np.ndarray:
     """The skeleton's bindTransforms: the skinned parts' bind poses (the
     inverses of their inverse bind matrices) where they have one, else the
     rest pose. Parts that disagree about a joint cannot share one skeleton."""
-    from ..errors import InputError
+    from ...errors import InputError
 
     bind = np.array(world_rest, dtype=np.float64)
     claimed: dict[int, np.ndarray] = {}

@@ -1,4 +1,4 @@
-"""glTF meshes of the chosen scene as ``fkcore.meshes.MeshPart``s.
+"""glTF meshes of the chosen scene as ``fkcore.meshes.Mesh``s.
 
 Per primitive: POSITION, NORMAL, TEXCOORD_0, indices (triangles, strips and
 fans become triangles), the material's baseColorFactor, every JOINTS_n /
@@ -13,12 +13,13 @@ import re
 
 import numpy as np
 
-from ..animation import INTERPOLATIONS, Track
-from ..limits import check
-from ..meshes import MeshPart
-from ..skeleton import counted
-from .gltf import channel_sampler, sampler_keys
-from .gltf_container import GltfFile
+from ...animation import INTERPOLATIONS, Track
+from ...limits import check
+from ...meshes import Mesh
+from ...skeleton import counted
+from .container import GltfFile
+from .reader import channel_sampler, sampler_keys
+from .state import GltfMeshOrigin
 
 SET_NAME = re.compile(r"JOINTS_(\d+)")
 
@@ -28,10 +29,10 @@ MODES = {0: "POINTS", 1: "LINES", 2: "LINE_LOOP", 3: "LINE_STRIP", 4: "TRIANGLES
          6: "TRIANGLE_FAN"}
 
 
-def mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
+def mesh_parts(scene) -> tuple[list[Mesh], list[str]]:
     """(parts, notes): every mesh primitive on a node of the scene."""
-    gltf: GltfFile = scene.metadata["gltf"]
-    joint_of_node = scene.metadata["joint_of_node"]
+    gltf: GltfFile = scene.state.file
+    joint_of_node = scene.state.joint_of_node
     parts, notes = [], []
     numbers = 0                 # of every part's vertices: one mesh may hang on thousands of nodes
     for node_index, joint in joint_of_node.items():
@@ -57,8 +58,7 @@ def mesh_parts(scene) -> tuple[list[MeshPart], list[str]]:
             part = _primitive(gltf, prim, where, name, joint, skin, node, mesh)
             numbers += part.positions.size
             check("elements", numbers, "the vertex numbers of the scene's meshes", gltf.source)
-            part.extras["node"] = node_index
-            part.extras["joint_node"] = joint          # the joint whose node holds it
+            part.origin = GltfMeshOrigin(node=node_index, joint_node=joint, skin=None if skin is None else skin[0])
             parts.append(part)
     return parts, notes
 
@@ -105,16 +105,15 @@ def _primitive(gltf: GltfFile, prim, where: str, name: str, joint: int, skin, no
     if mode != TRIANGLES:       # a strip or fan of k indices makes k - 2 triangles
         check("elements", 3 * max(0, len(indices) - 2), f"{where}: the corners of its triangles", gltf.source)
     faces = _triangles(indices, mode)
-    part = MeshPart(name=name, positions=positions, faces=faces, normals=normals, uvs=uvs,
+    part = Mesh(name=name, positions=positions, faces=faces, normals=normals, uvs=uvs,
                     color=_base_color(gltf, prim))
     if skin is None:
         part.joint = joint
     else:
-        skin_index, skin_joints, ibm = skin
+        _, skin_joints, ibm = skin
         influences, weights = _influences(gltf, attrs, where, n, len(skin_joints))
         part.skin_joints, part.inverse_bind = skin_joints, np.asarray(ibm, dtype=np.float64)
         part.influences, part.weights = influences, weights
-        part.extras["skin"] = skin_index
     targets = prim.objs("targets")
     if targets:
         # Every target is a full copy of the vertices: bound them all together.
@@ -212,7 +211,7 @@ def _base_color(gltf: GltfFile, prim):
 def morph_weight_tracks(scene, animation_index: int) -> dict[int, Track]:
     """{node index: Track of morph weights} of one animation, one weight per
     morph target of the node's mesh."""
-    gltf: GltfFile = scene.metadata["gltf"]
+    gltf: GltfFile = scene.state.file
     anim = gltf.obj("animations", animation_index)
     samplers = anim.objs("samplers")
     tracks = {}

@@ -14,15 +14,16 @@ import math
 
 import numpy as np
 
-from ..errors import InputError
-from .gltf_writer import decompose
+from ...errors import InputError
+from ..base import require_trs
+from .state import JsonState
 
 
 def hierarchy_doc(scene) -> dict:
     sk = scene.skeleton
-    t, q, s = decompose(sk.rest_local, scene.source)
-    geometry = scene.metadata.get("geometry", {}) if scene.format == "json" else {}
-    angle_scale = scene.metadata.get("angle_scale", math.pi / 180.0) if scene.format == "json" else math.pi / 180.0
+    t, q, s = require_trs(sk.rest_local, scene.source)
+    state = scene.state if isinstance(scene.state, JsonState) else JsonState()    # other formats: no geometry, degrees
+    geometry, angle_scale = state.geometry, state.angle_scale
     doc = {"format": "fk-hierarchy", "version": 1}
     if scene.name:
         doc["name"] = str(scene.name)
@@ -74,6 +75,40 @@ def angles_doc(skeleton, values: np.ndarray, times=None) -> dict:
     if times is not None:
         doc["times"] = [float(v) for v in times]
     return doc
+
+
+def write(target: str, export) -> None:
+    """The hierarchy to ``target`` and, for frames from an angle set, the
+    angle set beside it (``angles_path``): both or neither. JSON holds link
+    geometry and channel values, not meshes or transform keys."""
+    from ...output import all_or_nothing, open_output
+    from .reader import parse
+
+    scene = export.scene
+    if export.meshes and not isinstance(scene.state, JsonState):
+        export.note("JSON holds no skinned meshes; they are left out")
+    if export.local_frames is not None and (not isinstance(scene.state, JsonState) or export.poses.base_local):
+        raise InputError("JSON cannot hold this animation (no translation or scale keys per joint); "
+                         "convert to glTF or USD instead", scene.source)
+    doc = hierarchy_doc(scene)
+    parse(doc, target)             # what we write must read back: schema and joint checks
+    with all_or_nothing():
+        with open_output(target) as out:
+            out.write(encode(doc))
+        if writes_angles(target, export):
+            with open_output(angles_path(target)) as out:
+                out.write(encode(angles_doc(scene.skeleton, export.poses.values)))
+
+
+def writes_angles(target: str, export) -> bool:
+    return target != "-" and export.angle_set
+
+
+def angles_path(target: str) -> str:
+    """Where a JSON hierarchy's angle set goes: beside it, as NAME.angles.json."""
+    from pathlib import Path
+
+    return str(Path(target).with_suffix("")) + ".angles.json"
 
 
 def encode(doc: dict) -> bytes:

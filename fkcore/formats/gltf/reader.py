@@ -19,11 +19,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import jsontext, transforms
-from ..animation import INTERPOLATIONS, Animation, Track, matrix_from_trs
-from ..scene import Scene
-from ..skeleton import Channels, JointSpec, Skeleton, counted, did_you_mean
-from .gltf_container import GltfFile
+from ... import jsontext, transforms
+from ...animation import INTERPOLATIONS, Animation, Track
+from ...scene import Scene
+from ...skeleton import Channels, JointSpec, Skeleton, counted, did_you_mean
+from .container import GltfFile
+from .state import GltfState
 
 GLTF_CHANNELS = Channels(rotate="ypr")
 PATH_SIZES = {"translation": 3, "rotation": 4, "scale": 3}
@@ -55,7 +56,7 @@ def read(path, *, scene=None, allow_external_uris: bool = False, **_options) -> 
     return Scene(skeleton=skeleton, source=gltf.source, format="gltf",
                  name=gltf.obj("scenes", scene_index).str("name") if scene_index is not None else None,
                  length_unit="m", up_axis="y", animations=animations,
-                 metadata={"gltf": gltf, "scene_index": scene_index, "joint_of_node": joint_of_node})
+                 state=GltfState(file=gltf, scene_index=scene_index, joint_of_node=joint_of_node))
 
 
 def _scene_index(gltf: GltfFile, wanted) -> int | None:
@@ -162,9 +163,7 @@ def _rest_local(node):
         if not np.allclose(local[:, 3], [0, 0, 0, 1], atol=1e-6):
             raise node.gltf.error(f"{what}: matrix is not affine (its last row must be 0, 0, 0, 1)")
         local[:, 3] = (0, 0, 0, 1)
-        with np.errstate(over="ignore", invalid="ignore"):
-            scale = np.linalg.norm(local[:3, :3], axis=1)
-            trs = (local[3, :3].copy(), transforms.quat_wxyz_from_matrix(local), scale)
+        trs = transforms.decompose_trs(local)
         if not all(np.all(np.isfinite(c)) for c in trs):
             raise node.gltf.error(f"{what}: matrix is too large to take apart into translation, rotation, scale")
         return local, trs
@@ -176,8 +175,8 @@ def _rest_local(node):
     if not np.isfinite(norm) or norm < 1e-6:
         raise node.gltf.error(f"{what}: rotation quaternion has {'zero' if norm < 1e-6 else 'too large a'} length")
     # glTF stores quaternions (x, y, z, w); fk's order is (w, x, y, z).
-    q = np.array([xyzw[3], xyzw[0], xyzw[1], xyzw[2]]) / norm
-    return matrix_from_trs(t, q, s), (t, q, s)
+    q = transforms.wxyz_from_xyzw(xyzw) / norm
+    return transforms.compose_trs(t, q, s), (t, q, s)
 
 
 def _animation(gltf: GltfFile, index: int, joint_of_node: dict, has_matrix: list, rest_trs) -> Animation:
@@ -218,7 +217,7 @@ def _animation(gltf: GltfFile, index: int, joint_of_node: dict, has_matrix: list
         if per_key == 3:
             values = values.reshape(len(times), 3, n)
         if path == "rotation":
-            values = values[..., [3, 0, 1, 2]]   # (x, y, z, w) -> (w, x, y, z)
+            values = transforms.wxyz_from_xyzw(values)
         tracks.append(Track(joint, path, times, values, interpolation))
     name = anim.raw("name")
     return Animation(name if isinstance(name, str) else f"animation{index}", tracks, rest_trs)
@@ -253,11 +252,11 @@ def animation_weights_targets(gltf: GltfFile) -> int:
 
 def describe(scene: Scene) -> dict:
     """What ``fk info`` reports beyond the joint tree: scenes, skins, meshes, animations."""
-    gltf: GltfFile = scene.metadata["gltf"]
-    joint_of_node = scene.metadata["joint_of_node"]
+    gltf: GltfFile = scene.state.file
+    joint_of_node = scene.state.joint_of_node
     names = scene.skeleton.names
     scenes = [{"index": i, "name": s.str("name"), "root_nodes": s.indices("nodes", "nodes"),
-               "chosen": i == scene.metadata["scene_index"]} for i, s in enumerate(gltf.objs("scenes"))]
+               "chosen": i == scene.state.scene_index} for i, s in enumerate(gltf.objs("scenes"))]
     skins = []
     for i, skin in enumerate(gltf.objs("skins")):
         joints = skin.indices("joints", "nodes")

@@ -29,11 +29,11 @@ from urllib.parse import unquote
 
 import numpy as np
 
-from .. import jsontext
-from ..errors import InputError
-from ..files import read_input
-from ..limits import check
-from ..skeleton import counted
+from ... import jsontext
+from ...errors import InputError
+from ...files import read_input
+from ...limits import check
+from ...skeleton import counted
 
 GLB_MAGIC = 0x46546C67          # "glTF"
 CHUNK_JSON = 0x4E4F534A         # "JSON"
