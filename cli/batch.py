@@ -15,6 +15,8 @@ import sys
 import time
 from pathlib import Path
 
+from . import exitcodes
+
 DEFAULT_EXTENSIONS = {"pose": ".csv", "plot": ".png", "mesh": ".glb", "info": None}   # convert: --to
 
 
@@ -116,8 +118,8 @@ def run(command: str, module, args) -> int:
         failed += code != 0
     if failed:
         sys.stderr.write(f"fk: {failed} of {len(results)} files failed\n")
-        return 2
-    return 0
+        return exitcodes.BAD_INPUT
+    return exitcodes.OK
 
 
 # workers beyond this many per usable core only cost memory
@@ -276,7 +278,7 @@ class _Worker:
             for leftover in Path(output).parent.glob(f".*.{self.pid}.*"):
                 with _suppress_os_errors():
                     leftover.unlink()
-        return 2, b"", f"fk: error: {options.hierarchy}: the worker running it died ({how})\n"
+        return exitcodes.BAD_INPUT, b"", f"fk: error: {options.hierarchy}: the worker running it died ({how})\n"
 
     def stop(self, signal_first: bool) -> None:
         import signal
@@ -358,8 +360,8 @@ def _one(task) -> tuple[int, bytes, str]:
     import importlib
     import io
 
-    from . import main as cli_main
     from . import signals
+    from .running import run_command
 
     module_name, args = task
     module = importlib.import_module(module_name)
@@ -368,7 +370,7 @@ def _one(task) -> tuple[int, bytes, str]:
     signals.worker_idle = False
     try:
         with contextlib.redirect_stdout(text_out), contextlib.redirect_stderr(err):
-            code = cli_main.run_command(module.run, args)
+            code = run_command(module.run, args)
         text_out.flush()
         printed = out.getvalue()
     except KeyboardInterrupt:

@@ -199,9 +199,9 @@ def _parse_case_args(case: dict, where: str, source: str):
 
     from fkcore.errors import InputError
 
-    from . import main as cli_main
+    from . import commands
 
-    parser, _ = cli_main.build_parser(case["command"])
+    parser, _ = commands.build_parser(case["command"])
 
     def refuse(message):
         raise InputError(f"{where}: args are not valid for fk {case['command']}: {message}", source)
@@ -251,7 +251,7 @@ def run(args) -> int:
     from fkcore.errors import InputError
     from fkcore.limits import LIMITS
 
-    from . import main as cli_main
+    from . import commands, running
 
     if args.junit:
         from .output import plan
@@ -269,11 +269,11 @@ def run(args) -> int:
             # named by number: a case's name is only a label
             out = Path(tmp) / f"case{number}{Path(case['expected']).suffix}"
             case_args = _case_namespace(case, number, args, folder, out)
-            module = importlib.import_module(cli_main.COMMANDS[case["command"]][0], __package__)
+            module = importlib.import_module(commands.COMMANDS[case["command"]][0], __package__)
             err = io.StringIO()
             try:
                 with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-                    code = cli_main.run_command(module.run, case_args)
+                    code = running.run_command(module.run, case_args)
             finally:
                 _restore_limits(LIMITS, limits_of_check)     # a case's --max-* holds for that case only
             if code != 0:

@@ -28,6 +28,6 @@ def complete() -> None:
     """Answer the shell's completion request (argcomplete exits when done)."""
     import argcomplete
 
-    from .main import full_parser
+    from .commands import full_parser
 
     argcomplete.autocomplete(full_parser())

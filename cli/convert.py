@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import common
+from . import common, exitcodes
 
 
 
@@ -71,7 +71,7 @@ def run(args) -> int:
     convert_one(args, args.hierarchy, target)
     if not args.quiet and target != "-":
         sys.stderr.write(f"fk: wrote {' and '.join(written)}\n")
-    return 0
+    return exitcodes.OK
 
 
 def _planned(args, suffix):

@@ -17,7 +17,7 @@ def manpage() -> str:
     from fkcore import __version__
 
     from . import exitcodes
-    from .main import full_parser
+    from .commands import full_parser
 
     parser = full_parser()
     parser.epilog = "exit codes: " + "; ".join(f"{code} {text}" for code, text in exitcodes.DESCRIPTIONS)

@@ -24,10 +24,8 @@ import numpy as np
 from . import transforms
 
 INTERPOLATIONS = ("STEP", "LINEAR", "CUBICSPLINE")
-# Local matrices composed per chunk of frames (8 MB of them): long
-# animations are posed in bounded memory. Measured on a 60-joint stage,
-# smaller chunks were slower (numpy's per-call cost grows with their number
-# and the cache gain did not make up for it), so a chunk is large.
+# Local matrices composed per chunk of frames (8 MB): bounded memory; large,
+# since numpy's per-call cost outweighs the cache gain of smaller ones.
 CHUNK_MATRICES = 65536
 
 

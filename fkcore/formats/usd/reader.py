@@ -463,9 +463,8 @@ def _animation(stage, prim, skel_prim, joints, rest, parents, skel_to_world, sou
             continue
         what = f"{where}: {path}s"
         times, samples = _sample_times(attr, len(anim_joints) * width, what, source)
-        # An AttributeQuery resolves the attribute once, not at every Get
-        # (a third faster over a thousand samples); the samples are viewed
-        # as they are stored and converted to float64 in one pass.
+        # An AttributeQuery resolves the attribute once, not at every Get; the
+        # samples are viewed as stored and converted to float64 in one pass.
         query = Usd.AttributeQuery(attr)
         values = [query.Get(t) for t in samples] if samples else [attr.Get()]
         arrays = [_sample_view(v, width, what, t, source) for t, v in zip(times, values)]
