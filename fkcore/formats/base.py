@@ -103,6 +103,9 @@ class FormatBase:
     def sniff(self, data: bytes) -> str | None:
         return None
 
+    def read(self, path: str, **options):
+        raise InputError(f"fk does not read {self.name} files", str(path))
+
     def describe(self, scene) -> dict:
         return {}
 
