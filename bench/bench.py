@@ -217,6 +217,32 @@ def bench_gltf(repeats):
     print(f"\nglTF {path.name} ({scene.skeleton.n_joints} nodes, {verts} skinned vertices):")
     print(f"  animation sampling + forward: {len(times) / pose:,.0f} frames/s ({len(times)} frames)")
     print(f"  skinning (positions and normals): {120 / skin:,.0f} frames/s, {120 * verts / skin / 1e6:.1f} M vertices/s")
+    bench_mesh_writing(scene, parts, world, repeats)
+
+
+def bench_mesh_writing(scene, parts, world, repeats):
+    """One posed frame to GLB bytes: fk's glTF writer beside trimesh's GLB
+    export of the same meshes (what fk mesh used before it had one writer)."""
+    import trimesh
+
+    from fkcore import posing
+    from fkcore.formats.gltf.writer import encode_meshes
+    from fkcore.formats.meshfiles.trimesh_writer import to_trimesh
+    from fkcore.poses import Poses
+
+    poses = Poses(np.zeros((1, scene.skeleton.n_values)))
+    posed = posing.pose_meshes(scene, parts, poses, world[:1])
+    meshes = posing.frame_meshes(parts, posed, 0)
+
+    def with_trimesh():
+        out = trimesh.Scene()
+        for mesh in meshes:
+            out.add_geometry(to_trimesh(mesh), node_name=mesh.name, geom_name=mesh.name)
+        return out.export(file_type="glb")
+
+    ours, theirs = paired_median_times([lambda: encode_meshes(meshes), with_trimesh], repeats)
+    print(f"  one posed frame to GLB: fk's writer {ours * 1e3:.2f} ms, trimesh's export {theirs * 1e3:.2f} ms "
+          f"({theirs / ours:.1f}x as fast)")
 
 
 def bench_usd(repeats):
