@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from fkcore import raster
+from fkcore.raster import strokes
 
 WHITE, BLACK = (1.0, 1.0, 1.0), (0.0, 0.0, 0.0)
 
@@ -19,7 +20,7 @@ def coverage(canvas, a, b, r):
     """The coverage the canvas computes for capsules, before it is blended
     and rounded to 8 bits: the union (maximum) per pixel, (H, W)."""
     a, b = np.asarray(a, dtype=float).reshape(-1, 2), np.asarray(b, dtype=float).reshape(-1, 2)
-    [(idx, cover)] = canvas._capsule_pixels(a, b, np.full(len(a), float(r)))
+    [(idx, cover)] = strokes.capsule_pixels(a, b, np.full(len(a), float(r)), (canvas.w, canvas.h))
     dense = np.zeros(canvas.w * canvas.h)
     np.maximum.at(dense, idx, cover)
     return dense.reshape(canvas.h, canvas.w)
@@ -235,10 +236,10 @@ def test_canvases_of_one_size_share_a_scratch_left_clean():
     first.discs([[20, 20]], 4.0, BLACK)
     first.texts([(5, 30, "fk", 13, BLACK)])
     second = raster.Canvas(50, 40, WHITE, False)
-    assert second._cover is first._cover and not second._cover.any()
+    assert second.coverage is first.coverage and not second.coverage.any()
     second.capsules([[5, 5]], [[45, 35]], 3.0, BLACK, opacity=0.5)
     alone = raster.Canvas(50, 40, WHITE, False)
-    alone._cover = np.zeros(50 * 40, dtype=np.float32)              # a fresh one
+    alone.coverage = np.zeros(50 * 40, dtype=np.float32)            # a fresh one
     alone.capsules([[5, 5]], [[45, 35]], 3.0, BLACK, opacity=0.5)
     np.testing.assert_array_equal(second.image8(), alone.image8())
 
