@@ -323,9 +323,7 @@ def bench_plot(repeats):
         # from the font and for the disc stamps, which the loop above reuses.
         from fkcore import raster
 
-        raster._FONTS.clear()
-        raster._DISC_STAMPS.clear()
-        raster._l_end.cache_clear()
+        raster.clear_glyph_and_stamp_caches()
         start = time.perf_counter()
         plot.render(humanoid, positions, spec)
         print(f"  {name}, the first render in a process (no glyph or stamp cached yet): "
