@@ -1,4 +1,4 @@
-"""Skeleton plots drawn with ``fkcore.raster``, written with OpenImageIO.
+"""Skeleton plots drawn with ``fkcore.raster``, written with ``fkcore.images``.
 
 Orthographic views of joint world positions: bones as anti-aliased lines,
 joints as dots, roots as larger dots with a ring, end effectors as rings;
@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from .images import write_frames, write_png  # noqa: F401 (a plot's writers)
 from .raster import BACKGROUND, Canvas, text_width
 
 # Okabe-Ito: orange, sky blue, bluish green, yellow, blue, vermillion, purple; grey
@@ -32,8 +33,6 @@ SHEET_TITLE = 26                # pixels above a contact sheet's panels, for the
 SHEET_STRIP = 48                # pixels below a contact sheet's panels
 SMALL_PANEL = 160               # pixels: contact-sheet panels below this are "small"
 LABEL_SIZE = 11                 # pixels: joint labels (--labels)
-PNG_FILTER_NONE = 0x08          # libpng's PNG_FILTER_NONE
-PNG_ZLIB_LEVEL = 3              # zlib's fastest family; plots grow 5-35 %, writing halves (measured)
 NAMED_VIEWS = {"front": (0.0, 0.0), "side": (90.0, 0.0), "top": (0.0, 90.0), "iso": (45.0, 30.0)}
 
 
@@ -509,63 +508,3 @@ def _scale_bar(canvas, texts, spec, scale, span, end):
     # left-aligned on the bar, unless that would run off the image
     x = min(s[0], spec.width - 4 - text_width(text, 11))
     texts.append((x, s[1] - 9, text, 11, DARK))
-
-
-def write_png(path: str, image: np.ndarray) -> None:
-    """Write ``render``'s pixels as a PNG (RGBA when they have alpha)."""
-    write_frames(path, [image])
-
-
-def write_frames(path: str, images, fps: float | None = None) -> None:
-    """Write one of ``render``'s images, or several as the subimages of an
-    animated GIF; OSError when any step fails."""
-    import errno
-
-    import OpenImageIO as oiio
-
-    pixels = [np.ascontiguousarray(image, dtype=np.uint8) for image in images]
-    h, w, channels = pixels[0].shape
-    spec = oiio.ImageSpec(w, h, channels, oiio.UINT8)
-    # Plots are mostly flat colour: unfiltered rows compress smaller and
-    # about twice as fast as libpng's adaptive filters (measured).
-    spec.attribute("png:filter", PNG_FILTER_NONE)
-    spec.attribute("png:compressionLevel", PNG_ZLIB_LEVEL)
-    # The pixels are straight (unassociated) alpha, as PNG stores them; told
-    # nothing, OpenImageIO takes them for premultiplied and divides by alpha.
-    spec.attribute("oiio:UnassociatedAlpha", 1)
-    if fps is not None:
-        spec.attribute("FramesPerSecond", oiio.TypeRational, [int(round(fps * 1000)), 1000])
-        spec.attribute("oiio:Movie", 1)
-    out = oiio.ImageOutput.create(path)
-    if out is None or not out.open(path, [spec] * len(pixels) if len(pixels) > 1 else spec):
-        raise OSError(errno.EIO, oiio.geterror() or f"cannot write {path}")
-    # every result is checked: a full disk must not pass for a written image
-    ok = True
-    for i, px in enumerate(pixels):
-        if i:
-            ok = ok and out.open(path, spec, "AppendSubimage")
-        ok = ok and out.write_image(px)
-    message = out.geterror() if not ok else ""
-    closed = out.close()
-    if not ok or not closed:
-        raise OSError(errno.EIO, message or out.geterror() or oiio.geterror() or "the image was not written whole")
-    _require_complete(path)
-
-
-# what the last bytes of a complete file are: libpng and giflib may report
-# success on a short write (a full disk, a file size limit)
-_TRAILERS = {".png": b"IEND\xaeB`\x82", ".gif": b"\x3b"}
-
-
-def _require_complete(path: str) -> None:
-    import errno
-    import os
-
-    trailer = _TRAILERS.get(os.path.splitext(path)[1].lower())
-    if trailer is None:
-        return
-    with open(path, "rb") as stream:
-        size = stream.seek(0, os.SEEK_END)
-        stream.seek(max(0, size - len(trailer)))
-        if size < len(trailer) or stream.read() != trailer:
-            raise OSError(errno.EIO, "the image came out cut short (a full disk or a file size limit?)")

@@ -186,13 +186,13 @@ def test_text_is_drawn_as_openimageio_draws_it(size):
 def test_transparent_pngs_store_straight_colour(tmp_path):
     import OpenImageIO as oiio
 
-    from fkcore import plot
+    from fkcore import images
 
     canvas = raster.Canvas(40, 20, WHITE, True)
     colour = (0.0, 0.447, 0.698)
     canvas.capsules([[5.0, 10.3]], [[35.0, 10.3]], 2.0, colour, opacity=0.3)
     path = tmp_path / "t.png"
-    plot.write_png(str(path), canvas.image8())
+    images.write_png(str(path), canvas.image8())
     config = oiio.ImageSpec()
     config.attribute("oiio:UnassociatedAlpha", 1)             # the bytes as stored
     image = oiio.ImageInput.open(str(path), config)
