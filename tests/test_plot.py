@@ -7,6 +7,7 @@ import pytest
 
 import fkcore
 from fkcore import plot, raster
+from fkcore.plot import labels, layout, marks
 from tests.conftest import ACTUAL, SAMPLES, run_fk
 
 GOLDEN = {
@@ -59,7 +60,7 @@ def test_joints_are_drawn_where_they_project_and_the_background_elsewhere(tmp_pa
     positions = fkcore.forward(scene.skeleton)[..., 3, :3]
     spec = plot.PlotSpec(400, 300, [("front", 0.0, 0.0)], "y")
     image = plot.render(scene.skeleton, positions, spec)
-    scale, cx, cy, _ = plot._fit(positions, [0], spec, 0.0, 0.0, 400, 300)
+    scale, cx, cy, _ = layout.fit(positions, [0], spec, 0.0, 0.0, 400, 300)
     # front view, Y up: image x follows X, image y falls as Y rises
     px = 200 + (positions[0, :, 0] - cx) * scale
     py = 17 + 150 - (positions[0, :, 1] - cy) * scale
@@ -216,19 +217,19 @@ def test_joint_labels_sit_beside_their_joints_without_running_together():
     skeleton = scene.skeleton
     positions = fkcore.forward(skeleton)[..., 3, :3]
     spec = plot.PlotSpec(480, 360, [("front", 0.0, 0.0)], labels=True)
-    scale, cx, cy, _ = plot._fit(positions, [0], spec, 0.0, 0.0, 480, 360)
+    scale, cx, cy, _ = layout.fit(positions, [0], spec, 0.0, 0.0, 480, 360)
     px = np.stack([240 + (positions[0, :, 0] - cx) * scale, 17 + 180 - (positions[0, :, 1] - cy) * scale], -1)
-    width = plot._stroke_width(480, 360)
+    width = layout.stroke_width(480, 360)
     bones = px[skeleton.parents[skeleton.parents >= 0]], px[skeleton.parents >= 0]
-    spots = plot._label_spots(px, skeleton.names, width, (480, 360), bones)
-    ascent, descent = plot.LABEL_SIZE * 0.75, plot.LABEL_SIZE * 0.25
-    boxes = np.array([[x, y - ascent, x + raster.text_width(n, plot.LABEL_SIZE), y + descent]
+    spots = labels.label_spots(px, skeleton.names, width, (480, 360), bones)
+    ascent, descent = labels.LABEL_SIZE * 0.75, labels.LABEL_SIZE * 0.25
+    boxes = np.array([[x, y - ascent, x + raster.text_width(n, labels.LABEL_SIZE), y + descent]
                       for (x, y), n in zip(spots, skeleton.names)])
-    shared = plot._overlap(boxes, boxes)
+    shared = labels.overlap_areas(boxes, boxes)
     np.fill_diagonal(shared, 0)
     assert shared.max() == 0                                          # no two labels overlap
     # each label touches a square of a few stroke widths around its joint
-    near = plot._overlap(np.column_stack([px - 4 * width, px + 4 * width]), boxes).diagonal()
+    near = labels.overlap_areas(np.column_stack([px - 4 * width, px + 4 * width]), boxes).diagonal()
     assert (near > 0).all()
     assert ((boxes[:, :2] >= 0) & (boxes[:, 2:] <= [480, 360])).all()
     # and they are drawn: dark text pixels beside the joints, none without --labels
@@ -242,7 +243,7 @@ def test_joint_labels_sit_beside_their_joints_without_running_together():
 def test_joints_on_one_spot_share_a_label():
     # from the side, left and right limbs project onto each other
     points = np.array([[10.0, 10.0], [10.5, 10.2], [40.0, 10.0], [40.0, 10.0], [40.2, 9.9], [40.1, 10.0]])
-    firsts, captions = plot._coincident(points, ["l_hip", "r_hip", "a", "b", "c", "d"], 2.0)
+    firsts, captions = labels.coincident_groups(points, ["l_hip", "r_hip", "a", "b", "c", "d"], 2.0)
     assert firsts == [0, 2] and captions == ["l_hip, r_hip", "a, b +2"]
 
 
@@ -255,7 +256,7 @@ def test_the_axis_gizmo_keeps_its_labels_inside_the_image(az, el):
     spec = plot.PlotSpec(320, 200)
     for origin in ((34, 200 - 18), (34, 200 - 34)):                 # a contact sheet's and a panel's
         texts, strokes = [], Strokes()
-        plot._gizmo(strokes, texts, spec, az, el, origin)
+        marks.gizmo(strokes, texts, spec, az, el, origin)
         assert len(texts) == 3
         for x, y, name, size, _ in texts:
             # (3 pixels clear of the edges: a label against the edge reads as cut off)

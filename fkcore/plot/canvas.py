@@ -1,0 +1,135 @@
+"""Frames to pixels: ``render`` lays out the panels (``layout``), draws the
+marks (``marks``) into strokes gathered by style, and rasterises strokes and
+texts once (``fkcore.raster``) into the 8-bit image a PNG stores."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..raster import BACKGROUND, Canvas
+from . import marks
+from .layout import Sheet, View, camera, fit, onion_frames, stroke_width
+from .spec import PlotSpec
+
+
+def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None, only_frame=None,
+           meshes=None) -> np.ndarray:
+    """The plot as (H, W, 3) 8-bit RGB pixels ((H, W, 4) RGBA, straight
+    alpha, when ``spec.transparent``), texts drawn on.
+
+    positions : (F, J, 3) joint world positions. ``only_frame`` draws that
+    frame alone, fitted to all frames (an animation's frame: the camera holds
+    still). ``meshes`` : per frame, a list of (vertices (V, 3), triangles)
+    drawn as flat-shaded silhouettes behind the skeleton.
+    """
+    image = Canvas(spec.width, spec.height, spec.background, spec.transparent)
+    canvas = _Batch(image)           # panels do not overlap: their strokes are drawn together
+    texts: list = []
+    colors = marks.bones_by_color(skeleton)
+    n_frames = positions.shape[0]
+    frame_labels = frame_labels or [f"frame {f}" for f in range(n_frames)]
+    title = spec.title
+    if spec.grid and n_frames > 1:
+        label = _contact_sheet(canvas, texts, skeleton, positions, colors, spec, frame_labels, meshes)
+        title = f"{title}   {label}" if title else label
+    else:
+        shown = [only_frame] if only_frame is not None else onion_frames(n_frames, spec.onion)
+        pw = spec.width / len(spec.views)
+        for v, (label, az, el) in enumerate(spec.views):
+            panel_fit = fit(positions, range(n_frames), spec, az, el, pw, spec.height, meshes) \
+                if only_frame is not None or meshes else None
+            text = frame_labels[shown[-1]] if len(shown) == 1 else f"{frame_labels[shown[0]]} .. {frame_labels[shown[-1]]}"
+            _panel(canvas, texts, skeleton, positions, colors, spec, shown, (v * pw, 0.0, pw, float(spec.height)),
+                   az, el, f"{label}   {text}", panel_fit, meshes)
+    if title:
+        texts.append((8, 20, title, 15, marks.DARK))
+    canvas.flush()
+    image.texts(texts)
+    return image.image8()
+
+
+def _contact_sheet(canvas, texts, skeleton, positions, colors, spec, frame_labels, meshes) -> str:
+    """One panel per frame at one scale, in the first view; the sheet's one
+    gizmo and scale bar in a strip below. Returns the view's label."""
+    n_frames = positions.shape[0]
+    label, az, el = spec.views[0]
+    sheet = Sheet(n_frames, spec.width, spec.height)
+    pw, ph, x0, y0 = sheet.pw, sheet.ph, sheet.x0, sheet.y0
+    sheet_fit = fit(positions, range(n_frames), spec, az, el, pw, ph, meshes, top=sheet.caption_band)
+    basis = camera(az, el, spec.up)
+    view = View(basis, sheet_fit, x0 + pw / 2, y0 + sheet.caption_band / 2 + ph / 2)
+    for f in range(n_frames if meshes else 0):    # each panel's mesh behind its skeleton
+        panel = View(basis, sheet_fit, view.ox[f], view.oy[f])
+        for vertices, triangles in meshes[f]:
+            marks.silhouette(canvas, vertices, triangles, panel)
+    width = stroke_width(pw, ph)
+    px = view.pixels(positions)
+    marks.skeletons(canvas, texts, skeleton, colors, spec, px, width, 1.0,
+                    joint_dots=not marks.crowded(skeleton, px, width))
+    for i, joint in enumerate(spec.trace):       # every panel shows the whole path
+        path = view.pixels(np.broadcast_to(positions[:, joint], (n_frames,) + positions[:, joint].shape))
+        marks.trace(canvas, path, width, i)
+    for f in range(n_frames):
+        texts.append((x0[f] + 4, y0[f] + sheet.caption_size + 2, frame_labels[f], sheet.caption_size, marks.DARK))
+    marks.gizmo(canvas, texts, spec, az, el, (34, spec.height - 18))
+    # a bar about half a figure long: a fifth would be a few pixels here
+    marks.scale_bar(canvas, texts, spec, sheet_fit[0], sheet_fit[3] * 2.5, (spec.width - 20, spec.height - 18))
+    return label
+
+
+def _panel(canvas, texts, skeleton, positions, colors, spec, frames, box, az, el, caption, panel_fit, meshes=None):
+    """One view of ``frames`` (onion skins: earlier ones fainter) in ``box``
+    (x, y, width, height), with its gizmo, scale bar and caption; fitted to
+    ``frames`` unless ``panel_fit`` is given."""
+    x0, y0, pw, ph = box
+    scale, cx, cy, span = panel_fit or fit(positions, frames, spec, az, el, pw, ph)
+    view = View(camera(az, el, spec.up), (scale, cx, cy), x0 + pw / 2, y0 + 17 + ph / 2)
+    width = stroke_width(pw, ph)
+    if meshes:
+        for vertices, triangles in meshes[frames[-1]]:
+            marks.silhouette(canvas, vertices, triangles, view)
+    for k, f in enumerate(frames):
+        last = k == len(frames) - 1
+        fade = 1.0 if last else 0.15 + 0.35 * (k + 1) / len(frames)
+        marks.skeletons(canvas, texts, skeleton, colors, spec, view.pixels(positions[f])[None], width, fade,
+                        marks=last)
+    for i, joint in enumerate(spec.trace):
+        marks.trace(canvas, view.pixels(positions[:, joint]), width, i)
+    marks.gizmo(canvas, texts, spec, az, el, (x0 + 34, y0 + ph - 34))
+    marks.scale_bar(canvas, texts, spec, scale, span, (x0 + pw - 20, y0 + ph - 22))
+    texts.append((x0 + 8, y0 + 38, caption, 13, marks.DARK))
+
+
+class _Batch:
+    """Strokes gathered by style (kind, size, colour, opacity) and drawn once
+    per style, in the order styles first appear. Only for panels that do not
+    overlap: a contact sheet of a hundred panels is then a handful of
+    vectorised draw calls instead of a thousand."""
+
+    def __init__(self, canvas: Canvas):
+        self.canvas = canvas
+        self.calls: dict[tuple, list] = {}
+
+    def segments(self, a, b, width: float, color, opacity: float = 1.0) -> None:
+        """Thick segments a (N, 2) -> b (N, 2) of one colour."""
+        key = ("capsules", width / 2, tuple(float(c) for c in color), opacity)
+        self.calls.setdefault(key, []).append((np.asarray(a, dtype=np.float64).reshape(-1, 2),
+                                               np.asarray(b, dtype=np.float64).reshape(-1, 2)))
+
+    def discs(self, centres, radius: float, color, opacity: float = 1.0) -> None:
+        key = ("discs", radius, color if color is BACKGROUND else tuple(float(c) for c in color), opacity)
+        self.calls.setdefault(key, []).append(np.asarray(centres, dtype=np.float64).reshape(-1, 2))
+
+    def triangles(self, points, shades) -> None:
+        self.canvas.triangles(points, shades)      # a silhouette goes behind its panel's strokes
+
+    def flush(self) -> None:
+        calls = []
+        for (kind, size, color, opacity), parts in self.calls.items():
+            if kind == "capsules":
+                calls.append((kind, np.concatenate([a for a, _ in parts]), np.concatenate([b for _, b in parts]),
+                              size, color, opacity))
+            else:
+                calls.append((kind, np.concatenate(parts), size, color, opacity))
+        self.canvas.strokes(calls)
+        self.calls.clear()

@@ -1,0 +1,81 @@
+"""Joint labels (``--labels``): which joints share one, and where each goes.
+
+Mirrored limbs in a front view put their joints side by side, and a side
+view puts them on each other: labels at a fixed offset would run together.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..raster import text_width
+
+LABEL_SIZE = 11                 # pixels: joint labels
+
+
+def coincident_groups(points: np.ndarray, names: list[str], width: float):
+    """Joints that fall on one spot in this view (a side view puts left and
+    right limbs on each other) share one label: [first joint of each group],
+    ["l_hip, r_hip", "l_shoulder, r_shoulder +3", ...].
+
+    points : (J, 2) pixels; joints closer than 1.5 stroke widths share."""
+    firsts, groups = [], []
+    for j, point in enumerate(points):
+        for g, k in enumerate(firsts):
+            if np.hypot(*(point - points[k])) < width * 1.5:
+                groups[g].append(names[j])
+                break
+        else:
+            firsts.append(j)
+            groups.append([names[j]])
+    captions = [", ".join(g) if len(g) <= 2 else f"{g[0]}, {g[1]} +{len(g) - 2}" for g in groups]
+    return firsts, captions
+
+
+def label_spots(points: np.ndarray, names: list[str], width: float, size, bones) -> list[tuple[float, float]]:
+    """Where each joint's label starts (its baseline's left end): at the first
+    of eight spots around the joint (right, left, the diagonals, above, below) that
+    overlaps no label placed before it, no joint, no bone and the image's
+    edge, else at the spot that overlaps them least.
+
+    points : (J, 2) pixels of the labelled joints; names: their captions;
+    width: the stroke width; size: the image's (width, height); bones:
+    (a (B, 2), b (B, 2)) pixels of the bones' ends (sampled along them)."""
+    ascent, descent = LABEL_SIZE * 0.75, LABEL_SIZE * 0.25
+    gap = width * 1.6 + 2
+    r = width * 1.2
+    joints = np.column_stack([points - r, points + r])                     # (J, 4) boxes: x0, y0, x1, y1
+    a, b = bones
+    along = np.concatenate([a + (b - a) * t for t in (0.2, 0.4, 0.6, 0.8)])
+    strokes = np.column_stack([along - width / 2, along + width / 2])
+    frame = np.array([0.0, 0.0, float(size[0]), float(size[1])])
+    placed: list[np.ndarray] = []
+    spots = []
+    for j, ((x, y), name) in enumerate(zip(points, names)):
+        w = text_width(name, LABEL_SIZE)
+        mid = y + (ascent - descent) / 2                    # a baseline that centres the text on the joint
+        diag = gap * 0.75
+        candidates = [(x + gap, mid), (x - gap - w, mid), (x + diag, y - diag), (x + diag, y + diag + ascent),
+                      (x - diag - w, y - diag), (x - diag - w, y + diag + ascent),
+                      (x - w / 2, y - gap), (x - w / 2, y + gap + ascent)]
+        boxes = np.array([[bx, by - ascent, bx + w, by + descent] for bx, by in candidates])
+        marks = np.concatenate([np.delete(joints, j, axis=0), strokes])
+        # text over a bone still reads; text over text does not
+        cost = overlap_areas(boxes, marks).sum(axis=1)
+        if placed:
+            cost += 8 * overlap_areas(boxes, np.array(placed)).sum(axis=1)
+        inside = np.clip(np.minimum(boxes[:, 2:], frame[2:]) - np.maximum(boxes[:, :2], frame[:2]), 0, None).prod(axis=1)
+        cost += (w * (ascent + descent) - inside) * 16                  # what falls off the image counts most
+        best = int(np.argmin(cost))                                    # the first of the cheapest
+        placed.append(boxes[best])
+        spots.append(candidates[best])
+    return spots
+
+
+def overlap_areas(boxes: np.ndarray, others: np.ndarray) -> np.ndarray:
+    """Areas (len(boxes), len(others)) shared by boxes (x0, y0, x1, y1)."""
+    if not len(others):
+        return np.zeros((len(boxes), 0))
+    w = np.minimum(boxes[:, None, 2], others[None, :, 2]) - np.maximum(boxes[:, None, 0], others[None, :, 0])
+    h = np.minimum(boxes[:, None, 3], others[None, :, 3]) - np.maximum(boxes[:, None, 1], others[None, :, 1])
+    return np.clip(w, 0, None) * np.clip(h, 0, None)

@@ -1,0 +1,191 @@
+"""What a plot draws: bones coloured by chain, joint dots, root and end
+effector rings, joint labels, traces, mesh silhouettes, the axis gizmo and
+the scale bar, as strokes (``segments``, ``discs``, ``triangles``) on a
+stroke sink and text items (x, y, string, size, rgb) in a list.
+
+Chains are coloured with the colour-blind safe Okabe-Ito palette: left limbs
+orange, right limbs blue, other branches from the rest of the palette, the
+trunk in grey.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+
+from ..raster import BACKGROUND, text_width
+from .labels import LABEL_SIZE, coincident_groups, label_spots
+from .layout import View, camera
+
+# Okabe-Ito: orange, sky blue, bluish green, yellow, blue, vermillion, purple; grey
+ORANGE, SKY, GREEN, YELLOW, BLUE, VERMILLION, PURPLE = (
+    (0.902, 0.624, 0.0), (0.337, 0.706, 0.914), (0.0, 0.620, 0.451), (0.941, 0.894, 0.259),
+    (0.0, 0.447, 0.698), (0.835, 0.369, 0.0), (0.800, 0.475, 0.655))
+GREY, DARK = (0.45, 0.45, 0.45), (0.15, 0.15, 0.15)
+OTHER_CHAINS = (GREEN, VERMILLION, PURPLE, SKY, YELLOW)
+MESH_LIGHT, MESH_DARK = np.array((0.80, 0.84, 0.90)), np.array((0.45, 0.52, 0.62))
+
+
+def chain_colors(skeleton) -> list[tuple]:
+    """A colour per joint: left limbs orange, right limbs blue, the trunk grey,
+    other branches from the rest of the palette."""
+    colors: list = [None] * skeleton.n_joints
+    next_other = itertools.cycle(OTHER_CHAINS)      # any number of branches: the palette repeats
+
+    def side(name: str):
+        n = name.rsplit("/", 1)[-1].lower()
+        if n.startswith(("l_", "left", "l.")) or n.endswith(("_l", ".l", "left")) or "_l_" in n:
+            return ORANGE
+        if n.startswith(("r_", "right", "r.")) or n.endswith(("_r", ".r", "right")) or "_r_" in n:
+            return BLUE
+        return None
+
+    for j in range(skeleton.n_joints):
+        named = side(skeleton.names[j])
+        p = int(skeleton.parents[j])
+        if named is not None:
+            colors[j] = named
+        elif p < 0:
+            colors[j] = GREY
+        elif len(skeleton.children[p]) > 1 and colors[p] == GREY and not _is_trunk(skeleton, j, side):
+            colors[j] = next(next_other)
+        else:
+            colors[j] = colors[p]
+    return colors
+
+
+def _is_trunk(skeleton, j: int, side) -> bool:
+    """The child that continues the parent's chain: of the children not named
+    left or right, the one with the largest subtree (the first, on a tie)."""
+    p = int(skeleton.parents[j])
+    candidates = [k for k in skeleton.children[p] if side(skeleton.names[k]) is None]
+    sizes = {k: _subtree_size(skeleton, k) for k in candidates}
+    return bool(sizes) and max(sizes, key=lambda k: (sizes[k], -k)) == j
+
+
+def _subtree_size(skeleton, j: int) -> int:
+    count, pending = 0, [j]
+    while pending:
+        k = pending.pop()
+        count += 1
+        pending.extend(skeleton.children[k])
+    return count
+
+
+def bones_by_color(skeleton) -> list[tuple[tuple, np.ndarray]]:
+    """[(colour, the joints whose bone to the parent has it)]."""
+    colors = chain_colors(skeleton)
+    groups: dict[tuple, list[int]] = {}
+    for j in np.flatnonzero(skeleton.parents >= 0).tolist():
+        groups.setdefault(tuple(colors[j]), []).append(j)
+    return [(color, np.array(joints)) for color, joints in groups.items()]
+
+
+def skeletons(canvas, texts, skeleton, colors, spec, px: np.ndarray, width: float, fade: float,
+              marks: bool = True, joint_dots: bool = True) -> None:
+    """Skeletons at pixels px (N, J, 2): bones by chain colour (``colors``
+    from ``bones_by_color``; a chain is one stroke: its bones merge), then,
+    with ``marks``, joint dots (unless ``joint_dots`` is False), root and end
+    effector rings and, with ``spec.labels``, labels."""
+    parents = skeleton.parents
+    for color, joints in colors:
+        canvas.segments(px[:, parents[joints]].reshape(-1, 2), px[:, joints].reshape(-1, 2), width, color, fade)
+    if not marks:
+        return
+    ends = sorted(skeleton.end_effectors())
+    roots = [j for j in range(skeleton.n_joints) if parents[j] < 0]
+    ring = 1.0 if joint_dots else 0.8           # smaller rings on crowded figures
+    if joint_dots:
+        canvas.discs(px.reshape(-1, 2), width * 1.1, DARK)
+    canvas.discs(px[:, roots].reshape(-1, 2), width * 2.0 * ring, DARK)
+    canvas.discs(px[:, roots].reshape(-1, 2), width * 1.0 * ring, BACKGROUND)    # a hole when transparent
+    canvas.discs(px[:, ends].reshape(-1, 2), width * 1.7 * ring, DARK)
+    canvas.discs(px[:, ends].reshape(-1, 2), width * 0.8 * ring, BACKGROUND)
+    if spec.labels:
+        names = [n.rsplit("/", 1)[-1] for n in skeleton.names]       # USD paths: the joint's own name
+        for frame in px:
+            bones = frame[parents[parents >= 0]], frame[parents >= 0]
+            firsts, captions = coincident_groups(frame, names, width)
+            for (x, y), caption in zip(label_spots(frame[firsts], captions, width, (spec.width, spec.height), bones),
+                                       captions):
+                texts.append((x, y, caption, LABEL_SIZE, DARK))
+
+
+def crowded(skeleton, px: np.ndarray, width: float) -> bool:
+    """Whether bones on screen (px (N, J, 2)) are so short that a dot on every
+    joint would merge the figure into a blob and hide the pose its bones show."""
+    bones = np.flatnonzero(skeleton.parents >= 0)
+    if not len(bones):
+        return False
+    lengths = np.linalg.norm(px[:, bones] - px[:, skeleton.parents[bones]], axis=-1)
+    return float(np.median(lengths)) < 6 * width
+
+
+def trace(canvas, path: np.ndarray, width: float, i: int) -> None:
+    """Joint paths (..., F, 2) as polylines, the i-th traced joint's colour."""
+    if path.shape[-2] > 1:
+        canvas.segments(path[..., :-1, :].reshape(-1, 2), path[..., 1:, :].reshape(-1, 2), max(1.5, width * 0.6),
+                        OTHER_CHAINS[(i + 1) % len(OTHER_CHAINS)])
+
+
+def silhouette(canvas, vertices, triangles, view: View):
+    """Flat-shaded triangles, far ones first (a painter's order), shaded by
+    how squarely they face the camera. vertices (V, 3), triangles (T, 3)."""
+    toward = view.toward
+    px, depth = view.pixels(vertices), view.depth(vertices)
+    tri = np.asarray(triangles)
+    if not len(tri):
+        return
+    a, b, c = vertices[tri[:, 0]], vertices[tri[:, 1]], vertices[tri[:, 2]]
+    normal = np.cross(b - a, c - a)
+    length = np.linalg.norm(normal, axis=1)
+    facing = np.abs(normal @ toward) / np.where(length > 0, length, 1.0)
+    order = np.argsort(depth[tri].mean(axis=1), kind="stable")
+    shades = MESH_DARK + (MESH_LIGHT - MESH_DARK) * facing[:, None]
+    canvas.triangles(px[tri][order], shades[order])
+
+
+def gizmo(canvas, texts, spec, az, el, origin):
+    """The world axes as seen in this view, each labelled at its tip; the
+    origin moves in from the image's edges as far as the labels need."""
+    right, img_up, _ = camera(az, el, spec.up)
+    arrows = [(np.array([right[axis], -img_up[axis]]) * 24, color, name)
+              for axis, color, name in ((0, VERMILLION, "x"), (1, GREEN, "y"), (2, BLUE, "z"))]
+    # label baselines (x, y), relative to the origin: at the tip, or beside it if seen end-on
+    spots = [(-4.0, 4.0) if np.linalg.norm(v) < 2 else (v[0] * 1.25 - 3, v[1] * 1.25 + 4) for v, _, _ in arrows]
+    xs, ys = [x for x, _ in spots], [y for _, y in spots]
+    o = np.array(origin, dtype=float)
+    o[0] = min(max(o[0], 4 - min(xs)), spec.width - 10 - max(xs))           # a label is about 6 pixels wide
+    o[1] = min(max(o[1], 12 - min(ys)), spec.height - 4 - max(ys))          # ... and 9 tall above its baseline
+    for (v, color, name), (x, y) in zip(arrows, spots):
+        if np.linalg.norm(v) >= 2:
+            canvas.segments(o[None], (o + v)[None], 2.0, color)
+        texts.append((o[0] + x, o[1] + y, name, 11, color))
+
+
+def scale_bar(canvas, texts, spec, scale, span, end):
+    """A bar ``nice_length(span)`` long in world units (``scale`` pixels
+    each), ending at pixel ``end``, labelled with its length and unit."""
+    length = nice_length(span)
+    pixels = length * scale
+    e = np.array(end, dtype=float)
+    s = e - [pixels, 0]
+    canvas.segments(s[None], e[None], 2.0, DARK)
+    for p in (s, e):
+        canvas.segments((p - [0, 5])[None], (p + [0, 5])[None], 2.0, DARK)
+    unit = f" {spec.unit}" if spec.unit else ""
+    text = f"{length:g}{unit}"
+    # left-aligned on the bar, unless that would run off the image
+    x = min(s[0], spec.width - 4 - text_width(text, 11))
+    texts.append((x, s[1] - 9, text, 11, DARK))
+
+
+def nice_length(span: float) -> float:
+    """A round length (1, 2 or 5 times a power of ten) near a fifth of ``span``."""
+    if span <= 0:
+        return 1.0
+    raw = span / 5
+    power = 10 ** math.floor(math.log10(raw))
+    return min((m * power for m in (1, 2, 5, 10)), key=lambda v: abs(v - raw))
