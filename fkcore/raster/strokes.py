@@ -62,9 +62,8 @@ def capsule_pixels(a: np.ndarray, b: np.ndarray, r: np.ndarray, size, groups=Non
 def _capsule_block(segment, size):
     """``capsule_pixels`` for one block of capsules (arrays per capsule).
 
-    Arrays are (K, C): a row of the window for every column. numpy's
-    loops run along the last axis, and K is a handful of rows: (C, K)
-    arrays run several times slower."""
+    Arrays are (K, C), a row of the window for every column: numpy's loops
+    run along the last axis, and K is only a handful of rows."""
     au, av, bu, du, dv, u0, columns, x_major, r = segment
     w, h = size
     f32 = np.float32

@@ -139,9 +139,7 @@ class Canvas:
             c *= np.float32(opacity)
         keep = np.subtract(np.float32(1.0), c)
         paint = self._background if color is BACKGROUND else _paint(color, self.channels)
-        # Planar (channels, n) levels in one call: numpy is slow over 3 or 4
-        # interleaved channels; types convert by assignment and astype, not
-        # inside fancy indexing or mixed-type arithmetic (slower).
+        # planar (channels, n) levels, cast by assignment: faster than interleaved channels or casts in indexing
         columns = [self.pixels[:, ch] for ch in range(self.channels)]
         level = np.empty((self.channels, len(idx)), dtype=np.float32)
         for ch, column in enumerate(columns):
