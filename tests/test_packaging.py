@@ -18,12 +18,21 @@ def test_the_wheel_installs_fk_cli_and_fkcore_and_no_cli(tmp_path):
         if name.startswith(("fkcore/", "cli/")) or name in ("pyproject.toml", "README.md"):
             (source / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(ROOT / name, source / name)
+    def installed(folder):
+        parts = folder.relative_to(source).parts
+        return "/".join(("fk_cli",) + parts[1:] if parts[0] == "cli" else parts)
+
+    packages = {installed(p.parent) for p in source.rglob("__init__.py")}
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q",
                     "-w", str(tmp_path), str(source)], check=True, capture_output=True, timeout=300)
     (wheel,) = tmp_path.glob("fkstack-*.whl")
-    tops = {name.split("/")[0] for name in zipfile.ZipFile(wheel).namelist()}
+    names = zipfile.ZipFile(wheel).namelist()
+    tops = {name.split("/")[0] for name in names}
     assert {"fk_cli", "fkcore"} <= tops
     assert "cli" not in tops
+    # every package of the tree is in the wheel (a subpackage left out of
+    # pyproject's list would install a fk that fails on its first import)
+    assert packages <= {n.rsplit("/", 1)[0] for n in names if n.endswith("/__init__.py")}, packages
     entry_points = next(n for n in zipfile.ZipFile(wheel).namelist() if n.endswith("entry_points.txt"))
     assert "fk = fk_cli.main:entry" in zipfile.ZipFile(wheel).read(entry_points).decode()
 

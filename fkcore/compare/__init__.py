@@ -21,6 +21,7 @@ import math
 from pathlib import Path
 
 from ..errors import InputError
+from ..formats import suffixes as format_suffixes
 from .comparison import Comparison
 from .images import compare_images
 from .meshes import compare_meshes, read_mesh
@@ -31,7 +32,7 @@ __all__ = ["DEFAULT_ATOL", "DEFAULT_FAIL_FRACTION", "DEFAULT_PIXEL_THRESHOLD", "
            "tolerance_problem"]
 
 TABLE_SUFFIXES = (".csv", ".tsv", ".json", ".jsonl", ".ndjson")
-MESH_SUFFIXES = (".glb", ".gltf", ".obj", ".ply", ".stl", ".usda", ".usdc", ".usdz")
+MESH_SUFFIXES = format_suffixes("meshes")          # what fk mesh writes
 IMAGE_SUFFIXES = (".png", ".gif", ".jpg", ".jpeg", ".tif", ".tiff", ".exr")
 DEFAULT_ATOL, DEFAULT_RTOL = 1e-9, 1e-9
 DEFAULT_PIXEL_THRESHOLD, DEFAULT_FAIL_FRACTION = 2.0 / 255, 0.0
