@@ -20,13 +20,21 @@ GOLDEN_ATOL = 1e-12     # our tables against the committed expected tables
 
 
 def run_fk(*args, stdin: bytes | None = None, cwd=None, env=None) -> subprocess.CompletedProcess:
-    """Run ``fk`` as a user would, in a subprocess (python -m fk_cli.main)."""
-    full_env = dict(os.environ)
-    full_env.pop("PYTHONWARNINGS", None)
-    if env:
-        full_env.update(env)
+    """Run ``fk`` as a user would, inside this process (tests/in_process.py:
+    its own descriptors, streams, folder, environment and state)."""
+    from tests.in_process import run
+
+    return run(args, stdin=stdin, cwd=cwd, env=env)
+
+
+def run_fk_subprocess(*args, stdin: bytes | None = None, cwd=None, env=None) -> subprocess.CompletedProcess:
+    """Run ``fk`` in a process of its own (python -m fk_cli.main): for what
+    only a real process shows (its start-up, exit and signals, limits on
+    it), and to keep the real entry path covered."""
+    from tests.in_process import child_environment
+
     return subprocess.run([sys.executable, "-m", "fk_cli.main", *map(str, args)], input=stdin,
-                          capture_output=True, cwd=cwd or ROOT, env=full_env, timeout=120)
+                          capture_output=True, cwd=cwd or ROOT, env=child_environment(env), timeout=120)
 
 
 def read_csv_table(data: bytes | str):

@@ -10,7 +10,6 @@ temporary folder (never a real device node: these tests run as root).
 from __future__ import annotations
 
 import hashlib
-import io
 import os
 import resource
 import subprocess
@@ -38,27 +37,12 @@ class Outcome:
 
 def run_in_process(*args, stdin: bytes = b"", cwd=None) -> Outcome:
     """``fk ARGS`` run inside this process (fast: no interpreter start-up),
-    with stdin, stdout and stderr as byte streams of their own."""
-    from fk_cli.main import main
+    with stdin, stdout and stderr of its own (tests/in_process.py)."""
+    from tests.in_process import run
 
-    old = sys.stdin, sys.stdout, sys.stderr
-    out, err = io.BytesIO(), io.BytesIO()
-    sys.stdin = io.TextIOWrapper(io.BytesIO(stdin), encoding="utf-8")
-    sys.stdout = io.TextIOWrapper(out, encoding="utf-8", write_through=True)
-    sys.stderr = io.TextIOWrapper(err, encoding="utf-8", write_through=True)
-    here = os.getcwd()
     started = time.perf_counter()
-    try:
-        if cwd is not None:
-            os.chdir(cwd)
-        code = main([str(a) for a in args])
-    finally:
-        os.chdir(here)
-        for stream in (sys.stdin, sys.stdout, sys.stderr):
-            stream.flush()
-            stream.detach()        # closing the wrapper would close the bytes
-        sys.stdin, sys.stdout, sys.stderr = old
-    return Outcome(code, out.getvalue(), err.getvalue(), time.perf_counter() - started)
+    result = run(args, stdin=stdin, cwd=cwd)
+    return Outcome(result.returncode, result.stdout, result.stderr, time.perf_counter() - started)
 
 
 def run_subprocess(*args, stdin: bytes | None = None, cwd=None, timeout: float = 60,
@@ -66,9 +50,9 @@ def run_subprocess(*args, stdin: bytes | None = None, cwd=None, timeout: float =
     """``fk ARGS`` in a child process, timed, with its peak memory; with
     ``memory_mib`` its address space is capped there (so a runaway
     allocation fails fast instead of taking the machine)."""
-    env = dict(os.environ)
-    env.pop("PYTHONWARNINGS", None)
-    env["PYTHONPATH"] = str(ROOT)
+    from tests.in_process import child_environment
+
+    env = child_environment({"PYTHONPATH": str(ROOT)})
 
     def limit():
         if memory_mib is not None:
