@@ -10,7 +10,7 @@ import pytest
 import fkcore
 from tests import reference as ref
 from tests.conftest import (ROOT, SAMPLES, assert_table_matches_golden, read_csv_table, run_fk,
-                            table_positions)
+                            run_fk_subprocess, table_positions)
 
 SAMPLE_NAMES = ["arm4", "planar2", "humanoid"]
 
@@ -118,7 +118,7 @@ def test_joint_subset_local_space_and_precision():
 
 def test_angles_from_stdin_and_set_over_them():
     hierarchy, _, _ = sample_paths("arm4")
-    result = run_fk("pose", hierarchy, "-a", "-", "--set", "link1=90", stdin=b"link0\n90\n0\n")
+    result = run_fk_subprocess("pose", hierarchy, "-a", "-", "--set", "link1=90", stdin=b"link0\n90\n0\n")
     assert result.returncode == 0, result.stderr
     keys, pos = table_positions(result.stdout)
     assert keys[0] == (0, "link0") and keys[-1] == (1, "tip3")
@@ -128,7 +128,7 @@ def test_angles_from_stdin_and_set_over_them():
 def test_output_file_and_note_on_stderr(tmp_path):
     hierarchy, angles, expected = sample_paths("arm4")
     out = tmp_path / "arm4.csv"
-    result = run_fk("pose", hierarchy, "-a", angles, "-o", out)
+    result = run_fk_subprocess("pose", hierarchy, "-a", angles, "-o", out)
     assert result.returncode == 0 and result.stdout == b""
     assert f"wrote {out}".encode() in result.stderr
     assert_table_matches_golden(out.read_bytes(), expected)
@@ -191,11 +191,11 @@ def test_version_and_help():
 
 
 def test_info_tree_and_json():
-    tree = run_fk("info", SAMPLES / "humanoid" / "humanoid.json").stdout.decode()
+    tree = run_fk_subprocess("info", SAMPLES / "humanoid" / "humanoid.json").stdout.decode()
     assert "24 joints" in tree and "1 root" in tree and "5 end effectors" in tree
     assert "│       ├── l_clavicle  [rotate ypr]" in tree
     assert "└── r_toe  [fixed]  offset (0, -0.08, 0.15)  (end effector)" in tree
-    doc = json.loads(run_fk("info", SAMPLES / "arm4" / "arm4.json", "--json").stdout)
+    doc = json.loads(run_fk_subprocess("info", SAMPLES / "arm4" / "arm4.json", "--json").stdout)
     assert doc["n_joints"] == 6 and doc["n_values"] == 4
     assert doc["roots"] == ["link0"] and doc["end_effectors"] == ["tip2", "tip3"]
     assert doc["joints"][1]["children"] == ["link2", "link3"]

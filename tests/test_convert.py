@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import fkcore
-from tests.conftest import SAMPLES, read_csv_table, run_fk, validate_gltf
+from tests.conftest import SAMPLES, read_csv_table, run_fk, run_fk_subprocess, validate_gltf
 
 ARM4 = (SAMPLES / "arm4" / "arm4.json", SAMPLES / "arm4" / "arm4.angles.csv")
 HUMANOID = (SAMPLES / "humanoid" / "humanoid.json", SAMPLES / "humanoid" / "humanoid.angles.json")
@@ -122,7 +122,7 @@ def test_batch_converts_the_good_files_and_reports_the_bad(tmp_path):
 
 
 def test_json_target_refuses_foreign_animation(tmp_path):
-    r = run_fk("convert", SAMPLES / "gltf" / "SimpleSkin" / "glTF-Embedded" / "SimpleSkin.gltf", "-o", tmp_path / "s.json")
+    r = run_fk_subprocess("convert", SAMPLES / "gltf" / "SimpleSkin" / "glTF-Embedded" / "SimpleSkin.gltf", "-o", tmp_path / "s.json")
     assert r.returncode == 2 and b"JSON cannot hold this animation" in r.stderr
     assert not (tmp_path / "s.json").exists()
     r = run_fk("convert", SAMPLES / "gltf" / "SimpleSkin" / "glTF-Embedded" / "SimpleSkin.gltf", "--time", "0",

@@ -7,7 +7,7 @@ import pytest
 
 import fkcore
 from fkcore.geometry import DEFAULT_SEGMENTS, parts_for
-from tests.conftest import SAMPLES, read_csv_table, run_fk, validate_gltf
+from tests.conftest import SAMPLES, read_csv_table, run_fk, run_fk_subprocess, validate_gltf
 
 ARM4 = SAMPLES / "arm4" / "arm4.json"
 ARM4_ANGLES = SAMPLES / "arm4" / "arm4.angles.csv"
@@ -33,7 +33,7 @@ def load_points(path):
 def test_default_bones_run_from_joint_to_child_in_every_frame(tmp_path):
     world = world_from_table(ARM4, ARM4_ANGLES)
     out = tmp_path / "arm_{frame}.ply"
-    r = run_fk("mesh", ARM4, "-a", ARM4_ANGLES, "-o", out)
+    r = run_fk_subprocess("mesh", ARM4, "-a", ARM4_ANGLES, "-o", out)
     assert r.returncode == 0, r.stderr.decode()
     scene = fkcore.load(ARM4)
     parts = parts_for(scene)

@@ -7,7 +7,7 @@ import pytest
 
 import fkcore
 from fkcore import plot, raster
-from tests.conftest import ACTUAL, SAMPLES, run_fk
+from tests.conftest import ACTUAL, SAMPLES, run_fk, run_fk_subprocess
 
 GOLDEN = {
     "arm4": (["samples/arm4/arm4.json", "-a", "samples/arm4/arm4.angles.csv", "--view", "side",
@@ -45,7 +45,7 @@ def test_cameras_look_where_their_names_say():
 
 def test_image_size_mode_and_transparency(tmp_path):
     out = tmp_path / "a.png"
-    assert run_fk("plot", SAMPLES / "arm4" / "arm4.json", "--size", "320x200", "-o", out, "-q").returncode == 0
+    assert run_fk_subprocess("plot", SAMPLES / "arm4" / "arm4.json", "--size", "320x200", "-o", out, "-q").returncode == 0
     spec, pixels = read(out)
     assert (spec.width, spec.height, spec.nchannels) == (320, 200, 3)
     assert run_fk("plot", SAMPLES / "arm4" / "arm4.json", "--size", "320x200", "--transparent", "-o", out,
