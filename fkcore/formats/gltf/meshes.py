@@ -205,7 +205,11 @@ def _base_color(gltf: GltfFile, prim):
     pbr = material.obj("pbrMetallicRoughness", None)
     if pbr is None or not pbr.has("baseColorFactor"):
         return None
-    return tuple(float(v) for v in pbr.numbers("baseColorFactor", 4))
+    color = pbr.numbers("baseColorFactor", 4)
+    if np.any((color < 0) | (color > 1)):        # glTF 2.0: each in [0, 1]; writers could not store more
+        raise gltf.error(f"{pbr.label}: baseColorFactor must be 4 numbers from 0 to 1 (at "
+                         f"{pbr.at('baseColorFactor')}, got {', '.join(f'{v:g}' for v in color)})")
+    return tuple(float(v) for v in color)
 
 
 def morph_weight_tracks(scene, animation_index: int) -> dict[int, Track]:
