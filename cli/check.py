@@ -28,6 +28,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from . import exitcodes
+
 COMMANDS = ("pose", "mesh", "plot", "convert")
 TOLERANCE_KEYS = ("atol", "rtol", "threshold", "fail_fraction")
 CASE_KEYS = ("name", "command", "input", "args", "expected", *TOLERANCE_KEYS)
@@ -260,7 +262,7 @@ def run(args) -> int:
     cases, defaults = load_manifest(args.manifest, getattr(args, "allow_outside", False))
     folder = Path(args.manifest).resolve().parent
     results = []
-    args.verdict = 1            # until every case has run: a closed pipe must not read as a pass
+    args.verdict = exitcodes.DIFFERENT      # until every case has run: a closed pipe must not read as a pass
     limits_of_check = dataclasses.asdict(LIMITS)
     with tempfile.TemporaryDirectory(prefix="fk-check-") as tmp:
         for number, case in enumerate(cases, 1):
@@ -301,9 +303,10 @@ def run(args) -> int:
     failed = len(results) - passed
     updated = sum(1 for _, o, _ in results if o[0] == "updated")
     if any(o[0] == "error" for _, o, _ in results):
-        args.verdict = 2 if not passed and all(o[0] == "error" for _, o, _ in results) else 1
+        args.verdict = exitcodes.BAD_INPUT if not passed and all(o[0] == "error" for _, o, _ in results) \
+            else exitcodes.DIFFERENT
     else:
-        args.verdict = 0 if failed == 0 else 1
+        args.verdict = exitcodes.OK if failed == 0 else exitcodes.DIFFERENT
     sys.stdout.write(f"{passed} passed, {failed} failed" + (f" ({updated} updated)" if updated else "") + "\n")
     if args.junit:
         _write_junit(args.junit, args.manifest, results)

@@ -20,6 +20,8 @@ examples:
 
 from __future__ import annotations
 
+from . import exitcodes
+
 
 def add_arguments(parser) -> None:
     from fkcore.compare import DEFAULT_ATOL, DEFAULT_RTOL
@@ -48,7 +50,7 @@ def run(args) -> int:
     common.check_number(args.fail_fraction, "--fail-fraction", minimum=0.0, maximum=1.0)
     result = compare(args.first, args.second, atol=args.atol, rtol=args.rtol, pixel_threshold=args.threshold,
                      fail_fraction=args.fail_fraction)
-    args.verdict = 0 if result.equal else 1         # stands even if the reader of the report goes away
+    args.verdict = exitcodes.OK if result.equal else exitcodes.DIFFERENT         # stands even if the reader of the report goes away
     if args.json:
         import orjson
 
