@@ -14,18 +14,23 @@ import math
 import numpy as np
 
 from . import transforms
-from .kinematics import _plan
+from .kinematics import AxisRotation, PrincipalRotation, walk_plan
 
 
 def explain(skeleton, values: np.ndarray, joint: int, base: dict | None = None) -> str:
-    """A readable account (text) of how ``joint`` is placed for one frame of ``values``."""
+    """A readable account (text) of how ``joint`` is placed for one frame.
+
+    ``values`` is that frame's pose vector, shape (skeleton.n_values,);
+    ``base`` maps joints to that frame's animated local matrix, (4, 4) each.
+    The operations are the walk's (``fkcore.kinematics.walk_plan``).
+    """
     path = []
     j = joint
     while j >= 0:
         path.append(j)
         j = int(skeleton.parents[j])
     path.reverse()
-    plan = {j: (angles, ops) for j, _, angles, ops in _plan(skeleton)}
+    ops_of = {step.joint: step.ops for step in walk_plan(skeleton)}
     top = np.eye(4)
     lines = ["LoadIdentity()                                   top = I"]
     factors = []
@@ -46,26 +51,22 @@ def explain(skeleton, values: np.ndarray, joint: int, base: dict | None = None) 
             lines.append(f"MultiplyLocal(rest matrix of {name!r})")
             factors.append(f"Rest_{name}")
         top = m @ top
-        ch = skeleton.channels[j]
-        start = int(skeleton.value_start[j])
-        vals = values[start:start + ch.count]
-        _, ops = plan[j]
-        for kind, arg, value in ops:
-            if kind == "principal":
-                angle = vals[value]
-                r = transforms.principal_rotation(arg, angle)
-                axis = "XYZ"[arg]
+        for op in ops_of[j]:
+            if isinstance(op, PrincipalRotation):
+                angle = values[op.value]
+                r = transforms.principal_rotation(op.axis_index, angle)
+                axis = "XYZ"[op.axis_index]
                 lines.append(f"RotateAxisLocal({axis}, {math.degrees(angle):.6g} deg)")
                 factors.append(f"R_{axis.lower()}({math.degrees(angle):.6g})")
                 top = r @ top
-            elif kind == "axis":
-                angle = vals[value - start]
-                r = transforms.rotation_axis(arg, angle)
-                lines.append(f"RotateAxisLocal({_v(arg)}, {math.degrees(angle):.6g} deg)")
-                factors.append(f"R({_v(arg)}, {math.degrees(angle):.6g})")
+            elif isinstance(op, AxisRotation):
+                angle = values[op.value]
+                r = transforms.rotation_axis(op.axis, angle)
+                lines.append(f"RotateAxisLocal({_v(op.axis)}, {math.degrees(angle):.6g} deg)")
+                factors.append(f"R({_v(op.axis)}, {math.degrees(angle):.6g})")
                 top = r @ top
-            else:
-                offset = sum((vec * vals[v - start] for vec, v in arg), np.zeros(3))
+            else:                        # a Translation: a translation channel
+                offset = sum((direction * values[v] for direction, v in op.terms), np.zeros(3))
                 lines.append(f"TranslateLocal({_v(offset)})                (translation channel)")
                 factors.append(f"T({_v(offset)})")
                 top = transforms.translation(offset) @ top

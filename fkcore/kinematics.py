@@ -23,11 +23,18 @@ Three ways to drive the same walk:
   matrix is its animated one, so the walk is one batched matmul per joint;
   the animation is sampled and composed a chunk of frames at a time
   (``fkcore.animation.LocalMatrices``) and walked chunk by chunk.
+
+``walk_plan(skeleton)`` is the many-frames walk spelled out: per joint, the
+stack operations of its motion (``PrincipalRotation``, ``AxisRotation``,
+``Translation``), which ``fkcore.explain`` prints. What the walk derives from
+a skeleton is built on first use and kept while the skeleton lives.
 """
 
 from __future__ import annotations
 
 import os
+import weakref
+from typing import NamedTuple
 
 import numpy as np
 
@@ -38,9 +45,70 @@ from .poses import Poses, as_poses
 from .skeleton import Skeleton
 from .stack import SMALL_BATCH, MatrixStack
 
-# Frames per chunk of the batched walk: large enough that numpy's per-call
-# overhead is small, small enough that a chunk's working set stays in cache.
+# Frames per chunk of the batched walk (default of forward's chunk_frames):
+# large enough that numpy's per-call overhead is small, small enough that a
+# chunk's working set stays in cache.
 CHUNK_FRAMES = 16384
+
+
+class PrincipalRotation(NamedTuple):
+    """``RotateAxisLocal`` about X, Y or Z: ``top = R @ top``."""
+
+    axis_index: int          # 0 X, 1 Y, 2 Z
+    value: int               # the angle's index in the pose vector
+
+
+class AxisRotation(NamedTuple):
+    """``RotateAxisLocal`` about a unit axis: ``top = R(axis, angle) @ top``."""
+
+    axis: tuple[float, float, float]
+    value: int               # the angle's index in the pose vector
+
+
+class Translation(NamedTuple):
+    """``TranslateLocal`` by a translation channel: the sum over ``terms`` of
+    ``direction * values[value]``."""
+
+    terms: tuple[tuple[np.ndarray, int], ...]     # (direction, shape (3,); value index)
+
+
+MotionOp = PrincipalRotation | AxisRotation | Translation
+
+
+class JointStep(NamedTuple):
+    """One joint of the walk: push, compose its rest transform, then apply
+    ``ops`` in order; the top is the joint's world matrix; pop ``pops`` times.
+    """
+
+    joint: int
+    pops: int                # 1 for the joint, 1 per subtree it closes
+    angles: slice | None     # its values whose cosines and sines the principal rotations take
+    ops: tuple[MotionOp, ...]
+
+
+class _Derived:
+    """What the walk derives from one skeleton (``_derived``): the walk and
+    its leaves at once, the rest on first use."""
+
+    __slots__ = ("walk", "leaves", "local_program", "plan")
+
+    def __init__(self, skeleton: Skeleton):
+        self.walk = skeleton.depth_first()
+        self.leaves = np.array(skeleton.end_effectors(), dtype=np.intp)
+        self.local_program: _LocalProgram | None = None
+        self.plan: tuple[JointStep, ...] | None = None
+
+
+# Keyed by the skeleton itself (identity): an entry goes with its skeleton.
+# A Skeleton is not changed once built, so what is derived never goes stale.
+_DERIVED: "weakref.WeakKeyDictionary[Skeleton, _Derived]" = weakref.WeakKeyDictionary()
+
+
+def _derived(skeleton: Skeleton) -> _Derived:
+    derived = _DERIVED.get(skeleton)
+    if derived is None:
+        derived = _DERIVED[skeleton] = _Derived(skeleton)
+    return derived
 
 
 def local_transforms(skeleton: Skeleton, poses=None) -> np.ndarray:
@@ -52,12 +120,13 @@ def local_transforms(skeleton: Skeleton, poses=None) -> np.ndarray:
     """
     poses = as_poses(poses, skeleton, what="local_transforms(poses)")
     values = _values(skeleton, poses)
+    derived = _derived(skeleton)
     with np.errstate(over="ignore", invalid="ignore"):
-        local = _local_program(skeleton).run(values, _base(poses, values))
-    return _finite(skeleton, local, "local")
+        local = _local_program(skeleton, derived).run(values, _base(poses, values))
+    return _finite(skeleton, derived, local, "local")
 
 
-def _finite(skeleton: Skeleton, matrices: np.ndarray, space: str) -> np.ndarray:
+def _finite(skeleton: Skeleton, derived: _Derived, matrices: np.ndarray, space: str) -> np.ndarray:
     """``matrices``, once they are known to be finite.
 
     Finite offsets, scales and values can still overflow once composed
@@ -66,16 +135,12 @@ def _finite(skeleton: Skeleton, matrices: np.ndarray, space: str) -> np.ndarray:
     translations summed: a child's translation row is its local row times
     its parent's matrix, whose last column is (0, 0, 0, 1), so an inf or
     nan anywhere in a parent's matrix makes the child's translation inf or
-    nan (times 0 too), down to the leaves. (Summing every translation cost
-    7 % of posing a USD animation; whole matrices, 10 % on 100,000 frames.)
-    Only a sum that is not finite gets the element-wise look, which names
-    the first joint (or finds that the sum alone overflowed)."""
+    nan (times 0 too), down to the leaves; summing only theirs keeps the
+    check cheap. Only a sum that is not finite gets the element-wise look,
+    which names the first joint (or finds that the sum alone overflowed)."""
     positions = matrices[..., 3, :3]
     if space == "world":
-        leaves = skeleton.__dict__.get("_fk_leaves")
-        if leaves is None:
-            leaves = skeleton.__dict__["_fk_leaves"] = np.array(skeleton.end_effectors(), dtype=np.intp)
-        checked = positions[:, leaves]
+        checked = positions[:, derived.leaves]
     else:
         checked = positions                 # local matrices are not composed: any may be the one
     with np.errstate(over="ignore", invalid="ignore"):
@@ -173,14 +238,14 @@ def _cell(axis: int, key: str) -> int:
     return row * 4 + col
 
 
-def _local_program(skeleton: Skeleton) -> _LocalProgram:
-    program = skeleton.__dict__.get("_fk_local_program")
-    if program is None:
-        program = skeleton.__dict__["_fk_local_program"] = _LocalProgram(skeleton)
-    return program
+def _local_program(skeleton: Skeleton, derived: _Derived) -> _LocalProgram:
+    if derived.local_program is None:
+        derived.local_program = _LocalProgram(skeleton)
+    return derived.local_program
 
 
-def forward(skeleton: Skeleton, poses=None, *, threads: int | None = None) -> np.ndarray:
+def forward(skeleton: Skeleton, poses=None, *, threads: int | None = None,
+            chunk_frames: int | None = None) -> np.ndarray:
     """World matrices of every joint in every frame.
 
     ::
@@ -213,6 +278,10 @@ def forward(skeleton: Skeleton, poses=None, *, threads: int | None = None) -> np
     threads : int, optional
         Worker threads for many frames with angles; default: all cores. (An
         animation with no angles on top is posed on one thread: faster here.)
+    chunk_frames : int, optional
+        Frames per chunk (the threads' unit of work) for more than
+        ``fkcore.stack.SMALL_BATCH`` frames with angles; default
+        ``CHUNK_FRAMES``. The result does not depend on it.
 
     Returns
     -------
@@ -226,94 +295,88 @@ def forward(skeleton: Skeleton, poses=None, *, threads: int | None = None) -> np
     TypeError
         ``poses`` is none of the forms above.
     ValueError
-        An array (or ``Poses``) of the wrong shape.
+        An array (or ``Poses``) of the wrong shape; ``chunk_frames`` below 1.
     InputError
         A mapping that is not a valid pose (unknown joint, wrong number of
         values, a value outside its limits); or where a joint's position
         comes out inf or nan: finite offsets, scales or values that overflow
         once composed.
     """
+    if chunk_frames is not None and int(chunk_frames) < 1:
+        raise ValueError(f"chunk_frames must be at least 1, got {chunk_frames}")
     poses = as_poses(poses, skeleton, what="forward(poses)")
     values = _values(skeleton, poses)
     base = _base(poses, values)
+    derived = _derived(skeleton)
     # (numpy's warnings on overflow would reach stderr: _finite says it once)
     with np.errstate(over="ignore", invalid="ignore"):
         if values.shape[0] <= SMALL_BATCH:
-            world = _forward_few(skeleton, values, base)
+            world = _forward_few(skeleton, derived, values, base)
         elif base and not np.any(values):
-            world = _forward_animated(skeleton, values.shape[0], base)
+            world = _forward_animated(skeleton, derived, values.shape[0], base)
         else:
-            world = _forward_chunked(skeleton, values, base, threads)
-    return _finite(skeleton, world, "world")
+            world = _forward_chunked(skeleton, values, base, threads, int(chunk_frames or CHUNK_FRAMES))
+    return _finite(skeleton, derived, world, "world")
 
 
-def _forward_animated(skeleton: Skeleton, n_frames: int, base) -> np.ndarray:
+def _forward_animated(skeleton: Skeleton, derived: _Derived, n_frames: int, base) -> np.ndarray:
     """An animation with no angles on top: each joint's local matrix is its
     animated (or rest) matrix, so the walk is one batched matmul per joint.
 
     An animation's ``LocalMatrices`` are composed and walked a chunk of
     frames at a time, into one reused scratch buffer; the result is
     joint-major, so each joint's matmul reads and writes contiguous frames.
-    (Threads did not pay here: measured slower on two cores, as numpy holds
-    the GIL between these short calls.)
+    One thread: numpy holds the GIL between these short calls, so threads
+    do not pay here.
     """
     world = np.empty((skeleton.n_joints, n_frames, 4, 4))
     if isinstance(base, LocalMatrices):
         for start, stop, local in base.chunks():
-            _walk_animated(skeleton, local, base.column, world, start, stop)
+            _walk_animated(skeleton, derived.walk, local, base.column, world, start, stop)
     else:
         column = {j: c for c, j in enumerate(base)}
-        _walk_animated(skeleton, [base[j] for j in base], column, world, 0, n_frames)
+        _walk_animated(skeleton, derived.walk, [base[j] for j in base], column, world, 0, n_frames)
     return world.transpose(1, 0, 2, 3)
 
 
-def _walk_animated(skeleton: Skeleton, local, column: dict, world: np.ndarray, start: int, stop: int) -> None:
+def _walk_animated(skeleton: Skeleton, walk, local, column: dict, world: np.ndarray, start: int, stop: int) -> None:
     """The walk over frames [start, stop): ``local[column[j]]`` is joint j's
     local matrices there (rest for joints not in ``column``)."""
     stack = MatrixStack(stop - start)
     rest = skeleton.rest_local
-    for j, pops in _walk(skeleton):
+    for j, pops in walk:
         stack.push()
         c = column.get(j)
         matrix = local[c] if c is not None else np.broadcast_to(rest[j], (stop - start, 4, 4))
-        stack._multiply_local_into(matrix, world[j, start:stop])
+        stack.multiply_local_into(matrix, world[j, start:stop])
         for _ in range(pops):
             stack.pop()
 
 
-def _forward_few(skeleton: Skeleton, values: np.ndarray, base: dict) -> np.ndarray:
-    local = _local_program(skeleton).run(values, base)
+def _forward_few(skeleton: Skeleton, derived: _Derived, values: np.ndarray, base: dict) -> np.ndarray:
+    local = _local_program(skeleton, derived).run(values, base)
     world = np.empty_like(local)
     stack = MatrixStack(values.shape[0])
-    for j, pops in _walk(skeleton):
+    for j, pops in derived.walk:
         stack.push()
-        # multiply_local of a trusted affine (N, 4, 4), computed into world[:, j]
-        stack._multiply_local_into(local[:, j], world[:, j])
+        stack.multiply_local_into(local[:, j], world[:, j])
         for _ in range(pops):
             stack.pop()
     return world
 
 
-def _walk(skeleton: Skeleton):
-    walk = skeleton.__dict__.get("_fk_walk")
-    if walk is None:
-        walk = skeleton.__dict__["_fk_walk"] = skeleton.depth_first()
-    return walk
-
-
-def _forward_chunked(skeleton: Skeleton, values: np.ndarray, base: dict, threads: int | None) -> np.ndarray:
+def _forward_chunked(skeleton: Skeleton, values: np.ndarray, base: dict, threads: int | None,
+                     chunk_frames: int) -> np.ndarray:
     n_frames = values.shape[0]
     storage = np.empty((skeleton.n_joints, 4, 4, n_frames))
     by_joint = storage.transpose(0, 3, 1, 2)                          # (J, F, 4, 4) view
-    plan = skeleton.__dict__.get("_fk_plan")
-    if plan is None:
-        plan = skeleton.__dict__["_fk_plan"] = _plan(skeleton)
+    plan = walk_plan(skeleton)
     if base:
         # An animated pose with no angles on a joint needs no motion ops there.
         moving = np.any(values != 0.0, axis=0)
-        plan = [(j, pops, angles, ops if np.any(moving[_value_slice(skeleton, j)]) else [])
-                for j, pops, angles, ops in plan]
-    bounds = [(s, min(s + CHUNK_FRAMES, n_frames)) for s in range(0, n_frames, CHUNK_FRAMES)]
+        plan = [step if np.any(moving[_value_slice(skeleton, step.joint)])
+                else JointStep(step.joint, step.pops, step.angles, ()) for step in plan]
+    bounds = [(s, min(s + chunk_frames, n_frames)) for s in range(0, n_frames, chunk_frames)]
     workers = min(len(bounds), threads or os.cpu_count() or 1)
 
     def run(bound):
@@ -324,7 +387,7 @@ def _forward_chunked(skeleton: Skeleton, values: np.ndarray, base: dict, threads
         for bound in bounds:
             run(bound)
     else:
-        from concurrent.futures import ThreadPoolExecutor  # only for many frames: 6 ms to import
+        from concurrent.futures import ThreadPoolExecutor  # only for many frames: slow to import
 
         with ThreadPoolExecutor(workers) as pool:
             for _ in pool.map(run, bounds):
@@ -342,67 +405,73 @@ def _walk_chunk(skeleton, plan, values, base, by_joint, start, stop):
         out = by_joint[j, start:stop]
         if j in base:
             # An animated local matrix: one batched matmul, straight into place.
-            stack._multiply_local_into(base[j][start:stop], out)
+            stack.multiply_local_into(base[j][start:stop], out)
         elif skeleton.rest_is_translation[j]:
-            stack._detach(out)
+            stack.keep_top_in(out)
             stack.translate_local(*rest[j, 3, :3])
         else:
-            stack._detach(out)
+            stack.keep_top_in(out)
             stack.multiply_local(rest[j])
         if angles is not None and ops:
-            # This joint's cosines and sines, computed here while in cache.
+            # This joint's cosines and sines, computed here while in cache;
+            # row value - first is the angle of value index ``value``.
             cos, sin = transforms.sincos(moves[angles])
-        for kind, arg, value in ops:
-            if kind == "principal":
-                stack.rotate_principal(arg, cos[value], sin[value], local=True)
-            elif kind == "axis":
-                stack.rotate_axis_local(arg, moves[value])
-            else:  # "translate": arg is a list of (axis vector, value index)
+            first = angles.start
+        for op in ops:
+            kind = type(op)
+            if kind is PrincipalRotation:
+                row = op.value - first
+                stack.rotate_principal(op.axis_index, cos[row], sin[row], local=True)
+            elif kind is AxisRotation:
+                stack.rotate_axis_local(op.axis, moves[op.value])
+            else:
                 offset = np.zeros((3, n))
-                for vec, v in arg:
-                    offset += np.multiply.outer(vec, moves[v])
+                for direction, v in op.terms:
+                    offset += np.multiply.outer(direction, moves[v])
                 stack.translate_local(*offset)
-        if stack._entries[-1] is not out:
-            stack._detach(out)
+        stack.keep_top_in(out)      # an operation may have replaced the top's array
         for _ in range(pops):
             stack.pop()
 
 
-def _plan(skeleton: Skeleton):
-    """Per joint in walk order: (joint, pops, its angle values, operations).
+def walk_plan(skeleton: Skeleton) -> tuple[JointStep, ...]:
+    """The walk over many frames, one ``JointStep`` per joint in walk order.
 
-    Operations follow the rest transform. Left-multiplication builds the
-    product from the right, so they run in reverse order of the motion's
+    A step's operations follow its rest transform. Left-multiplication builds
+    the product from the right, so they run in reverse order of the motion's
     factors: first the translation (the rightmost factor of R @ T), then the
-    rotations, last letter first. A principal rotation's value is the row of
-    the joint's own cosines and sines; other operations index the values.
+    rotations, last letter first (yaw-pitch-roll: yaw, pitch, roll). Every
+    ``value`` is an index into the pose vector. Built once per skeleton.
     """
-    plan = []
-    for j, pops in skeleton.depth_first():
-        ch = skeleton.channels[j]
-        start = int(skeleton.value_start[j])
-        ops = []
-        if ch.translate is not None:
-            first = start + ch.rotation_count
-            if isinstance(ch.translate, tuple):
-                pairs = [(np.array(ch.translate), first)]
-            else:
-                pairs = [(np.eye(3)[transforms.AXIS_INDEX[c]], first + i) for i, c in enumerate(ch.translate)]
-            ops.append(("translate", pairs, None))
-        spec = ch.rotate
-        angles = None
-        if spec == "ypr":
-            # R_z(roll) R_x(pitch) R_y(yaw): yaw goes on first.
-            angles = slice(start, start + 3)
-            ops += [("principal", 1, 0), ("principal", 0, 1), ("principal", 2, 2)]
-        elif isinstance(spec, tuple):
-            ops.append(("axis", spec, start))
-        elif spec:
-            angles = slice(start, start + len(spec))
-            for i in reversed(range(len(spec))):
-                ops.append(("principal", transforms.AXIS_INDEX[spec[i]], i))
-        plan.append((j, pops, angles, ops))
-    return plan
+    derived = _derived(skeleton)
+    if derived.plan is None:
+        derived.plan = tuple(_joint_step(skeleton, j, pops) for j, pops in derived.walk)
+    return derived.plan
+
+
+def _joint_step(skeleton: Skeleton, j: int, pops: int) -> JointStep:
+    ch = skeleton.channels[j]
+    start = int(skeleton.value_start[j])
+    ops: list[MotionOp] = []
+    if ch.translate is not None:
+        first = start + ch.rotation_count
+        if isinstance(ch.translate, tuple):
+            terms = [(np.array(ch.translate), first)]
+        else:
+            terms = [(np.eye(3)[transforms.AXIS_INDEX[c]], first + i) for i, c in enumerate(ch.translate)]
+        ops.append(Translation(tuple(terms)))
+    spec = ch.rotate
+    angles = None
+    if spec == "ypr":
+        # R_z(roll) R_x(pitch) R_y(yaw): yaw goes on first.
+        angles = slice(start, start + 3)
+        ops += [PrincipalRotation(1, start), PrincipalRotation(0, start + 1), PrincipalRotation(2, start + 2)]
+    elif isinstance(spec, tuple):
+        ops.append(AxisRotation(spec, start))
+    elif spec:
+        angles = slice(start, start + len(spec))
+        ops += [PrincipalRotation(transforms.AXIS_INDEX[spec[i]], start + i) for i in reversed(range(len(spec)))]
+    return JointStep(j, int(pops), angles, tuple(ops))
 
 
 def _value_slice(skeleton: Skeleton, j: int) -> slice:

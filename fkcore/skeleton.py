@@ -120,6 +120,10 @@ class Skeleton:
     limits : ndarray, shape (n_values, 2); -inf/inf where unlimited
     value_is_angle : ndarray of bool, shape (n_values,)
     attributes : dict of per-joint columns a format adds (e.g. glTF ``node``)
+
+    Joints, rest transforms and channels do not change once built:
+    ``fkcore.kinematics`` keeps what it derives from them (its walk plan)
+    for as long as the skeleton lives.
     """
 
     def __init__(self, names, parents, rest_local, channels, limits=None, attributes=None):

@@ -197,6 +197,28 @@ class MatrixStack:
             v = self._param(v)
             top[:, k, :] *= v[:, None] if np.ndim(v) else v
 
+    # -- the top in the caller's array ----------------------------------------
+    # For a walk that keeps every joint's matrices (``fkcore.kinematics``):
+    # each joint's top is computed in the slice of the result that returns it.
+    def keep_top_in(self, out: np.ndarray) -> None:
+        """Store the top in ``out``, shape (N, 4, 4), from now on: it is copied
+        there unless it is there already, and later operations on this entry
+        change ``out`` in place (until ``push`` or ``top`` shares it). An
+        element-major ``out`` keeps the in-place operations fast."""
+        if self._entries[-1] is not out:
+            self._detach(out)
+
+    def multiply_local_into(self, affine: np.ndarray, out: np.ndarray) -> None:
+        """``top = M @ top``, computed into ``out``, which then stores the top
+        as ``keep_top_in`` does.
+
+        The per-joint step of a walk, so nothing is checked: ``affine`` must be
+        a float64 (N, 4, 4) array whose last column is (0, 0, 0, 1), and
+        ``out`` a float64 (N, 4, 4) array that overlaps neither it nor the top.
+        """
+        np.matmul(affine, self._entries[-1], out=out)
+        self._set_top(out, affine=self._affine[-1])
+
     # -- internals -------------------------------------------------------------
     def _param(self, value):
         """A scalar float, or a float64 array of shape (N,)."""
@@ -233,20 +255,9 @@ class MatrixStack:
         return self._entries[-1]
 
     def _detach(self, out: np.ndarray) -> None:
-        """Make the top a private copy stored in ``out`` (shape (N, 4, 4)).
-
-        ``fkcore.kinematics`` passes a slice of its result array here so that
-        a joint's world matrices are computed where they are returned.
-        """
+        """Make the top a private copy stored in ``out`` (shape (N, 4, 4))."""
         out[...] = self._entries[-1]
         self._set_top(out, affine=self._affine[-1])
-
-    def _multiply_local_into(self, matrix: np.ndarray, out: np.ndarray) -> None:
-        """``multiply_local`` of an affine (N, 4, 4) the caller vouches for,
-        computed into ``out``, which becomes the top (no checks, one matmul)."""
-        np.matmul(matrix, self._entries[-1], out=out)
-        self._entries[-1] = out
-        self._shared[-1] = True   # the caller keeps ``out``
 
     def _product(self, matrix, *, local: bool) -> None:
         m = np.asarray(matrix, dtype=np.float64)
@@ -264,8 +275,8 @@ class MatrixStack:
                 result = np.tensordot(soa, m, axes=([1], [0])).transpose(0, 2, 1)
             self._set_top(result.transpose(2, 0, 1), affine=affine)
             return
-        # Per-frame matrices: numpy's batched matmul (about 5x faster than an
-        # einsum over the element-major layout here).
+        # Per-frame matrices: numpy's batched matmul beats an einsum over the
+        # element-major layout here.
         result = np.matmul(m, top) if local else np.matmul(top, m)
         self._set_top(result, affine=affine)
 

@@ -92,16 +92,54 @@ def test_chunked_threaded_walk_equals_reference(doc, seed):
     skeleton = parse(doc).skeleton
     frames = random_frames(doc, 150, seed)        # > SMALL_BATCH: the element-major path
     poses = poses_of(skeleton, frames)
-    old = kinematics.CHUNK_FRAMES
-    kinematics.CHUNK_FRAMES = 40                  # several chunks, on two threads
-    try:
-        world = fkcore.forward(skeleton, poses, threads=2)
-    finally:
-        kinematics.CHUNK_FRAMES = old
+    world = fkcore.forward(skeleton, poses, threads=2, chunk_frames=40)   # several chunks, on two threads
     check_against_reference(doc, frames, world, skeleton)
     few = np.concatenate([fkcore.forward(skeleton, fkcore.Poses(poses.values[s:s + 50]))
                           for s in range(0, 150, 50)])
     np.testing.assert_allclose(world, few, atol=1e-12, rtol=0)
+
+
+def test_chunk_frames_does_not_change_the_answer_and_must_be_positive():
+    skeleton = parse({"joints": [{"name": "a", "rotate": "ypr"},
+                                 {"name": "b", "parent": "a", "offset": [0, 1, 0], "rotate": "x"}]}).skeleton
+    poses = fkcore.Poses(np.random.default_rng(3).normal(size=(1000, skeleton.n_values)))
+    whole = fkcore.forward(skeleton, poses)
+    for chunk in (1, 7, 999, 1000, 5000):
+        np.testing.assert_array_equal(fkcore.forward(skeleton, poses, chunk_frames=chunk), whole)
+    with pytest.raises(ValueError, match="chunk_frames"):
+        fkcore.forward(skeleton, poses, chunk_frames=0)
+
+
+@SETTINGS
+@given(hierarchies(), st.integers(1, 3), st.integers(0, 2**31))
+def test_walk_plan_replayed_on_a_stack_gives_forward(doc, n_frames, seed):
+    """The plan's operations, each value an index into the pose vector, are
+    the walk: replayed with MatrixStack's general operations they give
+    forward's matrices."""
+    skeleton = parse(doc).skeleton
+    poses = poses_of(skeleton, random_frames(doc, n_frames, seed))
+    values = poses.values
+    stack = fkcore.MatrixStack(n_frames)
+    world = np.empty((n_frames, skeleton.n_joints, 4, 4))
+    plan = kinematics.walk_plan(skeleton)
+    assert [step.joint for step in plan] == [j for j, _ in skeleton.depth_first()]
+    for step in plan:
+        stack.push()
+        stack.multiply_local(skeleton.rest_local[step.joint])
+        for op in step.ops:
+            if isinstance(op, kinematics.PrincipalRotation):
+                assert step.angles.start <= op.value < step.angles.stop
+                stack.rotate_axis_local(np.eye(3)[op.axis_index], values[:, op.value])
+            elif isinstance(op, kinematics.AxisRotation):
+                stack.rotate_axis_local(op.axis, values[:, op.value])
+            else:
+                assert isinstance(op, kinematics.Translation)
+                stack.translate_local(*sum(np.multiply.outer(d, values[:, v]) for d, v in op.terms))
+        world[:, step.joint] = stack.top()
+        for _ in range(step.pops):
+            stack.pop()
+    assert len(stack) == 1
+    np.testing.assert_allclose(world, fkcore.forward(skeleton, poses), atol=1e-12, rtol=0)
 
 
 @SETTINGS

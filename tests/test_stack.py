@@ -97,6 +97,52 @@ def test_batched_parameters_equal_frame_by_frame(n):
         np.testing.assert_allclose(s.top()[f], m, atol=1e-9)
 
 
+def test_scale_local_scales_rows_and_scale_columns_per_frame():
+    """Fig.12's text: Scale multiplies on the right, ScaleLocal on the left
+    (row k of the top scales by factor k); here one factor set per frame."""
+    n = 70
+    factors = np.random.default_rng(4).uniform(-2, 2, size=(n, 3))
+    for name, order in (("scale", lambda s, m: m @ s), ("scale_local", lambda s, m: s @ m)):
+        stack = MatrixStack(n)
+        stack.load_matrix(GENERAL)
+        getattr(stack, name)(*factors.T)
+        for f in range(n):
+            expected = order(np.diag(np.append(factors[f], 1.0)), GENERAL)
+            np.testing.assert_allclose(stack.top()[f], expected, atol=1e-12)
+
+
+@pytest.mark.parametrize("n", [3, 100])
+def test_the_top_kept_in_the_callers_array(n):
+    rng = np.random.default_rng(n)
+    below = ref.t(1, 2, 3) @ ref.rx(0.3)
+    s = MatrixStack(n)
+    s.load_matrix(below)
+    s.push()
+    out = np.empty((4, 4, n)).transpose(2, 0, 1)          # element-major, as the walk passes it
+    s.keep_top_in(out)
+    np.testing.assert_array_equal(out, np.broadcast_to(below, (n, 4, 4)))
+    s.rotate_yaw_pitch_roll_local(0.5, 0.1, 0.2)           # changes out in place
+    expected = ref.rz(0.2) @ ref.rx(0.1) @ ref.ry(0.5) @ below
+    np.testing.assert_allclose(out, np.broadcast_to(expected, (n, 4, 4)), atol=1e-12)
+    s.keep_top_in(out)                                      # already there: nothing to do
+    np.testing.assert_array_equal(s.top(), out)
+    local = np.stack([ref.axis_rotation(rng.normal(size=3), a) @ ref.t(*rng.normal(size=3))
+                      for a in rng.uniform(-3, 3, n)])       # affine, one per frame
+    s.push()
+    into = np.empty((n, 4, 4))
+    s.multiply_local_into(local, into)
+    np.testing.assert_allclose(into, local @ expected, atol=1e-12)
+    s.translate_local(0, 0, 1)                               # later operations change it in place
+    np.testing.assert_allclose(into, ref.t(0, 0, 1) @ local @ expected, atol=1e-12)
+    np.testing.assert_array_equal(s.top(), into)
+    s.translate_local(0, 0, 1)                               # top() shared it: this copies
+    np.testing.assert_allclose(into, ref.t(0, 0, 1) @ local @ expected, atol=1e-12)
+    s.pop()
+    np.testing.assert_allclose(out, np.broadcast_to(expected, (n, 4, 4)), atol=1e-12)
+    s.pop()
+    np.testing.assert_array_equal(s.top(), np.broadcast_to(below, (n, 4, 4)))
+
+
 def test_push_keeps_the_entry_below_and_top_is_a_snapshot():
     s = MatrixStack(100)
     s.translate(1, 2, 3)
