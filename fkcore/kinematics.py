@@ -315,7 +315,7 @@ def forward(skeleton: Skeleton, poses=None, *, threads: int | None = None,
         elif base and not np.any(values):
             world = _forward_animated(skeleton, derived, values.shape[0], base)
         else:
-            world = _forward_chunked(skeleton, values, base, threads, int(chunk_frames or CHUNK_FRAMES))
+            world = _forward_chunked(skeleton, derived, values, base, threads, int(chunk_frames or CHUNK_FRAMES))
     return _finite(skeleton, derived, world, "world")
 
 
@@ -365,12 +365,12 @@ def _forward_few(skeleton: Skeleton, derived: _Derived, values: np.ndarray, base
     return world
 
 
-def _forward_chunked(skeleton: Skeleton, values: np.ndarray, base: dict, threads: int | None,
+def _forward_chunked(skeleton: Skeleton, derived: _Derived, values: np.ndarray, base: dict, threads: int | None,
                      chunk_frames: int) -> np.ndarray:
     n_frames = values.shape[0]
     storage = np.empty((skeleton.n_joints, 4, 4, n_frames))
     by_joint = storage.transpose(0, 3, 1, 2)                          # (J, F, 4, 4) view
-    plan = walk_plan(skeleton)
+    plan = _plan(skeleton, derived)
     if base:
         # An animated pose with no angles on a joint needs no motion ops there.
         moving = np.any(values != 0.0, axis=0)
@@ -443,7 +443,10 @@ def walk_plan(skeleton: Skeleton) -> tuple[JointStep, ...]:
     rotations, last letter first (yaw-pitch-roll: yaw, pitch, roll). Every
     ``value`` is an index into the pose vector. Built once per skeleton.
     """
-    derived = _derived(skeleton)
+    return _plan(skeleton, _derived(skeleton))
+
+
+def _plan(skeleton: Skeleton, derived: _Derived) -> tuple[JointStep, ...]:
     if derived.plan is None:
         derived.plan = tuple(_joint_step(skeleton, j, pops) for j, pops in derived.walk)
     return derived.plan
@@ -459,6 +462,8 @@ def _joint_step(skeleton: Skeleton, j: int, pops: int) -> JointStep:
             terms = [(np.array(ch.translate), first)]
         else:
             terms = [(np.eye(3)[transforms.AXIS_INDEX[c]], first + i) for i, c in enumerate(ch.translate)]
+        for direction, _ in terms:
+            direction.flags.writeable = False        # the plan is shared by every call
         ops.append(Translation(tuple(terms)))
     spec = ch.rotate
     angles = None

@@ -206,7 +206,9 @@ class MatrixStack:
         change ``out`` in place (until ``push`` or ``top`` shares it). An
         element-major ``out`` keeps the in-place operations fast."""
         if self._entries[-1] is not out:
-            self._detach(out)
+            out[...] = self._entries[-1]
+            self._entries[-1] = out       # affine stays as it was
+            self._shared[-1] = False
 
     def multiply_local_into(self, affine: np.ndarray, out: np.ndarray) -> None:
         """``top = M @ top``, computed into ``out``, which then stores the top
@@ -217,7 +219,8 @@ class MatrixStack:
         ``out`` a float64 (N, 4, 4) array that overlaps neither it nor the top.
         """
         np.matmul(affine, self._entries[-1], out=out)
-        self._set_top(out, affine=self._affine[-1])
+        self._entries[-1] = out       # inline: once per joint per call
+        self._shared[-1] = False      # (and affine stays as it was)
 
     # -- internals -------------------------------------------------------------
     def _param(self, value):
