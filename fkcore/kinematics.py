@@ -81,7 +81,7 @@ class JointStep(NamedTuple):
     """
 
     joint: int
-    pops: int                # 1 for the joint, 1 per subtree it closes
+    pops: int                # 0 if it has children; else 1, and 1 per ancestor whose subtree it ends
     angles: slice | None     # its values whose cosines and sines the principal rotations take
     ops: tuple[MotionOp, ...]
 
@@ -100,7 +100,8 @@ class _Derived:
 
 
 # Keyed by the skeleton itself (identity): an entry goes with its skeleton.
-# A Skeleton is not changed once built, so what is derived never goes stale.
+# A skeleton's joints, rest transforms and channels do not change once built,
+# so what is derived from them never goes stale.
 _DERIVED: "weakref.WeakKeyDictionary[Skeleton, _Derived]" = weakref.WeakKeyDictionary()
 
 
@@ -413,8 +414,8 @@ def _walk_chunk(skeleton, plan, values, base, by_joint, start, stop):
             stack.keep_top_in(out)
             stack.multiply_local(rest[j])
         if angles is not None and ops:
-            # This joint's cosines and sines, computed here while in cache;
-            # row value - first is the angle of value index ``value``.
+            # This joint's cosines and sines, computed here while in cache: a
+            # principal rotation's are row ``value - angles.start``.
             cos, sin = transforms.sincos(moves[angles])
             first = angles.start
         for op in ops:

@@ -22,6 +22,9 @@ Implementation notes, for the next engineer:
 * ``push`` does not copy: the new top shares the array below it, and the first
   operation that changes a shared top copies it (copy-on-write). ``top()``
   hands out a read-only view and marks the top shared for the same reason.
+* A walk that keeps every joint's matrices has the top stored in its own
+  result array (``keep_top_in``, ``multiply_local_into``), so nothing is
+  copied out afterwards.
 * While every matrix put on the stack is affine (last column 0, 0, 0, 1), the
   stack knows it and skips the constant column.
 """
