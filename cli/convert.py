@@ -58,15 +58,9 @@ def run(args) -> int:
 
     target = target_of(args, args.hierarchy)
     suffix = _suffix_of(args, target)
-    if target == "-" and suffix == ".json" and (args.angles is not None or args.set):
-        from fkcore.errors import InputError
-
-        raise InputError("a JSON hierarchy's angle set is written beside it as NAME.angles.json: give -o FILE "
-                         "(or write the animation to stdout as --to glb or usda)", "-o")
+    written = formats.writer_for(suffix, "hierarchies").files_written(target, _planned(args, suffix))
     if target == "-" and suffix not in formats.suffixes("text"):
         refuse_binary_terminal(target, suffix.lstrip("."))
-    writer = formats.writer_for(suffix, "hierarchies")
-    written = writer.files_written(target, _planned(args, suffix))
     plan(written, inputs_of(args))
     convert_one(args, args.hierarchy, target)
     if not args.quiet and target != "-":

@@ -36,9 +36,18 @@ class JsonFormat(FormatBase):
             return parts_for(scene, allow_external_assets=allow_external_assets), []
 
     def files_written(self, target: str, export) -> list[str]:
-        from .writer import angles_path, writes_angles
+        """The hierarchy, and with an angle set, NAME.angles.json beside it
+        (so stdout cannot take both)."""
+        from .writer import angles_path
 
-        return [target] + ([angles_path(target)] if writes_angles(target, export) else [])
+        if not export.angle_set:
+            return [target]
+        if target == "-":
+            from ...errors import InputError
+
+            raise InputError("a JSON hierarchy's angle set is written beside it as NAME.angles.json: give -o FILE "
+                             "(or write the animation to stdout as --to glb or usda)", "-o")
+        return [target, angles_path(target)]
 
     def write(self, target: str, export) -> None:
         from .writer import write

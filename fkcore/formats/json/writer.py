@@ -95,13 +95,9 @@ def write(target: str, export) -> None:
     with all_or_nothing():
         with open_output(target) as out:
             out.write(encode(doc))
-        if writes_angles(target, export):
+        if export.angle_set:
             with open_output(angles_path(target)) as out:
                 out.write(encode(angles_doc(scene.skeleton, export.poses.values)))
-
-
-def writes_angles(target: str, export) -> bool:
-    return target != "-" and export.angle_set
 
 
 def angles_path(target: str) -> str:
