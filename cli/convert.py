@@ -27,7 +27,6 @@ from pathlib import Path
 from . import common, exitcodes
 
 
-
 def targets() -> tuple[str, ...]:
     """The suffixes fk convert writes."""
     from fkcore.formats import suffixes

@@ -7,7 +7,6 @@ through ``running.run_command``, which turns errors into exit codes.
 
 from __future__ import annotations
 
-import importlib
 import sys
 
 from fkcore.errors import Interrupted
@@ -51,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
         complete()
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
-    front = [a for a in argv[: _command_position(argv)]]
+    front = argv[: _command_position(argv)]
     if not argv or "-h" in front or "--help" in front:
         sys.stdout.write(_top_help())
         return exitcodes.OK if argv else exitcodes.BAD_INPUT

@@ -56,6 +56,7 @@ def run(args) -> int:
     import fkcore
     from fkcore import formats, posing
     from fkcore.formats.base import MeshExport
+    from fkcore.meshes import merge
 
     from .output import all_or_nothing, inputs_of, output_suffix, plan, refuse_binary_terminal
 
@@ -77,25 +78,19 @@ def run(args) -> int:
     # Skinning runs over all frames at once; only encoding is per file.
     posed = posing.pose_meshes(scene, parts, poses, world, getattr(args, "animation", None))
     export = MeshExport(suffix=suffix, up_axis=scene.up_axis, meters_per_unit=scene.meters_per_unit,
-                                source=scene.source)
-    merge = args.merge or (formats.of(scene).merges_meshes and not args.split)
+                        source=scene.source)
+    one_mesh = args.merge or (formats.of(scene).merges_meshes and not args.split)
     with all_or_nothing():          # every frame's file, or none
         for f, target in enumerate(targets):
             meshes = posing.frame_meshes(parts, posed, f)
-            if merge and len(meshes) > 1:
-                meshes = [merge_meshes(meshes, Path(scene.source).stem)]
+            if one_mesh and len(meshes) > 1:
+                meshes = [merge(meshes, Path(scene.source).stem)]
             formats.write_meshes(target, meshes, export)
     if not args.quiet and args.output != "-":
         what = targets[0] if n_frames == 1 else f"{n_frames} files ({targets[0]} ... {targets[-1]})"
         vertices = count(sum(len(p.positions) for p in parts), "vertex", "vertices")
         sys.stderr.write(f"fk: wrote {what}: {count(len(parts), 'part')}, {vertices}, {suffix.lstrip('.')}\n")
     return 0
-
-
-def merge_meshes(meshes, name):
-    from fkcore.meshes import merge
-
-    return merge(meshes, name)
 
 
 def _output_names(pattern: str, n_frames: int) -> list[str]:
@@ -165,8 +160,8 @@ def _animate(args, scene, parts, suffix) -> int:
     poses = common.load_poses(args, scene)
     fps = 30.0 if args.fps is None else args.fps
     export = SceneExport(scene=scene, suffix=suffix, local_frames=fkcore.local_transforms(scene.skeleton, poses),
-                                 times=np.arange(poses.n_frames) / fps, fps=fps, meshes=parts, poses=poses)
+                         times=np.arange(poses.n_frames) / fps, fps=fps, meshes=parts, poses=poses)
     formats.writer_for(suffix, "animations").write(args.output, export)
-    if not args.quiet:
+    if not args.quiet and args.output != "-":
         sys.stderr.write(f"fk: wrote {args.output}: {count(poses.n_frames, 'frame')} animated, {count(len(parts), 'part')}\n")
     return 0

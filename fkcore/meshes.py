@@ -37,7 +37,6 @@ class Mesh:
     normals: np.ndarray | None = None      # (V, 3)
     uvs: np.ndarray | None = None          # (V, 2)
     color: tuple | None = None             # base colour RGBA, 0..1
-    texture: bytes | None = None           # encoded base-colour image, if any
     joint: int | None = None               # rigid: the joint it follows (None and no skin: static)
     skin_joints: np.ndarray | None = None  # (S,) skeleton indices
     inverse_bind: np.ndarray | None = None # (S, 4, 4)

@@ -22,17 +22,23 @@ def scene_meshes(scene, allow_external_assets: bool = False, stand_ins: bool = T
     from .formats import of
     from .meshes import require_finite
 
-    parts, notes = of(scene).mesh_parts(scene, allow_external_assets=allow_external_assets, stand_ins=stand_ins)
-    for part in parts:
+    found, notes = of(scene).mesh_parts(scene, allow_external_assets=allow_external_assets, stand_ins=stand_ins)
+    parts = []
+    for part in found:
+        if not len(part.faces):        # nothing to draw, and no file holds an empty primitive
+            notes.append(f"mesh {part.name!r}: skipped (no triangles)")
+            continue
         require_finite(part.positions, f"mesh {part.name!r}: its vertices", frames=False)
+        parts.append(part)
     return parts, notes
 
 
 def mesh_parts(scene, allow_external_assets: bool = False):
-    """``scene_meshes``, with stand-ins; InputError when there are none."""
+    """``scene_meshes``, with stand-ins; InputError when there are none
+    (saying why the first one left out was)."""
     parts, notes = scene_meshes(scene, allow_external_assets)
     if not parts:
-        raise InputError("has no meshes to pose", scene.source)
+        raise InputError("has no meshes to pose" + (f" ({notes[0]})" if notes else ""), scene.source)
     return parts, notes
 
 

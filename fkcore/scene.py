@@ -39,7 +39,23 @@ class Scene:
 
     def __post_init__(self):
         if self.meters_per_unit is None:
-            self.meters_per_unit = METERS_PER_UNIT.get(self.length_unit or "m", 1.0)
+            self.meters_per_unit = meters_per(self.length_unit)
 
 
 METERS_PER_UNIT = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048}
+
+
+def meters_per(length_unit: str | None) -> float:
+    """Metres in one ``length_unit``: a name of METERS_PER_UNIT, or "<number> m"
+    (as fk writes a unit with no name, from USD's metersPerUnit); metres
+    when it is unknown or not given."""
+    import math
+
+    if length_unit in METERS_PER_UNIT:
+        return METERS_PER_UNIT[length_unit]
+    number, _, unit = (length_unit or "").partition(" ")
+    try:
+        value = float(number)
+    except ValueError:
+        return 1.0
+    return value if unit == "m" and math.isfinite(value) and value > 0 else 1.0

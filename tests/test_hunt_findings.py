@@ -1,6 +1,6 @@
 """Findings of a bug hunt after the formats redesign (fkcore/formats/<name>/),
-one test (or a few) each. Every input is built here, in a temporary folder;
-each test fails until its bug is fixed.
+one test (or a few) each; each failed before its fix. Every input is built
+here, in a temporary folder.
 
 The promises held to (README, "What fk promises"): bad input is exit 2 with
 one ``fk: error: FILE: problem`` line, never exit 3; every glTF fk writes
@@ -105,21 +105,31 @@ def test_mesh_with_no_points_is_not_an_internal_error(tmp_path, command, suffix)
 # fk's glTF writer writes an indices accessor of count 0 on a bufferView of
 # byteLength 0 (glTF: both at least 1). trimesh, before, left the mesh out.
 
-def _zero_face_gltf(path):
+def _zero_face_gltf(path, with_a_triangle=False):
     b = Builder()
-    b.node(name="a", mesh=_add_mesh(b, _triangle_prim(b, indices=[0, 1])))     # 2 indices: no triangle
+    root = b.node(name="a", mesh=_add_mesh(b, _triangle_prim(b, indices=[0, 1])))     # 2 indices: no triangle
+    if with_a_triangle:
+        b.node(name="b", parent=root, mesh=_add_mesh(b, _triangle_prim(b)))
     return b.write_gltf(path)
 
 
 @pytest.mark.parametrize("suffix", [".glb", ".gltf"])
 def test_posed_mesh_without_faces_writes_valid_gltf(tmp_path, suffix):
-    source = _zero_face_gltf(tmp_path / "zeroface.gltf")
+    source = _zero_face_gltf(tmp_path / "zeroface.gltf", with_a_triangle=True)
     out = tmp_path / f"out{suffix}"
     outcome = run_in_process("mesh", source, "-o", out, cwd=tmp_path)
     assert outcome.code == 0, outcome.stderr.decode()
+    assert "'a': skipped (no triangles)" in outcome.stderr.decode()       # left out, and said so
     _assert_valid_gltf(out)
     reread = run_in_process("info", out, cwd=tmp_path)
     assert reread.code == 0, reread.stderr.decode()
+
+
+def test_a_file_whose_only_mesh_has_no_faces_is_refused_saying_why(tmp_path):
+    source = _zero_face_gltf(tmp_path / "zeroface.gltf")
+    line = assert_refused(run_in_process("mesh", source, "-o", tmp_path / "out.glb", cwd=tmp_path),
+                          str(source), "no meshes to pose", "no triangles")
+    assert not (tmp_path / "out.glb").exists(), line
 
 
 def test_converted_mesh_without_faces_writes_valid_gltf(tmp_path):

@@ -9,6 +9,7 @@ looks inside a scene's ``state`` (the format's own typed record).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -31,7 +32,7 @@ class SceneExport:
     poses: object = None                # the Poses posed (formats holding angle sets write them)
     angle_set: bool = False             # the frames came from an angle set given to fk
     name: str = "Root"                  # a name for the file's root, if it needs one
-    note: object = None                 # called with a note on what the file cannot hold
+    note: object = lambda text: None    # called with a note on what the file cannot hold
 
     @property
     def skeleton(self):
@@ -128,7 +129,8 @@ class FormatBase:
         raise InputError(f"fk does not write meshes as {self.name}", target)
 
 
-def json_keys(data: bytes) -> set:
+@functools.lru_cache(maxsize=1)         # two formats sniff the same bytes
+def json_keys(data: bytes) -> frozenset:
     """The top-level keys of a JSON object (empty when it is not one, or not
     JSON: the reader then says what is wrong)."""
     import json
@@ -136,23 +138,23 @@ def json_keys(data: bytes) -> set:
     try:
         doc = json.loads(data)
     except (ValueError, RecursionError):
-        return set()
-    return set(doc) if isinstance(doc, dict) else set()
+        return frozenset()
+    return frozenset(doc) if isinstance(doc, dict) else frozenset()
 
 
-def require_trs(matrices, source: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def require_trs(matrices, source: str, holder: str = "glTF TRS") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``transforms.decompose_trs`` of joint transforms a file stores as
-    translation, rotation and scale; InputError for shear, mirrors, zero
-    scale or overflow, which no TRS can hold."""
+    translation, rotation and scale (``holder`` names what stores them);
+    InputError for shear, mirrors, zero scale or overflow, which no TRS can hold."""
     from ..transforms import decompose_trs, trs_problem
 
     problem = trs_problem(matrices)
     if problem == "overflow":
         raise InputError("a joint transform's scale is too large for a double (its rows' lengths overflow)", source)
     if problem == "zero scale":
-        raise InputError("a joint transform has zero scale, which glTF cannot hold", source)
+        raise InputError(f"a joint transform has zero scale, which {holder} cannot hold", source)
     if problem == "shear":
-        raise InputError("a joint transform has shear or a mirror, which glTF TRS cannot hold", source)
+        raise InputError(f"a joint transform has shear or a mirror, which {holder} cannot hold", source)
     return decompose_trs(matrices)
 
 

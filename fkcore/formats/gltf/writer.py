@@ -1,4 +1,6 @@
-"""Writing skeletons, animations and rigid meshes as glTF 2.0 (.gltf, .glb).
+"""The one glTF 2.0 writer (.gltf, .glb): skeletons with their animation and
+meshes (``encode``, for fk convert and fk mesh --animate), and posed meshes
+(``encode_meshes``, for fk mesh).
 
 * Every joint becomes a node (same name, same hierarchy) with its rest
   transform as translation, rotation and scale; quaternions go out as glTF's
@@ -6,8 +8,11 @@
 * Frames become one animation named "fk": LINEAR translation, rotation and
   scale keys of each joint's local transform at the given times, for every
   joint whose local transform changes.
-* Rigid parts (mesh geometry in a joint's frame) hang on a child node of their
-  joint, so animating the skeleton animates them.
+* Rigid parts (mesh geometry in a joint's frame) are primitives of their
+  joint's own node's mesh, so animating the skeleton animates them.
+* Posed meshes: one root node each, vertices in world space, in their order.
+* Normals are written only when every one is of unit length (a collapsed
+  scale leaves zero normals, which glTF does not allow).
 
 Local matrices must be translation, rotation and positive scale (no shear),
 which fk's skeletons always are; anything else is an error.
@@ -31,7 +36,6 @@ ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 
 
 UINT16 = 5123
-# glTF's numbers are 32-bit floats (its accessors, and readers' node TRS)
 
 
 def _check_float32(values, what: str, source: str) -> None:
@@ -147,7 +151,7 @@ def _meshes(doc, buf, parts) -> None:
     doc["meshes"], doc["materials"] = [], []
     n_joints = len(doc["nodes"])
     holders: dict[int, list] = {}
-    free = [j for j in range(n_joints)]
+    free = list(range(n_joints))
     for part in parts:
         if not part.skinned and part.joint is not None:
             holders.setdefault(part.joint, []).append(part)
@@ -182,14 +186,12 @@ def _meshes(doc, buf, parts) -> None:
                                                what=f"mesh {part.name!r}: an inverse bind matrix value"),
             })
             doc["nodes"][node_index]["skin"] = len(doc["skins"]) - 1
-    if not doc["materials"]:
-        del doc["materials"]
 
 
 def _primitive(doc, buf, part) -> dict:
     attributes = {"POSITION": buf.add(part.positions, FLOAT, "VEC3", ARRAY_BUFFER, minmax=True,
                                       what=f"mesh {part.name!r}: a vertex coordinate")}
-    if part.normals is not None:         # glTF holds normals per vertex only: corner normals stay out
+    if _unit_normals(part.normals):      # glTF holds normals per vertex only: corner normals stay out
         attributes["NORMAL"] = buf.add(part.normals, FLOAT, "VEC3", ARRAY_BUFFER)
     if part.uvs is not None:
         attributes["TEXCOORD_0"] = buf.add(part.uvs, FLOAT, "VEC2", ARRAY_BUFFER)
@@ -206,6 +208,13 @@ def _primitive(doc, buf, part) -> dict:
         doc["materials"].append({"pbrMetallicRoughness": {"baseColorFactor": [float(c) for c in part.color]}})
         prim["material"] = len(doc["materials"]) - 1
     return prim
+
+
+def _unit_normals(normals) -> bool:
+    if normals is None:
+        return False
+    with np.errstate(invalid="ignore"):
+        return bool(np.all(np.abs(np.linalg.norm(normals, axis=1) - 1.0) < 1e-4))
 
 
 def _animation(doc, buf, local_frames, times, rest, source):

@@ -21,7 +21,7 @@ from .state import JsonState
 
 def hierarchy_doc(scene) -> dict:
     sk = scene.skeleton
-    t, q, s = require_trs(sk.rest_local, scene.source)
+    t, q, s = require_trs(sk.rest_local, scene.source, "fk's JSON (offset, rest_rotation, rest_scale)")
     state = scene.state if isinstance(scene.state, JsonState) else JsonState()    # other formats: no geometry, degrees
     geometry, angle_scale = state.geometry, state.angle_scale
     doc = {"format": "fk-hierarchy", "version": 1}
@@ -86,7 +86,7 @@ def write(target: str, export) -> None:
 
     scene = export.scene
     if export.meshes and not isinstance(scene.state, JsonState):
-        export.note("JSON holds no skinned meshes; they are left out")
+        export.note("JSON holds its own link geometry only: this file's meshes are left out")
     if export.local_frames is not None and (not isinstance(scene.state, JsonState) or export.poses.base_local):
         raise InputError("JSON cannot hold this animation (no translation or scale keys per joint); "
                          "convert to glTF or USD instead", scene.source)

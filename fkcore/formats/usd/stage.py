@@ -57,6 +57,16 @@ def prim_name(text: str, fallback: str = "_") -> str:
     return "_" + name if name[0].isdigit() else name
 
 
+def unique_prim_name(text: str, taken: set, fallback: str = "_") -> str:
+    """``prim_name(text)``, with ``_`` appended until it is not in ``taken``
+    (names that sanitise alike, or a sibling fk itself defines); added to it."""
+    name = prim_name(text, fallback)
+    while name in taken:
+        name += "_"
+    taken.add(name)
+    return name
+
+
 def set_units(stage, up_axis: str, meters_per_unit: float) -> None:
     from pxr import UsdGeom
 

@@ -31,7 +31,7 @@ import numpy as np
 
 from ... import transforms
 from ..base import require_trs
-from .stage import new_stage, prim_name, set_units
+from .stage import new_stage, prim_name, set_units, unique_prim_name
 
 
 _VALID_ELEMENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -107,7 +107,7 @@ def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarr
             codes = np.arange(len(local_frames), dtype=np.float64) if codes is None else np.asarray(codes, float)
             anim = UsdSkel.Animation.Define(stage, skel.GetPath().AppendChild("Anim"))
             anim.CreateJointsAttr(Vt.TokenArray(tokens))
-            t, q, s = require_trs(local_frames, source)
+            t, q, s = require_trs(local_frames, source, "a SkelAnimation (translations, rotations, scales)")
             translations, rotations, scales = (anim.CreateTranslationsAttr(), anim.CreateRotationsAttr(),
                                                anim.CreateScalesAttr())
             for f, code in enumerate(codes):
@@ -120,12 +120,9 @@ def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarr
             stage.SetStartTimeCode(float(codes[0]))
             stage.SetEndTimeCode(float(codes[-1]))
             stage.SetTimeCodesPerSecond(float(fps))
-        taken: set = set()
+        taken = {"Skel"}                 # the skeleton's own prim, beside the meshes
         for k, part in enumerate(parts):
-            name = prim_name(part.name.rsplit("/", 1)[-1], f"mesh{k}")
-            while name in taken:
-                name += "_"
-            taken.add(name)
+            name = unique_prim_name(part.name.rsplit("/", 1)[-1], taken, f"mesh{k}")
             mesh = define_mesh(stage, f"/{root_name}/{name}", part)
             points = np.asarray(part.positions, dtype=np.float32)
             if part.skinned:
@@ -149,7 +146,7 @@ def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarr
             _set_extent(mesh, rest_world)
 
 
-def write_meshes(path: str, meshes, *, up_axis: str = "y", meters_per_unit: float = 0.01,
+def write_meshes(path: str, meshes, *, up_axis: str = "y", meters_per_unit: float = 1.0,
                  suffix: str | None = None) -> None:
     """Posed meshes to ``path`` (``suffix`` says which USD file type for a
     path without one, such as ``-``)."""
@@ -157,8 +154,9 @@ def write_meshes(path: str, meshes, *, up_axis: str = "y", meters_per_unit: floa
 
     with new_stage(path, suffix) as stage:
         set_units(stage, up_axis, meters_per_unit)
+        taken: set = set()               # under /fk: meshes from sources without prim paths
         for mesh in meshes:
-            prim_path = Sdf.Path(mesh.path or "/fk/" + prim_name(mesh.name))
+            prim_path = Sdf.Path(mesh.path or "/fk/" + unique_prim_name(mesh.name, taken))
             for ancestor in reversed(prim_path.GetParentPath().GetPrefixes()):
                 if not stage.GetPrimAtPath(ancestor):
                     UsdGeom.Xform.Define(stage, ancestor)
