@@ -296,8 +296,7 @@ def test_a_morph_weights_channel_of_the_wrong_size(tmp_path):
     anim = doc["animations"][0]
     anim["samplers"].append({"input": 0, "output": 0})               # 2 weights for 2 keys, 1 target: fine
     anim["channels"].append({"sampler": 1, "target": {"node": 3, "path": "weights"}})
-    doc["accessors"][5]["count"] = 2                                 # ... but 2 targets' worth per key is not
-    doc["meshes"][0]["primitives"][0]["targets"] = [{}, {}]
+    doc["meshes"][0]["primitives"][0]["targets"] = [{}, {}]           # ... but 2 targets' worth per key is not
     doc["meshes"][0]["weights"] = [0, 0]
     path = write_gltf(tmp_path, doc)
     refused_in(tmp_path, "mesh", path, "--time", "0.5", "-o", tmp_path / "o.glb",
