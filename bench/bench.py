@@ -173,9 +173,15 @@ def bench_table(skeleton, n_frames, repeats):
     def write():
         write_table(io.BytesIO(), skeleton, world, TableSpec(fmt="csv"))
 
-    t = median_time(write, repeats)
+    def write_parquet():
+        table_bytes(skeleton, world, TableSpec(fmt="parquet"))
+
+    from fkcore.parquet import table_bytes
+
+    t, tp = paired_median_times([write, write_parquet], repeats)
     print(f"\nCSV table, full round-trip precision: {rows / t / 1e6:.2f} M rows/s "
-          f"({rows:,} rows: {n_frames:,} frames x {skeleton.n_joints} joints)")
+          f"({rows:,} rows: {n_frames:,} frames x {skeleton.n_joints} joints); "
+          f"Parquet {rows / tp / 1e6:.2f} M rows/s ({t / tp:.1f}x CSV's)")
 
 
 def bench_cli(repeats):

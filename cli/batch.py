@@ -77,6 +77,9 @@ def run(command: str, module, args) -> int:
                          "(an existing one, or OUT/ with a slash)", output)
     if args.jobs < 0:
         raise InputError(f"must be 0 (one per usable core) or more, got {args.jobs}", "--jobs")
+    if output in (None, "-") and getattr(args, "format", None) == "parquet":
+        raise InputError("a batch joins its tables on stdout as text; Parquet tables need a file each: "
+                         "-o OUT/{stem}.parquet or a folder", "--format")
     if len(paths) > 1 and "-" in (getattr(args, "angles", None), *paths):
         raise InputError("stdin can feed one file, not a batch: give the angle set or hierarchy as a file",
                          "-a" if getattr(args, "angles", None) == "-" else "-")

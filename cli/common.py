@@ -56,7 +56,7 @@ def add_angles(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("angle sets")
     group.add_argument("-a", "--angles", metavar="FILE",
                        help="angle set: JSON (one pose or {\"frames\": [...]}), JSON Lines, "
-                            "or wide CSV/TSV; '-' reads stdin. Without it: the rest pose")
+                            "wide CSV/TSV or Parquet; '-' reads stdin. Without it: the rest pose")
     group.add_argument("--set", metavar="JOINT=V[,V...]", action="append", default=[],
                        help="set a joint's values in every frame, over the angle set (repeatable)")
     group.add_argument("--angle-unit", choices=("deg", "rad"), default=None,

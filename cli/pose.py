@@ -19,7 +19,8 @@ from pathlib import Path
 from . import common
 from .text import count
 
-EXTENSION_FORMATS = {".csv": "csv", ".tsv": "tsv", ".json": "json", ".jsonl": "jsonl", ".ndjson": "jsonl"}
+EXTENSION_FORMATS = {".csv": "csv", ".tsv": "tsv", ".json": "json", ".jsonl": "jsonl", ".ndjson": "jsonl",
+                     ".parquet": "parquet"}
 
 
 def add_arguments(parser) -> None:
@@ -29,8 +30,9 @@ def add_arguments(parser) -> None:
     out = parser.add_argument_group("output")
     out.add_argument("-o", "--output", metavar="OUT",
                      help="output file, written whole or not at all (default: stdout)")
-    out.add_argument("--format", choices=("csv", "tsv", "json", "jsonl"),
-                     help="table format (default: from OUT's extension, else csv)")
+    out.add_argument("--format", choices=("csv", "tsv", "json", "jsonl", "parquet"),
+                     help="table format (default: from OUT's extension, else csv); parquet: typed columns, "
+                          "exact doubles")
     out.add_argument("--columns", metavar="LIST", default="",
                      help="more columns, comma-separated: parent, quat, matrix")
     out.add_argument("--joints", metavar="LIST",
@@ -66,6 +68,10 @@ def run(args) -> int:
         raise InputError(f"cannot write {suffix!r} tables (fk pose writes: {', '.join(EXTENSION_FORMATS)}; "
                          "or say which with --format)", args.output)
     fmt = args.format or EXTENSION_FORMATS.get(suffix, "csv")
+    if fmt == "parquet" and args.output in (None, "-"):
+        from .output import refuse_binary_terminal
+
+        refuse_binary_terminal("-", "parquet")
     if args.frame is not None and args.explain is None:
         raise InputError("--frame picks the frame --explain explains; give --explain JOINT too", "--frame")
 
@@ -91,8 +97,15 @@ def run(args) -> int:
         matrices = fkcore.local_transforms(skeleton, poses)
     spec = TableSpec(fmt=fmt, columns=columns, joints=joints, precision=args.precision, space=args.space)
     meta = {"source": scene.source, "length_unit": scene.length_unit}
-    with open_output(args.output) as out:
-        write_table(out, skeleton, matrices, spec, times=poses.times, meta=meta)
+    if fmt == "parquet":
+        from fkcore.parquet import table_bytes
+
+        data = table_bytes(skeleton, matrices, spec, times=poses.times)      # whole, before the output opens
+        with open_output(args.output) as out:
+            out.write(data)
+    else:
+        with open_output(args.output) as out:
+            write_table(out, skeleton, matrices, spec, times=poses.times, meta=meta)
     if args.output and args.output != "-" and not args.quiet:
         n_joints = skeleton.n_joints if joints is None else len(joints)
         sys.stderr.write(f"fk: wrote {args.output} ({count(poses.n_frames, 'frame')} x {count(n_joints, 'joint')}, {fmt})\n")

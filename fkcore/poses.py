@@ -79,9 +79,13 @@ def read_angles(path, skeleton: Skeleton, *, angle_unit: str | None = None,
     Values outside a joint's limits are an error unless ``clamp``.
     """
     source = "<stdin>" if str(path) == "-" else str(path)
-    text = _read_text(path, source)
-    poses = parse_angles(text, skeleton, fmt=_guess_format(path, text), source=source,
-                         angle_unit=angle_unit)
+    data = read_input(path, max_bytes=MAX_ANGLE_FILE_BYTES, what="an angle set")
+    if data.startswith(PARQUET_MAGIC):
+        poses = _from_parquet(data, skeleton, source, _unit_scale(angle_unit or "deg", source))
+    else:
+        text = _decoded(data, path, source)
+        poses = parse_angles(text, skeleton, fmt=_guess_format(path, text), source=source,
+                             angle_unit=angle_unit)
     if sets:
         poses = apply_sets(poses, skeleton, sets, angle_unit=angle_unit)
     return check_limits(poses, skeleton, clamp=clamp, source=source)
@@ -239,8 +243,22 @@ _HIERARCHY_MAGIC = ((b"glTF", "a binary glTF (GLB) file"), (b"#usda", "a USD lay
                     (b"PXR-USDC", "a USD layer"))
 
 
-def _read_text(path, source: str) -> str:
-    data = read_input(path, max_bytes=MAX_ANGLE_FILE_BYTES, what="an angle set")
+PARQUET_MAGIC = b"PAR1"
+
+
+def _from_parquet(data: bytes, skeleton: Skeleton, source: str, scale: float) -> Poses:
+    """A wide angle set stored as Parquet: the CSV angle set's columns, typed
+    (angles in degrees unless --angle-unit says radians)."""
+    from .parquet import angle_columns
+
+    names, table = angle_columns(data, skeleton, source, LIMITS.frames)
+    if not len(table):
+        raise InputError("the angle set has no frames", source)
+    return _from_columns(_column_targets(names, skeleton, source), table, skeleton, source, scale,
+                         lambda r, c: repr(float(table[r, c])))
+
+
+def _decoded(data: bytes, path, source: str) -> str:
     for magic, what in _HIERARCHY_MAGIC:
         if data.startswith(magic):
             raise InputError(f"this is {what}, {_HIERARCHY_HINT}", source)
@@ -402,10 +420,25 @@ def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimi
         reason = "a quote is opened and never closed" if "unexpected end of data" in str(err) else str(err)
         raise InputError(f"the header is not a table row ({reason})", source) from None
     header = [h.strip() for h in header]
+    targets = _column_targets(header, skeleton, source)
+    body = "\n".join(lines[1:])
+    if not body:
+        raise InputError("the angle set has a header but no frames", source)
+    rows = _csv_rows(body, delimiter, source)
+    _check_frames(len(rows), skeleton, source)
+    for r, row in enumerate(rows):
+        if len(row) != len(header):
+            raise InputError(f"row {r + 1}: {len(row)} fields, the header has {len(header)}", source)
+    table = _table_numbers(body, rows, header, delimiter, source)
+    return _from_columns(targets, table, skeleton, source, scale, lambda r, c: rows[r][c].strip())
+
+
+def _column_targets(header: list[str], skeleton: Skeleton, source: str) -> list:
+    """Per column of a wide angle set: the value it sets, "time", or None (frame)."""
     if all(c in header and skeleton.lookup(c) is None for c in ("joint", "x", "y", "z")):
         raise InputError("this is a joint table (what fk pose writes), not an angle set "
                          "(an angle set has a column per joint value: <joint> or <joint>.<i>)", source)
-    targets = []                       # column -> value index, "time", or None (ignored)
+    targets = []
     seen: dict[int, str] = {}
     for col in header:
         if col == "frame":
@@ -421,23 +454,20 @@ def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimi
             raise InputError(f"columns {seen[v]!r} and {col!r} set the same value", source)
         seen[v] = col
         targets.append(v)
-    body = "\n".join(lines[1:])
-    if not body:
-        raise InputError("the angle set has a header but no frames", source)
-    rows = _csv_rows(body, delimiter, source)
-    _check_frames(len(rows), skeleton, source)
-    for r, row in enumerate(rows):
-        if len(row) != len(header):
-            raise InputError(f"row {r + 1}: {len(row)} fields, the header has {len(header)}", source)
-    table = _table_numbers(body, rows, header, delimiter, source)
-    values = np.zeros((len(rows), skeleton.n_values))
+    return targets
+
+
+def _from_columns(targets: list, table: np.ndarray, skeleton: Skeleton, source: str, scale: float, cell) -> Poses:
+    """Poses from a wide angle set's numbers (rows, columns); ``cell(r, c)``
+    shows a value as the file holds it, for messages."""
+    values = np.zeros((len(table), skeleton.n_values))
     times = None
     for c, target in enumerate(targets):
         if target == "time":
             times = table[:, c].copy()
             if not np.all(np.isfinite(times)):
                 r = int(np.argwhere(~np.isfinite(times))[0, 0])
-                raise InputError(f"row {r + 1}, column 'time': not a finite number: {rows[r][c]!r}", source)
+                raise InputError(f"row {r + 1}, column 'time': not a finite number: {cell(r, c)!r}", source)
         elif target is not None:
             column = table[:, c]
             if not np.all(np.isfinite(column)):
@@ -445,7 +475,7 @@ def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimi
                 joint, k = _value_owner(skeleton, target)
                 raise InputError(f"row {r + 1} (frame {r}): joint {joint!r}: "
                                  f"{value_label(skeleton, skeleton.index[joint], k)} is not finite "
-                                 f"({_cut(rows[r][c].strip())})", source)
+                                 f"({_cut(cell(r, c))})", source)
             values[:, target] = column * (scale if skeleton.value_is_angle[target] else 1.0)
     return Poses(values, times)
 

@@ -205,7 +205,7 @@ def test_json_path_imports_no_heavy_library(tmp_path):
     code = ("import sys\nfrom fk_cli.main import main\n"
             f"main(['pose', {str(SAMPLES / 'arm4' / 'arm4.json')!r}, '-a', "
             f"{str(SAMPLES / 'arm4' / 'arm4.angles.csv')!r}, '-o', {str(tmp_path / 'out.csv')!r}, '-q'])\n"
-            "heavy = sorted({m.split('.')[0] for m in sys.modules} & {'pxr', 'trimesh', 'OpenImageIO', 'scipy'})\n"
+            "heavy = sorted({m.split('.')[0] for m in sys.modules} & {'pxr', 'trimesh', 'OpenImageIO', 'scipy', 'pyarrow'})\n"
             "print(heavy)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, cwd=ROOT, check=True)
     assert out.stdout.decode().strip() == "[]"
