@@ -1,0 +1,138 @@
+"""Visual geometry of URDF links: boxes, cylinders and spheres built, mesh
+files (STL, OBJ, DAE, ...) read through trimesh, each placed by its
+``<visual><origin>`` in its link's frame and rigidly attached to the link.
+
+Mesh file names: ``package://NAME/REST`` is ``DIR/REST`` for ``--package-path
+NAME=DIR``, else ``NAME/REST`` or ``REST`` inside the URDF's folder (the first
+that exists); ``file://PATH`` and plain names are paths (relative ones from
+the URDF's folder). Every path is resolved (``..`` and symlinks followed) and
+must stay inside its folder (the package's, or the URDF's) unless
+``--allow-external-assets``.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from urllib.parse import unquote
+
+import numpy as np
+
+from ...errors import InputError
+from ...files import read_input
+from ...limits import check
+from ...meshes import Mesh
+from ..json.links import DEFAULT_SEGMENTS, _asset_path, _confined_resolver, _kind_of, _require_storable, _short
+from ..json.links import box, frustum, sphere
+
+MESH_SUFFIXES = (".stl", ".obj", ".dae", ".ply", ".glb", ".gltf")
+
+
+def parts_for(scene, *, allow_external_assets: bool = False):
+    """(parts, notes): one rigid Mesh per ``<visual>``, on its link's fk joint."""
+    state = scene.state
+    sk = scene.skeleton
+    folder = Path(scene.source).resolve().parent
+    parts, notes, numbers = [], [], 0
+    counts = {}
+    for visual in state.visuals:
+        counts[visual.link] = counts.get(visual.link, 0) + 1
+    seen = {}
+    for visual in state.visuals:
+        k = seen.get(visual.link, 0)
+        seen[visual.link] = k + 1
+        name = visual.link if counts[visual.link] == 1 else f"{visual.link}.{k}"
+        where = f"line {visual.line}: link {visual.link!r}: <visual>"
+        positions, faces = _geometry(visual, folder, state.package_paths, allow_external_assets, where,
+                                     scene.source)
+        m = np.diag([*visual.scale, 1.0]) @ visual.origin
+        with np.errstate(over="ignore", invalid="ignore"):
+            positions = positions @ m[:3, :3] + m[3, :3]
+        _require_storable(positions, where, scene.source)
+        numbers += positions.size
+        check("elements", numbers, "the vertex numbers of the robot's visual geometry", scene.source)
+        parts.append(Mesh(name=name, positions=positions, faces=faces, joint=sk.index[visual.link],
+                          color=visual.color))
+    if not state.visuals:
+        notes.append("the robot has no <visual> geometry")
+    return parts, notes
+
+
+def _geometry(visual, folder, package_paths, allow_external, where, source):
+    if visual.shape == "box":
+        x, y, z = visual.size
+        positions, faces = box(x, y, z)
+        return positions - [0.0, 0.0, z / 2], faces
+    if visual.shape == "cylinder":
+        radius, length = visual.size
+        positions, faces = frustum(radius, radius, length, 2 * DEFAULT_SEGMENTS)
+        return positions - [0.0, 0.0, length / 2], faces
+    if visual.shape == "sphere":
+        return sphere(visual.size[0], 2 * DEFAULT_SEGMENTS)
+    path, root = mesh_path(visual.filename, folder, package_paths, allow_external, where, source)
+    return load_mesh(path, root, visual.filename, allow_external, where, source)
+
+
+def mesh_path(filename: str, folder: Path, package_paths: dict, allow_external: bool, where: str, source: str):
+    """(path, the folder it must stay in) of a ``<mesh filename>``."""
+    if filename.startswith("package://"):
+        package, _, rest = filename[len("package://"):].partition("/")
+        rest = unquote(rest)
+        if not package or not rest:
+            raise InputError(f"{where}: mesh {filename!r}: expected package://NAME/PATH", source)
+        if package in package_paths:
+            candidates, root = [package_paths[package] / rest], package_paths[package]
+        else:
+            candidates, root = [folder / package / rest, folder / rest], folder
+        for candidate in candidates:
+            if candidate.exists():
+                break
+        else:
+            hint = "" if package in package_paths else f" (give --package-path {package}=DIR)"
+            raise InputError(f"{where}: mesh {filename!r} is not found in "
+                             f"{'the package folder' if package in package_paths else 'the URDF folder'}{hint}",
+                             source)
+    elif filename.startswith("file://"):
+        candidate, root = Path(unquote(filename[len("file://"):])), folder
+        candidate = candidate if candidate.is_absolute() else folder / candidate
+    elif "://" in filename:
+        raise InputError(f"{where}: mesh {filename!r}: fk reads package:// and file:// names and paths, "
+                         "not URLs", source)
+    else:
+        candidate, root = folder / filename, folder
+    path = _asset_path(root, candidate, allow_external)
+    if path is None:
+        raise InputError(f"{where}: mesh {filename!r} is outside {'its package' if root != folder else 'the URDF'}"
+                         "'s folder (--allow-external-assets to allow)", source)
+    return path, root
+
+
+def load_mesh(path: Path, root: Path, name: str, allow_external: bool, where: str, source: str):
+    """Vertices and triangles of a mesh file, read through ``read_input``
+    and trimesh (the files it references confined like the mesh)."""
+    if path.suffix.lower() not in MESH_SUFFIXES:
+        raise InputError(f"{where}: cannot read mesh {name!r} (fk reads {', '.join(MESH_SUFFIXES)})", source)
+    if not path.exists():
+        raise InputError(f"{where}: mesh {name!r} does not exist", source)
+    if not path.is_file():
+        raise InputError(f"{where}: mesh {name!r} is not a regular file ({_kind_of(path)})", source)
+    try:
+        data = read_input(path, what="a URDF mesh file")
+    except InputError as err:
+        raise InputError(f"{where}: mesh {name!r}: {err.message}", source) from None
+    import trimesh
+
+    try:
+        loaded = trimesh.load(io.BytesIO(data), file_type=path.suffix.lower()[1:], process=False, force="mesh",
+                              resolver=_confined_resolver(trimesh, path, root, allow_external))
+        positions = np.asarray(loaded.vertices, dtype=np.float64)
+        faces = np.asarray(loaded.faces, dtype=np.int64).reshape(-1, 3)
+    except Exception as err:  # trimesh (and pycollada) raise many kinds; all mean "unreadable"
+        raise InputError(f"{where}: cannot read mesh {name!r}: {_short(err)}", source) from None
+    check("elements", positions.size + faces.size, f"{where}: the numbers of mesh {name!r}", source)
+    if not len(positions) or not np.all(np.isfinite(positions)):
+        raise InputError(f"{where}: mesh {name!r} has no usable vertices", source)
+    if len(faces) and (faces.min() < 0 or faces.max() >= len(positions)):
+        raise InputError(f"{where}: mesh {name!r} has faces whose corners are past its {len(positions)} vertices",
+                         source)
+    return positions, faces
