@@ -34,6 +34,9 @@ def add_input_options(parser: argparse.ArgumentParser) -> None:
                        help="the format of a hierarchy read from stdin ('-'), when its content does not tell")
     group.add_argument("--allow-external-assets", action="store_true",
                        help="USD: let sublayers, references and payloads, and JSON: link mesh files, lie outside the input's folder")
+    group.add_argument("--package-path", metavar="NAME=DIR", action="append", default=[],
+                       help="URDF: the folder of package NAME, for package://NAME/... mesh files (repeatable; "
+                            "default: NAME/ or the URDF's own folder)")
 
 
 def add_times(parser: argparse.ArgumentParser) -> None:
@@ -77,6 +80,8 @@ def load_scene(args):
         options["skeleton"] = args.skeleton
     if getattr(args, "allow_external_assets", False):
         options["allow_external_assets"] = True
+    if getattr(args, "package_path", None):
+        options["package_path"] = tuple(args.package_path)
     if args.hierarchy == "-":
         from fkcore.errors import InputError
 
