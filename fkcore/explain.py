@@ -24,6 +24,7 @@ def explain(skeleton, values: np.ndarray, joint: int, base: dict | None = None) 
     ``base`` maps joints to that frame's animated local matrix, (4, 4) each.
     The operations are the walk's (``fkcore.kinematics.walk_plan``).
     """
+    values = skeleton.derive(np.asarray(values, dtype=np.float64)[np.newaxis])[0]     # mimic joints follow
     path = []
     j = joint
     while j >= 0:

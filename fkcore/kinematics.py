@@ -499,10 +499,10 @@ def _base(poses: Poses | None, values: np.ndarray):
 
 def _values(skeleton: Skeleton, poses: Poses | None) -> np.ndarray:
     if poses is None:
-        return np.zeros((1, skeleton.n_values))
+        return skeleton.derive(np.zeros((1, skeleton.n_values)))
     values = np.asarray(poses.values, dtype=np.float64)
     if values.ndim != 2 or values.shape[1] != skeleton.n_values:
         raise ValueError(f"poses have shape {values.shape}; the skeleton takes (frames, {skeleton.n_values})")
     if values.shape[0] == 0:
         raise ValueError("poses hold no frames")
-    return values
+    return skeleton.derive(values)

@@ -211,6 +211,22 @@ def combine(angles: Poses, animated: Poses, *, source: str) -> Poses:
 
 
 def check_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str) -> Poses:
+    """``poses`` within the joints' limits (clamped when ``clamp``); a value
+    given to a mimic joint is an error (``fkcore.forward`` derives it)."""
+    for target, origin, _, _ in skeleton.mimics:
+        if np.any(poses.values[:, target] != 0):
+            joint, leader = (_alias_of(skeleton, _value_owner(skeleton, v)[0]) for v in (target, origin))
+            raise InputError(f"joint {joint!r} follows joint {leader!r} (it mimics it): give {leader!r} a value "
+                             "instead", source)
+    return _within_limits(poses, skeleton, clamp=clamp, source=source)
+
+
+def _alias_of(skeleton: Skeleton, name: str) -> str:
+    """The name an angle set gives a joint: its alias when it has one (URDF joint names)."""
+    return next((alias for alias, j in skeleton.aliases.items() if skeleton.names[j] == name), name)
+
+
+def _within_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str) -> Poses:
     lo, hi = skeleton.limits[:, 0], skeleton.limits[:, 1]
     if not np.all(np.isfinite(poses.values)):
         f, v = np.argwhere(~np.isfinite(poses.values))[0]

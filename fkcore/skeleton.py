@@ -144,6 +144,10 @@ class Skeleton:
         self.index = {name: i for i, name in enumerate(self.names)}
         # Other names a joint answers to (USD: unique short names).
         self.aliases: dict[str, int] = {}
+        # Values that follow others (URDF mimic joints): (value, source
+        # value, multiplier, offset), sources before what follows them;
+        # ``derive`` sets them, whatever an angle set gave.
+        self.mimics: tuple[tuple[int, int, float, float], ...] = ()
         self.children: tuple[tuple[int, ...], ...] = _children(self.parents)
         self.roots = tuple(int(j) for j in np.flatnonzero(self.parents < 0))
         # True where the rest transform is a pure translation (the common
@@ -155,6 +159,16 @@ class Skeleton:
     @property
     def n_joints(self) -> int:
         return len(self.names)
+
+    def derive(self, values: np.ndarray) -> np.ndarray:
+        """``values`` (F, n_values) with every mimic value set from its
+        source, ``source * multiplier + offset`` (itself when there are none)."""
+        if not self.mimics:
+            return values
+        values = np.array(values, dtype=np.float64)
+        for target, source, multiplier, offset in self.mimics:
+            values[:, target] = values[:, source] * multiplier + offset
+        return values
 
     def depth_first(self) -> tuple[tuple[int, int], ...]:
         """The walk of the matrix stack: (joint, pops after it) in preorder.

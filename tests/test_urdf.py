@@ -129,3 +129,67 @@ def test_floating_and_planar_joints(tmp_path, kind, channel):
         np.testing.assert_allclose(world[0, :3], origin[0, :3], atol=1e-12)
         np.testing.assert_allclose(world[1, :3], origin[2, :3], atol=1e-12)
         np.testing.assert_allclose(world[3, :3], origin[3, :3] + 0.5 * origin[0, :3], atol=1e-12)
+
+
+MIMIC = """<robot name="gripper">
+  <link name="palm"/><link name="left"/><link name="right"/><link name="tip"/><link name="slider"/>
+  <joint name="left_joint" type="revolute"><parent link="palm"/><child link="left"/><origin xyz="0 0.1 0"/>
+    <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <joint name="right_joint" type="revolute"><parent link="palm"/><child link="right"/><origin xyz="0 -0.1 0"/>
+    <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/>
+    <mimic joint="left_joint" multiplier="-1" offset="0.1"/></joint>
+  <joint name="tip_joint" type="continuous"><parent link="right"/><child link="tip"/><origin xyz="0.2 0 0" rpy="0.3 0 0"/>
+    <axis xyz="1 0 0"/><mimic joint="right_joint" multiplier="2"/></joint>
+  <joint name="slide" type="prismatic"><parent link="palm"/><child link="slider"/><origin xyz="0 0 0.3"/>
+    <axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/>
+    <mimic joint="left_joint" multiplier="0.05" offset="0.01"/></joint>
+</robot>"""
+
+
+def test_mimic_joints_follow_their_leader_as_pinocchio_says(tmp_path):
+    path = tmp_path / "gripper.urdf"
+    path.write_text(MIMIC)
+    scene = fkcore.load(path)
+    for left in (0.0, 0.4, -0.7):
+        right = -left + 0.1
+        values = {"left_joint": left, "right_joint": right, "tip_joint": 2 * right, "slide": 0.05 * left + 0.01}
+        # pinocchio reads the mimic joints as joints of their own here: it is given their derived values
+        expected = _pinocchio_frames(path, values)
+        world = fkcore.forward(scene.skeleton, {"left_joint": left, "units": "rad"})[0]
+        for name, frame in expected.items():
+            np.testing.assert_allclose(world[scene.skeleton.index[name]].T, frame, atol=1e-9, err_msg=name)
+    # the rest pose holds the offsets too, and so does every command
+    rest = fkcore.forward(scene.skeleton)[0]
+    np.testing.assert_allclose(rest[scene.skeleton.index["slider"], 3, :3], [0, 0.01, 0.3], atol=1e-12)
+    r = run_fk("pose", path, "--set", "left_joint=20", "--format", "json")
+    assert r.returncode == 0, r.stderr
+
+
+def test_a_value_given_to_a_mimic_joint_is_refused(tmp_path):
+    from tests.hostile import assert_refused, run_in_process
+
+    path = tmp_path / "gripper.urdf"
+    path.write_text(MIMIC)
+    assert_refused(run_in_process("pose", path, "--set", "right_joint=10", "-o", tmp_path / "t.csv"),
+                   "'right_joint' follows joint 'left_joint'")
+    assert not (tmp_path / "t.csv").exists()
+
+
+@pytest.mark.parametrize("change, words", [
+    ('<mimic joint="left_joint" multiplier="2"/></joint>\n  <joint name="slide"',
+     ("unknown", "did you mean")),
+    ('multiplier="-1" offset="0.1"', ("cycle",)),
+])
+def test_bad_mimics_are_refused(tmp_path, change, words):
+    from tests.hostile import assert_refused, run_in_process
+
+    text = MIMIC
+    if "cycle" in words:
+        text = text.replace('<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>',
+                            '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/>'
+                            '<mimic joint="tip_joint"/></joint>', 1)
+    else:
+        text = text.replace('<mimic joint="left_joint" multiplier="0.05"', '<mimic joint="left_jiont" multiplier="0.05"')
+    path = tmp_path / "gripper.urdf"
+    path.write_text(text)
+    assert_refused(run_in_process("pose", path), str(path), "line", "<mimic>", *words)

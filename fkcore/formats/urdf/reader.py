@@ -15,7 +15,10 @@ its channel the URDF joint's motion, in the joint's frame:
 
 Angle sets and ``--set`` name URDF joints: each joint name is an alias of
 its child link. ``<limit lower upper>`` (radians or metres in the file)
-become the skeleton's limits for revolute and prismatic joints.
+become the skeleton's limits for revolute and prismatic joints. A
+``<mimic joint multiplier offset>`` joint follows its leader (``Skeleton.mimics``):
+its value is ``leader * multiplier + offset`` (radians, metres), whatever an
+angle set says; giving it a value of its own is an error.
 
 The XML is parsed with defusedxml (no entity expansion, no external
 entities or DTDs fetched), imported only here; every message names the
@@ -213,6 +216,7 @@ def build(root: Node, source: str, package_paths=None, allow_external_assets: bo
         specs.append(_joint_spec(node, info, where))
     skeleton = Skeleton.from_joints(specs, source)
     skeleton.aliases = {info.name: skeleton.index[info.child] for _, info in joints if info.name != info.child}
+    skeleton.mimics = _mimics(joints, skeleton, where)
     visuals = []
     for link, node in links.items():
         for visual in node.findall("visual"):
@@ -222,6 +226,50 @@ def build(root: Node, source: str, package_paths=None, allow_external_assets: bo
                       package_paths=dict(package_paths or {}), allow_external_assets=allow_external_assets)
     return Scene(skeleton=skeleton, source=source, format="urdf", name=robot or None, length_unit="m",
                  up_axis="z", state=state)
+
+
+def _mimics(joints, skeleton: Skeleton, where: _Where) -> tuple:
+    """``Skeleton.mimics`` of the robot's ``<mimic joint multiplier offset>``
+    elements (values in the file's radians or metres), leaders first."""
+    by_name = {info.name: (node, info) for node, info in joints}
+    follows = {}
+    for node, info in joints:
+        mimic = node.find("mimic")
+        if mimic is None:
+            continue
+
+        def fail(message):
+            where.fail(mimic, f"joint {info.name!r}: {message}")
+
+        leader = mimic.attrib.get("joint")
+        if not leader:
+            fail("<mimic> needs joint")
+        if leader not in by_name:
+            fail(f"mimics unknown joint {leader!r}{did_you_mean(leader, by_name)}")
+        if leader == info.name:
+            fail("mimics itself")
+        for name in (info.name, leader):
+            j = skeleton.index[by_name[name][1].child]
+            if skeleton.channels[j].count != 1:
+                fail(f"joint {name!r} is {by_name[name][1].type}: a mimic joint and the joint it mimics have "
+                     "one value each (revolute, continuous or prismatic)")
+        multiplier = _number(mimic, "multiplier", lambda e, m: fail(m), default=1.0)
+        offset = _number(mimic, "offset", lambda e, m: fail(m), default=0.0)
+        follows[info.name] = (leader, multiplier, offset, mimic)
+    ordered, placed = [], set()
+    for name in follows:
+        chain = []
+        while name in follows and name not in placed:
+            if name in chain:
+                where.fail(follows[name][3], "mimic joints form a cycle: " + " -> ".join(chain[chain.index(name):] + [name]))
+            chain.append(name)
+            name = follows[name][0]
+        for name in reversed(chain):
+            placed.add(name)
+            leader, multiplier, offset, _ = follows[name]
+            ordered.append((int(skeleton.value_start[skeleton.index[by_name[name][1].child]]),
+                            int(skeleton.value_start[skeleton.index[by_name[leader][1].child]]), multiplier, offset))
+    return tuple(ordered)
 
 
 def _name(node: Node, where: _Where) -> str:
@@ -271,10 +319,6 @@ def _joint_spec(node: Node, info: UrdfJoint, where: _Where) -> JointSpec:
         if lower > upper:
             fail(limit, f"limit lower {lower:g} is above upper {upper:g}")
         limits = ((lower, upper),)
-    if node.find("mimic") is not None:
-        mimic = node.find("mimic")
-        fail(mimic, f"mimics joint {mimic.attrib.get('joint', '?')!r}: fk does not read mimic joints yet "
-                    "(its angle sets cannot derive one joint's value from another's)")
     return JointSpec(name=info.child, parent=info.parent, rest_local=rest, channels=channels, limits=limits,
                      attributes={"urdf_joint": name, "urdf_type": kind})
 
