@@ -193,3 +193,25 @@ def test_bad_mimics_are_refused(tmp_path, change, words):
     path = tmp_path / "gripper.urdf"
     path.write_text(text)
     assert_refused(run_in_process("pose", path), str(path), "line", "<mimic>", *words)
+
+
+@pytest.mark.parametrize("path", ROBOTS, ids=lambda p: p.name)
+def test_urdf_content_is_known_and_no_other_format_claims_it(path):
+    from fkcore import formats
+
+    data = path.read_bytes()
+    assert formats.sniff(data) == "urdf"
+    assert all(formats.get(e.name).sniff(data) is None for e in formats.REGISTRY if e.reads and e.name != "urdf")
+
+
+@pytest.mark.parametrize("head, known", [
+    (b"<?xml version='1.0'?>\n<!-- a robot -->\n<robot name='r'>", True),
+    (b"\xef\xbb\xbf<robot>", True),
+    (b"<?xml version='1.0'?><!DOCTYPE robot [<!ENTITY a 'b'>]><robot/>", True),
+    (b"<?xml version='1.0'?><sdf version='1.6'/>", False),
+    (b"<robots/>", False),
+])
+def test_sniffing_wants_a_robot_root(head, known):
+    from fkcore.formats.urdf import FORMAT
+
+    assert (FORMAT.sniff(head) == ".urdf") is known

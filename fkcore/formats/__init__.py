@@ -126,6 +126,8 @@ def load(path, **options):
     - ``skeleton`` (USD): the Skeleton prim's path, when the stage has several
     - ``allow_external_assets`` (USD layers, JSON link mesh files): let them
       leave the file's folder
+    - ``package_path`` (URDF): ``NAME=DIR`` items, where ``package://NAME/``
+      mesh files are
     - ``input_format`` (stdin): one of ``INPUT_FORMATS`` (``"json"``,
       ``"gltf"``, ``"glb"``, ``"usda"``, ...)
     """

@@ -19,7 +19,10 @@ class UrdfFormat(FormatBase):
         import re
 
         # the first element after the declaration, comments and a doctype
-        body = re.sub(rb"<\?.*?\?>|<!--.*?-->|<!DOCTYPE[^>]*>", b"", head, flags=re.S).lstrip()
+        body = re.sub(rb"<\?.*?\?>|<!--.*?-->", b"", head, flags=re.S).lstrip()
+        if re.match(rb"<!DOCTYPE\s+robot[\s\[>]", body):      # its DTD (the reader refuses entities)
+            return ".urdf"
+        body = re.sub(rb"^<!DOCTYPE[^\[>]*(\[.*?\])?\s*>", b"", body, flags=re.S).lstrip()
         return ".urdf" if re.match(rb"<robot[\s>/]", body) else None
 
     def read(self, path, **options):

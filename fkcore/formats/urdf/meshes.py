@@ -89,9 +89,8 @@ def mesh_path(filename: str, folder: Path, package_paths: dict, allow_external: 
                 break
         else:
             hint = "" if package in package_paths else f" (give --package-path {package}=DIR)"
-            raise InputError(f"{where}: mesh {filename!r} is not found in "
-                             f"{'the package folder' if package in package_paths else 'the URDF folder'}{hint}",
-                             source)
+            place = "its package's folder" if package in package_paths else "the URDF's folder"
+            raise InputError(f"{where}: mesh {filename!r} is not found in {place}{hint}", source)
     elif filename.startswith("file://"):
         candidate, root = Path(unquote(filename[len("file://"):])), folder
         candidate = candidate if candidate.is_absolute() else folder / candidate

@@ -158,6 +158,9 @@ def build(root: Node, source: str, package_paths=None, allow_external_assets: bo
     if root.tag != "robot":
         where.fail(root, "the root element must be <robot>")
     robot = root.attrib.get("name", "")
+    macro = next((node for node in root.children if node.tag.startswith("xacro:")), None)
+    if macro is not None:
+        where.fail(macro, "this is a xacro file: expand it to URDF first (xacro FILE.xacro > FILE.urdf)")
     links: dict[str, Node] = {}
     for node in root.findall("link"):
         name = _name(node, where)
