@@ -211,14 +211,19 @@ def combine(angles: Poses, animated: Poses, *, source: str) -> Poses:
 
 
 def check_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str) -> Poses:
-    """``poses`` within the joints' limits (clamped when ``clamp``); a value
-    given to a mimic joint is an error (``fkcore.forward`` derives it)."""
-    for target, origin, _, _ in skeleton.mimics:
-        if np.any(poses.values[:, target] != 0):
-            joint, leader = (_alias_of(skeleton, _value_owner(skeleton, v)[0]) for v in (target, origin))
-            raise InputError(f"joint {joint!r} follows joint {leader!r} (it mimics it): give {leader!r} a value "
-                             "instead", source)
-    return _within_limits(poses, skeleton, clamp=clamp, source=source)
+    """``poses`` within the joints' limits (clamped when ``clamp``), with
+    mimic values derived from their leaders; a value of its own given to a
+    mimic joint (not 0, not the derived one) is an error."""
+    if skeleton.mimics:
+        derived = skeleton.derive(poses.values)
+        for target, origin, _, _ in skeleton.mimics:
+            given = poses.values[:, target]
+            if np.any((given != 0) & (given != derived[:, target])):
+                joint, leader = (_alias_of(skeleton, _value_owner(skeleton, v)[0]) for v in (target, origin))
+                raise InputError(f"joint {joint!r} follows joint {leader!r} (it mimics it): give {leader!r} a "
+                                 "value instead", source)
+    checked = _within_limits(poses, skeleton, clamp=clamp, source=source)
+    return Poses(skeleton.derive(checked.values), checked.times, checked.base_local) if skeleton.mimics else checked
 
 
 def _alias_of(skeleton: Skeleton, name: str) -> str:

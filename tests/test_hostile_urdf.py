@@ -150,3 +150,20 @@ def test_deeply_nested_xml_does_not_break_the_reader(tmp_path):
     path.write_text("<robot name='r'><link name='a'/>" + "<x>" * 200000 + "</x>" * 200000 + "</robot>")
     outcome = run_in_process("pose", path)
     assert outcome.code == 0, outcome.stderr
+
+
+@pytest.mark.parametrize("filename", ["package://p/" + "x" * 5000 + ".stl", "y/" * 3000 + "a.stl",
+                                      "package://" + "q" * 300 + "/a.stl"])
+def test_mesh_names_too_long_for_the_system_are_refused_briefly(tmp_path, filename):
+    path = tmp_path / "r.urdf"
+    path.write_text(BASE.replace('filename="arm.stl"', f'filename="{filename}"'))
+    line = assert_refused(run_in_process("mesh", path, "--allow-external-assets", "-o", tmp_path / "x.glb"),
+                          str(path), "line 4")
+    assert len(line) < 1000 + len(str(path))
+
+
+def test_huge_names_are_cut_in_messages(tmp_path):
+    path = tmp_path / "r.urdf"
+    path.write_text(BASE.replace('<parent link="base"/>', f'<parent link="{"b" * 100000}"/>'))
+    line = assert_refused(run_in_process("pose", path), str(path), "line 6", "unknown parent link")
+    assert len(line) < 1000 + len(str(path))

@@ -163,6 +163,11 @@ def test_mimic_joints_follow_their_leader_as_pinocchio_says(tmp_path):
     np.testing.assert_allclose(rest[scene.skeleton.index["slider"], 3, :3], [0, 0.01, 0.3], atol=1e-12)
     r = run_fk("pose", path, "--set", "left_joint=20", "--format", "json")
     assert r.returncode == 0, r.stderr
+    import json
+
+    info = json.loads(run_fk("info", path, "--format", "json").stdout)
+    right = next(j for j in info["urdf_joints"] if j["name"] == "right_joint")
+    assert right["mimic"] == {"joint": "left_joint", "multiplier": -1.0, "offset": 0.1}
 
 
 def test_a_value_given_to_a_mimic_joint_is_refused(tmp_path):
@@ -215,3 +220,34 @@ def test_sniffing_wants_a_robot_root(head, known):
     from fkcore.formats.urdf import FORMAT
 
     assert (FORMAT.sniff(head) == ".urdf") is known
+
+
+@pytest.mark.parametrize("suffix", [".json", ".glb", ".usda"])
+def test_converted_mimic_robots_keep_their_rest_pose_and_motion(tmp_path, suffix):
+    path = tmp_path / "gripper.urdf"
+    path.write_text(MIMIC)
+    scene = fkcore.load(path)
+    out = tmp_path / f"g{suffix}"
+    rest_out = tmp_path / f"rest{suffix}"
+    assert run_fk("convert", path, "-o", rest_out).returncode == 0
+    written = fkcore.load(rest_out)
+    names = [n.rsplit("/", 1)[-1] for n in written.skeleton.names]
+    rest = fkcore.forward(written.skeleton)[0]
+    expected = fkcore.forward(scene.skeleton)[0]
+    for name in scene.skeleton.names:       # the mimics' offsets included
+        np.testing.assert_allclose(rest[names.index(name)], expected[scene.skeleton.index[name]], atol=1e-6)
+    np.testing.assert_allclose(rest[names.index("slider"), 3, :3], [0, 0.01, 0.3], atol=1e-6)
+    if suffix == ".json":                   # JSON holds no animation of another format's joints
+        return
+    angles = tmp_path / "a.json"
+    angles.write_text('{"frames": [{"left_joint": 0}, {"left_joint": 30}, {"left_joint": -20}]}')
+    r = run_fk("convert", path, "-a", angles, "-o", out)
+    assert r.returncode == 0, r.stderr
+    expected = fkcore.forward(scene.skeleton, [{"left_joint": v} for v in (0, 30, -20)])
+    from fkcore.sampling import animation_poses
+
+    written = fkcore.load(out)
+    poses = animation_poses(written, None, [0, 1 / 30, 2 / 30] if suffix == ".glb" else [0, 1, 2], None)
+    world = fkcore.forward(written.skeleton, poses)
+    for name in scene.skeleton.names:
+        np.testing.assert_allclose(world[:, names.index(name)], expected[:, scene.skeleton.index[name]], atol=1e-6)

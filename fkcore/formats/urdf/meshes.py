@@ -24,6 +24,7 @@ from ...limits import check
 from ...meshes import Mesh
 from ..json.links import DEFAULT_SEGMENTS, _asset_path, _confined_resolver, _kind_of, _require_storable, _short
 from ..json.links import box, frustum, sphere
+from .reader import shorten
 
 MESH_SUFFIXES = (".stl", ".obj", ".dae", ".ply", ".glb", ".gltf")
 
@@ -42,7 +43,7 @@ def parts_for(scene, *, allow_external_assets: bool = False):
         k = seen.get(visual.link, 0)
         seen[visual.link] = k + 1
         name = visual.link if counts[visual.link] == 1 else f"{visual.link}.{k}"
-        where = f"line {visual.line}: link {visual.link!r}: <visual>"
+        where = f"line {visual.line}: link {shorten(repr(visual.link), 80)}: <visual>"
         positions, faces = _geometry(visual, folder, state.package_paths, allow_external_assets, where,
                                      scene.source)
         m = np.diag([*visual.scale, 1.0]) @ visual.origin
@@ -75,33 +76,34 @@ def _geometry(visual, folder, package_paths, allow_external, where, source):
 
 def mesh_path(filename: str, folder: Path, package_paths: dict, allow_external: bool, where: str, source: str):
     """(path, the folder it must stay in) of a ``<mesh filename>``."""
+    shown = shorten(repr(filename), 200)
     if filename.startswith("package://"):
         package, _, rest = filename[len("package://"):].partition("/")
         rest = unquote(rest)
         if not package or not rest:
-            raise InputError(f"{where}: mesh {filename!r}: expected package://NAME/PATH", source)
+            raise InputError(f"{where}: mesh {shown}: expected package://NAME/PATH", source)
         if package in package_paths:
             candidates, root = [package_paths[package] / rest], package_paths[package]
         else:
             candidates, root = [folder / package / rest, folder / rest], folder
         for candidate in candidates:
-            if candidate.exists():
+            if _exists(candidate):
                 break
         else:
-            hint = "" if package in package_paths else f" (give --package-path {package}=DIR)"
+            hint = "" if package in package_paths else f" (give --package-path {shorten(package, 60)}=DIR)"
             place = "its package's folder" if package in package_paths else "the URDF's folder"
-            raise InputError(f"{where}: mesh {filename!r} is not found in {place}{hint}", source)
+            raise InputError(f"{where}: mesh {shown} is not found in {place}{hint}", source)
     elif filename.startswith("file://"):
         candidate, root = Path(unquote(filename[len("file://"):])), folder
         candidate = candidate if candidate.is_absolute() else folder / candidate
     elif "://" in filename:
-        raise InputError(f"{where}: mesh {filename!r}: fk reads package:// and file:// names and paths, "
+        raise InputError(f"{where}: mesh {shown}: fk reads package:// and file:// names and paths, "
                          "not URLs", source)
     else:
         candidate, root = folder / filename, folder
     path = _asset_path(root, candidate, allow_external)
     if path is None:
-        raise InputError(f"{where}: mesh {filename!r} is outside {'its package' if root != folder else 'the URDF'}"
+        raise InputError(f"{where}: mesh {shown} is outside {'its package' if root != folder else 'the URDF'}"
                          "'s folder (--allow-external-assets to allow)", source)
     return path, root
 
@@ -109,16 +111,17 @@ def mesh_path(filename: str, folder: Path, package_paths: dict, allow_external: 
 def load_mesh(path: Path, root: Path, name: str, allow_external: bool, where: str, source: str):
     """Vertices and triangles of a mesh file, read through ``read_input``
     and trimesh (the files it references confined like the mesh)."""
+    name = shorten(repr(name), 200)
     if path.suffix.lower() not in MESH_SUFFIXES:
-        raise InputError(f"{where}: cannot read mesh {name!r} (fk reads {', '.join(MESH_SUFFIXES)})", source)
-    if not path.exists():
-        raise InputError(f"{where}: mesh {name!r} does not exist", source)
+        raise InputError(f"{where}: cannot read mesh {name} (fk reads {', '.join(MESH_SUFFIXES)})", source)
+    if not _exists(path):
+        raise InputError(f"{where}: mesh {name} does not exist (or cannot be looked up)", source)
     if not path.is_file():
-        raise InputError(f"{where}: mesh {name!r} is not a regular file ({_kind_of(path)})", source)
+        raise InputError(f"{where}: mesh {name} is not a regular file ({_kind_of(path)})", source)
     try:
         data = read_input(path, what="a URDF mesh file")
     except InputError as err:
-        raise InputError(f"{where}: mesh {name!r}: {err.message}", source) from None
+        raise InputError(f"{where}: mesh {name}: {err.message}", source) from None
     import trimesh
 
     try:
@@ -127,11 +130,20 @@ def load_mesh(path: Path, root: Path, name: str, allow_external: bool, where: st
         positions = np.asarray(loaded.vertices, dtype=np.float64)
         faces = np.asarray(loaded.faces, dtype=np.int64).reshape(-1, 3)
     except Exception as err:  # trimesh (and pycollada) raise many kinds; all mean "unreadable"
-        raise InputError(f"{where}: cannot read mesh {name!r}: {_short(err)}", source) from None
-    check("elements", positions.size + faces.size, f"{where}: the numbers of mesh {name!r}", source)
+        raise InputError(f"{where}: cannot read mesh {name}: {_short(err)}", source) from None
+    check("elements", positions.size + faces.size, f"{where}: the numbers of mesh {name}", source)
     if not len(positions) or not np.all(np.isfinite(positions)):
-        raise InputError(f"{where}: mesh {name!r} has no usable vertices", source)
+        raise InputError(f"{where}: mesh {name} has no usable vertices", source)
     if len(faces) and (faces.min() < 0 or faces.max() >= len(positions)):
-        raise InputError(f"{where}: mesh {name!r} has faces whose corners are past its {len(positions)} vertices",
+        raise InputError(f"{where}: mesh {name} has faces whose corners are past its {len(positions)} vertices",
                          source)
     return positions, faces
+
+
+def _exists(path: Path) -> bool:
+    """Whether ``path`` exists; False where it cannot even be looked up (a
+    name too long, a loop of symlinks)."""
+    try:
+        return path.exists()
+    except (OSError, ValueError):
+        return False

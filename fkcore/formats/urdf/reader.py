@@ -17,8 +17,9 @@ Angle sets and ``--set`` name URDF joints: each joint name is an alias of
 its child link. ``<limit lower upper>`` (radians or metres in the file)
 become the skeleton's limits for revolute and prismatic joints. A
 ``<mimic joint multiplier offset>`` joint follows its leader (``Skeleton.mimics``):
-its value is ``leader * multiplier + offset`` (radians, metres), whatever an
-angle set says; giving it a value of its own is an error.
+its value is ``leader * multiplier + offset`` (radians, metres). What it
+holds with its leaders at 0 is folded into its rest transform, so that its
+motion is ``leader * multiplier``; giving it a value of its own is an error.
 
 The XML is parsed with defusedxml (no entity expansion, no external
 entities or DTDs fetched), imported only here; every message names the
@@ -150,7 +151,13 @@ class _Where:
         self.source = source
 
     def fail(self, node: Node, message: str):
-        raise InputError(f"line {node.line}: <{node.tag}>: {message}", self.source)
+        text = f"line {node.line}: <{shorten(node.tag, 60)}>: {message}"
+        raise InputError(shorten(text, 600), self.source)
+
+
+def shorten(text: str, width: int) -> str:
+    """``text`` cut to ``width`` characters (a hostile name may be huge)."""
+    return text if len(text) <= width else text[: width - 3] + "..."
 
 
 def build(root: Node, source: str, package_paths=None, allow_external_assets: bool = False) -> Scene:
@@ -208,6 +215,7 @@ def build(root: Node, source: str, package_paths=None, allow_external_assets: bo
         if name in links and parent_of.get(name, (None, None))[1] is not node:
             where.fail(node, f"joint {name!r} has the name of another link; angle sets name URDF joints, and "
                              f"{name!r} would name both")
+    mimics, order = _read_mimics(joints, where)
     specs = []
     by_child = {info.child: (node, info) for node, info in joints}
     for link in links:
@@ -216,10 +224,13 @@ def build(root: Node, source: str, package_paths=None, allow_external_assets: bo
                                    attributes={"urdf_joint": None, "urdf_type": None}))
             continue
         node, info = by_child[link]
-        specs.append(_joint_spec(node, info, where))
+        if info.name in mimics:
+            leader, multiplier, rest_value, offset = mimics[info.name]
+            info.mimic = {"joint": leader, "multiplier": multiplier, "offset": offset}
+        specs.append(_joint_spec(node, info, where, mimics[info.name][2] if info.name in mimics else 0.0))
     skeleton = Skeleton.from_joints(specs, source)
     skeleton.aliases = {info.name: skeleton.index[info.child] for _, info in joints if info.name != info.child}
-    skeleton.mimics = _mimics(joints, skeleton, where)
+    skeleton.mimics = _mimics(mimics, order, joints, skeleton)
     visuals = []
     for link, node in links.items():
         for visual in node.findall("visual"):
@@ -231,9 +242,14 @@ def build(root: Node, source: str, package_paths=None, allow_external_assets: bo
                  up_axis="z", state=state)
 
 
-def _mimics(joints, skeleton: Skeleton, where: _Where) -> tuple:
-    """``Skeleton.mimics`` of the robot's ``<mimic joint multiplier offset>``
-    elements (values in the file's radians or metres), leaders first."""
+ONE_VALUE = ("revolute", "continuous", "prismatic")
+
+
+def _read_mimics(joints, where: _Where) -> tuple[dict, list]:
+    """The robot's ``<mimic joint multiplier offset>`` elements: ({joint:
+    (leader, multiplier, rest value, offset)}, joints leaders first). A mimic's rest
+    value is what it holds when every other joint is at 0 (its offset, plus
+    its multiplier times its leader's rest value), in radians or metres."""
     by_name = {info.name: (node, info) for node, info in joints}
     follows = {}
     for node, info in joints:
@@ -241,7 +257,7 @@ def _mimics(joints, skeleton: Skeleton, where: _Where) -> tuple:
         if mimic is None:
             continue
 
-        def fail(message):
+        def fail(message, mimic=mimic, info=info):
             where.fail(mimic, f"joint {info.name!r}: {message}")
 
         leader = mimic.attrib.get("joint")
@@ -252,27 +268,37 @@ def _mimics(joints, skeleton: Skeleton, where: _Where) -> tuple:
         if leader == info.name:
             fail("mimics itself")
         for name in (info.name, leader):
-            j = skeleton.index[by_name[name][1].child]
-            if skeleton.channels[j].count != 1:
+            if by_name[name][1].type not in ONE_VALUE:
                 fail(f"joint {name!r} is {by_name[name][1].type}: a mimic joint and the joint it mimics have "
                      "one value each (revolute, continuous or prismatic)")
         multiplier = _number(mimic, "multiplier", lambda e, m: fail(m), default=1.0)
         offset = _number(mimic, "offset", lambda e, m: fail(m), default=0.0)
         follows[info.name] = (leader, multiplier, offset, mimic)
-    ordered, placed = [], set()
+    rest, order = {}, []
     for name in follows:
         chain = []
-        while name in follows and name not in placed:
+        while name in follows and name not in rest:
             if name in chain:
-                where.fail(follows[name][3], "mimic joints form a cycle: " + " -> ".join(chain[chain.index(name):] + [name]))
+                where.fail(follows[name][3], "mimic joints form a cycle: "
+                           + " -> ".join(chain[chain.index(name):] + [name]))
             chain.append(name)
             name = follows[name][0]
         for name in reversed(chain):
-            placed.add(name)
-            leader, multiplier, offset, _ = follows[name]
-            ordered.append((int(skeleton.value_start[skeleton.index[by_name[name][1].child]]),
-                            int(skeleton.value_start[skeleton.index[by_name[leader][1].child]]), multiplier, offset))
-    return tuple(ordered)
+            leader, multiplier, offset, mimic = follows[name]
+            value = offset + multiplier * rest.get(leader, 0.0)
+            if not math.isfinite(value):
+                where.fail(mimic, f"joint {name!r}: its offsets and multipliers overflow")
+            rest[name] = value
+            order.append(name)
+    return {name: (follows[name][0], follows[name][1], rest[name], follows[name][2]) for name in order}, order
+
+
+def _mimics(mimics: dict, order: list, joints, skeleton: Skeleton) -> tuple:
+    """``Skeleton.mimics``: (value, leader's value, multiplier, 0), leaders
+    first; the rest values are in the mimics' rest transforms."""
+    child = {info.name: info.child for _, info in joints}
+    start = lambda name: int(skeleton.value_start[skeleton.index[child[name]]])      # noqa: E731
+    return tuple((start(name), start(mimics[name][0]), mimics[name][1], 0.0) for name in order)
 
 
 def _name(node: Node, where: _Where) -> str:
@@ -282,7 +308,7 @@ def _name(node: Node, where: _Where) -> str:
     return name
 
 
-def _joint_spec(node: Node, info: UrdfJoint, where: _Where) -> JointSpec:
+def _joint_spec(node: Node, info: UrdfJoint, where: _Where, rest_value: float = 0.0) -> JointSpec:
     name, kind = info.name, info.type
 
     def fail(element, message):
@@ -322,6 +348,16 @@ def _joint_spec(node: Node, info: UrdfJoint, where: _Where) -> JointSpec:
         if lower > upper:
             fail(limit, f"limit lower {lower:g} is above upper {upper:g}")
         limits = ((lower, upper),)
+    if rest_value:
+        # a mimic's rest value goes into its rest transform (about or along one
+        # axis, Motion(a + b) = Motion(a) Motion(b)): every writer then has the
+        # robot's true rest pose, and the mimic's value is its leader's times
+        # the multiplier
+        motion = transforms.rotation_axis(channels.rotate, rest_value) if channels.rotate is not None else \
+            transforms.translation(rest_value * np.asarray(channels.translate))
+        rest = motion @ rest
+        if limits is not None:
+            limits = ((limits[0][0] - rest_value, limits[0][1] - rest_value),)
     return JointSpec(name=info.child, parent=info.parent, rest_local=rest, channels=channels, limits=limits,
                      attributes={"urdf_joint": name, "urdf_type": kind})
 
@@ -422,7 +458,7 @@ def describe(scene) -> dict:
     for joint in state.joints:
         kinds[joint.type] = kinds.get(joint.type, 0) + 1
     return {"robot": state.robot,
-            "urdf_joints": [{"name": j.name, "type": j.type, "parent": j.parent, "child": j.child}
-                            for j in state.joints],
+            "urdf_joints": [{"name": j.name, "type": j.type, "parent": j.parent, "child": j.child,
+                             **({"mimic": j.mimic} if j.mimic else {})} for j in state.joints],
             "joint_types": kinds,
             "visuals": len(state.visuals)}

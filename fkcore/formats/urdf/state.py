@@ -28,6 +28,7 @@ class UrdfJoint:
     parent: str
     child: str
     line: int
+    mimic: dict | None = None        # {"joint", "multiplier", "offset"} (radians or metres)
 
 
 @dataclass
