@@ -43,8 +43,9 @@ def _random_values(scene, rng):
         if joint is None or sk.channels[j].count != 1:
             continue
         lo, hi = sk.limits[sk.value_start[j]]
-        lo, hi = (max(lo, -math.pi), min(hi, math.pi)) if sk.value_is_angle[sk.value_start[j]] else \
-            (max(lo, -1.0), min(hi, 1.0))
+        bound = math.pi if sk.value_is_angle[sk.value_start[j]] else 1.0
+        if max(lo, -bound) <= min(hi, bound):
+            lo, hi = max(lo, -bound), min(hi, bound)
         values[joint] = float(rng.uniform(lo, hi))
     return values
 
@@ -251,3 +252,57 @@ def test_converted_mimic_robots_keep_their_rest_pose_and_motion(tmp_path, suffix
     world = fkcore.forward(written.skeleton, poses)
     for name in scene.skeleton.names:
         np.testing.assert_allclose(world[:, names.index(name)], expected[:, scene.skeleton.index[name]], atol=1e-6)
+
+
+def test_the_sample_sweep_found_robots():
+    assert len(ROBOTS) >= 8
+
+
+def _random_robot(rng, n_links: int) -> str:
+    """A random tree of links: random origins, axes, joint types and limits."""
+    parts = ['<robot name="random">'] + [f'<link name="l{k}"/>' for k in range(n_links)]
+    for k in range(1, n_links):
+        kind = rng.choice(["revolute", "continuous", "prismatic", "fixed"])
+        xyz = " ".join(f"{v:.17g}" for v in rng.normal(size=3))
+        rpy = " ".join(f"{v:.17g}" for v in rng.uniform(-math.pi, math.pi, size=3))
+        axis = " ".join(f"{v:.17g}" for v in rng.normal(size=3))
+        lo = rng.uniform(-2, 0)
+        limit = f'<limit lower="{lo:.17g}" upper="{lo + rng.uniform(0.1, 3):.17g}" effort="1" velocity="1"/>'
+        parts.append(f'<joint name="j{k}" type="{kind}"><parent link="l{int(rng.integers(k))}"/>'
+                     f'<child link="l{k}"/><origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="{axis}"/>{limit}</joint>')
+    return "\n".join(parts + ["</robot>"])
+
+
+def test_random_robots_match_pinocchio(tmp_path):
+    rng = np.random.default_rng(2026)
+    for trial in range(25):
+        path = tmp_path / f"r{trial}.urdf"
+        path.write_text(_random_robot(rng, int(rng.integers(2, 12))))
+        scene = fkcore.load(path)
+        for _ in range(3):
+            values = _random_values(scene, rng)
+            world = fkcore.forward(scene.skeleton, {**values, "units": "rad"})[0]
+            expected = _pinocchio_frames(path, values)
+            for name, frame in expected.items():
+                np.testing.assert_allclose(world[scene.skeleton.index[name]].T, frame, atol=1e-9,
+                                           err_msg=f"{path.name}: {name}")
+
+
+@pytest.mark.parametrize("suffix", [".json", ".glb", ".usda"])
+def test_a_converted_robot_has_the_same_rest_frames(tmp_path, suffix):
+    import trimesh
+
+    path = URDF / "urdf_tutorial" / "07-physics.urdf"
+    package = tmp_path / "urdf_tutorial"
+    (package / "meshes").mkdir(parents=True)
+    for name in ("l_finger", "l_finger_tip"):         # stand-ins for the tutorial's meshes
+        trimesh.creation.box((0.1, 0.02, 0.02)).export(package / "meshes" / f"{name}.dae")
+    out = tmp_path / f"robot{suffix}"
+    r = run_fk("convert", path, "--package-path", f"urdf_tutorial={package}", "-o", out)
+    assert r.returncode == 0, r.stderr
+    ours = fkcore.load(path).skeleton
+    written = fkcore.load(out).skeleton
+    names = [n.rsplit("/", 1)[-1] for n in written.names]
+    expected, world = fkcore.forward(ours)[0], fkcore.forward(written)[0]
+    for name in ours.names:
+        np.testing.assert_allclose(world[names.index(name)], expected[ours.index[name]], atol=1e-6)
