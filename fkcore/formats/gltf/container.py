@@ -50,6 +50,26 @@ TYPE_SHAPES = {
     "MAT2": (2, 2), "MAT3": (3, 3), "MAT4": (4, 4),
 }
 SPARSE_INDEX_TYPES = (5121, 5123, 5125)
+
+# Extensions (README: "glTF extensions and USD cases"). fk computes geometry:
+# joints, poses, skinned and morphed vertices. A file that *requires* an
+# extension is read only when fk decodes it or when the extension changes
+# nothing fk computes (materials, textures, lights, metadata); any other
+# required extension is refused by name. Extensions a file only *uses* are
+# ignored (the file must then make sense without them).
+DRACO = "KHR_draco_mesh_compression"
+MESHOPT = "EXT_meshopt_compression"
+QUANTIZATION = "KHR_mesh_quantization"
+DECODED_EXTENSIONS = {QUANTIZATION, DRACO}
+APPEARANCE_EXTENSIONS = {"KHR_texture_transform", "KHR_texture_basisu", "EXT_texture_webp", "EXT_texture_avif",
+                         "KHR_lights_punctual", "KHR_xmp_json_ld", "KHR_materials_variants",
+                         "EXT_lights_image_based"}
+# Why some required extensions are refused (the rest: "fk does not read it").
+REFUSED_BECAUSE = {
+    MESHOPT: "meshopt-compressed buffers, which fk does not decode",
+    "EXT_mesh_gpu_instancing": "meshes drawn once per instance, which fk does not expand",
+    "KHR_animation_pointer": "animations of properties other than node transforms",
+}
 _MISSING = object()
 # Singular names of the top-level arrays, for messages ("accessor 3: ...").
 _SINGULAR = {"accessors": "accessor", "bufferViews": "bufferView", "buffers": "buffer", "nodes": "node",
@@ -220,6 +240,11 @@ class GltfFile:
             raise self.error(f"glTF version {version or '?'} is not supported (fk reads glTF 2.0)")
         self._buffers: dict[int, bytes] = {}
         self._accessors: dict[int, np.ndarray] = {}
+        self.extensions_used = self._extension_names("extensionsUsed")
+        self._refuse_required_extensions()
+        # accessors whose data a Draco-compressed primitive holds: never zeros
+        self._draco_accessors = self._draco_accessor_places()
+        self._draco: dict[int, dict] = {}
         # Refuse escaping or missing buffer files up front, whether or not
         # this run reads them: the same file must not pass one command and
         # fail another.
@@ -231,6 +256,130 @@ class GltfFile:
                 target = self._external_path(uri, f"buffer {index}")
                 if not target.is_file():
                     raise self.error(f"buffer {index}: missing file {uri!r}")
+
+    # -- extensions -------------------------------------------------------------
+    def _extension_names(self, key: str) -> list[str]:
+        names = self.root.list(key)
+        for i, name in enumerate(names):
+            if not isinstance(name, str):
+                raise self.error(f"expected an extension name at {key}[{i}], got {jsontext.shown(name)}")
+        return names
+
+    def _refuse_required_extensions(self) -> None:
+        unread = [name for name in self._extension_names("extensionsRequired")
+                  if name not in DECODED_EXTENSIONS and name not in APPEARANCE_EXTENSIONS
+                  and not name.startswith("KHR_materials_")]
+        if unread:
+            named = ", ".join(f"{name} ({REFUSED_BECAUSE.get(name, 'an extension fk does not read')})"
+                              for name in unread)
+            noun = "extension" if len(unread) == 1 else "extensions"
+            raise self.error(f"requires the glTF {noun} {named}")
+
+    def _draco_accessor_places(self) -> dict[int, str]:
+        """{accessor index: the Draco primitive that holds its data}."""
+        places: dict[int, str] = {}
+        if DRACO not in self.extensions_used:
+            return places
+        for m, mesh in enumerate(self.objs("meshes")):
+            for p, prim in enumerate(mesh.objs("primitives")):
+                ext = prim.obj("extensions", None)
+                if ext is None or not ext.has(DRACO):
+                    continue
+                attrs = prim.obj("attributes", None)
+                refs = [attrs.raw(k) for k in (attrs.data if attrs is not None else ())]
+                refs.append(prim.raw("indices"))
+                for ref in refs:
+                    if is_int(ref):
+                        places.setdefault(ref, f"mesh {m}, primitive {p}")
+        return places
+
+    def draco_primitive(self, prim: Obj, where: str) -> dict | None:
+        """The decoded data of a Draco-compressed primitive, as
+        {attribute name or "indices": array} (indices as triangles' corners),
+        or None when the primitive is not compressed. Each array is converted
+        as its accessor says (float64, normalized or int64) and has the
+        accessor's count."""
+        ext = prim.obj("extensions", None)
+        draco = ext.obj(DRACO, None) if ext is not None else None
+        if draco is None:
+            return None
+        key = id(prim.data)     # the document keeps prim.data alive, so its id stays its own
+        if key in self._draco:
+            return self._draco[key]
+        if prim.list("targets"):
+            raise self.error(f"{where}: morph targets of a {DRACO} primitive are not supported")
+        mode = prim.int("mode", 4)
+        if mode != 4:
+            raise self.error(f"{where}: a {DRACO} primitive must be TRIANGLES (mode 4), not mode {mode}")
+        buf, start, length, _ = self.buffer_view(draco.raw("bufferView"), draco.at("bufferView"))
+        attrs = prim.obj("attributes")
+        ids = draco.obj("attributes")
+        wanted = {}
+        for name in ids.data:
+            uid = ids.int(name)
+            if not attrs.has(name):
+                raise self.error(f"{where}: {DRACO} names attribute {name!r}, which the primitive does not have")
+            index = self.index_into("accessors", attrs.raw(name), attrs.at(name))
+            wanted[name] = (uid, index)
+        for name, (_, index) in wanted.items():
+            acc = self.obj("accessors", index)
+            count = acc.int("count", minimum=1)
+            check("elements", count * int(np.prod(TYPE_SHAPES[acc.choice("type", tuple(TYPE_SHAPES))])),
+                  f"{acc.label}: the numbers of its {count:,} elements", self.source)
+        try:
+            import DracoPy
+        except ImportError:
+            raise self.error(f"{where}: reading {DRACO} needs the DracoPy package "
+                             "(pip install DracoPy)") from None
+        try:
+            decoded = DracoPy.decode(bytes(buf[start:start + length]))
+        except Exception as err:       # DracoPy raises plain Exceptions for corrupt data
+            raise self.error(f"{where}: its {DRACO} data cannot be decoded ({err})") from None
+        faces = getattr(decoded, "faces", None)
+        if faces is None or len(faces) == 0:
+            raise self.error(f"{where}: its {DRACO} data is a point cloud, not triangles")
+        out = {}
+        for name, (uid, index) in wanted.items():
+            acc = self.obj("accessors", index)
+            attribute = decoded.get_attribute_by_unique_id(uid)
+            if attribute is None:
+                raise self.error(f"{where}: its {DRACO} data has no attribute {uid} (for {name})")
+            out[name] = self._draco_values(acc, np.asarray(attribute["data"]), where, name)
+        corners = np.asarray(faces).reshape(-1).astype(np.int64)
+        if prim.has("indices"):
+            count = self.accessor_count(prim.raw("indices"), prim.at("indices"))
+            if count != len(corners):
+                raise self.error(f"{where}: its indices accessor counts {count:,}, its {DRACO} data "
+                                 f"holds {len(corners):,} triangle corners")
+        n = len(decoded.points)
+        if len(corners) and (corners.min() < 0 or corners.max() >= n):
+            raise self.error(f"{where}: its {DRACO} data has a triangle corner past its {n:,} points")
+        out["indices"] = corners
+        self._draco[key] = out
+        return out
+
+    def _draco_values(self, acc: Obj, data: np.ndarray, where: str, name: str) -> np.ndarray:
+        ctype = acc.choice("componentType", tuple(COMPONENT_TYPES))
+        shape = TYPE_SHAPES[acc.choice("type", tuple(TYPE_SHAPES))]
+        count = acc.int("count", minimum=1)
+        normalized = acc.bool("normalized", False)
+        if data.ndim == 1:
+            data = data.reshape(-1, 1)
+        if data.shape != (count, int(np.prod(shape))):
+            raise self.error(f"{where}: {name}: its {DRACO} data has shape {data.shape}, its accessor "
+                             f"{count:,} {'x'.join(map(str, shape))} values")
+        data = data.reshape((count,) + shape)
+        if ctype == 5126:
+            out = data.astype(np.float64)
+            if not np.all(np.isfinite(out)):
+                raise self.error(f"{where}: {name}: holds NaN or infinite numbers")
+            return out
+        if np.issubdtype(data.dtype, np.floating):
+            raise self.error(f"{where}: {name}: its {DRACO} data is float, its accessor integer")
+        if normalized:
+            out = data.astype(np.float64) / NORMALIZE[ctype]
+            return np.maximum(out, -1.0) if ctype in (5120, 5122) else out
+        return data.astype(np.int64)
 
     # -- errors ---------------------------------------------------------------
     def error(self, message: str) -> InputError:
@@ -310,6 +459,11 @@ class GltfFile:
         length = buf.int("byteLength", minimum=1)
         uri = buf.str("uri")
         if uri is None:
+            ext = buf.obj("extensions", None)
+            meshopt = ext.obj(MESHOPT, None) if ext is not None else None
+            if meshopt is not None and meshopt.raw("fallback") is True:
+                raise self.error(f"buffer {index} is the {MESHOPT} fallback buffer and holds no data: "
+                                 "the file's meshopt-compressed data is all there is, and fk does not decode it")
             if index != 0 or self._glb_bin is None:
                 raise self.error(f"buffer {index} has no uri (only buffer 0 of a .glb may use the BIN chunk)")
             data = self._glb_bin
@@ -395,6 +549,9 @@ class GltfFile:
         dtype = COMPONENT_TYPES[ctype]
         if acc.has("bufferView"):
             out = self._converted(self._read_elements(acc, dtype, shape, count), ctype, normalized, acc.label)
+        elif index in self._draco_accessors:
+            raise self.error(f"{acc.label}: its data is in the {DRACO} data of {self._draco_accessors[index]}, "
+                             "and it is used where fk reads only plain accessors")
         else:
             # All zeros (then sparse): calloc'd, so untouched pages cost nothing.
             out = np.zeros((count,) + shape, dtype=np.float64 if ctype == 5126 or normalized else np.int64)

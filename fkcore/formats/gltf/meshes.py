@@ -17,7 +17,7 @@ from ...animation import INTERPOLATIONS, Track
 from ...limits import check
 from ...meshes import Mesh
 from ...skeleton import counted
-from .container import GltfFile
+from .container import QUANTIZATION, GltfFile
 from .reader import channel_sampler, sampler_keys
 from .state import GltfMeshOrigin
 
@@ -85,7 +85,7 @@ def _skin(gltf: GltfFile, index: int, joint_of_node):
 
 
 def _primitive(gltf: GltfFile, prim, where: str, name: str, joint: int, skin, node, mesh):
-    attrs = prim.obj("attributes")
+    attrs = _Attributes(gltf, prim, where)
     if not attrs.has("POSITION"):
         raise gltf.error(f"{where}: no POSITION attribute")
     positions = _float_attr(gltf, attrs, "POSITION", 3, f"{where}: POSITION")
@@ -93,7 +93,11 @@ def _primitive(gltf: GltfFile, prim, where: str, name: str, joint: int, skin, no
     normals = _float_attr(gltf, attrs, "NORMAL", 3, f"{where}: NORMAL", n) if attrs.has("NORMAL") else None
     uvs = _float_attr(gltf, attrs, "TEXCOORD_0", 2, f"{where}: TEXCOORD_0", n) if attrs.has("TEXCOORD_0") else None
     mode = prim.int("mode", TRIANGLES)
-    if prim.has("indices"):
+    if attrs.draco is not None:
+        indices = attrs.draco["indices"]
+        if indices.max() >= n:
+            raise gltf.error(f"{where}: index {int(indices.max())} is past the {n} vertices")
+    elif prim.has("indices"):
         indices = gltf.accessor(prim.raw("indices"), prim.at("indices"))
         if indices.dtype != np.int64 or indices.shape[1:] != (1,):
             raise gltf.error(f"{where}: indices must be an integer SCALAR accessor")
@@ -135,8 +139,27 @@ def _primitive(gltf: GltfFile, prim, where: str, name: str, joint: int, skin, no
     return part
 
 
+class _Attributes:
+    """A primitive's attributes (or a morph target's), decoded from its
+    accessors or, for a Draco-compressed primitive, from its Draco data."""
+
+    def __init__(self, gltf: GltfFile, prim, where: str):
+        self.gltf, self.obj = gltf, prim.obj("attributes")
+        self.data, self.at, self.has = self.obj.data, self.obj.at, self.obj.has
+        self.draco = gltf.draco_primitive(prim, where)
+
+    def accessor(self, key: str) -> np.ndarray:
+        if self.draco is not None and key in self.draco:
+            return self.draco[key]
+        return self.gltf.accessor(self.obj.raw(key), self.obj.at(key))
+
+
 def _float_attr(gltf, attrs, key, width, what, count=None) -> np.ndarray:
-    data = gltf.accessor(attrs.raw(key), attrs.at(key))
+    data = attrs.accessor(key) if isinstance(attrs, _Attributes) else gltf.accessor(attrs.raw(key), attrs.at(key))
+    if data.dtype == np.int64 and QUANTIZATION in gltf.extensions_used:
+        # KHR_mesh_quantization: plain (not normalized) integer positions,
+        # normals, texture coordinates and morph offsets are their values
+        data = data.astype(np.float64)
     if data.dtype != np.float64 or data.shape[1:] != (width,):
         raise gltf.error(f"{what}: must be a float VEC{width} accessor")
     if count is not None and len(data) != count:
@@ -177,8 +200,8 @@ def _influences(gltf, attrs, where, n_vertices, n_joints):
     for s in sets:
         if not attrs.has(f"WEIGHTS_{s}"):
             raise gltf.error(f"{where}: JOINTS_{s} has no WEIGHTS_{s}")
-        j = gltf.accessor(attrs.raw(f"JOINTS_{s}"), attrs.at(f"JOINTS_{s}"))
-        weights = gltf.accessor(attrs.raw(f"WEIGHTS_{s}"), attrs.at(f"WEIGHTS_{s}"))
+        j = attrs.accessor(f"JOINTS_{s}")
+        weights = attrs.accessor(f"WEIGHTS_{s}")
         if j.dtype != np.int64 or j.shape[1:] != (4,):
             raise gltf.error(f"{where}: JOINTS_{s} must be an unsigned byte or short VEC4 accessor")
         if weights.dtype != np.float64 or weights.shape[1:] != (4,):
@@ -188,6 +211,12 @@ def _influences(gltf, attrs, where, n_vertices, n_joints):
         idx.append(j)
         w.append(weights)
     influences, weights = np.concatenate(idx, axis=1), np.concatenate(w, axis=1)
+    if attrs.draco is not None and any(f"WEIGHTS_{s}" in attrs.draco for s in sets):
+        # Draco quantizes weights, so their sums drift from 1 (by 1e-4 at its
+        # default 12 bits); the spec wants 1, and a glTF fk writes from them
+        # must pass the validator: scale each vertex's weights back to 1.
+        total = weights.sum(axis=1, keepdims=True)
+        weights = np.divide(weights, total, out=weights.copy(), where=total > 0)
     used = weights != 0
     if np.any(influences[used] >= n_joints) or np.any(influences < 0):
         bad = int(influences[used].max())
