@@ -19,7 +19,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from tests.conftest import SAMPLES, gltf_validator_path, run_fk, table_positions, validate_gltf
+from tests.conftest import ROOT, SAMPLES, gltf_validator_path, run_fk, table_positions, validate_gltf
 from tests.hostile import Outcome, assert_refused, snapshot
 
 CESIUM = SAMPLES / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb"
@@ -45,7 +45,8 @@ def compressed(tmp_path_factory):
         ("cesium-draco.glb", CESIUM, ["draco"]),
         ("cesium-draco-q8.glb", CESIUM, ["draco", "--quantize-position", "8", "--quantize-normal", "6"]),
         ("cesium-quantized.glb", CESIUM, ["quantize"]),
-        ("cesium-meshopt.glb", CESIUM, ["meshopt"]),
+        ("cesium-meshopt.glb", CESIUM, ["meshopt"]),                    # with lossy filters
+        ("cesium-meshopt-medium.glb", CESIUM, ["meshopt", "--level", "medium"]),
         ("rigged-draco.gltf", RIGGED, ["draco"]),
     ]:
         target = folder / name
@@ -289,23 +290,95 @@ def test_quantized_integer_positions_are_their_values(tmp_path):
 
 
 # -- meshopt ----------------------------------------------------------------
-def test_meshopt_required_is_refused_by_name(tmp_path, compressed):
-    line = assert_refused(refused(tmp_path, "pose", compressed["cesium-meshopt.glb"]),
-                          "cesium-meshopt.glb", "EXT_meshopt_compression")
-    assert "does not decode" in line and "BIN chunk" not in line
+def decompressed(compressed_path, target):
+    """The file decoded by glTF-Transform's own decoders, written plain."""
+    gltf_transform()
+    out = subprocess.run(["node", str(ROOT / "tests" / "tools" / "decompress_gltf.mjs"), str(compressed_path),
+                          str(target)], capture_output=True, timeout=120,
+                         env={**os.environ, "NODE_PATH": str(gltf_validator_path())})
+    assert out.returncode == 0, out.stderr.decode()
+    return target
 
 
-def test_meshopt_fallback_without_data_is_refused_clearly(tmp_path, compressed):
-    """Used but not required, yet the fallback buffer holds nothing (a broken
-    file): the message says so, not that only buffer 0 may use the BIN chunk."""
-    bad = edited(compressed["cesium-meshopt.glb"], tmp_path / "bad.glb",
-                 lambda doc: doc.update(extensionsRequired=["KHR_mesh_quantization"]))
-    line = assert_refused(refused(tmp_path, "pose", bad), "bad.glb", "EXT_meshopt_compression", "fallback")
+@pytest.mark.parametrize("name", ["cesium-meshopt.glb", "cesium-meshopt-medium.glb"])
+def test_meshopt_decodes_as_gltf_transform_does(tmp_path, compressed, name):
+    from fkcore.formats.gltf.container import GltfFile
+
+    plain = decompressed(compressed[name], tmp_path / "plain.glb")
+    ours, theirs = GltfFile(compressed[name]), GltfFile(plain)
+    ours_prim, their_prim = (f.doc["meshes"][0]["primitives"][0] for f in (ours, theirs))
+    for key in [*ours_prim["attributes"], "indices"]:
+        a = ours.accessor(ours_prim["attributes"][key] if key != "indices" else ours_prim["indices"])
+        b = theirs.accessor(their_prim["attributes"][key] if key != "indices" else their_prim["indices"])
+        # the octahedral filter of the JavaScript decoder rounds one step apart now and then
+        np.testing.assert_allclose(a, b, atol=1.01 / 127 if key == "NORMAL" else 0, err_msg=key)
+    for frame in ([], ["--time", "0.5,1.25"]):
+        np.testing.assert_allclose(table(compressed[name], *frame)[1], table(plain, *frame)[1], atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["cesium-meshopt.glb", "cesium-meshopt-medium.glb"])
+@pytest.mark.parametrize("frame", [[], ["--time", "1.0"]])
+def test_meshopt_mesh_poses_like_the_original(tmp_path, compressed, name, frame):
+    original = posed_points(tmp_path, CESIUM, "original", *frame)
+    points = posed_points(tmp_path, compressed[name], "compressed", *frame)
+    assert points.shape == original.shape
+    extent = float(np.linalg.norm(np.ptp(original, axis=0)))
+    assert farthest_apart(points, original) < 2e-3 * extent   # 14-bit positions, 8-bit weights
+
+
+def test_meshopt_pose_is_the_originals_within_its_filters(compressed):
+    """Animation keys pass lossy filters (quaternions at 12 bits or so)."""
+    for frame in ([], ["--time", "0.5,1.25"]):
+        joints, expected = table(CESIUM, *frame)
+        got_joints, got = table(compressed["cesium-meshopt.glb"], *frame)
+        assert got_joints == joints
+        np.testing.assert_allclose(got, expected, atol=1e-3)
+
+
+def _meshopt_view(doc, mode):
+    return next(v for v in doc["bufferViews"]
+                if v.get("extensions", {}).get("EXT_meshopt_compression", {}).get("mode") == mode)
+
+
+@pytest.mark.parametrize("change, names", [
+    (lambda doc: _meshopt_view(doc, "TRIANGLES")["extensions"]["EXT_meshopt_compression"].update(count=9),
+     ["bufferView", "EXT_meshopt_compression", "are not the bufferView's"]),
+    (lambda doc: _meshopt_view(doc, "TRIANGLES")["extensions"]["EXT_meshopt_compression"].update(byteStride=3),
+     ["byteStride 3"]),
+    (lambda doc: _meshopt_view(doc, "ATTRIBUTES")["extensions"]["EXT_meshopt_compression"].update(byteStride=6),
+     ["byteStride 6"]),
+    (lambda doc: _meshopt_view(doc, "TRIANGLES")["extensions"]["EXT_meshopt_compression"].update(
+        filter="OCTAHEDRAL"), ["only for ATTRIBUTES"]),
+    (lambda doc: _meshopt_view(doc, "ATTRIBUTES")["extensions"]["EXT_meshopt_compression"].update(filter="ZIP"),
+     ["unknown filter"]),
+    (lambda doc: _meshopt_view(doc, "ATTRIBUTES")["extensions"]["EXT_meshopt_compression"].update(
+        byteOffset=10 ** 9), ["lie outside buffer 0"]),
+    (lambda doc: _meshopt_view(doc, "ATTRIBUTES")["extensions"]["EXT_meshopt_compression"].update(buffer=1),
+     ["holds no data"]),
+    (lambda doc: _meshopt_view(doc, "TRIANGLES")["extensions"]["EXT_meshopt_compression"].update(byteLength=3),
+     ["cannot be decoded"]),
+    # a plain bufferView reading the empty fallback buffer: said so, not "only buffer 0 may use the BIN chunk"
+    (lambda doc: _meshopt_view(doc, "TRIANGLES").pop("extensions"), ["fallback buffer", "holds no data"]),
+])
+def test_hostile_meshopt_is_refused(tmp_path, compressed, change, names):
+    bad = edited(compressed["cesium-meshopt.glb"], tmp_path / "bad.glb", change)
+    line = assert_refused(refused(tmp_path, "mesh", bad, "-o", tmp_path / "out.ply"), "bad.glb", *names)
     assert "BIN chunk" not in line
 
 
+def test_meshopt_hostile_size_is_refused_before_decoding(tmp_path, compressed):
+    def change(doc):
+        view = _meshopt_view(doc, "TRIANGLES")
+        doc["buffers"][view["buffer"]]["byteLength"] = 2 * 999_999_999
+        view.update(byteOffset=0, byteLength=2 * 999_999_999)
+        view["extensions"]["EXT_meshopt_compression"].update(count=999_999_999, byteStride=2)
+    bad = edited(compressed["cesium-meshopt.glb"], tmp_path / "bad.glb", change)
+    assert_refused(refused(tmp_path, "mesh", bad, "-o", tmp_path / "out.ply"), "bad.glb", "--max-elements")
+
+
 def test_meshopt_with_fallback_data_reads_the_fallback(tmp_path, compressed):
-    """Only used, with uncompressed fallback data: fk reads the fallback."""
+    """Only used, with uncompressed fallback data: fk reads the fallback (here
+    the meshopt data is nonsense, so decoding it would fail)."""
     def change(doc):
         doc["extensionsUsed"] = sorted(set(doc.get("extensionsUsed", [])) | {"EXT_meshopt_compression"})
         for view in doc["bufferViews"]:
@@ -315,3 +388,13 @@ def test_meshopt_with_fallback_data_reads_the_fallback(tmp_path, compressed):
     ok = edited(compressed["cesium-quantized.glb"], tmp_path / "ok.glb", change)
     expected = posed_points(tmp_path, compressed["cesium-quantized.glb"], "plain", "--time", "1.0")
     assert farthest_apart(posed_points(tmp_path, ok, "fallback", "--time", "1.0"), expected) == 0
+
+
+def test_written_gltf_of_a_meshopt_file_is_plain_and_valid(tmp_path, compressed):
+    for out in (tmp_path / "posed.glb", tmp_path / "converted.gltf"):
+        command = ["mesh", "--time", "1.0"] if out.stem == "posed" else ["convert"]
+        r = run_fk(command[0], compressed["cesium-meshopt.glb"], *command[1:], "-o", out)
+        assert r.returncode == 0, r.stderr.decode()
+        doc, _ = load_doc(out)
+        assert "extensionsRequired" not in doc and "extensionsUsed" not in doc
+        assert validate_gltf(out)[0]["numErrors"] == 0

@@ -60,13 +60,12 @@ SPARSE_INDEX_TYPES = (5121, 5123, 5125)
 DRACO = "KHR_draco_mesh_compression"
 MESHOPT = "EXT_meshopt_compression"
 QUANTIZATION = "KHR_mesh_quantization"
-DECODED_EXTENSIONS = {QUANTIZATION, DRACO}
+DECODED_EXTENSIONS = {QUANTIZATION, DRACO, MESHOPT}
 APPEARANCE_EXTENSIONS = {"KHR_texture_transform", "KHR_texture_basisu", "EXT_texture_webp", "EXT_texture_avif",
                          "KHR_lights_punctual", "KHR_xmp_json_ld", "KHR_materials_variants",
                          "EXT_lights_image_based"}
 # Why some required extensions are refused (the rest: "fk does not read it").
 REFUSED_BECAUSE = {
-    MESHOPT: "meshopt-compressed buffers, which fk does not decode",
     "EXT_mesh_gpu_instancing": "meshes drawn once per instance, which fk does not expand",
     "KHR_animation_pointer": "animations of properties other than node transforms",
 }
@@ -245,6 +244,7 @@ class GltfFile:
         # accessors whose data a Draco-compressed primitive holds: never zeros
         self._draco_accessors = self._draco_accessor_places()
         self._draco: dict[int, dict] = {}
+        self._meshopt_views: dict[int, bytes] = {}
         # Refuse escaping or missing buffer files up front, whether or not
         # this run reads them: the same file must not pass one command and
         # fail another.
@@ -462,8 +462,8 @@ class GltfFile:
             ext = buf.obj("extensions", None)
             meshopt = ext.obj(MESHOPT, None) if ext is not None else None
             if meshopt is not None and meshopt.raw("fallback") is True:
-                raise self.error(f"buffer {index} is the {MESHOPT} fallback buffer and holds no data: "
-                                 "the file's meshopt-compressed data is all there is, and fk does not decode it")
+                raise self.error(f"buffer {index} is the {MESHOPT} fallback buffer and holds no data, "
+                                 "but a bufferView without the extension reads it")
             if index != 0 or self._glb_bin is None:
                 raise self.error(f"buffer {index} has no uri (only buffer 0 of a .glb may use the BIN chunk)")
             data = self._glb_bin
@@ -473,6 +473,67 @@ class GltfFile:
             raise self.error(f"buffer {index} holds {len(data)} bytes, less than its byteLength {length}")
         self._buffers[index] = data[:length]
         return self._buffers[index]
+
+    def _holds_data(self, index: int) -> bool:
+        """Whether buffer ``index`` has bytes of its own (a uri, or the BIN
+        chunk for buffer 0 of a .glb): a meshopt fallback buffer has none."""
+        buf = self.obj("buffers", index)
+        return buf.has("uri") or (index == 0 and self._glb_bin is not None)
+
+    def _decode_meshopt(self, ext: Obj, length: int, what: str) -> bytes:
+        """The bytes of a bufferView compressed with EXT_meshopt_compression
+        (decoded by the meshoptimizer package, imported only here)."""
+        what = f"{what}: {MESHOPT}"
+        source_index = ext.index("buffer", "buffers")
+        if not self._holds_data(source_index):
+            raise self.error(f"{what}: its compressed data is in buffer {source_index}, which holds no data")
+        source = self.buffer(source_index)
+        offset = ext.int("byteOffset", 0)
+        size = ext.int("byteLength", minimum=1)
+        stride = ext.int("byteStride", minimum=1)
+        count = ext.int("count", minimum=1)
+        mode = ext.choice("mode", ("ATTRIBUTES", "TRIANGLES", "INDICES"))
+        kind = ext.choice("filter", ("NONE", "OCTAHEDRAL", "QUATERNION", "EXPONENTIAL"), "NONE")
+        if offset + size > len(source):
+            raise self.error(f"{what}: bytes {offset}..{offset + size} lie outside buffer {source_index} "
+                             f"({len(source)} bytes)")
+        if mode == "ATTRIBUTES" and (stride % 4 or stride > 256):
+            raise self.error(f"{what}: byteStride {stride} must be a multiple of 4 up to 256 for ATTRIBUTES")
+        if mode != "ATTRIBUTES" and stride not in (2, 4):
+            raise self.error(f"{what}: byteStride {stride} must be 2 or 4 for {mode}")
+        if mode == "TRIANGLES" and count % 3:
+            raise self.error(f"{what}: count {count} is not a multiple of 3 for TRIANGLES")
+        allowed = {"NONE": (), "OCTAHEDRAL": (4, 8), "QUATERNION": (8,), "EXPONENTIAL": ()}
+        if kind != "NONE" and mode != "ATTRIBUTES":
+            raise self.error(f"{what}: filter {kind} is only for ATTRIBUTES")
+        if allowed[kind] and stride not in allowed[kind]:
+            raise self.error(f"{what}: byteStride {stride} does not suit filter {kind}")
+        if count * stride != length:
+            raise self.error(f"{what}: {count:,} elements of {stride} bytes are not the bufferView's "
+                             f"{length:,} bytes")
+        check("elements", length // 4, f"{what}: the 4-byte words of its decoded data", self.source)
+        try:
+            import meshoptimizer
+        except ImportError:
+            raise self.error(f"{what}: reading it needs the meshoptimizer package (pip install meshoptimizer)") from None
+        data = np.frombuffer(source, dtype=np.uint8, count=size, offset=offset)
+        try:
+            if mode == "ATTRIBUTES":
+                out = meshoptimizer.decode_vertex_buffer(count, stride, data).view(np.uint8).reshape(-1)
+            else:
+                decode = (meshoptimizer.decode_index_buffer if mode == "TRIANGLES"
+                          else meshoptimizer.decode_index_sequence)
+                # decoded as 4-byte indices (the stream does not depend on
+                # the width; the wrapper's output array is 4-byte), then narrowed
+                out = decode(count, 4, data).astype(np.uint16 if stride == 2 else np.uint32).view(np.uint8)
+            if kind != "NONE":
+                out = {"OCTAHEDRAL": meshoptimizer.decode_filter_oct, "QUATERNION": meshoptimizer.decode_filter_quat,
+                       "EXPONENTIAL": meshoptimizer.decode_filter_exp}[kind](out, count, stride)
+        except (RuntimeError, ValueError) as err:
+            raise self.error(f"{what}: its data cannot be decoded ({err})") from None
+        if out.nbytes != length:
+            raise self.error(f"{what}: decoded {out.nbytes:,} bytes, the bufferView has {length:,}")
+        return out.tobytes()
 
     def resolve_uri(self, uri: str, what: str) -> bytes:
         if uri.startswith("data:"):
@@ -510,12 +571,22 @@ class GltfFile:
         bufferView ``index`` (taken from ``place``)."""
         view = self.obj("bufferViews", index, place)
         what = view.label
-        buf = self.buffer(view.index("buffer", "buffers"))
+        buffer_index = view.index("buffer", "buffers")
         offset = view.int("byteOffset", 0)
         length = view.int("byteLength", minimum=1)
         stride = view.int("byteStride", None, minimum=4)
         if stride is not None and (stride > 252 or stride % 4):
             raise self.error(f"{what}: byteStride {stride} must be a multiple of 4 in 4..252")
+        ext = view.obj("extensions", None)
+        meshopt = ext.obj(MESHOPT, None) if ext is not None and MESHOPT in self.extensions_used else None
+        if meshopt is not None and not self._holds_data(buffer_index):
+            # meshopt-compressed, and its fallback buffer holds nothing: decode
+            # (a fallback with data is read as it is, as any plain view)
+            view_index = self.index_into("bufferViews", index, place)
+            if view_index not in self._meshopt_views:
+                self._meshopt_views[view_index] = self._decode_meshopt(meshopt, length, what)
+            return self._meshopt_views[view_index], 0, length, stride
+        buf = self.buffer(buffer_index)
         if offset + length > len(buf):
             raise self.error(f"{what}: bytes {offset}..{offset + length} lie outside its buffer "
                              f"({len(buf)} bytes)")
