@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import math
 
 
@@ -28,6 +29,9 @@ def add_input_options(parser: argparse.ArgumentParser) -> None:
                        help="glTF: let buffer URIs point outside the input's folder")
     group.add_argument("--skeleton", metavar="PRIM_PATH",
                        help="USD: the Skeleton prim to read (needed when the stage has several)")
+    group.add_argument("--bound-animations-only", action="store_true",
+                       help="USD: as UsdSkel, ignore skel:animationSource on prims without SkelBindingAPI "
+                            "(default: pose that animation, with a warning)")
     from fkcore.formats import INPUT_FORMATS
 
     group.add_argument("--input-format", choices=tuple(INPUT_FORMATS),
@@ -77,6 +81,8 @@ def load_scene(args):
         options["skeleton"] = args.skeleton
     if getattr(args, "allow_external_assets", False):
         options["allow_external_assets"] = True
+    if getattr(args, "bound_animations_only", False):
+        options["bound_animations_only"] = True
     if args.hierarchy == "-":
         from fkcore.errors import InputError
 
@@ -84,7 +90,19 @@ def load_scene(args):
             raise InputError("the hierarchy and the angle set cannot both come from stdin", "-a")
         if getattr(args, "input_format", None):
             options["input_format"] = args.input_format
-    return fkcore.load(args.hierarchy, **options)
+    import warnings
+
+    from fkcore.errors import InputWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", InputWarning)
+        scene = fkcore.load(args.hierarchy, **options)
+    for warning in caught:
+        if issubclass(warning.category, InputWarning):
+            sys.stderr.write(f"fk: warning: {warning.message}\n")
+        else:                           # anything else goes on as Python would show it
+            warnings.showwarning(warning.message, warning.category, warning.filename, warning.lineno)
+    return scene
 
 
 def load_poses(args, scene):

@@ -33,6 +33,19 @@ class InputError(FkError, ValueError):
         return self
 
 
+class InputWarning(UserWarning):
+    """Something in an input fk reads, but reads one way of several (the
+    command line prints it as ``fk: warning: FILE: message``)."""
+
+    def __init__(self, message: str, source: str | None = None):
+        super().__init__(message)
+        self.message = message
+        self.source = source
+
+    def __str__(self) -> str:
+        return f"{self.source}: {self.message}" if self.source else self.message
+
+
 class Interrupted(KeyboardInterrupt):
     """A termination signal (SIGINT, SIGTERM, SIGHUP), raised where the
     program is so that every with-block cleans up; ``signum`` says which."""

@@ -33,7 +33,7 @@ import numpy as np
 
 from ... import diagnostics, limits
 from ...animation import Animation, Track
-from ...errors import InputError
+from ...errors import InputError, InputWarning
 from ...files import checked_file
 from ...scene import METERS_PER_UNIT, Scene
 from ...skeleton import Channels, JointSpec, Skeleton
@@ -45,13 +45,14 @@ _SCALAR_TYPES = {"float3": np.float32, "quatf": np.float32, "half3": np.float16,
                  "double3": None, "quatd": None}
 
 
-def read(path, *, skeleton=None, allow_external_assets: bool = False, **_options) -> Scene:
+def read(path, *, skeleton=None, allow_external_assets: bool = False, bound_animations_only: bool = False,
+         **_options) -> Scene:
     source = str(path)
     # USD's own warnings go to descriptor 2; fk says what matters in one line.
     with diagnostics.library_output():
         stage = open_stage(path, source, allow_external_assets)
         try:
-            return _read_stage(stage, skeleton, source)
+            return _read_stage(stage, skeleton, source, bound_animations_only)
         except UnicodeDecodeError as err:       # a name or string of a binary layer that is not UTF-8
             raise InputError(f"holds a name or string that is not UTF-8 text ({_cut(err)}); USD's text is UTF-8",
                              source) from None
@@ -79,7 +80,7 @@ def open_stage(path, source: str, allow_external_assets: bool = False):
     return stage
 
 
-def _read_stage(stage, skeleton, source: str) -> Scene:
+def _read_stage(stage, skeleton, source: str, bound_animations_only: bool = False) -> Scene:
     from pxr import Usd, UsdGeom, UsdSkel
 
     skel_prim = _choose_skeleton(stage, skeleton, source)
@@ -111,7 +112,7 @@ def _read_stage(stage, skeleton, source: str) -> Scene:
     meters_per_unit = _positive_number(UsdGeom.GetStageMetersPerUnit(stage), "metersPerUnit", source)
     codes_per_second = _positive_number(stage.GetTimeCodesPerSecond(), "timeCodesPerSecond", source)
     animations, default_times, blend_tracks = [], None, {}
-    anim_prim = _animation_source(skel_prim)
+    anim_prim = _animation_source(skel_prim, source, bound_animations_only)
     if anim_prim is not None:
         blend_tracks = _blend_shape_tracks(stage, anim_prim, source)
         animation = _animation(stage, anim_prim, skel_prim, joints, rest, parents, skel_to_world, source)
@@ -128,7 +129,8 @@ def _read_stage(stage, skeleton, source: str) -> Scene:
                  animations=animations, default_times=default_times,
                  meters_per_unit=meters_per_unit,
                  state=UsdState(stage=stage, skeleton_prim=skel_prim, bind=bind, blend_shape_tracks=blend_tracks,
-                                skel_to_world=skel_to_world, time_codes_per_second=codes_per_second))
+                                skel_to_world=skel_to_world, time_codes_per_second=codes_per_second,
+                                animation_prim=anim_prim))
 
 
 def _positive_number(value, what: str, source: str) -> float:
@@ -424,16 +426,32 @@ def numeric_array(value, tail: tuple, what: str, source: str, dtype=np.float64) 
     return arr if dtype is None else arr.astype(dtype, copy=False)
 
 
-def _animation_source(skel_prim):
+def _animation_source(skel_prim, source: str, bound_only: bool = False):
+    """The SkelAnimation that ``skel:animationSource`` binds to the Skeleton
+    or its nearest ancestor that names one.
+
+    UsdSkel honours the relationship only on a prim with SkelBindingAPI
+    applied. fk also honours it without the API (the file's author named an
+    animation; older exporters leave the API out) and warns that UsdSkel
+    shows the rest pose; ``bound_only`` follows UsdSkel instead."""
+    import warnings
+
     from pxr import UsdSkel
 
     prim = skel_prim
     while prim and not prim.IsPseudoRoot():
-        if prim.HasAPI(UsdSkel.BindingAPI) or prim.HasRelationship("skel:animationSource"):
-            rel = prim.GetRelationship("skel:animationSource")
-            if rel and rel.GetTargets():
-                target = prim.GetStage().GetPrimAtPath(rel.GetTargets()[0])
-                if target and target.IsA(UsdSkel.Animation):
+        rel = prim.GetRelationship("skel:animationSource")
+        targets = rel.GetTargets() if rel else []
+        if targets:
+            target = prim.GetStage().GetPrimAtPath(targets[0])
+            if target and target.IsA(UsdSkel.Animation):
+                if prim.HasAPI(UsdSkel.BindingAPI):
+                    return target
+                if not bound_only:
+                    warnings.warn(InputWarning(
+                        f"{prim.GetPath()} names the animation {target.GetPath()} by skel:animationSource "
+                        "without SkelBindingAPI applied: UsdSkel ignores it and shows the rest pose; "
+                        "fk poses the animation (--bound-animations-only to do as UsdSkel)", source), stacklevel=2)
                     return target
         prim = prim.GetParent()
     return None
@@ -590,7 +608,7 @@ def describe(scene: Scene) -> dict:
             skeletons.append({"path": str(prim.GetPath()), "joints": len(UsdSkel.Skeleton(prim).GetJointsAttr().Get() or []),
                               "chosen": prim == chosen})
     animations = []
-    anim_prim = _animation_source(chosen)
+    anim_prim = scene.state.animation_prim
     if anim_prim is not None:
         anim = UsdSkel.Animation(anim_prim)
         channels = [name for name, attr in (("translations", anim.GetTranslationsAttr()),

@@ -15,6 +15,7 @@ class UsdState:
     skel_to_world: np.ndarray      # its world transform at the default time
     time_codes_per_second: float
     blend_shape_tracks: dict = field(default_factory=dict)   # blend shape name -> Track of its weight
+    animation_prim: object = None  # the SkelAnimation it is posed from, if any
 
 
 @dataclass
