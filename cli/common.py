@@ -29,7 +29,7 @@ def add_input_options(parser: argparse.ArgumentParser) -> None:
                        help="glTF: let buffer URIs point outside the input's folder")
     group.add_argument("--skeleton", metavar="PRIM_PATH",
                        help="USD: the Skeleton prim to read (needed when the stage has several)")
-    group.add_argument("--bound-animations-only", action="store_true",
+    group.add_argument("--usdskel-bindings", action="store_true",
                        help="USD: as UsdSkel, ignore skel:animationSource on prims without SkelBindingAPI "
                             "(default: pose that animation, with a warning)")
     from fkcore.formats import INPUT_FORMATS
@@ -81,8 +81,8 @@ def load_scene(args):
         options["skeleton"] = args.skeleton
     if getattr(args, "allow_external_assets", False):
         options["allow_external_assets"] = True
-    if getattr(args, "bound_animations_only", False):
-        options["bound_animations_only"] = True
+    if getattr(args, "usdskel_bindings", False):
+        options["usdskel_bindings"] = True
     if args.hierarchy == "-":
         from fkcore.errors import InputError
 

@@ -3,7 +3,7 @@ animation by ``skel:animationSource`` without SkelBindingAPI applied.
 
 UsdSkel ignores such a binding (the rest pose); fk poses the animation the
 file names, warns on stderr naming the prim, and follows UsdSkel with
-``--bound-animations-only``. UsdSkel's own SkeletonQuery is the oracle."""
+``--usdskel-bindings``. UsdSkel's own SkeletonQuery is the oracle."""
 
 from __future__ import annotations
 
@@ -87,19 +87,19 @@ def test_unbound_animation_is_posed_with_a_warning(tmp_path):
     lines = r.stderr.decode().splitlines()
     assert len(lines) == 1
     assert lines[0].startswith(f"fk: warning: {unbound}: /Root/Skel ")
-    assert "/Root/Anim" in lines[0] and "SkelBindingAPI" in lines[0] and "--bound-animations-only" in lines[0]
+    assert "/Root/Anim" in lines[0] and "SkelBindingAPI" in lines[0] and "--usdskel-bindings" in lines[0]
     # posed from the animation: what UsdSkel gives once the API is applied
     np.testing.assert_allclose(table_positions(r.stdout)[1], usdskel_positions(bound, [0, 2.5, 10]), atol=1e-6)
     assert table_positions(r.stdout)[1].tolist() == table_positions(r_bound.stdout)[1].tolist()
 
 
-def test_bound_animations_only_does_as_usdskel(tmp_path):
+def test_usdskel_bindings_does_as_usdskel(tmp_path):
     unbound = write(tmp_path, "unbound.usda", stage_text(skel_api=False))
-    r = run_fk("pose", unbound, "--bound-animations-only")
+    r = run_fk("pose", unbound, "--usdskel-bindings")
     assert r.returncode == 0 and r.stderr == b"", r.stderr.decode()
     np.testing.assert_allclose(table_positions(r.stdout)[1], usdskel_positions(unbound, [5.0]), atol=1e-9)
     # no animation then: asking for times is refused as for any stage without one
-    r = run_fk("pose", unbound, "--bound-animations-only", *TIMES)
+    r = run_fk("pose", unbound, "--usdskel-bindings", *TIMES)
     assert r.returncode == 2 and b"has no animation" in r.stderr
 
 
@@ -114,7 +114,7 @@ def test_binding_on_an_ancestor(tmp_path, root_api):
     else:
         line, = r.stderr.decode().splitlines()
         assert line.startswith(f"fk: warning: {path}: /Root names the animation /Root/Anim")
-        strict = run_fk("pose", path, "--bound-animations-only")
+        strict = run_fk("pose", path, "--usdskel-bindings")
         assert strict.returncode == 0 and strict.stderr == b""
         np.testing.assert_allclose(table_positions(strict.stdout)[1], usdskel_positions(path, [0]), atol=1e-9)
 
@@ -123,7 +123,7 @@ def test_info_and_mesh_follow_the_same_choice(tmp_path):
     unbound = write(tmp_path, "unbound.usda", stage_text(skel_api=False))
     r = run_fk("info", unbound)
     assert r.returncode == 0 and b"/Root/Anim" in r.stdout and r.stderr.count(b"fk: warning:") == 1
-    r = run_fk("info", unbound, "--bound-animations-only")
+    r = run_fk("info", unbound, "--usdskel-bindings")
     assert r.returncode == 0 and b"/Root/Anim" not in r.stdout and r.stderr == b""
 
 

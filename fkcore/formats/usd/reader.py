@@ -45,14 +45,14 @@ _SCALAR_TYPES = {"float3": np.float32, "quatf": np.float32, "half3": np.float16,
                  "double3": None, "quatd": None}
 
 
-def read(path, *, skeleton=None, allow_external_assets: bool = False, bound_animations_only: bool = False,
+def read(path, *, skeleton=None, allow_external_assets: bool = False, usdskel_bindings: bool = False,
          **_options) -> Scene:
     source = str(path)
     # USD's own warnings go to descriptor 2; fk says what matters in one line.
     with diagnostics.library_output():
         stage = open_stage(path, source, allow_external_assets)
         try:
-            return _read_stage(stage, skeleton, source, bound_animations_only)
+            return _read_stage(stage, skeleton, source, usdskel_bindings)
         except UnicodeDecodeError as err:       # a name or string of a binary layer that is not UTF-8
             raise InputError(f"holds a name or string that is not UTF-8 text ({_cut(err)}); USD's text is UTF-8",
                              source) from None
@@ -80,7 +80,7 @@ def open_stage(path, source: str, allow_external_assets: bool = False):
     return stage
 
 
-def _read_stage(stage, skeleton, source: str, bound_animations_only: bool = False) -> Scene:
+def _read_stage(stage, skeleton, source: str, usdskel_bindings: bool = False) -> Scene:
     from pxr import Usd, UsdGeom, UsdSkel
 
     skel_prim = _choose_skeleton(stage, skeleton, source)
@@ -112,7 +112,7 @@ def _read_stage(stage, skeleton, source: str, bound_animations_only: bool = Fals
     meters_per_unit = _positive_number(UsdGeom.GetStageMetersPerUnit(stage), "metersPerUnit", source)
     codes_per_second = _positive_number(stage.GetTimeCodesPerSecond(), "timeCodesPerSecond", source)
     animations, default_times, blend_tracks = [], None, {}
-    anim_prim = _animation_source(skel_prim, source, bound_animations_only)
+    anim_prim = _animation_source(skel_prim, source, usdskel_bindings)
     if anim_prim is not None:
         blend_tracks = _blend_shape_tracks(stage, anim_prim, source)
         animation = _animation(stage, anim_prim, skel_prim, joints, rest, parents, skel_to_world, source)
@@ -451,7 +451,7 @@ def _animation_source(skel_prim, source: str, bound_only: bool = False):
                     warnings.warn(InputWarning(
                         f"{prim.GetPath()} names the animation {target.GetPath()} by skel:animationSource "
                         "without SkelBindingAPI applied: UsdSkel ignores it and shows the rest pose; "
-                        "fk poses the animation (--bound-animations-only to do as UsdSkel)", source), stacklevel=2)
+                        "fk poses the animation (--usdskel-bindings to do as UsdSkel)", source), stacklevel=2)
                     return target
         prim = prim.GetParent()
     return None
