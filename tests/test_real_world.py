@@ -398,3 +398,22 @@ def test_written_gltf_of_a_meshopt_file_is_plain_and_valid(tmp_path, compressed)
         doc, _ = load_doc(out)
         assert "extensionsRequired" not in doc and "extensionsUsed" not in doc
         assert validate_gltf(out)[0]["numErrors"] == 0
+
+
+@pytest.mark.parametrize("name, module", [("cesium-draco.glb", "DracoPy"), ("cesium-meshopt.glb", "meshoptimizer")])
+def test_a_missing_decoder_is_named(tmp_path, compressed, monkeypatch, name, module):
+    import sys
+
+    monkeypatch.setitem(sys.modules, module, None)          # import fails as if not installed
+    line = assert_refused(refused(tmp_path, "mesh", compressed[name], "-o", tmp_path / "out.ply"), name, module)
+    assert f"pip install {module}" in line
+
+
+def test_decoders_are_not_imported_at_start_up():
+    import subprocess
+    import sys
+
+    code = ("import sys, fk_cli.main, fkcore, fkcore.formats.gltf.reader, fkcore.formats.gltf.meshes; "
+            "print(sorted(m for m in ('DracoPy', 'meshoptimizer') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, cwd=ROOT, timeout=60)
+    assert out.stdout.decode().strip() == "[]", out.stderr.decode()

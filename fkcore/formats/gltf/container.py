@@ -22,6 +22,8 @@ with its size limit.
 from __future__ import annotations
 
 import base64
+import contextlib
+import io
 import math
 import struct
 from pathlib import Path
@@ -328,7 +330,7 @@ class GltfFile:
                   f"{acc.label}: the numbers of its {count:,} elements", self.source)
         try:
             import DracoPy
-        except ImportError:
+        except (ImportError, OSError):
             raise self.error(f"{where}: reading {DRACO} needs the DracoPy package "
                              "(pip install DracoPy)") from None
         try:
@@ -513,8 +515,10 @@ class GltfFile:
                              f"{length:,} bytes")
         check("elements", length // 4, f"{what}: the 4-byte words of its decoded data", self.source)
         try:
-            import meshoptimizer
-        except ImportError:
+            # a broken install prints to stdout before it raises: keep stdout fk's
+            with contextlib.redirect_stdout(io.StringIO()):
+                import meshoptimizer
+        except (ImportError, OSError):
             raise self.error(f"{what}: reading it needs the meshoptimizer package (pip install meshoptimizer)") from None
         data = np.frombuffer(source, dtype=np.uint8, count=size, offset=offset)
         try:
