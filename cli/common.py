@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import math
 
 
@@ -28,6 +29,9 @@ def add_input_options(parser: argparse.ArgumentParser) -> None:
                        help="glTF: let buffer URIs point outside the input's folder")
     group.add_argument("--skeleton", metavar="PRIM_PATH",
                        help="USD: the Skeleton prim to read (needed when the stage has several)")
+    group.add_argument("--usdskel-bindings", action="store_true",
+                       help="USD: as UsdSkel, ignore skel:animationSource on prims without SkelBindingAPI "
+                            "(default: pose that animation, with a warning)")
     from fkcore.formats import INPUT_FORMATS
 
     group.add_argument("--input-format", choices=tuple(INPUT_FORMATS),
@@ -82,6 +86,8 @@ def load_scene(args):
         options["allow_external_assets"] = True
     if getattr(args, "package_path", None):
         options["package_path"] = tuple(args.package_path)
+    if getattr(args, "usdskel_bindings", False):
+        options["usdskel_bindings"] = True
     if args.hierarchy == "-":
         from fkcore.errors import InputError
 
@@ -89,7 +95,19 @@ def load_scene(args):
             raise InputError("the hierarchy and the angle set cannot both come from stdin", "-a")
         if getattr(args, "input_format", None):
             options["input_format"] = args.input_format
-    return fkcore.load(args.hierarchy, **options)
+    import warnings
+
+    from fkcore.errors import InputWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", InputWarning)
+        scene = fkcore.load(args.hierarchy, **options)
+    for warning in caught:
+        if issubclass(warning.category, InputWarning):
+            sys.stderr.write(f"fk: warning: {warning.message}\n")
+        else:                           # anything else goes on as Python would show it
+            warnings.showwarning(warning.message, warning.category, warning.filename, warning.lineno)
+    return scene
 
 
 def load_poses(args, scene):
