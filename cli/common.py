@@ -109,12 +109,38 @@ def load_poses(args, scene):
     else:
         angles = None
     times = parse_times(getattr(args, "time", [])) or parse_frames(getattr(args, "frames", None))
+    held = _held_poses(args, scene, times, angles)
+    if held is not None:
+        return held
     animated = animation_poses(scene, getattr(args, "animation", None), times, getattr(args, "fps", None))
     if animated is None:
         return angles if angles is not None else poses.rest(skeleton)
     if angles is None:
         return animated
     return poses.combine(angles, animated, source=args.angles or "--set")
+
+
+def _held_poses(args, scene, times, angles):
+    """The file's own poses (``Format.default_poses``: a BVH's MOTION) with
+    --set over them, or the angle set that replaces them; None for a file
+    holding none, or when --animation asks for an animation."""
+    from fkcore import formats, poses
+    from fkcore.errors import InputError
+
+    if getattr(args, "animation", None) is not None:
+        return None
+    fps = getattr(args, "fps", None)
+    if args.angles is not None:
+        held = formats.of(scene).default_poses(scene, None, None)
+        if held is not None and times:
+            raise InputError("selects frames of the file's own motion, which the angle set (-a) replaces",
+                             "--time" if getattr(args, "time", None) else "--frames")
+        return angles if held is not None else None
+    held = formats.of(scene).default_poses(scene, times, fps)
+    if held is None or not args.set:
+        return held
+    held = poses.apply_sets(held, scene.skeleton, args.set, angle_unit=args.angle_unit)
+    return poses.check_limits(held, scene.skeleton, clamp=args.clamp, source="--set")
 
 
 def parse_frames(text: str | None) -> list[float] | None:

@@ -40,6 +40,7 @@ REGISTRY: tuple[Entry, ...] = (
     Entry("meshfiles", "OBJ, PLY, STL (trimesh)", meshes=(".obj", ".ply", ".stl"), text=(".obj",)),
     Entry("usd", "USD", reads=(".usd", ".usda", ".usdc", ".usdz"), hierarchies=(".usda", ".usdc", ".usdz"),
           animations=(".usda", ".usdc", ".usdz"), meshes=(".usda", ".usdc", ".usdz"), text=(".usda",)),
+    Entry("bvh", "BVH (Biovision Hierarchy)", reads=(".bvh",), hierarchies=(".bvh",), text=(".bvh",)),
 )
 
 # what a hierarchy on stdin may be named as (--input-format): every suffix
@@ -135,12 +136,12 @@ def load(path, **options):
 
 
 # formats fk recognises on stdin but does not read yet
-_NOT_YET = ((b"HIERARCHY", "bvh"), (b"<?xml", "urdf"), (b"<robot", "urdf"))
+_NOT_YET = ((b"<?xml", "urdf"), (b"<robot", "urdf"))
 
 
 def sniff(data: bytes) -> str | None:
     """The format of a hierarchy from its content (an ``INPUT_FORMATS``
-    name, "bvh" or "urdf"), or None."""
+    name, or a ``_NOT_YET`` one), or None."""
     for entry in REGISTRY:
         if entry.reads:
             suffix = importlib.import_module(entry.module).FORMAT.sniff(data)
@@ -163,7 +164,7 @@ def _load_stdin(options):
     wanted = options.pop("input_format", None)
     data = read_input("-", what="a joint hierarchy")
     fmt = wanted or sniff(data)
-    if fmt in ("bvh", "urdf"):
+    if fmt in {name for _, name in _NOT_YET}:
         raise InputError(f"looks like {fmt.upper()}, which fk does not read yet", "<stdin>")
     if fmt not in INPUT_FORMATS:
         raise InputError("cannot tell the format of the hierarchy on stdin; name it with --input-format "

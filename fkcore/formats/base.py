@@ -83,6 +83,12 @@ class Format(Protocol):
     def scene_space(self, scene, times) -> np.ndarray | None:
         """(F, 4, 4) taking skinned points into the scene's world space, or None."""
 
+    def default_poses(self, scene, times, fps):
+        """The poses the file holds as values of the skeleton's channels (a
+        BVH's MOTION), at ``times`` or ``fps`` when asked (else all its
+        frames), as ``Poses`` with times; None when it holds none (it then
+        poses at rest, or samples its animations)."""
+
     def files_written(self, target: str, export: SceneExport) -> list[str]:
         """Every file ``write`` makes for ``target``."""
 
@@ -117,6 +123,9 @@ class FormatBase:
         return [None] * len(meshes)
 
     def scene_space(self, scene, times):
+        return None
+
+    def default_poses(self, scene, times, fps):
         return None
 
     def files_written(self, target: str, export: SceneExport) -> list[str]:

@@ -1,0 +1,322 @@
+"""Reading BVH: HIERARCHY (ROOTs, JOINTs, End Sites, OFFSET, CHANNELS) into
+a Skeleton, MOTION into the scene's default angle set.
+
+A joint with channels ``C1 ... Cn`` is, in column-vector terms,
+``world = parent . T(offset) . T(positions) . R(first) R(second) R(third)``
+(rotations in the listed order about the joint's own axes, each applied to
+the axes the ones before it left). In fk's row vectors that is
+``Local = R(third) R(second) R(first) T(positions) T(offset)``: fk's
+``Channels(rotate=<the rotation letters reversed>, translate=<the position
+letters as listed>)`` with ``Rest = T(offset)``. So a joint's fk values are
+its rotations last-listed first, then its positions in the file's order.
+
+Every count and number is checked before it is used; a problem is one
+InputError naming the file and the line.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import types
+
+import numpy as np
+
+from ...errors import InputError
+from ...files import read_input
+from ...limits import LIMITS, check
+from ...scene import Scene
+from ...skeleton import Channels, JointSpec, Skeleton
+from .state import BvhState
+
+CHANNEL_NAMES = {f"{axis}{kind}": (kind, axis.lower()) for axis in "XYZ" for kind in ("position", "rotation")}
+_CHANNELS_FOLDED = {name.lower(): name for name in CHANNEL_NAMES}
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+_ROW = re.compile(r"[ \t]*(?:[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?(?:[ \t]+|[ \t]*$))*")
+_TOKEN = re.compile(r"[{}]|[^\s{}]+")
+MAX_DEPTH = 10_000            # nesting of JOINT blocks (a chain deeper than this is refused)
+
+
+def read(path) -> Scene:
+    source = str(path)
+    data = read_input(path, what="a BVH file")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data[:err.start].count(b"\n") + 1
+        raise InputError(f"line {line}: not UTF-8 text", source) from None
+    return parse(text, source)
+
+
+def parse(text: str, source: str) -> Scene:
+    lines = text.splitlines()
+    reader = _Hierarchy(lines, source)
+    joints, columns = reader.read()
+    skeleton = Skeleton.from_joints(joints, source)
+    by_name = {joint.name: cols for joint, cols in zip(joints, columns)}
+    columns = [by_name[name] for name in skeleton.names]
+    frames, frame_time = _motion(lines, reader.next_line, columns, skeleton, source)
+    channels = {name: tuple(names) for name, names in reader.channels.items()}
+    times = np.arange(frames.shape[0]) * frame_time if frames.shape[0] else None
+    state = BvhState(frames=frames, frame_time=frame_time, channels=channels, end_sites=tuple(reader.end_sites))
+    return Scene(skeleton=skeleton, source=source, format="bvh", name=skeleton.names[0], up_axis="y",
+                 default_times=times, state=state)
+
+
+class _Hierarchy:
+    """The HIERARCHY block, token by token, with the line of each."""
+
+    def __init__(self, lines, source):
+        self.lines = lines
+        self.source = source
+        self.tokens = self._tokens()
+        self.at = 0
+        self.next_line = 0             # index of the line after HIERARCHY's last brace
+        self.channels: dict[str, list[str]] = {}
+        self.end_sites: list[str] = []
+        self.names: dict[str, int] = {}
+        self.n_columns = 0             # MOTION columns so far
+
+    def _tokens(self):
+        tokens = []
+        for number, line in enumerate(self.lines, 1):
+            words = _TOKEN.findall(line)
+            if words and words[0] == "MOTION":
+                tokens.append(("MOTION", number))
+                break
+            tokens += [(w, number) for w in words]
+        return tokens
+
+    def fail(self, message, line=None):
+        if line is None:
+            line = self.tokens[self.at][1] if self.at < len(self.tokens) else len(self.lines)
+        raise InputError(f"line {line}: {message}", self.source)
+
+    def peek(self):
+        return self.tokens[self.at][0] if self.at < len(self.tokens) else None
+
+    def take(self, what):
+        if self.at >= len(self.tokens):
+            self.fail(f"the file ends where {what} was expected")
+        token = self.tokens[self.at]
+        self.at += 1
+        return token
+
+    def expect(self, word):
+        token, line = self.take(f"'{word}'")
+        if token != word:
+            self.fail(f"expected '{word}', found {token!r}", line)
+        return line
+
+    def number(self, what):
+        token, line = self.take(what)
+        if not _NUMBER.fullmatch(token):
+            self.fail(f"{what}: not a number: {token!r}", line)
+        value = float(token)
+        if not math.isfinite(value):
+            self.fail(f"{what}: {token!r} is not finite", line)
+        return value
+
+    def read(self):
+        word, line = self.take("HIERARCHY")
+        if word != "HIERARCHY":
+            self.fail(f"a BVH file starts with HIERARCHY, found {word!r}", line)
+        joints: list[JointSpec] = []
+        columns: list[list[int]] = []       # per joint: the MOTION columns of its fk values
+        while self.peek() == "ROOT":
+            self._joint(joints, columns)
+        if not joints:
+            token = self.peek()
+            self.fail("expected ROOT" + ("" if token is None else f", found {token!r}"))
+        if self.peek() != "MOTION":
+            token = self.peek()
+            self.fail("expected ROOT or MOTION" + (" (the file ends before its MOTION)" if token is None
+                                                    else f", found {token!r}"))
+        self.next_line = self.tokens[self.at][1]     # the MOTION line, 1-based: its index is the next line's
+        return joints, columns
+
+    def _name(self, keyword_line):
+        parts = []
+        while self.at < len(self.tokens) and self.tokens[self.at][1] == keyword_line and self.peek() != "{":
+            parts.append(self.take("a name")[0])
+        if not parts:
+            self.fail("a joint needs a name", keyword_line)
+        return " ".join(parts)
+
+    def _add_name(self, name, line):
+        if name in self.names:
+            self.fail(f"joint {name!r}: duplicate name (first on line {self.names[name]})", line)
+        self.names[name] = line
+        check("elements", len(self.names), "joints", self.source)
+
+    def _joint(self, joints, columns):
+        """One ROOT with everything inside it, walked with a stack (no
+        recursion: nesting is hostile)."""
+        stack = []                  # names of the open joints
+        self._open(None, joints, columns, stack)
+        while stack:
+            word, line = self.take("'}' closing a joint")
+            if word == "}":
+                stack.pop()
+            elif word == "JOINT":
+                if len(stack) >= MAX_DEPTH:
+                    self.fail(f"joints nest deeper than {MAX_DEPTH:,} levels", line)
+                self.at -= 1
+                self._open(stack[-1], joints, columns, stack)
+            elif word == "End":
+                self._end_site(stack[-1], line, joints, columns)
+            elif word in ("ROOT", "MOTION"):
+                self.fail(f"{word} inside joint {stack[-1]!r}: a '}}' is missing", line)
+            elif word in ("OFFSET", "CHANNELS"):
+                self.fail(f"joint {stack[-1]!r}: a second {word}", line)
+            else:
+                self.fail(f"joint {stack[-1]!r}: unexpected {word!r} (expected JOINT, End Site or '}}')", line)
+
+    def _open(self, parent, joints, columns, stack):
+        keyword, line = self.take("ROOT or JOINT")
+        name = self._name(line)
+        self._add_name(name, line)
+        self.expect("{")
+        self.expect_word("OFFSET", name)
+        offset = [self.number(f"joint {name!r}: OFFSET") for _ in range(3)]
+        names: list[str] = []
+        if self.peek() == "CHANNELS":
+            _, cline = self.take("CHANNELS")
+            count = self.number(f"joint {name!r}: the CHANNELS count")
+            if count != int(count) or not 0 <= count <= 6:
+                self.fail(f"joint {name!r}: CHANNELS count must be a whole number from 0 to 6, got {count:g}", cline)
+            for _ in range(int(count)):
+                word, wline = self.take(f"joint {name!r}: a channel name")
+                known = _CHANNELS_FOLDED.get(word.lower())
+                if known is None:
+                    self.fail(f"joint {name!r}: unknown channel {word!r} (BVH channels are Xposition, Yposition, "
+                              "Zposition, Xrotation, Yrotation, Zrotation)", wline)
+                if known in names:
+                    self.fail(f"joint {name!r}: channel {known} listed twice", wline)
+                names.append(known)
+            if self.peek() is not None and self.tokens[self.at][1] == cline and self.peek() not in ("}", "{"):
+                self.fail(f"joint {name!r}: CHANNELS {int(count)} is followed by more names than it counts",
+                          cline)
+        rotations = [i for i, n in enumerate(names) if CHANNEL_NAMES[n][0] == "rotation"]
+        positions = [i for i, n in enumerate(names) if CHANNEL_NAMES[n][0] == "position"]
+        rotate = "".join(CHANNEL_NAMES[names[i]][1] for i in reversed(rotations)) or None
+        translate = "".join(CHANNEL_NAMES[names[i]][1] for i in positions) or None
+        start = self.n_columns
+        self.n_columns += len(names)
+        columns.append([start + i for i in list(reversed(rotations)) + positions])
+        rest = np.eye(4)
+        rest[3, :3] = offset
+        joints.append(JointSpec(name, parent, rest, Channels(rotate, translate)))
+        self.channels[name] = names
+        stack.append(name)
+
+    def expect_word(self, word, name):
+        token, line = self.take(word)
+        if token != word:
+            self.fail(f"joint {name!r}: expected {word}, found {token!r}", line)
+
+    def _end_site(self, parent, line, joints, columns):
+        word, wline = self.take("'Site'")
+        if word != "Site":
+            self.fail(f"expected 'End Site', found 'End {word}'", wline)
+        name = f"{parent}_end"
+        self._add_name(name, line)
+        self.expect("{")
+        self.expect_word("OFFSET", name)
+        offset = [self.number(f"{parent}'s End Site: OFFSET") for _ in range(3)]
+        word, cline = self.take("'}' closing an End Site")
+        if word != "}":
+            self.fail(f"{parent}'s End Site holds only an OFFSET (found {word!r}; a '}}' is missing?)", cline)
+        rest = np.eye(4)
+        rest[3, :3] = offset
+        joints.append(JointSpec(name, parent, rest, Channels()))
+        columns.append([])
+        self.channels[name] = []
+        self.end_sites.append(name)
+
+
+def _motion(lines, motion_line, columns, skeleton, source):
+    """The MOTION rows as fk values (F, n_values), and the frame time."""
+    n_columns = sum(len(c) for c in columns)
+    at = motion_line           # index of the line after MOTION
+
+    def fail(message, line):
+        raise InputError(f"line {line}: {message}", source)
+
+    def header(label):
+        nonlocal at
+        while at < len(lines) and not lines[at].strip():
+            at += 1
+        if at >= len(lines):
+            fail(f"the file ends before '{label}'", len(lines))
+        line = lines[at].strip()
+        at += 1
+        if not line.startswith(label):
+            fail(f"expected '{label} N', found {line[:40]!r}", at)
+        value = line[len(label):].strip()
+        if not _NUMBER.fullmatch(value):
+            fail(f"'{label}' needs a number, got {value[:40]!r}", at)
+        return float(value), at
+
+    count, line = header("Frames:")
+    if count != int(count) or count < 0:
+        fail(f"Frames: must be a whole number of at least 0, got {count:g}", line)
+    check("frames", int(count), f"line {line}: Frames: {count:,.0f}", source)
+    n_frames = int(count)
+    check("elements", n_frames * max(n_columns, 1), f"line {line}: {n_frames:,} frames x {n_columns:,} channels",
+          source)
+    frame_time, line = header("Frame Time:")
+    if not (math.isfinite(frame_time) and frame_time > 0):
+        fail(f"Frame Time: must be a positive number, got {frame_time:g}", line)
+    table = np.empty((n_frames, n_columns))
+    k = 0
+    while k < n_frames:
+        if at >= len(lines):
+            fail(f"the MOTION has {k:,} rows; Frames: says {n_frames:,}", len(lines))
+        text = lines[at]
+        at += 1
+        if not text.strip():
+            continue
+        words = text.split()
+        if len(words) != n_columns:
+            fail(f"frame {k}: {len(words):,} values; the hierarchy has {n_columns:,} channels", at)
+        if not _ROW.fullmatch(text):
+            bad = next((w for w in words if not _NUMBER.fullmatch(w)), words[0])
+            fail(f"frame {k}: not a number: {bad[:40]!r}", at)
+        row = np.array(words, dtype=np.float64)
+        if not np.all(np.isfinite(row)):
+            fail(f"frame {k}: a value overflows", at)
+        table[k] = row
+        k += 1
+    for rest in range(at, len(lines)):
+        if lines[rest].strip():
+            fail(f"more MOTION rows than Frames: {n_frames:,} says", rest + 1)
+    order = [c for j in range(skeleton.n_joints) for c in columns[j]]
+    frames = table[:, order] if order else np.zeros((n_frames, 0))
+    frames[:, skeleton.value_is_angle] *= math.pi / 180.0
+    return frames, frame_time
+
+
+def motion_poses(scene, times, fps):
+    """The file's frames at ``times`` (seconds) or at ``fps``, or all of
+    them when neither is asked for; None when the file has no frames. A time
+    between two frames gives the earlier one (each frame holds until the
+    next); times before the first or after the last give those."""
+    from ...limits import check_posing
+    from ...poses import Poses
+    from ...sampling import sample_times
+
+    state = scene.state
+    n_frames = state.frames.shape[0]
+    if n_frames == 0:
+        return None
+    if not times and fps is None:
+        index = np.arange(n_frames)
+        t = index * state.frame_time
+    else:
+        duration = (n_frames - 1) * state.frame_time
+        span = types.SimpleNamespace(start=0.0, end=duration, duration=duration)
+        t = sample_times(span, times, fps)
+        index = np.clip(np.floor(t / state.frame_time + 1e-6), 0, n_frames - 1).astype(np.int64)
+    check_posing(len(t), scene.skeleton.n_joints, scene.source)
+    return Poses(state.frames[index].copy(), np.asarray(t, dtype=np.float64))
