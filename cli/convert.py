@@ -123,12 +123,12 @@ def convert_one(args, source: str, target: str) -> None:
 
     suffix = _suffix_of(args, target)
     scene = common.load_scene(args)
-    fps = common.check_number(30.0 if args.fps is None else args.fps, "--fps", above=0.0)
+    fps = common.check_number(_source_rate(scene) if args.fps is None else args.fps, "--fps", above=0.0)
     sampled_args = args
     if scene.animations and formats.of(scene).samples_in_seconds and not (args.time or args.frames or args.fps
                                                                           or args.animation):
         sampled_args = _with(args, fps=fps)      # the whole animation, at --fps
-    elif not scene.animations:
+    elif not scene.animations and scene.default_times is None:
         sampled_args = _with(args, fps=None)     # nothing to sample: --fps only times the frames written
     poses = common.load_poses(sampled_args, scene)
 
@@ -146,6 +146,15 @@ def convert_one(args, source: str, target: str) -> None:
                          times=np.arange(poses.n_frames) / fps, name=Path(source).stem,
                          angle_set=args.angles is not None or bool(args.set), note=note)
     formats.writer_for(suffix, "hierarchies").write(target, export)
+
+
+def _source_rate(scene) -> float:
+    """The frames per second written without --fps: a file's own evenly
+    timed frames (a BVH's 1 / Frame Time) keep their rate; else 30."""
+    times = scene.default_times
+    if scene.animations or times is None or len(times) < 2 or not times[1] > times[0]:
+        return 30.0
+    return 1.0 / float(times[1] - times[0])
 
 
 def _with(args, **changes):
