@@ -45,6 +45,9 @@ def add_arguments(parser) -> None:
                                                     "(needed for a folder or stdout; else from OUT's extension)")
     common.add_angles(parser)
     common.add_times(parser)
+    parser.add_argument("--bvh-order", metavar="ORDER", type=str.upper, choices=("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"),
+                        help="BVH output: the rotation channels' order of every joint (default: a BVH or JSON "
+                             "joint's own order; full rotations ZXY, or another order near gimbal lock)")
     parser.add_argument("-q", "--quiet", action="store_true", help="no note on stderr per file written")
 
 
@@ -144,7 +147,8 @@ def convert_one(args, source: str, target: str) -> None:
     export = SceneExport(scene=scene, suffix=suffix, fps=fps, meshes=meshes, poses=poses,
                          local_frames=fkcore.local_transforms(scene.skeleton, poses) if poses.n_frames > 1 else None,
                          times=np.arange(poses.n_frames) / fps, name=Path(source).stem,
-                         angle_set=args.angles is not None or bool(args.set), note=note)
+                         angle_set=args.angles is not None or bool(args.set), note=note,
+                         rotation_order=getattr(args, "bvh_order", None))
     formats.writer_for(suffix, "hierarchies").write(target, export)
 
 

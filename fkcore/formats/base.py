@@ -32,6 +32,7 @@ class SceneExport:
     poses: object = None                # the Poses posed (formats holding angle sets write them)
     angle_set: bool = False             # the frames came from an angle set given to fk
     name: str = "Root"                  # a name for the file's root, if it needs one
+    rotation_order: str | None = None   # Euler order for formats storing Euler angles (BVH: --bvh-order)
     note: object = lambda text: None    # called with a note on what the file cannot hold
 
     @property
