@@ -41,11 +41,11 @@ def add_times(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--animation", metavar="NAME|INDEX",
                        help="the file's animation to play (default: the first, when --time or --fps is given)")
     group.add_argument("--time", metavar="T[,T...]", action="append", default=[],
-                       help="sample the animation at these times, in the file's own time: seconds (glTF) or time "
+                       help="sample the animation at these times, in the file's own time: seconds (glTF, BVH) or time "
                             "codes (USD); repeatable; not frames of an angle set (a file without animation refuses it)")
     group.add_argument("--frames", metavar="START:END[:STEP]",
                        help="sample the animation at START, START+STEP, ... up to END included (default STEP 1), "
-                            "in the file's own time: seconds (glTF) or time codes (USD); not frames of an angle set")
+                            "in the file's own time: seconds (glTF, BVH) or time codes (USD); not frames of an angle set")
     group.add_argument("--fps", type=float, metavar="N",
                        help="sample the file's animation at N frames per second, end included (--animation alone "
                             "samples at 30); fk convert and fk mesh --animate: also the rate of the written "

@@ -74,7 +74,22 @@ def _planned(args, suffix):
     """What is known of the export before reading: whether an angle set goes too."""
     from fkcore.formats.base import SceneExport
 
-    return SceneExport(scene=None, suffix=suffix, angle_set=args.angles is not None or bool(args.set))
+    from fkcore import formats
+    from fkcore.errors import InputError
+
+    try:
+        held = args.hierarchy != "-" and holds_poses(formats.reader_for(args.hierarchy))
+    except InputError:
+        held = False                              # reading it says what is wrong
+    return SceneExport(scene=None, suffix=suffix, angle_set=args.angles is not None or bool(args.set) or held)
+
+
+def holds_poses(fmt) -> bool:
+    """Whether a format's files hold poses of their own as channel values
+    (``Format.default_poses``: a BVH's MOTION), written as an angle set."""
+    from fkcore.formats.base import FormatBase
+
+    return type(fmt).default_poses is not FormatBase.default_poses
 
 
 def _suffix_of(args, target: str) -> str:
@@ -147,7 +162,8 @@ def convert_one(args, source: str, target: str) -> None:
     export = SceneExport(scene=scene, suffix=suffix, fps=fps, meshes=meshes, poses=poses,
                          local_frames=fkcore.local_transforms(scene.skeleton, poses) if poses.n_frames > 1 else None,
                          times=np.arange(poses.n_frames) / fps, name=Path(source).stem,
-                         angle_set=args.angles is not None or bool(args.set), note=note,
+                         angle_set=args.angles is not None or bool(args.set) or holds_poses(formats.of(scene)),
+                         note=note,
                          rotation_order=getattr(args, "bvh_order", None))
     formats.writer_for(suffix, "hierarchies").write(target, export)
 

@@ -38,10 +38,10 @@ def test_every_registered_format_is_a_package_with_the_whole_interface(entry):
 
 
 def test_the_roles_hold_what_the_commands_offer():
-    assert formats.suffixes("reads") == (".json", ".gltf", ".glb", ".usd", ".usda", ".usdc", ".usdz")
+    assert formats.suffixes("reads") == (".json", ".gltf", ".glb", ".usd", ".usda", ".usdc", ".usdz", ".bvh")
     assert formats.suffixes("meshes") == (".glb", ".gltf", ".obj", ".ply", ".stl", ".usda", ".usdc", ".usdz")
     assert set(formats.suffixes("animations")) <= set(formats.suffixes("meshes"))
-    assert set(formats.suffixes("text")) == {".json", ".gltf", ".obj", ".usda"}
+    assert set(formats.suffixes("text")) == {".json", ".gltf", ".obj", ".usda", ".bvh"}
 
 
 @pytest.mark.parametrize("command, role", [("mesh", "meshes"), ("convert", "hierarchies")])

@@ -133,8 +133,8 @@ def test_malformed_files(tmp_path, text, message):
 
 
 def test_unknown_extension_and_missing_file(tmp_path):
-    with pytest.raises(InputError, match="cannot read '.bvh'"):
-        fkcore.load(tmp_path / "x.bvh")
+    with pytest.raises(InputError, match="cannot read '.nope'"):
+        fkcore.load(tmp_path / "x.nope")
     with pytest.raises(InputError, match="no such file"):
         fkcore.load(tmp_path / "missing.json")
 

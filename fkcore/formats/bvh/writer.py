@@ -26,6 +26,7 @@ import numpy as np
 
 from ...errors import InputError
 from ..base import require_trs
+from .reader import MAX_DEPTH
 
 ORDERS = ("ZXY", "XYZ", "XZY", "YXZ", "YZX", "ZYX")
 DEFAULT_ORDER = "ZXY"
@@ -108,7 +109,8 @@ def write(target: str, export) -> None:
 
     skeleton = export.skeleton
     source = export.source
-    for name in skeleton.names:
+    names = written_names(skeleton)
+    for name in names:
         if not name or _BAD_NAME.search(name.replace(" ", "_")) or name != " ".join(name.split()):
             raise InputError(f"joint {name!r}: BVH cannot hold this name (it has braces, tabs, line breaks or "
                              "spaces at its ends)", source)
@@ -130,10 +132,10 @@ def write(target: str, export) -> None:
     moving = np.abs(translations - offsets).max(axis=0, initial=0.0).max(axis=1) > 1e-12 * size
     orders = rotation_orders(skeleton, rotations, getattr(export, "rotation_order", None))
 
-    names = skeleton.names
-    end_site = [_is_end_site(skeleton, j, moving) for j in range(n_joints)]
+    end_site = [_is_end_site(skeleton, names, j, moving) for j in range(n_joints)]
+    taken = set(names)
     for j in range(n_joints):
-        if not skeleton.children[j] and not end_site[j] and f"{names[j]}_end" in skeleton.index:
+        if not skeleton.children[j] and not end_site[j] and f"{names[j]}_end" in taken:
             raise InputError(f"joint {names[j]!r} has no children: BVH closes it with an End Site, which readers "
                              f"name {names[j]}_end, as another joint is named", source)
     lines = ["HIERARCHY"]
@@ -142,7 +144,9 @@ def write(target: str, export) -> None:
     stack: list = [(r, 0, "open") for r in reversed(skeleton.roots)]
     while stack:
         j, depth, what = stack.pop()
-        pad = "\t" * depth
+        if depth >= MAX_DEPTH:
+            raise InputError(f"joints nest deeper than the {MAX_DEPTH:,} levels fk reads back from BVH", source)
+        pad = "\t" * min(depth, 40)                # deeper joints line up at 40 tabs: the file stays linear
         if what == "close":
             lines.append(pad + "}")
             continue
@@ -182,8 +186,18 @@ def write(target: str, export) -> None:
             out.write((body + motion).encode())
 
 
-def _is_end_site(skeleton, j, moving) -> bool:
+def written_names(skeleton) -> list[str]:
+    """Each joint's name in the file: its shortest other name where it has
+    one (USD's unique short names for its joint paths), else its name."""
+    names = list(skeleton.names)
+    for alias, j in skeleton.aliases.items():
+        if len(alias) < len(names[j]):
+            names[j] = alias
+    return names
+
+
+def _is_end_site(skeleton, names, j, moving) -> bool:
     """A fixed leaf named ``<parent>_end``: what a BVH's End Site reads as."""
     p = int(skeleton.parents[j])
     return (p >= 0 and not skeleton.children[j] and skeleton.channels[j].count == 0 and not moving[j]
-            and skeleton.names[j] == f"{skeleton.names[p]}_end")
+            and names[j] == f"{names[p]}_end")

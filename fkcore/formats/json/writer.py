@@ -87,7 +87,8 @@ def write(target: str, export) -> None:
     scene = export.scene
     if export.meshes and not isinstance(scene.state, JsonState):
         export.note("JSON holds its own link geometry only: this file's meshes are left out")
-    if export.local_frames is not None and (not isinstance(scene.state, JsonState) or export.poses.base_local):
+    if export.local_frames is not None and ((not isinstance(scene.state, JsonState) and not export.angle_set)
+                                            or export.poses.base_local):
         raise InputError("JSON cannot hold this animation (no translation or scale keys per joint); "
                          "convert to glTF or USD instead", scene.source)
     doc = hierarchy_doc(scene)
