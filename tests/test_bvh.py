@@ -211,6 +211,13 @@ Frame Time: 0.5
     np.testing.assert_allclose(times, [0, 0.5, 1.0])
 
 
+def test_times_select_frames_of_the_motion_not_of_an_angle_set(tmp_path):
+    angles = _write(tmp_path / "a.json", "{}")
+    line = assert_refused(run_in_process("pose", str(EXAMPLE), "-a", angles, "--time", "0"), "--time")
+    assert "replaces" in line
+    assert_refused(run_in_process("pose", str(EXAMPLE), "--animation", "0"), str(EXAMPLE))
+
+
 def test_info_and_plot_read_bvh(tmp_path):
     result = run_fk("info", str(EXAMPLE))
     assert result.returncode == 0 and b"Head_end" in result.stdout
@@ -394,6 +401,8 @@ HOSTILE = [
     ("fractional count", SMALL.replace("CHANNELS 1", "CHANNELS 1.5"), "line 9"),
     ("frames -1", SMALL.replace("Frames: 2", "Frames: -1"), "line 17"),
     ("frames 1e12", SMALL.replace("Frames: 2", "Frames: 1000000000000"), "line 17"),
+    ("frames 1e400", SMALL.replace("Frames: 2", "Frames: 1e400"), "line 17"),
+    ("frames beyond the file", SMALL.replace("Frames: 2", "Frames: 900000"), "line 20"),
     ("frames word", SMALL.replace("Frames: 2", "Frames: two"), "line 17"),
     ("frame time zero", SMALL.replace("Frame Time: 0.1", "Frame Time: 0"), "line 18"),
     ("no frame time", SMALL.replace("Frame Time: 0.1", "Time: 0.1"), "line 18"),

@@ -259,7 +259,7 @@ def _motion(lines, motion_line, columns, skeleton, source):
         return float(value), at
 
     count, line = header("Frames:")
-    if count != int(count) or count < 0:
+    if not math.isfinite(count) or count != int(count) or count < 0:
         fail(f"Frames: must be a whole number of at least 0, got {count:g}", line)
     check("frames", int(count), f"line {line}: Frames: {count:,.0f}", source)
     n_frames = int(count)
@@ -268,6 +268,8 @@ def _motion(lines, motion_line, columns, skeleton, source):
     frame_time, line = header("Frame Time:")
     if not (math.isfinite(frame_time) and frame_time > 0):
         fail(f"Frame Time: must be a positive number, got {frame_time:g}", line)
+    if n_frames > len(lines) - at:             # before allocating: a row takes a line
+        fail(f"the MOTION has {len(lines) - at:,} lines; Frames: says {n_frames:,}", len(lines))
     table = np.empty((n_frames, n_columns))
     k = 0
     while k < n_frames:
