@@ -170,8 +170,7 @@ def test_angle_sets_replace_the_motion_and_set_overrides_it(tmp_path):
     np.testing.assert_allclose(turned[0, names.index("Chest")], [-5.21, 0, 0], atol=1e-12)
 
 
-def test_channels_in_any_order_and_several_roots(tmp_path):
-    text = """HIERARCHY
+TWO_ROOTS = """HIERARCHY
 ROOT a
 {
   OFFSET 1 2 3
@@ -202,6 +201,10 @@ Frame Time: 0.5
 -40 1 50 2 60 -0.5 -30 -90
 0 0 0 0 0 0 0 0
 """
+
+
+def test_channels_in_any_order_and_several_roots(tmp_path):
+    text = TWO_ROOTS
     path = tmp_path / "two.bvh"
     path.write_text(text)
     names, want, _ = oracle(text)
@@ -216,6 +219,49 @@ def test_times_select_frames_of_the_motion_not_of_an_angle_set(tmp_path):
     line = assert_refused(run_in_process("pose", str(EXAMPLE), "-a", angles, "--time", "0"), "--time")
     assert "replaces" in line
     assert_refused(run_in_process("pose", str(EXAMPLE), "--animation", "0"), str(EXAMPLE))
+
+
+def test_several_roots_and_any_channel_order_survive_writing(tmp_path):
+    source = tmp_path / "two.bvh"
+    source.write_text(TWO_ROOTS)
+    out = tmp_path / "out.bvh"
+    _convert(str(source), "-o", str(out))
+    a, b = oracle(TWO_ROOTS), oracle(out.read_text())
+    assert b[0] == a[0] and b[2] == a[2]
+    np.testing.assert_allclose(b[1], a[1], atol=1e-12)
+    assert out.read_text().count("ROOT ") == 2
+
+
+def test_fps_resamples_the_motion_holding_each_frame(tmp_path):
+    out = tmp_path / "x.glb"
+    _convert(str(EXAMPLE), "--fps", "120", "-o", str(out))
+    _, sampled, _ = fk_positions(str(EXAMPLE), "--fps", "120")
+    assert sampled.shape[0] == 5                       # 0.033333 s at 120 fps, both ends
+    _, got, _ = fk_positions(str(out), "--time", ",".join(str(k / 120) for k in range(5)))
+    _, want, _ = fk_positions(str(EXAMPLE))
+    np.testing.assert_allclose(got[:4], np.repeat(want[:1], 4, axis=0), atol=1e-4 * np.abs(want).max())
+    np.testing.assert_allclose(got[4], want[1], atol=1e-4 * np.abs(want).max())
+
+
+def test_a_scaled_joint_is_refused_before_writing(tmp_path):
+    doc = ('{"format": "fk-hierarchy", "version": 1, "joints": [{"name": "a", "parent": null, '
+           '"offset": [0, 0, 0], "rest_scale": [2, 2, 2], "rotate": "z"}, '
+           '{"name": "b", "parent": "a", "offset": [1, 0, 0]}]}')
+    source = _write(tmp_path / "h.json", doc)
+    before = snapshot(tmp_path)
+    line = assert_refused(run_in_process("convert", source, "-o", str(tmp_path / "x.bvh")), "h.json")
+    assert "scale" in line
+    assert snapshot(tmp_path) == before
+
+
+def test_bvh_through_the_real_entry_path(tmp_path):
+    from tests.conftest import run_fk_subprocess
+
+    out = tmp_path / "x.bvh"
+    result = run_fk_subprocess("convert", str(EXAMPLE), "-o", str(out))
+    assert result.returncode == 0, result.stderr
+    result = run_fk_subprocess("pose", str(out))
+    assert result.returncode == 0 and result.stdout.count(b"\n") == 1 + 2 * 23
 
 
 def test_info_and_plot_read_bvh(tmp_path):
