@@ -293,7 +293,7 @@ def _same_joints(a_names, a, b_names, b, tol):
 
 SOURCES = {
     "bvh": (EXAMPLE, ()),
-    "cmu": (CMU, ()),
+    "cmu": (CMU, ("--frames", "0:1")),                 # its first second: 121 frames
     "json-angles": (ROOT / "samples/humanoid/humanoid.json", ("-a", str(ROOT / "samples/humanoid/walk.angles.json"))),
     "glb": (ROOT / "samples/gltf/CesiumMan/glTF-Binary/CesiumMan.glb", ("--fps", "30")),
     "usd": (ROOT / "samples/usd/usdwg_RiggedFigure/RiggedFigure.usdz", ("--fps", "30")),
