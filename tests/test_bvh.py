@@ -379,6 +379,9 @@ def test_bvh_converts_to_gltf_and_usd_with_every_frame(tmp_path):
         got_names, got, got_times = fk_positions(str(out), *options)
         _same_joints(names, want, got_names, got, tol * np.abs(want).max())
     assert 'timeCodesPerSecond = 30.0003' in (tmp_path / "x.usda").read_text()
+    from tests.conftest import validate_gltf
+
+    assert validate_gltf(tmp_path / "x.glb")[0]["numErrors"] == 0
 
 
 def test_bvh_converts_to_json_with_its_motion_as_the_angle_set(tmp_path):
