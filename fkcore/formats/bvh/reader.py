@@ -69,37 +69,39 @@ class _Hierarchy:
     def __init__(self, lines, source):
         self.lines = lines
         self.source = source
-        self.tokens = self._tokens()
-        self.at = 0
-        self.next_line = 0             # index of the line after HIERARCHY's last brace
+        self._stream = self._tokens()   # one token ahead, never a list (a file may hold millions)
+        self.ahead = next(self._stream, None)
+        self.next_line = 0             # the MOTION line's number: the index of the line after it
         self.channels: dict[str, list[str]] = {}
         self.end_sites: list[str] = []
         self.names: dict[str, int] = {}
         self.n_columns = 0             # MOTION columns so far
 
     def _tokens(self):
-        tokens = []
         for number, line in enumerate(self.lines, 1):
             words = _TOKEN.findall(line)
             if words and words[0] == "MOTION":
-                tokens.append(("MOTION", number))
-                break
-            tokens += [(w, number) for w in words]
-        return tokens
+                yield "MOTION", number
+                return
+            for word in words:
+                yield word, number
 
     def fail(self, message, line=None):
         if line is None:
-            line = self.tokens[self.at][1] if self.at < len(self.tokens) else len(self.lines)
+            line = self.ahead[1] if self.ahead is not None else len(self.lines)
         raise InputError(f"line {line}: {message}", self.source)
 
     def peek(self):
-        return self.tokens[self.at][0] if self.at < len(self.tokens) else None
+        return self.ahead[0] if self.ahead is not None else None
+
+    def peek_line(self):
+        return self.ahead[1] if self.ahead is not None else None
 
     def take(self, what):
-        if self.at >= len(self.tokens):
+        if self.ahead is None:
             self.fail(f"the file ends where {what} was expected")
-        token = self.tokens[self.at]
-        self.at += 1
+        token = self.ahead
+        self.ahead = next(self._stream, None)
         return token
 
     def expect(self, word):
@@ -132,12 +134,12 @@ class _Hierarchy:
             token = self.peek()
             self.fail("expected ROOT or MOTION" + (" (the file ends before its MOTION)" if token is None
                                                     else f", found {token!r}"))
-        self.next_line = self.tokens[self.at][1]     # the MOTION line, 1-based: its index is the next line's
+        self.next_line = self.peek_line()
         return joints, columns
 
     def _name(self, keyword_line):
         parts = []
-        while self.at < len(self.tokens) and self.tokens[self.at][1] == keyword_line and self.peek() != "{":
+        while self.peek_line() == keyword_line and self.peek() != "{":
             parts.append(self.take("a name")[0])
         if not parts:
             self.fail("a joint needs a name", keyword_line)
@@ -153,7 +155,8 @@ class _Hierarchy:
         """One ROOT with everything inside it, walked with a stack (no
         recursion: nesting is hostile)."""
         stack = []                  # names of the open joints
-        self._open(None, joints, columns, stack)
+        _, line = self.take("ROOT")
+        self._open(None, line, joints, columns, stack)
         while stack:
             word, line = self.take("'}' closing a joint")
             if word == "}":
@@ -161,8 +164,7 @@ class _Hierarchy:
             elif word == "JOINT":
                 if len(stack) >= MAX_DEPTH:
                     self.fail(f"joints nest deeper than {MAX_DEPTH:,} levels", line)
-                self.at -= 1
-                self._open(stack[-1], joints, columns, stack)
+                self._open(stack[-1], line, joints, columns, stack)
             elif word == "End":
                 self._end_site(stack[-1], line, joints, columns)
             elif word in ("ROOT", "MOTION"):
@@ -172,8 +174,9 @@ class _Hierarchy:
             else:
                 self.fail(f"joint {stack[-1]!r}: unexpected {word!r} (expected JOINT, End Site or '}}')", line)
 
-    def _open(self, parent, joints, columns, stack):
-        keyword, line = self.take("ROOT or JOINT")
+    def _open(self, parent, line, joints, columns, stack):
+        """The joint whose ROOT or JOINT keyword is on ``line``, up to its
+        children."""
         name = self._name(line)
         self._add_name(name, line)
         self.expect("{")
@@ -194,7 +197,7 @@ class _Hierarchy:
                 if known in names:
                     self.fail(f"joint {name!r}: channel {known} listed twice", wline)
                 names.append(known)
-            if self.peek() is not None and self.tokens[self.at][1] == cline and self.peek() not in ("}", "{"):
+            if self.peek_line() == cline and self.peek() not in ("}", "{"):
                 self.fail(f"joint {name!r}: CHANNELS {int(count)} is followed by more names than it counts",
                           cline)
         rotations = [i for i, n in enumerate(names) if CHANNEL_NAMES[n][0] == "rotation"]
