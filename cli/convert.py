@@ -45,6 +45,9 @@ def add_arguments(parser) -> None:
                                                     "(needed for a folder or stdout; else from OUT's extension)")
     common.add_angles(parser)
     common.add_times(parser)
+    parser.add_argument("--bvh-order", metavar="ORDER", type=str.upper, choices=("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"),
+                        help="BVH output: the rotation channels' order of every joint (default: a BVH or JSON "
+                             "joint's own order; full rotations ZXY, or another order near gimbal lock)")
     parser.add_argument("-q", "--quiet", action="store_true", help="no note on stderr per file written")
 
 
@@ -71,7 +74,22 @@ def _planned(args, suffix):
     """What is known of the export before reading: whether an angle set goes too."""
     from fkcore.formats.base import SceneExport
 
-    return SceneExport(scene=None, suffix=suffix, angle_set=args.angles is not None or bool(args.set))
+    from fkcore import formats
+    from fkcore.errors import InputError
+
+    try:
+        held = args.hierarchy != "-" and holds_poses(formats.reader_for(args.hierarchy))
+    except InputError:
+        held = False                              # reading it says what is wrong
+    return SceneExport(scene=None, suffix=suffix, angle_set=args.angles is not None or bool(args.set) or held)
+
+
+def holds_poses(fmt) -> bool:
+    """Whether a format's files hold poses of their own as channel values
+    (``Format.default_poses``: a BVH's MOTION), written as an angle set."""
+    from fkcore.formats.base import FormatBase
+
+    return type(fmt).default_poses is not FormatBase.default_poses
 
 
 def _suffix_of(args, target: str) -> str:
@@ -123,12 +141,12 @@ def convert_one(args, source: str, target: str) -> None:
 
     suffix = _suffix_of(args, target)
     scene = common.load_scene(args)
-    fps = common.check_number(30.0 if args.fps is None else args.fps, "--fps", above=0.0)
+    fps = common.check_number(_source_rate(scene) if args.fps is None else args.fps, "--fps", above=0.0)
     sampled_args = args
     if scene.animations and formats.of(scene).samples_in_seconds and not (args.time or args.frames or args.fps
                                                                           or args.animation):
         sampled_args = _with(args, fps=fps)      # the whole animation, at --fps
-    elif not scene.animations:
+    elif not scene.animations and scene.default_times is None:
         sampled_args = _with(args, fps=None)     # nothing to sample: --fps only times the frames written
     poses = common.load_poses(sampled_args, scene)
 
@@ -144,8 +162,19 @@ def convert_one(args, source: str, target: str) -> None:
     export = SceneExport(scene=scene, suffix=suffix, fps=fps, meshes=meshes, poses=poses,
                          local_frames=fkcore.local_transforms(scene.skeleton, poses) if poses.n_frames > 1 else None,
                          times=np.arange(poses.n_frames) / fps, name=Path(source).stem,
-                         angle_set=args.angles is not None or bool(args.set), note=note)
+                         angle_set=args.angles is not None or bool(args.set) or holds_poses(formats.of(scene)),
+                         note=note,
+                         rotation_order=getattr(args, "bvh_order", None))
     formats.writer_for(suffix, "hierarchies").write(target, export)
+
+
+def _source_rate(scene) -> float:
+    """The frames per second written without --fps: a file's own evenly
+    timed frames (a BVH's 1 / Frame Time) keep their rate; else 30."""
+    times = scene.default_times
+    if scene.animations or times is None or len(times) < 2 or not times[1] > times[0]:
+        return 30.0
+    return 1.0 / float(times[1] - times[0])
 
 
 def _with(args, **changes):

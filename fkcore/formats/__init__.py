@@ -41,6 +41,7 @@ REGISTRY: tuple[Entry, ...] = (
     Entry("usd", "USD", reads=(".usd", ".usda", ".usdc", ".usdz"), hierarchies=(".usda", ".usdc", ".usdz"),
           animations=(".usda", ".usdc", ".usdz"), meshes=(".usda", ".usdc", ".usdz"), text=(".usda",)),
     Entry("urdf", "URDF", reads=(".urdf",)),
+    Entry("bvh", "BVH (Biovision Hierarchy)", reads=(".bvh",), hierarchies=(".bvh",), text=(".bvh",)),
 )
 
 # what a hierarchy on stdin may be named as (--input-format): every suffix
@@ -137,20 +138,15 @@ def load(path, **options):
     return reader_for(path).read(path, **options)
 
 
-# formats fk recognises on stdin but does not read yet
-_NOT_YET = ((b"HIERARCHY", "bvh"),)
-
-
 def sniff(data: bytes) -> str | None:
     """The format of a hierarchy from its content (an ``INPUT_FORMATS``
-    name, "bvh" or "urdf"), or None."""
+    name), or None."""
     for entry in REGISTRY:
         if entry.reads:
             suffix = importlib.import_module(entry.module).FORMAT.sniff(data)
             if suffix:
                 return suffix.lstrip(".")
-    head = data[:4096].lstrip()
-    return next((name for start, name in _NOT_YET if head.startswith(start)), None)
+    return None
 
 
 def _load_stdin(options):
@@ -166,8 +162,6 @@ def _load_stdin(options):
     wanted = options.pop("input_format", None)
     data = read_input("-", what="a joint hierarchy")
     fmt = wanted or sniff(data)
-    if fmt in ("bvh", "urdf") and fmt not in INPUT_FORMATS:
-        raise InputError(f"looks like {fmt.upper()}, which fk does not read yet", "<stdin>")
     if fmt not in INPUT_FORMATS:
         raise InputError("cannot tell the format of the hierarchy on stdin; name it with --input-format "
                          f"({', '.join(INPUT_FORMATS)})", "<stdin>")

@@ -32,6 +32,7 @@ class SceneExport:
     poses: object = None                # the Poses posed (formats holding angle sets write them)
     angle_set: bool = False             # the frames came from an angle set given to fk
     name: str = "Root"                  # a name for the file's root, if it needs one
+    rotation_order: str | None = None   # Euler order for formats storing Euler angles (BVH: --bvh-order)
     note: object = lambda text: None    # called with a note on what the file cannot hold
 
     @property
@@ -83,6 +84,12 @@ class Format(Protocol):
     def scene_space(self, scene, times) -> np.ndarray | None:
         """(F, 4, 4) taking skinned points into the scene's world space, or None."""
 
+    def default_poses(self, scene, times, fps):
+        """The poses the file holds as values of the skeleton's channels (a
+        BVH's MOTION), at ``times`` or ``fps`` when asked (else all its
+        frames), as ``Poses`` with times; None when it holds none (it then
+        poses at rest, or samples its animations)."""
+
     def files_written(self, target: str, export: SceneExport) -> list[str]:
         """Every file ``write`` makes for ``target``."""
 
@@ -117,6 +124,9 @@ class FormatBase:
         return [None] * len(meshes)
 
     def scene_space(self, scene, times):
+        return None
+
+    def default_poses(self, scene, times, fps):
         return None
 
     def files_written(self, target: str, export: SceneExport) -> list[str]:
