@@ -19,7 +19,6 @@ not), and a scaled joint is refused.
 
 from __future__ import annotations
 
-import math
 import re
 
 import numpy as np
