@@ -36,8 +36,10 @@ def add_arguments(parser) -> None:
     out.add_argument("--gif-fps", type=float, metavar="N",
                      help="GIF frames per second (default: the sampling rate of an animation's frames, so it plays "
                           "in real time, up to 100; else 10)")
-    out.add_argument("--view", default="front", metavar="LIST",
-                     help="views side by side: front, side, top, iso, x, y, z, or AZIMUTH,ELEVATION (degrees)")
+    out.add_argument("--view", default="auto", metavar="LIST",
+                     help="views side by side: front, side, top, iso, x, y, z, or AZIMUTH,ELEVATION (degrees); "
+                          "default auto: the one view in which the joints of all frames spread most (front for a "
+                          "figure; for a planar motion, the view face on to its plane), captioned '(auto)'")
     out.add_argument("--up", choices=("x", "y", "z"), help="the up axis (default: the file's: glTF y, USD upAxis, "
                                                            "JSON \"up\" or y)")
     out.add_argument("--size", default="1024x768", metavar="WxH", help="image size in pixels (default 1024x768)")
@@ -97,7 +99,11 @@ def run(args) -> int:
         labels = _time_labels(poses.times, args.grid)
     else:
         labels = [f"frame {f}" for f in range(poses.n_frames)]
-    spec = plot.PlotSpec(width, height, plot.parse_views(args.view, up), up, background, args.transparent,
+    if args.view.strip().lower() == "auto":
+        views = [plot.auto_view(positions, up)]
+    else:
+        views = plot.parse_views(args.view, up)
+    spec = plot.PlotSpec(width, height, views, up, background, args.transparent,
                          args.labels, args.grid, trace, args.onion, Path(scene.source).name, scene.length_unit)
     meshes = _posed_meshes(args, scene, world, poses) if args.mesh else None
     if suffix == ".gif":

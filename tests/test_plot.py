@@ -263,3 +263,54 @@ def test_the_axis_gizmo_keeps_its_labels_inside_the_image(az, el):
             assert 3 <= x and x + raster.text_width(name, size) <= 317 and y - 9 >= 2 and y <= 197, (name, x, y)
         for x, y in getattr(strokes, "ends", []):
             assert 0 <= x <= 320 and 0 <= y <= 200
+
+
+def _ink_box(pixels, top=50):
+    """The bounding box (w, h) of the figure's ink below the captions: pixels
+    clearly off the white background."""
+    pixels = np.array(pixels[..., :3])
+    h, w = pixels.shape[:2]
+    pixels[h - 80:, :70] = pixels[h - 40:, w - 150:] = 1.0      # the gizmo and the scale bar
+    ink = pixels[top:].min(axis=2) < 0.8
+    ys, xs = np.nonzero(ink)
+    return xs.max() - xs.min() + 1, ys.max() - ys.min() + 1
+
+
+def test_the_default_view_shows_a_planar_motion_face_on(tmp_path):
+    # arm4's angle set moves in the Y-Z plane: from the front it is a vertical line
+    out = tmp_path / "a.png"
+    r = run_fk("plot", SAMPLES / "arm4" / "arm4.json", "-a", SAMPLES / "arm4" / "arm4.angles.csv",
+               "--size", "480x360", "-o", out, "-q")
+    assert r.returncode == 0, r.stderr.decode()
+    _, px = read(out)
+    w, h = _ink_box(px)
+    assert w > 0.3 * 480 and h > 0.3 * 360 and w * h > 0.15 * 480 * 360
+    front = tmp_path / "f.png"
+    assert run_fk("plot", SAMPLES / "arm4" / "arm4.json", "-a", SAMPLES / "arm4" / "arm4.angles.csv",
+                  "--view", "front", "--size", "480x360", "-o", front, "-q").returncode == 0
+    _, fx = read(front)
+    assert _ink_box(fx)[0] < 0.05 * 480   # the edge-on line it replaces
+
+
+@pytest.mark.parametrize("hierarchy, angles, expected", [
+    ("arm4/arm4.json", "arm4/arm4.angles.csv", "side (auto)"),
+    ("arm4/arm4.json", None, "side (auto)"),                 # a straight arm: seen side on, not end on
+    ("humanoid/humanoid.json", "humanoid/humanoid.angles.json", "front (auto)"),
+    ("humanoid/humanoid.json", None, "front (auto)"),
+    ("planar2/planar2.json", "planar2/planar2.angles.json", "front (auto)"),
+    ("gltf/CesiumMan/glTF-Binary/CesiumMan.glb", None, "front (auto)"),
+])
+def test_the_automatic_view_is_named_and_a_figure_stays_front_on(hierarchy, angles, expected):
+    scene = fkcore.load(SAMPLES / hierarchy)
+    poses = fkcore.read_angles(SAMPLES / angles, scene.skeleton) if angles else None
+    positions = fkcore.forward(scene.skeleton, poses)[..., 3, :3]
+    assert plot.auto_view(positions, scene.up_axis)[0] == expected
+
+
+def test_the_automatic_view_of_a_tilted_plane_is_along_its_normal():
+    rng = np.random.default_rng(1)
+    u, v = np.array([1.0, 1.0, 0.0]) / math.sqrt(2), np.array([0.0, 0.0, 1.0])
+    points = (rng.normal(size=(50, 1)) * u + rng.normal(size=(50, 1)) * v)[None]
+    label, az, el = plot.auto_view(points, "y")
+    toward = plot.camera(az, el, "y")[2]
+    assert abs(toward @ np.cross(u, v)) > 0.99 and label == f"az {az:g} el {el:g} (auto)"

@@ -159,3 +159,51 @@ class Sheet:
         self.caption_size, self.caption_band = (11, 16.0) if small else (13, 34.0)
         r, c = np.divmod(np.arange(n_frames), self.cols)
         self.x0, self.y0 = c * self.pw, SHEET_TITLE + r * self.ph
+
+
+AUTO_NAMED = ("front", "side", "top", "iso")
+FRONT_PREFERRED = 0.6           # front stays while it shows this share of the best view's spread
+NAMED_CLOSE = 0.9               # a named view within this share of the best one is taken instead
+
+
+def auto_view(positions: np.ndarray, up: str) -> tuple[str, float, float]:
+    """(label, azimuth, elevation) of the view in which the joints of all
+    frames spread most: front while it shows at least ``FRONT_PREFERRED`` of
+    the best spread (a figure stays front on); else the named view (side,
+    top, iso) or, failing one within ``NAMED_CLOSE`` of it, the view along the
+    points' least principal axis (the normal of a planar motion), in whole
+    degrees. A view's spread is s1 * s2 + s1 * s1 / 20 (s1 >= s2 the standard
+    deviations of the projected points): the area they cover, and for points
+    on a line its length, so a line is seen side on, never end on.
+
+    positions : (F, J, 3) joint world positions. The label ends in "(auto)"."""
+    pts = positions.reshape(-1, 3)
+    with np.errstate(over="ignore", invalid="ignore"):
+        pts = pts[np.isfinite(pts).all(axis=1)]
+        if len(pts) < 2:
+            return ("front (auto)",) + NAMED_VIEWS["front"]
+        centred = pts - pts.mean(axis=0)
+        cov = centred.T @ centred / len(pts)
+    if not np.isfinite(cov).all():
+        return ("front (auto)",) + NAMED_VIEWS["front"]
+    candidates = [(name,) + NAMED_VIEWS[name] for name in AUTO_NAMED]
+    normal = np.linalg.eigh(cov)[1][:, 0]                   # the least principal axis
+    toward = normal @ _canonical_from_world(up).T            # ... in the Y-up frame cameras are built in
+    if toward[1] < 0 or (abs(toward[1]) < 1e-9 and toward[2] < 0):
+        toward = -toward                                     # seen from above, or from the front
+    el = round(math.degrees(math.asin(min(1.0, abs(toward[1])))))
+    az = round(math.degrees(math.atan2(toward[0], toward[2]))) if el < 90 else 0
+    candidates.append((f"az {az:g} el {el:g}", float(az), float(el)))
+    scores = []
+    for _, a, e in candidates:
+        right, img_up, _ = camera(a, e, up)
+        basis = np.array([right, img_up])
+        s2, s1 = np.sqrt(np.clip(np.linalg.eigvalsh(basis @ cov @ basis.T), 0, None))
+        scores.append(s1 * s2 + s1 * s1 / 20)
+    best = max(scores)
+    if best <= 0 or scores[0] >= FRONT_PREFERRED * best:
+        pick = 0
+    else:
+        pick = next(i for i, s in enumerate(scores) if s >= NAMED_CLOSE * best)
+    label, a, e = candidates[pick]
+    return f"{label} (auto)", a, e
