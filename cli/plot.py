@@ -7,7 +7,10 @@ the frame, an axis gizmo and a scale bar in the file's length unit. Several
 views sit side by side (--view front,side,top); a few frames are drawn as
 an onion skin (earlier frames fainter), many as a contact sheet with --grid
 (one panel per frame at one scale, one gizmo and scale bar for the sheet);
---trace draws joints' paths over all frames.
+--trace draws joints' paths over all frames. With no --view, the view is
+the one in which the joints spread most (captioned "(auto)"). Bones join
+joints only: nodes that merely place a skinned skeleton (a glTF scene root,
+armature or mesh node outside the skin's joints) are not drawn at all.
 
 examples:
   fk plot samples/humanoid/humanoid.json -a samples/humanoid/humanoid.angles.json --view front,side,top -o h.png
@@ -99,6 +102,12 @@ def run(args) -> int:
         labels = _time_labels(poses.times, args.grid)
     else:
         labels = [f"frame {f}" for f in range(poses.n_frames)]
+    from fkcore.formats import of
+
+    bones = of(scene).bone_joints(scene)
+    figure = plot.Figure(skeleton, None if bones is None else bones | set(trace))
+    positions = figure.positions(positions)
+    trace = figure.index(trace)
     if args.view.strip().lower() == "auto":
         views = [plot.auto_view(positions, up)]
     else:
@@ -107,12 +116,12 @@ def run(args) -> int:
                          args.labels, args.grid, trace, args.onion, Path(scene.source).name, scene.length_unit)
     meshes = _posed_meshes(args, scene, world, poses) if args.mesh else None
     if suffix == ".gif":
-        frames = [plot.render(skeleton, positions, spec, labels, only_frame=f, meshes=meshes)
+        frames = [plot.render(figure, positions, spec, labels, only_frame=f, meshes=meshes)
                   for f in range(poses.n_frames)]
         with output_path(args.output, suffix) as tmp:
             plot.write_frames(tmp, frames, fps=args.gif_fps or _playback_fps(poses.times))
     else:
-        image = plot.render(skeleton, positions, spec, labels, meshes=meshes)
+        image = plot.render(figure, positions, spec, labels, meshes=meshes)
         with output_path(args.output, suffix) as tmp_png:
             plot.write_png(tmp_png, image)
     if not args.quiet and args.output != "-":

@@ -314,3 +314,35 @@ def test_the_automatic_view_of_a_tilted_plane_is_along_its_normal():
     label, az, el = plot.auto_view(points, "y")
     toward = plot.camera(az, el, "y")[2]
     assert abs(toward @ np.cross(u, v)) > 0.99 and label == f"az {az:g} el {el:g} (auto)"
+
+
+def test_cesium_man_draws_no_bone_to_a_node_that_is_not_a_joint(tmp_path):
+    cesium = SAMPLES / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb"
+    scene = fkcore.load(cesium)
+    skeleton = scene.skeleton
+    from fkcore.formats import of
+
+    bones = of(scene).bone_joints(scene)
+    placing = {"Z_UP", "Armature", "Cesium_Man"}           # the scene root, the armature, the mesh's node
+    assert {skeleton.names[j] for j in set(range(skeleton.n_joints)) - bones} == placing
+    assert of(fkcore.load(SAMPLES / "arm4" / "arm4.json")).bone_joints(None) is None   # JSON: every joint
+    figure = plot.Figure(skeleton, bones)
+    assert placing.isdisjoint(figure.names) and figure.names[int(np.flatnonzero(figure.parents < 0)[0])] == \
+        "Skeleton_torso_joint_1"
+    # in the picture: nothing along the old "third leg" from the pelvis down to the scene's origin
+    out = tmp_path / "c.png"
+    assert run_fk("plot", cesium, "--time", "0.5", "--size", "400x300", "--view", "front", "-o", out,
+                  "-q").returncode == 0
+    _, px = read(out)
+    from fkcore.sampling import animation_poses
+
+    world = fkcore.forward(skeleton, animation_poses(scene, None, [0.5], None))[..., 3, :3]
+    shown = figure.positions(world)
+    spec = plot.PlotSpec(400, 300, [("front", 0.0, 0.0)], "y")
+    scale, cx, cy, _ = layout.fit(shown, [0], spec, 0.0, 0.0, 400, 300)
+    view = layout.View(plot.camera(0, 0, "y"), (scale, cx, cy), 200, 17 + 150)
+    pelvis, origin = view.pixels(world[0, skeleton.index["Skeleton_torso_joint_1"]]), view.pixels(np.zeros(3))
+    for t in np.linspace(0.3, 0.9, 7):
+        x, y = (pelvis + (origin - pelvis) * t).round().astype(int)
+        if 0 <= y < 300:
+            assert px[y - 1:y + 2, x - 1:x + 2, :3].min() > 0.9, t

@@ -83,6 +83,10 @@ class Format(Protocol):
     def scene_space(self, scene, times) -> np.ndarray | None:
         """(F, 4, 4) taking skinned points into the scene's world space, or None."""
 
+    def bone_joints(self, scene) -> set[int] | None:
+        """The joints that bones join (a glTF skin's joints, not the nodes that
+        only place them), or None: every joint is one."""
+
     def files_written(self, target: str, export: SceneExport) -> list[str]:
         """Every file ``write`` makes for ``target``."""
 
@@ -117,6 +121,9 @@ class FormatBase:
         return [None] * len(meshes)
 
     def scene_space(self, scene, times):
+        return None
+
+    def bone_joints(self, scene) -> set[int] | None:
         return None
 
     def files_written(self, target: str, export: SceneExport) -> list[str]:

@@ -23,10 +23,11 @@ from __future__ import annotations
 
 from ..images import write_frames, write_png
 from .canvas import render
+from .figure import Figure
 from .labels import LABEL_SIZE
 from .layout import NAMED_VIEWS, auto_view, camera, parse_views
 from .marks import chain_colors, nice_length
 from .spec import PlotSpec
 
-__all__ = ["LABEL_SIZE", "NAMED_VIEWS", "PlotSpec", "auto_view", "camera", "chain_colors", "nice_length", "parse_views", "render",
+__all__ = ["Figure", "LABEL_SIZE", "NAMED_VIEWS", "PlotSpec", "auto_view", "camera", "chain_colors", "nice_length", "parse_views", "render",
            "write_frames", "write_png"]

@@ -52,6 +52,15 @@ class GltfFormat(FormatBase):
                 out[k] = tracks[mesh.origin.node].sample(times)
         return out
 
+    def bone_joints(self, scene) -> set[int] | None:
+        """The joints of the scene's skins (None without skins: every node is
+        one); a node that only places a skin (a scene root, an armature, the
+        skinned mesh's own node) is not."""
+        joint_of_node = scene.state.joint_of_node
+        nodes = {n for skin in scene.state.file.objs("skins") for n in skin.indices("joints", "nodes")}
+        joints = {joint_of_node[n] for n in nodes if n in joint_of_node}
+        return joints or None
+
     def write(self, target: str, export) -> None:
         from ...output import open_output
         from .writer import encode
