@@ -271,6 +271,7 @@ def _ink_box(pixels, top=50):
     pixels = np.array(pixels[..., :3])
     h, w = pixels.shape[:2]
     pixels[h - 80:, :70] = pixels[h - 40:, w - 150:] = 1.0      # the gizmo and the scale bar
+    pixels[:, w - 80:] = 1.0                                       # the onion skin's legend
     ink = pixels[top:].min(axis=2) < 0.8
     ys, xs = np.nonzero(ink)
     return xs.max() - xs.min() + 1, ys.max() - ys.min() + 1
@@ -346,3 +347,33 @@ def test_cesium_man_draws_no_bone_to_a_node_that_is_not_a_joint(tmp_path):
         x, y = (pelvis + (origin - pelvis) * t).round().astype(int)
         if 0 <= y < 300:
             assert px[y - 1:y + 2, x - 1:x + 2, :3].min() > 0.9, t
+
+
+def test_onion_skins_and_traces_have_a_legend():
+    from fkcore.plot import canvas
+
+    scene = fkcore.load(SAMPLES / "arm4" / "arm4.json")
+    sk = scene.skeleton
+    positions = fkcore.forward(sk, fkcore.read_angles(SAMPLES / "arm4" / "arm4.angles.csv", sk))[..., 3, :3]
+    tips = [sk.index["tip2"], sk.index["tip3"]]
+    labels = [f"frame {f}" for f in range(6)]
+    styles = marks.trace_styles(sk, tips)
+    entries = canvas._legend_entries(sk, plot.PlotSpec(480, 360, trace=tips), range(6), labels, styles, 480, 360)
+    assert [e[0] for e in entries] == labels + ["tip2", "tip3"]
+    assert [e[2] for e in entries[:6]] == sorted(e[2] for e in entries[:6]) and entries[5][2] == 1.0
+    # each in its chain's colour; two of one chain (link2, tip2) get two markers
+    assert [c for c, _ in styles] == [tuple(marks.chain_colors(sk)[j]) for j in tips]
+    (a, ma), (b, mb) = marks.trace_styles(sk, [sk.index["link2"], sk.index["tip2"]])
+    assert a == b and ma != mb
+    views = [("side", 90.0, 0.0)]
+
+    def legend_ink(spec, frames=None):
+        image = plot.render(sk, positions if frames is None else positions[frames], spec)
+        return (image[40:160, 480 - 90:, :3].min(axis=2) < 120).sum()     # the top right corner
+
+    onion = legend_ink(plot.PlotSpec(480, 360, views))
+    traced = legend_ink(plot.PlotSpec(480, 360, views, trace=tips, onion=1))
+    neither = legend_ink(plot.PlotSpec(480, 360, views, onion=1))
+    assert onion > 150 and traced > 60 and neither == 0
+    # a legend that cannot fit beside the figure is left out, not cut off
+    assert canvas._legend_entries(sk, plot.PlotSpec(120, 90, trace=tips), range(6), labels, styles, 120, 90) == []

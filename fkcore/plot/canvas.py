@@ -8,7 +8,7 @@ import numpy as np
 
 from ..raster import BACKGROUND, Canvas
 from . import marks
-from .layout import Sheet, View, camera, fit, onion_frames, stroke_width
+from .layout import PANEL_CAPTION, Sheet, View, camera, fit, onion_frames, stroke_width
 from .spec import PlotSpec
 
 
@@ -29,18 +29,21 @@ def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None, o
     n_frames = positions.shape[0]
     frame_labels = frame_labels or [f"frame {f}" for f in range(n_frames)]
     title = spec.title
+    styles = marks.trace_styles(skeleton, spec.trace)
     if spec.grid and n_frames > 1:
-        label = _contact_sheet(canvas, texts, skeleton, positions, colors, spec, frame_labels, meshes)
+        label = _contact_sheet(canvas, texts, skeleton, positions, colors, spec, frame_labels, meshes, styles)
         title = f"{title}   {label}" if title else label
     else:
         shown = [only_frame] if only_frame is not None else onion_frames(n_frames, spec.onion)
         pw = spec.width / len(spec.views)
+        entries = _legend_entries(skeleton, spec, shown, frame_labels, styles, pw, spec.height)
+        lw = marks.legend_width(entries) + 12 if entries else 0.0
         for v, (label, az, el) in enumerate(spec.views):
-            panel_fit = fit(positions, range(n_frames), spec, az, el, pw, spec.height, meshes) \
+            panel_fit = fit(positions, range(n_frames), spec, az, el, pw - lw, spec.height, meshes) \
                 if only_frame is not None or meshes else None
             text = frame_labels[shown[-1]] if len(shown) == 1 else f"{frame_labels[shown[0]]} .. {frame_labels[shown[-1]]}"
             _panel(canvas, texts, skeleton, positions, colors, spec, shown, (v * pw, 0.0, pw, float(spec.height)),
-                   az, el, f"{label}   {text}", panel_fit, meshes)
+                   az, el, f"{label}   {text}", panel_fit, meshes, styles, entries, lw)
     if title:
         texts.append((8, 20, title, 15, marks.DARK))
     canvas.flush()
@@ -48,7 +51,28 @@ def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None, o
     return image.image8()
 
 
-def _contact_sheet(canvas, texts, skeleton, positions, colors, spec, frame_labels, meshes) -> str:
+def onion_fade(k: int, n: int) -> float:
+    """The opacity of the k-th of n onion-skin frames: the last solid, earlier ones fainter."""
+    return 1.0 if k == n - 1 else 0.15 + 0.35 * (k + 1) / n
+
+
+def _legend_entries(skeleton, spec, shown, frame_labels, styles, pw, ph) -> list:
+    """A panel's legend [(label, colour, opacity, marker)]: the onion skin's
+    frames (faintest first), then each trace's joint; the onion's middle
+    frames are left out when the column would not fit beside the figure, and
+    the legend altogether when even that would not."""
+    traces = [(skeleton.names[j].rsplit("/", 1)[-1], color, 1.0, marker)
+              for j, (color, marker) in zip(spec.trace, styles)]
+    onion = [(frame_labels[f], marks.GREY, onion_fade(k, len(shown)), None) for k, f in enumerate(shown)] \
+        if len(shown) > 1 else []
+    rows = int((ph - PANEL_CAPTION - 60) // marks.LEGEND_ROW)
+    for entries in (onion + traces, onion[:1] + onion[-1:] + traces):
+        if entries and len(entries) <= rows and marks.legend_width(entries) + 12 <= 0.4 * pw:
+            return entries
+    return []
+
+
+def _contact_sheet(canvas, texts, skeleton, positions, colors, spec, frame_labels, meshes, styles) -> str:
     """One panel per frame at one scale, in the first view; the sheet's one
     gizmo and scale bar in a strip below. Returns the view's label."""
     n_frames = positions.shape[0]
@@ -64,11 +88,11 @@ def _contact_sheet(canvas, texts, skeleton, positions, colors, spec, frame_label
             marks.silhouette(canvas, vertices, triangles, panel)
     width = stroke_width(pw, ph)
     px = view.pixels(positions)
+    for joint, style in zip(spec.trace, styles):       # every panel shows the whole path
+        path = view.pixels(np.broadcast_to(positions[:, joint], (n_frames,) + positions[:, joint].shape))
+        marks.trace(canvas, path, width, style)
     marks.skeletons(canvas, texts, skeleton, colors, spec, px, width, 1.0,
                     joint_dots=not marks.crowded(skeleton, px, width))
-    for i, joint in enumerate(spec.trace):       # every panel shows the whole path
-        path = view.pixels(np.broadcast_to(positions[:, joint], (n_frames,) + positions[:, joint].shape))
-        marks.trace(canvas, path, width, i)
     for f in range(n_frames):
         texts.append((x0[f] + 4, y0[f] + sheet.caption_size + 2, frame_labels[f], sheet.caption_size, marks.DARK))
     marks.gizmo(canvas, texts, spec, az, el, (34, spec.height - 18))
@@ -77,24 +101,29 @@ def _contact_sheet(canvas, texts, skeleton, positions, colors, spec, frame_label
     return label
 
 
-def _panel(canvas, texts, skeleton, positions, colors, spec, frames, box, az, el, caption, panel_fit, meshes=None):
+def _panel(canvas, texts, skeleton, positions, colors, spec, frames, box, az, el, caption, panel_fit, meshes=None,
+           styles=(), entries=(), lw=0.0):
     """One view of ``frames`` (onion skins: earlier ones fainter) in ``box``
-    (x, y, width, height), with its gizmo, scale bar and caption; fitted to
-    ``frames`` unless ``panel_fit`` is given."""
+    (x, y, width, height), with its gizmo, scale bar, caption and legend
+    (``entries``, in a column ``lw`` pixels wide at the right, beside the
+    figure); fitted to ``frames`` unless ``panel_fit`` is given."""
     x0, y0, pw, ph = box
-    scale, cx, cy, span = panel_fit or fit(positions, frames, spec, az, el, pw, ph)
-    view = View(camera(az, el, spec.up), (scale, cx, cy), x0 + pw / 2, y0 + 17 + ph / 2)
+    scale, cx, cy, span = panel_fit or fit(positions, frames, spec, az, el, pw - lw, ph)
+    view = View(camera(az, el, spec.up), (scale, cx, cy), x0 + (pw - lw) / 2, y0 + 17 + ph / 2)
     width = stroke_width(pw, ph)
     if meshes:
         for vertices, triangles in meshes[frames[-1]]:
             marks.silhouette(canvas, vertices, triangles, view)
+    # paths under the figures: a path's markers leave the joints' rings open
+    for joint, style in zip(spec.trace, styles):
+        marks.trace(canvas, view.pixels(positions[:, joint]), width, style)
     for k, f in enumerate(frames):
         last = k == len(frames) - 1
-        fade = 1.0 if last else 0.15 + 0.35 * (k + 1) / len(frames)
+        fade = onion_fade(k, len(frames))
         marks.skeletons(canvas, texts, skeleton, colors, spec, view.pixels(positions[f])[None], width, fade,
                         marks=last)
-    for i, joint in enumerate(spec.trace):
-        marks.trace(canvas, view.pixels(positions[:, joint]), width, i)
+    if entries:
+        marks.legend(canvas, texts, entries, (x0 + pw - lw + 4, y0 + PANEL_CAPTION + 12), width)
     marks.gizmo(canvas, texts, spec, az, el, (x0 + 34, y0 + ph - 34))
     marks.scale_bar(canvas, texts, spec, scale, span, (x0 + pw - 20, y0 + ph - 22))
     texts.append((x0 + 8, y0 + 38, caption, 13, marks.DARK))

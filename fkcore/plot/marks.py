@@ -123,11 +123,80 @@ def crowded(skeleton, px: np.ndarray, width: float) -> bool:
     return float(np.median(lengths)) < 6 * width
 
 
-def trace(canvas, path: np.ndarray, width: float, i: int) -> None:
-    """Joint paths (..., F, 2) as polylines, the i-th traced joint's colour."""
-    if path.shape[-2] > 1:
-        canvas.segments(path[..., :-1, :].reshape(-1, 2), path[..., 1:, :].reshape(-1, 2), max(1.5, width * 0.6),
-                        OTHER_CHAINS[(i + 1) % len(OTHER_CHAINS)])
+TRACE_MARKERS = ("dot", "cross", "plus", "bar")    # tell apart traces of one chain (one colour)
+LEGEND_SIZE = 11                # pixels: legend text
+LEGEND_ROW = 14                 # pixels between legend rows
+LEGEND_SWATCH = 22              # pixels: a legend entry's sample line
+
+
+def trace_styles(figure, trace) -> list[tuple[tuple, str]]:
+    """(colour, marker) of each traced joint: its chain's colour, and the
+    n-th marker of ``TRACE_MARKERS`` for the n-th traced joint of that colour."""
+    colors = chain_colors(figure)
+    seen: dict[tuple, int] = {}
+    styles = []
+    for joint in trace:
+        color = tuple(colors[joint])
+        n = seen.get(color, 0)
+        seen[color] = n + 1
+        styles.append((color, TRACE_MARKERS[n % len(TRACE_MARKERS)]))
+    return styles
+
+
+def trace(canvas, path: np.ndarray, width: float, style) -> None:
+    """Joint paths (..., F, 2) as polylines in ``style`` (colour, marker):
+    markers every few dozen pixels along the path (congruent paths, one per
+    leading index, get theirs at the same places)."""
+    color, marker = style
+    if path.shape[-2] < 2:
+        return
+    line = max(1.5, width * 0.6)
+    canvas.segments(path[..., :-1, :].reshape(-1, 2), path[..., 1:, :].reshape(-1, 2), line, color)
+    paths = path.reshape(-1, path.shape[-2], 2)
+    steps = np.linalg.norm(np.diff(paths[0], axis=0), axis=1)
+    along = np.concatenate([[0.0], np.cumsum(steps)])
+    if not np.isfinite(along[-1]) or along[-1] <= 0:
+        return
+    count = int(min(24, max(2, along[-1] // 48)))
+    at = np.interp(np.linspace(0, along[-1], count), along, np.arange(len(along)))
+    k = np.minimum(at.astype(np.int64), len(along) - 2)
+    t = (at - k)[None, :, None]
+    spots = (paths[:, k] + (paths[:, k + 1] - paths[:, k]) * t).reshape(-1, 2)
+    draw_marker(canvas, spots, marker, line * 1.8, color)
+
+
+def draw_marker(canvas, spots: np.ndarray, marker: str, r: float, color) -> None:
+    """Markers of half-size ``r`` pixels at spots (N, 2)."""
+    if marker == "dot":
+        canvas.discs(spots, r, color)
+        return
+    arms = {"cross": [(1, 1), (1, -1)], "plus": [(1, 0), (0, 1)], "bar": [(0, 1)]}[marker]
+    w = max(1.5, r * 0.55)
+    for dx, dy in arms:
+        d = np.array([dx, dy], dtype=float) * r * (0.8 if dx and dy else 1.1)
+        canvas.segments(spots - d, spots + d, w, color)
+
+
+def legend_width(entries) -> float:
+    """Pixels a legend of ``entries`` [(label, colour, opacity, marker)] takes across."""
+    if not entries:
+        return 0.0
+    return LEGEND_SWATCH + 6 + max(text_width(label, LEGEND_SIZE) for label, *_ in entries)
+
+
+def legend(canvas, texts, entries, origin, width: float) -> None:
+    """A column of entries [(label, colour, opacity, marker or None)], each a
+    short sample line (with its marker) and its label; ``origin`` the first
+    row's top left pixel."""
+    x, y = origin
+    line = max(1.5, width * 0.6)
+    for i, (label, color, opacity, marker) in enumerate(entries):
+        mid = y + i * LEGEND_ROW + LEGEND_ROW / 2
+        a, b = np.array([[x + 2, mid]]), np.array([[x + LEGEND_SWATCH - 2, mid]])
+        canvas.segments(a, b, width if marker is None else line, color, opacity)
+        if marker is not None:
+            draw_marker(canvas, (a + b) / 2, marker, line * 1.8, color)
+        texts.append((x + LEGEND_SWATCH + 6, mid + LEGEND_SIZE * 0.35, label, LEGEND_SIZE, DARK))
 
 
 def silhouette(canvas, vertices, triangles, view: View):
