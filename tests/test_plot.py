@@ -244,7 +244,11 @@ def test_joints_on_one_spot_share_a_label():
     # from the side, left and right limbs project onto each other
     points = np.array([[10.0, 10.0], [10.5, 10.2], [40.0, 10.0], [40.0, 10.0], [40.2, 9.9], [40.1, 10.0]])
     firsts, captions = labels.coincident_groups(points, ["l_hip", "r_hip", "a", "b", "c", "d"], 2.0)
-    assert firsts == [0, 2] and captions == ["l_hip, r_hip", "a, b +2"]
+    assert firsts == [0, 2] and captions == ["l_hip, r_hip", "a, b, c, d"]      # each joint named
+    many = np.zeros((7, 2))
+    notes = []
+    firsts, captions = labels.coincident_groups(many, list("abcdefg"), 2.0, notes)
+    assert captions == ["a +6 [1]"] and notes == ["[1] a, b, c, d, e, f, g"]
 
 
 @pytest.mark.parametrize("az, el", [(0, 0), (90, 0), (0, 90), (45, 30), (-90, 0), (180, -60), (270, 89)])
@@ -377,3 +381,42 @@ def test_onion_skins_and_traces_have_a_legend():
     assert onion > 150 and traced > 60 and neither == 0
     # a legend that cannot fit beside the figure is left out, not cut off
     assert canvas._legend_entries(sk, plot.PlotSpec(120, 90, trace=tips), range(6), labels, styles, 120, 90) == []
+
+
+@pytest.mark.parametrize("unit, length, text", [("unit", 2, "units"), ("unit", 1, "unit"), ("unit", 0.5, "units"),
+                                                ("m", 2, "m"), ("cm", 5, "cm"), ("inch", 2, "inches"),
+                                                ("foot", 2, "feet"), ("units", 2, "units")])
+def test_the_scale_bar_says_units_in_the_plural(unit, length, text):
+    assert marks.unit_name(unit, length) == text
+
+
+def test_no_text_is_cut_off_at_the_image_edge():
+    from fkcore.plot.canvas import inside
+
+    for item in [(-30, 5, "a long caption", 13, marks.DARK), (300, 400, "r_shoulder, r_elbow", 11, marks.DARK),
+                 (0, 20, "x" * 200, 11, marks.DARK)]:
+        x, y, string, size, _ = inside(item, 320, 200)
+        assert 2 <= x and x + raster.text_width(string, size) <= 318 and y - size * 0.75 >= 2 and y <= 198
+    # the humanoid's side view with labels: shared labels name their joints, a footnote lists a crowd
+    scene = fkcore.load(SAMPLES / "humanoid" / "humanoid.json")
+    positions = fkcore.forward(scene.skeleton)[..., 3, :3]
+    texts = []
+
+    class Recorder(raster.Canvas):
+        def texts(self, items):
+            texts.extend(items)
+            super().texts(items)
+
+    from fkcore.plot import canvas as plot_canvas
+
+    original = plot_canvas.Canvas
+    plot_canvas.Canvas = Recorder
+    try:
+        plot.render(scene.skeleton, positions, plot.PlotSpec(320, 240, [("side", 90.0, 0.0)], labels=True))
+    finally:
+        plot_canvas.Canvas = original
+    strings = [t[2] for t in texts]
+    assert "l_hip, r_hip" in strings and not any(s.endswith("+1") or s.endswith("+2") for s in strings)
+    assert any(s.startswith("[1] ") for s in strings)
+    for x, y, string, size, _ in texts:
+        assert 2 <= x and x + raster.text_width(string, size) <= 318 and y <= 238, string

@@ -6,8 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..raster import BACKGROUND, Canvas
+from ..raster import BACKGROUND, Canvas, text_width
 from . import marks
+from .labels import LABEL_SIZE
 from .layout import PANEL_CAPTION, Sheet, View, camera, fit, onion_frames, stroke_width
 from .spec import PlotSpec
 
@@ -47,8 +48,27 @@ def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None, o
     if title:
         texts.append((8, 20, title, 15, marks.DARK))
     canvas.flush()
-    image.texts(texts)
+    image.texts([inside(item, spec.width, spec.height) for item in texts])
     return image.image8()
+
+
+def shortened(text: str, size: int, room: float) -> str:
+    """``text``, cut to end in "..." if it would be wider than ``room`` pixels."""
+    if text_width(text, size) <= room:
+        return text
+    while text and text_width(text + "...", size) > room:
+        text = text[:-1]
+    return text.rstrip(", ") + "..."
+
+
+def inside(item, width: int, height: int):
+    """A text item (x, y, string, size, rgb) moved (and, wider than the image,
+    shortened) to lie 2 pixels inside its edges: no text is cut off there."""
+    x, y, string, size, color = item
+    string = shortened(string, size, width - 4)
+    x = min(max(x, 2.0), width - 2 - text_width(string, size))
+    y = min(max(y, 2 + size * 0.75), height - 2 - size * 0.25)
+    return x, y, string, size, color
 
 
 def onion_fade(k: int, n: int) -> float:
@@ -114,6 +134,7 @@ def _panel(canvas, texts, skeleton, positions, colors, spec, frames, box, az, el
     if meshes:
         for vertices, triangles in meshes[frames[-1]]:
             marks.silhouette(canvas, vertices, triangles, view)
+    notes: list = []            # footnotes of labels shared by many joints
     # paths under the figures: a path's markers leave the joints' rings open
     for joint, style in zip(spec.trace, styles):
         marks.trace(canvas, view.pixels(positions[:, joint]), width, style)
@@ -121,12 +142,14 @@ def _panel(canvas, texts, skeleton, positions, colors, spec, frames, box, az, el
         last = k == len(frames) - 1
         fade = onion_fade(k, len(frames))
         marks.skeletons(canvas, texts, skeleton, colors, spec, view.pixels(positions[f])[None], width, fade,
-                        marks=last)
+                        marks=last, notes=notes)
     if entries:
         marks.legend(canvas, texts, entries, (x0 + pw - lw + 4, y0 + PANEL_CAPTION + 12), width)
     marks.gizmo(canvas, texts, spec, az, el, (x0 + 34, y0 + ph - 34))
     marks.scale_bar(canvas, texts, spec, scale, span, (x0 + pw - 20, y0 + ph - 22))
-    texts.append((x0 + 8, y0 + 38, caption, 13, marks.DARK))
+    texts.append((x0 + 8, y0 + 38, shortened(caption, 13, pw - 16), 13, marks.DARK))
+    for i, note in enumerate(reversed(notes)):           # bottom up, right of the gizmo
+        texts.append((x0 + 72, y0 + ph - 6 - i * 13, shortened(note, LABEL_SIZE, pw - 80), LABEL_SIZE, marks.DARK))
 
 
 class _Batch:

@@ -13,10 +13,17 @@ from ..raster import text_width
 LABEL_SIZE = 11                 # pixels: joint labels
 
 
-def coincident_groups(points: np.ndarray, names: list[str], width: float):
+NAMED_IN_LABEL = 4              # joints a shared label names; more are listed in a footnote
+
+
+def coincident_groups(points: np.ndarray, names: list[str], width: float, notes: list | None = None):
     """Joints that fall on one spot in this view (a side view puts left and
     right limbs on each other) share one label: [first joint of each group],
-    ["l_hip, r_hip", "l_shoulder, r_shoulder +3", ...].
+    ["l_hip, r_hip", "l_clavicle, r_clavicle, chest", "neck +4 [1]", ...].
+
+    A label names up to ``NAMED_IN_LABEL`` joints; a larger group's label
+    names its first and a footnote number, and ``notes`` (when given) gets
+    "[1] neck, head, ..." naming them all (without ``notes``: all in the label).
 
     points : (J, 2) pixels; joints closer than 1.5 stroke widths share."""
     firsts, groups = [], []
@@ -28,7 +35,13 @@ def coincident_groups(points: np.ndarray, names: list[str], width: float):
         else:
             firsts.append(j)
             groups.append([names[j]])
-    captions = [", ".join(g) if len(g) <= 2 else f"{g[0]}, {g[1]} +{len(g) - 2}" for g in groups]
+    captions = []
+    for g in groups:
+        if len(g) <= NAMED_IN_LABEL or notes is None:
+            captions.append(", ".join(g))
+        else:
+            notes.append(f"[{len(notes) + 1}] {', '.join(g)}")
+            captions.append(f"{g[0]} +{len(g) - 1} [{len(notes)}]")
     return firsts, captions
 
 

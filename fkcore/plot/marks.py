@@ -84,11 +84,12 @@ def bones_by_color(skeleton) -> list[tuple[tuple, np.ndarray]]:
 
 
 def skeletons(canvas, texts, skeleton, colors, spec, px: np.ndarray, width: float, fade: float,
-              marks: bool = True, joint_dots: bool = True) -> None:
+              marks: bool = True, joint_dots: bool = True, notes: list | None = None) -> None:
     """Skeletons at pixels px (N, J, 2): bones by chain colour (``colors``
     from ``bones_by_color``; a chain is one stroke: its bones merge), then,
     with ``marks``, joint dots (unless ``joint_dots`` is False), root and end
-    effector rings and, with ``spec.labels``, labels."""
+    effector rings and, with ``spec.labels``, labels (``notes`` gathers the
+    footnotes of labels shared by many joints: see ``coincident_groups``)."""
     parents = skeleton.parents
     for color, joints in colors:
         canvas.segments(px[:, parents[joints]].reshape(-1, 2), px[:, joints].reshape(-1, 2), width, color, fade)
@@ -107,7 +108,7 @@ def skeletons(canvas, texts, skeleton, colors, spec, px: np.ndarray, width: floa
         names = [n.rsplit("/", 1)[-1] for n in skeleton.names]       # USD paths: the joint's own name
         for frame in px:
             bones = frame[parents[parents >= 0]], frame[parents >= 0]
-            firsts, captions = coincident_groups(frame, names, width)
+            firsts, captions = coincident_groups(frame, names, width, notes)
             for (x, y), caption in zip(label_spots(frame[firsts], captions, width, (spec.width, spec.height), bones),
                                        captions):
                 texts.append((x, y, caption, LABEL_SIZE, DARK))
@@ -244,11 +245,24 @@ def scale_bar(canvas, texts, spec, scale, span, end):
     canvas.segments(s[None], e[None], 2.0, DARK)
     for p in (s, e):
         canvas.segments((p - [0, 5])[None], (p + [0, 5])[None], 2.0, DARK)
-    unit = f" {spec.unit}" if spec.unit else ""
+    unit = f" {unit_name(spec.unit, length)}" if spec.unit else ""
     text = f"{length:g}{unit}"
     # left-aligned on the bar, unless that would run off the image
     x = min(s[0], spec.width - 4 - text_width(text, 11))
     texts.append((x, s[1] - 9, text, 11, DARK))
+
+
+IRREGULAR_PLURALS = {"foot": "feet", "inch": "inches"}
+
+
+def unit_name(unit: str, length: float) -> str:
+    """The unit as written after ``length``: a word in the plural unless the
+    length is 1 ("2 units", "0.5 units", "1 unit"); symbols as they are
+    ("2 m", "5 cm")."""
+    word = unit.lower()
+    if length == 1 or len(unit) < 3 or not unit.isalpha() or not unit.islower() or word.endswith("s"):
+        return unit
+    return IRREGULAR_PLURALS.get(word, unit + "s")
 
 
 def nice_length(span: float) -> float:
