@@ -99,7 +99,7 @@ def run(args) -> int:
     world = fkcore.forward(skeleton, poses)
     positions = np.ascontiguousarray(world[..., 3, :3])
     if poses.times is not None:
-        labels = _time_labels(poses.times, args.grid)
+        labels = _time_labels(poses.times, args.grid or suffix == ".gif")
     else:
         labels = [f"frame {f}" for f in range(poses.n_frames)]
     from fkcore.formats import of

@@ -420,3 +420,21 @@ def test_no_text_is_cut_off_at_the_image_edge():
     assert any(s.startswith("[1] ") for s in strings)
     for x, y, string, size, _ in texts:
         assert 2 <= x and x + raster.text_width(string, size) <= 318 and y <= 238, string
+
+
+@pytest.mark.parametrize("grid", [[], ["--grid"]])
+def test_each_gif_frame_says_which_frame_it_is(tmp_path, grid):
+    import OpenImageIO as oiio
+
+    out = tmp_path / "h.gif"
+    r = run_fk("plot", SAMPLES / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb", "--fps", "2", *grid,
+               "--size", "320x240", "-o", out, "-q")
+    assert r.returncode == 0, r.stderr.decode()
+    frames = [oiio.ImageBuf(str(out), k, 0).get_pixels(oiio.FLOAT)[..., :3] for k in range(5)]
+    corners = [f[4:26, 200:].min(axis=2) for f in frames]        # the counter, right of the title
+    for k, corner in enumerate(corners):
+        assert (corner < 0.5).sum() > 20, k
+        if k:
+            assert np.abs(corner - corners[k - 1]).max() > 0.5      # a different time in each frame
+    if grid:              # the current frame's panel is boxed: the sheets differ beyond the counter too
+        assert np.abs(frames[0][30:] - frames[1][30:]).max() > 0.5

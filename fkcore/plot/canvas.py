@@ -32,7 +32,8 @@ def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None, o
     title = spec.title
     styles = marks.trace_styles(skeleton, spec.trace)
     if spec.grid and n_frames > 1:
-        label = _contact_sheet(canvas, texts, skeleton, positions, colors, spec, frame_labels, meshes, styles)
+        label = _contact_sheet(canvas, texts, skeleton, positions, colors, spec, frame_labels, meshes, styles,
+                               only_frame)
         title = f"{title}   {label}" if title else label
     else:
         shown = [only_frame] if only_frame is not None else onion_frames(n_frames, spec.onion)
@@ -47,6 +48,12 @@ def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None, o
                    az, el, f"{label}   {text}", panel_fit, meshes, styles, entries, lw)
     if title:
         texts.append((8, 20, title, 15, marks.DARK))
+    if only_frame is not None and n_frames > 1:     # an animation's frame: which one, at the top right
+        room = spec.width - 16 - (text_width(title, 15) + 16 if title else 0)
+        for counter in (f"{frame_labels[only_frame]}  ({only_frame + 1} of {n_frames})", frame_labels[only_frame]):
+            if text_width(counter, 13) <= room:      # beside the title, never over it
+                texts.append((spec.width - 8 - text_width(counter, 13), 20, counter, 13, marks.DARK))
+                break
     canvas.flush()
     image.texts([inside(item, spec.width, spec.height) for item in texts])
     return image.image8()
@@ -92,9 +99,11 @@ def _legend_entries(skeleton, spec, shown, frame_labels, styles, pw, ph) -> list
     return []
 
 
-def _contact_sheet(canvas, texts, skeleton, positions, colors, spec, frame_labels, meshes, styles) -> str:
+def _contact_sheet(canvas, texts, skeleton, positions, colors, spec, frame_labels, meshes, styles,
+                   current=None) -> str:
     """One panel per frame at one scale, in the first view; the sheet's one
-    gizmo and scale bar in a strip below. Returns the view's label."""
+    gizmo and scale bar in a strip below; a box around panel ``current``
+    (an animation's frame). Returns the view's label."""
     n_frames = positions.shape[0]
     label, az, el = spec.views[0]
     sheet = Sheet(n_frames, spec.width, spec.height)
@@ -115,6 +124,11 @@ def _contact_sheet(canvas, texts, skeleton, positions, colors, spec, frame_label
                     joint_dots=not marks.crowded(skeleton, px, width))
     for f in range(n_frames):
         texts.append((x0[f] + 4, y0[f] + sheet.caption_size + 2, frame_labels[f], sheet.caption_size, marks.DARK))
+    if current is not None:
+        corners = np.array([[x0[current], y0[current]], [x0[current] + pw, y0[current]],
+                            [x0[current] + pw, y0[current] + ph], [x0[current], y0[current] + ph]]) + [[1, 1], [-1, 1],
+                                                                                                       [-1, -1], [1, -1]]
+        canvas.segments(corners, np.roll(corners, -1, axis=0), 2.0, marks.DARK)
     marks.gizmo(canvas, texts, spec, az, el, (34, spec.height - 18))
     # a bar about half a figure long: a fifth would be a few pixels here
     marks.scale_bar(canvas, texts, spec, sheet_fit[0], sheet_fit[3] * 2.5, (spec.width - 20, spec.height - 18))
