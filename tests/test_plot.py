@@ -438,3 +438,24 @@ def test_each_gif_frame_says_which_frame_it_is(tmp_path, grid):
             assert np.abs(corner - corners[k - 1]).max() > 0.5      # a different time in each frame
     if grid:              # the current frame's panel is boxed: the sheets differ beyond the counter too
         assert np.abs(frames[0][30:] - frames[1][30:]).max() > 0.5
+
+
+def test_a_contact_sheet_of_arm4_shows_its_rest_frame_side_on(tmp_path):
+    out = tmp_path / "g.png"
+    r = run_fk("plot", SAMPLES / "arm4" / "arm4.json", "-a", SAMPLES / "arm4" / "arm4.angles.csv", "--grid",
+               "--size", "480x360", "-o", out, "-q")
+    assert r.returncode == 0, r.stderr.decode()
+    _, px = read(out)
+    sheet = layout.Sheet(6, 480, 360)
+    first = px[int(sheet.y0[0] + sheet.caption_band):int(sheet.y0[0] + sheet.ph), :int(sheet.pw), :3]
+    xs = np.nonzero((first.min(axis=2) < 0.8).any(axis=0))[0]
+    assert xs.max() - xs.min() > 0.4 * sheet.pw             # the straight arm of frame 0, not a dot
+
+
+@pytest.mark.parametrize("args", [["--grid", "--size", "120x90"], ["--size", "100x30"]])
+def test_an_image_too_small_for_its_captions_says_so(tmp_path, args):
+    out = tmp_path / "s.png"
+    r = run_fk("plot", SAMPLES / "arm4" / "arm4.json", "-a", SAMPLES / "arm4" / "arm4.angles.csv", *args, "-o", out)
+    err = r.stderr.decode()
+    assert r.returncode == 2 and "--size: the image is too small" in err and "overflows" not in err
+    assert err.count("\n") == 1 and not out.exists()

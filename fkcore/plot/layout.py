@@ -21,6 +21,7 @@ SHEET_STRIP = 48                # pixels below a contact sheet's panels
 SMALL_PANEL = 160               # pixels: contact-sheet panels below this are "small"
 PANEL_CAPTION = 34.0            # pixels at the top of a panel kept for its caption
 FIT_MARGIN = 0.08               # of a panel's width and height, on each side
+MIN_ROOM = 8                    # pixels across and down the figure needs inside a panel's margins
 
 
 def parse_views(text: str, up: str) -> list[tuple[str, float, float]]:
@@ -111,6 +112,14 @@ def fit(positions, frames, spec, az, el, pw, ph, meshes=None, top: float = PANEL
     positions : (F, J, 3) joint world positions; frames: the ones to fit;
     meshes: per frame, [(vertices (V, 3), triangles)]. The traces of
     ``spec.trace`` span every frame, so they are fitted whole."""
+    room_x, room_y = pw * (1 - 2 * FIT_MARGIN), ph * (1 - 2 * FIT_MARGIN) - top
+    if room_x < MIN_ROOM or room_y < MIN_ROOM:
+        what = "a contact sheet's panels of {} pixels leave" if spec.grid else "a panel of {} pixels leaves"
+        need = math.ceil((top + MIN_ROOM) / (1 - 2 * FIT_MARGIN))
+        raise InputError(f"the image is too small: {what.format(f'{pw:.0f}x{ph:.0f}')} no room for the figure "
+                         f"below its caption (a panel needs {math.ceil(MIN_ROOM / (1 - 2 * FIT_MARGIN))} pixels "
+                         f"across and {need} down); give a larger --size" + (" or fewer frames" if spec.grid else ""),
+                         "--size")
     pts = positions[list(frames)].reshape(-1, 3)
     if meshes:
         pts = np.concatenate([pts] + [v for f in frames for v, _ in meshes[f]])
