@@ -72,10 +72,15 @@ def inside(item, width: int, height: int):
     """A text item (x, y, string, size, rgb) moved (and, wider than the image,
     shortened) to lie 2 pixels inside its edges: no text is cut off there."""
     x, y, string, size, color = item
-    string = shortened(string, size, width - 4)
-    x = min(max(x, 2.0), width - 2 - text_width(string, size))
-    y = min(max(y, 2 + size * 0.75), height - 2 - size * 0.25)
-    return x, y, string, size, color
+    if 2 <= x and x + len(string) * size <= width - 2 and 2 + size * 0.75 <= y <= height - 2 - size * 0.25:
+        return item                 # inside for sure: no glyph is wider than its size
+    w = text_width(string, size)
+    if w > width - 4:
+        string = shortened(string, size, width - 4)
+        w = text_width(string, size)
+    if 2 <= x <= width - 2 - w and 2 + size * 0.75 <= y <= height - 2 - size * 0.25:
+        return item
+    return min(max(x, 2.0), width - 2 - w), min(max(y, 2 + size * 0.75), height - 2 - size * 0.25), string, size, color
 
 
 def onion_fade(k: int, n: int) -> float:

@@ -133,6 +133,8 @@ LEGEND_SWATCH = 22              # pixels: a legend entry's sample line
 def trace_styles(figure, trace) -> list[tuple[tuple, str]]:
     """(colour, marker) of each traced joint: its chain's colour, and the
     n-th marker of ``TRACE_MARKERS`` for the n-th traced joint of that colour."""
+    if not trace:
+        return []
     colors = chain_colors(figure)
     seen: dict[tuple, int] = {}
     styles = []
