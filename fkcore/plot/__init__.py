@@ -29,5 +29,5 @@ from .layout import NAMED_VIEWS, auto_view, camera, parse_views
 from .marks import chain_colors, nice_length
 from .spec import PlotSpec
 
-__all__ = ["Figure", "LABEL_SIZE", "NAMED_VIEWS", "PlotSpec", "auto_view", "camera", "chain_colors", "nice_length", "parse_views", "render",
-           "write_frames", "write_png"]
+__all__ = ["Figure", "LABEL_SIZE", "NAMED_VIEWS", "PlotSpec", "auto_view", "camera", "chain_colors", "nice_length",
+           "parse_views", "render", "write_frames", "write_png"]

@@ -130,9 +130,8 @@ def _contact_sheet(canvas, texts, skeleton, positions, colors, spec, frame_label
     for f in range(n_frames):
         texts.append((x0[f] + 4, y0[f] + sheet.caption_size + 2, frame_labels[f], sheet.caption_size, marks.DARK))
     if current is not None:
-        corners = np.array([[x0[current], y0[current]], [x0[current] + pw, y0[current]],
-                            [x0[current] + pw, y0[current] + ph], [x0[current], y0[current] + ph]]) + [[1, 1], [-1, 1],
-                                                                                                       [-1, -1], [1, -1]]
+        left, top = x0[current] + 1, y0[current] + 1
+        corners = np.array([[left, top], [left + pw - 2, top], [left + pw - 2, top + ph - 2], [left, top + ph - 2]])
         canvas.segments(corners, np.roll(corners, -1, axis=0), 2.0, marks.DARK)
     marks.gizmo(canvas, texts, spec, az, el, (34, spec.height - 18))
     # a bar about half a figure long: a fifth would be a few pixels here
