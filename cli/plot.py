@@ -7,7 +7,10 @@ the frame, an axis gizmo and a scale bar in the file's length unit. Several
 views sit side by side (--view front,side,top); a few frames are drawn as
 an onion skin (earlier frames fainter), many as a contact sheet with --grid
 (one panel per frame at one scale, one gizmo and scale bar for the sheet);
---trace draws joints' paths over all frames.
+--trace draws joints' paths over all frames. With no --view, the view is
+the one in which the joints spread most (captioned "(auto)"). Bones join
+joints only: nodes that merely place a skinned skeleton (a glTF scene root,
+armature or mesh node outside the skin's joints) are not drawn at all.
 
 examples:
   fk plot samples/humanoid/humanoid.json -a samples/humanoid/humanoid.angles.json --view front,side,top -o h.png
@@ -36,8 +39,10 @@ def add_arguments(parser) -> None:
     out.add_argument("--gif-fps", type=float, metavar="N",
                      help="GIF frames per second (default: the sampling rate of an animation's frames, so it plays "
                           "in real time, up to 100; else 10)")
-    out.add_argument("--view", default="front", metavar="LIST",
-                     help="views side by side: front, side, top, iso, x, y, z, or AZIMUTH,ELEVATION (degrees)")
+    out.add_argument("--view", default="auto", metavar="LIST",
+                     help="views side by side: front, side, top, iso, x, y, z, or AZIMUTH,ELEVATION (degrees); "
+                          "default auto: the one view in which the joints of all frames spread most (front for a "
+                          "figure; for a planar motion, the view face on to its plane), captioned '(auto)'")
     out.add_argument("--up", choices=("x", "y", "z"), help="the up axis (default: the file's: glTF y, USD upAxis, "
                                                            "JSON \"up\" or y)")
     out.add_argument("--size", default="1024x768", metavar="WxH", help="image size in pixels (default 1024x768)")
@@ -94,19 +99,29 @@ def run(args) -> int:
     world = fkcore.forward(skeleton, poses)
     positions = np.ascontiguousarray(world[..., 3, :3])
     if poses.times is not None:
-        labels = _time_labels(poses.times, args.grid)
+        labels = _time_labels(poses.times, args.grid or suffix == ".gif")
     else:
         labels = [f"frame {f}" for f in range(poses.n_frames)]
-    spec = plot.PlotSpec(width, height, plot.parse_views(args.view, up), up, background, args.transparent,
+    from fkcore.formats import of
+
+    bones = of(scene).bone_joints(scene)
+    figure = plot.Figure(skeleton, None if bones is None else bones | set(trace))
+    positions = figure.positions(positions)
+    trace = figure.index(trace)
+    if args.view.strip().lower() == "auto":
+        views = [plot.auto_view(positions, up)]
+    else:
+        views = plot.parse_views(args.view, up)
+    spec = plot.PlotSpec(width, height, views, up, background, args.transparent,
                          args.labels, args.grid, trace, args.onion, Path(scene.source).name, scene.length_unit)
     meshes = _posed_meshes(args, scene, world, poses) if args.mesh else None
     if suffix == ".gif":
-        frames = [plot.render(skeleton, positions, spec, labels, only_frame=f, meshes=meshes)
+        frames = [plot.render(figure, positions, spec, labels, only_frame=f, meshes=meshes)
                   for f in range(poses.n_frames)]
         with output_path(args.output, suffix) as tmp:
             plot.write_frames(tmp, frames, fps=args.gif_fps or _playback_fps(poses.times))
     else:
-        image = plot.render(skeleton, positions, spec, labels, meshes=meshes)
+        image = plot.render(figure, positions, spec, labels, meshes=meshes)
         with output_path(args.output, suffix) as tmp_png:
             plot.write_png(tmp_png, image)
     if not args.quiet and args.output != "-":

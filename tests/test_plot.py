@@ -244,7 +244,11 @@ def test_joints_on_one_spot_share_a_label():
     # from the side, left and right limbs project onto each other
     points = np.array([[10.0, 10.0], [10.5, 10.2], [40.0, 10.0], [40.0, 10.0], [40.2, 9.9], [40.1, 10.0]])
     firsts, captions = labels.coincident_groups(points, ["l_hip", "r_hip", "a", "b", "c", "d"], 2.0)
-    assert firsts == [0, 2] and captions == ["l_hip, r_hip", "a, b +2"]
+    assert firsts == [0, 2] and captions == ["l_hip, r_hip", "a, b, c, d"]      # each joint named
+    many = np.zeros((7, 2))
+    notes = []
+    firsts, captions = labels.coincident_groups(many, list("abcdefg"), 2.0, notes)
+    assert captions == ["a +6 [1]"] and notes == ["[1] a, b, c, d, e, f, g"]
 
 
 @pytest.mark.parametrize("az, el", [(0, 0), (90, 0), (0, 90), (45, 30), (-90, 0), (180, -60), (270, 89)])
@@ -263,3 +267,195 @@ def test_the_axis_gizmo_keeps_its_labels_inside_the_image(az, el):
             assert 3 <= x and x + raster.text_width(name, size) <= 317 and y - 9 >= 2 and y <= 197, (name, x, y)
         for x, y in getattr(strokes, "ends", []):
             assert 0 <= x <= 320 and 0 <= y <= 200
+
+
+def _ink_box(pixels, top=50):
+    """The bounding box (w, h) of the figure's ink below the captions: pixels
+    clearly off the white background."""
+    pixels = np.array(pixels[..., :3])
+    h, w = pixels.shape[:2]
+    pixels[h - 80:, :70] = pixels[h - 40:, w - 150:] = 1.0      # the gizmo and the scale bar
+    pixels[:, w - 80:] = 1.0                                       # the onion skin's legend
+    ink = pixels[top:].min(axis=2) < 0.8
+    ys, xs = np.nonzero(ink)
+    return xs.max() - xs.min() + 1, ys.max() - ys.min() + 1
+
+
+def test_the_default_view_shows_a_planar_motion_face_on(tmp_path):
+    # arm4's angle set moves in the Y-Z plane: from the front it is a vertical line
+    out = tmp_path / "a.png"
+    r = run_fk("plot", SAMPLES / "arm4" / "arm4.json", "-a", SAMPLES / "arm4" / "arm4.angles.csv",
+               "--size", "480x360", "-o", out, "-q")
+    assert r.returncode == 0, r.stderr.decode()
+    _, px = read(out)
+    w, h = _ink_box(px)
+    assert w > 0.3 * 480 and h > 0.3 * 360 and w * h > 0.15 * 480 * 360
+    front = tmp_path / "f.png"
+    assert run_fk("plot", SAMPLES / "arm4" / "arm4.json", "-a", SAMPLES / "arm4" / "arm4.angles.csv",
+                  "--view", "front", "--size", "480x360", "-o", front, "-q").returncode == 0
+    _, fx = read(front)
+    assert _ink_box(fx)[0] < 0.05 * 480   # the edge-on line it replaces
+
+
+@pytest.mark.parametrize("hierarchy, angles, expected", [
+    ("arm4/arm4.json", "arm4/arm4.angles.csv", "side (auto)"),
+    ("arm4/arm4.json", None, "side (auto)"),                 # a straight arm: seen side on, not end on
+    ("humanoid/humanoid.json", "humanoid/humanoid.angles.json", "front (auto)"),
+    ("humanoid/humanoid.json", None, "front (auto)"),
+    ("planar2/planar2.json", "planar2/planar2.angles.json", "front (auto)"),
+    ("gltf/CesiumMan/glTF-Binary/CesiumMan.glb", None, "front (auto)"),
+])
+def test_the_automatic_view_is_named_and_a_figure_stays_front_on(hierarchy, angles, expected):
+    scene = fkcore.load(SAMPLES / hierarchy)
+    poses = fkcore.read_angles(SAMPLES / angles, scene.skeleton) if angles else None
+    positions = fkcore.forward(scene.skeleton, poses)[..., 3, :3]
+    assert plot.auto_view(positions, scene.up_axis)[0] == expected
+
+
+def test_the_automatic_view_of_a_tilted_plane_is_along_its_normal():
+    rng = np.random.default_rng(1)
+    u, v = np.array([1.0, 1.0, 0.0]) / math.sqrt(2), np.array([0.0, 0.0, 1.0])
+    points = (rng.normal(size=(50, 1)) * u + rng.normal(size=(50, 1)) * v)[None]
+    label, az, el = plot.auto_view(points, "y")
+    toward = plot.camera(az, el, "y")[2]
+    assert abs(toward @ np.cross(u, v)) > 0.99 and label == f"az {az:g} el {el:g} (auto)"
+
+
+def test_cesium_man_draws_no_bone_to_a_node_that_is_not_a_joint(tmp_path):
+    cesium = SAMPLES / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb"
+    scene = fkcore.load(cesium)
+    skeleton = scene.skeleton
+    from fkcore.formats import of
+
+    bones = of(scene).bone_joints(scene)
+    placing = {"Z_UP", "Armature", "Cesium_Man"}           # the scene root, the armature, the mesh's node
+    assert {skeleton.names[j] for j in set(range(skeleton.n_joints)) - bones} == placing
+    assert of(fkcore.load(SAMPLES / "arm4" / "arm4.json")).bone_joints(None) is None   # JSON: every joint
+    figure = plot.Figure(skeleton, bones)
+    assert placing.isdisjoint(figure.names) and figure.names[int(np.flatnonzero(figure.parents < 0)[0])] == \
+        "Skeleton_torso_joint_1"
+    # in the picture: nothing along the old "third leg" from the pelvis down to the scene's origin
+    out = tmp_path / "c.png"
+    assert run_fk("plot", cesium, "--time", "0.5", "--size", "400x300", "--view", "front", "-o", out,
+                  "-q").returncode == 0
+    _, px = read(out)
+    from fkcore.sampling import animation_poses
+
+    world = fkcore.forward(skeleton, animation_poses(scene, None, [0.5], None))[..., 3, :3]
+    shown = figure.positions(world)
+    spec = plot.PlotSpec(400, 300, [("front", 0.0, 0.0)], "y")
+    scale, cx, cy, _ = layout.fit(shown, [0], spec, 0.0, 0.0, 400, 300)
+    view = layout.View(plot.camera(0, 0, "y"), (scale, cx, cy), 200, 17 + 150)
+    pelvis, origin = view.pixels(world[0, skeleton.index["Skeleton_torso_joint_1"]]), view.pixels(np.zeros(3))
+    for t in np.linspace(0.3, 0.9, 7):
+        x, y = (pelvis + (origin - pelvis) * t).round().astype(int)
+        if 0 <= y < 300:
+            assert px[y - 1:y + 2, x - 1:x + 2, :3].min() > 0.9, t
+
+
+def test_onion_skins_and_traces_have_a_legend():
+    from fkcore.plot import canvas
+
+    scene = fkcore.load(SAMPLES / "arm4" / "arm4.json")
+    sk = scene.skeleton
+    positions = fkcore.forward(sk, fkcore.read_angles(SAMPLES / "arm4" / "arm4.angles.csv", sk))[..., 3, :3]
+    tips = [sk.index["tip2"], sk.index["tip3"]]
+    labels = [f"frame {f}" for f in range(6)]
+    styles = marks.trace_styles(sk, tips)
+    entries = canvas._legend_entries(sk, plot.PlotSpec(480, 360, trace=tips), range(6), labels, styles, 480, 360)
+    assert [e[0] for e in entries] == labels + ["tip2", "tip3"]
+    assert [e[2] for e in entries[:6]] == sorted(e[2] for e in entries[:6]) and entries[5][2] == 1.0
+    # each in its chain's colour; two of one chain (link2, tip2) get two markers
+    assert [c for c, _ in styles] == [tuple(marks.chain_colors(sk)[j]) for j in tips]
+    (a, ma), (b, mb) = marks.trace_styles(sk, [sk.index["link2"], sk.index["tip2"]])
+    assert a == b and ma != mb
+    views = [("side", 90.0, 0.0)]
+
+    def legend_ink(spec, frames=None):
+        image = plot.render(sk, positions if frames is None else positions[frames], spec)
+        return (image[40:160, 480 - 90:, :3].min(axis=2) < 120).sum()     # the top right corner
+
+    onion = legend_ink(plot.PlotSpec(480, 360, views))
+    traced = legend_ink(plot.PlotSpec(480, 360, views, trace=tips, onion=1))
+    neither = legend_ink(plot.PlotSpec(480, 360, views, onion=1))
+    assert onion > 150 and traced > 60 and neither == 0
+    # a legend that cannot fit beside the figure is left out, not cut off
+    assert canvas._legend_entries(sk, plot.PlotSpec(120, 90, trace=tips), range(6), labels, styles, 120, 90) == []
+
+
+@pytest.mark.parametrize("unit, length, text", [("unit", 2, "units"), ("unit", 1, "unit"), ("unit", 0.5, "units"),
+                                                ("m", 2, "m"), ("cm", 5, "cm"), ("inch", 2, "inches"),
+                                                ("foot", 2, "feet"), ("units", 2, "units")])
+def test_the_scale_bar_says_units_in_the_plural(unit, length, text):
+    assert marks.unit_name(unit, length) == text
+
+
+def test_no_text_is_cut_off_at_the_image_edge():
+    from fkcore.plot.canvas import inside
+
+    for item in [(-30, 5, "a long caption", 13, marks.DARK), (300, 400, "r_shoulder, r_elbow", 11, marks.DARK),
+                 (0, 20, "x" * 200, 11, marks.DARK)]:
+        x, y, string, size, _ = inside(item, 320, 200)
+        assert 2 <= x and x + raster.text_width(string, size) <= 318 and y - size * 0.75 >= 2 and y <= 198
+    # the humanoid's side view with labels: shared labels name their joints, a footnote lists a crowd
+    scene = fkcore.load(SAMPLES / "humanoid" / "humanoid.json")
+    positions = fkcore.forward(scene.skeleton)[..., 3, :3]
+    texts = []
+
+    class Recorder(raster.Canvas):
+        def texts(self, items):
+            texts.extend(items)
+            super().texts(items)
+
+    from fkcore.plot import canvas as plot_canvas
+
+    original = plot_canvas.Canvas
+    plot_canvas.Canvas = Recorder
+    try:
+        plot.render(scene.skeleton, positions, plot.PlotSpec(320, 240, [("side", 90.0, 0.0)], labels=True))
+    finally:
+        plot_canvas.Canvas = original
+    strings = [t[2] for t in texts]
+    assert "l_hip, r_hip" in strings and not any(s.endswith("+1") or s.endswith("+2") for s in strings)
+    assert any(s.startswith("[1] ") for s in strings)
+    for x, y, string, size, _ in texts:
+        assert 2 <= x and x + raster.text_width(string, size) <= 318 and y <= 238, string
+
+
+@pytest.mark.parametrize("grid", [[], ["--grid"]])
+def test_each_gif_frame_says_which_frame_it_is(tmp_path, grid):
+    import OpenImageIO as oiio
+
+    out = tmp_path / "h.gif"
+    r = run_fk("plot", SAMPLES / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb", "--fps", "2", *grid,
+               "--size", "320x240", "-o", out, "-q")
+    assert r.returncode == 0, r.stderr.decode()
+    frames = [oiio.ImageBuf(str(out), k, 0).get_pixels(oiio.FLOAT)[..., :3] for k in range(5)]
+    corners = [f[4:26, 200:].min(axis=2) for f in frames]        # the counter, right of the title
+    for k, corner in enumerate(corners):
+        assert (corner < 0.5).sum() > 20, k
+        if k:
+            assert np.abs(corner - corners[k - 1]).max() > 0.5      # a different time in each frame
+    if grid:              # the current frame's panel is boxed: the sheets differ beyond the counter too
+        assert np.abs(frames[0][30:] - frames[1][30:]).max() > 0.5
+
+
+def test_a_contact_sheet_of_arm4_shows_its_rest_frame_side_on(tmp_path):
+    out = tmp_path / "g.png"
+    r = run_fk("plot", SAMPLES / "arm4" / "arm4.json", "-a", SAMPLES / "arm4" / "arm4.angles.csv", "--grid",
+               "--size", "480x360", "-o", out, "-q")
+    assert r.returncode == 0, r.stderr.decode()
+    _, px = read(out)
+    sheet = layout.Sheet(6, 480, 360)
+    first = px[int(sheet.y0[0] + sheet.caption_band):int(sheet.y0[0] + sheet.ph), :int(sheet.pw), :3]
+    xs = np.nonzero((first.min(axis=2) < 0.8).any(axis=0))[0]
+    assert xs.max() - xs.min() > 0.4 * sheet.pw             # the straight arm of frame 0, not a dot
+
+
+@pytest.mark.parametrize("args", [["--grid", "--size", "120x90"], ["--size", "100x30"]])
+def test_an_image_too_small_for_its_captions_says_so(tmp_path, args):
+    out = tmp_path / "s.png"
+    r = run_fk("plot", SAMPLES / "arm4" / "arm4.json", "-a", SAMPLES / "arm4" / "arm4.angles.csv", *args, "-o", out)
+    err = r.stderr.decode()
+    assert r.returncode == 2 and "--size: the image is too small" in err and "overflows" not in err
+    assert err.count("\n") == 1 and not out.exists()

@@ -90,6 +90,10 @@ class Format(Protocol):
         frames), as ``Poses`` with times; None when it holds none (it then
         poses at rest, or samples its animations)."""
 
+    def bone_joints(self, scene) -> set[int] | None:
+        """The joints that bones join (a glTF skin's joints, not the nodes that
+        only place them), or None: every joint is one."""
+
     def files_written(self, target: str, export: SceneExport) -> list[str]:
         """Every file ``write`` makes for ``target``."""
 
@@ -127,6 +131,9 @@ class FormatBase:
         return None
 
     def default_poses(self, scene, times, fps):
+        return None
+
+    def bone_joints(self, scene) -> set[int] | None:
         return None
 
     def files_written(self, target: str, export: SceneExport) -> list[str]:

@@ -24,7 +24,7 @@ import numpy as np
 
 from ...errors import InputError
 from ...files import read_input
-from ...limits import LIMITS, check
+from ...limits import check
 from ...scene import Scene
 from ...skeleton import Channels, JointSpec, Skeleton
 from .state import BvhState
