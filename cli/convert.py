@@ -159,8 +159,11 @@ def convert_one(args, source: str, target: str) -> None:
         note(text)
     if any(m.morph_positions is not None for m in meshes):
         note("morph targets and blend shapes are not carried over")
+    local = fkcore.local_transforms(scene.skeleton, poses)
     export = SceneExport(scene=scene, suffix=suffix, fps=fps, meshes=meshes, poses=poses,
-                         local_frames=fkcore.local_transforms(scene.skeleton, poses) if poses.n_frames > 1 else None,
+                         local_frames=local if poses.n_frames > 1 else None,
+                         pose=local[0] if poses.n_frames == 1 and not np.array_equal(local[0], scene.skeleton.rest_local)
+                         else None,
                          times=np.arange(poses.n_frames) / fps, name=Path(source).stem,
                          angle_set=args.angles is not None or bool(args.set) or holds_poses(formats.of(scene)),
                          note=note,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import fkcore
-from tests.conftest import SAMPLES, read_csv_table, run_fk, run_fk_subprocess, validate_gltf
+from tests.conftest import SAMPLES, read_csv_table, run_fk, run_fk_subprocess, table_positions, validate_gltf
 
 ARM4 = (SAMPLES / "arm4" / "arm4.json", SAMPLES / "arm4" / "arm4.angles.csv")
 HUMANOID = (SAMPLES / "humanoid" / "humanoid.json", SAMPLES / "humanoid" / "humanoid.angles.json")
@@ -206,3 +206,28 @@ def test_skinned_meshes_travel_with_their_skins(tmp_path, path, ext):
         assert validate_gltf(out)[0]["numErrors"] == 0
     else:
         assert usd_validation_errors(out) == []
+
+
+@pytest.mark.parametrize("suffix", [".glb", ".gltf", ".usda"])
+@pytest.mark.parametrize("source, pose", [
+    (SAMPLES / "arm4" / "arm4.json", ["--set", "link1=45", "--set", "link2=-30"]),
+    (SAMPLES / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb", ["--time", "1.0"]),
+], ids=["json-set", "gltf-one-time"])
+def test_one_pose_converted_is_the_pose_the_file_shows(tmp_path, suffix, source, pose):
+    """One frame is not an animation: the written file shows that pose (its
+    nodes' or restTransforms), and skinned meshes follow it."""
+    out = tmp_path / f"posed{suffix}"
+    assert run_fk("convert", source, *pose, "-o", out, "-q").returncode == 0
+    _, expected = table_positions(run_fk("pose", source, *pose).stdout)
+    _, written = table_positions(run_fk("pose", out).stdout)
+    assert np.allclose(written, expected, atol=1e-5 * max(1.0, np.abs(expected).max()))
+    if suffix != ".usda" and source.suffix == ".glb":
+        import trimesh
+
+        assert validate_gltf(out)[0]["numErrors"] == 0
+        original = run_fk("mesh", source, *pose, "-o", tmp_path / "a.ply", "-q")
+        converted = run_fk("mesh", out, "-o", tmp_path / "b.ply", "-q")
+        assert original.returncode == 0 and converted.returncode == 0, converted.stderr
+        a = trimesh.load(tmp_path / "a.ply", process=False).vertices
+        b = trimesh.load(tmp_path / "b.ply", process=False).vertices
+        assert np.allclose(a, b, atol=1e-4)

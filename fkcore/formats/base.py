@@ -26,6 +26,7 @@ class SceneExport:
     scene: object                       # the Scene read (formats keep their own state on it)
     suffix: str                         # the file type written: ".glb", ".usda", ...
     local_frames: np.ndarray | None = None   # (F, J, 4, 4), several frames: an animation
+    pose: np.ndarray | None = None      # (J, 4, 4): one frame's local transforms, shown instead of the rest
     times: np.ndarray | None = None     # (F,) seconds of each frame
     fps: float = 30.0
     meshes: list = field(default_factory=list)   # fkcore.meshes.Mesh, rigid or skinned

@@ -66,7 +66,7 @@ class GltfFormat(FormatBase):
         from .writer import encode
 
         data = encode(export.skeleton, local_frames=export.local_frames, times=export.times,
-                      parts=export.meshes, binary=export.suffix == ".glb", source=export.source)
+                      parts=export.meshes, binary=export.suffix == ".glb", source=export.source, pose=export.pose)
         with open_output(target) as out:
             out.write(data)
 

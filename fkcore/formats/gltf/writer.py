@@ -87,14 +87,16 @@ class _Buffer:
 
 
 def encode(skeleton, *, local_frames: np.ndarray | None = None, times: np.ndarray | None = None,
-           parts=(), binary: bool = True, source: str = "") -> bytes:
+           parts=(), binary: bool = True, source: str = "", pose: np.ndarray | None = None) -> bytes:
     """The glTF bytes (GLB when ``binary``) of a skeleton, optional animation
-    (``local_frames`` (F, J, 4, 4) at ``times`` (F,) seconds) and rigid parts."""
+    (``local_frames`` (F, J, 4, 4) at ``times`` (F,) seconds) and rigid parts;
+    ``pose`` (J, 4, 4), one posed frame, gives the nodes' transforms instead
+    of the rest (skins keep their inverse bind matrices, so they show it)."""
     doc = {"asset": {"version": "2.0", "generator": "fk"}, "scene": 0,
            "scenes": [{"nodes": [int(r) for r in skeleton.roots]}], "nodes": [],
            "bufferViews": [], "accessors": [], "buffers": []}
     buf = _Buffer(doc, source)
-    t, q, s = require_trs(skeleton.rest_local, source)
+    t, q, s = require_trs(skeleton.rest_local if pose is None else pose, source)
     for j, name in enumerate(skeleton.names):
         _check_float32(t[j], f"joint {name!r}: its rest translation", source)
         _check_float32(s[j], f"joint {name!r}: its rest scale", source)

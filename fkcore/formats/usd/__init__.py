@@ -57,7 +57,7 @@ class UsdFormat(FormatBase):
         scene = export.scene
         write(target, scene.skeleton, world_rest=fkcore.forward(scene.skeleton)[0], local_frames=export.local_frames,
               fps=export.fps, up_axis=scene.up_axis, meters_per_unit=scene.meters_per_unit, parts=export.meshes,
-              root_name=export.name, source=scene.source, suffix=export.suffix)
+              root_name=export.name, source=scene.source, suffix=export.suffix, pose=export.pose)
 
     def write_meshes(self, target: str, meshes: list, export) -> None:
         from .writer import write_meshes

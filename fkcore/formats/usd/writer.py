@@ -87,7 +87,8 @@ def joint_tokens(skeleton, source: str | None = None) -> list[str]:
 
 def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarray | None = None,
           codes=None, fps: float = 30.0, up_axis: str = "y", meters_per_unit: float = 1.0,
-          parts=(), root_name: str = "Root", source: str = "", suffix: str | None = None) -> None:
+          parts=(), root_name: str = "Root", source: str = "", suffix: str | None = None,
+          pose: np.ndarray | None = None) -> None:
     from pxr import Gf, UsdSkel, Vt
 
     tokens = joint_tokens(skeleton, source)           # refused here, before any stage, if too long
@@ -98,7 +99,9 @@ def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarr
         stage.SetDefaultPrim(root.GetPrim())
         skel = UsdSkel.Skeleton.Define(stage, f"/{root_name}/Skel")
         skel.CreateJointsAttr(Vt.TokenArray(tokens))
-        skel.CreateRestTransformsAttr(Vt.Matrix4dArray.FromNumpy(np.ascontiguousarray(skeleton.rest_local)))
+        # one posed frame is the skeleton's rest; bindTransforms stay the bind pose, so skins show it
+        rest = skeleton.rest_local if pose is None else pose
+        skel.CreateRestTransformsAttr(Vt.Matrix4dArray.FromNumpy(np.ascontiguousarray(rest)))
         bind = _bind_transforms(skeleton, world_rest, parts, source)
         skel.CreateBindTransformsAttr(Vt.Matrix4dArray.FromNumpy(np.ascontiguousarray(bind)))
         binding = UsdSkel.BindingAPI.Apply(root.GetPrim())
