@@ -499,3 +499,28 @@ def test_names_bvh_cannot_hold_are_refused_before_writing(tmp_path):
     line = assert_refused(run_in_process("convert", source, "-o", str(tmp_path / "x.bvh")), "h.json")
     assert "name" in line
     assert snapshot(tmp_path) == before
+
+
+def test_fk_mesh_draws_a_bvh_as_stand_in_bones_on_its_posed_joints(tmp_path):
+    """A BVH has no geometry: fk mesh draws each bone as the tutorial's
+    tapered cylinder, from its joint to its child, where the frame puts them."""
+    import trimesh
+
+    from tests.conftest import table_positions, validate_gltf
+
+    take = ROOT / "samples" / "bvh" / "cmu_01_01" / "01_01.bvh"
+    out = tmp_path / "bones.glb"
+    r = run_fk("mesh", take, "--time", "1.0", "--split", "-o", out, "-q")
+    assert r.returncode == 0, r.stderr
+    assert validate_gltf(out)[0]["numErrors"] == 0
+    keys, positions = table_positions(run_fk("pose", take, "--time", "1.0").stdout)
+    at = {joint: p for (_, joint), p in zip(keys, positions)}
+    scene = trimesh.load(out, process=False)
+    assert len(scene.geometry) > 20
+    for name, mesh in scene.geometry.items():
+        parent, child = name.split("->")
+        a, b = at[parent], at[child]
+        length = np.linalg.norm(b - a)
+        s = np.clip((mesh.vertices - a) @ (b - a) / length ** 2, 0.0, 1.0)
+        distance = np.linalg.norm(mesh.vertices - (a + s[:, None] * (b - a)), axis=1)
+        assert distance.max() <= 0.1 * length * (1 + 1e-5) + 1e-6, name

@@ -10,6 +10,7 @@ from ..base import FormatBase
 
 class BvhFormat(FormatBase):
     name = "bvh"
+    merges_meshes = True          # its stand-in bones form one body
 
     def sniff(self, data: bytes) -> str | None:
         return ".bvh" if data[:4096].lstrip().startswith(b"HIERARCHY") else None
@@ -24,6 +25,14 @@ class BvhFormat(FormatBase):
         return {"bvh": {"frames": int(state.frames.shape[0]), "frame_time": state.frame_time,
                         "channels": sum(len(c) for c in state.channels.values()),
                         "end_sites": list(state.end_sites)}}
+
+    def mesh_parts(self, scene, *, allow_external_assets: bool = False, stand_ins: bool = True):
+        """No geometry of its own: its bones as the tutorial's tapered cylinders (``stand_ins``)."""
+        if not stand_ins:
+            return [], []
+        from ..json.links import bone_stand_ins
+
+        return bone_stand_ins(scene.skeleton, scene.source), []
 
     def default_poses(self, scene, times, fps):
         from .reader import motion_poses

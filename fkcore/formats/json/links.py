@@ -47,19 +47,7 @@ def parts_for(scene, *, allow_external_assets: bool = False) -> list[Mesh]:
     folder = Path(scene.source).resolve().parent
     parts: list[Mesh] = []
     if not specs:
-        for j in range(sk.n_joints):
-            for child in sk.children[j]:
-                offset = sk.rest_local[child, 3, :3]
-                length = float(np.linalg.norm(offset))
-                if length == 0.0:
-                    continue
-                positions, faces = frustum(0.1 * length, 0.01 * length, length, DEFAULT_SEGMENTS)
-                positions = positions @ _align_z(offset)[:3, :3]
-                parts.append(Mesh(name=f"{sk.names[j]}->{sk.names[child]}", positions=positions,
-                                      faces=faces, joint=j))
-        if not parts:
-            raise InputError("has no bones of any length to draw, and no geometry", scene.source)
-        return parts
+        return bone_stand_ins(sk, scene.source)
     numbers = 0                 # of all vertices made so far: a small file can ask for millions of shapes
     for name, shapes in specs.items():
         j = sk.index[name]
@@ -75,6 +63,25 @@ def parts_for(scene, *, allow_external_assets: bool = False) -> list[Mesh]:
             color = None if color is None else tuple(color) + (1.0,) * (4 - len(color))   # RGB gets alpha 1
             parts.append(Mesh(name=name if len(shapes) == 1 else f"{name}.{k}", positions=positions,
                                   faces=faces, joint=j, color=color))
+    return parts
+
+
+def bone_stand_ins(sk, source: str) -> list[Mesh]:
+    """Every bone (joint to child) as the tutorial's tapered cylinder, radii
+    0.1 and 0.01 of its length, rigid on its joint: what a hierarchy with no
+    geometry of its own (JSON without any, BVH) is drawn as."""
+    parts = []
+    for j in range(sk.n_joints):
+        for child in sk.children[j]:
+            offset = sk.rest_local[child, 3, :3]
+            length = float(np.linalg.norm(offset))
+            if length == 0.0:
+                continue
+            positions, faces = frustum(0.1 * length, 0.01 * length, length, DEFAULT_SEGMENTS)
+            positions = positions @ _align_z(offset)[:3, :3]
+            parts.append(Mesh(name=f"{sk.names[j]}->{sk.names[child]}", positions=positions, faces=faces, joint=j))
+    if not parts:
+        raise InputError("has no bones of any length to draw, and no geometry", source)
     return parts
 
 
