@@ -29,6 +29,12 @@ def add_arguments(parser) -> None:
     group.add_argument("--jobs", type=int, default=1, metavar="N",
                        help="files processed in parallel worker processes (default 1; 0: one per usable core; "
                             "never more than the files)")
+    group.add_argument("--executor", choices=("local", "dask"), default="local",
+                       help="where files run: local worker processes (default), or one Dask task per file "
+                            "(needs pip install 'fkstack[dask]'; outputs on a file system every worker reaches)")
+    group.add_argument("--scheduler", metavar="ADDRESS",
+                       help="--executor dask: the Dask scheduler (tcp://HOST:8786; default "
+                            "$DASK_SCHEDULER_ADDRESS, else a local cluster of --jobs workers for the run)")
 
 
 def inputs(args) -> list[str]:
@@ -59,7 +65,8 @@ def is_batch(args) -> bool:
     """Several inputs, a list or pattern of them, --jobs, or an output folder
     (OUT/, with its slash: the one input's output goes inside it)."""
     into_folder = (getattr(args, "output", None) or "").endswith("/")
-    return len(args.hierarchy) > 1 or bool(args.from_list) or bool(args.glob) or args.jobs != 1 or into_folder
+    return (len(args.hierarchy) > 1 or bool(args.from_list) or bool(args.glob) or args.jobs != 1 or into_folder
+            or getattr(args, "executor", "local") != "local")
 
 
 def run(command: str, module, args) -> int:
@@ -81,6 +88,14 @@ def run(command: str, module, args) -> int:
         raise InputError("stdin can feed one file, not a batch: give the angle set or hierarchy as a file",
                          "-a" if getattr(args, "angles", None) == "-" else "-")
     jobs = worker_count(args.jobs, len(paths))
+    dask = getattr(args, "executor", "local") == "dask"
+    if dask:
+        from . import dask_executor
+
+        dask_executor.load_distributed()                 # missing: one line, before any work
+        address = dask_executor.scheduler_address(args)
+        if address is not None:
+            _refuse_relative(paths, output, args)
     if len(paths) == 1 and output is not None and "{stem}" not in output and not folder:
         output = None              # one input: its output is the file named, as without --jobs
     extension = _extension(command, args)
@@ -94,7 +109,9 @@ def run(command: str, module, args) -> int:
     tasks = [(module.__name__, _for_one(args, path, target)) for path, target in zip(paths, targets)]
     progress = _Progress(len(tasks), enabled=sys.stderr.isatty() and not getattr(args, "quiet", False))
     results = []
-    if jobs == 1:
+    if dask:
+        results = dask_executor.run_tasks(tasks, address, jobs, progress.step)
+    elif jobs == 1:
         for task in tasks:
             results.append(_one(task))
             progress.step()
@@ -173,6 +190,22 @@ def _refuse_collisions(paths, targets) -> None:
         first[key] = path
 
 
+def _refuse_relative(paths, output, args) -> None:
+    """On a remote cluster, workers resolve names in folders of their own:
+    what they read and write must be named from the root."""
+    from fkcore.errors import InputError
+
+    from .output import inputs_of
+
+    if output not in (None, "-") and not os.path.isabs(output):
+        raise InputError("a remote Dask cluster's workers need an absolute output path "
+                         "(on a file system they all reach)", output)
+    for name in paths + inputs_of(args):
+        if name != "-" and not os.path.isabs(name):
+            raise InputError("a remote Dask cluster's workers need absolute input paths "
+                             "(on a file system they all reach)", name)
+
+
 def _for_one(args, path: str, target: str | None):
     """A copy of the batch's options for one input: its path and output, no
     batch options of its own."""
@@ -180,6 +213,7 @@ def _for_one(args, path: str, target: str | None):
 
     one = argparse.Namespace(**vars(args))
     one.hierarchy, one.from_list, one.glob, one.jobs = path, None, [], 1
+    one.executor, one.scheduler = "local", None
     if target is not None:
         one.output = target
     return one
