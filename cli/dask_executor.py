@@ -22,7 +22,10 @@ little for those tasks to end before it exits.
 from __future__ import annotations
 
 import os
+import signal
 import threading
+
+from fkcore.errors import Interrupted
 
 # how long, after an interruption, fk waits for running tasks to stop
 STOP_WAIT_SECONDS = 10.0
@@ -54,6 +57,7 @@ def run_tasks(tasks, address: str | None, workers: int, on_done) -> list[tuple[i
     distributed = load_distributed()
     import logging
     import uuid
+    import warnings
 
     _quiet(logging)
     cluster = None
@@ -63,12 +67,15 @@ def run_tasks(tasks, address: str | None, workers: int, on_done) -> list[tuple[i
     finished = False
     try:
         if address is None:
-            cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                               dashboard_address=None, silence_logs=logging.ERROR)
+            with warnings.catch_warnings():       # its notes (a port in use) are not fk's to print
+                warnings.simplefilter("ignore")
+                cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                                   dashboard_address=":0", scheduler_kwargs={"dashboard": False},
+                                                   worker_dashboard_address=None, silence_logs=logging.ERROR)
             client = distributed.Client(cluster)
         else:
             try:
-                client = distributed.Client(address, timeout="10s")
+                client = distributed.Client(address, timeout="5s")
             except (OSError, TimeoutError) as err:
                 from fkcore.errors import InputError
 
@@ -105,18 +112,26 @@ def _result(future, task) -> tuple[int, bytes, str]:
 
 
 def _stop(client, futures, stop) -> None:
-    """Cancel what is queued, tell what runs to stop, and wait for it a while."""
+    """Tell what runs to stop, cancel what has not started, and wait a while
+    for the running tasks to end (a cancelled future is done at once here,
+    while its task may still run on its worker)."""
     import contextlib
+
+    import distributed
 
     with contextlib.suppress(Exception):
         if stop is not None:
             stop.set()
+    running: set = set()
     with contextlib.suppress(Exception):
-        client.cancel(futures)
+        running = {key for keys in client.processing().values() for key in keys}
+    waiting = [f for f in futures if f.key in running]
     with contextlib.suppress(Exception):
-        import distributed
-
-        distributed.wait(futures, timeout=STOP_WAIT_SECONDS)
+        client.cancel([f for f in futures if f.key not in running])
+    with contextlib.suppress(Exception):
+        distributed.wait(waiting, timeout=STOP_WAIT_SECONDS)
+    with contextlib.suppress(Exception):
+        client.cancel(waiting)
 
 
 def _quiet(logging) -> None:
@@ -132,6 +147,14 @@ def _quiet(logging) -> None:
 _ONE_AT_A_TIME = threading.Lock()
 
 
+class _Stopped(Interrupted):
+    """Raised in a task's thread when its batch is interrupted: fk's
+    commands clean up as for Ctrl-C."""
+
+    def __init__(self):
+        super().__init__(int(signal.SIGINT))
+
+
 def run_remote(task, stop_name: str) -> tuple[int, bytes, str]:
     """On a Dask worker: run one file's command as a local batch worker does
     (``batch._one``), unless the batch was interrupted meanwhile."""
@@ -143,29 +166,46 @@ def run_remote(task, stop_name: str) -> tuple[int, bytes, str]:
 
     stop = distributed.Event(stop_name)
     with _ONE_AT_A_TIME:
-        done = threading.Event()
-        watcher = threading.Thread(target=_watch, args=(stop, done), daemon=True)
+        if stop.is_set():
+            return 128 + int(signal.SIGINT), b"", ""
+        state = {"done": False, "lock": threading.Lock(), "thread": threading.get_ident()}
+        watcher = threading.Thread(target=_watch, args=(stop, state), daemon=True)
         watcher.start()
         try:
-            return batch._one(task)
+            try:
+                return batch._one(task)
+            finally:
+                with state["lock"]:
+                    state["done"] = True
+        except _Stopped:
+            return 128 + int(signal.SIGINT), b"", ""
         finally:
-            done.set()
             watcher.join()
             output.STOP_SIGNAL = None
             output.remove_pending()
 
 
-def _watch(stop, done: threading.Event) -> None:
-    """Until ``done``: when the batch's ``stop`` is set, commit nothing more."""
-    import signal
+def _watch(stop, state) -> None:
+    """Until the task is done: when the batch's ``stop`` is set, commit
+    nothing more, and interrupt the task where it is."""
+    import ctypes
+    import time
 
     from fkcore import output
 
-    while not done.wait(WATCH_SECONDS):
-        try:
-            if stop.is_set():
-                output.STOP_SIGNAL = int(signal.SIGINT)
+    while True:
+        time.sleep(WATCH_SECONDS)
+        with state["lock"]:
+            if state["done"]:
                 return
+        try:
+            stopped = stop.is_set()
         except Exception:  # noqa: BLE001 - the scheduler gone: the task's result is lost anyway
-            output.STOP_SIGNAL = int(signal.SIGINT)
+            stopped = True
+        if stopped:
+            with state["lock"]:
+                if not state["done"]:
+                    output.STOP_SIGNAL = int(signal.SIGINT)
+                    ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(state["thread"]),
+                                                               ctypes.py_object(_Stopped))
             return

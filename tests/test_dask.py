@@ -1,0 +1,237 @@
+"""Batches on Dask (--executor dask): a real scheduler and two workers, each a
+process of its own on loopback, started here and always shut down; the same
+bytes, reports and exit codes as a local batch."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import ROOT, SAMPLES, run_fk, run_fk_subprocess
+
+ARM = SAMPLES / "arm4" / "arm4.json"
+PLANAR = SAMPLES / "planar2" / "planar2.json"
+HUMANOID = SAMPLES / "humanoid" / "humanoid.json"
+DASK = Path(sys.executable).parent / "dask"
+
+
+def _environment() -> dict[str, str]:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env.pop("PYTHONWARNINGS", None)
+    env.pop("DASK_SCHEDULER_ADDRESS", None)
+    return env
+
+
+def _wait_for(condition, timeout=60.0, what="") -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.05)
+
+
+def _groups_alive(groups: list[int]) -> list[str]:
+    """Processes (pid and command) still in the given process groups (ps)."""
+    listing = subprocess.run(["ps", "-eo", "pid=,pgid=,stat=,args="], capture_output=True, text=True).stdout
+    found = []
+    for line in listing.splitlines():
+        pid, pgid, stat, *args = line.split(None, 3)
+        if int(pgid) in groups and not stat.startswith("Z"):
+            found.append(f"{pid} {' '.join(args)}")
+    return found
+
+
+class Cluster:
+    def __init__(self, folder: Path):
+        self.folder = folder
+        self.procs: list[subprocess.Popen] = []
+        self.address = ""
+
+    def _start(self, *args, log: str) -> subprocess.Popen:
+        out = open(self.folder / log, "wb")
+        proc = subprocess.Popen([str(DASK), *args], stdout=out, stderr=subprocess.STDOUT, env=_environment(),
+                                cwd=self.folder, start_new_session=True)
+        out.close()
+        self.procs.append(proc)
+        return proc
+
+    def start(self) -> "Cluster":
+        file = self.folder / "scheduler.json"
+        self._start("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--no-show",
+                    "--scheduler-file", str(file), log="scheduler.log")
+        _wait_for(lambda: file.exists() and file.stat().st_size > 0, what="the scheduler")
+        _wait_for(lambda: "address" in _read_json(file), what="the scheduler's address")
+        self.address = _read_json(file)["address"]
+        for k in range(2):
+            self._start("worker", self.address, "--nthreads", "1", "--no-nanny", "--no-dashboard",
+                        "--host", "127.0.0.1", "--local-directory", str(self.folder / f"w{k}"),
+                        log=f"worker{k}.log")
+        _wait_for(lambda: sum("Registered to" in (self.folder / f"worker{k}.log").read_text(errors="replace")
+                              for k in range(2)) == 2, what="two workers")
+        return self
+
+    def stop(self) -> None:
+        for proc in self.procs[::-1]:        # the workers, then the scheduler
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGTERM)
+        for proc in self.procs:
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(timeout=10)
+        groups = [proc.pid for proc in self.procs]
+        _wait_for(lambda: not _groups_alive(groups), timeout=20, what="the cluster's processes to end")
+
+
+def _read_json(path: Path):
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    """A scheduler and two one-thread workers on loopback, for this module."""
+    made = Cluster(tmp_path_factory.mktemp("dask-cluster"))
+    try:
+        yield made.start()
+    finally:
+        made.stop()
+        assert not _groups_alive([proc.pid for proc in made.procs])
+
+
+@pytest.fixture
+def inputs(tmp_path):
+    """Three hierarchies (absolute paths), the second one broken."""
+    folder = tmp_path / "in"
+    folder.mkdir()
+    paths = []
+    for name, source in (("arm", ARM), ("broken", None), ("planar", PLANAR)):
+        path = folder / f"{name}.json"
+        path.write_bytes(source.read_bytes() if source else b'{"version": 1, "joints": [')
+        paths.append(path)
+    return paths
+
+
+def test_a_batch_on_a_remote_cluster_is_the_same_bytes_as_jobs_1(cluster, inputs, tmp_path):
+    local = run_fk("pose", *inputs, "--jobs", "1", "--columns", "quat")
+    remote = run_fk_subprocess("pose", *inputs, "--executor", "dask", "--scheduler", cluster.address,
+                               "--columns", "quat")
+    assert local.returncode == remote.returncode == 2
+    assert remote.stdout == local.stdout and b"planar" in remote.stdout
+    assert remote.stderr == local.stderr
+    lines = remote.stderr.decode().splitlines()
+    assert lines[0].startswith(f"fk: error: {inputs[1]}: ") and lines[-1] == "fk: 1 of 3 files failed"
+
+
+def test_every_good_file_is_written_by_the_workers(cluster, inputs, tmp_path):
+    local, remote = tmp_path / "local", tmp_path / "remote"
+    one = run_fk("pose", *inputs, "-o", f"{local}/", "--format", "tsv")
+    many = run_fk_subprocess("pose", *inputs, "--executor", "dask", "--scheduler", cluster.address,
+                             "-o", f"{remote}/", "--format", "tsv")
+    assert one.returncode == many.returncode == 2
+    assert sorted(p.name for p in remote.iterdir()) == ["arm.csv", "planar.csv"]
+    for name in ("arm.csv", "planar.csv"):
+        assert (remote / name).read_bytes() == (local / name).read_bytes()
+    assert many.stderr.decode().splitlines()[-1] == "fk: 1 of 3 files failed"
+
+
+def test_the_scheduler_can_come_from_the_environment(cluster, inputs, tmp_path):
+    done = run_fk_subprocess("pose", inputs[0], inputs[2], "--executor", "dask",
+                             env={"DASK_SCHEDULER_ADDRESS": cluster.address})
+    assert done.returncode == 0, done.stderr.decode()
+    assert done.stdout == run_fk("pose", inputs[0], inputs[2]).stdout
+
+
+def test_limits_travel_with_the_task(cluster, inputs):
+    done = run_fk_subprocess("pose", inputs[0], inputs[2], "--executor", "dask", "--scheduler", cluster.address,
+                             "--max-input-mib", "1", "--max-frames", "1", "-a", SAMPLES / "arm4" / "arm4.angles.json")
+    local = run_fk("pose", inputs[0], inputs[2], "--jobs", "1", "--max-frames", "1",
+                   "-a", SAMPLES / "arm4" / "arm4.angles.json")
+    assert (done.returncode, done.stdout, done.stderr) == (local.returncode, local.stdout, local.stderr)
+
+
+def test_a_remote_cluster_refuses_relative_paths_before_any_work(inputs, tmp_path):
+    relative = run_fk("pose", *inputs, "--executor", "dask", "--scheduler", "tcp://127.0.0.1:1",
+                      "-o", "out/", cwd=tmp_path)
+    assert relative.returncode == 2
+    assert relative.stderr.decode().splitlines() == [
+        "fk: error: out/: a remote Dask cluster's workers need an absolute output path "
+        "(on a file system they all reach)"]
+    named = run_fk("pose", "in/arm.json", "--executor", "dask", cwd=tmp_path,
+                   env={"DASK_SCHEDULER_ADDRESS": "tcp://127.0.0.1:1"})
+    assert named.returncode == 2 and b"in/arm.json: a remote Dask cluster's workers need absolute" in named.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in"]
+
+
+def test_an_unreachable_scheduler_is_one_line(inputs):
+    done = run_fk_subprocess("pose", *inputs, "--executor", "dask", "--scheduler", "tcp://127.0.0.1:9")
+    assert done.returncode == 2
+    lines = done.stderr.decode().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("fk: error: tcp://127.0.0.1:9: cannot reach the Dask scheduler")
+
+
+def test_a_local_cluster_for_the_run(inputs, tmp_path):
+    local = run_fk("pose", *inputs, "--jobs", "1")
+    done = run_fk_subprocess("pose", *inputs, "--executor", "dask", "--jobs", "2")
+    assert (done.returncode, done.stdout, done.stderr) == (2, local.stdout, local.stderr)
+
+
+def test_without_distributed_installed_one_line(monkeypatch, inputs):
+    monkeypatch.setitem(sys.modules, "distributed", None)      # import distributed: ImportError
+    done = run_fk("pose", *inputs, "--executor", "dask")
+    assert done.returncode == 2
+    assert done.stderr.decode().splitlines() == [
+        "fk: error: --executor dask: needs Dask's distributed scheduler: pip install 'fkstack[dask]'"]
+
+
+def test_fk_does_not_import_dask_unless_asked():
+    code = ("import sys, fk_cli.main, fk_cli.batch, fk_cli.pose; "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_environment())
+    assert out.stdout.strip() == "[]", out.stderr
+
+
+def test_ctrl_c_cancels_the_tasks_and_renames_nothing_afterwards(cluster, tmp_path):
+    doc = HUMANOID.read_text()
+    frames = {"frames": [{"root": [i % 360, 0, 0, 0, 0, 0]} for i in range(60_000)]}
+    (tmp_path / "long.json").write_text(json.dumps(frames))
+    paths = []
+    for k in range(8):
+        (tmp_path / f"h{k}.json").write_text(doc)
+        paths.append(tmp_path / f"h{k}.json")
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "fk_cli.main", "pose", *map(str, paths), "-a",
+                             str(tmp_path / "long.json"), "--executor", "dask", "--scheduler", cluster.address,
+                             "-o", f"{out}/", "-q"], env=_environment(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        _wait_for(lambda: out.is_dir() and any(p.name.endswith(".tmp") for p in out.iterdir()),
+                  what="a worker writing")
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, err.decode()
+    assert err.decode().splitlines()[-1] == "fk: interrupted (SIGINT)"
+
+    def listing():
+        return sorted(p.name for p in out.iterdir()) if out.exists() else []
+
+    finished = listing()
+    assert len(finished) < len(paths)
+    assert not any(name.endswith(".tmp") or name.startswith(".") for name in finished)
+    time.sleep(2.0)
+    assert listing() == finished       # nothing renamed into place later, no temporary file left
+    again = run_fk_subprocess("info", paths[0], "--executor", "dask", "--scheduler", cluster.address)
+    assert again.returncode == 0, again.stderr.decode()     # the cluster is free again
