@@ -391,6 +391,51 @@ def bench_batch_and_stream(repeats):
           f"({n * 24 / t / 1e6:.2f} M rows/s)")
 
 
+def bench_dask(repeats):
+    """400 sample files through fk pose on a local Dask cluster of 2 workers
+    (--executor dask --jobs 2) against --jobs 2: files/s, the cluster's
+    start-up (a one-file run) and the cost per task beyond a local worker's
+    (each side's time per file after its one-file run)."""
+    import tempfile
+
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        print("\ndask batches: not measured (pip install 'fkstack[dask]')")
+        return
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONDONTWRITEBYTECODE", "DASK_SCHEDULER_ADDRESS")}
+    fk = [sys.executable, "-m", "fk_cli.main"]
+    sources = [ROOT / "samples" / n / f"{n}.json" for n in ("arm4", "planar2", "humanoid")]
+    n = 400
+    with tempfile.TemporaryDirectory() as tmp:
+        files = []
+        for i in range(n):
+            path = Path(tmp) / f"h{i:03d}.json"
+            path.write_bytes(sources[i % 3].read_bytes())
+            files.append(str(path))
+        listing = Path(tmp) / "list.txt"
+        listing.write_text("\n".join(files[1:]))
+        out = Path(tmp) / "out"
+        out.mkdir()
+        times = {}
+        for executor in ("local", "dask"):
+            for count in (1, n):
+                more = ["--from-list", str(listing)] if count > 1 else []
+                cmd = fk + ["pose", files[0], *more, "-o", f"{out}/", "-q", "--jobs", "2", "--executor", executor]
+                times[executor, count] = median_time(
+                    lambda: subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT, env=env),
+                    max(1, repeats // 3))
+    local, dask = n / times["local", n], n / times["dask", n]
+    per_local = (times["local", n] - times["local", 1]) / (n - 1)
+    per_dask = (times["dask", n] - times["dask", 1]) / (n - 1)
+    print(f"\ndask batches: {n} files through fk pose, 2 workers: --jobs 2 {local:.0f} files/s, "
+          f"--executor dask (local cluster) {dask:.0f} files/s ({dask / local:.2f}x)")
+    print(f"  local cluster start-up and shut-down {times['dask', 1] - times['local', 1]:.2f} s more than "
+          f"--jobs 2's; per file {per_dask * 1e3:.2f} ms against {per_local * 1e3:.2f} ms "
+          f"(overhead per task {(per_dask - per_local) * 1e3:.2f} ms over 2 workers, "
+          f"{2 * (per_dask - per_local) * 1e3:.2f} ms of a worker's time)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="fewer frames and repeats")
@@ -408,6 +453,7 @@ def main() -> None:
     bench_usd(repeats)
     bench_plot(repeats)
     bench_batch_and_stream(repeats)
+    bench_dask(repeats)
     bench_cli(repeats * 2)
 
 

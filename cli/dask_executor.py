@@ -157,18 +157,17 @@ class _Stopped(Interrupted):
 
 def run_remote(task, stop_name: str) -> tuple[int, bytes, str]:
     """On a Dask worker: run one file's command as a local batch worker does
-    (``batch._one``), unless the batch was interrupted meanwhile."""
+    (``batch._one``), stopped where it is if the batch is interrupted."""
     import distributed
 
     from fkcore import output
 
     from . import batch
 
-    stop = distributed.Event(stop_name)
+    stop = distributed.Event(stop_name, client=distributed.get_client())   # asked from the watcher's thread
     with _ONE_AT_A_TIME:
-        if stop.is_set():
-            return 128 + int(signal.SIGINT), b"", ""
-        state = {"done": False, "lock": threading.Lock(), "thread": threading.get_ident()}
+        state = {"done": False, "lock": threading.Lock(), "thread": threading.get_ident(),
+                 "ended": threading.Event()}
         watcher = threading.Thread(target=_watch, args=(stop, state), daemon=True)
         watcher.start()
         try:
@@ -177,6 +176,7 @@ def run_remote(task, stop_name: str) -> tuple[int, bytes, str]:
             finally:
                 with state["lock"]:
                     state["done"] = True
+                state["ended"].set()
         except _Stopped:
             return 128 + int(signal.SIGINT), b"", ""
         finally:
@@ -189,19 +189,14 @@ def _watch(stop, state) -> None:
     """Until the task is done: when the batch's ``stop`` is set, commit
     nothing more, and interrupt the task where it is."""
     import ctypes
-    import time
 
     from fkcore import output
 
-    while True:
-        time.sleep(WATCH_SECONDS)
-        with state["lock"]:
-            if state["done"]:
-                return
+    while not state["ended"].wait(WATCH_SECONDS):
         try:
             stopped = stop.is_set()
-        except Exception:  # noqa: BLE001 - the scheduler gone: the task's result is lost anyway
-            stopped = True
+        except Exception:  # noqa: BLE001 - the scheduler unreachable a moment: ask again
+            continue
         if stopped:
             with state["lock"]:
                 if not state["done"]:
