@@ -67,8 +67,8 @@ def run_tasks(tasks, address: str | None, workers: int, on_done) -> list[tuple[i
     finished = False
     try:
         if address is None:
-            with warnings.catch_warnings():       # its notes (a port in use) are not fk's to print
-                warnings.simplefilter("ignore")
+            with warnings.catch_warnings(), _terminal_signals_blocked():
+                warnings.simplefilter("ignore")       # its notes (a port in use) are not fk's to print
                 cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                                    dashboard_address=":0", scheduler_kwargs={"dashboard": False},
                                                    worker_dashboard_address=None, silence_logs=logging.ERROR)
@@ -132,6 +132,26 @@ def _stop(client, futures, stop) -> None:
         distributed.wait(waiting, timeout=STOP_WAIT_SECONDS)
     with contextlib.suppress(Exception):
         client.cancel(waiting)
+
+
+def _terminal_signals_blocked():
+    """While the local cluster starts: its processes are born ignoring
+    Ctrl-C and SIGHUP (a terminal sends them to the whole process group), so
+    that fk alone handles them, stopping the tasks and then the cluster in
+    order. fk ignores them too meanwhile: the start-up, a second or two."""
+    import contextlib
+
+    @contextlib.contextmanager
+    def ignored():
+        chosen = (signal.SIGINT, signal.SIGHUP)
+        previous = {number: signal.signal(number, signal.SIG_IGN) for number in chosen}
+        try:
+            yield
+        finally:
+            for number, handler in previous.items():
+                signal.signal(number, handler)
+
+    return ignored()
 
 
 def _quiet(logging) -> None:

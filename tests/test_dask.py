@@ -200,7 +200,10 @@ def test_fk_does_not_import_dask_unless_asked():
     assert out.stdout.strip() == "[]", out.stderr
 
 
-def test_ctrl_c_cancels_the_tasks_and_renames_nothing_afterwards(cluster, tmp_path):
+def _interrupt_a_slow_batch(tmp_path, *where, to_group: bool):
+    """Start a batch of slow files, send SIGINT once a worker is writing
+    (to fk, or to its whole process group as a terminal does), and check
+    that fk says so, exits 130 and leaves only whole files, none later."""
     doc = HUMANOID.read_text()
     frames = {"frames": [{"root": [i % 360, 0, 0, 0, 0, 0]} for i in range(60_000)]}
     (tmp_path / "long.json").write_text(json.dumps(frames))
@@ -210,20 +213,23 @@ def test_ctrl_c_cancels_the_tasks_and_renames_nothing_afterwards(cluster, tmp_pa
         paths.append(tmp_path / f"h{k}.json")
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "fk_cli.main", "pose", *map(str, paths), "-a",
-                             str(tmp_path / "long.json"), "--executor", "dask", "--scheduler", cluster.address,
+                             str(tmp_path / "long.json"), "--executor", "dask", *where,
                              "-o", f"{out}/", "-q"], env=_environment(), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, start_new_session=True)
     try:
         _wait_for(lambda: out.is_dir() and any(p.name.endswith(".tmp") for p in out.iterdir()),
                   what="a worker writing")
-        proc.send_signal(signal.SIGINT)
+        if to_group:
+            os.killpg(proc.pid, signal.SIGINT)
+        else:
+            proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
-            proc.kill()
+            os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     assert proc.returncode == 130, err.decode()
-    assert err.decode().splitlines()[-1] == "fk: interrupted (SIGINT)"
+    assert err.decode().splitlines() == ["fk: interrupted (SIGINT)"]
 
     def listing():
         return sorted(p.name for p in out.iterdir()) if out.exists() else []
@@ -233,5 +239,17 @@ def test_ctrl_c_cancels_the_tasks_and_renames_nothing_afterwards(cluster, tmp_pa
     assert not any(name.endswith(".tmp") or name.startswith(".") for name in finished)
     time.sleep(2.0)
     assert listing() == finished       # nothing renamed into place later, no temporary file left
+    _wait_for(lambda: not _groups_alive([proc.pid]), timeout=20, what="fk's processes to end")
+    return paths
+
+
+def test_ctrl_c_cancels_the_tasks_and_renames_nothing_afterwards(cluster, tmp_path):
+    paths = _interrupt_a_slow_batch(tmp_path, "--scheduler", cluster.address, to_group=False)
     again = run_fk_subprocess("info", paths[0], "--executor", "dask", "--scheduler", cluster.address)
     assert again.returncode == 0, again.stderr.decode()     # the cluster is free again
+
+
+def test_ctrl_c_at_a_terminal_stops_a_local_cluster_in_order(tmp_path):
+    """The terminal signals the whole group: the local cluster's processes
+    leave it to fk, which stops the tasks, then the cluster; no traceback."""
+    _interrupt_a_slow_batch(tmp_path, "--jobs", "2", to_group=True)
