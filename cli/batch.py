@@ -66,7 +66,7 @@ def is_batch(args) -> bool:
     (OUT/, with its slash: the one input's output goes inside it)."""
     into_folder = (getattr(args, "output", None) or "").endswith("/")
     return (len(args.hierarchy) > 1 or bool(args.from_list) or bool(args.glob) or args.jobs != 1 or into_folder
-            or getattr(args, "executor", "local") != "local")
+            or getattr(args, "executor", "local") != "local" or bool(getattr(args, "scheduler", None)))
 
 
 def run(command: str, module, args) -> int:
@@ -89,6 +89,11 @@ def run(command: str, module, args) -> int:
                          "-a" if getattr(args, "angles", None) == "-" else "-")
     jobs = worker_count(args.jobs, len(paths))
     dask = getattr(args, "executor", "local") == "dask"
+    if getattr(args, "scheduler", None) and not dask:
+        raise InputError("names a Dask scheduler: give --executor dask too", "--scheduler")
+    if dask and "-" in (getattr(args, "angles", None), *paths):
+        raise InputError("stdin cannot reach Dask workers: give the angle set or hierarchy as a file",
+                         "-a" if getattr(args, "angles", None) == "-" else "-")
     if dask:
         from . import dask_executor
 

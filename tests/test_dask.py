@@ -172,6 +172,17 @@ def test_a_remote_cluster_refuses_relative_paths_before_any_work(inputs, tmp_pat
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in"]
 
 
+def test_what_cannot_reach_the_workers_is_refused(inputs, tmp_path):
+    stdin = run_fk("pose", "-", "--executor", "dask", stdin=ARM.read_bytes())
+    assert stdin.returncode == 2 and stdin.stderr.decode().splitlines() == [
+        "fk: error: -: stdin cannot reach Dask workers: give the angle set or hierarchy as a file"]
+    angles = run_fk("pose", ARM, "-a", "-", "--executor", "dask", stdin=b"{}")
+    assert angles.returncode == 2 and angles.stderr.startswith(b"fk: error: -a: stdin cannot reach Dask workers")
+    alone = run_fk("pose", ARM, PLANAR, "--scheduler", "tcp://127.0.0.1:1")
+    assert alone.returncode == 2 and alone.stderr.decode().splitlines() == [
+        "fk: error: --scheduler: names a Dask scheduler: give --executor dask too"]
+
+
 def test_an_unreachable_scheduler_is_one_line(inputs):
     done = run_fk_subprocess("pose", *inputs, "--executor", "dask", "--scheduler", "tcp://127.0.0.1:9")
     assert done.returncode == 2
@@ -253,3 +264,30 @@ def test_ctrl_c_at_a_terminal_stops_a_local_cluster_in_order(tmp_path):
     """The terminal signals the whole group: the local cluster's processes
     leave it to fk, which stops the tasks, then the cluster; no traceback."""
     _interrupt_a_slow_batch(tmp_path, "--jobs", "2", to_group=True)
+
+
+def test_the_progress_bar_counts_finished_tasks(cluster, inputs, tmp_path):
+    """On a terminal (stderr a pty here), the bar moves as tasks complete."""
+    import pty
+
+    master, slave = pty.openpty()
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "fk_cli.main", "pose", *map(str, inputs), "--executor",
+                                 "dask", "--scheduler", cluster.address, "-o", f"{tmp_path / 'out'}/"],
+                                env=_environment(), stdout=subprocess.DEVNULL, stderr=slave)
+        os.close(slave)
+        seen = b""
+        while True:
+            try:
+                chunk = os.read(master, 4096)
+            except OSError:            # the child closed the terminal
+                break
+            if not chunk:
+                break
+            seen += chunk
+        assert proc.wait(timeout=60) == 2
+    finally:
+        os.close(master)
+    text = seen.decode(errors="replace")
+    assert "1/3 files" in text and "2/3 files" in text and "3/3 files" in text and "files/s" in text
+    assert "s left" in text and "fk: 1 of 3 files failed" in text
