@@ -86,9 +86,10 @@ def run_tasks(tasks, address: str | None, workers: int, on_done) -> list[tuple[i
                    for k, task in enumerate(tasks)]
         index = {future.key: k for k, future in enumerate(futures)}
         results: list[tuple | None] = [None] * len(tasks)
-        for future in distributed.as_completed(futures):
+        # results gathered as they come, in the client's own thread: no round trip each
+        for future, result in distributed.as_completed(futures, with_results=True, raise_errors=False):
             k = index[future.key]
-            results[k] = _result(future, tasks[k])
+            results[k] = _result(future, result, tasks[k])
             on_done()
         finished = True
         return results
@@ -101,14 +102,16 @@ def run_tasks(tasks, address: str | None, workers: int, on_done) -> list[tuple[i
             cluster.close()
 
 
-def _result(future, task) -> tuple[int, bytes, str]:
+def _result(future, result, task) -> tuple[int, bytes, str]:
+    """A task's result; a task that did not return one (its worker lost,
+    an error around the command) failed its file, saying how."""
     from . import exitcodes
 
-    try:
-        return future.result()
-    except Exception as err:  # noqa: BLE001 - a worker lost, a task that could not run: that file failed
-        how = f"{type(err).__name__}: {err}".strip().rstrip(":")
-        return exitcodes.BAD_INPUT, b"", f"fk: error: {task[1].hierarchy}: the Dask task running it failed ({how})\n"
+    if future.status == "finished" and isinstance(result, tuple):
+        return result
+    err = result if isinstance(result, BaseException) else None
+    how = f"{type(err).__name__}: {err}".strip().rstrip(":") if err is not None else future.status
+    return exitcodes.BAD_INPUT, b"", f"fk: error: {task[1].hierarchy}: the Dask task running it failed ({how})\n"
 
 
 def _stop(client, futures, stop) -> None:
