@@ -5,7 +5,9 @@ output replaced by the file's stem (or, when -o is a folder, the output
 named ``<folder>/<stem><ext>``). Files run in order, or on ``--jobs N``
 worker processes (0: one per core); outputs are the same bytes whatever N
 is. A file that fails is reported on stderr with its error, the others still
-run, and the batch exits 2 with a summary when any failed.
+run, and the batch exits 2 with a summary when any failed. With
+``--executor dask`` the same tasks run on a Dask cluster instead
+(``dask_executor``), with the same contract.
 """
 
 from __future__ import annotations

@@ -12,11 +12,13 @@ does.
 ``dask[distributed]`` is optional: it is imported only here, and only when
 ``--executor dask`` is asked for.
 
-Interruption: on Ctrl-C (or SIGTERM/SIGHUP) the queued tasks are cancelled
-and a batch-wide Dask ``Event`` is set; a task still running sees it within
-a moment and sets ``fkcore.output.STOP_SIGNAL``, so nothing more it writes
-is renamed into place and its temporary files are removed. fk waits a
-little for those tasks to end before it exits.
+Interruption: on Ctrl-C (or SIGTERM/SIGHUP) a batch-wide Dask ``Event``
+is set and the tasks not yet running are cancelled. A task still running
+sees the event within ``WATCH_SECONDS``: it sets ``fkcore.output.STOP_SIGNAL``
+(nothing more is renamed into place) and raises Ctrl-C's exception in the
+task's thread, so the command stops where it is and removes its temporary
+files, as under a signal. fk waits for those tasks (``STOP_WAIT_SECONDS`` at
+most) before it exits.
 """
 
 from __future__ import annotations
@@ -67,7 +69,7 @@ def run_tasks(tasks, address: str | None, workers: int, on_done) -> list[tuple[i
     finished = False
     try:
         if address is None:
-            with warnings.catch_warnings(), _terminal_signals_blocked():
+            with warnings.catch_warnings(), _terminal_signals_ignored():
                 warnings.simplefilter("ignore")       # its notes (a port in use) are not fk's to print
                 cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                                    dashboard_address=":0", scheduler_kwargs={"dashboard": False},
@@ -137,7 +139,7 @@ def _stop(client, futures, stop) -> None:
         client.cancel(waiting)
 
 
-def _terminal_signals_blocked():
+def _terminal_signals_ignored():
     """While the local cluster starts: its processes are born ignoring
     Ctrl-C and SIGHUP (a terminal sends them to the whole process group), so
     that fk alone handles them, stopping the tasks and then the cluster in
