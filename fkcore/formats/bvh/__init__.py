@@ -30,7 +30,7 @@ class BvhFormat(FormatBase):
         """No geometry of its own: its bones as the tutorial's tapered cylinders (``stand_ins``)."""
         if not stand_ins:
             return [], []
-        from ..json.links import bone_stand_ins
+        from ...shapes import bone_stand_ins
 
         return bone_stand_ins(scene.skeleton, scene.source), []
 

@@ -12,7 +12,6 @@ must stay inside its folder (the package's, or the URDF's) unless
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 from urllib.parse import unquote
 
@@ -22,8 +21,8 @@ from ...errors import InputError
 from ...files import read_input
 from ...limits import check
 from ...meshes import Mesh
-from ..json.links import DEFAULT_SEGMENTS, _asset_path, _confined_resolver, _kind_of, _require_storable, _short
-from ..json.links import box, frustum, sphere
+from ...mesh_files import asset_path, decode, kind_of
+from ...shapes import DEFAULT_SEGMENTS, box, frustum, require_storable, sphere
 from .reader import shorten
 
 MESH_SUFFIXES = (".stl", ".obj", ".dae", ".ply", ".glb", ".gltf")
@@ -49,7 +48,7 @@ def parts_for(scene, *, allow_external_assets: bool = False):
         m = np.diag([*visual.scale, 1.0]) @ visual.origin
         with np.errstate(over="ignore", invalid="ignore"):
             positions = positions @ m[:3, :3] + m[3, :3]
-        _require_storable(positions, where, scene.source)
+        require_storable(positions, where, scene.source)
         numbers += positions.size
         check("elements", numbers, "the vertex numbers of the robot's visual geometry", scene.source)
         parts.append(Mesh(name=name, positions=positions, faces=faces, joint=sk.index[visual.link],
@@ -101,7 +100,7 @@ def mesh_path(filename: str, folder: Path, package_paths: dict, allow_external: 
                          "not URLs", source)
     else:
         candidate, root = folder / filename, folder
-    path = _asset_path(root, candidate, allow_external)
+    path = asset_path(root, candidate, allow_external)
     if path is None:
         raise InputError(f"{where}: mesh {shown} is outside {'its package' if root != folder else 'the URDF'}"
                          "'s folder (--allow-external-assets to allow)", source)
@@ -117,27 +116,12 @@ def load_mesh(path: Path, root: Path, name: str, allow_external: bool, where: st
     if not _exists(path):
         raise InputError(f"{where}: mesh {name} does not exist (or cannot be looked up)", source)
     if not path.is_file():
-        raise InputError(f"{where}: mesh {name} is not a regular file ({_kind_of(path)})", source)
+        raise InputError(f"{where}: mesh {name} is not a regular file ({kind_of(path)})", source)
     try:
         data = read_input(path, what="a URDF mesh file")
     except InputError as err:
         raise InputError(f"{where}: mesh {name}: {err.message}", source) from None
-    import trimesh
-
-    try:
-        loaded = trimesh.load(io.BytesIO(data), file_type=path.suffix.lower()[1:], process=False, force="mesh",
-                              resolver=_confined_resolver(trimesh, path, root, allow_external))
-        positions = np.asarray(loaded.vertices, dtype=np.float64)
-        faces = np.asarray(loaded.faces, dtype=np.int64).reshape(-1, 3)
-    except Exception as err:  # trimesh (and pycollada) raise many kinds; all mean "unreadable"
-        raise InputError(f"{where}: cannot read mesh {name}: {_short(err)}", source) from None
-    check("elements", positions.size + faces.size, f"{where}: the numbers of mesh {name}", source)
-    if not len(positions) or not np.all(np.isfinite(positions)):
-        raise InputError(f"{where}: mesh {name} has no usable vertices", source)
-    if len(faces) and (faces.min() < 0 or faces.max() >= len(positions)):
-        raise InputError(f"{where}: mesh {name} has faces whose corners are past its {len(positions)} vertices",
-                         source)
-    return positions, faces
+    return decode(data, path, root, allow_external, f"mesh {name}", where, source)
 
 
 def _exists(path: Path) -> bool:
