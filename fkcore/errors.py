@@ -11,13 +11,9 @@ class FkError(Exception):
     """Base class of every error fkcore raises on purpose."""
 
 
-class InputError(FkError, ValueError):
-    """A file or value given to fk is unusable.
-
-    ``source`` names the file (or ``<stdin>``, ``--set``) the problem is in,
-    ``message`` is the problem itself; ``str(error)`` is both, as
-    ``"FILE: problem"``, so a script that prints the error says where to look.
-    """
+class _SourcedMessage:
+    """``message`` and the ``source`` it is about; ``str()`` is both, as
+    ``"FILE: problem"``, so a script that prints one says where to look."""
 
     def __init__(self, message: str, source: str | None = None):
         super().__init__(message)
@@ -26,6 +22,11 @@ class InputError(FkError, ValueError):
 
     def __str__(self) -> str:
         return f"{self.source}: {self.message}" if self.source else self.message
+
+
+class InputError(_SourcedMessage, FkError, ValueError):
+    """A file or value given to fk is unusable: ``source`` names the file
+    (or ``<stdin>``, ``--set``) the problem is in, ``message`` the problem."""
 
     def with_source(self, source: str) -> "InputError":
         if self.source is None:
@@ -33,17 +34,9 @@ class InputError(FkError, ValueError):
         return self
 
 
-class InputWarning(UserWarning):
+class InputWarning(_SourcedMessage, UserWarning):
     """Something in an input fk reads, but reads one way of several (the
     command line prints it as ``fk: warning: FILE: message``)."""
-
-    def __init__(self, message: str, source: str | None = None):
-        super().__init__(message)
-        self.message = message
-        self.source = source
-
-    def __str__(self) -> str:
-        return f"{self.source}: {self.message}" if self.source else self.message
 
 
 class Interrupted(KeyboardInterrupt):
