@@ -26,7 +26,7 @@ from ...errors import InputError
 from ...files import read_input
 from ...limits import check
 from ...scene import Scene
-from ...skeleton import Channels, JointSpec, Skeleton
+from ...skeleton import Channels, JointSpec, Skeleton, counted
 from .state import BvhState
 
 CHANNEL_NAMES = {f"{axis}{kind}": (kind, axis.lower()) for axis in "XYZ" for kind in ("position", "rotation")}
@@ -272,7 +272,7 @@ def _motion(lines, motion_line, columns, skeleton, source):
     if not (math.isfinite(frame_time) and frame_time > 0):
         fail(f"Frame Time: must be a positive number, got {frame_time:g}", line)
     if n_frames > len(lines) - at:             # before allocating: a row takes a line
-        fail(f"the MOTION has {len(lines) - at:,} lines; Frames: says {n_frames:,}", len(lines))
+        fail(f"the MOTION has {counted(len(lines) - at, 'line')}; Frames: says {n_frames:,}", len(lines))
     table = np.empty((n_frames, n_columns))
     k = 0
     while k < n_frames:
