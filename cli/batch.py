@@ -34,6 +34,10 @@ def add_arguments(parser) -> None:
     group.add_argument("--executor", choices=("local", "dask"), default="local",
                        help="where files run: local worker processes (default), or one Dask task per file "
                             "(needs pip install 'fkstack[dask]'; outputs on a file system every worker reaches)")
+    group.add_argument("--split-frames", type=int, metavar="N",
+                       help="fk pose of one long angle set or animation: N frames a task across the workers "
+                            "(--jobs, or --executor dask), joined in order into one table, the same bytes as "
+                            "without it")
     group.add_argument("--scheduler", metavar="ADDRESS",
                        help="--executor dask: the Dask scheduler (tcp://HOST:8786; default "
                             "$DASK_SCHEDULER_ADDRESS, else a local cluster of --jobs workers for the run)")
@@ -68,7 +72,8 @@ def is_batch(args) -> bool:
     (OUT/, with its slash: the one input's output goes inside it)."""
     into_folder = (getattr(args, "output", None) or "").endswith("/")
     return (len(args.hierarchy) > 1 or bool(args.from_list) or bool(args.glob) or args.jobs != 1 or into_folder
-            or getattr(args, "executor", "local") != "local" or bool(getattr(args, "scheduler", None)))
+            or getattr(args, "executor", "local") != "local" or bool(getattr(args, "scheduler", None))
+            or getattr(args, "split_frames", None) is not None)
 
 
 def run(command: str, module, args) -> int:
@@ -99,6 +104,7 @@ def run(command: str, module, args) -> int:
     if dask and "-" in (getattr(args, "angles", None), *paths):
         raise InputError("stdin cannot reach Dask workers: give the angle set or hierarchy as a file",
                          "-a" if getattr(args, "angles", None) == "-" else "-")
+    address = None
     if dask:
         from . import dask_executor
 
@@ -106,6 +112,11 @@ def run(command: str, module, args) -> int:
         address = dask_executor.scheduler_address(args)
         if address is not None:
             _refuse_relative(paths, output, args)
+    if getattr(args, "split_frames", None) is not None:
+        from . import split_frames
+
+        return split_frames.run(command, module, args, paths, lambda tasks: run_tasks(
+            tasks, worker_count(args.jobs, len(tasks)), address, dask, lambda: None))
     if len(paths) == 1 and output is not None and "{stem}" not in output and not folder:
         output = None              # one input: its output is the file named, as without --jobs
     extension = _extension(command, args)
@@ -118,19 +129,7 @@ def run(command: str, module, args) -> int:
     plan([t for t in targets if t is not None], paths + inputs_of(args))
     tasks = [(module.__name__, _for_one(args, path, target)) for path, target in zip(paths, targets)]
     progress = _Progress(len(tasks), enabled=sys.stderr.isatty() and not getattr(args, "quiet", False))
-    results = []
-    if dask:
-        results = dask_executor.run_tasks(tasks, address, jobs, progress.step)
-    elif jobs == 1:
-        for task in tasks:
-            results.append(_one(task))
-            progress.step()
-    else:
-        def collect(result):
-            results.append(result)
-            progress.step()
-
-        _in_workers(tasks, jobs, collect)
+    results = run_tasks(tasks, jobs, address, dask, progress.step)
     progress.done()
     sys.stdout.flush()
     sys.stdout.buffer.write(joined_output(command, args, paths, [out if code == 0 else b""
@@ -147,6 +146,29 @@ def run(command: str, module, args) -> int:
         sys.stderr.write(f"fk: {failed} of {len(results)} files failed\n")
         return exitcodes.BAD_INPUT
     return exitcodes.OK
+
+
+def run_tasks(tasks, jobs: int, address, dask: bool, on_done) -> list[tuple[int, bytes, str]]:
+    """Every task's (exit code, stdout, stderr), in input order: in this
+    process, in ``jobs`` forked workers, or as Dask tasks; ``on_done()``
+    after each."""
+    if dask:
+        from . import dask_executor
+
+        return dask_executor.run_tasks(tasks, address, jobs, on_done)
+    results = []
+    if jobs == 1:
+        for task in tasks:
+            results.append(_one(task))
+            on_done()
+        return results
+
+    def collect(result):
+        results.append(result)
+        on_done()
+
+    _in_workers(tasks, jobs, collect)
+    return results
 
 
 # workers beyond this many per usable core only cost memory

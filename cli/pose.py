@@ -63,12 +63,9 @@ def run(args) -> int:
             raise InputError(f"unknown column set {col!r} (choose from {', '.join(EXTRA_COLUMNS)})", "--columns")
     if args.precision is not None and not 1 <= args.precision <= 17:
         raise InputError("digits must be between 1 and 17", "--precision")
-    suffix = Path(args.output or "").suffix.lower()
-    if args.format is None and suffix and suffix not in EXTENSION_FORMATS:
-        raise InputError(f"cannot write {suffix!r} tables (fk pose writes: {', '.join(EXTENSION_FORMATS)}; "
-                         "or say which with --format)", args.output)
-    fmt = args.format or EXTENSION_FORMATS.get(suffix, "csv")
-    if fmt == "parquet" and args.output in (None, "-"):
+    fmt = table_format(args)
+    part = getattr(args, "frame_range", None)          # (start, stop): one part of --split-frames
+    if fmt == "parquet" and args.output in (None, "-") and part is None:
         from .output import refuse_binary_terminal
 
         refuse_binary_terminal("-", "parquet")
@@ -89,6 +86,10 @@ def run(args) -> int:
             sys.stderr.write(f"fk: wrote {args.output} ({count(n_frames, 'frame')}, streamed, {fmt})\n")
         return 0
     poses = common.load_poses(args, scene)
+    first = 0
+    if part is not None:
+        first = part[0]
+        poses = poses.frames(*part)
     if args.explain is not None:
         return _explain(args, skeleton, poses)
     if args.space == "world":
@@ -100,16 +101,28 @@ def run(args) -> int:
     if fmt == "parquet":
         from fkcore.parquet import table_bytes
 
-        data = table_bytes(skeleton, matrices, spec, times=poses.times)      # whole, before the output opens
+        data = table_bytes(skeleton, matrices, spec, times=poses.times, frame_offset=first)   # whole, before the output opens
         with open_output(args.output) as out:
             out.write(data)
     else:
         with open_output(args.output) as out:
-            write_table(out, skeleton, matrices, spec, times=poses.times, meta=meta)
+            write_table(out, skeleton, matrices, spec, times=poses.times, meta=meta, frame_offset=first,
+                        with_header=first == 0)
     if args.output and args.output != "-" and not args.quiet:
         n_joints = skeleton.n_joints if joints is None else len(joints)
         sys.stderr.write(f"fk: wrote {args.output} ({count(poses.n_frames, 'frame')} x {count(n_joints, 'joint')}, {fmt})\n")
     return 0
+
+
+def table_format(args) -> str:
+    """The table format: --format, else OUT's extension, else CSV."""
+    from fkcore.errors import InputError
+
+    suffix = Path(args.output or "").suffix.lower()
+    if args.format is None and suffix and suffix not in EXTENSION_FORMATS:
+        raise InputError(f"cannot write {suffix!r} tables (fk pose writes: {', '.join(EXTENSION_FORMATS)}; "
+                         "or say which with --format)", args.output)
+    return args.format or EXTENSION_FORMATS.get(suffix, "csv")
 
 
 def _explain(args, skeleton, poses) -> int:

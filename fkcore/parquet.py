@@ -20,8 +20,9 @@ from .skeleton import Skeleton
 MAGIC = b"PAR1"
 
 
-def table_bytes(skeleton: Skeleton, matrices: np.ndarray, spec, times=None) -> bytes:
-    """The Parquet file of a joint table (``tables.write_table``'s columns)."""
+def table_bytes(skeleton: Skeleton, matrices: np.ndarray, spec, times=None, frame_offset: int = 0) -> bytes:
+    """The Parquet file of a joint table (``tables.write_table``'s columns);
+    ``frame_offset`` numbers the first frame (a part of a longer table)."""
     import pyarrow as pa
     import pyarrow.compute as pc
     import pyarrow.parquet as pq
@@ -40,7 +41,7 @@ def table_bytes(skeleton: Skeleton, matrices: np.ndarray, spec, times=None) -> b
         """One value per selected joint, repeated for every frame (in C)."""
         return pc.take(pa.array(values, kind), rows_of_joint)
 
-    columns = {"frame": pa.array(np.repeat(np.arange(n_frames, dtype=np.int64), k)),
+    columns = {"frame": pa.array(np.repeat(np.arange(frame_offset, frame_offset + n_frames, dtype=np.int64), k)),
                "joint": per_row([skeleton.names[j] for j in joints.tolist()], pa.string())}
     for axis, name in enumerate("xyz"):
         columns[name] = pa.array(np.ascontiguousarray(positions[:, axis]))

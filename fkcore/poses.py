@@ -65,6 +65,11 @@ class Poses:
     def n_frames(self) -> int:
         return int(self.values.shape[0])
 
+    def frames(self, start: int, stop: int) -> "Poses":
+        """Frames ``start`` .. ``stop - 1`` (views, not copies)."""
+        return Poses(self.values[start:stop], None if self.times is None else self.times[start:stop],
+                     None if self.base_local is None else {j: m[start:stop] for j, m in self.base_local.items()})
+
 
 def rest(skeleton: Skeleton, n_frames: int = 1) -> Poses:
     return Poses(np.zeros((n_frames, skeleton.n_values)))
