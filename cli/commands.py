@@ -12,7 +12,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "pose": (".pose", "compute joint positions for angle sets: write the joint coordinate table"),
     "mesh": (".mesh", "write the posed mesh: skinned and rigid meshes moved by their joints"),
     "plot": (".plot", "draw skeletons to PNG: views, onion skins, contact sheets, joint traces"),
-    "convert": (".convert", "convert hierarchies and their animation between JSON, glTF and USD"),
+    "convert": (".convert", "convert hierarchies and their animation between JSON, glTF, USD and BVH"),
     "diff": (".diff", "compare two joint tables, meshes or images within tolerances (exit 1 when they differ)"),
     "check": (".check", "run a regression suite from a manifest: commands, expected files, tolerances"),
     "info": (".info", "describe a hierarchy: the joint tree, channels, roots and end effectors"),
@@ -78,8 +78,8 @@ def full_parser() -> argparse.ArgumentParser:
     """Every subcommand in one parser, for shell completion and the man page
     (fk itself builds only the chosen command's parser: fast start-up)."""
     parser = Parser(prog="fk", description="forward kinematics on a matrix stack: joint hierarchies (JSON, glTF 2.0, "
-                                           "USD) and angle sets in; joint tables, posed meshes, plots and converted "
-                                           "files out")
+                                           "USD, BVH, URDF) and angle sets in; joint tables, posed meshes, plots and "
+                                           "converted files out")
     parser.add_argument("-V", "--version", action="store_true", help="print the version")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module_name, summary) in COMMANDS.items():

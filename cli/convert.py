@@ -1,7 +1,8 @@
-"""Convert hierarchies between formats, with their animation: JSON, glTF, USD.
+"""Convert hierarchies between formats, with their animation: JSON, glTF, USD,
+BVH (and from URDF).
 
 The target format comes from OUT's extension (.json, .gltf, .glb, .usda,
-.usdc, .usdz), or from --to when converting several files into a folder:
+.usdc, .usdz, .bvh), or from --to when converting several files into a folder:
   fk convert a.gltf b.gltf --to usda -o outdir/
 
 What survives: joint names (glTF node names; the last element of USD joint

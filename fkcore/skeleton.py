@@ -1,6 +1,6 @@
 """The skeleton: joints as arrays, parents first, with their channels.
 
-Every reader (JSON, glTF, USD) builds one ``Skeleton`` through
+Every reader (JSON, glTF, USD, BVH, URDF) builds one ``Skeleton`` through
 ``Skeleton.from_joints``, which is where hierarchies are validated: duplicate
 names, unknown parents (with a did-you-mean), cycles.
 
