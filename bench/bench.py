@@ -362,6 +362,22 @@ def bench_plot(repeats):
               f"{(time.perf_counter() - start) * 1e3:.1f} ms")
 
 
+def sample_batch(folder: Path, n: int):
+    """``n`` copies of the JSON samples in ``folder``: the files, a list file
+    of all but the first (for --from-list), and an empty output folder."""
+    sources = [ROOT / "samples" / name / f"{name}.json" for name in ("arm4", "planar2", "humanoid")]
+    files = []
+    for i in range(n):
+        path = folder / f"h{i:03d}.json"
+        path.write_bytes(sources[i % 3].read_bytes())
+        files.append(str(path))
+    listing = folder / "list.txt"
+    listing.write_text("\n".join(files[1:]))
+    out = folder / "out"
+    out.mkdir()
+    return files, listing, out
+
+
 def bench_batch_and_stream(repeats):
     """200 sample files through fk pose with --jobs 1 and 2 (files/s), and
     frames/s streamed through stdin and stdout on the humanoid."""
@@ -369,17 +385,8 @@ def bench_batch_and_stream(repeats):
 
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     fk = [sys.executable, "-m", "fk_cli.main"]
-    sources = [ROOT / "samples" / n / f"{n}.json" for n in ("arm4", "planar2", "humanoid")]
     with tempfile.TemporaryDirectory() as tmp:
-        files = []
-        for i in range(200):
-            path = Path(tmp) / f"h{i:03d}.json"
-            path.write_bytes(sources[i % 3].read_bytes())
-            files.append(str(path))
-        listing = Path(tmp) / "list.txt"
-        listing.write_text("\n".join(files[1:]))
-        out = Path(tmp) / "out"
-        out.mkdir()
+        files, listing, out = sample_batch(Path(tmp), 200)
         rates = {}
         for jobs in (1, 2):
             cmd = fk + ["pose", files[0], "--from-list", str(listing), "-o", str(out), "-q", "--jobs", str(jobs)]
@@ -411,18 +418,9 @@ def bench_dask(repeats):
         return
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONDONTWRITEBYTECODE", "DASK_SCHEDULER_ADDRESS")}
     fk = [sys.executable, "-m", "fk_cli.main"]
-    sources = [ROOT / "samples" / n / f"{n}.json" for n in ("arm4", "planar2", "humanoid")]
     n = 400
     with tempfile.TemporaryDirectory() as tmp:
-        files = []
-        for i in range(n):
-            path = Path(tmp) / f"h{i:03d}.json"
-            path.write_bytes(sources[i % 3].read_bytes())
-            files.append(str(path))
-        listing = Path(tmp) / "list.txt"
-        listing.write_text("\n".join(files[1:]))
-        out = Path(tmp) / "out"
-        out.mkdir()
+        files, listing, out = sample_batch(Path(tmp), n)
         times = {}
         for executor in ("local", "dask"):
             for count in (1, n):
