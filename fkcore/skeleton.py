@@ -15,7 +15,6 @@ give ``Motion_j = I``, the rest pose.
 
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
@@ -329,5 +328,7 @@ def counted(n: int, noun: str, plural: str | None = None) -> str:
 
 
 def did_you_mean(word: str, choices) -> str:
+    import difflib  # only on the way to an error message: not at start-up
+
     close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=0.5)
     return f" (did you mean {close[0]!r}?)" if close else ""

@@ -157,3 +157,36 @@ def test_samples_validate_against_the_schema_with_an_independent_validator():
     assert len(hierarchies) >= 3
     for path in hierarchies:
         jsonschema.validate(json.loads(path.read_text()), schema)
+
+
+def test_the_precompiled_validator_is_of_the_shipped_schema():
+    from fkcore.formats.json import schema_validator, validator_code
+
+    assert schema_validator.SCHEMA_SHA256 == validator_code.schema_digest(), \
+        "schema changed: run python -m fkcore.formats.json.validator_code"
+
+
+def test_the_precompiled_validator_judges_as_fastjsonschema_compiling_the_schema():
+    import fastjsonschema
+
+    from fkcore.formats.json.schema_validator import validate
+    from tests.conftest import SAMPLES
+
+    fresh = fastjsonschema.compile(json_hierarchy.schema())
+    good = [json.loads(p.read_text()) for p in sorted(SAMPLES.glob("*/*.json")) if "angles" not in p.name]
+    bad = [{}, {"joints": []}, {"joints": [{"name": ""}]}, {"joints": [{"name": "a", "rotate": "yy y"}]},
+           {"joints": [{"name": "a", "offset": [1, 2]}]}, {"joints": [{"name": "a", "colour": 1}]},
+           {"format": "other", "joints": [{"name": "a"}]}, {"joints": [{"name": "a", "geometry": 7}]},
+           {"angle_unit": "grad", "joints": [{"name": "a"}]}]
+
+    def verdict(check, doc):
+        try:
+            check(doc)
+            return None
+        except fastjsonschema.JsonSchemaValueException as err:
+            return err.message, err.rule
+
+    for doc in good + bad:
+        assert verdict(validate, doc) == verdict(fresh, doc), doc
+    assert all(verdict(validate, doc) for doc in bad)
+    assert not any(verdict(validate, doc) for doc in good)

@@ -34,11 +34,12 @@ def schema() -> dict:
     return json.loads((Path(__file__).resolve().parents[2] / "schemas" / SCHEMA_FILE).read_text("utf-8"))
 
 
-@lru_cache(maxsize=1)
 def _validator():
-    import fastjsonschema  # compiled once per process, only when JSON is read
+    # The schema compiled ahead of time (validator_code.py writes it): a
+    # module import is cached bytecode, where compiling it here took ~20 ms.
+    from .schema_validator import validate
 
-    return fastjsonschema.compile(schema())
+    return validate
 
 
 @lru_cache(maxsize=1)
