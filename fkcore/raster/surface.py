@@ -83,12 +83,12 @@ class Canvas:
         found = triangles.triangle_cover(points, shades, (self.w, self.h))
         if found is None:
             return
-        (x0, y0, x1, y1), rgb, cover = found
-        keep = 1.0 - cover
-        region = self.pixels.reshape(self.h, self.w, self.channels)[y0:y1, x0:x1]
-        for ch, paint in enumerate([rgb[..., 0], rgb[..., 1], rgb[..., 2], cover][:self.channels]):
-            level = region[..., ch].astype(np.float32) * keep + paint * np.float32(255.0) + np.float32(0.5)
-            region[..., ch] = level.astype(np.uint8)
+        idx, rgb, cover = found
+        keep = np.float32(1.0) - cover
+        for ch, paint in enumerate([rgb[:, 0], rgb[:, 1], rgb[:, 2], cover][:self.channels]):
+            column = self.pixels[:, ch]
+            level = column[idx] * keep + paint * np.float32(255.0) + np.float32(0.5)
+            column[idx] = level.astype(np.uint8)
 
     def texts(self, items) -> None:
         """Text items (x, y, string, size, rgb): (x, y) is the start of the
