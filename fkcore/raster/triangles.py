@@ -41,10 +41,10 @@ def triangle_cover(points, shades, size):
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3, 2)
     shades = np.asarray(shades, dtype=np.float32).reshape(-1, 3)
     s = TRIANGLE_SUPERSAMPLE
-    pts = points * s                                            # canvas sample units
-    p0, p1, p2 = pts[:, 0], pts[:, 1], pts[:, 2]
-    twice_area = (p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1]) - (p2[:, 0] - p0[:, 0]) * (p1[:, 1] - p0[:, 1])
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):         # what is not finite is dropped just below
+        pts = points * s                                        # canvas sample units
+        p0, p1, p2 = pts[:, 0], pts[:, 1], pts[:, 2]
+        twice_area = (p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1]) - (p2[:, 0] - p0[:, 0]) * (p1[:, 1] - p0[:, 1])
         near = (np.abs(pts) <= TRIANGLE_FARTHEST).all(axis=(1, 2))          # and finite: NaN compares false
         keep = np.flatnonzero(near & (np.abs(twice_area) > 1e-12))
     if not len(keep):

@@ -1,0 +1,190 @@
+"""fkcore.raster.triangles: mesh silhouettes filled row by row of samples,
+checked against a brute-force test of every sample, the top-left rule on
+shared edges, and input that is degenerate, off the canvas, not finite or huge."""
+
+import tracemalloc
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from fkcore import raster
+from fkcore.raster import triangles
+
+S = triangles.TRIANGLE_SUPERSAMPLE
+
+
+def dense(found, size):
+    """triangle_cover's pixels as (H, W) coverage and (H, W, 3) colour."""
+    w, h = size
+    cover, rgb = np.zeros(w * h, np.float32), np.zeros((w * h, 3), np.float32)
+    if found is not None:
+        idx, colour, c = found
+        cover[idx], rgb[idx] = c, colour
+    return cover.reshape(h, w), rgb.reshape(h, w, 3)
+
+
+def brute_force(points, shades, size):
+    """Every sample centre tested against every triangle with edge
+    functions (the last triangle covering a sample wins), box-filtered."""
+    w, h = size
+    jj, ii = np.mgrid[0:h * S, 0:w * S] + 0.5
+    winner = np.zeros((h * S, w * S), dtype=int)
+    for t, tri in enumerate(np.asarray(points, dtype=float) * S):
+        a, b, c = tri
+        if (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]) < 0:
+            b, c = c, b                              # the inside on the positive side of every edge
+        inside = np.ones_like(winner, dtype=bool)
+        for p, q in ((a, b), (b, c), (c, a)):
+            edge = (q[0] - p[0]) * (jj - p[1]) - (q[1] - p[1]) * (ii - p[0])
+            top_left = q[1] < p[1] or (q[1] == p[1] and q[0] > p[0])
+            inside &= (edge > 0) | ((edge == 0) & top_left)
+        winner[inside] = t + 1
+    colour = np.concatenate([np.zeros((1, 3)), np.asarray(shades, dtype=float)])
+    cover = (winner > 0).reshape(h, S, w, S).mean(axis=(1, 3))
+    rgb = colour[winner].reshape(h, S, w, S, 3).mean(axis=(1, 3))
+    return cover, rgb
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_rows_of_spans_cover_the_samples_a_test_of_every_sample_finds(seed):
+    # overlapping triangles of every size and orientation, some reaching off the canvas
+    rng = np.random.default_rng(seed)
+    size = (37, 29)
+    n = int(rng.integers(1, 25))
+    centres = rng.uniform(-5, 42, (n, 1, 2))
+    points = centres + rng.normal(0, rng.choice([0.7, 3.0, 12.0]), (n, 3, 2))
+    shades = rng.uniform(0, 1, (n, 3))
+    cover, rgb = dense(triangles.triangle_cover(points, shades, size), size)
+    want_cover, want_rgb = brute_force(points, shades, size)
+    np.testing.assert_array_equal(np.rint(cover * S * S), np.rint(want_cover * S * S))
+    np.testing.assert_allclose(rgb, want_rgb, atol=1e-6)
+
+
+def half_sample_grid(k):
+    """Pixel coordinates on a grid of half a sample: sample centres fall on edges."""
+    return k / (2.0 * S)
+
+
+@st.composite
+def fanned_rectangles(draw):
+    """A rectangle (on the half-sample grid) cut into a fan of triangles
+    from a point inside it to points along its sides."""
+    x0, x1 = sorted(draw(st.lists(st.integers(-8, 80), min_size=2, max_size=2, unique=True)))
+    y0, y1 = sorted(draw(st.lists(st.integers(-8, 66), min_size=2, max_size=2, unique=True)))
+    if x1 - x0 < 2 or y1 - y0 < 2:
+        x1, y1 = x0 + 2 + abs(x1 - x0), y0 + 2 + abs(y1 - y0)
+    centre = (draw(st.integers(x0 + 1, x1 - 1)), draw(st.integers(y0 + 1, y1 - 1)))
+
+    def along(lo, hi):
+        return sorted(draw(st.sets(st.integers(lo + 1, hi - 1), max_size=3))) if hi - lo > 1 else []
+
+    ring = ([(x, y0) for x in [x0] + along(x0, x1)] + [(x1, y) for y in [y0] + along(y0, y1)]
+            + [(x, y1) for x in [x1] + along(x0, x1)[::-1]] + [(x0, y) for y in [y1] + along(y0, y1)[::-1]])
+    fan = [[centre, ring[k], ring[(k + 1) % len(ring)]] for k in range(len(ring))]
+    return (x0, y0, x1, y1), half_sample_grid(np.array(fan, dtype=float))
+
+
+@settings(max_examples=150, deadline=None)
+@given(fanned_rectangles())
+def test_triangles_sharing_edges_take_each_sample_once(case):
+    # Drawn one at a time, the fan's triangles add up to the rectangle's
+    # samples exactly: none taken twice on an edge they share, none missed;
+    # on the rectangle's own sides the left and top take their samples.
+    (x0, y0, x1, y1), fan = case
+    size = (12, 10)
+    total = np.zeros(size[0] * size[1])
+    for tri in fan:
+        found = triangles.triangle_cover(tri[None], [[0.5, 0.5, 0.5]], size)
+        if found is not None:
+            np.add.at(total, found[0], np.rint(found[2] * S * S))
+
+    def taken(lo, hi, n):                    # sample centres k + 0.5 in [lo, hi), both in half samples
+        k = np.arange(n * S)
+        return (lo <= 2 * k + 1) & (2 * k + 1 < hi)
+    inside = np.outer(taken(y0, y1, size[1]), taken(x0, x1, size[0]))
+    per_pixel = inside.reshape(size[1], S, size[0], S).sum(axis=(1, 3))
+    np.testing.assert_array_equal(total.reshape(size[1], size[0]), per_pixel)
+
+
+# Pairs on the half-sample grid (in half samples) where an edge evaluated
+# from its two ends in different orders crosses a row of samples a last bit
+# either side of a sample centre: found by search, kept as they are.
+SHARED_EDGE_PAIRS = [([-2, 72], [52, 26], [68, 62], [57, 12]), ([58, 52], [-8, 22], [34, 70], [63, 15]),
+                     ([15, 19], [0, 9], [77, 70], [60, 33])]
+
+
+@pytest.mark.parametrize("p, q, r1, r2", SHARED_EDGE_PAIRS)
+def test_two_triangles_agree_to_the_last_bit_on_the_edge_they_share(p, q, r1, r2):
+    size = (12, 10)
+    pair = half_sample_grid(np.array([[p, q, r1], [q, p, r2]], dtype=float))
+    apart = np.zeros(size[0] * size[1])
+    for tri in pair:
+        found = triangles.triangle_cover(tri[None], [[0.5, 0.5, 0.5]], size)
+        np.add.at(apart, found[0], np.rint(found[2] * S * S))
+    together = np.zeros(size[0] * size[1])
+    found = triangles.triangle_cover(pair, [[0.5, 0.5, 0.5]] * 2, size)
+    together[found[0]] = np.rint(found[2] * S * S)
+    np.testing.assert_array_equal(apart, together)          # no sample on the shared edge taken twice
+
+
+def test_a_square_takes_the_samples_on_its_left_and_top_sides_only():
+    # sides through the centres of samples 0 and 6: samples 0-5 both ways,
+    # the 2 x 2 pixels they make up, not 7 x 7 samples reaching into a third
+    square = half_sample_grid(np.array([[[1, 1], [13, 1], [13, 13]], [[1, 1], [13, 13], [1, 13]]], dtype=float))
+    cover, _ = dense(triangles.triangle_cover(square, [[0, 0, 0]] * 2, (8, 8)), (8, 8))
+    expected = np.zeros((8, 8))
+    expected[:2, :2] = 1.0
+    np.testing.assert_array_equal(cover, expected)
+
+
+def test_degenerate_off_canvas_and_not_finite_triangles_draw_nothing():
+    size = (20, 16)
+    nothing = [
+        [[2, 2], [10, 10], [18, 18]],                     # collinear
+        [[5, 5], [5, 5], [9, 2]],                         # two corners in one place
+        [[-30, 2], [-10, 3], [-20, 12]],                  # left of the canvas
+        [[2, 40], [10, 30], [18, 45]],                    # below it
+        [[np.nan, 2], [10, 3], [5, 12]],
+        [[1, 2], [np.inf, 3], [5, 12]],
+        [[1, 2], [10, -np.inf], [5, 12]],
+        [[-1e300, -1e300], [1e300, -1e300], [0, 1e300]],  # beyond TRIANGLE_FARTHEST: no meaningful edge
+    ]
+    for tri in nothing:
+        assert triangles.triangle_cover([tri], [[0, 0, 0]], size) is None, tri
+    drawn = [[3.2, 2.1], [15.7, 4.4], [8.3, 13.9]]
+    alone = dense(triangles.triangle_cover([drawn], [[0.2, 0.4, 0.6]], size), size)
+    among = dense(triangles.triangle_cover(nothing + [drawn], [[0.9, 0.9, 0.9]] * len(nothing) + [[0.2, 0.4, 0.6]],
+                                           size), size)
+    np.testing.assert_array_equal(alone[0], among[0])
+    np.testing.assert_array_equal(alone[1], among[1])
+
+
+def test_huge_triangles_are_clipped_to_the_canvas_before_any_row_is_made():
+    size = (40, 30)
+    huge = [[[-1e12, -1e12], [1e12, -1e12], [0.0, 1e12]],       # covers the whole canvas
+            [[-5e11, 15.2], [5e11, 15.2], [5e11, 1e12]]]        # its lower half, below a level edge
+    tracemalloc.start()
+    try:
+        cover, rgb = dense(triangles.triangle_cover(huge, [[0.2, 0.4, 0.6], [0.8, 0.6, 0.4]], size), size)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 2_000_000                     # a few arrays of the canvas's samples, not of the boxes
+    np.testing.assert_array_equal(cover, 1.0)
+    np.testing.assert_allclose(rgb[5, 20], [0.2, 0.4, 0.6], atol=1e-6)
+    np.testing.assert_allclose(rgb[20, 20], [0.8, 0.6, 0.4], atol=1e-6)
+    # the edge at 15.2: pixel row 15's samples at 15.17 above it, 15.5 and 15.83 below
+    np.testing.assert_allclose(rgb[15, 20], (np.array([0.2, 0.4, 0.6]) + 2 * np.array([0.8, 0.6, 0.4])) / 3,
+                               atol=1e-6)
+
+
+def test_the_canvas_blends_only_the_pixels_the_triangles_reach():
+    canvas = raster.Canvas(30, 20, (0.1, 0.2, 0.3), True)
+    canvas.triangles([[[2.2, 3.1], [12.5, 4.0], [6.0, 15.8]]], [[1.0, 0.0, 0.0]])
+    pixels = canvas.image8()
+    assert (pixels[:, 14:, 3] == 0).all()                      # transparent where nothing was drawn
+    assert pixels[8, 6, 3] == 255 and tuple(pixels[8, 6, :3]) == (255, 0, 0)
+    edge = (pixels[..., 3] > 0) & (pixels[..., 3] < 255)
+    assert edge.sum() > 20 and (pixels[edge][:, :3] == [255, 0, 0]).all()   # straight colour at soft edges
