@@ -50,9 +50,10 @@ def median_time(fn, repeats: int, warmup: int = 1) -> float:
     return statistics.median(times)
 
 
-def paired_median_times(fns, repeats: int, warmup: int = 1) -> list[float]:
-    """Median times of several functions run in turn, so that a ratio of two
-    of them sees the same state of a noisy machine."""
+def paired_times(fns, repeats: int, warmup: int = 1) -> list[list[float]]:
+    """Each function's times over ``repeats`` rounds, the functions run in
+    turn within a round, so that a ratio of two of them sees the same state
+    of a noisy machine."""
     for fn in fns:
         for _ in range(warmup):
             fn()
@@ -62,7 +63,18 @@ def paired_median_times(fns, repeats: int, warmup: int = 1) -> list[float]:
             t0 = time.perf_counter()
             fn()
             record.append(time.perf_counter() - t0)
-    return [statistics.median(t) for t in times]
+    return times
+
+
+def paired_median_times(fns, repeats: int, warmup: int = 1) -> list[float]:
+    """Median times of several functions run in turn (``paired_times``)."""
+    return [statistics.median(t) for t in paired_times(fns, repeats, warmup)]
+
+
+def spread(values, scale: float = 1.0, digits: int = 1) -> str:
+    """"median (min-max)" of values times scale."""
+    values = [v * scale for v in values]
+    return f"{statistics.median(values):.{digits}f} ({min(values):.{digits}f}-{max(values):.{digits}f})"
 
 
 # -- the baseline ------------------------------------------------------------
@@ -362,6 +374,88 @@ def bench_plot(repeats):
               f"{(time.perf_counter() - start) * 1e3:.1f} ms")
 
 
+def silhouette_triangles():
+    """The triangles (T, 3, 2) in pixels, their shades (T, 3) and the image
+    size that ``fk plot CesiumMan.glb --mesh`` draws (its first frame,
+    1024x768), recorded from the command itself."""
+    import tempfile
+
+    from fk_cli.main import main as fk_main
+    from fkcore import raster
+    from fkcore.plot import canvas as plot_canvas
+
+    recorded = []
+
+    class Recorder(raster.Canvas):
+        def triangles(self, points, shades):
+            recorded.append((np.array(points, dtype=np.float64), np.array(shades, dtype=np.float32), (self.w, self.h)))
+            super().triangles(points, shades)
+
+    original = plot_canvas.Canvas
+    plot_canvas.Canvas = Recorder
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            path = ROOT / "samples" / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb"
+            assert fk_main(["plot", str(path), "--mesh", "-o", str(Path(tmp) / "s.png"), "-q"]) == 0
+    finally:
+        plot_canvas.Canvas = original
+    [found] = recorded
+    return found
+
+
+def bench_silhouette(repeats):
+    """CesiumMan's silhouette as fk plot --mesh draws it: fk's triangle fill
+    (a canvas made, the triangles' coverage and colour at 3x3 samples a
+    pixel, blended in) beside skia-python on a Surface of the same size
+    filling the same triangles anti-aliased, timed in turn: as one Path
+    built from the arrays (Path.Make) and filled, the same Path built
+    beforehand (Skia's fill alone), and each triangle a Path of its own
+    shade in fk's order (the image fk makes)."""
+    from fkcore import raster
+
+    try:
+        import skia
+    except ImportError:
+        print("\nmesh silhouette: not measured (pip install skia-python)")
+        return
+    points, shades, (w, h) = silhouette_triangles()
+    verbs = [int(skia.Path.kMove_Verb), int(skia.Path.kLine_Verb), int(skia.Path.kLine_Verb),
+             int(skia.Path.kClose_Verb)] * len(points)
+
+    def one_path():
+        corners = [skia.Point(x, y) for x, y in points.reshape(-1, 2).tolist()]
+        return skia.Path.Make(corners, verbs, [], skia.PathFillType.kWinding)
+
+    def skia_fill(path):
+        surface = skia.Surface(w, h)
+        canvas = surface.getCanvas()
+        canvas.clear(skia.ColorWHITE)
+        canvas.drawPath(path, skia.Paint(AntiAlias=True, Color=skia.ColorSetRGB(110, 125, 150)))
+
+    def skia_each():
+        surface = skia.Surface(w, h)
+        canvas = surface.getCanvas()
+        canvas.clear(skia.ColorWHITE)
+        paint = skia.Paint(AntiAlias=True)
+        for (a, b, c), shade in zip(points.tolist(), shades.tolist()):
+            paint.setColor4f(skia.Color4f(*shade, 1.0))
+            canvas.drawPath(skia.Path.Polygon([skia.Point(*a), skia.Point(*b), skia.Point(*c)], True), paint)
+
+    def fk_fill():
+        raster.Canvas(w, h, (1.0, 1.0, 1.0), False).triangles(points, shades)
+
+    built = one_path()
+    ours, building, filling, each = paired_times(
+        [fk_fill, lambda: skia_fill(one_path()), lambda: skia_fill(built), skia_each], repeats)
+    print(f"\nmesh silhouette: CesiumMan, {len(points):,} triangles at {w}x{h}, ms, median (min-max) of "
+          f"{repeats} rounds timed in turn:")
+    print(f"  fk's triangle fill                      {spread(ours, 1e3)}")
+    for label, theirs in (("skia, one Path built and filled", building), ("skia, one Path built before, filled", filling),
+                          ("skia, a Path per triangle, its shade", each)):
+        ratios = [a / b for a, b in zip(ours, theirs)]
+        print(f"  {label:<39} {spread(theirs, 1e3)}: fk takes {spread(ratios, digits=2)}x its time")
+
+
 def sample_batch(folder: Path, n: int):
     """``n`` copies of the JSON samples in ``folder``: the files, a list file
     of all but the first (for --from-list), and an empty output folder."""
@@ -456,6 +550,7 @@ def main() -> None:
     bench_gltf(repeats)
     bench_usd(repeats)
     bench_plot(repeats)
+    bench_silhouette(repeats * 3)
     bench_batch_and_stream(repeats)
     bench_dask(repeats)
     bench_cli(repeats * 2)

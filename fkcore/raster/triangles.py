@@ -125,8 +125,11 @@ def _row_spans(tri, row_lo, row_hi, col_lo, col_hi):
     short = [np.concatenate(pair) for pair in zip(upper_edge, lower_edge)]
     along = [np.tile(v, 2) for v in long_edge]
     on_left = np.tile(long_left, 2)
-    left_edge = [np.where(on_left, a, b) for a, b in zip(along, short)]
-    right_edge = [np.where(on_left, b, a) for a, b in zip(along, short)]
+    # top to bottom: a block of rows paints a band of the winners, not all of them (the maximum needs no order)
+    by_row = np.argsort(starts, kind="stable")
+    count, starts, triangle = count[by_row], starts[by_row], triangle[by_row]
+    left_edge = [np.where(on_left, a, b)[by_row] for a, b in zip(along, short)]
+    right_edge = [np.where(on_left, b, a)[by_row] for a, b in zip(along, short)]
     ends = np.cumsum(count)
     first = 0
     while first < len(count):                           # blocks of about TRIANGLE_BLOCK_ROWS rows
