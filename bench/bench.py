@@ -14,6 +14,9 @@ baseline measured in the same run, and the ratio is what to read:
 * CSV table writing, rows per second at full round-trip precision.
 * ``fk --version`` and ``fk pose samples/arm4 ...`` wall time against
   ``python -c "import numpy"``.
+* CesiumMan's mesh silhouette (the triangles ``fk plot --mesh`` draws):
+  fk's triangle fill against skia-python's anti-aliased fill of the same
+  triangles on a Surface of the same size.
 
 Each timing is the median of several repeats after a warm-up.
 """
