@@ -5,11 +5,10 @@ box-filtered down.
 A triangle is filled row by row of samples: each row's span between its
 left and right edge, vectorised over all triangles' rows at once, so the
 work is the samples a triangle covers, not every sample of its bounding
-box. Samples follow the top-left rule (as Direct3D, OpenGL and Skia's
-aliased fill do): a sample centre exactly on an edge belongs to the
-triangle right of the edge, or below it when it is level, so two
-triangles that share an edge never both take a sample on it and leave
-none out between them.
+box. Samples follow the top-left rule (the one Direct3D specifies): a
+sample centre exactly on an edge belongs to the triangle right of the
+edge, or below it when it is level, so two triangles that share an edge
+never both take a sample on it and leave none out between them.
 """
 
 from __future__ import annotations
