@@ -4,7 +4,7 @@ poses, the one place ``fk mesh`` and ``fk plot --mesh`` get them from.
 Skinned parts follow linear (or dual-quaternion) blend skinning with morph
 targets or blend shapes applied first, rigid parts their joint, static parts
 their node (``fkcore.meshes.pose_part``). What is format-specific (where
-the meshes are, their animated morph weights, the space skinning happens
+the meshes are, their animated morph weights, the space each is skinned
 in) comes from the scene's format, through ``fkcore.formats.base.Format``.
 """
 
@@ -52,11 +52,22 @@ def morph_weights(scene, parts, poses, animation=None) -> list:
 
 def scene_space(scene, poses) -> np.ndarray | None:
     """(F, 4, 4): what takes skinned points into the scene's world space
-    (USD: the skeleton prim's world transform), or None (already there)."""
+    (USD: the first skeleton prim's world transform), or None (already
+    there). ``mesh_spaces`` gives each part its own."""
     from .formats import of
 
     space = of(scene).scene_space(scene, poses.times)
     return None if space is None else np.broadcast_to(space, (poses.n_frames, 4, 4))
+
+
+def mesh_spaces(scene, parts, poses) -> list:
+    """Per part: (F, 4, 4) taking its skinned points into the scene's world
+    space (USD: the world transform of the skeleton that skins it), or None."""
+    from .formats import of
+
+    fmt = of(scene)
+    spaces = [fmt.mesh_space(scene, part, poses.times) for part in parts]
+    return [None if s is None else np.broadcast_to(s, (poses.n_frames, 4, 4)) for s in spaces]
 
 
 def pose_meshes(scene, parts, poses, world, animation=None) -> list[tuple]:
@@ -68,8 +79,8 @@ def pose_meshes(scene, parts, poses, world, animation=None) -> list[tuple]:
 
     check_posed_vertices(poses.n_frames, sum(len(p.positions) for p in parts), scene.source)
     morph = morph_weights(scene, parts, poses, animation)
-    space = scene_space(scene, poses)
-    return [pose_part(part, world, morph[k], space) for k, part in enumerate(parts)]
+    spaces = mesh_spaces(scene, parts, poses)
+    return [pose_part(part, world, morph[k], spaces[k]) for k, part in enumerate(parts)]
 
 
 def frame_meshes(parts, posed, frame: int) -> list:

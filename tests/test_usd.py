@@ -227,8 +227,6 @@ I4 = "((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,0,1))"
     (SKEL.format(joints='["A", "A/B/C"]', rest=f"[{I4}, {I4}]"), "joint 'A/B/C' has no parent joint 'A/B'"),
     (SKEL.format(joints='["A/B", "A"]', rest=f"[{I4}, {I4}]"), "joint 'A/B' comes before its parent 'A'"),
     (SKEL.format(joints='["A", "A/B"]', rest=f"[{I4}]"), "restTransforms holds 1 matrices for 2 joints"),
-    (SKEL.format(joints='["A"]', rest=f"[{I4}]") + SKEL.format(joints='["A"]', rest=f"[{I4}]").replace('"S"', '"T"'),
-     "has 2 skeletons (/S, /T): pick one with --skeleton"),
 ])
 def test_bad_stages(tmp_path, text, message):
     path = write(tmp_path, text)
@@ -274,4 +272,4 @@ def test_info_lists_skeletons_animation_and_skinned_meshes():
     assert [m["path"] for m in doc["skinned_meshes"]][:3] == ["/Root/Mesh", "/Root/MeshWithFaceVaryingNormals",
                                                               "/Root/MeshWithNormals"]
     several = run_fk("info", SAMPLES / "usd" / "openusd" / "testUsdSkelSkinningQuery" / "jointInfluences.usda")
-    assert several.returncode == 2 and b"pick one with --skeleton" in several.stderr
+    assert several.returncode == 2 and b"has 3 skeletons (/Skel1, /Skel2, /Skel3), none with joints" in several.stderr

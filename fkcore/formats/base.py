@@ -85,6 +85,11 @@ class Format(Protocol):
     def scene_space(self, scene, times) -> np.ndarray | None:
         """(F, 4, 4) taking skinned points into the scene's world space, or None."""
 
+    def mesh_space(self, scene, mesh, times) -> np.ndarray | None:
+        """(F, 4, 4) taking one mesh's skinned points into the scene's world
+        space (a scene of several skeletons skins each mesh in its own
+        skeleton's space), or None."""
+
     def default_poses(self, scene, times, fps):
         """The poses the file holds as values of the skeleton's channels (a
         BVH's MOTION), at ``times`` or ``fps`` when asked (else all its
@@ -130,6 +135,9 @@ class FormatBase:
 
     def scene_space(self, scene, times):
         return None
+
+    def mesh_space(self, scene, mesh, times):
+        return self.scene_space(scene, times)
 
     def default_poses(self, scene, times, fps):
         return None

@@ -1,7 +1,8 @@
 """USD (``.usd``, ``.usda``, ``.usdc``, ``.usdz``) through UsdSkel: the
-stage and one Skeleton (``reader``, which also checks every layer before
-USD composes it), bound meshes and blend shapes (``meshes``), and stages
-written whole (``stage``, ``writer``)."""
+stage and its Skeletons (``reader``, which also checks every layer before
+USD composes it; ``animation``, their SkelAnimations as one), bound meshes
+and blend shapes (``meshes``), and stages written whole (``stage``,
+``writer``)."""
 
 from __future__ import annotations
 
@@ -43,11 +44,17 @@ class UsdFormat(FormatBase):
         return [blend_shape_weights(scene, mesh, times) for mesh in meshes]
 
     def scene_space(self, scene, times) -> np.ndarray:
-        """The skeleton prim's world transform at ``times``: UsdSkel skins in
-        the skeleton's space."""
+        """The (first) skeleton prim's world transform at ``times``: UsdSkel
+        skins in the skeleton's space."""
         from .meshes import skel_to_world
 
         return skel_to_world(scene, times)
+
+    def mesh_space(self, scene, mesh, times) -> np.ndarray | None:
+        """The world transform at ``times`` of the skeleton that skins ``mesh``."""
+        from .meshes import mesh_space
+
+        return mesh_space(scene, mesh, times)
 
     def write(self, target: str, export) -> None:
         import fkcore

@@ -1,4 +1,4 @@
-"""USD meshes bound to the chosen Skeleton, as ``fkcore.meshes.Mesh``s.
+"""USD meshes bound to the Skeletons read, as ``fkcore.meshes.Mesh``s.
 
 UsdSkel's skinning, restated in fk's terms (row vectors): a skinned point
 ``p`` with geomBindTransform ``G`` lands at
@@ -44,9 +44,8 @@ def mesh_parts(scene) -> tuple[list[Mesh], list[str]]:
 def _mesh_parts(scene) -> tuple[list[Mesh], list[str]]:
     from pxr import Usd, UsdGeom, UsdSkel
 
-    stage = scene.state.stage
-    skel_prim = scene.state.skeleton_prim
-    bind = scene.state.bind
+    state = scene.state
+    stage = state.stage
     sk = scene.skeleton
     source = scene.source
     parts, notes = [], []
@@ -64,11 +63,14 @@ def _mesh_parts(scene) -> tuple[list[Mesh], list[str]]:
         part = Mesh(name=str(prim.GetPath()), positions=points, faces=_fan_triangles(counts, indices),
                     polygons=(counts, indices), path=str(prim.GetPath()), origin=UsdMeshOrigin())
         normals, per_corner = _normals(mesh, counts, indices, len(points), where, source, notes)
-        if bound and bound.GetPrim() == skel_prim:
-            if bind is None:
-                raise InputError(f"skeleton {skel_prim.GetPath()} has no bindTransforms to skin {prim.GetPath()}",
+        skeleton = state.skeleton_of(bound.GetPrim()) if bound else None
+        if skeleton is not None:
+            skel = state.skeletons[skeleton]
+            if skel.bind is None:
+                raise InputError(f"skeleton {skel.prim.GetPath()} has no bindTransforms to skin {prim.GetPath()}",
                                  source)
-            geom_bind = _skin(part, binding, sk, bind, where, source, len(points))
+            part.origin.skeleton = skeleton
+            geom_bind = _skin(part, binding, sk, skel, where, source, len(points))
             if normals is not None:
                 normals = _move_normals(normals, geom_bind[:3, :3])
             method = str(binding.GetSkinningMethodAttr().Get() or "classicLinear")
@@ -174,8 +176,9 @@ def _normals(mesh, counts, indices, n_points, where, source, notes):
     return None, False
 
 
-def _skin(part: Mesh, binding, sk, bind, where, source, n_points) -> np.ndarray:
-    """Bind ``part`` to the skeleton's joints; returns its geomBindTransform."""
+def _skin(part: Mesh, binding, sk, skel, where, source, n_points) -> np.ndarray:
+    """Bind ``part`` to the joints of ``skel`` (a UsdSkeleton) in the scene's
+    skeleton ``sk``; returns its geomBindTransform."""
     indices_pv = binding.GetJointIndicesPrimvar()
     weights_pv = binding.GetJointWeightsPrimvar()
     if not indices_pv or not weights_pv or not indices_pv.HasValue() or not weights_pv.HasValue():
@@ -205,12 +208,12 @@ def _skin(part: Mesh, binding, sk, bind, where, source, n_points) -> np.ndarray:
     mesh_joints = binding.GetJointsAttr().Get()
     if mesh_joints:
         names = [str(j) for j in mesh_joints]
-        unknown = next((j for j in names if j not in sk.index), None)
+        unknown = next((j for j in names if skel.index(j) is None), None)
         if unknown is not None:
             raise InputError(f"{where}: skel:joints names {unknown!r}, not a joint of the skeleton", source)
-        order = np.array([sk.index[j] for j in names])
+        order = np.array([skel.index(j) for j in names])
     else:
-        order = np.arange(sk.n_joints)
+        order = np.arange(skel.first, skel.first + len(skel.joints))
     # As UsdSkel does, any index out of range is an error, even at weight 0.
     outside = (idx < 0) | (idx >= len(order))
     if np.any(outside):
@@ -218,7 +221,7 @@ def _skin(part: Mesh, binding, sk, bind, where, source, n_points) -> np.ndarray:
         problem = "is negative" if value < 0 else f"is past the {len(order)} joints it may use"
         raise InputError(f"{where}: joint index {value} {problem}", source)
     geom_bind = _geom_bind(binding, where, source)
-    bind_used = bind[order]
+    bind_used = skel.bind[order - skel.first]
     _check_invertible(bind_used, lambda k: f"{where}: bindTransforms[{int(order[k])}] (joint "
                                            f"{sk.names[int(order[k])]!r})", source)
     part.positions = part.positions @ geom_bind[:3, :3] + geom_bind[3, :3]
@@ -261,12 +264,20 @@ def _fan_triangles(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:
     return np.stack([indices[first], indices[first + k + 1], indices[first + k + 2]], axis=1)
 
 
-def skel_to_world(scene, times) -> np.ndarray:
-    """The skeleton prim's local-to-world matrix at each time, (F, 4, 4)."""
-    n = 1 if times is None else len(times)
-    if scene.animations and times is not None and scene.animations[0].roots_to_world is not None:
-        return np.asarray(scene.animations[0].roots_to_world(np.asarray(times, dtype=np.float64)))
-    return np.broadcast_to(scene.state.skel_to_world, (n, 4, 4))
+def skel_to_world(scene, times, skeleton: int = 0) -> np.ndarray:
+    """A skeleton's prim's local-to-world matrix at each time, (F, 4, 4)
+    (``skeleton``: its index among the skeletons read)."""
+    if not scene.animations and times is not None:
+        # posed at rest: the roots hold the default time's transform
+        return np.broadcast_to(scene.state.skeletons[skeleton].skel_to_world, (len(times), 4, 4))
+    return scene.state.skeletons[skeleton].world_at(times)
+
+
+def mesh_space(scene, part: Mesh, times) -> np.ndarray | None:
+    """(F, 4, 4): the world transform of the skeleton that skins ``part``
+    (UsdSkel skins in the skeleton's space), or None for a part no skeleton skins."""
+    skeleton = part.origin.skeleton if isinstance(part.origin, UsdMeshOrigin) else None
+    return None if skeleton is None else skel_to_world(scene, times, skeleton)
 
 
 def _blend_shapes(part: Mesh, binding, prim, where, source, n_points, has_normals):
@@ -362,7 +373,8 @@ def blend_shape_weights(scene, part: Mesh, times) -> np.ndarray | None:
         return None
     n = 1 if times is None else len(times)
     weights = np.zeros((n, len(table)))
-    tracks = scene.state.blend_shape_tracks or {}
+    skeleton = part.origin.skeleton
+    tracks = scene.state.skeletons[skeleton].blend_shape_tracks if skeleton is not None else {}
     for b, (name, _, _) in enumerate(table):
         if name in tracks and times is not None:
             weights[:, b] = tracks[name].sample(np.asarray(times, dtype=np.float64))[:, 0]

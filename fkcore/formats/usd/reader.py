@@ -1,19 +1,25 @@
-"""USD reader (UsdSkel): one Skeleton of the stage becomes the skeleton.
+"""USD reader (UsdSkel): the stage's Skeletons become the skeleton.
 
 usd-core reads the stage; every number fk reports is computed by fkcore
 (UsdSkel's own queries are the tests' oracle, never used here).
 
-* ``skeleton=`` picks a Skeleton prim by path; a stage with several needs it.
+* ``skeleton=`` picks a Skeleton prim by path; without it every Skeleton of
+  the stage is read, as UsdSkel's BakeSkinning poses them all: one skeleton
+  of their joints in stage order, each skeleton's roots a root of it.
 * Joints come from the ``joints`` attribute (paths: a joint's parent is its
   path's parent). A joint's name is its full joint path (names alone are not
-  unique in UsdSkel); the table's ``short_name`` column holds the last path
-  element, and angle sets may use it where it is unique.
+  unique in UsdSkel); with several skeletons, ``<Skeleton prim path>:<joint
+  path>`` (``:`` is in no prim path), and its ``skeleton`` attribute (a
+  table column) names the prim. The ``short_name`` column holds the last
+  path element, and angle sets may use it (and, with several skeletons,
+  the joint path) where it is unique on the stage.
 * Rest local transforms are ``restTransforms``; ``bindTransforms`` (world
   space) are kept for skinning. The Skeleton prim's own world transform (its
   xform ops and its ancestors') is folded into the roots, so world space is
   the stage's world space.
-* The SkelAnimation bound by ``skel:animationSource`` (on the Skeleton or an
-  ancestor) becomes an ``Animation`` over time codes: its own joint order is
+* The SkelAnimation bound by ``skel:animationSource`` (on each Skeleton or
+  an ancestor) becomes part of one ``Animation`` over time codes (each
+  skeleton's roots carry its own world transform): its own joint order is
   mapped onto the skeleton's, joints it does not animate keep their rest
   transforms, and all samples are read once into arrays. Values between
   samples interpolate as the stage says: linearly (rotations by slerp) or
@@ -27,17 +33,20 @@ from __future__ import annotations
 import math
 import os
 import posixpath
+from collections import Counter
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ... import diagnostics, limits
-from ...animation import Animation, Track
+from ...animation import Track
 from ...errors import InputError, InputWarning
 from ...files import checked_file
 from ...scene import METERS_PER_UNIT, Scene
 from ...skeleton import Channels, JointSpec, Skeleton
-from .state import UsdState
+from .animation import UsdAnimation
+from .state import UsdSkeleton, UsdState
 
 USD_CHANNELS = Channels(rotate="ypr")
 # Scalar storage of USD value types: interpolated values are rounded to it.
@@ -80,14 +89,67 @@ def open_stage(path, source: str, allow_external_assets: bool = False):
     return stage
 
 
-def _read_stage(stage, skeleton, source: str, usdskel_bindings: bool = False) -> Scene:
+def _read_stage(stage, wanted, source: str, usdskel_bindings: bool = False) -> Scene:
+    from pxr import UsdGeom
+
+    prims = _choose_skeletons(stage, wanted, source)
+    several = len(prims) > 1
+    reads = []
+    for prim in prims:
+        read = _read_skeleton(prim, source, allow_empty=several)
+        if read is not None:
+            reads.append(read)
+    if not reads:
+        raise InputError(f"has {len(prims)} skeletons ({', '.join(str(p.GetPath()) for p in prims)}), none with joints",
+                         source)
+    several = len(reads) > 1
+    meters_per_unit = _positive_number(UsdGeom.GetStageMetersPerUnit(stage), "metersPerUnit", source)
+    codes_per_second = _positive_number(stage.GetTimeCodesPerSecond(), "timeCodesPerSecond", source)
+    sk, skeletons = _merged_skeleton(reads, several, source)
+    animations, default_times = [], None
+    animation = _stage_animation(stage, reads, skeletons, sk, source, usdskel_bindings)
+    if animation is not None:
+        animations.append(animation)
+        if stage.HasAuthoredTimeCodeRange():
+            default_times = _time_code_range(stage, source)
+        else:
+            default_times = np.unique(np.concatenate([tr.times for tr in animation.tracks])) if animation.tracks else None
+    up = str(UsdGeom.GetStageUpAxis(stage)).lower()
+    if up not in ("y", "z"):
+        raise InputError(f"upAxis is {up!r}; UsdGeom allows Y or Z", source)
+    return Scene(skeleton=sk, source=source, format="usd", name=None if several else str(reads[0].prim.GetPath()),
+                 length_unit=_length_unit(meters_per_unit), up_axis=up,
+                 animations=animations, default_times=default_times,
+                 meters_per_unit=meters_per_unit,
+                 state=UsdState(stage=stage, skeletons=skeletons, time_codes_per_second=codes_per_second))
+
+
+@dataclass
+class _SkeletonRead:
+    """One Skeleton prim's joints and transforms, checked, in its own order."""
+
+    prim: object
+    joints: list
+    parents: list                  # indices in joints, -1 for roots
+    rest: np.ndarray               # restTransforms (J, 4, 4)
+    bind: np.ndarray | None        # bindTransforms (J, 4, 4)
+    skel_to_world: np.ndarray      # the prim's world transform at the default time
+
+
+def _read_skeleton(skel_prim, source: str, allow_empty: bool = False) -> _SkeletonRead | None:
+    """A Skeleton prim's joints; one without joints is an error, or (with
+    ``allow_empty``, when the stage has others) left out with a warning."""
+    import warnings
+
     from pxr import Usd, UsdGeom, UsdSkel
 
-    skel_prim = _choose_skeleton(stage, skeleton, source)
     skel = UsdSkel.Skeleton(skel_prim)
     where = f"skeleton {skel_prim.GetPath()}"
     joints = _tokens(skel.GetJointsAttr(), f"{where}: joints", source)
     if not joints:
+        if allow_empty:
+            warnings.warn(InputWarning(f"{where} has no joints: left out", source), stacklevel=3)
+            return None
         raise InputError(f"{where} has no joints", source)
     limits.check("elements", len(joints), f"{where}: joints", source)
     parents = _joint_parents(joints, where, source)
@@ -98,39 +160,72 @@ def _read_stage(stage, skeleton, source: str, usdskel_bindings: bool = False) ->
     skel_to_world = np.array(UsdGeom.Xformable(skel_prim).ComputeLocalToWorldTransform(time), dtype=np.float64)
     if not np.all(np.isfinite(skel_to_world)):
         raise InputError(f"{where}: its world transform (xformOps of it or its ancestors) is not finite", source)
-    short = [j.rsplit("/", 1)[-1] for j in joints]
-    specs = []
-    for i, joint in enumerate(joints):
-        local = rest[i] @ skel_to_world if parents[i] < 0 else rest[i]
-        specs.append(JointSpec(name=joint, parent=None if parents[i] < 0 else joints[parents[i]],
-                               rest_local=local, channels=USD_CHANNELS, attributes={"short_name": short[i]}))
+    return _SkeletonRead(skel_prim, joints, parents, rest, bind, skel_to_world)
+
+
+def _merged_skeleton(reads: list, several: bool, source: str) -> tuple[Skeleton, list]:
+    """One Skeleton of every skeleton read, joints in stage order; with
+    several, a joint's name is ``<Skeleton prim path>:<joint path>`` and its
+    ``skeleton`` attribute names the prim. Returns it and the UsdSkeletons."""
+    specs, skeletons, first = [], [], 0
+    for read in reads:
+        prefix = f"{read.prim.GetPath()}:" if several else ""
+        names = [prefix + j for j in read.joints]
+        for i, joint in enumerate(read.joints):
+            root = read.parents[i] < 0
+            attributes = {"short_name": joint.rsplit("/", 1)[-1]}
+            if several:
+                attributes["skeleton"] = str(read.prim.GetPath())
+            specs.append(JointSpec(name=names[i], parent=None if root else names[read.parents[i]],
+                                   rest_local=read.rest[i] @ read.skel_to_world if root else read.rest[i],
+                                   channels=USD_CHANNELS, attributes=attributes))
+        skeletons.append(UsdSkeleton(prim=read.prim, joints=read.joints, first=first, bind=read.bind,
+                                     skel_to_world=read.skel_to_world,
+                                     to_world=_to_world_sampler(read.prim, read.skel_to_world)))
+        first += len(read.joints)
+    limits.check("elements", len(specs), "joints of all skeletons", source)
     sk = Skeleton.from_joints(specs, source)
-    counts = {}
-    for name in short:
-        counts[name] = counts.get(name, 0) + 1
-    sk.aliases = {name: sk.index[joints[i]] for i, name in enumerate(short) if counts[name] == 1 and name not in sk.index}
-    meters_per_unit = _positive_number(UsdGeom.GetStageMetersPerUnit(stage), "metersPerUnit", source)
-    codes_per_second = _positive_number(stage.GetTimeCodesPerSecond(), "timeCodesPerSecond", source)
-    animations, default_times, blend_tracks = [], None, {}
-    anim_prim = _animation_source(skel_prim, source, usdskel_bindings)
-    if anim_prim is not None:
-        blend_tracks = _blend_shape_tracks(stage, anim_prim, source)
-        animation = _animation(stage, anim_prim, skel_prim, joints, rest, parents, skel_to_world, source)
-        animations.append(animation)
-        if stage.HasAuthoredTimeCodeRange():
-            default_times = _time_code_range(stage, source)
+    # Short names (the last path element), and with several skeletons joint
+    # paths, name a joint too where they are unique on the stage.
+    def nicknames(joint):
+        short = joint.rsplit("/", 1)[-1]
+        return {short, joint} if several else {short}
+
+    counts = Counter(name for read in reads for joint in read.joints for name in nicknames(joint))
+    aliases = {}
+    for read, skel in zip(reads, skeletons):
+        for i, joint in enumerate(read.joints):
+            for name in sorted(nicknames(joint)):
+                if counts[name] == 1 and name not in sk.index:
+                    aliases[name] = skel.first + i
+    sk.aliases = aliases
+    return sk, skeletons
+
+
+def _stage_animation(stage, reads, skeletons, sk, source, usdskel_bindings) -> UsdAnimation | None:
+    """Every skeleton's SkelAnimation as one animation of the merged
+    skeleton (None when none has one); each skeleton's UsdSkeleton records
+    its animation prim, span and blend shape tracks."""
+    tracks, names = [], []
+    for read, skel in zip(reads, skeletons):
+        anim_prim = _animation_source(read.prim, source, usdskel_bindings)
+        if anim_prim is None:
+            continue
+        skel.animation_prim = anim_prim
+        skel.blend_shape_tracks = _blend_shape_tracks(stage, anim_prim, source)
+        own = _animation_tracks(stage, anim_prim, read.joints, source, skel.first)
+        if own:
+            skel.animation_span = (float(min(tr.times[0] for tr in own)), float(max(tr.times[-1] for tr in own)))
         else:
-            default_times = np.unique(np.concatenate([tr.times for tr in animation.tracks])) if animation.tracks else None
-    up = str(UsdGeom.GetStageUpAxis(stage)).lower()
-    if up not in ("y", "z"):
-        raise InputError(f"upAxis is {up!r}; UsdGeom allows Y or Z", source)
-    return Scene(skeleton=sk, source=source, format="usd", name=str(skel_prim.GetPath()),
-                 length_unit=_length_unit(meters_per_unit), up_axis=up,
-                 animations=animations, default_times=default_times,
-                 meters_per_unit=meters_per_unit,
-                 state=UsdState(stage=stage, skeleton_prim=skel_prim, bind=bind, blend_shape_tracks=blend_tracks,
-                                skel_to_world=skel_to_world, time_codes_per_second=codes_per_second,
-                                animation_prim=anim_prim))
+            skel.animation_span = (0.0, 0.0)
+        tracks += own
+        names.append(anim_prim.GetName())
+    if not names:
+        return None
+    roots = [(skel, [skel.first + j for j, p in enumerate(read.parents) if p < 0]) for read, skel in zip(reads, skeletons)]
+    rest = np.concatenate([read.rest for read in reads])
+    return UsdAnimation(", ".join(names), tracks, _rest_components(rest), rest,
+                        [(joints, skel.to_world) for skel, joints in roots if skel.to_world is not None])
 
 
 def _positive_number(value, what: str, source: str) -> float:
@@ -337,7 +432,8 @@ def _check_used_layers(stage, files: set, source: str) -> None:
             raise InputError(f"uses layer {layer.identifier!r}, which fk did not check", source)
 
 
-def _choose_skeleton(stage, wanted, source):
+def _choose_skeletons(stage, wanted, source) -> list:
+    """The Skeleton prims to read: the one at ``wanted``, else every one of the stage, in stage order."""
     from pxr import Sdf, UsdSkel
 
     skeletons = [p for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton)]
@@ -346,13 +442,10 @@ def _choose_skeleton(stage, wanted, source):
         if not prim or not prim.IsA(UsdSkel.Skeleton):
             listed = ", ".join(str(p.GetPath()) for p in skeletons) or "none"
             raise InputError(f"no Skeleton at {wanted!r} (skeletons: {listed})", source)
-        return prim
+        return [prim]
     if not skeletons:
         raise InputError("has no UsdSkel Skeleton", source)
-    if len(skeletons) > 1:
-        listed = ", ".join(str(p.GetPath()) for p in skeletons)
-        raise InputError(f"has {len(skeletons)} skeletons ({listed}): pick one with --skeleton", source)
-    return skeletons[0]
+    return skeletons
 
 
 def _tokens(attr, what: str, source: str) -> list[str]:
@@ -457,7 +550,9 @@ def _animation_source(skel_prim, source: str, bound_only: bool = False):
     return None
 
 
-def _animation(stage, prim, skel_prim, joints, rest, parents, skel_to_world, source) -> Animation:
+def _animation_tracks(stage, prim, joints, source, first: int = 0) -> list[Track]:
+    """The tracks of a SkelAnimation whose skeleton's ``joints`` are the
+    scene's joints from index ``first`` on."""
     from pxr import Usd, UsdSkel
 
     anim = UsdSkel.Animation(prim)
@@ -470,7 +565,7 @@ def _animation(stage, prim, skel_prim, joints, rest, parents, skel_to_world, sou
     if len(set(anim_joints)) != len(anim_joints):
         twice = next(j for k, j in enumerate(anim_joints) if j in anim_joints[:k])
         raise InputError(f"{where}: joint {twice!r} is listed twice", source)
-    targets = [index[j] for j in anim_joints]
+    targets = [first + index[j] for j in anim_joints]
     held = stage.GetInterpolationType() == Usd.InterpolationTypeHeld
     interpolation = "STEP" if held else "LINEAR"
     tracks = []
@@ -499,13 +594,7 @@ def _animation(stage, prim, skel_prim, joints, rest, parents, skel_to_world, sou
         # One track for all the animation's joints: sampled in one pass.
         tracks.append(Track(np.array(targets), path, times, data, interpolation if len(times) > 1 else "STEP",
                             normalize=False, value_dtype=storage))
-    animation = Animation(prim.GetName(), tracks, _rest_components(rest))
-    # Roots carry the skeleton prim's world transform, which may itself be
-    # animated (see read()).
-    animation.rest_local = rest
-    animation.roots = [j for j, p in enumerate(parents) if p < 0]
-    animation.roots_to_world = _to_world_sampler(skel_prim, skel_to_world)
-    return animation
+    return tracks
 
 
 def _sample_times(attr, per_sample: int, what: str, source: str) -> tuple[np.ndarray, list]:
@@ -597,28 +686,29 @@ def _length_unit(meters_per_unit: float) -> str:
 
 
 def describe(scene: Scene) -> dict:
-    """What ``fk info`` reports for a stage: skeletons, animation, skinned meshes."""
+    """What ``fk info`` reports for a stage: skeletons, animations, skinned meshes."""
     from pxr import UsdGeom, UsdSkel
 
-    stage = scene.state.stage
-    chosen = scene.state.skeleton_prim
+    state = scene.state
+    stage = state.stage
     skeletons = []
     for prim in stage.Traverse():
         if prim.IsA(UsdSkel.Skeleton):
             skeletons.append({"path": str(prim.GetPath()), "joints": len(UsdSkel.Skeleton(prim).GetJointsAttr().Get() or []),
-                              "chosen": prim == chosen})
+                              "chosen": state.skeleton_of(prim) is not None})
     animations = []
-    anim_prim = scene.state.animation_prim
-    if anim_prim is not None:
-        anim = UsdSkel.Animation(anim_prim)
+    for skel in state.skeletons:
+        if skel.animation_prim is None:
+            continue
+        anim = UsdSkel.Animation(skel.animation_prim)
         channels = [name for name, attr in (("translations", anim.GetTranslationsAttr()),
                                             ("rotations", anim.GetRotationsAttr()),
                                             ("scales", anim.GetScalesAttr()),
                                             ("blendShapeWeights", anim.GetBlendShapeWeightsAttr()))
                     if attr and attr.HasAuthoredValue()]
-        a = scene.animations[0]
-        animations.append({"path": str(anim_prim.GetPath()), "joints": len(anim.GetJointsAttr().Get() or []),
-                           "channels": channels, "start": a.start, "end": a.end})
+        start, end = skel.animation_span
+        animations.append({"path": str(skel.animation_prim.GetPath()), "joints": len(anim.GetJointsAttr().Get() or []),
+                           "channels": channels, "start": start, "end": end})
     meshes = []
     for prim in stage.Traverse():
         if not prim.IsA(UsdGeom.Mesh) or not prim.HasAPI(UsdSkel.BindingAPI):
@@ -636,4 +726,4 @@ def describe(scene: Scene) -> dict:
             "blend_shapes": len(binding.GetBlendShapesAttr().Get() or []),
         })
     return {"skeletons": skeletons, "skel_animations": animations, "skinned_meshes": meshes,
-            "time_codes_per_second": scene.state.time_codes_per_second}
+            "time_codes_per_second": state.time_codes_per_second}
