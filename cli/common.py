@@ -28,7 +28,7 @@ def add_input_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--allow-external-uris", action="store_true",
                        help="glTF: let buffer URIs point outside the input's folder")
     group.add_argument("--skeleton", metavar="PRIM_PATH",
-                       help="USD: the Skeleton prim to read (needed when the stage has several)")
+                       help="USD: read only this Skeleton prim (default: every Skeleton of the stage)")
     group.add_argument("--usdskel-bindings", action="store_true",
                        help="USD: as UsdSkel, ignore skel:animationSource on prims without SkelBindingAPI "
                             "(default: pose that animation, with a warning)")
