@@ -21,7 +21,7 @@ usd-core reads the stage; every number fk reports is computed by fkcore
   an ancestor) becomes part of one ``Animation`` over time codes (each
   skeleton's roots carry its own world transform): its own joint order is
   mapped onto the skeleton's, joints it does not animate keep their rest
-  transforms, and all samples are read once into arrays. Values between
+  transforms, and samples are read when first sampled (``samples``). Values between
   samples interpolate as the stage says: linearly (rotations by slerp) or
   held. USD quaternions (real, imaginary) become (w, x, y, z) here.
 * Composition arcs (sublayers, references, payloads) and other assets must
@@ -46,6 +46,7 @@ from ...files import checked_file
 from ...scene import METERS_PER_UNIT, Scene
 from ...skeleton import Channels, JointSpec, Skeleton
 from .animation import UsdAnimation
+from .samples import SampleReader, UsdTrack
 from .state import UsdSkeleton, UsdState
 
 USD_CHANNELS = Channels(rotate="ypr")
@@ -576,24 +577,14 @@ def _animation_tracks(stage, prim, joints, source, first: int = 0) -> list[Track
             continue
         what = f"{where}: {path}s"
         times, samples = _sample_times(attr, len(anim_joints) * width, what, source)
-        # An AttributeQuery resolves the attribute once, not at every Get; the
-        # samples are viewed as stored and converted to float64 in one pass.
-        query = Usd.AttributeQuery(attr)
-        values = [query.Get(t) for t in samples] if samples else [attr.Get()]
-        arrays = [_sample_view(v, width, what, t, source) for t, v in zip(times, values)]
-        bad = next((k for k, a in enumerate(arrays) if len(a) != len(anim_joints)), None)
-        if bad is not None:
-            raise InputError(f"{what} at time {times[bad]:g} hold {len(arrays[bad])} values for "
-                             f"{len(anim_joints)} joints", source)
-        data = np.stack(arrays).astype(np.float64)             # (K, n_anim, width)
-        if path == "rotation":
-            data = data[..., [3, 0, 1, 2]]   # Vt quaternion arrays convert as (i, j, k, real)
-        if not np.all(np.isfinite(data)):
-            raise InputError(f"{what} hold non-finite numbers", source)
+        read = SampleReader(attr, samples, len(anim_joints), width, what, source, rotation=path == "rotation")
         storage = _SCALAR_TYPES.get(str(attr.GetTypeName()).removesuffix("[]"))
-        # One track for all the animation's joints: sampled in one pass.
-        tracks.append(Track(np.array(targets), path, times, data, interpolation if len(times) > 1 else "STEP",
-                            normalize=False, value_dtype=storage))
+        # One track for all the animation's joints: sampled in one pass; its
+        # values are read when it is first sampled.
+        track = UsdTrack(np.array(targets), path, times, read, interpolation if len(times) > 1 else "STEP",
+                         value_dtype=storage)
+        track.read_now_if_small()
+        tracks.append(track)
     return tracks
 
 
@@ -608,12 +599,6 @@ def _sample_times(attr, per_sample: int, what: str, source: str) -> tuple[np.nda
     if not np.all(np.isfinite(times)):
         raise InputError(f"{what} have a time sample at a non-finite time", source)
     return times, list(samples)
-
-
-def _sample_view(value, width: int, what: str, time: float, source: str) -> np.ndarray:
-    if value is None:
-        return np.zeros((0, width))
-    return numeric_array(value, (width,), f"{what} at time {time:g}", source, dtype=None)
 
 
 def _blend_shape_tracks(stage, prim, source) -> dict:

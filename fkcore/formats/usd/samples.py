@@ -1,0 +1,129 @@
+"""A SkelAnimation attribute's time samples, read when they are sampled.
+
+Opening a stage reads only the sample times (``GetTimeSamples``); values
+are read the first time a track is sampled: every key at once (one Get per
+sample, the Vt arrays converted to one numpy array in one call) when the
+times asked need many of them, else only the keys around those times, so
+``fk pose --time 5`` of a long animation reads two samples per attribute
+and ``fk info`` reads none. Checks (a sample's length, finite numbers) are
+made on what is read, with the same messages as when all was read at once.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...animation import Track
+from ...errors import InputError
+
+# Attributes of up to this many numbers in all their samples are read when
+# the stage is opened (well under a millisecond).
+EAGER_VALUES = 65536
+
+
+class SampleReader:
+    """Reads keys of an array attribute, checked: (keys, n, width) float64.
+
+    ``samples`` are the attribute's time samples ([] for a default value
+    alone); a rotation's Vt (i, j, k, real) becomes (w, x, y, z)."""
+
+    def __init__(self, attr, samples: list, n: int, width: int, what: str, source: str, rotation: bool = False):
+        from pxr import Usd
+
+        self.attr = attr
+        # An AttributeQuery resolves the attribute once, not at every Get.
+        self.query = Usd.AttributeQuery(attr)
+        self.samples = samples
+        self.n, self.width, self.what, self.source = n, width, what, source
+        self.rotation = rotation
+
+    def __call__(self, keys=None) -> np.ndarray:
+        from ... import diagnostics
+
+        with diagnostics.library_output():        # USD's warnings stay off stderr, as when reading
+            if not self.samples:
+                times, values = [0.0], [self.attr.Get()]
+            else:
+                times = self.samples if keys is None else [self.samples[k] for k in keys]
+                get = self.query.Get
+                values = [get(t) for t in times]
+        data = _stacked(values, self.n, self.width)
+        if data is None:                    # ragged, missing or not numbers: say which sample
+            data = self._checked_one_by_one(times, values)
+        data = data.astype(np.float64)
+        if self.rotation:
+            data = data[..., [3, 0, 1, 2]]
+        if not np.all(np.isfinite(data)):
+            raise InputError(f"{self.what} hold non-finite numbers", self.source)
+        return data
+
+    def _checked_one_by_one(self, times, values) -> np.ndarray:
+        from .reader import numeric_array
+
+        arrays = []
+        for t, value in zip(times, values):
+            arr = (np.zeros((0, self.width)) if value is None else
+                   numeric_array(value, (self.width,), f"{self.what} at time {t:g}", self.source, dtype=None))
+            if len(arr) != self.n:
+                raise InputError(f"{self.what} at time {t:g} hold {len(arr)} values for {self.n} joints", self.source)
+            arrays.append(arr)
+        return np.stack(arrays) if arrays else np.zeros((0, self.n, self.width))
+
+
+def _stacked(values: list, n: int, width: int) -> np.ndarray | None:
+    """The Vt arrays as one (K, n, width) numeric array, or None when they
+    are not all n x width numbers."""
+    try:
+        data = np.array(values)
+    except (TypeError, ValueError):
+        return None
+    if data.dtype.kind not in "fiu" or data.shape != (len(values), n, width):
+        return None
+    return data
+
+
+class UsdTrack(Track):
+    """A ``Track`` whose keys are read by a ``SampleReader`` when sampled.
+
+    ``sample`` of a few times reads just the keys around them (the values
+    between two keys depend on those two only, so this is the same answer);
+    once a sampling needs half the keys or more, all are read and kept.
+    """
+
+    def __init__(self, joint, path: str, times: np.ndarray, read: SampleReader, interpolation: str,
+                 value_dtype=None):
+        # Track.__init__ would take the values; they come from ``read``.
+        self.joint = joint
+        self.path = path
+        self.times = np.asarray(times, dtype=np.float64)
+        self.interpolation = interpolation
+        self.normalize = False          # USD uses its quaternions as authored
+        self.value_dtype = value_dtype
+        self._read = read
+        self._values = None
+
+    @property
+    def values(self) -> np.ndarray:
+        if self._values is None:
+            values = self._read()
+            values.flags.writeable = False
+            self._values = values
+        return self._values
+
+    def read_now_if_small(self) -> None:
+        """Read (and check) every key now when they are few: as cheap as
+        leaving them, and a broken small stage is refused when it is opened."""
+        if len(self.times) * self._read.n * self._read.width <= EAGER_VALUES:
+            self.values
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        n_keys = len(self.times)
+        # (a few times need at most two keys each: worth looking for them)
+        if self._values is None and n_keys > 2 and 4 * len(t) < n_keys:
+            k = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, n_keys - 2)
+            keys = np.unique(np.concatenate([k, k + 1]))
+            if 2 * len(keys) < n_keys:
+                few = Track(self.joint, self.path, self.times[keys], self._read(keys.tolist()), self.interpolation,
+                            normalize=False, value_dtype=self.value_dtype)
+                return few.sample(t)
+        return super().sample(t)

@@ -1,0 +1,100 @@
+"""USD animation samples read when they are sampled (fkcore/formats/usd/samples.py):
+a few times read the keys around them, all times read every key once, and
+the answers are those of reading everything at once."""
+
+import numpy as np
+import pytest
+
+import fkcore
+from fkcore.formats.usd import samples
+from fkcore.sampling import animation_poses
+from tests.conftest import run_fk
+from tests.test_usd import make_baked_stage, usdskel_world
+
+SKEL = "/World/Char/Skel"
+
+
+@pytest.fixture
+def reads(monkeypatch):
+    """Every stage read lazily (as a long animation is); records the number
+    of keys each read asked for (None: all)."""
+    monkeypatch.setattr(samples, "EAGER_VALUES", 0)
+    asked = []
+    real = samples.SampleReader.__call__
+
+    def counted(self, keys=None):
+        asked.append(None if keys is None else len(keys))
+        return real(self, keys)
+
+    monkeypatch.setattr(samples.SampleReader, "__call__", counted)
+    return asked
+
+
+@pytest.fixture(scope="module")
+def baked(tmp_path_factory):
+    return make_baked_stage(tmp_path_factory.mktemp("lazy") / "baked.usda", 5, n_codes=120)
+
+
+def eager_world(path, times):
+    scene = fkcore.load(path)          # small: read whole at load
+    return fkcore.forward(scene.skeleton, animation_poses(scene, None, times, None))
+
+
+def test_opening_reads_no_sample_and_one_time_reads_two_keys(baked, reads):
+    scene = fkcore.load(baked)
+    assert reads == []
+    world = fkcore.forward(scene.skeleton, animation_poses(scene, None, [33.25], None))
+    assert reads == [2, 2, 2]                      # translations, rotations, scales: the keys at 33 and 34
+    np.testing.assert_array_equal(world, eager_world(baked, [33.25]))
+    theirs = usdskel_world(baked, SKEL, [33.25])
+    np.testing.assert_allclose(world, theirs, atol=1e-6 * float(np.abs(theirs[..., 3, :3]).max()), rtol=0)
+
+
+def test_every_time_code_reads_every_key_once(baked, reads):
+    scene = fkcore.load(baked)
+    codes = list(scene.default_times)
+    world = fkcore.forward(scene.skeleton, animation_poses(scene, None, codes, None))
+    assert reads == [None, None, None]
+    fkcore.forward(scene.skeleton, animation_poses(scene, None, codes[::-1], None))
+    assert reads == [None, None, None]             # kept
+    np.testing.assert_array_equal(world, eager_world(baked, codes))
+
+
+def test_chunks_of_a_long_animation_read_their_own_keys(baked, reads, monkeypatch):
+    import fkcore.animation
+
+    monkeypatch.setattr(fkcore.animation, "CHUNK_MATRICES", 7 * 6)     # 7 frames a chunk
+    rng = np.random.default_rng(2)
+    times = list(np.sort(rng.uniform(-3, 125, size=30)))
+    scene = fkcore.load(baked)
+    world = fkcore.forward(scene.skeleton, animation_poses(scene, None, times, None))
+    assert reads and all(k is not None and k <= 14 for k in reads)
+    np.testing.assert_array_equal(world, eager_world(baked, times))
+
+
+def test_a_broken_sample_is_refused_when_it_is_read(tmp_path, reads):
+    from pxr import Gf, Usd, UsdSkel, Vt
+
+    path = make_baked_stage(tmp_path / "broken.usda", 6, n_codes=120)
+    stage = Usd.Stage.Open(str(path))
+    UsdSkel.Animation(stage.GetPrimAtPath(SKEL + "/Anim")).GetTranslationsAttr().Set(
+        Vt.Vec3fArray([Gf.Vec3f(0, 0, 0)] * 2), 100.0)
+    stage.GetRootLayer().Save()
+    assert run_fk("info", path).returncode == 0
+    assert run_fk("pose", path, "--time", "5").returncode == 0          # keys 5 and 6 only
+    r = run_fk("pose", path)
+    assert r.returncode == 2 and not r.stdout
+    assert r.stderr.decode() == (f"fk: error: {path}: animation {SKEL}/Anim: translations at time 100 "
+                                 "hold 2 values for 5 joints\n")
+
+
+def test_small_animations_are_read_and_checked_when_the_stage_opens(tmp_path):
+    from pxr import Gf, Usd, UsdSkel, Vt
+
+    path = make_baked_stage(tmp_path / "small.usda", 7, n_codes=12)
+    stage = Usd.Stage.Open(str(path))
+    UsdSkel.Animation(stage.GetPrimAtPath(SKEL + "/Anim")).GetRotationsAttr().Set(
+        Vt.QuatfArray([Gf.Quatf(1, 0, 0, 0)] * 3), 4.0)
+    stage.GetRootLayer().Save()
+    r = run_fk("info", path)
+    assert r.returncode == 2 and b"rotations at time 4 hold 3 values for 5 joints" in r.stderr
