@@ -30,6 +30,7 @@ usd-core reads the stage; every number fk reports is computed by fkcore
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import posixpath
@@ -206,14 +207,15 @@ def _merged_skeleton(reads: list, several: bool, source: str) -> tuple[Skeleton,
 def _stage_animation(stage, reads, skeletons, sk, source, usdskel_bindings) -> UsdAnimation | None:
     """Every skeleton's SkelAnimation as one animation of the merged
     skeleton (None when none has one); each skeleton's UsdSkeleton records
-    its animation prim, span and blend shape tracks."""
+    its animation prim, span and how to read its blend shape weights (when
+    a mesh needs them)."""
     tracks, names = [], []
     for read, skel in zip(reads, skeletons):
         anim_prim = _animation_source(read.prim, source, usdskel_bindings)
         if anim_prim is None:
             continue
         skel.animation_prim = anim_prim
-        skel.blend_shape_tracks = _blend_shape_tracks(stage, anim_prim, source)
+        skel.read_blend_shapes = functools.partial(_blend_shape_tracks, stage, anim_prim, source)
         own = _animation_tracks(stage, anim_prim, read.joints, source, skel.first)
         if own:
             skel.animation_span = (float(min(tr.times[0] for tr in own)), float(max(tr.times[-1] for tr in own)))

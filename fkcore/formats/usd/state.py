@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -19,15 +19,27 @@ class UsdSkeleton:
     to_world: object = None        # times -> (F, 4, 4) of its world transform; None: identity always
     animation_prim: object = None  # the SkelAnimation it is posed from, if any
     animation_span: tuple | None = None                      # (first, last) time code of that animation
-    blend_shape_tracks: dict = field(default_factory=dict)   # blend shape name -> Track of its weight
+    # () -> {blend shape name: Track of its weight}, read when a mesh needs them
+    read_blend_shapes: object = None
+
+    def __post_init__(self):
+        self._local = {j: i for i, j in enumerate(self.joints)}
+        self._blend_shape_tracks = None
 
     def index(self, joint: str) -> int | None:
         """The scene index of one of its joint paths, or None."""
         local = self._local.get(joint)
         return None if local is None else self.first + local
 
-    def __post_init__(self):
-        self._local = {j: i for i, j in enumerate(self.joints)}
+    @property
+    def blend_shape_tracks(self) -> dict:
+        """{blend shape name: Track of its weight} of its animation ({} without one)."""
+        if self._blend_shape_tracks is None:
+            from ... import diagnostics
+
+            with diagnostics.library_output():
+                self._blend_shape_tracks = self.read_blend_shapes() if self.read_blend_shapes else {}
+        return self._blend_shape_tracks
 
     def world_at(self, times) -> np.ndarray:
         """(F, 4, 4): its world transform at each of ``times`` (the default time when None)."""
