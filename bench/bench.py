@@ -254,7 +254,8 @@ def bench_mesh_writing(scene, parts, world, repeats):
 def bench_usd(repeats):
     """A UsdSkel stage (60 joints, a sample at each of 1,000 time codes): fk
     against UsdSkel's ComputeJointWorldTransforms looped over the same codes,
-    posing alone and with opening the stage."""
+    posing alone and with opening the stage, and opening it to pose one time
+    (fk then reads two samples per attribute); the ratio per round."""
     import tempfile
 
     from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
@@ -288,6 +289,7 @@ def bench_usd(repeats):
         UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
         stage.GetRootLayer().Save()
         codes = [float(c) for c in range(1, k + 1)]
+        one = [k / 2 + 0.5]                    # fk pose --time T: one time between two samples
         scene = fkcore.load(path)
         query = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath("/R/S")))
 
@@ -297,20 +299,43 @@ def bench_usd(repeats):
         def usdskel_pose():
             return [query.ComputeJointWorldTransforms(UsdGeom.XformCache(c), False) for c in codes]
 
-        def ours_all():
+        def ours_open(times):
             s = fkcore.load(path)
-            return fkcore.forward(s.skeleton, animation_poses(s, None, codes, None))
+            return fkcore.forward(s.skeleton, animation_poses(s, None, times, None))
 
-        def usdskel_all():
+        def usdskel_open(times):
             st = Usd.Stage.Open(path)
             q = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(st.GetPrimAtPath("/R/S")))
-            return [q.ComputeJointWorldTransforms(UsdGeom.XformCache(c), False) for c in codes]
+            return [q.ComputeJointWorldTransforms(UsdGeom.XformCache(c), False) for c in times]
 
-        a, b, c, d = paired_median_times([ours_pose, usdskel_pose, ours_all, usdskel_all], repeats * 3)
-    print(f"\nUSD, {n} joints x 1,000 time codes:")
-    print(f"  posing: fk {a * 1e3:.1f} ms, UsdSkel ComputeJointWorldTransforms loop {b * 1e3:.1f} ms "
-          f"(fk {b / a:.2f}x as fast)")
-    print(f"  opening the stage and posing: fk {c * 1e3:.1f} ms, UsdSkel {d * 1e3:.1f} ms (fk {d / c:.2f}x as fast)")
+        rounds = paired_round_times([ours_pose, usdskel_pose, lambda: ours_open(codes), lambda: usdskel_open(codes),
+                                     lambda: ours_open(one), lambda: usdskel_open(one)], repeats * 3)
+    print(f"\nUSD, {n} joints x 1,000 time codes (median, min-max over {repeats * 3} rounds):")
+    for label, (ours, theirs) in (("posing", rounds[0:2]), ("opening the stage and posing", rounds[2:4]),
+                                  ("opening the stage and posing one time (--time)", rounds[4:6])):
+        print(f"  {label}: fk {spread(ours, 1e3)} ms, UsdSkel {spread(theirs, 1e3)} ms; "
+              f"fk {spread([b / a for a, b in zip(ours, theirs)], fmt='.2f')}x as fast")
+
+
+def paired_round_times(fns, repeats: int, warmup: int = 1) -> list[list[float]]:
+    """Each function's time in every round, the functions run in turn in
+    each round (as ``paired_median_times``, keeping every round)."""
+    for fn in fns:
+        for _ in range(warmup):
+            fn()
+    times = [[] for _ in fns]
+    for _ in range(repeats):
+        for fn, record in zip(fns, times):
+            t0 = time.perf_counter()
+            fn()
+            record.append(time.perf_counter() - t0)
+    return times
+
+
+def spread(values, scale: float = 1.0, fmt: str = ".1f") -> str:
+    """``median (min-max)`` of ``values`` times ``scale``."""
+    v = [x * scale for x in values]
+    return f"{statistics.median(v):{fmt}} ({min(v):{fmt}}-{max(v):{fmt}})"
 
 
 def smooth_values(skeleton, n_frames: int, seed: int = 2) -> np.ndarray:

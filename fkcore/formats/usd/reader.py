@@ -34,6 +34,7 @@ import functools
 import math
 import os
 import posixpath
+import re
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -483,9 +484,14 @@ def _joint_parents(joints: list[str], where: str, source: str) -> list[int]:
     return parents
 
 
+_PLAIN_JOINT_PATH = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?:/[A-Za-z_][A-Za-z0-9_]*)*")
+
+
 def _check_joint_path(joint: str, where: str, source: str) -> None:
     """UsdSkel joints are relative prim paths, written in normal form:
     ``A/B``, never ``/A``, ``A//B``, ``A/../B``, ``A/`` or ``A.x``."""
+    if _PLAIN_JOINT_PATH.fullmatch(joint):      # ASCII identifiers joined by "/": valid, no need to ask Sdf
+        return
     from pxr import Sdf
 
     ok = bool(joint) and Sdf.Path.IsValidPathString(joint)

@@ -50,9 +50,12 @@ class SampleReader:
         data = _stacked(values, self.n, self.width)
         if data is None:                    # ragged, missing or not numbers: say which sample
             data = self._checked_one_by_one(times, values)
-        data = data.astype(np.float64)
-        if self.rotation:
-            data = data[..., [3, 0, 1, 2]]
+        if self.rotation:           # (i, j, k, real) -> (w, x, y, z), and to float64, in one copy
+            stored, data = data, np.empty(data.shape)
+            data[..., 0] = stored[..., 3]
+            data[..., 1:] = stored[..., :3]
+        else:
+            data = data.astype(np.float64)
         if not np.all(np.isfinite(data)):
             raise InputError(f"{self.what} hold non-finite numbers", self.source)
         return data
