@@ -98,3 +98,42 @@ def test_small_animations_are_read_and_checked_when_the_stage_opens(tmp_path):
     stage.GetRootLayer().Save()
     r = run_fk("info", path)
     assert r.returncode == 2 and b"rotations at time 4 hold 3 values for 5 joints" in r.stderr
+
+
+@pytest.mark.parametrize("case", ["offset sublayer", "stronger samples", "scaled reference"])
+def test_samples_read_in_one_call_are_the_ones_usd_resolves(tmp_path, reads, case):
+    """All keys come from one layer in one call only where that layer's
+    samples are the stage's values; time offsets and stronger opinions are
+    honoured as UsdSkel sees them."""
+    from pxr import Gf, Sdf, Usd, UsdSkel, Vt
+
+    inner = make_baked_stage(tmp_path / "inner.usda", 8, n_codes=40)
+    path = tmp_path / "outer.usda"
+    if case == "scaled reference":
+        stage = Usd.Stage.CreateNew(str(path))
+        prim = stage.DefinePrim("/World")
+        prim.GetReferences().AddReference(str(inner), "/World", Sdf.LayerOffset(5.0, 2.0))
+        stage.GetRootLayer().Save()
+    else:
+        layer = Sdf.Layer.CreateNew(str(path))
+        layer.subLayerPaths.append(inner.name)
+        if case == "offset sublayer":
+            layer.subLayerOffsets[0] = Sdf.LayerOffset(10.0)
+        layer.Save()
+        if case == "stronger samples":
+            stage = Usd.Stage.Open(str(path))
+            attr = UsdSkel.Animation(stage.GetPrimAtPath(SKEL + "/Anim")).GetTranslationsAttr()
+            for t in (1.0, 20.0, 40.0):
+                attr.Set(Vt.Vec3fArray([Gf.Vec3f(t, 0, 1)] * 5), t)
+            stage.GetRootLayer().Save()
+    scene = fkcore.load(path)
+    times = list(np.arange(-3.0, 95.0, 0.75))
+    world = fkcore.forward(scene.skeleton, animation_poses(scene, None, times, None))
+    assert reads == [None, None, None]
+    theirs = usdskel_world(path, SKEL, times)
+    np.testing.assert_allclose(world, theirs, atol=1e-6 * float(np.abs(theirs[..., 3, :3]).max()), rtol=0)
+    # one call where the samples are one layer's as they are; else one Get a sample
+    opened = Usd.Stage.Open(str(path))
+    attr = UsdSkel.Animation(opened.GetPrimAtPath(SKEL + "/Anim")).GetTranslationsAttr()
+    direct = samples._authored_samples(attr, list(attr.GetTimeSamples()))
+    assert (direct is not None) == (case == "stronger samples")

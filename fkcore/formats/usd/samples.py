@@ -2,7 +2,8 @@
 
 Opening a stage reads only the sample times (``GetTimeSamples``); values
 are read the first time a track is sampled: every key at once (one Get per
-sample, the Vt arrays converted to one numpy array in one call) when the
+sample, or all of one layer's in one call where that is what the stage
+resolves; the Vt arrays converted to one numpy array in one call) when the
 times asked need many of them, else only the keys around those times, so
 ``fk pose --time 5`` of a long animation reads two samples per attribute
 and ``fk info`` reads none. Checks (a sample's length, finite numbers) are
@@ -45,8 +46,10 @@ class SampleReader:
                 times, values = [0.0], [self.attr.Get()]
             else:
                 times = self.samples if keys is None else [self.samples[k] for k in keys]
-                get = self.query.Get
-                values = [get(t) for t in times]
+                values = _authored_samples(self.attr, self.samples) if keys is None else None
+                if values is None:
+                    get = self.query.Get
+                    values = [get(t) for t in times]
         data = _stacked(values, self.n, self.width)
         if data is None:                    # ragged, missing or not numbers: say which sample
             data = self._checked_one_by_one(times, values)
@@ -71,6 +74,30 @@ class SampleReader:
                 raise InputError(f"{self.what} at time {t:g} hold {len(arr)} values for {self.n} joints", self.source)
             arrays.append(arr)
         return np.stack(arrays) if arrays else np.zeros((0, self.n, self.width))
+
+
+def _authored_samples(attr, samples: list) -> list | None:
+    """Every time sample's value in one call (``SdfSpec.GetInfo``), where the
+    stage's value is plainly the samples one layer holds: resolved from time
+    samples, the strongest spec with a value holding them, no time offset
+    to the stage. None otherwise (value clips, splines, offsets): then each
+    sample is read with ``Get``, as USD resolves it."""
+    from pxr import Usd
+
+    info = attr.GetResolveInfo()
+    if info.GetSource() != Usd.ResolveInfoSourceTimeSamples or not info.GetNode().mapToRoot.timeOffset.IsIdentity():
+        return None
+    for spec, offset in attr.GetPropertyStackWithLayerOffsets():
+        if spec.HasInfo("timeSamples"):
+            if not offset.IsIdentity():
+                return None
+            by_time = spec.GetInfo("timeSamples")
+            if sorted(by_time) != samples:
+                return None
+            return [by_time[t] for t in samples]
+        if spec.HasInfo("default"):     # a stronger default would win: not what was resolved
+            return None
+    return None
 
 
 def _stacked(values: list, n: int, width: int) -> np.ndarray | None:
