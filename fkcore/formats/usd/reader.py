@@ -96,10 +96,10 @@ def _read_stage(stage, wanted, source: str, usdskel_bindings: bool = False) -> S
     from pxr import UsdGeom
 
     prims = _choose_skeletons(stage, wanted, source)
-    several = len(prims) > 1
     reads = []
     for prim in prims:
-        read = _read_skeleton(prim, source, allow_empty=several)
+        # among several, a Skeleton without joints is left out (a warning)
+        read = _read_skeleton(prim, source, allow_empty=len(prims) > 1)
         if read is not None:
             reads.append(read)
     if not reads:
@@ -110,7 +110,7 @@ def _read_stage(stage, wanted, source: str, usdskel_bindings: bool = False) -> S
     codes_per_second = _positive_number(stage.GetTimeCodesPerSecond(), "timeCodesPerSecond", source)
     sk, skeletons = _merged_skeleton(reads, several, source)
     animations, default_times = [], None
-    animation = _stage_animation(stage, reads, skeletons, sk, source, usdskel_bindings)
+    animation = _stage_animation(stage, reads, skeletons, source, usdskel_bindings)
     if animation is not None:
         animations.append(animation)
         if stage.HasAuthoredTimeCodeRange():
@@ -205,7 +205,7 @@ def _merged_skeleton(reads: list, several: bool, source: str) -> tuple[Skeleton,
     return sk, skeletons
 
 
-def _stage_animation(stage, reads, skeletons, sk, source, usdskel_bindings) -> UsdAnimation | None:
+def _stage_animation(stage, reads, skeletons, source, usdskel_bindings) -> UsdAnimation | None:
     """Every skeleton's SkelAnimation as one animation of the merged
     skeleton (None when none has one); each skeleton's UsdSkeleton records
     its animation prim, span and how to read its blend shape weights (when
