@@ -436,7 +436,22 @@ def _fill_row(row: np.ndarray, frame: dict, skeleton: Skeleton, scale: float, so
         row[_slice(skeleton, j)] = _joint_row(skeleton, j, numbers, scale, source, where)
 
 
+# From this many characters a table is first offered to the bulk reader
+# (fast_tables: pyarrow's import pays for itself from here).
+BULK_TABLE_CHARS = 2_000_000
+
+
 def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimiter: str) -> Poses:
+    if len(text) >= BULK_TABLE_CHARS:
+        from .fast_tables import plain_numbers
+
+        plain = plain_numbers(text, delimiter, LIMITS.frames)
+        if plain is not None:
+            # What the general reader below finds in the same table, in its order.
+            header, table = plain
+            targets = _column_targets(header, skeleton, source)
+            _check_frames(len(table), skeleton, source)
+            return _from_columns(targets, table, skeleton, source, scale, lambda r, c: repr(float(table[r, c])))
     lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
     if not lines:
         raise InputError("the angle set is empty", source)

@@ -29,6 +29,9 @@ from .skeleton import Skeleton
 EXTRA_COLUMNS = ("parent", "quat", "matrix")
 # Rows formatted per batch: bounds memory for long animations.
 ROWS_PER_BATCH = 65536
+# From this many rows a CSV/TSV table at full precision is formatted in bulk
+# (fast_tables: the same bytes; pyarrow's import pays for itself from here).
+BULK_ROWS = 200_000
 
 
 @dataclass
@@ -73,11 +76,13 @@ def write_table(out: BinaryIO, skeleton: Skeleton, matrices: np.ndarray, spec: T
         sep = b"," if spec.fmt == "csv" else b"\t"
         if with_header:
             out.write(sep.join(c.encode() for c in header(skeleton, spec, times is not None)) + b"\n")
+        rows = _delimited_rows
+        if spec.precision is None and n_frames * len(joints) >= BULK_ROWS:
+            from .fast_tables import delimited_rows as rows
         for start in range(0, n_frames, frames_per_batch):
             stop = min(n_frames, start + frames_per_batch)
-            out.write(_delimited_rows(skeleton, matrices[start:stop], spec, joints,
-                                      None if times is None else times[start:stop],
-                                      start + frame_offset, sep))
+            out.write(rows(skeleton, matrices[start:stop], spec, joints,
+                           None if times is None else times[start:stop], start + frame_offset, sep))
     elif spec.fmt == "jsonl":
         for start in range(0, n_frames, frames_per_batch):
             stop = min(n_frames, start + frames_per_batch)

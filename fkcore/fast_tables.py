@@ -1,0 +1,167 @@
+"""Large CSV and TSV tables in bulk: wide angle sets read and joint tables
+written with Apache Arrow's C++ kernels (pyarrow), where the general code in
+``poses`` and ``tables`` spends its time in Python, row by row.
+
+Each side gives exactly what the general code gives, or stands aside:
+
+* ``plain_numbers`` reads a table whose body is plain numbers (digits,
+  signs, points, exponents, delimiters, newlines) and returns None for
+  anything else: spaces, quotes, comments, blank-looking lines, non-finite
+  values, ragged rows. The general reader then reads it, and names any
+  error, so messages never depend on which path ran.
+* ``delimited_rows`` formats numbers with orjson as ``tables._format_numbers``
+  does (one call for a whole block, the same shortest round-trip text) and
+  lets Arrow join the cells of every row, instead of a Python list per row.
+
+Imported only for large tables (pyarrow costs ~70 ms to import).
+"""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import orjson
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.csv as pa_csv
+
+from . import tables
+
+_PLAIN = b"0123456789eE+-.\r\n"
+
+
+# -- reading -----------------------------------------------------------------
+
+def plain_numbers(text: str, delimiter: str, max_rows: int) -> tuple[list[str], np.ndarray] | None:
+    """(header cells, numbers (rows, columns)) of a wide table ``text`` whose
+    first line is its header and whose body holds only plain, finite numbers
+    in rows as long as the header; None for any other text (or more than
+    ``max_rows`` lines), which the general reader then reads."""
+    try:
+        data = text.encode()
+    except UnicodeEncodeError:                 # a lone surrogate: the general reader's to name
+        return None
+    end = data.find(b"\n")
+    header = _header_cells(data[:end].decode(), delimiter) if end >= 0 else None
+    if header is None or not _plain_body(data, end + 1, delimiter.encode(), max_rows):
+        return None
+    names = [f"c{i}" for i in range(len(header))]
+    try:
+        table = pa_csv.read_csv(
+            pa.BufferReader(pa.py_buffer(data).slice(end + 1)),
+            read_options=pa_csv.ReadOptions(column_names=names),
+            parse_options=pa_csv.ParseOptions(delimiter=delimiter, quote_char=False, escape_char=False,
+                                              newlines_in_values=False, ignore_empty_lines=True),
+            convert_options=pa_csv.ConvertOptions(column_types={n: pa.float64() for n in names}, null_values=[],
+                                                  strings_can_be_null=False, quoted_strings_can_be_null=False))
+    except (pa.ArrowException, ValueError):    # a ragged row, a cell that is not a number
+        return None
+    if table.num_rows == 0 or table.num_rows > max_rows:
+        return None
+    # Column by column into a column-major block: each column is one
+    # contiguous copy, and the caller takes the table column by column.
+    numbers = np.empty((table.num_columns, table.num_rows))
+    for c, column in enumerate(table.columns):
+        if column.null_count:
+            return None
+        numbers[c] = column.to_numpy()
+    if not np.isfinite(numbers).all():
+        return None
+    return header, numbers.T
+
+
+def _header_cells(line: str, delimiter: str) -> list[str] | None:
+    """The header's cells as the general reader takes them, when ``line`` is
+    a header alone (not blank, not a comment, no other line break in it)."""
+    lines = line.splitlines()
+    if len(lines) != 1 or not lines[0].strip() or lines[0].lstrip().startswith("#"):
+        return None
+    try:
+        cells = next(csv.reader(lines, delimiter=delimiter, strict=True))
+    except csv.Error:
+        return None
+    return [cell.strip() for cell in cells]
+
+
+def _plain_body(data: bytes, start: int, delimiter: bytes, max_rows: int) -> bool:
+    """Whether ``data[start:]`` holds only number characters, delimiters and
+    newlines (a carriage return only before a newline), in lines no longer
+    than the csv module's field limit and no more than ``max_rows`` of them:
+    a body both readers split into the same rows and cells."""
+    leftover = data.translate(None, _PLAIN + delimiter)
+    if len(leftover) != len(data[:start].translate(None, _PLAIN + delimiter)):
+        return False
+    if data.find(b"\r", start) >= 0 and data.count(b"\r", start) != data.count(b"\r\n", start):
+        return False
+    breaks = np.flatnonzero(np.frombuffer(data, np.uint8, offset=start) == 10)
+    if len(breaks) >= max_rows:
+        return False
+    bounds = np.concatenate(([-1], breaks, [len(data) - start]))
+    return int(np.diff(bounds).max()) <= csv.field_size_limit()
+
+
+# -- writing -----------------------------------------------------------------
+
+def delimited_rows(skeleton, matrices, spec, joints, times, first_frame, sep) -> memoryview:
+    """The bytes ``tables._delimited_rows`` gives for the same arguments
+    (full round-trip precision only)."""
+    n_frames, k = matrices.shape[0], len(joints)
+    positions, tail = tables._blocks(matrices, spec, joints, skeleton, first_frame)
+    text = tables._text_cells(skeleton, spec, joints)
+    frame_of_row = pa.array(np.repeat(np.arange(n_frames), k))
+    joint_of_row = pa.array(np.tile(np.arange(k), n_frames))
+    frames = pa.array(np.arange(first_frame, first_frame + n_frames, dtype=np.int64)).cast(pa.string())
+    names = pa.array([tables._quote(str(skeleton.names[j]), sep) for j in joints.tolist()], pa.binary())
+    newline = b"\n"
+    # The pieces of every row, in order, joined with nothing between them:
+    # arrays of cells and the separators as scalars. A block of numbers
+    # carries the byte after its last cell (see _number_cells).
+    last = ("tail" if tail is not None else "text" if text and text[0] else
+            "time" if times is not None else "xyz")
+    pieces = [pc.take(frames.cast(pa.binary()), frame_of_row), sep, pc.take(names, joint_of_row), sep,
+              _number_cells(positions, sep, newline if last == "xyz" else sep)]
+    if times is not None:
+        column = np.asarray(times, dtype=np.float64)[:, None] + 0.0
+        pieces.append(pc.take(_number_cells(column, sep, newline if last == "time" else sep), frame_of_row))
+    for c in range(len(text[0]) if text else 0):
+        cells = [tables._quote("" if row[c] is None else str(row[c]), sep) for row in text]
+        pieces += [pc.take(pa.array(cells, pa.binary()), joint_of_row),
+                   newline if last == "text" and c == len(text[0]) - 1 else sep]
+    if tail is not None:
+        pieces.append(_number_cells(tail, sep, newline))
+    lines = pc.binary_join_element_wise(*pieces, b"")
+    return _contents(lines)
+
+
+def _number_cells(block: np.ndarray, sep: bytes, end: bytes) -> pa.Array:
+    """One binary cell per row of ``block``: its numbers as
+    ``tables._format_numbers`` writes them, joined by ``sep``, and ``end``
+    after the last. orjson writes the whole block as one JSON list; its
+    commas become the separators and the row ends, and the cells are that
+    text, cut at the row ends."""
+    n, width = block.shape
+    if n == 0:
+        return pa.array([], pa.binary())
+    listing = orjson.dumps(np.ascontiguousarray(block).ravel(), option=orjson.OPT_SERIALIZE_NUMPY)
+    body = np.frombuffer(listing, np.uint8)[1:].copy()          # "a,b,...,z]"
+    commas = np.flatnonzero(body == ord(","))
+    if sep != b",":
+        body[commas] = ord(sep)
+    ends = np.empty(n, np.int64)
+    ends[:-1] = commas[width - 1::width]
+    ends[-1] = len(body) - 1                                     # the closing bracket
+    body[ends] = ord(end)
+    kind, index = (pa.binary(), np.int32) if len(body) < 2 ** 31 else (pa.large_binary(), np.int64)
+    offsets = np.empty(n + 1, index)
+    offsets[0] = 0
+    offsets[1:] = ends + 1
+    return pa.Array.from_buffers(kind, n, [None, pa.py_buffer(offsets), pa.py_buffer(body)])
+
+
+def _contents(array: pa.Array) -> memoryview:
+    """The bytes of a binary array's values, end to end (no copy)."""
+    offsets_buffer, data = array.buffers()[1:]
+    index = np.int64 if pa.types.is_large_binary(array.type) else np.int32
+    offsets = np.frombuffer(offsets_buffer, index)
+    return memoryview(data)[int(offsets[array.offset]):int(offsets[array.offset + len(array)])]

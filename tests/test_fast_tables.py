@@ -1,0 +1,278 @@
+"""The bulk path for large CSV/TSV tables (fkcore.fast_tables) against the
+general code it stands in for: the writer gives the same bytes for every
+table option, the reader the same Poses or the same error, on random
+tables with extreme values and hostile cells; and fk pose on a large input
+gives what it gives with the bulk path switched off."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from unittest import mock
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+import fkcore
+from fkcore import fast_tables, poses, tables
+from fkcore.errors import InputError
+from fkcore.skeleton import Channels, Skeleton
+from tests.conftest import SAMPLES, run_fk
+
+HUMANOID = SAMPLES / "humanoid" / "humanoid.json"
+SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+# Doubles whose shortest text takes each form: integers written "1.0",
+# exponents (1e16, 1e-7), the extremes, subnormals, -0.0.
+EXTREMES = [0.0, -0.0, 1.0, -1.0, 0.1, 1 / 3, 100.0, 123456789.0, 1e15, 1e16, 1e17, 1e21, 1e22, 1e-4, 1e-5,
+            1e-7, 1.5e-7, 12345678901234567890.0, 5e-324, 2.2250738585072014e-308, 1.7976931348623157e308,
+            -1.7976931348623157e308, 9007199254740993.0, 0.30000000000000004]
+numbers = st.one_of(st.sampled_from(EXTREMES), st.floats(allow_nan=False, allow_infinity=False),
+                    st.floats(-1e3, 1e3), st.integers(-10 ** 6, 10 ** 6).map(float))
+
+
+@contextlib.contextmanager
+def general_code_only():
+    """The general reader and writer, whatever the size."""
+    with mock.patch.object(tables, "BULK_ROWS", 1 << 62), mock.patch.object(poses, "BULK_TABLE_CHARS", 1 << 62):
+        yield
+
+
+@contextlib.contextmanager
+def bulk_code_always():
+    with mock.patch.object(tables, "BULK_ROWS", 0), mock.patch.object(poses, "BULK_TABLE_CHARS", 0):
+        yield
+
+
+def outcome(fn):
+    try:
+        return ("ok", fn())
+    except InputError as err:
+        return ("error", str(err))
+
+
+# -- writing -----------------------------------------------------------------
+
+names = st.text(alphabet="ab,\"\t\n\r é'", min_size=1, max_size=5)
+
+
+@st.composite
+def tables_to_write(draw):
+    joint_names = draw(st.lists(names, min_size=1, max_size=4, unique=True))
+    n = len(joint_names)
+    parents = [-1] + [draw(st.integers(-1, j - 1)) for j in range(1, n)]
+    attributes = {}
+    if draw(st.booleans()):
+        attributes["node"] = tuple(draw(st.lists(st.integers(0, 99), min_size=n, max_size=n)))
+    if draw(st.booleans()):
+        attributes["label"] = tuple(draw(st.lists(st.none() | names, min_size=n, max_size=n)))
+    skeleton = Skeleton(joint_names, parents, np.tile(np.eye(4), (n, 1, 1)), [Channels()] * n, attributes=attributes)
+    n_frames = draw(st.integers(1, 4))
+    matrices = draw(hnp.arrays(np.float64, (n_frames, n, 4, 4), elements=numbers))
+    if draw(st.booleans()):                   # rotations that give finite quaternions, mostly
+        matrices[..., :3, :3] = np.eye(3) * draw(st.sampled_from([1.0, -1.0, 1e-200, 1e200]))
+    times = draw(st.none() | hnp.arrays(np.float64, (n_frames,), elements=numbers))
+    columns = tuple(draw(st.lists(st.sampled_from(tables.EXTRA_COLUMNS), unique=True, max_size=3)))
+    joints = np.array(draw(st.permutations(range(n)))[:draw(st.integers(1, n))])
+    first = draw(st.integers(0, 10 ** 7))
+    sep = draw(st.sampled_from([b",", b"\t"]))
+    return skeleton, matrices, tables.TableSpec(columns=columns), joints, times, first, sep
+
+
+@SETTINGS
+@given(tables_to_write())
+def test_the_bulk_writer_gives_the_general_writers_bytes(case):
+    skeleton, matrices, spec, joints, times, first, sep = case
+    args = (skeleton, matrices, spec, joints, times, first, sep)
+    general = outcome(lambda: tables._delimited_rows(*args))
+    bulk = outcome(lambda: bytes(fast_tables.delimited_rows(*args)))
+    assert bulk == general
+
+
+@pytest.mark.parametrize("fmt", ["csv", "tsv"])
+@pytest.mark.parametrize("columns", [(), ("parent", "quat", "matrix")])
+def test_write_table_in_bulk_is_the_same_table_in_every_batch(fmt, columns):
+    """Several batches, numbered from an offset, with and without a header,
+    a time column: the whole table the same bytes either way."""
+    import io
+
+    skeleton = fkcore.load(HUMANOID).skeleton
+    rng = np.random.default_rng(0)
+    poses_ = fkcore.Poses(rng.uniform(-3, 3, (300, skeleton.n_values)), times=np.arange(300) / 7.0)
+    world = fkcore.forward(skeleton, poses_)
+    spec = tables.TableSpec(fmt=fmt, columns=columns, joints=[3, 0, 7])
+
+    def table(with_header):
+        out = io.BytesIO()
+        tables.write_table(out, skeleton, world, spec, times=poses_.times, frame_offset=40, with_header=with_header)
+        return out.getvalue()
+
+    with mock.patch.object(tables, "ROWS_PER_BATCH", 100):
+        with general_code_only():
+            expected = [table(True), table(False)]
+        with bulk_code_always(), mock.patch.object(fast_tables, "delimited_rows",
+                                                   wraps=fast_tables.delimited_rows) as bulk:
+            assert [table(True), table(False)] == expected
+    assert bulk.call_count == 2 * 10                  # 300 frames of 3 rows, 33 frames a batch
+
+
+def test_a_precision_table_stays_with_the_general_writer():
+    import io
+
+    skeleton = fkcore.load(HUMANOID).skeleton
+    world = fkcore.forward(skeleton, fkcore.Poses(np.zeros((2, skeleton.n_values))))
+    with bulk_code_always(), mock.patch.object(fast_tables, "delimited_rows") as bulk:
+        tables.write_table(io.BytesIO(), skeleton, world, tables.TableSpec(precision=5))
+    assert not bulk.called
+
+
+# -- reading -----------------------------------------------------------------
+
+READ_SKELETON = Skeleton(["a", "b", "c,d", "e"], [-1, 0, 1, 0], np.tile(np.eye(4), (4, 1, 1)),
+                         [Channels("ypr"), Channels("x"), Channels(None, "xyz"), Channels()])
+COLUMNS = ["frame", "time", "a.0", "a.yaw", "a.1", "a.roll", "b", "b.0", '"c,d.tx"', '"c,d.1"', "c,d.2", "e",
+           "a.7", "zz", " b ", "#a.0"]
+good_cells = st.one_of(numbers.map(repr), numbers.map(lambda v: f"{v:.3e}"), numbers.map(lambda v: f"{v:g}"),
+                       st.integers(-999, 999).map(str),
+                       st.sampled_from(["+1", "-0", "1.", ".5", "-.5", "+.5e-3", "1E5", "1e+5", "007", "0.1e1"])
+                       ).filter(lambda text: math.isfinite(float(text)))          # "%.3e" rounds 1.797e308 up
+bad_cells = st.sampled_from(["", "nan", "NaN", "inf", "-inf", "1e", ".", "+", "-", " 1", "1 ", '"1"', "1_0", "0x1",
+                             "1e999", "-1e400", "1e-400", "#", "\u0663", "1,5", "1..2", "--1", "e5", "\t2", "1\xa0"])
+
+
+@st.composite
+def angle_tables(draw):
+    delimiter = draw(st.sampled_from([",", "\t"]))
+    header = draw(st.lists(st.sampled_from(COLUMNS[:12]), min_size=1, max_size=5, unique=True))
+    if draw(st.integers(0, 9)) == 0:
+        header.append(draw(st.sampled_from(COLUMNS[12:])))
+    n_rows = draw(st.integers(0, 5))
+    lines = [delimiter.join(header)]
+    for _ in range(n_rows):
+        cells = draw(st.lists(good_cells, min_size=len(header), max_size=len(header)))
+        if draw(st.integers(0, 6)) == 0:
+            cells[draw(st.integers(0, len(cells) - 1))] = draw(bad_cells)
+        if draw(st.integers(0, 12)) == 0:
+            cells = cells[:-1] if draw(st.booleans()) else cells + ["1"]
+        lines.append(delimiter.join(cells))
+    if draw(st.integers(0, 5)) == 0:
+        lines.insert(draw(st.integers(0, len(lines))), draw(st.sampled_from(["", "  ", "# a comment", "\t"])))
+    ends = draw(st.lists(st.sampled_from(["\n", "\n", "\r\n", "\r"]), min_size=len(lines), max_size=len(lines)))
+    text = "".join(line + end for line, end in zip(lines, ends))
+    if draw(st.booleans()):
+        text = text.rstrip("\r\n")
+    return text, "tsv" if delimiter == "\t" else "csv"
+
+
+def read(text, fmt):
+    def parse():
+        p = poses.parse_angles(text, READ_SKELETON, fmt=fmt, source="t." + fmt)
+        return p.values.tolist(), None if p.times is None else p.times.tolist()
+    return outcome(parse)
+
+
+@SETTINGS
+@given(angle_tables())
+def test_the_bulk_reader_gives_the_general_readers_poses_or_error(case):
+    text, fmt = case
+    with general_code_only():
+        general = read(text, fmt)
+    with bulk_code_always():
+        bulk = read(text, fmt)
+    assert bulk == general
+
+
+@given(st.lists(st.lists(good_cells, min_size=3, max_size=3), min_size=1, max_size=6),
+       st.sampled_from(["\n", "\r\n"]))
+@settings(max_examples=50, deadline=None)
+def test_the_bulk_reader_takes_a_plain_table(rows, end):
+    text = "frame,a.0,b" + end + "".join(",".join(r) + end for r in rows)
+    taken = fast_tables.plain_numbers(text, ",", 1000)
+    assert taken is not None
+    header, numbers_ = taken
+    assert header == ["frame", "a.0", "b"]
+    assert numbers_.tolist() == [[float(c) for c in r] for r in rows]
+
+
+@pytest.mark.parametrize("text", [
+    "frame,a.0\n1,2\n 3,4\n",              # a space: the general reader strips it
+    "frame,a.0\n1,2\n# note\n3,4\n",       # a comment line
+    "frame,a.0\n1,2\n3,nan\n",             # not finite
+    "frame,a.0\n1,2\r3,4\n",               # a lone carriage return ends a line
+    "# note\nframe,a.0\n1,2\n",            # the header is not the first line
+    'frame,a.0\n"1",2\n',                  # a quoted cell
+    "frame,a.0\n1,2\n3\n",                 # a short row
+])
+def test_the_bulk_reader_leaves_other_tables_to_the_general_reader(text):
+    assert fast_tables.plain_numbers(text, ",", 1000) is None
+
+
+def test_the_bulk_reader_leaves_tables_over_the_frame_limit_to_the_general_reader():
+    assert fast_tables.plain_numbers("a.0\n1\n2\n3\n", ",", 2) is None
+    assert fast_tables.plain_numbers("a.0\n1\n2\n3\n", ",", 4) is not None
+
+
+def test_read_angles_in_bulk_from_a_file_with_a_bom_and_crlf(tmp_path):
+    plain_numbers = fast_tables.plain_numbers
+    path = tmp_path / "a.csv"
+    path.write_bytes(b"\xef\xbb\xbfframe,a.0,b\r\n" + b"".join(b"%d,%d.5,-%d\r\n" % (i, i, i) for i in range(50)))
+    with general_code_only():
+        expected = poses.read_angles(path, READ_SKELETON)
+    taken = []
+    with bulk_code_always(), mock.patch.object(fast_tables, "plain_numbers",
+                                               lambda *a: taken.append(plain_numbers(*a)) or taken[-1]):
+        got = poses.read_angles(path, READ_SKELETON)
+    assert taken and taken[0] is not None                # the bulk reader read it
+    assert np.array_equal(got.values, expected.values) and got.times is expected.times is None
+    assert got.values[3, [0, 3]].tolist() == [np.radians(3.5), np.radians(-3.0)]     # a.0 and b
+
+
+# -- fk pose on large inputs ---------------------------------------------------
+
+def _humanoid_angles(path, n_frames, *, times=False, bad_row=None):
+    skeleton = fkcore.load(HUMANOID).skeleton
+    values = np.round(np.random.default_rng(1).uniform(-20, 20, (n_frames, skeleton.n_values)), 4)
+    values = np.clip(values, *np.degrees(skeleton.limits.T))      # the humanoid limits only angles
+    header = ["frame"] + (["time"] if times else []) + list(skeleton.value_labels())
+    lines = [",".join(header)]
+    for i, row in enumerate(values.tolist()):
+        cells = [str(i)] + ([repr(i / 30)] if times else []) + [repr(v) for v in row]
+        if i == bad_row:
+            cells[-3] = "nan"
+        lines.append(",".join(cells))
+    path.write_text("\n".join(lines) + "\n")
+
+
+@pytest.mark.parametrize("args", [(), ("--columns", "parent,quat", "--joints", "l_hand,root", "--format", "tsv")],
+                         ids=["csv", "tsv-columns-times"])
+def test_fk_pose_of_a_large_angle_set_writes_the_same_bytes_in_bulk(tmp_path, args):
+    angles = tmp_path / "big.csv"
+    _humanoid_angles(angles, 9000, times=bool(args))          # 3.3 MB, 216,000 rows
+    assert angles.stat().st_size > poses.BULK_TABLE_CHARS
+    with general_code_only():
+        general = run_fk("pose", HUMANOID, "-a", angles, *args)
+    with mock.patch.object(fast_tables, "delimited_rows", wraps=fast_tables.delimited_rows) as writer, \
+            mock.patch.object(fast_tables, "plain_numbers", wraps=fast_tables.plain_numbers) as reader, \
+            mock.patch.object(tables, "BULK_ROWS", 10_000):          # two joints: 18,000 rows
+        bulk = run_fk("pose", HUMANOID, "-a", angles, *args)
+    assert general.returncode == bulk.returncode == 0, bulk.stderr
+    assert reader.called and writer.called
+    assert bulk.stdout == general.stdout
+    assert len(bulk.stdout) > 10 ** 6
+
+
+def test_fk_pose_of_a_large_bad_angle_set_names_the_row_and_column(tmp_path):
+    angles = tmp_path / "big.csv"
+    _humanoid_angles(angles, 9000, bad_row=6000)
+    out = tmp_path / "t.csv"
+    r = run_fk("pose", HUMANOID, "-a", angles, "-o", out)
+    with general_code_only():
+        general = run_fk("pose", HUMANOID, "-a", angles, "-o", out)
+    assert r.returncode == general.returncode == 2
+    assert r.stderr == general.stderr
+    assert r.stderr.decode().count("\n") == 1 and "big.csv" in r.stderr.decode()
+    assert "row 6001 (frame 6000): joint 'r_ankle'" in r.stderr.decode() and "not finite (nan)" in r.stderr.decode()
+    assert not out.exists()
