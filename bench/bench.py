@@ -12,6 +12,9 @@ baseline measured in the same run, and the ratio is what to read:
 * one pose of the humanoid (microseconds per call), fkcore against the same
   baseline at one frame.
 * CSV table writing, rows per second at full round-trip precision.
+* ``fk pose`` CSV -> CSV on a long humanoid angle set (read, forward,
+  write) beside polars reading the same angle set and writing the same rows
+  (bench/pose_tables.py; ``--against REV`` adds that git revision's fkcore).
 * ``fk --version`` and ``fk pose samples/arm4 ...`` wall time against
   ``python -c "import numpy"``.
 
@@ -37,6 +40,7 @@ sys.path.insert(0, str(ROOT))
 import fkcore  # noqa: E402
 from fkcore.formats.json import parse  # noqa: E402
 from fkcore.tables import TableSpec, write_table  # noqa: E402
+from pose_tables import bench_pose_tables  # noqa: E402  (bench/, beside this file)
 
 
 def median_time(fn, repeats: int, warmup: int = 1) -> float:
@@ -443,6 +447,8 @@ def bench_dask(repeats):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="fewer frames and repeats")
+    parser.add_argument("--against", metavar="REV",
+                        help="also time fk pose CSV -> CSV with this git revision's fkcore (before/after)")
     args = parser.parse_args()
     big = 10_000 if args.quick else 100_000
     repeats = 3 if args.quick else 7
@@ -453,6 +459,7 @@ def main() -> None:
     bench_forward(trees, [1, 1000, big], repeats)
     bench_one_pose(humanoid)
     bench_table(generated_tree(24), big, repeats)
+    bench_pose_tables(big, repeats, args.against)
     bench_gltf(repeats)
     bench_usd(repeats)
     bench_plot(repeats)

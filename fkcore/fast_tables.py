@@ -103,9 +103,44 @@ def _plain_body(data: bytes, start: int, delimiter: bytes, max_rows: int) -> boo
 
 # -- writing -----------------------------------------------------------------
 
+def write_delimited(out, skeleton, matrices, spec, joints, times, first_frame, sep, frames_per_batch) -> None:
+    """What ``tables.write_table`` writes for the rows of ``matrices`` (no
+    header), batch by batch. Arrow joins a batch's cells and the file takes
+    them in a thread of their own (both release the GIL) while this one
+    formats the next batch's numbers: two batches in hand at most."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    n_frames = matrices.shape[0]
+    pending = None
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="fk-table") as writer:
+        try:
+            for start in range(0, n_frames, frames_per_batch):
+                stop = min(n_frames, start + frames_per_batch)
+                pieces = row_pieces(skeleton, matrices[start:stop], spec, joints,
+                                    None if times is None else times[start:stop], first_frame + start, sep)
+                if pending is not None:
+                    pending.result()
+                pending = writer.submit(lambda p: out.write(join_rows(p)), pieces)
+        finally:
+            if pending is not None:        # what was formatted is written, as the general writer would have
+                pending.result()
+
+
 def delimited_rows(skeleton, matrices, spec, joints, times, first_frame, sep) -> memoryview:
     """The bytes ``tables._delimited_rows`` gives for the same arguments
     (full round-trip precision only)."""
+    return join_rows(row_pieces(skeleton, matrices, spec, joints, times, first_frame, sep))
+
+
+def join_rows(pieces: list) -> memoryview:
+    """The rows whose pieces ``row_pieces`` gives, as bytes."""
+    return _contents(pc.binary_join_element_wise(*pieces, b""))
+
+
+def row_pieces(skeleton, matrices, spec, joints, times, first_frame, sep) -> list:
+    """The pieces of every row, in order, to be joined with nothing between
+    them: arrays of cells (one per row) and the separators (scalars). A block
+    of numbers carries the byte after its last cell (see _number_cells)."""
     n_frames, k = matrices.shape[0], len(joints)
     positions, tail = tables._blocks(matrices, spec, joints, skeleton, first_frame)
     text = tables._text_cells(skeleton, spec, joints)
@@ -114,9 +149,6 @@ def delimited_rows(skeleton, matrices, spec, joints, times, first_frame, sep) ->
     frames = pa.array(np.arange(first_frame, first_frame + n_frames, dtype=np.int64)).cast(pa.string())
     names = pa.array([tables._quote(str(skeleton.names[j]), sep) for j in joints.tolist()], pa.binary())
     newline = b"\n"
-    # The pieces of every row, in order, joined with nothing between them:
-    # arrays of cells and the separators as scalars. A block of numbers
-    # carries the byte after its last cell (see _number_cells).
     last = ("tail" if tail is not None else "text" if text and text[0] else
             "time" if times is not None else "xyz")
     pieces = [pc.take(frames.cast(pa.binary()), frame_of_row), sep, pc.take(names, joint_of_row), sep,
@@ -130,8 +162,7 @@ def delimited_rows(skeleton, matrices, spec, joints, times, first_frame, sep) ->
                    newline if last == "text" and c == len(text[0]) - 1 else sep]
     if tail is not None:
         pieces.append(_number_cells(tail, sep, newline))
-    lines = pc.binary_join_element_wise(*pieces, b"")
-    return _contents(lines)
+    return pieces
 
 
 def _number_cells(block: np.ndarray, sep: bytes, end: bytes) -> pa.Array:

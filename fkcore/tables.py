@@ -76,13 +76,15 @@ def write_table(out: BinaryIO, skeleton: Skeleton, matrices: np.ndarray, spec: T
         sep = b"," if spec.fmt == "csv" else b"\t"
         if with_header:
             out.write(sep.join(c.encode() for c in header(skeleton, spec, times is not None)) + b"\n")
-        rows = _delimited_rows
         if spec.precision is None and n_frames * len(joints) >= BULK_ROWS:
-            from .fast_tables import delimited_rows as rows
+            from .fast_tables import write_delimited
+
+            write_delimited(out, skeleton, matrices, spec, joints, times, frame_offset, sep, frames_per_batch)
+            return
         for start in range(0, n_frames, frames_per_batch):
             stop = min(n_frames, start + frames_per_batch)
-            out.write(rows(skeleton, matrices[start:stop], spec, joints,
-                           None if times is None else times[start:stop], start + frame_offset, sep))
+            out.write(_delimited_rows(skeleton, matrices[start:stop], spec, joints,
+                                      None if times is None else times[start:stop], start + frame_offset, sep))
     elif spec.fmt == "jsonl":
         for start in range(0, n_frames, frames_per_batch):
             stop = min(n_frames, start + frames_per_batch)
@@ -110,9 +112,12 @@ def _require_unicode_names(skeleton: Skeleton) -> None:
 
 def _blocks(matrices: np.ndarray, spec: TableSpec, joints: np.ndarray, skeleton: Skeleton, first_frame: int):
     """Positions (rows, 3) and the optional numeric tail (rows, K) or None."""
-    sel = matrices[:, joints]                                   # (F, k, 4, 4)
-    positions = sel[..., 3, :3].reshape(-1, 3) + 0.0            # + 0.0: -0.0 -> 0.0
+    # + 0.0: -0.0 -> 0.0, into a new contiguous array (F, k, 3), not a copy of
+    # every matrix first
+    positions = (matrices[:, joints, 3, :3] + 0.0).reshape(-1, 3)
     tail = []
+    if "quat" in spec.columns or "matrix" in spec.columns:
+        sel = matrices[:, joints]                               # (F, k, 4, 4)
     with np.errstate(over="ignore", invalid="ignore"):
         if "quat" in spec.columns:
             tail.append(transforms.quat_wxyz_from_matrix(sel).reshape(-1, 4))

@@ -113,10 +113,42 @@ def test_write_table_in_bulk_is_the_same_table_in_every_batch(fmt, columns):
     with mock.patch.object(tables, "ROWS_PER_BATCH", 100):
         with general_code_only():
             expected = [table(True), table(False)]
-        with bulk_code_always(), mock.patch.object(fast_tables, "delimited_rows",
-                                                   wraps=fast_tables.delimited_rows) as bulk:
+        with bulk_code_always(), mock.patch.object(fast_tables, "row_pieces",
+                                                   wraps=fast_tables.row_pieces) as bulk:
             assert [table(True), table(False)] == expected
     assert bulk.call_count == 2 * 10                  # 300 frames of 3 rows, 33 frames a batch
+
+
+def test_write_table_in_bulk_stops_where_the_general_writer_stops():
+    """A matrix that overflowed in a later batch: the same error, after the
+    same rows; a file that fails to take a batch: its error, from the
+    writing thread."""
+    import io
+
+    skeleton = fkcore.load(HUMANOID).skeleton
+    world = fkcore.forward(skeleton, fkcore.Poses(np.zeros((50, skeleton.n_values))))
+    world[37, 5, 0, 0] = np.inf
+    spec = tables.TableSpec(columns=("matrix",))
+
+    def attempt():
+        out = io.BytesIO()
+        return outcome(lambda: tables.write_table(out, skeleton, world, spec)), out.getvalue()
+
+    with mock.patch.object(tables, "ROWS_PER_BATCH", 24 * 4):
+        with general_code_only():
+            expected = attempt()
+        with bulk_code_always():
+            assert attempt() == expected
+    assert expected[0][0] == "error" and "frame 37" in expected[0][1] and expected[1].count(b"\n") == 1 + 36 * 24
+
+    class FullDisk(io.BytesIO):
+        def write(self, data):
+            if self.tell() > 1000:
+                raise OSError(28, "No space left on device")
+            return super().write(data)
+
+    with mock.patch.object(tables, "ROWS_PER_BATCH", 24 * 4), bulk_code_always(), pytest.raises(OSError):
+        tables.write_table(FullDisk(), skeleton, world[:30], tables.TableSpec())
 
 
 def test_a_precision_table_stays_with_the_general_writer():
@@ -124,7 +156,7 @@ def test_a_precision_table_stays_with_the_general_writer():
 
     skeleton = fkcore.load(HUMANOID).skeleton
     world = fkcore.forward(skeleton, fkcore.Poses(np.zeros((2, skeleton.n_values))))
-    with bulk_code_always(), mock.patch.object(fast_tables, "delimited_rows") as bulk:
+    with bulk_code_always(), mock.patch.object(fast_tables, "write_delimited") as bulk:
         tables.write_table(io.BytesIO(), skeleton, world, tables.TableSpec(precision=5))
     assert not bulk.called
 
@@ -254,7 +286,7 @@ def test_fk_pose_of_a_large_angle_set_writes_the_same_bytes_in_bulk(tmp_path, ar
     assert angles.stat().st_size > poses.BULK_TABLE_CHARS
     with general_code_only():
         general = run_fk("pose", HUMANOID, "-a", angles, *args)
-    with mock.patch.object(fast_tables, "delimited_rows", wraps=fast_tables.delimited_rows) as writer, \
+    with mock.patch.object(fast_tables, "row_pieces", wraps=fast_tables.row_pieces) as writer, \
             mock.patch.object(fast_tables, "plain_numbers", wraps=fast_tables.plain_numbers) as reader, \
             mock.patch.object(tables, "BULK_ROWS", 10_000):          # two joints: 18,000 rows
         bulk = run_fk("pose", HUMANOID, "-a", angles, *args)
