@@ -9,9 +9,11 @@ Each side gives exactly what the general code gives, or stands aside:
   anything else: spaces, quotes, comments, blank-looking lines, non-finite
   values, ragged rows. The general reader then reads it, and names any
   error, so messages never depend on which path ran.
-* ``delimited_rows`` formats numbers with orjson as ``tables._format_numbers``
-  does (one call for a whole block, the same shortest round-trip text) and
-  lets Arrow join the cells of every row, instead of a Python list per row.
+* ``write_delimited`` formats numbers with orjson as
+  ``tables._format_numbers`` does (one call for a whole block, the same
+  shortest round-trip text) and lets Arrow join the cells of every row,
+  instead of a Python list per row; ``delimited_rows`` is one batch of it,
+  the bytes ``tables._delimited_rows`` gives.
 
 Imported only for large tables (pyarrow costs ~70 ms to import).
 """
@@ -29,21 +31,22 @@ import pyarrow.csv as pa_csv
 from . import tables
 
 _PLAIN = b"0123456789eE+-.\r\n"
+_SCAN_BYTES = 1 << 20
 
 
 # -- reading -----------------------------------------------------------------
 
-def plain_numbers(text: str, delimiter: str, max_rows: int) -> tuple[list[str], np.ndarray] | None:
-    """(header cells, numbers (rows, columns)) of a wide table ``text`` whose
-    first line is its header and whose body holds only plain, finite numbers
-    in rows as long as the header; None for any other text (or more than
-    ``max_rows`` lines), which the general reader then reads."""
+def plain_numbers(data: bytes, start: int, delimiter: str, max_rows: int) -> tuple[list[str], np.ndarray] | None:
+    """(header cells, numbers (rows, columns)) of the wide table in
+    ``data[start:]`` (UTF-8) when its first line is its header and its body
+    holds only plain, finite numbers in rows as long as the header; None for
+    any other table (or more than ``max_rows`` lines), which the general
+    reader then reads."""
+    end = data.find(b"\n", start)
     try:
-        data = text.encode()
-    except UnicodeEncodeError:                 # a lone surrogate: the general reader's to name
+        header = _header_cells(data[start:end].decode(), delimiter) if end >= 0 else None
+    except UnicodeDecodeError:
         return None
-    end = data.find(b"\n")
-    header = _header_cells(data[:end].decode(), delimiter) if end >= 0 else None
     if header is None or not _plain_body(data, end + 1, delimiter.encode(), max_rows):
         return None
     names = [f"c{i}" for i in range(len(header))]
@@ -94,11 +97,19 @@ def _plain_body(data: bytes, start: int, delimiter: bytes, max_rows: int) -> boo
         return False
     if data.find(b"\r", start) >= 0 and data.count(b"\r", start) != data.count(b"\r\n", start):
         return False
-    breaks = np.flatnonzero(np.frombuffer(data, np.uint8, offset=start) == 10)
-    if len(breaks) >= max_rows:
+    if data.count(b"\n", start) >= max_rows:
         return False
-    bounds = np.concatenate(([-1], breaks, [len(data) - start]))
-    return int(np.diff(bounds).max()) <= csv.field_size_limit()
+    # The longest line, a slice at a time (no temporary the size of the file)
+    limit, line_start = csv.field_size_limit(), start
+    for at in range(start, len(data), _SCAN_BYTES):
+        breaks = np.flatnonzero(np.frombuffer(data, np.uint8, min(_SCAN_BYTES, len(data) - at), at) == 10) + at
+        if len(breaks):
+            if max(breaks[0] - line_start, int(np.diff(breaks).max(initial=0))) > limit:
+                return False
+            line_start = int(breaks[-1]) + 1
+        elif at + _SCAN_BYTES - line_start > limit:
+            return False
+    return len(data) - line_start <= limit
 
 
 # -- writing -----------------------------------------------------------------

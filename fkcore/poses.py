@@ -87,7 +87,7 @@ def read_angles(path, skeleton: Skeleton, *, angle_unit: str | None = None,
     data = read_input(path, max_bytes=MAX_ANGLE_FILE_BYTES, what="an angle set")
     if data.startswith(PARQUET_MAGIC):
         poses = _from_parquet(data, skeleton, source, _unit_scale(angle_unit or "deg", source))
-    else:
+    elif (poses := _from_large_table(data, path, skeleton, source, angle_unit)) is None:
         text = _decoded(data, path, source)
         poses = parse_angles(text, skeleton, fmt=_guess_format(path, text), source=source,
                              angle_unit=angle_unit)
@@ -436,22 +436,49 @@ def _fill_row(row: np.ndarray, frame: dict, skeleton: Skeleton, scale: float, so
         row[_slice(skeleton, j)] = _joint_row(skeleton, j, numbers, scale, source, where)
 
 
-# From this many characters a table is first offered to the bulk reader
-# (fast_tables: pyarrow's import pays for itself from here).
-BULK_TABLE_CHARS = 2_000_000
+# From this many bytes a CSV/TSV angle set is first offered to the bulk
+# reader (fast_tables: pyarrow's import pays for itself from here).
+BULK_TABLE_BYTES = 2_000_000
+_BOM = b"\xef\xbb\xbf"
+
+
+def _from_large_table(data: bytes, path, skeleton: Skeleton, source: str, angle_unit: str | None) -> Poses | None:
+    """``read_angles``'s Poses of a large CSV/TSV angle set of plain numbers,
+    read in bulk from the bytes (no text made of them); None for any other
+    input, which is then decoded and read as always."""
+    if len(data) < BULK_TABLE_BYTES or any(data.startswith(magic) for magic, _ in _HIERARCHY_MAGIC):
+        return None
+    start = len(_BOM) if data.startswith(_BOM) else 0
+    try:
+        first_line = data[start:data.find(b"\n", start)].decode()
+    except UnicodeDecodeError:
+        return None
+    fmt = _guess_format(path, first_line)        # as from the whole text, when the first line is the header
+    if fmt not in ("csv", "tsv"):
+        return None
+    from .fast_tables import plain_numbers
+
+    plain = plain_numbers(data, start, "\t" if fmt == "tsv" else ",", LIMITS.frames)
+    if plain is None:
+        return None
+    return _from_plain(*plain, skeleton, source, _unit_scale(angle_unit or "deg", source))
+
+
+def _from_plain(header: list[str], table: np.ndarray, skeleton: Skeleton, source: str, scale: float) -> Poses:
+    """Poses from what the bulk reader read, checked as ``_from_table``
+    checks what it reads, in its order."""
+    targets = _column_targets(header, skeleton, source)
+    _check_frames(len(table), skeleton, source)
+    return _from_columns(targets, table, skeleton, source, scale, lambda r, c: repr(float(table[r, c])))
 
 
 def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimiter: str) -> Poses:
-    if len(text) >= BULK_TABLE_CHARS:
+    if len(text) >= BULK_TABLE_BYTES and (data := _utf8(text)) is not None:
         from .fast_tables import plain_numbers
 
-        plain = plain_numbers(text, delimiter, LIMITS.frames)
+        plain = plain_numbers(data, 0, delimiter, LIMITS.frames)
         if plain is not None:
-            # What the general reader below finds in the same table, in its order.
-            header, table = plain
-            targets = _column_targets(header, skeleton, source)
-            _check_frames(len(table), skeleton, source)
-            return _from_columns(targets, table, skeleton, source, scale, lambda r, c: repr(float(table[r, c])))
+            return _from_plain(*plain, skeleton, source, scale)
     lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
     if not lines:
         raise InputError("the angle set is empty", source)
@@ -472,6 +499,13 @@ def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimi
             raise InputError(f"row {r + 1}: {len(row)} fields, the header has {len(header)}", source)
     table = _table_numbers(body, rows, header, delimiter, source)
     return _from_columns(targets, table, skeleton, source, scale, lambda r, c: rows[r][c].strip())
+
+
+def _utf8(text: str) -> bytes | None:
+    try:
+        return text.encode()
+    except UnicodeEncodeError:                 # a lone surrogate: the general reader names it
+        return None
 
 
 def _column_targets(header: list[str], skeleton: Skeleton, source: str) -> list:

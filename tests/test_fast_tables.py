@@ -37,13 +37,13 @@ numbers = st.one_of(st.sampled_from(EXTREMES), st.floats(allow_nan=False, allow_
 @contextlib.contextmanager
 def general_code_only():
     """The general reader and writer, whatever the size."""
-    with mock.patch.object(tables, "BULK_ROWS", 1 << 62), mock.patch.object(poses, "BULK_TABLE_CHARS", 1 << 62):
+    with mock.patch.object(tables, "BULK_ROWS", 1 << 62), mock.patch.object(poses, "BULK_TABLE_BYTES", 1 << 62):
         yield
 
 
 @contextlib.contextmanager
 def bulk_code_always():
-    with mock.patch.object(tables, "BULK_ROWS", 0), mock.patch.object(poses, "BULK_TABLE_CHARS", 0):
+    with mock.patch.object(tables, "BULK_ROWS", 0), mock.patch.object(poses, "BULK_TABLE_BYTES", 0):
         yield
 
 
@@ -217,12 +217,41 @@ def test_the_bulk_reader_gives_the_general_readers_poses_or_error(case):
     assert bulk == general
 
 
+@SETTINGS
+@given(angle_tables(), st.sampled_from(["", "\ufeff"]), st.sampled_from([b"", b"\xff", b"glTF"]),
+       st.sampled_from([".csv", ".tsv", ".txt", ".json"]), st.sampled_from([None, "rad", "bogus"]))
+def test_read_angles_in_bulk_gives_the_general_poses_or_error_for_any_file(case, bom, odd, suffix, unit):
+    """From the file's bytes, without decoding them first: a BOM, a byte
+    that is not UTF-8 or a hierarchy's magic, the format from the suffix or
+    the first line, the angle unit checked where the general path checks it."""
+    import tempfile
+    from pathlib import Path
+
+    text, _ = case
+    data = (bom + text).encode()
+    if odd:
+        at = len(data) // 2
+        data = odd + data if odd == b"glTF" else data[:at] + odd + data[at:]
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / ("a" + suffix)
+        path.write_bytes(data)
+
+        def attempt():
+            p = poses.read_angles(path, READ_SKELETON, angle_unit=unit)
+            return p.values.tolist(), None if p.times is None else p.times.tolist()
+
+        with general_code_only():
+            general = outcome(attempt)
+        with bulk_code_always():
+            assert outcome(attempt) == general
+
+
 @given(st.lists(st.lists(good_cells, min_size=3, max_size=3), min_size=1, max_size=6),
        st.sampled_from(["\n", "\r\n"]))
 @settings(max_examples=50, deadline=None)
 def test_the_bulk_reader_takes_a_plain_table(rows, end):
     text = "frame,a.0,b" + end + "".join(",".join(r) + end for r in rows)
-    taken = fast_tables.plain_numbers(text, ",", 1000)
+    taken = fast_tables.plain_numbers(text.encode(), 0, ",", 1000)
     assert taken is not None
     header, numbers_ = taken
     assert header == ["frame", "a.0", "b"]
@@ -239,12 +268,12 @@ def test_the_bulk_reader_takes_a_plain_table(rows, end):
     "frame,a.0\n1,2\n3\n",                 # a short row
 ])
 def test_the_bulk_reader_leaves_other_tables_to_the_general_reader(text):
-    assert fast_tables.plain_numbers(text, ",", 1000) is None
+    assert fast_tables.plain_numbers(text.encode(), 0, ",", 1000) is None
 
 
 def test_the_bulk_reader_leaves_tables_over_the_frame_limit_to_the_general_reader():
-    assert fast_tables.plain_numbers("a.0\n1\n2\n3\n", ",", 2) is None
-    assert fast_tables.plain_numbers("a.0\n1\n2\n3\n", ",", 4) is not None
+    assert fast_tables.plain_numbers(b"a.0\n1\n2\n3\n", 0, ",", 2) is None
+    assert fast_tables.plain_numbers(b"a.0\n1\n2\n3\n", 0, ",", 4) is not None
 
 
 def test_read_angles_in_bulk_from_a_file_with_a_bom_and_crlf(tmp_path):
@@ -283,7 +312,7 @@ def _humanoid_angles(path, n_frames, *, times=False, bad_row=None):
 def test_fk_pose_of_a_large_angle_set_writes_the_same_bytes_in_bulk(tmp_path, args):
     angles = tmp_path / "big.csv"
     _humanoid_angles(angles, 9000, times=bool(args))          # 3.3 MB, 216,000 rows
-    assert angles.stat().st_size > poses.BULK_TABLE_CHARS
+    assert angles.stat().st_size > poses.BULK_TABLE_BYTES
     with general_code_only():
         general = run_fk("pose", HUMANOID, "-a", angles, *args)
     with mock.patch.object(fast_tables, "row_pieces", wraps=fast_tables.row_pieces) as writer, \
