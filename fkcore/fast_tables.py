@@ -36,8 +36,8 @@ _SCAN_BYTES = 1 << 20
 
 # -- reading -----------------------------------------------------------------
 
-def plain_numbers(data: bytes, start: int, delimiter: str, max_rows: int) -> tuple[list[str], np.ndarray] | None:
-    """(header cells, numbers (rows, columns)) of the wide table in
+def plain_numbers(data: bytes, start: int, delimiter: str, max_rows: int) -> tuple[list[str], list] | None:
+    """(header cells, numbers: an array of each column's) of the wide table in
     ``data[start:]`` (UTF-8) when its first line is its header and its body
     holds only plain, finite numbers in rows as long as the header; None for
     any other table (or more than ``max_rows`` lines), which the general
@@ -60,18 +60,12 @@ def plain_numbers(data: bytes, start: int, delimiter: str, max_rows: int) -> tup
                                                   strings_can_be_null=False, quoted_strings_can_be_null=False))
     except (pa.ArrowException, ValueError):    # a ragged row, a cell that is not a number
         return None
-    if table.num_rows == 0 or table.num_rows > max_rows:
+    if table.num_rows == 0 or table.num_rows > max_rows or any(column.null_count for column in table.columns):
         return None
-    # Column by column into a column-major block: each column is one
-    # contiguous copy, and the caller takes the table column by column.
-    numbers = np.empty((table.num_columns, table.num_rows))
-    for c, column in enumerate(table.columns):
-        if column.null_count:
-            return None
-        numbers[c] = column.to_numpy()
-    if not np.isfinite(numbers).all():
+    columns = [column.to_numpy() for column in table.columns]
+    if not all(np.isfinite(column).all() for column in columns):
         return None
-    return header, numbers.T
+    return header, columns
 
 
 def _header_cells(line: str, delimiter: str) -> list[str] | None:

@@ -280,7 +280,7 @@ def _from_parquet(data: bytes, skeleton: Skeleton, source: str, scale: float) ->
     names, table = angle_columns(data, skeleton, source, LIMITS.frames)
     if not len(table):
         raise InputError("the angle set has no frames", source)
-    return _from_columns(_column_targets(names, skeleton, source), table, skeleton, source, scale,
+    return _from_columns(_column_targets(names, skeleton, source), table.T, len(table), skeleton, source, scale,
                          lambda r, c: repr(float(table[r, c])))
 
 
@@ -464,12 +464,13 @@ def _from_large_table(data: bytes, path, skeleton: Skeleton, source: str, angle_
     return _from_plain(*plain, skeleton, source, _unit_scale(angle_unit or "deg", source))
 
 
-def _from_plain(header: list[str], table: np.ndarray, skeleton: Skeleton, source: str, scale: float) -> Poses:
+def _from_plain(header: list[str], columns: list, skeleton: Skeleton, source: str, scale: float) -> Poses:
     """Poses from what the bulk reader read, checked as ``_from_table``
     checks what it reads, in its order."""
     targets = _column_targets(header, skeleton, source)
-    _check_frames(len(table), skeleton, source)
-    return _from_columns(targets, table, skeleton, source, scale, lambda r, c: repr(float(table[r, c])))
+    n_rows = len(columns[0])                     # the bulk reader reads a column at least
+    _check_frames(n_rows, skeleton, source)
+    return _from_columns(targets, columns, n_rows, skeleton, source, scale, lambda r, c: repr(float(columns[c][r])))
 
 
 def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimiter: str) -> Poses:
@@ -498,7 +499,7 @@ def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimi
         if len(row) != len(header):
             raise InputError(f"row {r + 1}: {len(row)} fields, the header has {len(header)}", source)
     table = _table_numbers(body, rows, header, delimiter, source)
-    return _from_columns(targets, table, skeleton, source, scale, lambda r, c: rows[r][c].strip())
+    return _from_columns(targets, table.T, len(table), skeleton, source, scale, lambda r, c: rows[r][c].strip())
 
 
 def _utf8(text: str) -> bytes | None:
@@ -532,26 +533,39 @@ def _column_targets(header: list[str], skeleton: Skeleton, source: str) -> list:
     return targets
 
 
-def _from_columns(targets: list, table: np.ndarray, skeleton: Skeleton, source: str, scale: float, cell) -> Poses:
-    """Poses from a wide angle set's numbers (rows, columns); ``cell(r, c)``
-    shows a value as the file holds it, for messages."""
-    values = np.zeros((len(table), skeleton.n_values))
+_ROWS_PER_BLOCK = 2048
+
+
+def _from_columns(targets: list, columns, n_rows: int, skeleton: Skeleton, source: str, scale: float,
+                  cell) -> Poses:
+    """Poses from a wide angle set's numbers, ``columns[c]`` the ``n_rows``
+    values of column c (a table's transpose, or separate arrays);
+    ``cell(r, c)`` shows a value as the file holds it, for messages."""
+    values = np.zeros((n_rows, skeleton.n_values))
     times = None
+    scaled = []                                  # (column, value, factor)
     for c, target in enumerate(targets):
         if target == "time":
-            times = table[:, c].copy()
+            times = np.array(columns[c])
             if not np.all(np.isfinite(times)):
                 r = int(np.argwhere(~np.isfinite(times))[0, 0])
                 raise InputError(f"row {r + 1}, column 'time': not a finite number: {cell(r, c)!r}", source)
         elif target is not None:
-            column = table[:, c]
+            column = columns[c]
             if not np.all(np.isfinite(column)):
                 r = int(np.argmax(~np.isfinite(column)))
                 joint, k = _value_owner(skeleton, target)
                 raise InputError(f"row {r + 1} (frame {r}): joint {joint!r}: "
                                  f"{value_label(skeleton, skeleton.index[joint], k)} is not finite "
                                  f"({_cut(cell(r, c))})", source)
-            values[:, target] = column * (scale if skeleton.value_is_angle[target] else 1.0)
+            scaled.append((c, target, scale if skeleton.value_is_angle[target] else 1.0))
+    # Rows a block at a time, every column into it: the block stays in cache
+    # (a column at a time over all rows would touch every row's memory once
+    # per column).
+    for start in range(0, n_rows, _ROWS_PER_BLOCK):
+        rows = slice(start, start + _ROWS_PER_BLOCK)
+        for c, target, factor in scaled:
+            np.multiply(columns[c][rows], factor, out=values[rows, target])
     return Poses(values, times)
 
 

@@ -253,9 +253,9 @@ def test_the_bulk_reader_takes_a_plain_table(rows, end):
     text = "frame,a.0,b" + end + "".join(",".join(r) + end for r in rows)
     taken = fast_tables.plain_numbers(text.encode(), 0, ",", 1000)
     assert taken is not None
-    header, numbers_ = taken
+    header, columns = taken
     assert header == ["frame", "a.0", "b"]
-    assert numbers_.tolist() == [[float(c) for c in r] for r in rows]
+    assert np.column_stack(columns).tolist() == [[float(c) for c in r] for r in rows]
 
 
 @pytest.mark.parametrize("text", [
