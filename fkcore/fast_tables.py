@@ -91,12 +91,14 @@ def _plain_body(data: bytes, start: int, delimiter: bytes, max_rows: int) -> boo
         return False
     if data.find(b"\r", start) >= 0 and data.count(b"\r", start) != data.count(b"\r\n", start):
         return False
-    if data.count(b"\n", start) >= max_rows:
-        return False
-    # The longest line, a slice at a time (no temporary the size of the file)
-    limit, line_start = csv.field_size_limit(), start
+    # Lines counted and the longest measured a slice at a time (no temporary
+    # the size of the file).
+    limit, line_start, lines = csv.field_size_limit(), start, 0
     for at in range(start, len(data), _SCAN_BYTES):
         breaks = np.flatnonzero(np.frombuffer(data, np.uint8, min(_SCAN_BYTES, len(data) - at), at) == 10) + at
+        lines += len(breaks)
+        if lines >= max_rows:
+            return False
         if len(breaks):
             if max(breaks[0] - line_start, int(np.diff(breaks).max(initial=0))) > limit:
                 return False

@@ -266,9 +266,14 @@ def test_the_bulk_reader_takes_a_plain_table(rows, end):
     "# note\nframe,a.0\n1,2\n",            # the header is not the first line
     'frame,a.0\n"1",2\n',                  # a quoted cell
     "frame,a.0\n1,2\n3\n",                 # a short row
+    "frame,a.0\n1,0." + "1" * 140_000 + "\n",  # a cell over the csv module's field limit
 ])
 def test_the_bulk_reader_leaves_other_tables_to_the_general_reader(text):
     assert fast_tables.plain_numbers(text.encode(), 0, ",", 1000) is None
+    with general_code_only():
+        general = read(text, "csv")
+    with bulk_code_always():
+        assert read(text, "csv") == general
 
 
 def test_the_bulk_reader_leaves_tables_over_the_frame_limit_to_the_general_reader():
