@@ -84,7 +84,8 @@ def write_table(out: BinaryIO, skeleton: Skeleton, matrices: np.ndarray, spec: T
         for start in range(0, n_frames, frames_per_batch):
             stop = min(n_frames, start + frames_per_batch)
             out.write(_delimited_rows(skeleton, matrices[start:stop], spec, joints,
-                                      None if times is None else times[start:stop], start + frame_offset, sep))
+                                      None if times is None else times[start:stop],
+                                      start + frame_offset, sep))
     elif spec.fmt == "jsonl":
         for start in range(0, n_frames, frames_per_batch):
             stop = min(n_frames, start + frames_per_batch)
