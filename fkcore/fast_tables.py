@@ -190,16 +190,14 @@ def _number_cells(block: np.ndarray, sep: bytes, end: bytes) -> pa.Array:
     ends[:-1] = commas[width - 1::width]
     ends[-1] = len(body) - 1                                     # the closing bracket
     body[ends] = ord(end)
-    kind, index = (pa.binary(), np.int32) if len(body) < 2 ** 31 else (pa.large_binary(), np.int64)
-    offsets = np.empty(n + 1, index)
+    offsets = np.empty(n + 1, np.int32)          # a batch's text is far below 2 GiB (ROWS_PER_BATCH)
     offsets[0] = 0
     offsets[1:] = ends + 1
-    return pa.Array.from_buffers(kind, n, [None, pa.py_buffer(offsets), pa.py_buffer(body)])
+    return pa.Array.from_buffers(pa.binary(), n, [None, pa.py_buffer(offsets), pa.py_buffer(body)])
 
 
 def _contents(array: pa.Array) -> memoryview:
     """The bytes of a binary array's values, end to end (no copy)."""
     offsets_buffer, data = array.buffers()[1:]
-    index = np.int64 if pa.types.is_large_binary(array.type) else np.int32
-    offsets = np.frombuffer(offsets_buffer, index)
+    offsets = np.frombuffer(offsets_buffer, np.int32)
     return memoryview(data)[int(offsets[array.offset]):int(offsets[array.offset + len(array)])]
