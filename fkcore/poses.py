@@ -87,7 +87,7 @@ def read_angles(path, skeleton: Skeleton, *, angle_unit: str | None = None,
     data = read_input(path, max_bytes=MAX_ANGLE_FILE_BYTES, what="an angle set")
     if data.startswith(PARQUET_MAGIC):
         poses = _from_parquet(data, skeleton, source, _unit_scale(angle_unit or "deg", source))
-    else:
+    elif (poses := _from_large_table(data, path, skeleton, source, angle_unit)) is None:
         text = _decoded(data, path, source)
         poses = parse_angles(text, skeleton, fmt=_guess_format(path, text), source=source,
                              angle_unit=angle_unit)
@@ -280,7 +280,7 @@ def _from_parquet(data: bytes, skeleton: Skeleton, source: str, scale: float) ->
     names, table = angle_columns(data, skeleton, source, LIMITS.frames)
     if not len(table):
         raise InputError("the angle set has no frames", source)
-    return _from_columns(_column_targets(names, skeleton, source), table, skeleton, source, scale,
+    return _from_columns(_column_targets(names, skeleton, source), table.T, len(table), skeleton, source, scale,
                          lambda r, c: repr(float(table[r, c])))
 
 
@@ -436,7 +436,50 @@ def _fill_row(row: np.ndarray, frame: dict, skeleton: Skeleton, scale: float, so
         row[_slice(skeleton, j)] = _joint_row(skeleton, j, numbers, scale, source, where)
 
 
+# From this many bytes a CSV/TSV angle set is first offered to the bulk
+# reader (fast_tables: pyarrow's import pays for itself from here).
+BULK_TABLE_BYTES = 2_000_000
+_BOM = b"\xef\xbb\xbf"
+
+
+def _from_large_table(data: bytes, path, skeleton: Skeleton, source: str, angle_unit: str | None) -> Poses | None:
+    """``read_angles``'s Poses of a large CSV/TSV angle set of plain numbers,
+    read in bulk from the bytes (no text made of them); None for any other
+    input, which is then decoded and read as always."""
+    if len(data) < BULK_TABLE_BYTES or any(data.startswith(magic) for magic, _ in _HIERARCHY_MAGIC):
+        return None
+    start = len(_BOM) if data.startswith(_BOM) else 0
+    try:
+        first_line = data[start:data.find(b"\n", start)].decode()
+    except UnicodeDecodeError:
+        return None
+    fmt = _guess_format(path, first_line)        # as from the whole text, when the first line is the header
+    if fmt not in ("csv", "tsv"):
+        return None
+    from .fast_tables import plain_numbers
+
+    plain = plain_numbers(data, start, "\t" if fmt == "tsv" else ",", LIMITS.frames)
+    if plain is None:
+        return None
+    return _from_plain(*plain, skeleton, source, _unit_scale(angle_unit or "deg", source))
+
+
+def _from_plain(header: list[str], columns: list, skeleton: Skeleton, source: str, scale: float) -> Poses:
+    """Poses from what the bulk reader read, checked as ``_from_table``
+    checks what it reads, in its order."""
+    targets = _column_targets(header, skeleton, source)
+    n_rows = len(columns[0])                     # the bulk reader reads a column at least
+    _check_frames(n_rows, skeleton, source)
+    return _from_columns(targets, columns, n_rows, skeleton, source, scale, lambda r, c: repr(float(columns[c][r])))
+
+
 def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimiter: str) -> Poses:
+    if len(text) >= BULK_TABLE_BYTES and (data := _utf8(text)) is not None:
+        from .fast_tables import plain_numbers
+
+        plain = plain_numbers(data, 0, delimiter, LIMITS.frames)
+        if plain is not None:
+            return _from_plain(*plain, skeleton, source, scale)
     lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
     if not lines:
         raise InputError("the angle set is empty", source)
@@ -456,7 +499,14 @@ def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimi
         if len(row) != len(header):
             raise InputError(f"row {r + 1}: {len(row)} fields, the header has {len(header)}", source)
     table = _table_numbers(body, rows, header, delimiter, source)
-    return _from_columns(targets, table, skeleton, source, scale, lambda r, c: rows[r][c].strip())
+    return _from_columns(targets, table.T, len(table), skeleton, source, scale, lambda r, c: rows[r][c].strip())
+
+
+def _utf8(text: str) -> bytes | None:
+    try:
+        return text.encode()
+    except UnicodeEncodeError:                 # a lone surrogate: the general reader names it
+        return None
 
 
 def _column_targets(header: list[str], skeleton: Skeleton, source: str) -> list:
@@ -483,26 +533,39 @@ def _column_targets(header: list[str], skeleton: Skeleton, source: str) -> list:
     return targets
 
 
-def _from_columns(targets: list, table: np.ndarray, skeleton: Skeleton, source: str, scale: float, cell) -> Poses:
-    """Poses from a wide angle set's numbers (rows, columns); ``cell(r, c)``
-    shows a value as the file holds it, for messages."""
-    values = np.zeros((len(table), skeleton.n_values))
+_ROWS_PER_BLOCK = 2048
+
+
+def _from_columns(targets: list, columns, n_rows: int, skeleton: Skeleton, source: str, scale: float,
+                  cell) -> Poses:
+    """Poses from a wide angle set's numbers, ``columns[c]`` the ``n_rows``
+    values of column c (a table's transpose, or separate arrays);
+    ``cell(r, c)`` shows a value as the file holds it, for messages."""
+    values = np.zeros((n_rows, skeleton.n_values))
     times = None
+    scaled = []                                  # (column, value, factor)
     for c, target in enumerate(targets):
         if target == "time":
-            times = table[:, c].copy()
+            times = np.array(columns[c])
             if not np.all(np.isfinite(times)):
                 r = int(np.argwhere(~np.isfinite(times))[0, 0])
                 raise InputError(f"row {r + 1}, column 'time': not a finite number: {cell(r, c)!r}", source)
         elif target is not None:
-            column = table[:, c]
+            column = columns[c]
             if not np.all(np.isfinite(column)):
                 r = int(np.argmax(~np.isfinite(column)))
                 joint, k = _value_owner(skeleton, target)
                 raise InputError(f"row {r + 1} (frame {r}): joint {joint!r}: "
                                  f"{value_label(skeleton, skeleton.index[joint], k)} is not finite "
                                  f"({_cut(cell(r, c))})", source)
-            values[:, target] = column * (scale if skeleton.value_is_angle[target] else 1.0)
+            scaled.append((c, target, scale if skeleton.value_is_angle[target] else 1.0))
+    # Rows a block at a time, every column into it: the block stays in cache
+    # (a column at a time over all rows would touch every row's memory once
+    # per column).
+    for start in range(0, n_rows, _ROWS_PER_BLOCK):
+        rows = slice(start, start + _ROWS_PER_BLOCK)
+        for c, target, factor in scaled:
+            np.multiply(columns[c][rows], factor, out=values[rows, target])
     return Poses(values, times)
 
 
