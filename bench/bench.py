@@ -73,7 +73,7 @@ def baseline_forward(skeleton, values: np.ndarray) -> np.ndarray:
     local = np.broadcast_to(skeleton.rest_local, (n_frames, n_joints, 4, 4)).copy()
     kinds: dict[tuple, list[int]] = {}
     for j, ch in enumerate(skeleton.channels):
-        kinds.setdefault((ch.rotate, ch.translate), []).append(j)
+        kinds.setdefault(("axis" if isinstance(ch.rotate, tuple) else ch.rotate, ch.translate), []).append(j)
     for (rot, move), joints in kinds.items():
         js = np.array(joints)
         start = skeleton.value_start[js]
@@ -103,6 +103,17 @@ def baseline_forward(skeleton, values: np.ndarray) -> np.ndarray:
             m[..., k, k] = c
             m[..., i, k] = s
             m[..., k, i] = -s
+            n_rot = 1
+        elif rot == "axis":
+            # Rodrigues, row vectors: c I + (1 - c) u u^T + s [u]x^T
+            u = np.array([skeleton.channels[j].rotate for j in joints])          # (J, 3), unit
+            a = values[:, start]
+            c, s = np.cos(a)[..., None, None], np.sin(a)[..., None, None]
+            skew = np.zeros((len(js), 3, 3))
+            skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = u[:, 2], -u[:, 1], u[:, 0]
+            skew = skew - skew.transpose(0, 2, 1)
+            outer = u[:, :, None] * u[:, None, :]
+            m[..., :3, :3] = c * (np.eye(3) - outer) + outer + s * skew
             n_rot = 1
         elif rot is None:
             for d in range(3):
@@ -134,6 +145,17 @@ def generated_tree(n_joints: int, seed: int = 0):
     return parse({"joints": joints}).skeleton
 
 
+def axis_tree(n_joints: int, seed: int = 0):
+    """A tree of ``n_joints`` hinges, each about its own arbitrary axis
+    (JSON ``"rotate": [ax, ay, az]``), parents among the four before."""
+    rng = np.random.default_rng(seed)
+    joints = [{"name": "j0", "rotate": rng.normal(size=3).tolist()}]
+    for i in range(1, n_joints):
+        joints.append({"name": f"j{i}", "parent": f"j{int(rng.integers(max(0, i - 4), i))}",
+                       "offset": rng.normal(size=3).tolist(), "rotate": rng.normal(size=3).tolist()})
+    return parse({"joints": joints}).skeleton
+
+
 def random_values(skeleton, n_frames: int, seed: int = 1) -> np.ndarray:
     return np.random.default_rng(seed).uniform(-np.pi, np.pi, size=(n_frames, skeleton.n_values))
 
@@ -156,14 +178,110 @@ def bench_forward(trees, frame_counts, repeats):
                   f" {base / ours:>6.1f}x")
 
 
-def bench_one_pose(humanoid):
-    values = np.zeros((1, humanoid.n_values))
-    poses = fkcore.Poses(values)
-    n = 2000
-    ours = median_time(lambda: [fkcore.forward(humanoid, poses) for _ in range(n)], 5) / n
-    base = median_time(lambda: [baseline_forward(humanoid, values) for _ in range(n)], 5) / n
-    print(f"\none pose of the humanoid ({humanoid.n_joints} joints): fkcore {ours * 1e6:.1f} us per call, "
-          f"baseline {base * 1e6:.1f} us ({base / ours:.2f}x)")
+def spread(times) -> str:
+    """A median and the min-max over rounds, in the unit the caller scaled to."""
+    return f"{statistics.median(times):.1f} ({min(times):.1f}-{max(times):.1f})"
+
+
+def paired_rounds(fns, rounds: int, calls: int) -> list[list[float]]:
+    """Per function, the time of one call in each of ``rounds`` rounds (each
+    round times ``calls`` calls of every function in turn, after a warm-up)."""
+    for fn in fns:
+        fn()
+    times = [[] for _ in fns]
+    for _ in range(rounds):
+        for fn, record in zip(fns, times):
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                fn()
+            record.append((time.perf_counter() - t0) / calls)
+    return times
+
+
+def bench_one_pose(cases, rounds: int = 7, calls: int = 1000):
+    """One pose per call: fkcore.forward beside the plain numpy chain,
+    microseconds per call, timed in turn."""
+    print("\none pose per call, us (median, min-max over rounds), beside the plain numpy baseline")
+    for name, skeleton in cases:
+        values = random_values(skeleton, 1)
+        poses = fkcore.Poses(values)
+        np.testing.assert_allclose(fkcore.forward(skeleton, poses), baseline_forward(skeleton, values), atol=1e-9)
+        ours, base = paired_rounds([lambda: fkcore.forward(skeleton, poses),
+                                    lambda: baseline_forward(skeleton, values)], rounds, calls)
+        ratios = [b / o for o, b in zip(ours, base)]
+        print(f"  {name:<12} ({skeleton.n_joints:>3} joints): fkcore {spread([t * 1e6 for t in ours])} us, "
+              f"baseline {spread([t * 1e6 for t in base])} us, fkcore {statistics.median(ratios):.2f}x "
+              f"({min(ratios):.2f}-{max(ratios):.2f}) as fast")
+
+
+def pinocchio_model(skeleton):
+    """A pinocchio model of ``skeleton``'s hinges about arbitrary axes
+    (JointModelRevoluteUnaligned), its placements the rest transforms: the
+    column-vector transposes of fk's row-vector ones."""
+    import pinocchio
+
+    model = pinocchio.Model()
+    ids = []
+    for j, ch in enumerate(skeleton.channels):
+        rest = skeleton.rest_local[j]
+        placement = pinocchio.SE3(np.ascontiguousarray(rest[:3, :3].T), rest[3, :3].copy())
+        parent = 0 if skeleton.parents[j] < 0 else ids[skeleton.parents[j]]
+        joint = pinocchio.JointModelRevoluteUnaligned(np.array(ch.rotate, dtype=np.float64))
+        ids.append(model.addJoint(parent, joint, placement, skeleton.names[j]))
+    return model, ids
+
+
+def bench_many_frames_peers(cases, n_frames: int, rounds: int):
+    """Many frames of a tree against compiled peers, joint-frames per second:
+    UsdSkel.ConcatJointTransforms once per frame on precomputed local
+    matrices (not timed: fkcore.local_transforms), and pinocchio's
+    forwardKinematics once per frame on a model of the same hinges about
+    arbitrary axes (only trees of such hinges), each timed in turn with
+    fkcore.forward on the same frames."""
+    from pxr import UsdSkel, Vt
+
+    try:
+        import pinocchio
+    except ImportError:
+        pinocchio = None
+    print(f"\nmany frames ({n_frames:,}) against compiled peers, M joint-frames/s (median, min-max over rounds)")
+    for name, skeleton in cases:
+        values = random_values(skeleton, n_frames)
+        poses = fkcore.Poses(values)
+        jf = n_frames * skeleton.n_joints
+        topology = UsdSkel.Topology(Vt.IntArray([int(p) for p in skeleton.parents]))
+        local = fkcore.local_transforms(skeleton, poses)
+        vt_local = [Vt.Matrix4dArray.FromNumpy(np.ascontiguousarray(m)) for m in local]
+        usd = UsdSkel.ConcatJointTransforms(topology, vt_local[-1])
+        np.testing.assert_allclose(np.array(usd), fkcore.forward(skeleton, poses)[-1], atol=1e-9)
+        fns = [lambda: fkcore.forward(skeleton, poses),
+               lambda: [UsdSkel.ConcatJointTransforms(topology, m) for m in vt_local]]
+        labels = ["fkcore.forward", "UsdSkel ConcatJointTransforms loop"]
+        if pinocchio is not None and all(isinstance(ch.rotate, tuple) and ch.translate is None
+                                         for ch in skeleton.channels):
+            model, ids = pinocchio_model(skeleton)
+            data = model.createData()
+            frames = [np.ascontiguousarray(v) for v in values]
+            pinocchio.forwardKinematics(model, data, frames[-1])
+            np.testing.assert_allclose(data.oMi[ids[-1]].translation, fkcore.forward(skeleton, poses)[-1, -1, 3, :3],
+                                       atol=1e-9)
+
+            def with_pinocchio():
+                for q in frames:
+                    pinocchio.forwardKinematics(model, data, q)
+
+            fns.append(with_pinocchio)
+            labels.append("pinocchio forwardKinematics loop")
+        times = paired_rounds(fns, rounds, 1)
+        print(f"  {name} ({skeleton.n_joints} joints):")
+        for label, t in zip(labels, times):
+            ratios = [b / o for o, b in zip(times[0], t)]
+            rate = spread([jf / x / 1e6 for x in t])
+            versus = "" if t is times[0] else (f"; fkcore {statistics.median(ratios):.2f}x "
+                                                f"({min(ratios):.2f}-{max(ratios):.2f}) as fast")
+            print(f"    {label:<36} {rate} M{versus}")
+    if pinocchio is None:
+        print("  (pinocchio: not installed, pip install pin)")
 
 
 def bench_table(skeleton, n_frames, repeats):
@@ -443,15 +561,21 @@ def bench_dask(repeats):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="fewer frames and repeats")
+    parser.add_argument("--kinematics", action="store_true", help="only the forward-kinematics figures")
     args = parser.parse_args()
     big = 10_000 if args.quick else 100_000
     repeats = 3 if args.quick else 7
     arm4 = fkcore.load(ROOT / "samples" / "arm4" / "arm4.json").skeleton
     humanoid = fkcore.load(ROOT / "samples" / "humanoid" / "humanoid.json").skeleton
+    axis100 = axis_tree(100)
     trees = [("arm4", arm4), ("humanoid", humanoid), ("ypr-24", generated_tree(24)),
-             ("ypr-100", generated_tree(100))]
+             ("ypr-100", generated_tree(100)), ("axis-100", axis100)]
     bench_forward(trees, [1, 1000, big], repeats)
-    bench_one_pose(humanoid)
+    bench_one_pose([("humanoid", humanoid), ("axis-100", axis100)], rounds=repeats, calls=200 if args.quick else 1000)
+    bench_many_frames_peers([("humanoid", humanoid), ("axis-100", axis100)], big // 10 if args.quick else big // 2,
+                            repeats)
+    if args.kinematics:
+        return
     bench_table(generated_tree(24), big, repeats)
     bench_gltf(repeats)
     bench_usd(repeats)

@@ -41,6 +41,7 @@ import numpy as np
 from . import transforms
 from .animation import LocalMatrices
 from .errors import InputError
+from .few_frames import FewFramesProgram
 from .poses import Poses, as_poses
 from .skeleton import Skeleton
 from .stack import SMALL_BATCH, MatrixStack
@@ -90,12 +91,12 @@ class _Derived:
     """What the walk derives from one skeleton (``_derived``): the walk and
     its leaves at once, the rest on first use."""
 
-    __slots__ = ("walk", "leaves", "local_program", "plan")
+    __slots__ = ("walk", "leaves", "few_frames", "plan")
 
     def __init__(self, skeleton: Skeleton):
         self.walk = skeleton.depth_first()
         self.leaves = np.array(skeleton.end_effectors(), dtype=np.intp)
-        self.local_program: _LocalProgram | None = None
+        self.few_frames: FewFramesProgram | None = None
         self.plan: tuple[JointStep, ...] | None = None
 
 
@@ -123,8 +124,8 @@ def local_transforms(skeleton: Skeleton, poses=None) -> np.ndarray:
     values = _values(skeleton, poses)
     derived = _derived(skeleton)
     with np.errstate(over="ignore", invalid="ignore"):
-        local = _local_program(skeleton, derived).run(values, _base(poses, values))
-    return _finite(skeleton, derived, local, "local")
+        local = _few_frames(skeleton, derived).local(values, _base(poses, values))
+        return _finite(skeleton, derived, local, "local")
 
 
 def _finite(skeleton: Skeleton, derived: _Derived, matrices: np.ndarray, space: str) -> np.ndarray:
@@ -138,15 +139,15 @@ def _finite(skeleton: Skeleton, derived: _Derived, matrices: np.ndarray, space: 
     nan anywhere in a parent's matrix makes the child's translation inf or
     nan (times 0 too), down to the leaves; summing only theirs keeps the
     check cheap. Only a sum that is not finite gets the element-wise look,
-    which names the first joint (or finds that the sum alone overflowed)."""
+    which names the first joint (or finds that the sum alone overflowed).
+    Called under ``np.errstate(over="ignore", invalid="ignore")``."""
     positions = matrices[..., 3, :3]
-    if space == "world":
+    if space == "world" and matrices.shape[0] > SMALL_BATCH:
         checked = positions[:, derived.leaves]
     else:
-        checked = positions                 # local matrices are not composed: any may be the one
-    with np.errstate(over="ignore", invalid="ignore"):
-        if np.isfinite(np.sum(checked)):
-            return matrices
+        checked = positions                 # few frames: all at once is fewer calls
+    if np.isfinite(np.sum(checked)):
+        return matrices
     bad = ~np.isfinite(positions).all(axis=-1)                          # (F, J)
     if bad.any():
         frame, joint = np.argwhere(bad)[0]
@@ -155,94 +156,10 @@ def _finite(skeleton: Skeleton, derived: _Derived, matrices: np.ndarray, space: 
     return matrices
 
 
-class _LocalProgram:
-    """Builds all joints' local matrices at once, vectorised over joints.
-
-    Every motion is a product of at most three rotation factors and one
-    translation, ``F0 @ F1 @ F2 @ T`` (first factor applied first). Factor
-    slot k of every joint is filled in one fancy-indexed assignment, so the
-    cost does not grow with the number of joints: this is what keeps one
-    pose of a skeleton cheap.
-    """
-
-    def __init__(self, skeleton: Skeleton):
-        self.n_joints = skeleton.n_joints
-        self.rest = skeleton.rest_local
-        slots: list[list[tuple]] = [[], [], []]
-        moves: list[tuple[int, int, float, int]] = []   # (joint, axis, coefficient, value)
-        for j, ch in enumerate(skeleton.channels):
-            start = int(skeleton.value_start[j])
-            spec = ch.rotate
-            if spec == "ypr":
-                factors = [("p", 2, start + 2), ("p", 0, start + 1), ("p", 1, start)]
-            elif isinstance(spec, tuple):
-                factors = [("axis", spec, start)]
-            elif spec:
-                factors = [("p", transforms.AXIS_INDEX[c], start + i) for i, c in enumerate(spec)]
-            else:
-                factors = []
-            for k, factor in enumerate(factors):
-                slots[k].append((j,) + factor)
-            first = start + ch.rotation_count
-            if isinstance(ch.translate, tuple):
-                moves += [(j, d, ch.translate[d], first) for d in range(3) if ch.translate[d] != 0.0]
-            elif ch.translate:
-                moves += [(j, transforms.AXIS_INDEX[c], 1.0, first + i) for i, c in enumerate(ch.translate)]
-        self.slots = []
-        for entries in slots:
-            if not entries:
-                continue
-            principal = [e for e in entries if e[1] == "p"]
-            flat = {key: np.array([j * 16 + _cell(axis, key) for j, _, axis, _ in principal], dtype=np.intp)
-                    for key in ("aa", "bb", "ab", "ba")}
-            self.slots.append((np.array([e[3] for e in principal], dtype=np.intp), flat,
-                               [(e[0], e[2], e[3]) for e in entries if e[1] == "axis"]))
-        self.move_flat = np.array([j * 16 + 12 + d for j, d, _, _ in moves], dtype=np.intp)
-        self.move_coef = np.array([c for _, _, c, _ in moves])
-        self.move_value = np.array([v for _, _, _, v in moves], dtype=np.intp)
-        self.identity = np.tile(np.eye(4).ravel(), (1, self.n_joints))   # (1, J*16)
-        self.angle_values = np.flatnonzero(skeleton.value_is_angle)
-        # slot value indices point into the angle-only columns of sincos below
-        angle_column = np.cumsum(skeleton.value_is_angle) - 1
-        self.slots = [(angle_column[idx], flat, axis) for idx, flat, axis in self.slots]
-
-    def run(self, values: np.ndarray, base_local: dict | None = None) -> np.ndarray:
-        n_frames = values.shape[0]
-        motion = None
-        cos_all, sin_all = transforms.sincos(values[:, self.angle_values])
-        for value_idx, flat, axis_factors in self.slots:
-            factor = np.repeat(self.identity, n_frames, axis=0)      # (F, J*16)
-            if len(value_idx):
-                c, s = cos_all[:, value_idx], sin_all[:, value_idx]
-                factor[:, flat["aa"]] = c
-                factor[:, flat["bb"]] = c
-                factor[:, flat["ab"]] = s
-                factor[:, flat["ba"]] = -s
-            factor = factor.reshape(n_frames, self.n_joints, 4, 4)
-            for j, axis, v in axis_factors:
-                factor[:, j] = transforms.rotation_axis(axis, values[:, v])
-            motion = factor if motion is None else motion @ factor
-        if motion is None:
-            motion = np.repeat(self.identity, n_frames, axis=0).reshape(n_frames, self.n_joints, 4, 4)
-        if len(self.move_flat):
-            # R @ T for a pure translation T only sets R's fourth row.
-            motion.reshape(n_frames, -1)[:, self.move_flat] = values[:, self.move_value] * self.move_coef
-        local = motion @ self.rest
-        for j, base in (base_local or {}).items():
-            local[:, j] = motion[:, j] @ base
-        return local
-
-
-def _cell(axis: int, key: str) -> int:
-    a, b = transforms.PLANES[axis]
-    row, col = {"aa": (a, a), "bb": (b, b), "ab": (a, b), "ba": (b, a)}[key]
-    return row * 4 + col
-
-
-def _local_program(skeleton: Skeleton, derived: _Derived) -> _LocalProgram:
-    if derived.local_program is None:
-        derived.local_program = _LocalProgram(skeleton)
-    return derived.local_program
+def _few_frames(skeleton: Skeleton, derived: _Derived) -> FewFramesProgram:
+    if derived.few_frames is None:
+        derived.few_frames = FewFramesProgram(skeleton)
+    return derived.few_frames
 
 
 def forward(skeleton: Skeleton, poses=None, *, threads: int | None = None,
@@ -317,7 +234,7 @@ def forward(skeleton: Skeleton, poses=None, *, threads: int | None = None,
             world = _forward_animated(skeleton, derived, values.shape[0], base)
         else:
             world = _forward_chunked(skeleton, derived, values, base, threads, int(chunk_frames or CHUNK_FRAMES))
-    return _finite(skeleton, derived, world, "world")
+        return _finite(skeleton, derived, world, "world")
 
 
 def _forward_animated(skeleton: Skeleton, derived: _Derived, n_frames: int, base) -> np.ndarray:
@@ -355,15 +272,8 @@ def _walk_animated(skeleton: Skeleton, walk, local, column: dict, world: np.ndar
 
 
 def _forward_few(skeleton: Skeleton, derived: _Derived, values: np.ndarray, base: dict) -> np.ndarray:
-    local = _local_program(skeleton, derived).run(values, base)
-    world = np.empty_like(local)
-    stack = MatrixStack(values.shape[0])
-    for j, pops in derived.walk:
-        stack.push()
-        stack.multiply_local_into(local[:, j], world[:, j])
-        for _ in range(pops):
-            stack.pop()
-    return world
+    program = _few_frames(skeleton, derived)
+    return program.compose(program.local(values, base))
 
 
 def _forward_chunked(skeleton: Skeleton, derived: _Derived, values: np.ndarray, base: dict, threads: int | None,
