@@ -91,13 +91,14 @@ class _Derived:
     """What the walk derives from one skeleton (``_derived``): the walk and
     its leaves at once, the rest on first use."""
 
-    __slots__ = ("walk", "leaves", "few_frames", "plan")
+    __slots__ = ("walk", "leaves", "few_frames", "plan", "turns")
 
     def __init__(self, skeleton: Skeleton):
         self.walk = skeleton.depth_first()
         self.leaves = np.array(skeleton.end_effectors(), dtype=np.intp)
         self.few_frames: FewFramesProgram | None = None
         self.plan: tuple[JointStep, ...] | None = None
+        self.turns: dict[int, _Turn] = {}       # built with the plan
 
 
 # Keyed by the skeleton itself (identity): an entry goes with its skeleton.
@@ -282,6 +283,7 @@ def _forward_chunked(skeleton: Skeleton, derived: _Derived, values: np.ndarray, 
     storage = np.empty((skeleton.n_joints, 4, 4, n_frames))
     by_joint = storage.transpose(0, 3, 1, 2)                          # (J, F, 4, 4) view
     plan = _plan(skeleton, derived)
+    turns = derived.turns
     if base:
         # An animated pose with no angles on a joint needs no motion ops there.
         moving = np.any(values != 0.0, axis=0)
@@ -292,7 +294,7 @@ def _forward_chunked(skeleton: Skeleton, derived: _Derived, values: np.ndarray, 
 
     def run(bound):
         with np.errstate(over="ignore", invalid="ignore"):      # a worker thread has numpy's default state
-            _walk_chunk(skeleton, plan, values, base, by_joint, *bound)
+            _walk_chunk(skeleton, plan, turns, values, base, by_joint, *bound)
 
     if workers <= 1:
         for bound in bounds:
@@ -306,23 +308,30 @@ def _forward_chunked(skeleton: Skeleton, derived: _Derived, values: np.ndarray, 
     return storage.transpose(3, 0, 1, 2)
 
 
-def _walk_chunk(skeleton, plan, values, base, by_joint, start, stop):
+def _walk_chunk(skeleton, plan, turns, values, base, by_joint, start, stop):
     n = stop - start
     moves = values[start:stop].T                                       # (V, n) view
     stack = MatrixStack(n)
     rest = skeleton.rest_local
+    work = None
     for j, pops, angles, ops in plan:
         stack.push()
         out = by_joint[j, start:stop]
+        # A rotation about an arbitrary axis is turned onto Z and back
+        # (``_Turn``): the rotation itself is then a principal one, in a
+        # scratch entry between the two constant products.
+        turn = turns.get(j) if ops else None
+        if turn is not None and work is None:
+            work = np.empty((4, 4, n)).transpose(2, 0, 1)
         if j in base:
             # An animated local matrix: one batched matmul, straight into place.
             stack.multiply_local_into(base[j][start:stop], out)
-        elif skeleton.rest_is_translation[j]:
-            stack.keep_top_in(out)
-            stack.translate_local(*rest[j, 3, :3])
+            if turn is not None:
+                stack.multiply_local_constant_into(turn.onto_z, work)
         else:
-            stack.keep_top_in(out)
-            stack.multiply_local(rest[j])
+            # The rest transform: one constant product into place.
+            stack.multiply_local_constant_into(rest[j] if turn is None else turn.rest_onto_z,
+                                               out if turn is None else work)
         if angles is not None and ops:
             # This joint's cosines and sines, computed here while in cache: a
             # principal rotation's are row ``value - angles.start``.
@@ -334,15 +343,69 @@ def _walk_chunk(skeleton, plan, values, base, by_joint, start, stop):
                 row = op.value - first
                 stack.rotate_principal(op.axis_index, cos[row], sin[row], local=True)
             elif kind is AxisRotation:
-                stack.rotate_axis_local(op.axis, moves[op.value])
+                if turn is None:             # a principal axis, or its negation, given as a vector
+                    stack.rotate_axis_local(op.axis, moves[op.value])
+                else:
+                    stack.rotate_principal(2, *transforms.sincos(moves[op.value]), local=True)
             else:
                 offset = np.zeros((3, n))
-                for direction, v in op.terms:
+                for direction, v in (op.terms if turn is None else turn.terms):
                     offset += np.multiply.outer(direction, moves[v])
                 stack.translate_local(*offset)
-        stack.keep_top_in(out)      # an operation may have replaced the top's array
+        if turn is not None:
+            stack.multiply_local_constant_into(turn.back, out)
+        else:
+            stack.keep_top_in(out)      # an operation may have replaced the top's array
         for _ in range(pops):
             stack.pop()
+
+
+class _Turn(NamedTuple):
+    """A joint's rotation about a unit axis u that is not a principal one,
+    as the many-frames walk runs it: ``R_u(t) = Q^T R_z(t) Q`` with Q a
+    constant rotation taking u to Z (rows e1, e2, u, right-handed), so the
+    rotation is the two-row principal one between constant products.
+    Its motion ``R_u T`` then is ``Q^T R_z T' Q`` with T' translating
+    along the directions turned by Q as well.
+    """
+
+    rest_onto_z: np.ndarray     # Q @ Rest_j
+    onto_z: np.ndarray          # Q (after an animated local matrix)
+    back: np.ndarray            # Q^T
+    terms: tuple                # the joint's translation terms, directions times Q^T
+
+
+def _turns(skeleton: Skeleton, plan) -> dict[int, _Turn]:
+    turns = {}
+    for step in plan:
+        for op in step.ops:
+            if type(op) is AxisRotation and not _is_principal(op.axis):
+                q = _onto_z(np.array(op.axis, dtype=np.float64))
+                terms = next((t.terms for t in step.ops if type(t) is Translation), ())
+                turned = tuple((_read_only(direction @ q[:3, :3].T), v) for direction, v in terms)
+                turns[step.joint] = _Turn(_read_only(q @ skeleton.rest_local[step.joint]), _read_only(q),
+                                          _read_only(np.ascontiguousarray(q.T)), turned)
+    return turns
+
+
+def _is_principal(axis) -> bool:
+    return sorted(abs(float(v)) for v in axis) == [0.0, 0.0, 1.0]
+
+
+def _onto_z(u: np.ndarray) -> np.ndarray:
+    """(4, 4): a rotation with rows e1, e2, u (right-handed), so that
+    ``u @ Q^T`` is Z."""
+    helper = np.eye(3)[int(np.argmin(np.abs(u)))]      # the axis least along u
+    e1 = helper - (helper @ u) * u
+    e1 /= np.linalg.norm(e1)
+    q = np.eye(4)
+    q[:3, :3] = np.stack([e1, np.cross(u, e1), u])
+    return q
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False        # shared by every call
+    return array
 
 
 def walk_plan(skeleton: Skeleton) -> tuple[JointStep, ...]:
@@ -359,7 +422,9 @@ def walk_plan(skeleton: Skeleton) -> tuple[JointStep, ...]:
 
 def _plan(skeleton: Skeleton, derived: _Derived) -> tuple[JointStep, ...]:
     if derived.plan is None:
-        derived.plan = tuple(_joint_step(skeleton, j, pops) for j, pops in derived.walk)
+        plan = tuple(_joint_step(skeleton, j, pops) for j, pops in derived.walk)
+        derived.turns = _turns(skeleton, plan)
+        derived.plan = plan
     return derived.plan
 
 

@@ -225,6 +225,22 @@ class MatrixStack:
         self._entries[-1] = out       # inline: once per joint per call
         self._shared[-1] = False      # (and affine stays as it was)
 
+    def multiply_local_constant_into(self, matrix: np.ndarray, out: np.ndarray) -> None:
+        """``top = M @ top`` for one constant (4, 4) ``M``, computed into
+        ``out``, which then stores the top as ``keep_top_in`` does.
+
+        Over element-major entries this is four matrix products (4x4 by 4xN,
+        one per column of the tops) straight into ``out``: no copy and no
+        allocation, and none of the threading a BLAS gives one large product
+        (which two walks on two threads would oversubscribe). ``out``: an
+        element-major float64 (N, 4, 4) array that overlaps neither ``M`` nor
+        the top.
+        """
+        np.matmul(matrix, self._entries[-1].transpose(2, 1, 0), out=out.transpose(2, 1, 0))
+        self._entries[-1] = out
+        self._shared[-1] = False
+        self._affine[-1] = self._affine[-1] and _is_affine(matrix)
+
     # -- internals -------------------------------------------------------------
     def _param(self, value):
         """A scalar float, or a float64 array of shape (N,)."""
