@@ -1,7 +1,8 @@
 """fk benchmark: every speed figure of the project in one run, as ratios.
 
-Run:  .venv/bin/python bench/bench.py            (about a minute)
-      .venv/bin/python bench/bench.py --quick    (smaller, for a smoke test)
+Run:  .venv/bin/python bench/bench.py                (about a minute)
+      .venv/bin/python bench/bench.py --quick        (smaller, for a smoke test)
+      .venv/bin/python bench/bench.py --kinematics   (only the forward-kinematics figures)
 
 Absolute times on shared machines are noise; each figure is printed beside a
 baseline measured in the same run, and the ratio is what to read:
@@ -9,8 +10,12 @@ baseline measured in the same run, and the ratio is what to read:
 * fkcore.forward against the plain numpy baseline: local matrices built in
   closed form with vectorised trig over all frames and joints, then
   ``world[:, j] = local[:, j] @ world[:, parent[j]]`` joint by joint.
-* one pose of the humanoid (microseconds per call), fkcore against the same
-  baseline at one frame.
+* one pose (microseconds per call) of the humanoid and of a tree of 100
+  hinges about arbitrary axes, fkcore against the same baseline at one frame.
+* many frames of those two trees against compiled peers:
+  UsdSkel.ConcatJointTransforms once per frame on precomputed local
+  matrices, and pinocchio's forwardKinematics once per frame (hinges about
+  arbitrary axes, JointModelRevoluteUnaligned).
 * CSV table writing, rows per second at full round-trip precision.
 * ``fk --version`` and ``fk pose samples/arm4 ...`` wall time against
   ``python -c "import numpy"``.
@@ -571,7 +576,8 @@ def main() -> None:
     trees = [("arm4", arm4), ("humanoid", humanoid), ("ypr-24", generated_tree(24)),
              ("ypr-100", generated_tree(100)), ("axis-100", axis100)]
     bench_forward(trees, [1, 1000, big], repeats)
-    bench_one_pose([("humanoid", humanoid), ("axis-100", axis100)], rounds=repeats, calls=200 if args.quick else 1000)
+    bench_one_pose([("humanoid", humanoid), ("ypr-100", trees[3][1]), ("axis-100", axis100)], rounds=repeats,
+                   calls=200 if args.quick else 1000)
     bench_many_frames_peers([("humanoid", humanoid), ("axis-100", axis100)], big // 10 if args.quick else big // 2,
                             repeats)
     if args.kinematics:

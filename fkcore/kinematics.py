@@ -12,13 +12,17 @@ batched, so each operation runs over all frames at once.
 
 Three ways to drive the same walk:
 
-* few frames: the local matrices of all joints are built at once
-  (vectorised over joints and frames), and the walk multiplies each on with
-  one ``multiply_local``; per-call overhead, not arithmetic, is the cost here.
+* few frames (``fkcore.few_frames``): per-call overhead, not arithmetic, is
+  the cost here, so a fixed number of numpy calls does it whatever the
+  number of joints: the local matrices of all joints in one batched product
+  (monomials of cosines, sines and translation values times constants), then
+  the same product as the walk's, composed by pointer jumping.
 * many frames: frames are cut into chunks that stay in cache, and the walk
   applies each joint's operations in place on element-major arrays that live
   in the result array itself; chunks run on a thread pool (numpy releases the
-  GIL inside its loops), which is how both cores get used.
+  GIL inside its loops), which is how both cores get used. A rotation about
+  an arbitrary axis is turned onto Z and back with constant products
+  (``_Turn``), so it costs what a principal one does.
 * an animation with no angles on top (every value zero): each joint's local
   matrix is its animated one, so the walk is one batched matmul per joint;
   the animation is sampled and composed a chunk of frames at a time
@@ -328,10 +332,13 @@ def _walk_chunk(skeleton, plan, turns, values, base, by_joint, start, stop):
             stack.multiply_local_into(base[j][start:stop], out)
             if turn is not None:
                 stack.multiply_local_constant_into(turn.onto_z, work)
+        elif turn is not None:
+            stack.multiply_local_constant_into(turn.rest_onto_z, work)
+        elif skeleton.rest_is_translation[j]:
+            stack.translate_local_into(rest[j, 3, :3], out)
         else:
             # The rest transform: one constant product into place.
-            stack.multiply_local_constant_into(rest[j] if turn is None else turn.rest_onto_z,
-                                               out if turn is None else work)
+            stack.multiply_local_constant_into(rest[j], out)
         if angles is not None and ops:
             # This joint's cosines and sines, computed here while in cache: a
             # principal rotation's are row ``value - angles.start``.

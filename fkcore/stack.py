@@ -241,6 +241,27 @@ class MatrixStack:
         self._shared[-1] = False
         self._affine[-1] = self._affine[-1] and _is_affine(matrix)
 
+    def translate_local_into(self, offset, out: np.ndarray) -> None:
+        """``top = T(offset) @ top`` for one constant offset (3 numbers),
+        computed into ``out`` (as ``multiply_local_constant_into``): the first
+        three rows are copied, the fourth gains ``x row1 + y row2 + z row3``
+        with only the offset's non-zero terms, so a zero offset keeps the
+        position exact under rows that overflowed."""
+        top = self._entries[-1].transpose(1, 2, 0)
+        dst = out.transpose(1, 2, 0)
+        np.copyto(dst[:3], top[:3])
+        terms = [(float(t), k) for k, t in enumerate(offset) if t != 0.0]
+        if terms:
+            t, k = terms[0]
+            row = np.multiply(top[k], t, out=dst[3])
+            for t, k in terms[1:]:
+                row += top[k] * t
+            row += top[3]
+        else:
+            np.copyto(dst[3], top[3])
+        self._entries[-1] = out
+        self._shared[-1] = False
+
     # -- internals -------------------------------------------------------------
     def _param(self, value):
         """A scalar float, or a float64 array of shape (N,)."""
