@@ -578,7 +578,7 @@ def main() -> None:
     bench_forward(trees, [1, 1000, big], repeats)
     bench_one_pose([("humanoid", humanoid), ("ypr-100", trees[3][1]), ("axis-100", axis100)], rounds=repeats,
                    calls=200 if args.quick else 1000)
-    bench_many_frames_peers([("humanoid", humanoid), ("axis-100", axis100)], big // 10 if args.quick else big // 2,
+    bench_many_frames_peers([("humanoid", humanoid), ("axis-100", axis100)], big // 10 if args.quick else big // 5,
                             repeats)
     if args.kinematics:
         return
