@@ -12,13 +12,17 @@ batched, so each operation runs over all frames at once.
 
 Three ways to drive the same walk:
 
-* few frames: the local matrices of all joints are built at once
-  (vectorised over joints and frames), and the walk multiplies each on with
-  one ``multiply_local``; per-call overhead, not arithmetic, is the cost here.
+* few frames (``fkcore.few_frames``): per-call overhead, not arithmetic, is
+  the cost here, so a fixed number of numpy calls does it whatever the
+  number of joints: the local matrices of all joints in one batched product
+  (monomials of cosines, sines and translation values times constants), then
+  the same product as the walk's, composed by pointer jumping.
 * many frames: frames are cut into chunks that stay in cache, and the walk
   applies each joint's operations in place on element-major arrays that live
   in the result array itself; chunks run on a thread pool (numpy releases the
-  GIL inside its loops), which is how both cores get used.
+  GIL inside its loops), which is how both cores get used. A rotation about
+  an arbitrary axis is turned onto Z and back with constant products
+  (``_Turn``), so it costs what a principal one does.
 * an animation with no angles on top (every value zero): each joint's local
   matrix is its animated one, so the walk is one batched matmul per joint;
   the animation is sampled and composed a chunk of frames at a time
@@ -41,6 +45,7 @@ import numpy as np
 from . import transforms
 from .animation import LocalMatrices
 from .errors import InputError
+from .few_frames import FewFramesProgram
 from .poses import Poses, as_poses
 from .skeleton import Skeleton
 from .stack import SMALL_BATCH, MatrixStack
@@ -90,13 +95,14 @@ class _Derived:
     """What the walk derives from one skeleton (``_derived``): the walk and
     its leaves at once, the rest on first use."""
 
-    __slots__ = ("walk", "leaves", "local_program", "plan")
+    __slots__ = ("walk", "leaves", "few_frames", "plan", "turns")
 
     def __init__(self, skeleton: Skeleton):
         self.walk = skeleton.depth_first()
         self.leaves = np.array(skeleton.end_effectors(), dtype=np.intp)
-        self.local_program: _LocalProgram | None = None
+        self.few_frames: FewFramesProgram | None = None
         self.plan: tuple[JointStep, ...] | None = None
+        self.turns: dict[int, _Turn] = {}       # built with the plan
 
 
 # Keyed by the skeleton itself (identity): an entry goes with its skeleton.
@@ -123,8 +129,8 @@ def local_transforms(skeleton: Skeleton, poses=None) -> np.ndarray:
     values = _values(skeleton, poses)
     derived = _derived(skeleton)
     with np.errstate(over="ignore", invalid="ignore"):
-        local = _local_program(skeleton, derived).run(values, _base(poses, values))
-    return _finite(skeleton, derived, local, "local")
+        local = _few_frames(skeleton, derived).local(values, _base(poses, values))
+        return _finite(skeleton, derived, local, "local")
 
 
 def _finite(skeleton: Skeleton, derived: _Derived, matrices: np.ndarray, space: str) -> np.ndarray:
@@ -138,15 +144,15 @@ def _finite(skeleton: Skeleton, derived: _Derived, matrices: np.ndarray, space: 
     nan anywhere in a parent's matrix makes the child's translation inf or
     nan (times 0 too), down to the leaves; summing only theirs keeps the
     check cheap. Only a sum that is not finite gets the element-wise look,
-    which names the first joint (or finds that the sum alone overflowed)."""
+    which names the first joint (or finds that the sum alone overflowed).
+    Called under ``np.errstate(over="ignore", invalid="ignore")``."""
     positions = matrices[..., 3, :3]
-    if space == "world":
+    if space == "world" and matrices.shape[0] > SMALL_BATCH:
         checked = positions[:, derived.leaves]
     else:
-        checked = positions                 # local matrices are not composed: any may be the one
-    with np.errstate(over="ignore", invalid="ignore"):
-        if np.isfinite(np.sum(checked)):
-            return matrices
+        checked = positions                 # few frames: all at once is fewer calls
+    if np.isfinite(np.sum(checked)):
+        return matrices
     bad = ~np.isfinite(positions).all(axis=-1)                          # (F, J)
     if bad.any():
         frame, joint = np.argwhere(bad)[0]
@@ -155,94 +161,10 @@ def _finite(skeleton: Skeleton, derived: _Derived, matrices: np.ndarray, space: 
     return matrices
 
 
-class _LocalProgram:
-    """Builds all joints' local matrices at once, vectorised over joints.
-
-    Every motion is a product of at most three rotation factors and one
-    translation, ``F0 @ F1 @ F2 @ T`` (first factor applied first). Factor
-    slot k of every joint is filled in one fancy-indexed assignment, so the
-    cost does not grow with the number of joints: this is what keeps one
-    pose of a skeleton cheap.
-    """
-
-    def __init__(self, skeleton: Skeleton):
-        self.n_joints = skeleton.n_joints
-        self.rest = skeleton.rest_local
-        slots: list[list[tuple]] = [[], [], []]
-        moves: list[tuple[int, int, float, int]] = []   # (joint, axis, coefficient, value)
-        for j, ch in enumerate(skeleton.channels):
-            start = int(skeleton.value_start[j])
-            spec = ch.rotate
-            if spec == "ypr":
-                factors = [("p", 2, start + 2), ("p", 0, start + 1), ("p", 1, start)]
-            elif isinstance(spec, tuple):
-                factors = [("axis", spec, start)]
-            elif spec:
-                factors = [("p", transforms.AXIS_INDEX[c], start + i) for i, c in enumerate(spec)]
-            else:
-                factors = []
-            for k, factor in enumerate(factors):
-                slots[k].append((j,) + factor)
-            first = start + ch.rotation_count
-            if isinstance(ch.translate, tuple):
-                moves += [(j, d, ch.translate[d], first) for d in range(3) if ch.translate[d] != 0.0]
-            elif ch.translate:
-                moves += [(j, transforms.AXIS_INDEX[c], 1.0, first + i) for i, c in enumerate(ch.translate)]
-        self.slots = []
-        for entries in slots:
-            if not entries:
-                continue
-            principal = [e for e in entries if e[1] == "p"]
-            flat = {key: np.array([j * 16 + _cell(axis, key) for j, _, axis, _ in principal], dtype=np.intp)
-                    for key in ("aa", "bb", "ab", "ba")}
-            self.slots.append((np.array([e[3] for e in principal], dtype=np.intp), flat,
-                               [(e[0], e[2], e[3]) for e in entries if e[1] == "axis"]))
-        self.move_flat = np.array([j * 16 + 12 + d for j, d, _, _ in moves], dtype=np.intp)
-        self.move_coef = np.array([c for _, _, c, _ in moves])
-        self.move_value = np.array([v for _, _, _, v in moves], dtype=np.intp)
-        self.identity = np.tile(np.eye(4).ravel(), (1, self.n_joints))   # (1, J*16)
-        self.angle_values = np.flatnonzero(skeleton.value_is_angle)
-        # slot value indices point into the angle-only columns of sincos below
-        angle_column = np.cumsum(skeleton.value_is_angle) - 1
-        self.slots = [(angle_column[idx], flat, axis) for idx, flat, axis in self.slots]
-
-    def run(self, values: np.ndarray, base_local: dict | None = None) -> np.ndarray:
-        n_frames = values.shape[0]
-        motion = None
-        cos_all, sin_all = transforms.sincos(values[:, self.angle_values])
-        for value_idx, flat, axis_factors in self.slots:
-            factor = np.repeat(self.identity, n_frames, axis=0)      # (F, J*16)
-            if len(value_idx):
-                c, s = cos_all[:, value_idx], sin_all[:, value_idx]
-                factor[:, flat["aa"]] = c
-                factor[:, flat["bb"]] = c
-                factor[:, flat["ab"]] = s
-                factor[:, flat["ba"]] = -s
-            factor = factor.reshape(n_frames, self.n_joints, 4, 4)
-            for j, axis, v in axis_factors:
-                factor[:, j] = transforms.rotation_axis(axis, values[:, v])
-            motion = factor if motion is None else motion @ factor
-        if motion is None:
-            motion = np.repeat(self.identity, n_frames, axis=0).reshape(n_frames, self.n_joints, 4, 4)
-        if len(self.move_flat):
-            # R @ T for a pure translation T only sets R's fourth row.
-            motion.reshape(n_frames, -1)[:, self.move_flat] = values[:, self.move_value] * self.move_coef
-        local = motion @ self.rest
-        for j, base in (base_local or {}).items():
-            local[:, j] = motion[:, j] @ base
-        return local
-
-
-def _cell(axis: int, key: str) -> int:
-    a, b = transforms.PLANES[axis]
-    row, col = {"aa": (a, a), "bb": (b, b), "ab": (a, b), "ba": (b, a)}[key]
-    return row * 4 + col
-
-
-def _local_program(skeleton: Skeleton, derived: _Derived) -> _LocalProgram:
-    if derived.local_program is None:
-        derived.local_program = _LocalProgram(skeleton)
-    return derived.local_program
+def _few_frames(skeleton: Skeleton, derived: _Derived) -> FewFramesProgram:
+    if derived.few_frames is None:
+        derived.few_frames = FewFramesProgram(skeleton)
+    return derived.few_frames
 
 
 def forward(skeleton: Skeleton, poses=None, *, threads: int | None = None,
@@ -317,7 +239,7 @@ def forward(skeleton: Skeleton, poses=None, *, threads: int | None = None,
             world = _forward_animated(skeleton, derived, values.shape[0], base)
         else:
             world = _forward_chunked(skeleton, derived, values, base, threads, int(chunk_frames or CHUNK_FRAMES))
-    return _finite(skeleton, derived, world, "world")
+        return _finite(skeleton, derived, world, "world")
 
 
 def _forward_animated(skeleton: Skeleton, derived: _Derived, n_frames: int, base) -> np.ndarray:
@@ -355,15 +277,8 @@ def _walk_animated(skeleton: Skeleton, walk, local, column: dict, world: np.ndar
 
 
 def _forward_few(skeleton: Skeleton, derived: _Derived, values: np.ndarray, base: dict) -> np.ndarray:
-    local = _local_program(skeleton, derived).run(values, base)
-    world = np.empty_like(local)
-    stack = MatrixStack(values.shape[0])
-    for j, pops in derived.walk:
-        stack.push()
-        stack.multiply_local_into(local[:, j], world[:, j])
-        for _ in range(pops):
-            stack.pop()
-    return world
+    program = _few_frames(skeleton, derived)
+    return program.compose(program.local(values, base))
 
 
 def _forward_chunked(skeleton: Skeleton, derived: _Derived, values: np.ndarray, base: dict, threads: int | None,
@@ -372,6 +287,7 @@ def _forward_chunked(skeleton: Skeleton, derived: _Derived, values: np.ndarray, 
     storage = np.empty((skeleton.n_joints, 4, 4, n_frames))
     by_joint = storage.transpose(0, 3, 1, 2)                          # (J, F, 4, 4) view
     plan = _plan(skeleton, derived)
+    turns = derived.turns
     if base:
         # An animated pose with no angles on a joint needs no motion ops there.
         moving = np.any(values != 0.0, axis=0)
@@ -382,7 +298,7 @@ def _forward_chunked(skeleton: Skeleton, derived: _Derived, values: np.ndarray, 
 
     def run(bound):
         with np.errstate(over="ignore", invalid="ignore"):      # a worker thread has numpy's default state
-            _walk_chunk(skeleton, plan, values, base, by_joint, *bound)
+            _walk_chunk(skeleton, plan, turns, values, base, by_joint, *bound)
 
     if workers <= 1:
         for bound in bounds:
@@ -396,23 +312,33 @@ def _forward_chunked(skeleton: Skeleton, derived: _Derived, values: np.ndarray, 
     return storage.transpose(3, 0, 1, 2)
 
 
-def _walk_chunk(skeleton, plan, values, base, by_joint, start, stop):
+def _walk_chunk(skeleton, plan, turns, values, base, by_joint, start, stop):
     n = stop - start
     moves = values[start:stop].T                                       # (V, n) view
     stack = MatrixStack(n)
     rest = skeleton.rest_local
+    work = None
     for j, pops, angles, ops in plan:
         stack.push()
         out = by_joint[j, start:stop]
+        # A rotation about an arbitrary axis is turned onto Z and back
+        # (``_Turn``): the rotation itself is then a principal one, in a
+        # scratch entry between the two constant products.
+        turn = turns.get(j) if ops else None
+        if turn is not None and work is None:
+            work = np.empty((4, 4, n)).transpose(2, 0, 1)
         if j in base:
             # An animated local matrix: one batched matmul, straight into place.
             stack.multiply_local_into(base[j][start:stop], out)
+            if turn is not None:
+                stack.multiply_local_constant_into(turn.onto_z, work)
+        elif turn is not None:
+            stack.multiply_local_constant_into(turn.rest_onto_z, work)
         elif skeleton.rest_is_translation[j]:
-            stack.keep_top_in(out)
-            stack.translate_local(*rest[j, 3, :3])
+            stack.translate_local_into(rest[j, 3, :3], out)
         else:
-            stack.keep_top_in(out)
-            stack.multiply_local(rest[j])
+            # The rest transform: one constant product into place.
+            stack.multiply_local_constant_into(rest[j], out)
         if angles is not None and ops:
             # This joint's cosines and sines, computed here while in cache: a
             # principal rotation's are row ``value - angles.start``.
@@ -424,15 +350,69 @@ def _walk_chunk(skeleton, plan, values, base, by_joint, start, stop):
                 row = op.value - first
                 stack.rotate_principal(op.axis_index, cos[row], sin[row], local=True)
             elif kind is AxisRotation:
-                stack.rotate_axis_local(op.axis, moves[op.value])
+                if turn is None:             # a principal axis, or its negation, given as a vector
+                    stack.rotate_axis_local(op.axis, moves[op.value])
+                else:
+                    stack.rotate_principal(2, *transforms.sincos(moves[op.value]), local=True)
             else:
                 offset = np.zeros((3, n))
-                for direction, v in op.terms:
+                for direction, v in (op.terms if turn is None else turn.terms):
                     offset += np.multiply.outer(direction, moves[v])
                 stack.translate_local(*offset)
-        stack.keep_top_in(out)      # an operation may have replaced the top's array
+        if turn is not None:
+            stack.multiply_local_constant_into(turn.back, out)
+        else:
+            stack.keep_top_in(out)      # an operation may have replaced the top's array
         for _ in range(pops):
             stack.pop()
+
+
+class _Turn(NamedTuple):
+    """A joint's rotation about a unit axis u that is not a principal one,
+    as the many-frames walk runs it: ``R_u(t) = Q^T R_z(t) Q`` with Q a
+    constant rotation taking u to Z (rows e1, e2, u, right-handed), so the
+    rotation is the two-row principal one between constant products.
+    Its motion ``R_u T`` then is ``Q^T R_z T' Q`` with T' translating
+    along the directions turned by Q as well.
+    """
+
+    rest_onto_z: np.ndarray     # Q @ Rest_j
+    onto_z: np.ndarray          # Q (after an animated local matrix)
+    back: np.ndarray            # Q^T
+    terms: tuple                # the joint's translation terms, directions times Q^T
+
+
+def _turns(skeleton: Skeleton, plan) -> dict[int, _Turn]:
+    turns = {}
+    for step in plan:
+        for op in step.ops:
+            if type(op) is AxisRotation and not _is_principal(op.axis):
+                q = _onto_z(np.array(op.axis, dtype=np.float64))
+                terms = next((t.terms for t in step.ops if type(t) is Translation), ())
+                turned = tuple((_read_only(direction @ q[:3, :3].T), v) for direction, v in terms)
+                turns[step.joint] = _Turn(_read_only(q @ skeleton.rest_local[step.joint]), _read_only(q),
+                                          _read_only(np.ascontiguousarray(q.T)), turned)
+    return turns
+
+
+def _is_principal(axis) -> bool:
+    return sorted(abs(float(v)) for v in axis) == [0.0, 0.0, 1.0]
+
+
+def _onto_z(u: np.ndarray) -> np.ndarray:
+    """(4, 4): a rotation with rows e1, e2, u (right-handed), so that
+    ``u @ Q^T`` is Z."""
+    helper = np.eye(3)[int(np.argmin(np.abs(u)))]      # the axis least along u
+    e1 = helper - (helper @ u) * u
+    e1 /= np.linalg.norm(e1)
+    q = np.eye(4)
+    q[:3, :3] = np.stack([e1, np.cross(u, e1), u])
+    return q
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False        # shared by every call
+    return array
 
 
 def walk_plan(skeleton: Skeleton) -> tuple[JointStep, ...]:
@@ -449,7 +429,9 @@ def walk_plan(skeleton: Skeleton) -> tuple[JointStep, ...]:
 
 def _plan(skeleton: Skeleton, derived: _Derived) -> tuple[JointStep, ...]:
     if derived.plan is None:
-        derived.plan = tuple(_joint_step(skeleton, j, pops) for j, pops in derived.walk)
+        plan = tuple(_joint_step(skeleton, j, pops) for j, pops in derived.walk)
+        derived.turns = _turns(skeleton, plan)
+        derived.plan = plan
     return derived.plan
 
 
