@@ -24,6 +24,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .errors import InputError
+from .skinning import inverse_transposes, linear_blend
 
 
 @dataclass
@@ -131,7 +132,9 @@ def pose_part(part: Mesh, world: np.ndarray, morph_weights: np.ndarray | None = 
     """
     n_frames = world.shape[0]
     with np.errstate(over="ignore", invalid="ignore"):      # an overflow is reported below, once
-        if n_frames > FRAMES_PER_BATCH:
+        if _blends_by_products(part):
+            positions, normals = linear_blend(part, world)
+        elif n_frames > FRAMES_PER_BATCH:
             def cut(a, s):
                 return None if a is None else a[s:s + FRAMES_PER_BATCH]
 
@@ -143,6 +146,13 @@ def pose_part(part: Mesh, world: np.ndarray, morph_weights: np.ndarray | None = 
             positions, normals = _pose_vertex_batches(part, world, morph_weights, skel_to_world)
     require_finite(positions, f"mesh {part.name!r}: its posed vertices")
     return positions, normals
+
+
+def _blends_by_products(part: Mesh) -> bool:
+    """Linear blend skinning of fixed rest points: ``fkcore.skinning``'s
+    dense products (morph targets change the points every frame)."""
+    return (part.skinned and part.skinning_method != "dualQuaternion"
+            and (part.morph_positions is None or not len(part.morph_positions)))
 
 
 def _pose_vertex_batches(part: Mesh, world, morph_weights, skel_to_world):
@@ -212,26 +222,17 @@ def _pose_batch(part: Mesh, world: np.ndarray, morph_weights: np.ndarray | None,
     if part.skinned and part.normals_blend == "per_joint":
         # UsdSkel (UsdSkelSkinNormalsLBS) blends each joint's normal matrix,
         # the inverse transpose of its skinning matrix, by the weights.
-        per_joint = _inverse_transposes(joint_matrices[..., :3, :3])               # (F, S, 3, 3)
+        per_joint = inverse_transposes(joint_matrices[..., :3, :3])               # (F, S, 3, 3)
         normal_matrices = np.einsum("vk,fvkij->fvij", part.weights, per_joint[:, part.influences])
     else:
         # glTF 2.0: the inverse transpose of the blended skinning matrix.
-        normal_matrices = _inverse_transposes(blended[..., :3, :3])
+        normal_matrices = inverse_transposes(blended[..., :3, :3])
     if normals is None:      # one normal per face corner, moved as its point is
         normals = np.broadcast_to(part.corner_normals, (n_frames,) + part.corner_normals.shape)
         normal_matrices = normal_matrices[:, part.corner_points]
     moved = np.einsum("fvi,fvij->fvj", normals, normal_matrices)
     length = np.linalg.norm(moved, axis=-1, keepdims=True)
     return out, moved / np.where(length > 0, length, 1.0)
-
-
-def _inverse_transposes(a: np.ndarray) -> np.ndarray:
-    """inv(a).T of 3x3 matrices (..., 3, 3), from cofactors (rows of a are
-    vectors, so normals n move as n @ inv(a).T); singular ones give zeros."""
-    cof = np.stack([np.cross(a[..., 1, :], a[..., 2, :]), np.cross(a[..., 2, :], a[..., 0, :]),
-                    np.cross(a[..., 0, :], a[..., 1, :])], axis=-2)
-    det = np.einsum("...i,...i->...", a[..., 0, :], cof[..., 0, :])
-    return cof / np.where(det != 0, det, np.inf)[..., None, None]
 
 
 def dual_quaternion_skin(part: Mesh, positions, normals, world, skel_to_world):
