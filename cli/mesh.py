@@ -67,7 +67,7 @@ def run(args) -> int:
     scene = common.load_scene(args)
     parts, notes = posing.mesh_parts(scene, getattr(args, "allow_external_assets", False))
     if args.animate:
-        return _animate(args, scene, parts, suffix)
+        return _animate(args, scene, parts, notes, suffix)
     poses = common.load_poses(args, scene)
     world = fkcore.forward(scene.skeleton, poses)
     n_frames = poses.n_frames
@@ -140,7 +140,7 @@ def _check_frame_pattern(pattern: str) -> None:
             raise InputError(f"the {{frame}} width {shape.group(1)} is over {MAX_FRAME_WIDTH}", pattern)
 
 
-def _animate(args, scene, parts, suffix) -> int:
+def _animate(args, scene, parts, notes, suffix) -> int:
     """One file: the skeleton animated, rigid parts on their joints."""
     import sys
 
@@ -154,14 +154,45 @@ def _animate(args, scene, parts, suffix) -> int:
     if suffix not in formats.suffixes("animations"):
         kinds = " or ".join(e.label for e in formats.REGISTRY if e.animations)
         raise InputError(f"--animate writes {kinds} ({', '.join(formats.suffixes('animations'))})", args.output)
+    writer = formats.writer_for(suffix, "animations")
     if any(p.skinned or p.joint is None for p in parts):
-        raise InputError("--animate carries rigid link geometry only; this file has skinned or static "
-                         "meshes (write one file per frame instead)", scene.source)
+        if writer.bakes_meshes:
+            return _bake(args, scene, parts, notes, suffix)
+        bakers = ", ".join(s for e in formats.REGISTRY if formats.get(e.name).bakes_meshes for s in e.animations)
+        raise InputError("--animate carries rigid link geometry only into this format; this file has skinned "
+                         f"or static meshes (write {bakers} for a baked file, or one file per frame)", scene.source)
     poses = common.load_poses(args, scene)
     fps = 30.0 if args.fps is None else args.fps
     export = SceneExport(scene=scene, suffix=suffix, local_frames=fkcore.local_transforms(scene.skeleton, poses),
                          times=np.arange(poses.n_frames) / fps, fps=fps, meshes=parts, poses=poses)
-    formats.writer_for(suffix, "animations").write(args.output, export)
+    writer.write(args.output, export)
     if not args.quiet and args.output != "-":
         sys.stderr.write(f"fk: wrote {args.output}: {count(poses.n_frames, 'frame')} animated, {count(len(parts), 'part')}\n")
+    return 0
+
+
+def _bake(args, scene, parts, notes, suffix) -> int:
+    """One file holding every frame's posed meshes (a baked stage): the
+    meshes as ``fk mesh`` poses them, sampled at each frame's time."""
+    import sys
+
+    import fkcore
+    from fkcore import formats, posing
+    from fkcore.formats.base import MeshExport, require_float32
+
+    poses = common.load_poses(args, scene)
+    for note in notes:
+        sys.stderr.write(f"fk: note: {scene.source}: {note}\n")
+    posed = posing.pose_meshes(scene, parts, poses, fkcore.forward(scene.skeleton, poses),
+                               getattr(args, "animation", None))
+    for part, (positions, _) in zip(parts, posed):
+        require_float32(positions, f"mesh {part.name!r}: its posed vertices")
+    export = MeshExport(suffix=suffix, up_axis=scene.up_axis, meters_per_unit=scene.meters_per_unit,
+                        source=scene.source, scene=scene, times=poses.times,
+                        fps=30.0 if args.fps is None else args.fps)
+    formats.writer_for(suffix, "animations").write_baked(args.output, parts, posed, export)
+    if not args.quiet and args.output != "-":
+        vertices = count(sum(len(p.positions) for p in parts), "vertex", "vertices")
+        sys.stderr.write(f"fk: wrote {args.output}: {count(poses.n_frames, 'frame')} baked, "
+                         f"{count(len(parts), 'part')}, {vertices}\n")
     return 0

@@ -47,12 +47,16 @@ class SceneExport:
 
 @dataclass
 class MeshExport:
-    """What ``fk mesh`` writes per frame: posed, static meshes in world space."""
+    """What ``fk mesh`` writes per frame (posed, static meshes in world
+    space), or, baked, every frame into one file."""
 
     suffix: str
     up_axis: str = "y"
     meters_per_unit: float = 1.0
     source: str = ""
+    scene: object = None                # the Scene read (baked: formats keep their own timing on it)
+    times: np.ndarray | None = None     # baked: the poses' times (F,), or None
+    fps: float = 30.0                   # baked: frames a second where the times are not the file's own
 
 
 class Format(Protocol):
@@ -64,6 +68,8 @@ class Format(Protocol):
     samples_in_seconds: bool
     # its meshes form one body: fk mesh merges them unless --split
     merges_meshes: bool
+    # write_baked writes every frame's posed meshes into one file (fk mesh --animate)
+    bakes_meshes: bool
 
     def sniff(self, data: bytes) -> str | None:
         """The suffix of this format that ``data`` (a file's first bytes) has, or None."""
@@ -104,6 +110,11 @@ class Format(Protocol):
     def write_meshes(self, target: str, meshes: list, export: MeshExport) -> None:
         """Write posed meshes (one frame) to ``target``."""
 
+    def write_baked(self, target: str, meshes: list, posed: list, export: MeshExport) -> None:
+        """Write every frame of posed meshes to one file (a format whose
+        ``bakes_meshes`` is true): ``meshes`` as read, ``posed`` per mesh
+        (positions (F, V, 3), normals or None) as ``fkcore.posing.pose_meshes`` gives."""
+
 
 class FormatBase:
     """Defaults for a format: no meshes, no morphs, already in world space,
@@ -112,6 +123,7 @@ class FormatBase:
     name = ""
     samples_in_seconds = False
     merges_meshes = False
+    bakes_meshes = False           # write_baked: every frame's posed meshes in one file
 
     def sniff(self, data: bytes) -> str | None:
         return None
@@ -145,6 +157,9 @@ class FormatBase:
 
     def write_meshes(self, target: str, meshes: list, export: MeshExport) -> None:
         raise InputError(f"fk does not write meshes as {self.name}", target)
+
+    def write_baked(self, target: str, meshes: list, posed: list, export: MeshExport) -> None:
+        raise InputError(f"fk does not write baked meshes as {self.name}", target)
 
 
 @functools.lru_cache(maxsize=1)         # two formats sniff the same bytes

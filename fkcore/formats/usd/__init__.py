@@ -12,6 +12,7 @@ from ..base import FormatBase
 
 class UsdFormat(FormatBase):
     name = "usd"
+    bakes_meshes = True
 
     def sniff(self, data: bytes) -> str | None:
         if data.startswith(b"PXR-USDC"):
@@ -64,6 +65,21 @@ class UsdFormat(FormatBase):
 
         write_meshes(target, meshes, up_axis=export.up_axis, meters_per_unit=export.meters_per_unit,
                      suffix=export.suffix)
+
+    def write_baked(self, target: str, meshes: list, posed: list, export) -> None:
+        """One stage, points (and normals) sampled at every frame's time code:
+        a USD scene's own codes and timeCodesPerSecond, else frame k at code
+        k, ``export.fps`` codes a second."""
+        from .state import UsdState
+        from .writer import write_baked
+
+        scene = export.scene
+        if scene is not None and isinstance(scene.state, UsdState) and export.times is not None:
+            codes, per_second = np.asarray(export.times, float), scene.state.time_codes_per_second
+        else:
+            codes, per_second = np.arange(len(posed[0][0]), dtype=np.float64), export.fps
+        write_baked(target, meshes, posed, codes=codes, time_codes_per_second=per_second, up_axis=export.up_axis,
+                    meters_per_unit=export.meters_per_unit, suffix=export.suffix)
 
 
 FORMAT = UsdFormat()

@@ -20,7 +20,12 @@ identity transforms, the polygons as they were, normals where known, and
 the input's upAxis and metersPerUnit. The first root prim is the stage's
 defaultPrim.
 
-Both write Mesh prims with ``define_mesh``.
+``write_baked``: every frame of posed meshes in one stage, the Mesh prims
+of ``write_meshes`` with their points, normals and extent sampled at each
+frame's time code (a baked stage, as ``UsdSkel.BakeSkinning`` leaves one,
+without the skeleton).
+
+All write Mesh prims with ``define_mesh``.
 """
 
 from __future__ import annotations
@@ -164,6 +169,42 @@ def write_meshes(path: str, meshes, *, up_axis: str = "y", meters_per_unit: floa
                 if not stage.GetPrimAtPath(ancestor):
                     UsdGeom.Xform.Define(stage, ancestor)
             _set_extent(define_mesh(stage, prim_path, mesh), mesh.positions)
+        roots = list(stage.GetPseudoRoot().GetChildren())
+        if roots:
+            stage.SetDefaultPrim(roots[0])
+
+
+def write_baked(path: str, meshes, posed, *, codes, time_codes_per_second: float, up_axis: str = "y",
+                meters_per_unit: float = 1.0, suffix: str | None = None) -> None:
+    """Every frame of posed meshes in one stage: each mesh's Mesh prim as
+    ``write_meshes`` makes it, its points, normals and extent sampled at
+    ``codes`` (frame f at ``codes[f]``; the defaults are frame 0's), the
+    stage's start and end time codes the first and last of them."""
+    from pxr import Sdf, UsdGeom, Vt
+
+    with new_stage(path, suffix) as stage:
+        set_units(stage, up_axis, meters_per_unit)
+        stage.SetTimeCodesPerSecond(float(time_codes_per_second))
+        stage.SetStartTimeCode(float(codes[0]))
+        stage.SetEndTimeCode(float(codes[-1]))
+        taken: set = set()
+        for mesh, (positions, normals) in zip(meshes, posed):
+            prim_path = Sdf.Path(mesh.path or "/fk/" + unique_prim_name(mesh.name, taken))
+            for ancestor in reversed(prim_path.GetParentPath().GetPrefixes()):
+                if not stage.GetPrimAtPath(ancestor):
+                    UsdGeom.Xform.Define(stage, ancestor)
+            prim = define_mesh(stage, prim_path, mesh.posed(positions[0], None if normals is None else normals[0]))
+            points, extent = prim.GetPointsAttr(), prim.CreateExtentAttr()
+            frames = np.asarray(positions, dtype=np.float32)
+            low, high = frames.min(axis=1), frames.max(axis=1)             # (F, 3) each
+            extent.Set(Vt.Vec3fArray.FromNumpy(np.stack([low[0], high[0]])))
+            normal_attr = prim.GetNormalsAttr() if normals is not None and prim.GetNormalsAttr().HasAuthoredValue() \
+                else None
+            for f, code in enumerate(codes.tolist()):
+                points.Set(Vt.Vec3fArray.FromNumpy(frames[f]), code)
+                extent.Set(Vt.Vec3fArray.FromNumpy(np.stack([low[f], high[f]])), code)
+                if normal_attr is not None:
+                    normal_attr.Set(Vt.Vec3fArray.FromNumpy(np.asarray(normals[f], dtype=np.float32)), code)
         roots = list(stage.GetPseudoRoot().GetChildren())
         if roots:
             stage.SetDefaultPrim(roots[0])
