@@ -27,6 +27,7 @@ import statistics
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +38,7 @@ sys.path.insert(0, str(ROOT))
 import fkcore  # noqa: E402
 from fkcore.formats.json import parse  # noqa: E402
 from fkcore.tables import TableSpec, write_table  # noqa: E402
+from usd_skinning import bench_usd_skinning  # noqa: E402
 
 
 def median_time(fn, repeats: int, warmup: int = 1) -> float:
@@ -63,6 +65,21 @@ def paired_median_times(fns, repeats: int, warmup: int = 1) -> list[float]:
             fn()
             record.append(time.perf_counter() - t0)
     return [statistics.median(t) for t in times]
+
+
+def paired_times(fns, repeats: int, warmup: int = 1) -> list[np.ndarray]:
+    """Every round's time of several functions run in turn (for medians and
+    min-max of their ratios round by round)."""
+    for fn in fns:
+        for _ in range(warmup):
+            fn()
+    times = [[] for _ in fns]
+    for _ in range(repeats):
+        for fn, record in zip(fns, times):
+            t0 = time.perf_counter()
+            fn()
+            record.append(time.perf_counter() - t0)
+    return [np.array(t) for t in times]
 
 
 # -- the baseline ------------------------------------------------------------
@@ -217,13 +234,35 @@ def bench_gltf(repeats):
     times = list(np.linspace(anim.start, anim.end, 3000))
     pose = median_time(lambda: fkcore.forward(scene.skeleton, animation_poses(scene, None, times, None)), repeats)
     parts, _ = mesh_parts(scene)
-    world = fkcore.forward(scene.skeleton, animation_poses(scene, None, times[:120], None))
-    skin = median_time(lambda: [pose_part(p, world) for p in parts], repeats)
+    world = fkcore.forward(scene.skeleton, animation_poses(scene, None, times, None))
+    bare = [replace(p, normals=None) for p in parts]
+    rounds = paired_times([lambda: [pose_part(p, world) for p in parts], lambda: [pose_part(p, world) for p in bare],
+                           lambda: [dense_skinning(p, world) for p in parts]], repeats)
     verts = sum(len(p.positions) for p in parts)
     print(f"\nglTF {path.name} ({scene.skeleton.n_joints} nodes, {verts} skinned vertices):")
     print(f"  animation sampling + forward: {len(times) / pose:,.0f} frames/s ({len(times)} frames)")
-    print(f"  skinning (positions and normals): {120 / skin:,.0f} frames/s, {120 * verts / skin / 1e6:.1f} M vertices/s")
-    bench_mesh_writing(scene, parts, world, repeats)
+    rate = [len(times) * verts / np.array(r) / 1e6 for r in rounds]
+    for label, r in zip(["fk skinning, positions and normals", "fk skinning, positions only",
+                         "dense numpy, positions (one BLAS matmul)"], rate):
+        print(f"  {label:<42} {np.median(r):5.1f} M vertex-frames/s (min-max {r.min():.1f}-{r.max():.1f})")
+    ratio = [np.array(rounds[2]) / np.array(rounds[k]) for k in (0, 1)]
+    print(f"  fk against dense numpy: {np.median(ratio[0]):.2f}x with normals ({ratio[0].min():.2f}-{ratio[0].max():.2f}), "
+          f"{np.median(ratio[1]):.2f}x positions only ({ratio[1].min():.2f}-{ratio[1].max():.2f})")
+    bench_mesh_writing(scene, parts, world[:120], repeats)
+
+
+def dense_skinning(part, world):
+    """The peer of fk's skinning: positions as one dense BLAS product of
+    (vertices, 4 joints) weighted rest points with every frame's joint
+    matrices, (4 joints, 3 frames), float64, left in its (V, F, 3) layout."""
+    m = part.inverse_bind[None] @ world[:, part.skin_joints]                 # (F, S, 4, 4)
+    n_vertices, n_skin = len(part.positions), len(part.skin_joints)
+    dense = np.zeros((n_vertices, n_skin))
+    for k in range(part.influences.shape[1]):
+        np.add.at(dense, (np.arange(n_vertices), part.influences[:, k]), part.weights[:, k])
+    lifted = dense[:, :, None] * np.hstack([part.positions, np.ones((n_vertices, 1))])[:, None, :]
+    joints = m[..., :3].transpose(1, 2, 0, 3).reshape(n_skin * 4, -1)         # (4 S, 3 F)
+    return (lifted.reshape(n_vertices, -1) @ joints).reshape(n_vertices, -1, 3)
 
 
 def bench_mesh_writing(scene, parts, world, repeats):
@@ -455,6 +494,7 @@ def main() -> None:
     bench_table(generated_tree(24), big, repeats)
     bench_gltf(repeats)
     bench_usd(repeats)
+    bench_usd_skinning(3 if args.quick else 5, quick=args.quick)
     bench_plot(repeats)
     bench_batch_and_stream(repeats)
     bench_dask(repeats)

@@ -76,6 +76,9 @@ class Mesh:
         and ``normals`` (per vertex, or per corner for a mesh with corner
         normals): a static mesh in world space."""
         per_corner = self.corner_normals is not None
+        # one frame of posed arrays may be a strided view (skinning stores vertex-major)
+        positions = np.ascontiguousarray(positions)
+        normals = None if normals is None else np.ascontiguousarray(normals)
         return Mesh(name=self.name, positions=positions, faces=self.faces, uvs=self.uvs, color=self.color,
                     normals=None if per_corner else normals, corner_normals=normals if per_corner else None,
                     corner_points=self.corner_points if per_corner else None, polygons=self.polygons,
@@ -187,6 +190,8 @@ def require_finite(values: np.ndarray, what: str, frames: bool = True) -> np.nda
     the first frame where they are not finite: finite inputs can overflow
     once composed or skinned, and no writer can store what comes out."""
     values = np.asarray(values)
+    if np.isfinite(values.sum(dtype=np.float64)):     # NaN and inf carry into the sum: all finite
+        return values
     if not np.isfinite(values).all():
         where = ""
         if frames:

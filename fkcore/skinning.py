@@ -24,16 +24,21 @@ from __future__ import annotations
 
 import numpy as np
 
-# Entries of one block's left matrix (vertices x 4 used joints) and of its
-# product (vertices x 3 frames): about 16 MB each, so blocks stay in cache
-# and large meshes or skeletons never build a whole dense weight matrix.
+# Entries of one block's left matrix (vertices x 4 used joints; 8 MB) and
+# of its product (vertices x 3 frames; 64 MB, written in place when the
+# block spans every frame): large meshes or skeletons never build a whole
+# dense weight matrix, and blocks keep enough rows for BLAS to run at full
+# speed (a product of a few hundred rows runs at a third of it).
 BLOCK_ENTRIES = 1 << 21
-# Frames per product: enough columns for BLAS to run at full speed.
-FRAMES_PER_PRODUCT = 256
+PRODUCT_ENTRIES = 1 << 24
+# Frames per product: enough columns for BLAS to run at full speed, and
+# most animations whole (a block of rows is then written in place).
+FRAMES_PER_PRODUCT = 4096
 # Vertices per block at least (a skeleton of thousands of joints).
 MIN_ROWS = 64
-# Blocks of the inverted blend (glTF normals): frames x rows.
-INVERTED_FRAMES, INVERTED_ROWS = 8, 2048
+# The inverted blend (glTF normals): rows a product, and frames inverted at
+# once (elementwise on nine numbers a frame and row: runs that stay in cache).
+INVERTED_FRAMES, INVERTED_ROWS, INVERTED_PRODUCT_FRAMES = 16, 1024, 256
 # The products run in single precision: every mesh file fk writes holds
 # float32 points and normals, glTF and USD read them as float32, and
 # UsdSkel skins in float. A product sums at most 4 terms per influence, so
@@ -45,20 +50,21 @@ def linear_blend(part, world: np.ndarray):
     """Posed positions (F, V, 3) and normals (F, V, 3), per face corner
     (F, C, 3) for a part with ``corner_normals``, or None, of a skinned
     ``part`` (``fkcore.meshes.Mesh``, no morph targets) under ``world``
-    (F, J, 4, 4): linear blend skinning, normals renormalised."""
+    (F, J, 4, 4): linear blend skinning, normals renormalised. Both are
+    views of vertex-major arrays (V, F, 3): a frame's rows are strided."""
     joint_matrices = part.inverse_bind[None] @ world[:, part.skin_joints]          # (F, S, 4, 4)
     n_frames = len(joint_matrices)
     influences, weights = np.asarray(part.influences), np.asarray(part.weights, dtype=np.float64)
     ones = np.ones((len(part.positions), 1))
-    positions = np.empty((n_frames, len(part.positions), 3), PRODUCT_DTYPE)
+    positions = np.empty((len(part.positions), n_frames, 3), PRODUCT_DTYPE)
     _blend_rows(positions, np.hstack([part.positions, ones]), influences, weights, joint_matrices[..., :3])
     if part.normals is not None:
         rows, vectors = slice(None), part.normals
     elif part.corner_normals is not None:
         rows, vectors = part.corner_points, part.corner_normals
     else:
-        return positions, None
-    normals = np.empty((n_frames, len(vectors), 3), PRODUCT_DTYPE)
+        return positions.swapaxes(0, 1), None
+    normals = np.empty((len(vectors), n_frames, 3), PRODUCT_DTYPE)
     if part.normals_blend == "per_joint":
         # UsdSkel (UsdSkelSkinNormalsLBS) blends each joint's normal matrix.
         per_joint = inverse_transposes(joint_matrices[..., :3, :3])
@@ -67,45 +73,53 @@ def linear_blend(part, world: np.ndarray):
         # glTF 2.0: the inverse transpose of the blended skinning matrix.
         _blend_rows(normals, vectors, influences[rows], weights[rows], joint_matrices[..., :3, :3],
                     unit=True, invert_blend=True)
-    return positions, normals
+    return positions.swapaxes(0, 1), normals.swapaxes(0, 1)
 
 
 def _blend_rows(out, vectors, influences, weights, matrices, unit=False, invert_blend=False):
-    """out[f, r] = vectors[r] @ sum_k weights[r, k] matrices[f, influences[r, k]]
+    """out[r, f] = vectors[r] @ sum_k weights[r, k] matrices[f, influences[r, k]]
     (or, with ``invert_blend``, times the inverse transpose of that blend),
     scaled to unit length with ``unit``. matrices: (F, S, d, 3) for
-    vectors (R, d).
+    vectors (R, d); out (R, F, 3).
 
-    Each product comes out frames first, components, then rows ((Fc, 3, R)),
-    so that renormalising reads whole rows and the copy into ``out`` (F, R,
-    3) writes each frame's rows in order."""
+    A product (rows, used joints x d) @ (used joints x d, frames x 3) comes
+    out in ``out``'s own order, a block of rows with all their frames, so it
+    is stored without reordering (written in place when a block spans every
+    frame)."""
     n_frames, n_joints, d, _ = matrices.shape
     n_rows = len(vectors)
-    if invert_blend:        # nine numbers a (frame, row), worked on elementwise: blocks that stay in cache
-        frames, step = min(n_frames, INVERTED_FRAMES), INVERTED_ROWS
+    if invert_blend:        # nine numbers a (frame, row), inverted elementwise in runs of INVERTED_FRAMES
+        frames, step = min(n_frames, INVERTED_PRODUCT_FRAMES), INVERTED_ROWS
     else:
         frames = min(n_frames, FRAMES_PER_PRODUCT)
-        step = max(MIN_ROWS, min(BLOCK_ENTRIES // (d * n_joints), BLOCK_ENTRIES // (3 * frames)))
+        step = max(MIN_ROWS, min(BLOCK_ENTRIES // (d * n_joints), PRODUCT_ENTRIES // (3 * frames)))
     for r0 in range(0, n_rows, step):
         rows = slice(r0, min(r0 + step, n_rows))
         used, dense = _dense_weights(influences[rows], weights[rows])
         if invert_blend:
             right = dense.T.astype(PRODUCT_DTYPE)                               # (U, R)
+            vectors_here = vectors[rows].astype(PRODUCT_DTYPE)
         else:
-            right = (dense[:, :, None] * vectors[rows, None, :]).reshape(len(dense), -1).T.astype(PRODUCT_DTYPE)
+            left = (dense[:, :, None] * vectors[rows, None, :]).reshape(len(dense), -1).astype(PRODUCT_DTYPE)
         for f0 in range(0, n_frames, frames):
             chunk = matrices[f0:f0 + frames, used].astype(PRODUCT_DTYPE)        # (Fc, U, d, 3)
             fc = len(chunk)
             if invert_blend:
-                blended = chunk.transpose(0, 2, 3, 1).reshape(fc * 9, len(used)) @ right
-                moved = _moved_by_inverse_transposes(vectors[rows].astype(PRODUCT_DTYPE),
-                                                     blended.reshape(fc, 3, 3, -1))
+                blended = (chunk.transpose(0, 2, 3, 1).reshape(fc * 9, len(used)) @ right).reshape(fc, 3, 3, -1)
+                for s0 in range(0, fc, INVERTED_FRAMES):
+                    moved = _moved_by_inverse_transposes(vectors_here, blended[s0:s0 + INVERTED_FRAMES])
+                    out[rows, f0 + s0:f0 + s0 + len(moved)] = moved.transpose(2, 0, 1)
+                continue
+            right = chunk.transpose(1, 2, 0, 3).reshape(len(used) * d, fc * 3)   # (U d, Fc 3)
+            if fc == n_frames:
+                moved = np.matmul(left, right, out=out[rows].reshape(len(left), -1)).reshape(len(left), fc, 3)
             else:
-                left = chunk.transpose(0, 3, 1, 2).reshape(fc * 3, len(used) * d)    # (Fc 3, U d)
-                moved = (left @ right).reshape(fc, 3, -1)                             # (Fc, 3, R)
-                if unit:
-                    moved /= _safe_lengths(moved)[:, None]
-            out[f0:f0 + fc, rows] = moved.transpose(0, 2, 1)
+                moved = (left @ right).reshape(len(left), fc, 3)                  # (R, Fc, 3)
+            if unit:
+                length = np.sqrt(np.einsum("rfc,rfc->rf", moved, moved))[..., None]
+                moved /= np.where(length > 0, length, 1)         # a zero normal stays zero, not NaN
+            if fc != n_frames:
+                out[rows, f0:f0 + fc] = moved
 
 
 def _safe_lengths(vectors):
@@ -117,15 +131,18 @@ def _safe_lengths(vectors):
 def _moved_by_inverse_transposes(vectors, blended):
     """Unit ``vectors[r] @ inv(B).T`` for the blended matrices B =
     blended[f, :, :, r] (Fc, 3, 3, R): (Fc, 3, R). inv(B).T is B's cofactor
-    matrix over its determinant; only the determinant's sign survives the
-    renormalising (a singular B gives a zero vector)."""
+    matrix (rows b1 x b2, b2 x b0, b0 x b1 of B's rows b) over its
+    determinant; only the determinant's sign survives the renormalising (a
+    singular B gives a zero vector). n @ cof(B) is taken as
+    (n0 b1 - n1 b0) x b2 + n2 (b0 x b1): two cross products, not three."""
     b0, b1, b2 = blended[:, 0], blended[:, 1], blended[:, 2]          # (Fc, 3, R) each: B's rows
     n0, n1, n2 = vectors[:, 0], vectors[:, 1], vectors[:, 2]          # (R,)
-    c0 = _cross(b1, b2)
-    moved = n0 * c0
-    moved += n1 * _cross(b2, b0)
-    moved += n2 * _cross(b0, b1)
-    det = b0[:, 0] * c0[:, 0] + b0[:, 1] * c0[:, 1] + b0[:, 2] * c0[:, 2]
+    c2 = _cross(b0, b1)
+    mixed = n0 * b1
+    mixed -= n1 * b0
+    moved = _cross(mixed, b2)
+    moved += n2 * c2
+    det = b2[:, 0] * c2[:, 0] + b2[:, 1] * c2[:, 1] + b2[:, 2] * c2[:, 2]
     moved *= (np.sign(det) / _safe_lengths(moved))[:, None]
     return moved
 

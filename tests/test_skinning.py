@@ -69,6 +69,7 @@ def test_dense_products_skin_as_the_formula_does(monkeypatch, normals, blend, bl
     world = random_matrices(rng, (7, 12))
     if blocks == "small":      # many blocks of rows and of frames, each with its own joints
         monkeypatch.setattr(skinning, "BLOCK_ENTRIES", 300)
+        monkeypatch.setattr(skinning, "PRODUCT_ENTRIES", 300)
         monkeypatch.setattr(skinning, "MIN_ROWS", 7)
         monkeypatch.setattr(skinning, "FRAMES_PER_PRODUCT", 3)
         monkeypatch.setattr(skinning, "INVERTED_FRAMES", 2)
@@ -92,6 +93,7 @@ def test_blocks_and_whole_agree_on_a_large_skeleton(monkeypatch):
     world = random_matrices(rng, (40, 200))
     whole = pose_part(part, world)
     monkeypatch.setattr(skinning, "BLOCK_ENTRIES", 5000)
+    monkeypatch.setattr(skinning, "PRODUCT_ENTRIES", 5000)
     monkeypatch.setattr(skinning, "INVERTED_ROWS", 100)
     blocked = pose_part(part, world)
     for a, b in zip(whole, blocked):

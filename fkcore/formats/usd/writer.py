@@ -201,10 +201,10 @@ def write_baked(path: str, meshes, posed, *, codes, time_codes_per_second: float
             normal_attr = prim.GetNormalsAttr() if normals is not None and prim.GetNormalsAttr().HasAuthoredValue() \
                 else None
             for f, code in enumerate(codes.tolist()):
-                points.Set(Vt.Vec3fArray.FromNumpy(frames[f]), code)
+                points.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(frames[f])), code)
                 extent.Set(Vt.Vec3fArray.FromNumpy(np.stack([low[f], high[f]])), code)
                 if normal_attr is not None:
-                    normal_attr.Set(Vt.Vec3fArray.FromNumpy(np.asarray(normals[f], dtype=np.float32)), code)
+                    normal_attr.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(normals[f], dtype=np.float32)), code)
         roots = list(stage.GetPseudoRoot().GetChildren())
         if roots:
             stage.SetDefaultPrim(roots[0])
