@@ -41,7 +41,9 @@ def add_arguments(parser) -> None:
                                                     + names("meshes"))
     parser.add_argument("--animate", action="store_true",
                         help=f"{names('animations')}: one file holding every frame as an animation of the joints the "
-                             "(rigid) parts hang on, frame k at k/fps seconds (glTF) or time code k (USD)")
+                             "(rigid) parts hang on, frame k at k/fps seconds (glTF) or time code k (USD); skinned or "
+                             "static meshes go to USD only, baked: their points sampled at each frame's time code "
+                             "(a USD input's own codes)")
     layout = parser.add_mutually_exclusive_group()
     layout.add_argument("--split", action="store_true",
                         help="one node (mesh) per link or primitive (the default for glTF and USD input)")

@@ -14,7 +14,9 @@ space, triangles, optional normals, UVs and colour, and either
 Morph targets are applied before skinning: ``v = base + sum_t w_t delta_t``.
 Normals move by the inverse transpose of each vertex's blended matrix (as
 the cofactor matrix, which differs only by a positive or negative scale) and
-are renormalised. Everything is vectorised over vertices and frames.
+are renormalised. Everything is vectorised over vertices and frames;
+linear blend skinning without morph targets runs as dense BLAS products in
+float32 (``fkcore.skinning``), the rest in float64 batches of frames.
 """
 
 from __future__ import annotations
