@@ -116,10 +116,22 @@ def _blend_rows(out, vectors, influences, weights, matrices, unit=False, invert_
             else:
                 moved = (left @ right).reshape(len(left), fc, 3)                  # (R, Fc, 3)
             if unit:
-                length = np.sqrt(np.einsum("rfc,rfc->rf", moved, moved))[..., None]
-                moved /= np.where(length > 0, length, 1)         # a zero normal stays zero, not NaN
+                _normalise(moved.reshape(-1, 3))
             if fc != n_frames:
                 out[rows, f0:f0 + fc] = moved
+
+
+# 3-vectors renormalised at once: runs that stay in cache.
+NORMALISE_RUN = 1 << 14
+
+
+def _normalise(vectors) -> None:
+    """Scale (N, 3) vectors to unit length in place (a zero one stays zero, not NaN)."""
+    for start in range(0, len(vectors), NORMALISE_RUN):
+        run = vectors[start:start + NORMALISE_RUN]
+        square = np.square(run)
+        length = np.sqrt(square[:, 0] + square[:, 1] + square[:, 2])
+        run /= np.where(length > 0, length, 1)[:, None]
 
 
 def _safe_lengths(vectors):
