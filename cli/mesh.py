@@ -189,6 +189,8 @@ def _bake(args, scene, parts, notes, suffix) -> int:
                                getattr(args, "animation", None))
     for part, (positions, _) in zip(parts, posed):
         require_float32(positions, f"mesh {part.name!r}: its posed vertices")
+    if (args.merge or (formats.of(scene).merges_meshes and not args.split)) and len(parts) > 1:
+        parts, posed = _merged(parts, posed, Path(scene.source).stem)
     export = MeshExport(suffix=suffix, up_axis=scene.up_axis, meters_per_unit=scene.meters_per_unit,
                         source=scene.source, scene=scene, times=poses.times,
                         fps=30.0 if args.fps is None else args.fps)
@@ -198,3 +200,17 @@ def _bake(args, scene, parts, notes, suffix) -> int:
         sys.stderr.write(f"fk: wrote {args.output}: {count(poses.n_frames, 'frame')} baked, "
                          f"{count(len(parts), 'part')}, {vertices}\n")
     return 0
+
+
+def _merged(parts, posed, name):
+    """One part and its posed frames from several (``fkcore.meshes.merge``:
+    normals kept when every part has them, of one kind)."""
+    import numpy as np
+
+    from fkcore.meshes import merge
+
+    whole = merge(parts, name)
+    positions = np.concatenate([p for p, _ in posed], axis=1)
+    keeps_normals = whole.normals is not None or whole.corner_normals is not None
+    normals = np.concatenate([n for _, n in posed], axis=1) if keeps_normals else None
+    return [whole], [(positions, normals)]

@@ -190,3 +190,17 @@ def test_a_failed_bake_leaves_no_file_and_keeps_an_old_one(tmp_path):
     assert "Traceback" not in r.stderr.decode()
     assert out.read_text() == "old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["baked.usda", "char.usda"]
+
+
+def test_merge_bakes_every_part_into_one_mesh(tmp_path):
+    source = skinned_stage(tmp_path / "char.usda")
+    split, merged = tmp_path / "split.usdc", tmp_path / "merged.usdc"
+    assert run_fk("mesh", source, "--animate", "-o", split, "-q").returncode == 0
+    assert run_fk("mesh", source, "--animate", "--merge", "-o", merged, "-q").returncode == 0
+    apart, whole = Usd.Stage.Open(str(split)), Usd.Stage.Open(str(merged))
+    (mesh,) = [UsdGeom.Mesh(p) for p in whole.Traverse() if p.IsA(UsdGeom.Mesh)]
+    assert len(mesh.GetPointsAttr().GetTimeSamples()) == 12
+    for t in (3, 8, 14):
+        parts = [np.array(UsdGeom.Mesh(apart.GetPrimAtPath(p)).GetPointsAttr().Get(t))
+                 for p in ("/World/Char/Body", "/World/Prop")]
+        np.testing.assert_array_equal(np.array(mesh.GetPointsAttr().Get(t)), np.concatenate(parts))
