@@ -41,7 +41,9 @@ def add_arguments(parser) -> None:
                                                     + names("meshes"))
     parser.add_argument("--animate", action="store_true",
                         help=f"{names('animations')}: one file holding every frame as an animation of the joints the "
-                             "(rigid) parts hang on, frame k at k/fps seconds (glTF) or time code k (USD)")
+                             "(rigid) parts hang on, frame k at k/fps seconds (glTF) or time code k (USD); skinned or "
+                             "static meshes go to USD only, baked: their points sampled at each frame's time code "
+                             "(a USD input's own codes)")
     layout = parser.add_mutually_exclusive_group()
     layout.add_argument("--split", action="store_true",
                         help="one node (mesh) per link or primitive (the default for glTF and USD input)")
@@ -67,7 +69,7 @@ def run(args) -> int:
     scene = common.load_scene(args)
     parts, notes = posing.mesh_parts(scene, getattr(args, "allow_external_assets", False))
     if args.animate:
-        return _animate(args, scene, parts, suffix)
+        return _animate(args, scene, parts, notes, suffix)
     poses = common.load_poses(args, scene)
     world = fkcore.forward(scene.skeleton, poses)
     n_frames = poses.n_frames
@@ -140,7 +142,7 @@ def _check_frame_pattern(pattern: str) -> None:
             raise InputError(f"the {{frame}} width {shape.group(1)} is over {MAX_FRAME_WIDTH}", pattern)
 
 
-def _animate(args, scene, parts, suffix) -> int:
+def _animate(args, scene, parts, notes, suffix) -> int:
     """One file: the skeleton animated, rigid parts on their joints."""
     import sys
 
@@ -154,14 +156,61 @@ def _animate(args, scene, parts, suffix) -> int:
     if suffix not in formats.suffixes("animations"):
         kinds = " or ".join(e.label for e in formats.REGISTRY if e.animations)
         raise InputError(f"--animate writes {kinds} ({', '.join(formats.suffixes('animations'))})", args.output)
+    writer = formats.writer_for(suffix, "animations")
     if any(p.skinned or p.joint is None for p in parts):
-        raise InputError("--animate carries rigid link geometry only; this file has skinned or static "
-                         "meshes (write one file per frame instead)", scene.source)
+        if writer.bakes_meshes:
+            return _bake(args, scene, parts, notes, suffix)
+        bakers = ", ".join(s for e in formats.REGISTRY if formats.get(e.name).bakes_meshes for s in e.animations)
+        raise InputError("--animate carries rigid link geometry only into this format; this file has skinned "
+                         f"or static meshes (write {bakers} for a baked file, or one file per frame)", scene.source)
     poses = common.load_poses(args, scene)
     fps = 30.0 if args.fps is None else args.fps
     export = SceneExport(scene=scene, suffix=suffix, local_frames=fkcore.local_transforms(scene.skeleton, poses),
                          times=np.arange(poses.n_frames) / fps, fps=fps, meshes=parts, poses=poses)
-    formats.writer_for(suffix, "animations").write(args.output, export)
+    writer.write(args.output, export)
     if not args.quiet and args.output != "-":
         sys.stderr.write(f"fk: wrote {args.output}: {count(poses.n_frames, 'frame')} animated, {count(len(parts), 'part')}\n")
     return 0
+
+
+def _bake(args, scene, parts, notes, suffix) -> int:
+    """One file holding every frame's posed meshes (a baked stage): the
+    meshes as ``fk mesh`` poses them, sampled at each frame's time."""
+    import sys
+
+    import fkcore
+    from fkcore import formats, posing
+    from fkcore.formats.base import MeshExport, require_float32
+
+    poses = common.load_poses(args, scene)
+    for note in notes:
+        sys.stderr.write(f"fk: note: {scene.source}: {note}\n")
+    posed = posing.pose_meshes(scene, parts, poses, fkcore.forward(scene.skeleton, poses),
+                               getattr(args, "animation", None))
+    for part, (positions, _) in zip(parts, posed):
+        require_float32(positions, f"mesh {part.name!r}: its posed vertices")
+    if (args.merge or (formats.of(scene).merges_meshes and not args.split)) and len(parts) > 1:
+        parts, posed = _merged(parts, posed, Path(scene.source).stem)
+    export = MeshExport(suffix=suffix, up_axis=scene.up_axis, meters_per_unit=scene.meters_per_unit,
+                        source=scene.source, scene=scene, times=poses.times,
+                        fps=30.0 if args.fps is None else args.fps)
+    formats.writer_for(suffix, "animations").write_baked(args.output, parts, posed, export)
+    if not args.quiet and args.output != "-":
+        vertices = count(sum(len(p.positions) for p in parts), "vertex", "vertices")
+        sys.stderr.write(f"fk: wrote {args.output}: {count(poses.n_frames, 'frame')} baked, "
+                         f"{count(len(parts), 'part')}, {vertices}\n")
+    return 0
+
+
+def _merged(parts, posed, name):
+    """One part and its posed frames from several (``fkcore.meshes.merge``:
+    normals kept when every part has them, of one kind)."""
+    import numpy as np
+
+    from fkcore.meshes import merge
+
+    whole = merge(parts, name)
+    positions = np.concatenate([p for p, _ in posed], axis=1)
+    keeps_normals = whole.normals is not None or whole.corner_normals is not None
+    normals = np.concatenate([n for _, n in posed], axis=1) if keeps_normals else None
+    return [whole], [(positions, normals)]

@@ -14,7 +14,9 @@ space, triangles, optional normals, UVs and colour, and either
 Morph targets are applied before skinning: ``v = base + sum_t w_t delta_t``.
 Normals move by the inverse transpose of each vertex's blended matrix (as
 the cofactor matrix, which differs only by a positive or negative scale) and
-are renormalised. Everything is vectorised over vertices and frames.
+are renormalised. Everything is vectorised over vertices and frames;
+linear blend skinning without morph targets runs as dense BLAS products in
+float32 (``fkcore.skinning``), the rest in float64 batches of frames.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .errors import InputError
+from .skinning import inverse_transposes, linear_blend
 
 
 @dataclass
@@ -75,6 +78,9 @@ class Mesh:
         and ``normals`` (per vertex, or per corner for a mesh with corner
         normals): a static mesh in world space."""
         per_corner = self.corner_normals is not None
+        # one frame of posed arrays may be a strided view (skinning stores vertex-major)
+        positions = np.ascontiguousarray(positions)
+        normals = None if normals is None else np.ascontiguousarray(normals)
         return Mesh(name=self.name, positions=positions, faces=self.faces, uvs=self.uvs, color=self.color,
                     normals=None if per_corner else normals, corner_normals=normals if per_corner else None,
                     corner_points=self.corner_points if per_corner else None, polygons=self.polygons,
@@ -131,7 +137,9 @@ def pose_part(part: Mesh, world: np.ndarray, morph_weights: np.ndarray | None = 
     """
     n_frames = world.shape[0]
     with np.errstate(over="ignore", invalid="ignore"):      # an overflow is reported below, once
-        if n_frames > FRAMES_PER_BATCH:
+        if _blends_by_products(part):
+            positions, normals = linear_blend(part, world)
+        elif n_frames > FRAMES_PER_BATCH:
             def cut(a, s):
                 return None if a is None else a[s:s + FRAMES_PER_BATCH]
 
@@ -143,6 +151,13 @@ def pose_part(part: Mesh, world: np.ndarray, morph_weights: np.ndarray | None = 
             positions, normals = _pose_vertex_batches(part, world, morph_weights, skel_to_world)
     require_finite(positions, f"mesh {part.name!r}: its posed vertices")
     return positions, normals
+
+
+def _blends_by_products(part: Mesh) -> bool:
+    """Linear blend skinning of fixed rest points: ``fkcore.skinning``'s
+    dense products (morph targets change the points every frame)."""
+    return (part.skinned and part.skinning_method != "dualQuaternion"
+            and (part.morph_positions is None or not len(part.morph_positions)))
 
 
 def _pose_vertex_batches(part: Mesh, world, morph_weights, skel_to_world):
@@ -177,6 +192,8 @@ def require_finite(values: np.ndarray, what: str, frames: bool = True) -> np.nda
     the first frame where they are not finite: finite inputs can overflow
     once composed or skinned, and no writer can store what comes out."""
     values = np.asarray(values)
+    if np.isfinite(values.sum(dtype=np.float64)):     # NaN and inf carry into the sum: all finite
+        return values
     if not np.isfinite(values).all():
         where = ""
         if frames:
@@ -212,26 +229,17 @@ def _pose_batch(part: Mesh, world: np.ndarray, morph_weights: np.ndarray | None,
     if part.skinned and part.normals_blend == "per_joint":
         # UsdSkel (UsdSkelSkinNormalsLBS) blends each joint's normal matrix,
         # the inverse transpose of its skinning matrix, by the weights.
-        per_joint = _inverse_transposes(joint_matrices[..., :3, :3])               # (F, S, 3, 3)
+        per_joint = inverse_transposes(joint_matrices[..., :3, :3])               # (F, S, 3, 3)
         normal_matrices = np.einsum("vk,fvkij->fvij", part.weights, per_joint[:, part.influences])
     else:
         # glTF 2.0: the inverse transpose of the blended skinning matrix.
-        normal_matrices = _inverse_transposes(blended[..., :3, :3])
+        normal_matrices = inverse_transposes(blended[..., :3, :3])
     if normals is None:      # one normal per face corner, moved as its point is
         normals = np.broadcast_to(part.corner_normals, (n_frames,) + part.corner_normals.shape)
         normal_matrices = normal_matrices[:, part.corner_points]
     moved = np.einsum("fvi,fvij->fvj", normals, normal_matrices)
     length = np.linalg.norm(moved, axis=-1, keepdims=True)
     return out, moved / np.where(length > 0, length, 1.0)
-
-
-def _inverse_transposes(a: np.ndarray) -> np.ndarray:
-    """inv(a).T of 3x3 matrices (..., 3, 3), from cofactors (rows of a are
-    vectors, so normals n move as n @ inv(a).T); singular ones give zeros."""
-    cof = np.stack([np.cross(a[..., 1, :], a[..., 2, :]), np.cross(a[..., 2, :], a[..., 0, :]),
-                    np.cross(a[..., 0, :], a[..., 1, :])], axis=-2)
-    det = np.einsum("...i,...i->...", a[..., 0, :], cof[..., 0, :])
-    return cof / np.where(det != 0, det, np.inf)[..., None, None]
 
 
 def dual_quaternion_skin(part: Mesh, positions, normals, world, skel_to_world):
