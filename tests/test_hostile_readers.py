@@ -407,8 +407,13 @@ def test_a_zero_accessor_under_the_limit_costs_no_memory(tmp_path):
 
 
 def test_vertex_batches_pose_a_mesh_as_one_batch_does(monkeypatch):
+    """Runs of vertices give what one run gives, on both skinning paths: the
+    float64 blend of morphed points cut by BLEND_BUDGET, and the dense
+    float32 products (fkcore.skinning) cut into blocks."""
+    import dataclasses
+
     import fkcore
-    from fkcore import meshes
+    from fkcore import meshes, skinning
     from fkcore.formats.gltf.meshes import mesh_parts
     from fkcore.sampling import animation_poses
     from tests.conftest import SAMPLES
@@ -416,11 +421,23 @@ def test_vertex_batches_pose_a_mesh_as_one_batch_does(monkeypatch):
     scene = fkcore.load(SAMPLES / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb")
     world = fkcore.forward(scene.skeleton, animation_poses(scene, None, [0.3, 0.7, 1.1], None))
     (part,), _ = mesh_parts(scene)
-    whole, whole_normals = meshes.pose_part(part, world)
+    shift = np.random.default_rng(0).normal(size=(1,) + part.positions.shape) * 0.01
+    morphed = dataclasses.replace(part, morph_positions=shift, morph_normals=shift,
+                                  morph_weights=np.array([0.5]))
+    whole = [meshes.pose_part(p, world) for p in (part, morphed)]
+    calls = []
+    blend = meshes._pose_batch
+    monkeypatch.setattr(meshes, "_pose_batch", lambda *a, **k: calls.append(1) or blend(*a, **k))
     monkeypatch.setattr(meshes, "BLEND_BUDGET", 1000)        # runs of 83 vertices
-    batched, batched_normals = meshes.pose_part(part, world)
-    np.testing.assert_array_equal(batched, whole)
-    np.testing.assert_array_equal(batched_normals, whole_normals)
+    monkeypatch.setattr(skinning, "BLOCK_ENTRIES", 1000)
+    monkeypatch.setattr(skinning, "PRODUCT_ENTRIES", 1000)
+    monkeypatch.setattr(skinning, "MIN_ROWS", 50)
+    monkeypatch.setattr(skinning, "INVERTED_ROWS", 83)
+    batched = [meshes.pose_part(p, world) for p in (part, morphed)]
+    assert len(calls) > len(part.positions) // 100          # the morphed part went in runs
+    for (positions, normals), (positions_b, normals_b) in zip(whole, batched):
+        np.testing.assert_array_equal(positions_b, positions)
+        np.testing.assert_array_equal(normals_b, normals)
 
 
 # -- JSON hierarchies ----------------------------------------------------------------
