@@ -51,62 +51,9 @@ from fkcore.formats.json import parse  # noqa: E402
 from fkcore.tables import TableSpec, write_table  # noqa: E402
 from pose_tables import bench_pose_tables  # noqa: E402  (bench/, beside this file)
 from usd_skinning import bench_usd_skinning  # noqa: E402
+import report  # noqa: E402
+from timing import in_turn, median_time, per_second, speedup, spread  # noqa: E402
 
-
-def median_time(fn, repeats: int, warmup: int = 1) -> float:
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
-
-
-def paired_times(fns, repeats: int, warmup: int = 1) -> list[list[float]]:
-    """Each function's times over ``repeats`` rounds, the functions run in
-    turn within a round, so that a ratio of two of them sees the same state
-    of a noisy machine."""
-    for fn in fns:
-        for _ in range(warmup):
-            fn()
-    times = [[] for _ in fns]
-    for _ in range(repeats):
-        for fn, record in zip(fns, times):
-            t0 = time.perf_counter()
-            fn()
-            record.append(time.perf_counter() - t0)
-    return times
-
-
-def paired_median_times(fns, repeats: int, warmup: int = 1) -> list[float]:
-    """Median times of several functions run in turn (``paired_times``)."""
-    return [statistics.median(t) for t in paired_times(fns, repeats, warmup)]
-
-
-def spread(values, scale: float = 1.0, digits: int = 1) -> str:
-    """"median (min-max)" of values times scale."""
-    values = [v * scale for v in values]
-    return f"{statistics.median(values):.{digits}f} ({min(values):.{digits}f}-{max(values):.{digits}f})"
-
-
-def paired_times(fns, repeats: int, warmup: int = 1) -> list[np.ndarray]:
-    """Every round's time of several functions run in turn (for medians and
-    min-max of their ratios round by round)."""
-    for fn in fns:
-        for _ in range(warmup):
-            fn()
-    times = [[] for _ in fns]
-    for _ in range(repeats):
-        for fn, record in zip(fns, times):
-            t0 = time.perf_counter()
-            fn()
-            record.append(time.perf_counter() - t0)
-    return [np.array(t) for t in times]
-
-
-# -- the baseline ------------------------------------------------------------
 
 def baseline_forward(skeleton, values: np.ndarray) -> np.ndarray:
     """Closed-form local matrices (vectorised trig), then a per-joint matmul."""
@@ -209,34 +156,19 @@ def bench_forward(trees, frame_counts, repeats):
             values = random_values(skeleton, n)
             poses = fkcore.Poses(values)
             reps = repeats if n >= 1000 else repeats * 20
-            ours = median_time(lambda: fkcore.forward(skeleton, poses), reps)
-            base = median_time(lambda: baseline_forward(skeleton, values), reps)
+            ours_t, base_t = in_turn([lambda: fkcore.forward(skeleton, poses),
+                                      lambda: baseline_forward(skeleton, values)], reps)
+            ours, base = statistics.median(ours_t), statistics.median(base_t)
             if n == frame_counts[-1]:
                 np.testing.assert_allclose(fkcore.forward(skeleton, poses), baseline_forward(skeleton, values),
                                            atol=1e-9)
             jf = n * skeleton.n_joints
             print(f"  {name:<12} {skeleton.n_joints:>6} {n:>8} {jf / ours / 1e6:>10.2f} M {jf / base / 1e6:>10.2f} M"
                   f" {base / ours:>6.1f}x")
-
-
-def spread(times) -> str:
-    """A median and the min-max over rounds, in the unit the caller scaled to."""
-    return f"{statistics.median(times):.1f} ({min(times):.1f}-{max(times):.1f})"
-
-
-def paired_rounds(fns, rounds: int, calls: int) -> list[list[float]]:
-    """Per function, the time of one call in each of ``rounds`` rounds (each
-    round times ``calls`` calls of every function in turn, after a warm-up)."""
-    for fn in fns:
-        fn()
-    times = [[] for _ in fns]
-    for _ in range(rounds):
-        for fn, record in zip(fns, times):
-            t0 = time.perf_counter()
-            for _ in range(calls):
-                fn()
-            record.append((time.perf_counter() - t0) / calls)
-    return times
+            if n == frame_counts[-1] and name in ("humanoid", "axis-100"):
+                report.add(f"forward, {name} ({skeleton.n_joints} joints) x {n:,} frames",
+                           per_second(ours_t, jf) + " M joint-frames/s",
+                           "numpy chain " + per_second(base_t, jf) + " M", speedup(ours_t, base_t), "")
 
 
 def bench_one_pose(cases, rounds: int = 7, calls: int = 1000):
@@ -247,12 +179,14 @@ def bench_one_pose(cases, rounds: int = 7, calls: int = 1000):
         values = random_values(skeleton, 1)
         poses = fkcore.Poses(values)
         np.testing.assert_allclose(fkcore.forward(skeleton, poses), baseline_forward(skeleton, values), atol=1e-9)
-        ours, base = paired_rounds([lambda: fkcore.forward(skeleton, poses),
+        ours, base = in_turn([lambda: fkcore.forward(skeleton, poses),
                                     lambda: baseline_forward(skeleton, values)], rounds, calls)
-        ratios = [b / o for o, b in zip(ours, base)]
-        print(f"  {name:<12} ({skeleton.n_joints:>3} joints): fkcore {spread([t * 1e6 for t in ours])} us, "
-              f"baseline {spread([t * 1e6 for t in base])} us, fkcore {statistics.median(ratios):.2f}x "
-              f"({min(ratios):.2f}-{max(ratios):.2f}) as fast")
+        print(f"  {name:<12} ({skeleton.n_joints:>3} joints): fkcore {spread(ours, 1e6)} us, "
+              f"baseline {spread(base, 1e6)} us, fkcore {speedup(ours, base)} as fast")
+        if name != "ypr-100":
+            report.add(f"one pose, {name} ({skeleton.n_joints} joints)", spread(ours, 1e6) + " us",
+                       "numpy chain " + spread(base, 1e6) + " us", speedup(ours, base),
+                       "at least 2x" + (" (aim: 20 us)" if name == "humanoid" else ""))
 
 
 def pinocchio_model(skeleton):
@@ -313,14 +247,17 @@ def bench_many_frames_peers(cases, n_frames: int, rounds: int):
 
             fns.append(with_pinocchio)
             labels.append("pinocchio forwardKinematics loop")
-        times = paired_rounds(fns, rounds, 1)
+        times = in_turn(fns, rounds, 1)
         print(f"  {name} ({skeleton.n_joints} joints):")
         for label, t in zip(labels, times):
-            ratios = [b / o for o, b in zip(times[0], t)]
-            rate = spread([jf / x / 1e6 for x in t])
-            versus = "" if t is times[0] else (f"; fkcore {statistics.median(ratios):.2f}x "
-                                                f"({min(ratios):.2f}-{max(ratios):.2f}) as fast")
-            print(f"    {label:<36} {rate} M{versus}")
+            versus = "" if t is times[0] else f"; fkcore {speedup(times[0], t)} as fast"
+            print(f"    {label:<36} {per_second(t, jf)} M{versus}")
+            if t is not times[0]:
+                goal = ("at least UsdSkel's; aim: pinocchio's" if name == "axis-100" else "keep the lead") \
+                    if "UsdSkel" in label else "aim: par"
+                report.add(f"forward, {name} x {n_frames:,} frames, against a compiled peer",
+                           per_second(times[0], jf) + " M joint-frames/s",
+                           f"{label.replace(' loop', '')} {per_second(t, jf)} M", speedup(times[0], t), goal)
     if pinocchio is None:
         print("  (pinocchio: not installed, pip install pin)")
 
@@ -337,10 +274,15 @@ def bench_table(skeleton, n_frames, repeats):
 
     from fkcore.parquet import table_bytes
 
-    t, tp = paired_median_times([write, write_parquet], repeats)
+    t_all, tp_all = in_turn([write, write_parquet], repeats)
+    t, tp = statistics.median(t_all), statistics.median(tp_all)
     print(f"\nCSV table, full round-trip precision: {rows / t / 1e6:.2f} M rows/s "
           f"({rows:,} rows: {n_frames:,} frames x {skeleton.n_joints} joints); "
           f"Parquet {rows / tp / 1e6:.2f} M rows/s ({t / tp:.1f}x CSV's)")
+    report.add(f"writing a joint table, {rows:,} rows, full precision", "CSV " + per_second(t_all, rows, digits=2)
+               + " M rows/s", "", "", "at least 1 M rows/s (aim: 3 M)")
+    report.add("the same table as Parquet", per_second(tp_all, rows, digits=2) + " M rows/s",
+               "", "", "")
 
 
 def bench_cli(repeats):
@@ -354,14 +296,16 @@ def bench_cli(repeats):
     # As installed: bytecode cached (a session may set PYTHONDONTWRITEBYTECODE,
     # which would recompile fk's modules on every start; the warm-up writes them).
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
-    times = {}
-    for label, cmd in commands.items():
-        times[label] = median_time(lambda: subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT, env=env),
-                                   repeats, warmup=2)
-    base = times['python -c "import numpy"']
-    print("\nwall time of a command (median), against python -c \"import numpy\"")
-    for label, t in times.items():
-        print(f"  {label:<28} {t * 1e3:7.1f} ms  {t / base:5.2f}x")
+    runs = in_turn([lambda cmd=cmd: subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT, env=env)
+                    for cmd in commands.values()], repeats, warmup=2)
+    base = runs[0]
+    print("\nwall time of a command, ms, median (min-max), against python -c \"import numpy\" in the same rounds")
+    for label, t in zip(commands, runs):
+        print(f"  {label:<28} {spread(t, 1e3)}  {speedup(base, t)} its time")
+    for label, t, goal in [("fk pose samples/arm4 ...", runs[2], "at most 1.3x numpy's time"),
+                           ("fk --version", runs[1], "")]:
+        report.add(f"`{label}` wall time", spread(t, 1e3) + " ms", 'python -c "import numpy" ' + spread(base, 1e3)
+                   + " ms", speedup(base, t) + " numpy's time", goal)
 
 
 def bench_gltf(repeats):
@@ -378,7 +322,7 @@ def bench_gltf(repeats):
     parts, _ = mesh_parts(scene)
     world = fkcore.forward(scene.skeleton, animation_poses(scene, None, times, None))
     bare = [replace(p, normals=None) for p in parts]
-    rounds = paired_times([lambda: [pose_part(p, world) for p in parts], lambda: [pose_part(p, world) for p in bare],
+    rounds = in_turn([lambda: [pose_part(p, world) for p in parts], lambda: [pose_part(p, world) for p in bare],
                            lambda: [dense_skinning(p, world) for p in parts]], repeats)
     verts = sum(len(p.positions) for p in parts)
     print(f"\nglTF {path.name} ({scene.skeleton.n_joints} nodes, {verts} skinned vertices):")
@@ -390,6 +334,13 @@ def bench_gltf(repeats):
     ratio = [np.array(rounds[2]) / np.array(rounds[k]) for k in (0, 1)]
     print(f"  fk against dense numpy: {np.median(ratio[0]):.2f}x with normals ({ratio[0].min():.2f}-{ratio[0].max():.2f}), "
           f"{np.median(ratio[1]):.2f}x positions only ({ratio[1].min():.2f}-{ratio[1].max():.2f})")
+    amount = len(times) * verts
+    peer = "dense numpy (one BLAS product, positions) " + per_second(rounds[2], amount) + " M"
+    report.add(f"glTF {path.stem} skinning, {len(times):,} frames, positions",
+               per_second(rounds[1], amount) + " M vertex-frames/s", peer, speedup(rounds[1], rounds[2]),
+               "at least the dense product")
+    report.add("... positions and normals", per_second(rounds[0], amount) + " M vertex-frames/s", peer,
+               speedup(rounds[0], rounds[2]), "")
     bench_mesh_writing(scene, parts, world[:120], repeats)
 
 
@@ -427,9 +378,11 @@ def bench_mesh_writing(scene, parts, world, repeats):
             out.add_geometry(to_trimesh(mesh), node_name=mesh.name, geom_name=mesh.name)
         return out.export(file_type="glb")
 
-    ours, theirs = paired_median_times([lambda: encode_meshes(meshes), with_trimesh], repeats)
-    print(f"  one posed frame to GLB: fk's writer {ours * 1e3:.2f} ms, trimesh's export {theirs * 1e3:.2f} ms "
-          f"({theirs / ours:.1f}x as fast)")
+    ours_t, theirs_t = in_turn([lambda: encode_meshes(meshes), with_trimesh], repeats)
+    print(f"  one posed frame to GLB: fk's writer {spread(ours_t, 1e3, 2)} ms, trimesh's export "
+          f"{spread(theirs_t, 1e3, 2)} ms (fk {speedup(ours_t, theirs_t)} as fast)")
+    report.add("one posed CesiumMan frame to GLB", spread(ours_t, 1e3, 2) + " ms",
+               "trimesh's GLB export " + spread(theirs_t, 1e3, 2) + " ms", speedup(ours_t, theirs_t), "")
 
 
 def bench_usd(repeats):
@@ -489,34 +442,17 @@ def bench_usd(repeats):
             q = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(st.GetPrimAtPath("/R/S")))
             return [q.ComputeJointWorldTransforms(UsdGeom.XformCache(c), False) for c in times]
 
-        rounds = paired_round_times([ours_pose, usdskel_pose, lambda: ours_open(codes), lambda: usdskel_open(codes),
+        rounds = in_turn([ours_pose, usdskel_pose, lambda: ours_open(codes), lambda: usdskel_open(codes),
                                      lambda: ours_open(one), lambda: usdskel_open(one)], repeats * 3)
     print(f"\nUSD, {n} joints x 1,000 time codes (median, min-max over {repeats * 3} rounds):")
     for label, (ours, theirs) in (("posing", rounds[0:2]), ("opening the stage and posing", rounds[2:4]),
                                   ("opening the stage and posing one time (--time)", rounds[4:6])):
         print(f"  {label}: fk {spread(ours, 1e3)} ms, UsdSkel {spread(theirs, 1e3)} ms; "
-              f"fk {spread([b / a for a, b in zip(ours, theirs)], fmt='.2f')}x as fast")
-
-
-def paired_round_times(fns, repeats: int, warmup: int = 1) -> list[list[float]]:
-    """Each function's time in every round, the functions run in turn in
-    each round (as ``paired_median_times``, keeping every round)."""
-    for fn in fns:
-        for _ in range(warmup):
-            fn()
-    times = [[] for _ in fns]
-    for _ in range(repeats):
-        for fn, record in zip(fns, times):
-            t0 = time.perf_counter()
-            fn()
-            record.append(time.perf_counter() - t0)
-    return times
-
-
-def spread(values, scale: float = 1.0, fmt: str = ".1f") -> str:
-    """``median (min-max)`` of ``values`` times ``scale``."""
-    v = [x * scale for x in values]
-    return f"{statistics.median(v):{fmt}} ({min(v):{fmt}}-{max(v):{fmt}})"
+              f"fk {speedup(ours, theirs)} as fast")
+        peer = "UsdSkel " + ("SkeletonQuery " if label == "posing" else "opening + SkeletonQuery ")
+        report.add(f"USD, {n} joints x {k:,} time codes: {label}", spread(ours, 1e3) + " ms",
+                   peer + spread(theirs, 1e3) + " ms", speedup(ours, theirs),
+                   "faster than UsdSkel" if label == "posing" else "at least UsdSkel's")
 
 
 def smooth_values(skeleton, n_frames: int, seed: int = 2) -> np.ndarray:
@@ -551,12 +487,15 @@ def bench_plot(repeats):
             poses = fkcore.Poses(values)
             positions = fkcore.forward(humanoid, poses)[..., 3, :3]
             image = plot.render(humanoid, positions, spec)
-            render, compute, write = paired_median_times(
-                [lambda: plot.render(humanoid, positions, spec),
-                 lambda: [fkcore.forward(humanoid, poses) for _ in range(10)],
-                 lambda: plot.write_png(str(Path(tmp) / "p.png"), image)], repeats)
+            rounds = in_turn([lambda: plot.render(humanoid, positions, spec),
+                              lambda: [fkcore.forward(humanoid, poses) for _ in range(10)],
+                              lambda: plot.write_png(str(Path(tmp) / "p.png"), image)], repeats)
+            render, compute, write = (statistics.median(r) for r in rounds)
             print(f"  {name}: render {render * 1e3:.1f} ms, computing ten times {compute * 1e3:.1f} ms "
                   f"(render {render / compute:.2f}x of that); PNG writing {write * 1e3:.1f} ms")
+            report.add(f"`fk plot` humanoid 1024x768, {name}: render", spread(rounds[0], 1e3) + " ms",
+                       "computing its frames ten times " + spread(rounds[1], 1e3) + " ms",
+                       speedup(rounds[1], rounds[0]) + " its time", "well under" if "smooth" in name else "")
         # A command renders once: it also pays for rendering each glyph
         # from the font and for the disc stamps, which the loop above reuses.
         from fkcore import raster
@@ -639,15 +578,19 @@ def bench_silhouette(repeats):
         raster.Canvas(w, h, (1.0, 1.0, 1.0), False).triangles(points, shades)
 
     built = one_path()
-    ours, building, filling, each = paired_times(
+    ours, building, filling, each = in_turn(
         [fk_fill, lambda: skia_fill(one_path()), lambda: skia_fill(built), skia_each], repeats)
     print(f"\nmesh silhouette: CesiumMan, {len(points):,} triangles at {w}x{h}, ms, median (min-max) of "
           f"{repeats} rounds timed in turn:")
     print(f"  fk's triangle fill                      {spread(ours, 1e3)}")
     for label, theirs in (("skia, one Path built and filled", building), ("skia, one Path built before, filled", filling),
                           ("skia, a Path per triangle, its shade", each)):
-        ratios = [a / b for a, b in zip(ours, theirs)]
-        print(f"  {label:<39} {spread(theirs, 1e3)}: fk takes {spread(ratios, digits=2)}x its time")
+        print(f"  {label:<39} {spread(theirs, 1e3)}: fk takes {speedup(theirs, ours)} its time")
+    report.add(f"mesh silhouette, CesiumMan, {len(points):,} triangles at {w}x{h}", spread(ours, 1e3) + " ms",
+               "skia-python, one Path built and filled " + spread(building, 1e3) + " ms",
+               speedup(building, ours) + " its time", "within 2x its time (aim: par)")
+    report.add("... against Skia's fill alone", "", "the Path built before " + spread(filling, 1e3) + " ms",
+               speedup(filling, ours) + " its time", "")
 
 
 def sample_batch(folder: Path, n: int):
@@ -675,17 +618,22 @@ def bench_batch_and_stream(repeats):
     fk = [sys.executable, "-m", "fk_cli.main"]
     with tempfile.TemporaryDirectory() as tmp:
         files, listing, out = sample_batch(Path(tmp), 200)
-        rates = {}
-        for jobs in (1, 2):
-            cmd = fk + ["pose", files[0], "--from-list", str(listing), "-o", str(out), "-q", "--jobs", str(jobs)]
-            t = median_time(lambda: subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT, env=env),
-                            max(1, repeats // 2))
-            rates[jobs] = 200 / t
+        cmds = [fk + ["pose", files[0], "--from-list", str(listing), "-o", str(out), "-q", "--jobs", str(jobs)]
+                for jobs in (1, 2)]
+        jobs_times = in_turn([lambda cmd=cmd: subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT, env=env)
+                              for cmd in cmds], max(1, repeats // 2))
+        rates = {jobs: 200 / statistics.median(t) for jobs, t in zip((1, 2), jobs_times)}
+        report.add("batch: 200 sample files through `fk pose`, --jobs 2", per_second(jobs_times[1], 200, 1, 0)
+                   + " files/s", "--jobs 1 " + per_second(jobs_times[0], 200, 1, 0) + " files/s",
+                   speedup(jobs_times[1], jobs_times[0]), "")
         humanoid = str(ROOT / "samples" / "humanoid" / "humanoid.json")
         n = 100_000
         stream = ("l_knee,r_elbow\n" + "".join(f"{i % 150},{(i * 7) % 150}\n" for i in range(n))).encode()
-        t = median_time(lambda: subprocess.run(fk + ["pose", humanoid, "-a", "-"], input=stream,
-                                               capture_output=True, check=True, cwd=ROOT, env=env), 3)
+        stream_times = in_turn([lambda: subprocess.run(fk + ["pose", humanoid, "-a", "-"], input=stream,
+                                                       capture_output=True, check=True, cwd=ROOT, env=env)], 3)[0]
+        t = statistics.median(stream_times)
+        report.add(f"streaming `-a -`, {n:,} humanoid frames through stdin and stdout",
+                   per_second(stream_times, n, 1, 0) + " frames/s", "", "", "")
     print(f"\nbatch: 200 files through fk pose: --jobs 1 {rates[1]:.0f} files/s, --jobs 2 {rates[2]:.0f} files/s "
           f"({rates[2] / rates[1]:.2f}x)")
     print(f"streaming: {n:,} humanoid frames through stdin and stdout: {n / t:,.0f} frames/s "
@@ -718,6 +666,8 @@ def bench_dask(repeats):
                     lambda: subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT, env=env),
                     max(1, repeats // 3))
     local, dask = n / times["local", n], n / times["dask", n]
+    report.add(f"batch: {n} files on a local Dask cluster of 2 workers", f"{dask:.0f} files/s",
+               f"--jobs 2 {local:.0f} files/s", f"{dask / local:.2f}x", "")
     per_local = (times["local", n] - times["local", 1]) / (n - 1)
     per_dask = (times["dask", n] - times["dask", 1]) / (n - 1)
     print(f"\ndask batches: {n} files through fk pose, 2 workers: --jobs 2 {local:.0f} files/s, "
@@ -734,6 +684,8 @@ def main() -> None:
     parser.add_argument("--against", metavar="REV",
                         help="also time fk pose CSV -> CSV with this git revision's fkcore (before/after)")
     parser.add_argument("--kinematics", action="store_true", help="only the forward-kinematics figures")
+    parser.add_argument("--readme", action="store_true",
+                        help="write the run's table into README.md's performance table (between its markers)")
     args = parser.parse_args()
     big = 10_000 if args.quick else 100_000
     repeats = 3 if args.quick else 7
@@ -759,6 +711,11 @@ def main() -> None:
     bench_batch_and_stream(repeats)
     bench_dask(repeats)
     bench_cli(repeats * 2)
+    header = (f"One run of `bench/bench.py{' --quick' if args.quick else ''}` on {os.cpu_count()} cores; "
+              f"each figure a median (min-max) over the rounds, fk and its peer timed in turn in each round.")
+    print("\n" + report.table(header))
+    if args.readme:
+        report.write_readme(ROOT / "README.md", header)
 
 
 if __name__ == "__main__":

@@ -113,6 +113,16 @@ def bench_pose_tables(n_frames: int, repeats: int, against: str | None = None) -
           f"; the same bytes: {'yes' if same else 'NO'}")
     print(f"  fk / polars time: total {_ratio(fk_total, polars_total)}, reading {_ratio(times[0], times[3])}, "
           f"writing {_ratio(times[2], times[4])}")
+    import report
+    from timing import speedup, spread
+
+    report.add(f"`fk pose` CSV -> CSV, humanoid, {n_frames:,} frames ({rows:,} rows): read, forward, write",
+               spread(fk_total, 1, 2) + " s", "polars read_csv, rows, write_csv " + spread(polars_total, 1, 2) + " s",
+               speedup(polars_total, fk_total) + " its time", "within 2x its time (aim: par)")
+    report.add("... reading the angle set", spread(times[0], 1, 2) + " s", "polars read_csv "
+               + spread(times[3], 1, 2) + " s", speedup(times[3], times[0]) + " its time", "")
+    report.add("... writing the joint table", spread(times[2], 1, 2) + " s", "polars write_csv (the same bytes) "
+               + spread(times[4], 1, 2) + " s", speedup(times[4], times[2]) + " its time", "")
     if other is not None:
         before_total = [a + b + c for a, b, c in zip(*times[5:8])]
         print(f"  before ({against}): read_angles {_spread(times[5])}, forward {_spread(times[6])}, "

@@ -110,23 +110,18 @@ def bench_usd_skinning(repeats: int, quick: bool = False) -> None:
     """fk's posed points and normals at every time code beside UsdSkel.BakeSkinning,
     timed in turn; median and min-max of the per-round ratio."""
     import tempfile
-    import time
+
+    import report
+    from timing import in_turn, speedup, spread
 
     n_codes = 200 if quick else N_CODES
     with tempfile.TemporaryDirectory() as tmp:
         path = build_stage(str(Path(tmp) / "skinned.usdc"), n_codes=n_codes)
-        fk_posed(path)
-        usdskel_bake(path, tmp)
-        ours, theirs = [], []
-        for _ in range(repeats):
-            for fn, record in ((lambda: fk_posed(path), ours), (lambda: usdskel_bake(path, tmp), theirs)):
-                t0 = time.perf_counter()
-                fn()
-                record.append(time.perf_counter() - t0)
-    ours, theirs = np.array(ours), np.array(theirs)
-    ratio = theirs / ours
+        ours, theirs = in_turn([lambda: fk_posed(path), lambda: usdskel_bake(path, tmp)], repeats)
     print(f"\nUSD skinning, {N_JOINTS} joints, {N_POINTS:,} points x {N_INFLUENCES} influences, "
           f"{n_codes:,} time codes (points and normals):")
-    print(f"  fk (open, read, pose, skin) {np.median(ours):.2f} s ({ours.min():.2f}-{ours.max():.2f}), "
-          f"UsdSkel.BakeSkinning {np.median(theirs):.2f} s ({theirs.min():.2f}-{theirs.max():.2f}): "
-          f"fk {np.median(ratio):.2f}x as fast ({ratio.min():.2f}-{ratio.max():.2f})")
+    print(f"  fk (open, read, pose, skin) {spread(ours, 1, 2)} s, UsdSkel.BakeSkinning {spread(theirs, 1, 2)} s: "
+          f"fk {speedup(ours, theirs)} as fast")
+    report.add(f"USD skinning, {N_JOINTS} joints, {N_POINTS:,} points, {n_codes:,} time codes: open, pose, skin",
+               spread(ours, 1, 2) + " s", "UsdSkel.BakeSkinning " + spread(theirs, 1, 2) + " s",
+               speedup(ours, theirs), "at least BakeSkinning's speed")
