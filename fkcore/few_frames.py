@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from functools import lru_cache
+
 from . import transforms
 from .skeleton import Skeleton
 
@@ -39,17 +41,23 @@ def _factor_basis(rotate, slot_axes: list) -> None:
     if rotate == "ypr":
         letters = "zxy"                    # R_z(roll) R_x(pitch) R_y(yaw)
     elif isinstance(rotate, tuple):
-        slot_axes.append(_axis_basis(np.array(rotate, dtype=np.float64)))
+        slot_axes.append(_axis_basis(tuple(float(c) for c in rotate)))
         return
     else:
         letters = rotate or ""
     for letter in letters:
-        slot_axes.append(_axis_basis(np.eye(3)[transforms.AXIS_INDEX[letter]]))
+        slot_axes.append(_axis_basis(_UNIT_AXES[transforms.AXIS_INDEX[letter]]))
 
 
-def _axis_basis(u: np.ndarray) -> np.ndarray:
-    """(3, 4, 4): the row-vector rotation about unit ``u`` by t is
-    ``P0 + cos(t) P1 + sin(t) P2`` (the transpose of Rodrigues' formula)."""
+_UNIT_AXES = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+
+@lru_cache(maxsize=4096)     # skeletons share a few axes: opening a file builds each once
+def _axis_basis(axis: tuple) -> np.ndarray:
+    """(3, 4, 4): the row-vector rotation about unit ``axis`` by t is
+    ``P0 + cos(t) P1 + sin(t) P2`` (the transpose of Rodrigues' formula).
+    Read-only: it is cached."""
+    u = np.array(axis, dtype=np.float64)
     outer = np.outer(u, u)
     basis = np.zeros((3, 4, 4))
     basis[0, :3, :3] = outer
@@ -58,6 +66,7 @@ def _axis_basis(u: np.ndarray) -> np.ndarray:
     skew = np.zeros((3, 3))
     skew[0, 1], skew[0, 2], skew[1, 2] = u[2], -u[1], u[0]
     basis[2, :3, :3] = skew - skew.T
+    basis.flags.writeable = False
     return basis
 
 
@@ -99,7 +108,7 @@ class FewFramesProgram:
             if isinstance(ch.translate, tuple):
                 moves.append([(first, np.array(ch.translate, dtype=np.float64))])
             elif ch.translate:
-                moves.append([(first + i, np.eye(3)[transforms.AXIS_INDEX[c]]) for i, c in enumerate(ch.translate)])
+                moves.append([(first + i, _UNIT_AXES[transforms.AXIS_INDEX[c]]) for i, c in enumerate(ch.translate)])
             else:
                 moves.append([])
         self.n_slots = max(1, max(len(b) for b in bases))
@@ -109,24 +118,26 @@ class FewFramesProgram:
         last = 3 + n_moves
         self.slot_feature = np.zeros((n_joints, self.n_slots, last), dtype=np.intp)
         n_mono = 3 ** (self.n_slots - 1) * last
-        motion = np.zeros((n_joints, n_mono, 4, 4))         # each monomial's constant, before the rest
+        rotations = np.empty((n_joints, self.n_slots, 3, 4, 4))
+        rotations[:] = _EMPTY_SLOT
+        translation = np.zeros((n_joints, n_moves, 4, 4))
         for j in range(n_joints):
             for k, picks in enumerate(slot_feature[j]):
                 self.slot_feature[j, k, :3] = picks
-            slots = bases[j] + [_EMPTY_SLOT] * (self.n_slots - len(bases[j]))
-            translation = np.zeros((n_moves, 4, 4))
+            if bases[j]:
+                rotations[j, :len(bases[j])] = bases[j]
             for k, (value, direction) in enumerate(moves[j]):
                 self.slot_feature[j, -1, 3 + k] = value0 + value
-                translation[k, 3, :3] = direction            # T(t d) adds t d to row 4
-            slots[-1] = np.concatenate([slots[-1], translation])
-            # every monomial's matrix: the product of one basis matrix per
-            # slot (a translation's comes out as its row alone with the 1s of
-            # the rotations, zero with any cos or sin: R @ T adds t d to row
-            # 4 whatever R)
-            products = np.eye(4)[None]
-            for basis in slots:
-                products = (products[:, None] @ basis[None]).reshape(-1, 4, 4)
-            motion[j] = products
+                translation[j, k, 3, :3] = direction            # T(t d) adds t d to row 4
+        # Every monomial's matrix, all joints at once: the product of one
+        # basis matrix per slot (a translation's comes out as its row alone
+        # with the 1s of the rotations, zero with any cos or sin: R @ T adds
+        # t d to row 4 whatever R).
+        products = np.broadcast_to(np.eye(4), (n_joints, 1, 4, 4))
+        for k in range(self.n_slots):
+            basis = rotations[:, k] if k < self.n_slots - 1 else np.concatenate([rotations[:, k], translation], axis=1)
+            products = (products[:, :, None] @ basis[:, None]).reshape(n_joints, -1, 4, 4)
+        motion = products                                    # each monomial's constant, before the rest
         self.n_mono = n_mono
         rest = skeleton.rest_local
         # Motion @ Rest for every constant: the rest transform folded in once.
