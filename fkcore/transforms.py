@@ -240,8 +240,16 @@ def matrix_from_quat_wxyz(quat_wxyz, normalize: bool = True, *, out=None, work=N
         np.multiply(a, b, out=products[row])
     products[10] = 1.0
     result = np.empty((n, 16)) if out is None else out.reshape(n, 16)
-    np.matmul(products.T, _QUAT_TO_MATRIX, out=result)
+    # In runs of rows small enough that the BLAS stays on one thread: its
+    # threads on one skinny product were 2-10x slower here, more so when
+    # the machine is busy (the walk's own threads, other processes).
+    for start in range(0, n, _QUAT_RUN):
+        stop = min(start + _QUAT_RUN, n)
+        np.matmul(products[:, start:stop].T, _QUAT_TO_MATRIX, out=result[start:stop])
     return result.reshape(lead + (4, 4))
+
+
+_QUAT_RUN = 2048
 
 
 def _quat_to_matrix_table() -> np.ndarray:
