@@ -1,7 +1,9 @@
 """fk pose CSV -> CSV on a long humanoid angle set, beside polars.
 
 fk's library path of ``fk pose HUMANOID -a angles.csv -o table.csv``
-(``read_angles``, ``forward``, ``write_table``) against polars reading the
+(``read_angles``, then ``write_posed``: ``forward`` and ``write_table`` a
+block of frames at a time; also ``forward`` and ``write_table`` of all
+frames at once, for the breakdown) against polars reading the
 same angle set (``read_csv``) and writing the same rows (a frame, joint, x,
 y, z DataFrame of fk's positions, ``write_csv``: the same bytes), each run
 once per round, in turn. With ``against``, a git revision, that
@@ -64,13 +66,14 @@ def bench_pose_tables(n_frames: int, repeats: int, against: str | None = None) -
 
     import fkcore
     from fkcore.poses import read_angles
-    from fkcore.tables import TableSpec, write_table
+    from fkcore.tables import TableSpec, write_posed, write_table
 
     skeleton = fkcore.load(HUMANOID).skeleton
     rows = n_frames * skeleton.n_joints
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        angles, ours_out, polars_out, other_out = (folder / n for n in ("a.csv", "fk.csv", "pl.csv", "before.csv"))
+        angles, ours_out, polars_out, other_out, posed_out = (
+            folder / n for n in ("a.csv", "fk.csv", "pl.csv", "before.csv", "posed.csv"))
         humanoid_angle_set(angles, skeleton, n_frames)
         positions = fkcore.forward(skeleton, read_angles(angles, skeleton))[..., 3, :3].reshape(-1, 3)
         names = pl.Series("joint", skeleton.names * n_frames)
@@ -86,6 +89,10 @@ def bench_pose_tables(n_frames: int, repeats: int, against: str | None = None) -
             with open(ours_out, "wb") as out:
                 write_table(out, skeleton, state["world"], TableSpec())
 
+        def fk_pose_write():
+            with open(posed_out, "wb") as out:
+                write_posed(out, skeleton, state["poses"], TableSpec())
+
         def polars_read():
             pl.read_csv(angles)
 
@@ -93,7 +100,7 @@ def bench_pose_tables(n_frames: int, repeats: int, against: str | None = None) -
             pl.DataFrame({"frame": np.repeat(np.arange(n_frames), skeleton.n_joints), "joint": names,
                           "x": positions[:, 0], "y": positions[:, 1], "z": positions[:, 2]}).write_csv(polars_out)
 
-        stages = [fk_read, fk_forward, fk_write, polars_read, polars_write]
+        stages = [fk_read, fk_forward, fk_write, polars_read, polars_write, fk_pose_write]
         other = _other_revision(against, folder, angles, other_out) if against else None
         try:
             times = _in_turn(stages, repeats, other)
@@ -101,14 +108,17 @@ def bench_pose_tables(n_frames: int, repeats: int, against: str | None = None) -
             if other is not None:
                 other.stdin.close()
                 other.wait()
-        same = ours_out.read_bytes() == polars_out.read_bytes()
+        same = ours_out.read_bytes() == polars_out.read_bytes() == posed_out.read_bytes()
         same_before = other is None or ours_out.read_bytes() == other_out.read_bytes()
-    fk_total = [a + b + c for a, b, c in zip(*times[:3])]
+    fk_total = [a + b for a, b in zip(times[0], times[5])]          # as fk pose -o FILE runs
+    at_once = [a + b + c for a, b, c in zip(*times[:3])]
     polars_total = [a + b for a, b in zip(*times[3:5])]
     print(f"\nfk pose CSV -> CSV, humanoid, {n_frames:,} frames ({rows:,} rows), beside polars, "
           f"in turn over {repeats} rounds, median (min-max):")
-    print(f"  fk:     read_angles {_spread(times[0])}, forward {_spread(times[1])}, write_table {_spread(times[2])}; "
+    print(f"  fk:     read_angles {_spread(times[0])}, write_posed {_spread(times[5])}; "
           f"total {_spread(fk_total)} ({rows / statistics.median(fk_total) / 1e6:.2f} M rows/s)")
+    print(f"          all frames at once: forward {_spread(times[1])}, write_table {_spread(times[2])}; "
+          f"total {_spread(at_once)}")
     print(f"  polars: read_csv {_spread(times[3])}, rows + write_csv {_spread(times[4])}; total {_spread(polars_total)}"
           f"; the same bytes: {'yes' if same else 'NO'}")
     print(f"  fk / polars time: total {_ratio(fk_total, polars_total)}, reading {_ratio(times[0], times[3])}, "
@@ -121,15 +131,15 @@ def bench_pose_tables(n_frames: int, repeats: int, against: str | None = None) -
                speedup(polars_total, fk_total) + " its time", "within 2x its time (aim: par)")
     report.add("... reading the angle set", spread(times[0], 1, 2) + " s", "polars read_csv "
                + spread(times[3], 1, 2) + " s", speedup(times[3], times[0]) + " its time", "")
-    report.add("... writing the joint table", spread(times[2], 1, 2) + " s", "polars write_csv (the same bytes) "
-               + spread(times[4], 1, 2) + " s", speedup(times[4], times[2]) + " its time", "")
+    report.add("... posing and writing the joint table", spread(times[5], 1, 2) + " s",
+               "polars building the rows and write_csv (the same bytes) " + spread(times[4], 1, 2) + " s",
+               speedup(times[4], times[5]) + " its time", "")
     if other is not None:
-        before_total = [a + b + c for a, b, c in zip(*times[5:8])]
-        print(f"  before ({against}): read_angles {_spread(times[5])}, forward {_spread(times[6])}, "
-              f"write_table {_spread(times[7])}; total {_spread(before_total)}; the same bytes: "
+        before_total = [a + b + c for a, b, c in zip(*times[6:9])]
+        print(f"  before ({against}): read_angles {_spread(times[6])}, forward {_spread(times[7])}, "
+              f"write_table {_spread(times[8])}; total {_spread(before_total)}; the same bytes: "
               f"{'yes' if same_before else 'NO'}")
-        print(f"  before / now time: total {_ratio(before_total, fk_total)}, reading {_ratio(times[5], times[0])}, "
-              f"writing {_ratio(times[7], times[2])}")
+        print(f"  before / now time: total {_ratio(before_total, fk_total)}, reading {_ratio(times[6], times[0])}")
 
 
 def _other_revision(revision: str, folder: Path, angles: Path, out: Path) -> subprocess.Popen:

@@ -52,7 +52,9 @@ def run(args) -> int:
 
     import fkcore
     from fkcore.errors import InputError
-    from fkcore.tables import EXTRA_COLUMNS, TableSpec, write_table
+    from fkcore.tables import EXTRA_COLUMNS, TableSpec, write_posed, write_table
+
+    from fkcore.output import resolve
 
     from .output import inputs_of, open_output, plan
 
@@ -92,11 +94,15 @@ def run(args) -> int:
         poses = poses.frames(*part)
     if args.explain is not None:
         return _explain(args, skeleton, poses)
-    if args.space == "world":
-        matrices = fkcore.forward(skeleton, poses)
-    else:
-        matrices = fkcore.local_transforms(skeleton, poses)
     spec = TableSpec(fmt=fmt, columns=columns, joints=joints, precision=args.precision, space=args.space)
+    if fmt in ("csv", "tsv", "jsonl") and resolve(args.output).kind == "file":
+        with open_output(args.output) as out:        # written whole or not at all: blocks may go in turn
+            write_posed(out, skeleton, poses, spec, frame_offset=first, with_header=first == 0)
+        return _said_written(args, skeleton, joints, poses, fmt)
+    if args.space == "world":
+        matrices = fkcore.forward(skeleton, poses, first_frame=first)
+    else:
+        matrices = fkcore.local_transforms(skeleton, poses, first_frame=first)
     meta = {"source": scene.source, "length_unit": scene.length_unit}
     if fmt == "parquet":
         from fkcore.parquet import table_bytes
@@ -108,6 +114,12 @@ def run(args) -> int:
         with open_output(args.output) as out:
             write_table(out, skeleton, matrices, spec, times=poses.times, meta=meta, frame_offset=first,
                         with_header=first == 0)
+    return _said_written(args, skeleton, joints, poses, fmt)
+
+
+def _said_written(args, skeleton, joints, poses, fmt) -> int:
+    import sys
+
     if args.output and args.output != "-" and not args.quiet:
         n_joints = skeleton.n_joints if joints is None else len(joints)
         sys.stderr.write(f"fk: wrote {args.output} ({count(poses.n_frames, 'frame')} x {count(n_joints, 'joint')}, {fmt})\n")

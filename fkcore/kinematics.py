@@ -118,22 +118,37 @@ def _derived(skeleton: Skeleton) -> _Derived:
     return derived
 
 
-def local_transforms(skeleton: Skeleton, poses=None) -> np.ndarray:
+def local_transforms(skeleton: Skeleton, poses=None, *, first_frame: int = 0) -> np.ndarray:
     """Each joint's local matrix ``Motion_j @ Rest_j``, shape (F, J, 4, 4).
 
     ``poses`` takes the same forms as in ``forward``: a ``Poses``, a mapping
     ``{"link0": 30}`` (one pose, degrees), a list of mappings (frames), a
     numpy array (F, n_values) or (n_values,) in radians, or None (rest).
+    ``first_frame`` as in ``forward``.
     """
     poses = as_poses(poses, skeleton, what="local_transforms(poses)")
     values = _values(skeleton, poses)
     derived = _derived(skeleton)
+    base = _base(poses, values)
+    program = _few_frames(skeleton, derived)
+    n_frames = values.shape[0]
     with np.errstate(over="ignore", invalid="ignore"):
-        local = _few_frames(skeleton, derived).local(values, _base(poses, values))
-        return _finite(skeleton, derived, local, "local")
+        if n_frames <= LOCAL_BLOCK_FRAMES:
+            local = program.local(values, base)
+        else:       # the program's monomials take up to 54 numbers a joint-frame: a block at a time
+            local = np.empty((n_frames, skeleton.n_joints, 4, 4))
+            for start in range(0, n_frames, LOCAL_BLOCK_FRAMES):
+                stop = min(n_frames, start + LOCAL_BLOCK_FRAMES)
+                local[start:stop] = program.local(values[start:stop], {j: base[j][start:stop] for j in base})
+        return _finite(skeleton, derived, local, "local", first_frame)
 
 
-def _finite(skeleton: Skeleton, derived: _Derived, matrices: np.ndarray, space: str) -> np.ndarray:
+# Frames whose local matrices are built at once (their monomials in cache).
+LOCAL_BLOCK_FRAMES = 256
+
+
+def _finite(skeleton: Skeleton, derived: _Derived, matrices: np.ndarray, space: str,
+            first_frame: int = 0) -> np.ndarray:
     """``matrices``, once they are known to be finite.
 
     Finite offsets, scales and values can still overflow once composed
@@ -156,7 +171,7 @@ def _finite(skeleton: Skeleton, derived: _Derived, matrices: np.ndarray, space: 
     bad = ~np.isfinite(positions).all(axis=-1)                          # (F, J)
     if bad.any():
         frame, joint = np.argwhere(bad)[0]
-        raise InputError(f"joint {skeleton.names[joint]!r}: its {space} position is not finite in frame {frame} "
+        raise InputError(f"joint {skeleton.names[joint]!r}: its {space} position is not finite in frame {first_frame + frame} "
                          "(the offsets, scales or values overflow)")
     return matrices
 
@@ -168,7 +183,7 @@ def _few_frames(skeleton: Skeleton, derived: _Derived) -> FewFramesProgram:
 
 
 def forward(skeleton: Skeleton, poses=None, *, threads: int | None = None,
-            chunk_frames: int | None = None) -> np.ndarray:
+            chunk_frames: int | None = None, first_frame: int = 0) -> np.ndarray:
     """World matrices of every joint in every frame.
 
     ::
@@ -205,6 +220,9 @@ def forward(skeleton: Skeleton, poses=None, *, threads: int | None = None,
         Frames per chunk (the threads' unit of work) for more than
         ``fkcore.stack.SMALL_BATCH`` frames with angles; default
         ``CHUNK_FRAMES``. The result does not depend on it.
+    first_frame : int, optional
+        The number of the first of these frames in error messages (poses
+        that are a block of a longer run).
 
     Returns
     -------
@@ -239,7 +257,7 @@ def forward(skeleton: Skeleton, poses=None, *, threads: int | None = None,
             world = _forward_animated(skeleton, derived, values.shape[0], base)
         else:
             world = _forward_chunked(skeleton, derived, values, base, threads, int(chunk_frames or CHUNK_FRAMES))
-        return _finite(skeleton, derived, world, "world")
+        return _finite(skeleton, derived, world, "world", first_frame)
 
 
 def _forward_animated(skeleton: Skeleton, derived: _Derived, n_frames: int, base) -> np.ndarray:

@@ -59,11 +59,13 @@ def header(skeleton: Skeleton, spec: TableSpec, has_times: bool) -> list[str]:
 
 def write_table(out: BinaryIO, skeleton: Skeleton, matrices: np.ndarray, spec: TableSpec,
                 times: np.ndarray | None = None, meta: dict | None = None,
-                frame_offset: int = 0, with_header: bool = True) -> None:
+                frame_offset: int = 0, with_header: bool = True, bulk: bool | None = None) -> None:
     """Write ``matrices`` (F, J, 4, 4) as a table in ``spec.fmt`` to ``out``.
 
     ``frame_offset`` numbers the first frame (for tables written in batches);
-    ``with_header`` writes the CSV/TSV header line.
+    ``with_header`` writes the CSV/TSV header line; ``bulk`` says whether
+    the bulk writer may take a CSV/TSV (None: when these rows are many; a
+    table written in blocks decides once for all of them).
     """
     joints = np.arange(skeleton.n_joints) if spec.joints is None else np.asarray(spec.joints)
     _require_unicode_names(skeleton)
@@ -76,7 +78,9 @@ def write_table(out: BinaryIO, skeleton: Skeleton, matrices: np.ndarray, spec: T
         sep = b"," if spec.fmt == "csv" else b"\t"
         if with_header:
             out.write(sep.join(c.encode() for c in header(skeleton, spec, times is not None)) + b"\n")
-        if spec.precision is None and n_frames * len(joints) >= BULK_ROWS:
+        if bulk is None:
+            bulk = n_frames * len(joints) >= BULK_ROWS
+        if spec.precision is None and bulk:
             from .fast_tables import write_delimited
 
             write_delimited(out, skeleton, matrices, spec, joints, times, frame_offset, sep, frames_per_batch)
@@ -93,6 +97,44 @@ def write_table(out: BinaryIO, skeleton: Skeleton, matrices: np.ndarray, spec: T
                                   None if times is None else times[start:stop], start + frame_offset))
     else:
         raise ValueError(f"unknown table format {spec.fmt!r}")
+
+
+# Joint-frames posed and written at a time by ``write_posed`` (50 MB of
+# matrices; forward's chunk of frames for a 24-joint skeleton): memory
+# bounded by a block instead of the whole run (100,000 frames of 100 joints
+# are 1.3 GB of matrices), and faster than all frames at once, whose fresh
+# pages cost more to fault in on this project's VMs than posing into them
+# (100,000 humanoid frames posed and written: 0.83 s in blocks, 1.13 s whole).
+BLOCK_JOINT_FRAMES = 393_216
+
+
+def write_posed(out: BinaryIO, skeleton: Skeleton, poses, spec: TableSpec, frame_offset: int = 0,
+                with_header: bool = True) -> None:
+    """Pose ``poses`` (``spec.space``: world or local matrices) and write
+    their CSV, TSV or JSON Lines table, a block of frames at a time: memory
+    bounded by a block, and the same bytes as posing every frame at once
+    (every block has at least 65 frames, so forward takes the drive it takes
+    for the whole; a short tail joins the block before it). An error in a
+    later block comes after earlier blocks were written: give it an output
+    that is written whole or not at all (``fkcore.output.open_output`` of a
+    file)."""
+    from .kinematics import forward, local_transforms
+
+    if spec.fmt not in ("csv", "tsv", "jsonl"):
+        raise ValueError(f"write_posed writes csv, tsv or jsonl, not {spec.fmt!r}")
+    n = poses.n_frames
+    n_rows = n * (skeleton.n_joints if spec.joints is None else len(spec.joints))
+    step = max(65, BLOCK_JOINT_FRAMES // max(1, skeleton.n_joints))
+    starts = list(range(0, n, step))
+    if len(starts) > 1 and n - starts[-1] < 65:
+        starts.pop()
+    for k, start in enumerate(starts):
+        stop = starts[k + 1] if k + 1 < len(starts) else n
+        block = poses.frames(start, stop) if len(starts) > 1 else poses
+        pose = forward if spec.space == "world" else local_transforms
+        matrices = pose(skeleton, block, first_frame=frame_offset + start)
+        write_table(out, skeleton, matrices, spec, times=block.times, frame_offset=frame_offset + start,
+                    with_header=with_header and start == 0, bulk=n_rows >= BULK_ROWS)
 
 
 def _require_unicode_names(skeleton: Skeleton) -> None:
