@@ -61,17 +61,22 @@ def test_an_animation_in_blocks_writes_what_one_pass_writes(tmp_path, small_bloc
     assert (tmp_path / "t.csv").read_bytes() == whole.stdout
 
 
-def test_an_overflow_in_a_later_block_names_its_frame_and_leaves_nothing(tmp_path, monkeypatch):
+def _far(tmp_path):
     """b lies at 1e308 (1 + cos a) along x: finite at a = 180, inf at a = 0
-    (frame 437 of 700, in the fifth block of 100)."""
-    from fkcore import tables
-
-    monkeypatch.setattr(tables, "BLOCK_JOINT_FRAMES", 300)          # 100 frames of these 3 joints
+    (frame 437 of 700)."""
     far = tmp_path / "far.json"
     far.write_text('{"joints": [{"name": "root"}, {"name": "a", "parent": "root", "offset": [1e308, 0, 0],'
                    ' "rotate": "z"}, {"name": "b", "parent": "a", "offset": [1e308, 0, 0]}]}')
     angles = tmp_path / "a.csv"
     angles.write_text("a\n" + "".join("0\n" if f == 437 else "180\n" for f in range(700)))
+    return far, angles
+
+
+def test_an_overflow_in_a_later_block_names_its_frame_and_leaves_nothing(tmp_path, monkeypatch):
+    from fkcore import tables
+
+    monkeypatch.setattr(tables, "BLOCK_JOINT_FRAMES", 300)          # blocks of 100 frames of these 3 joints
+    far, angles = _far(tmp_path)
     out = tmp_path / "t.csv"
     out.write_text("kept\n")
     r = run_fk("pose", far, "-a", angles, "-o", out)
@@ -81,3 +86,12 @@ def test_an_overflow_in_a_later_block_names_its_frame_and_leaves_nothing(tmp_pat
     assert out.read_text() == "kept\n"                        # the old file stands; no temporary left
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv", "far.json", "t.csv"]
     assert run_fk("pose", far, "-a", angles).stderr == r.stderr   # as posed whole
+
+
+def test_an_overflow_in_a_later_part_of_split_frames_names_its_frame_in_the_whole_run(tmp_path):
+    far, angles = _far(tmp_path)
+    r = run_fk("pose", far, "-a", angles, "--split-frames", 100, "--jobs", 2, "-o", tmp_path / "t.csv")
+    err = r.stderr.decode()
+    assert r.returncode == 2, err
+    assert "not finite in frame 437 " in err, err
+    assert not (tmp_path / "t.csv").exists()
