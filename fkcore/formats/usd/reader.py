@@ -533,9 +533,12 @@ def _animation_source(skel_prim, source: str, bound_only: bool = False):
     or its nearest ancestor that names one.
 
     UsdSkel honours the relationship only on a prim with SkelBindingAPI
-    applied. fk also honours it without the API (the file's author named an
-    animation; older exporters leave the API out) and warns that UsdSkel
-    shows the rest pose; ``bound_only`` follows UsdSkel instead."""
+    applied, and stops at the first such prim that authors it: a target
+    that is not a SkelAnimation, or no target, leaves the skeleton at rest
+    (an ancestor's animation is not used). fk also honours a SkelAnimation
+    named without the API (the file's author named an animation; older
+    exporters leave the API out) and warns that UsdSkel shows the rest
+    pose; ``bound_only`` follows UsdSkel instead."""
     import warnings
 
     from pxr import UsdSkel
@@ -543,18 +546,25 @@ def _animation_source(skel_prim, source: str, bound_only: bool = False):
     prim = skel_prim
     while prim and not prim.IsPseudoRoot():
         rel = prim.GetRelationship("skel:animationSource")
-        targets = rel.GetTargets() if rel else []
-        if targets:
-            target = prim.GetStage().GetPrimAtPath(targets[0])
-            if target and target.IsA(UsdSkel.Animation):
-                if prim.HasAPI(UsdSkel.BindingAPI):
+        bound = prim.HasAPI(UsdSkel.BindingAPI)
+        if rel and rel.HasAuthoredTargets():
+            targets = rel.GetTargets()
+            target = prim.GetStage().GetPrimAtPath(targets[0]) if targets else None
+            is_animation = bool(target) and target.IsA(UsdSkel.Animation)
+            if bound:
+                if is_animation:
                     return target
-                if not bound_only:
+                if targets:
                     warnings.warn(InputWarning(
-                        f"{prim.GetPath()} names the animation {target.GetPath()} by skel:animationSource "
-                        "without SkelBindingAPI applied: UsdSkel ignores it and shows the rest pose; "
-                        "fk poses the animation (--usdskel-bindings to do as UsdSkel)", source), stacklevel=2)
-                    return target
+                        f"{prim.GetPath()}: skel:animationSource names {targets[0]}, which is not a SkelAnimation: "
+                        f"skeleton {skel_prim.GetPath()} stays at rest, as in UsdSkel", source), stacklevel=2)
+                return None
+            if is_animation and not bound_only:
+                warnings.warn(InputWarning(
+                    f"{prim.GetPath()} names the animation {target.GetPath()} by skel:animationSource "
+                    "without SkelBindingAPI applied: UsdSkel ignores it and shows the rest pose; "
+                    "fk poses the animation (--usdskel-bindings to do as UsdSkel)", source), stacklevel=2)
+                return target
         prim = prim.GetParent()
     return None
 

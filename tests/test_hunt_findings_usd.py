@@ -1,0 +1,112 @@
+"""Findings of a hostile-input hunt against the USD reader after several
+Skeletons per stage and lazy sample reading came in, one test (or a few)
+each; each failed before its fix. Every stage is built here, in a temporary
+folder, and checked against UsdSkel's own queries where there is an answer
+to compare.
+
+The promises held to (README, "What fk promises"): what fk computes is what
+UsdSkel computes on the same stage; bad input is exit 2 with one ``fk:
+error: FILE: problem`` line, never exit 3, no traceback.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.hostile import assert_refused, run_in_process
+
+IDENTITY = "((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,0,0,1))"
+BINDING_API = '(prepend apiSchemas = ["SkelBindingAPI"])'
+
+
+def _moved(x: float) -> str:
+    return f"((1,0,0,0),(0,1,0,0),(0,0,1,0),({x},0,0,1))"
+
+
+def _skeleton(name: str, joints: list, *lines: str, api: bool = True) -> str:
+    """A Skeleton prim whose joint k sits k + 1 along x from its parent."""
+    mats = ", ".join(_moved(k + 1) for k in range(len(joints)))
+    body = "\n".join([f"uniform token[] joints = [{', '.join(map(repr, joints))}]".replace("'", '"'),
+                      f"uniform matrix4d[] bindTransforms = [{mats}]",
+                      f"uniform matrix4d[] restTransforms = [{mats}]", *lines])
+    return f'def Skeleton "{name}" {BINDING_API if api else ""}\n{{\n{body}\n}}\n'
+
+
+def _animation(name: str, joints: list) -> str:
+    """A SkelAnimation of every channel (UsdSkel poses no other), moving the
+    joints' translations from (0, 5, 0) at time 0 to (0, 9, 0) at time 10."""
+    n = len(joints)
+    listed = ", ".join(f'"{j}"' for j in joints)
+    return f"""def SkelAnimation "{name}"
+{{
+uniform token[] joints = [{listed}]
+float3[] translations.timeSamples = {{ 0: [{', '.join(['(0,5,0)'] * n)}], 10: [{', '.join(['(0,9,0)'] * n)}] }}
+quatf[] rotations = [{', '.join(['(1,0,0,0)'] * n)}]
+half3[] scales = [{', '.join(['(1,1,1)'] * n)}]
+}}
+"""
+
+
+def _prim(kind: str, name: str, *children: str, api: bool = False) -> str:
+    return f'def {kind} "{name}" {BINDING_API if api else ""}\n{{\n' + "\n".join(children) + "\n}\n"
+
+
+def _stage(path, *prims: str):
+    path.write_text("#usda 1.0\n" + "\n".join(prims))
+    return path
+
+
+def _usdskel_positions(path, skel_path: str, t: float) -> np.ndarray:
+    """UsdSkel's ComputeJointWorldTransforms at ``t`` (every SkelRoot populated): (J, 3)."""
+    from pxr import Usd, UsdGeom, UsdSkel
+
+    stage = Usd.Stage.Open(str(path))
+    cache = UsdSkel.Cache()
+    for prim in stage.Traverse():
+        if prim.IsA(UsdSkel.Root):
+            cache.Populate(UsdSkel.Root(prim), Usd.PrimDefaultPredicate)
+    query = cache.GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath(skel_path)))
+    return np.array(query.ComputeJointWorldTransforms(UsdGeom.XformCache(t), False))[:, 3, :3]
+
+
+def _fk_positions(outcome) -> np.ndarray:
+    lines = outcome.stdout.decode().splitlines()
+    header = lines[0].split(",")
+    x = header.index("x")
+    return np.array([[float(v) for v in line.split(",")[x:x + 3]] for line in lines[1:]])
+
+
+# -- 1: an animationSource UsdSkel stops at is passed over -------------------------------
+# formats/usd/reader.py::_animation_source walks up from the Skeleton to the
+# first prim whose skel:animationSource targets a SkelAnimation. UsdSkel
+# stops at the first prim with SkelBindingAPI that authors the relationship:
+# a target that is not a SkelAnimation, or an empty target list (authored to
+# block what an ancestor binds), leaves the skeleton at rest. fk posed the
+# ancestor's animation instead: joint positions silently not UsdSkel's.
+
+@pytest.mark.parametrize("own", ["rel skel:animationSource = </Root/NotAnAnimation>",
+                                 "rel skel:animationSource = None"])
+def test_an_animation_source_usdskel_stops_at_is_not_passed_over(tmp_path, own):
+    joints = ["a", "a/b"]
+    source = _stage(tmp_path / "blocked.usda", _prim(
+        "SkelRoot", "Root", "rel skel:animationSource = </Root/Anim>",
+        _skeleton("Skel", joints, own), 'def Xform "NotAnAnimation"\n{\n}', _animation("Anim", joints), api=True))
+    outcome = run_in_process("pose", source, cwd=tmp_path)
+    assert outcome.code == 0, outcome.stderr.decode()
+    np.testing.assert_allclose(_fk_positions(outcome), _usdskel_positions(source, "/Root/Skel", 5.0), atol=1e-9)
+    if "NotAnAnimation" in own:       # said, as UsdSkel says it
+        assert "/Root/NotAnAnimation" in outcome.stderr.decode() and "rest" in outcome.stderr.decode()
+
+
+def test_an_animation_source_without_binding_api_is_still_passed_over_as_usdskel_does(tmp_path):
+    """UsdSkel ignores the relationship on a prim without SkelBindingAPI: the
+    ancestor's animation poses the skeleton, in fk too."""
+    joints = ["a", "a/b"]
+    source = _stage(tmp_path / "inherited.usda", _prim(
+        "SkelRoot", "Root", "rel skel:animationSource = </Root/Anim>",
+        _skeleton("Skel", joints, "rel skel:animationSource = </Root/NotAnAnimation>", api=False),
+        'def Xform "NotAnAnimation"\n{\n}', _animation("Anim", joints), api=True))
+    outcome = run_in_process("pose", source, "--time", "5", cwd=tmp_path)
+    assert outcome.code == 0, outcome.stderr.decode()
+    np.testing.assert_allclose(_fk_positions(outcome), _usdskel_positions(source, "/Root/Skel", 5.0), atol=1e-6)
