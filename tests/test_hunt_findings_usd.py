@@ -110,3 +110,24 @@ def test_an_animation_source_without_binding_api_is_still_passed_over_as_usdskel
     outcome = run_in_process("pose", source, "--time", "5", cwd=tmp_path)
     assert outcome.code == 0, outcome.stderr.decode()
     np.testing.assert_allclose(_fk_positions(outcome), _usdskel_positions(source, "/Root/Skel", 5.0), atol=1e-6)
+
+
+# -- 2: fk info --skeleton: a broken skeleton it did not pick is an internal error ------
+# formats/usd/reader.py::describe counts every Skeleton's joints, and every
+# skinned mesh's points and blend shapes, with len(attr.Get() or []): an
+# ``int joints = 5`` on a skeleton --skeleton leaves out (never checked) is
+# TypeError, exit 3; a single token where token[] belongs counted its letters.
+
+def test_info_describes_what_it_did_not_read_without_an_internal_error(tmp_path):
+    mesh = _prim("Mesh", "M", "float points = 3", "int[] faceVertexCounts = [3]", "int[] faceVertexIndices = [0, 0, 0]",
+                 "rel skel:skeleton = </Root/Skel>", 'uniform token skel:blendShapes = "smile"', api=True)
+    source = _stage(tmp_path / "broken_other.usda", _prim(
+        "SkelRoot", "Root", _skeleton("Skel", ["a", "a/b"]), 'def Skeleton "Broken"\n{\nint joints = 5\n}', mesh))
+    outcome = run_in_process("info", source, "--skeleton", "/Root/Skel", "--format", "json", cwd=tmp_path)
+    assert outcome.code == 0, outcome.stderr.decode()
+    import json
+
+    info = json.loads(outcome.stdout)
+    found = {s["path"]: s for s in info["skeletons"]}
+    assert found["/Root/Skel"]["joints"] == 2 and found["/Root/Broken"]["joints"] == 0
+    assert info["skinned_meshes"][0]["points"] == 0 and info["skinned_meshes"][0]["blend_shapes"] == 0

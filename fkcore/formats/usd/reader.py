@@ -688,6 +688,16 @@ def _length_unit(meters_per_unit: float) -> str:
     return f"{meters_per_unit:g} m"
 
 
+def _array_length(attr) -> int:
+    """How many elements an array attribute holds; 0 when it is unauthored
+    or holds no array (UsdSkel reads nothing from it). ``fk info`` describes
+    prims fk did not read (a skeleton --skeleton left out), never checked."""
+    value = attr.Get() if attr else None
+    if value is None or isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+        return 0
+    return len(value)
+
+
 def describe(scene: Scene) -> dict:
     """What ``fk info`` reports for a stage: skeletons, animations, skinned meshes."""
     from pxr import UsdGeom, UsdSkel
@@ -697,7 +707,7 @@ def describe(scene: Scene) -> dict:
     skeletons = []
     for prim in stage.Traverse():
         if prim.IsA(UsdSkel.Skeleton):
-            skeletons.append({"path": str(prim.GetPath()), "joints": len(UsdSkel.Skeleton(prim).GetJointsAttr().Get() or []),
+            skeletons.append({"path": str(prim.GetPath()), "joints": _array_length(UsdSkel.Skeleton(prim).GetJointsAttr()),
                               "chosen": state.skeleton_of(prim) is not None})
     animations = []
     for skel in state.skeletons:
@@ -710,7 +720,7 @@ def describe(scene: Scene) -> dict:
                                             ("blendShapeWeights", anim.GetBlendShapeWeightsAttr()))
                     if attr and attr.HasAuthoredValue()]
         start, end = skel.animation_span
-        animations.append({"path": str(skel.animation_prim.GetPath()), "joints": len(anim.GetJointsAttr().Get() or []),
+        animations.append({"path": str(skel.animation_prim.GetPath()), "joints": _array_length(anim.GetJointsAttr()),
                            "channels": channels, "start": start, "end": end})
     meshes = []
     for prim in stage.Traverse():
@@ -722,11 +732,11 @@ def describe(scene: Scene) -> dict:
         meshes.append({
             "path": str(prim.GetPath()),
             "skeleton": str(skel.GetPrim().GetPath()) if skel else None,
-            "points": len(UsdGeom.Mesh(prim).GetPointsAttr().Get() or []),
+            "points": _array_length(UsdGeom.Mesh(prim).GetPointsAttr()),
             "influences_per_point": indices.GetElementSize() if indices else 0,
             "interpolation": str(indices.GetInterpolation()) if indices else None,
             "skinning_method": str(binding.GetSkinningMethodAttr().Get() or "classicLinear"),
-            "blend_shapes": len(binding.GetBlendShapesAttr().Get() or []),
+            "blend_shapes": _array_length(binding.GetBlendShapesAttr()),
         })
     return {"skeletons": skeletons, "skel_animations": animations, "skinned_meshes": meshes,
             "time_codes_per_second": state.time_codes_per_second}
