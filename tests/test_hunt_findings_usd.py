@@ -131,3 +131,26 @@ def test_info_describes_what_it_did_not_read_without_an_internal_error(tmp_path)
     found = {s["path"]: s for s in info["skeletons"]}
     assert found["/Root/Skel"]["joints"] == 2 and found["/Root/Broken"]["joints"] == 0
     assert info["skinned_meshes"][0]["points"] == 0 and info["skinned_meshes"][0]["blend_shapes"] == 0
+
+
+# -- 3: a skeleton moved by one time sample is posed where its default value puts it --
+# formats/usd/reader.py::_to_world_sampler asks TransformMightBeTimeVarying,
+# which is False for one time sample (the value is the same at every time);
+# fk then used the transform at the default time, but USD resolves a time
+# sample over the default at every time: every joint off by the difference.
+
+@pytest.mark.parametrize("where", ["skeleton", "ancestor"])
+def test_a_transform_of_one_time_sample_wins_over_its_default(tmp_path, where):
+    joints = ["a", "a/b"]
+    moved = ['double3 xformOp:translate = (0, 0, 0)', 'double3 xformOp:translate.timeSamples = { 3: (5, 6, 7) }',
+             'uniform token[] xformOpOrder = ["xformOp:translate"]']
+    own = moved if where == "skeleton" else []
+    around = moved if where == "ancestor" else []
+    source = _stage(tmp_path / "one_sample.usda", _prim("Xform", "World", *around, _prim(
+        "SkelRoot", "Root", _skeleton("Skel", joints, "rel skel:animationSource = </World/Root/Anim>", *own),
+        _animation("Anim", joints))))
+    for time in ("5", "0,10"):
+        outcome = run_in_process("pose", source, "--time", time, cwd=tmp_path)
+        assert outcome.code == 0, outcome.stderr.decode()
+        theirs = np.concatenate([_usdskel_positions(source, "/World/Root/Skel", float(t)) for t in time.split(",")])
+        np.testing.assert_allclose(_fk_positions(outcome), theirs, atol=1e-6)

@@ -184,7 +184,7 @@ def _merged_skeleton(reads: list, several: bool, source: str) -> tuple[Skeleton,
                                    channels=USD_CHANNELS, attributes=attributes))
         skeletons.append(UsdSkeleton(prim=read.prim, joints=read.joints, first=first, bind=read.bind,
                                      skel_to_world=read.skel_to_world,
-                                     to_world=_to_world_sampler(read.prim, read.skel_to_world)))
+                                     to_world=_to_world_sampler(read.prim, read.skel_to_world, source)))
         first += len(read.joints)
     limits.check("elements", len(specs), "joints of all skeletons", source)
     sk = Skeleton.from_joints(specs, source)
@@ -648,7 +648,7 @@ def _blend_shape_tracks(stage, prim, source) -> dict:
             for b, name in enumerate(names)}
 
 
-def _to_world_sampler(skel_prim, at_default: np.ndarray):
+def _to_world_sampler(skel_prim, at_default: np.ndarray, source: str = ""):
     """times -> (F, 4, 4): the skeleton prim's local-to-world matrix; None
     when that is the identity at every time (nothing to fold into the roots)."""
     from pxr import UsdGeom
@@ -657,7 +657,9 @@ def _to_world_sampler(skel_prim, at_default: np.ndarray):
     prim = skel_prim
     while prim and not prim.IsPseudoRoot():
         xformable = UsdGeom.Xformable(prim)
-        if xformable and xformable.TransformMightBeTimeVarying():
+        # (one time sample does not vary, but it is not the default value
+        # either: USD resolves it at every time)
+        if xformable and (xformable.TransformMightBeTimeVarying() or xformable.GetTimeSamples()):
             varying = True
             break
         prim = prim.GetParent()
@@ -668,7 +670,12 @@ def _to_world_sampler(skel_prim, at_default: np.ndarray):
     def sample(times):
         if not varying:
             return np.broadcast_to(at_default, (len(times), 4, 4))
-        return np.array([np.array(xformable.ComputeLocalToWorldTransform(float(t))) for t in times])
+        matrices = np.array([np.array(xformable.ComputeLocalToWorldTransform(float(t))) for t in times])
+        bad = ~np.all(np.isfinite(matrices), axis=(1, 2))
+        if np.any(bad):
+            raise InputError(f"skeleton {skel_prim.GetPath()}: its world transform (xformOps of it or its ancestors) "
+                             f"is not finite at time {times[int(np.argmax(bad))]:g}", source)
+        return matrices
 
     return sample
 
