@@ -154,3 +154,73 @@ def test_a_transform_of_one_time_sample_wins_over_its_default(tmp_path, where):
         assert outcome.code == 0, outcome.stderr.decode()
         theirs = np.concatenate([_usdskel_positions(source, "/World/Root/Skel", float(t)) for t in time.split(",")])
         np.testing.assert_allclose(_fk_positions(outcome), theirs, atol=1e-6)
+
+
+def test_a_transform_not_finite_at_a_late_time_is_named_with_that_time(tmp_path):
+    """(with 3) the message named joint 'a' and 'frame 0', not the transform."""
+    joints = ["a", "a/b"]
+    moved = ['double3 xformOp:translate.timeSamples = { 0: (0, 0, 0), 10: (nan, 0, 0) }',
+             'uniform token[] xformOpOrder = ["xformOp:translate"]']
+    source = _stage(tmp_path / "late_nan.usda", _prim("SkelRoot", "Root", _skeleton(
+        "Skel", joints, "rel skel:animationSource = </Root/Anim>", *moved), _animation("Anim", joints)))
+    line = assert_refused(run_in_process("pose", source, "--time", "0,10", cwd=tmp_path), "late_nan.usda")
+    assert "skeleton /Root/Skel" in line and "not finite at time 10" in line, line
+
+
+# -- 4: Skeletons and meshes inside instances are left out without a word --------------
+# formats/usd/reader.py::_choose_skeletons and meshes.py::_mesh_parts walk
+# stage.Traverse(), which skips instance proxies: of a crowd of instanced
+# characters fk posed none (or only the prototype's own prim when it is one
+# on the stage), though --skeleton reaches them and UsdSkel poses them all.
+
+def _crowd(tmp_path):
+    joints = ["a", "a/b"]
+    character = _prim("SkelRoot", "Character", _skeleton("Skel", joints, "rel skel:animationSource = </Character/Anim>"),
+                      _animation("Anim", joints), _prim(
+                          "Mesh", "Body", "point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]",
+                          "int[] faceVertexCounts = [3]", "int[] faceVertexIndices = [0, 1, 2]",
+                          "rel skel:skeleton = </Character/Skel>",
+                          'int[] primvars:skel:jointIndices = [1, 1, 1] (interpolation = "vertex"\nelementSize = 1)',
+                          'float[] primvars:skel:jointWeights = [1, 1, 1] (interpolation = "vertex"\nelementSize = 1)',
+                          api=True))
+    instances = [f'def SkelRoot "{name}" (instanceable = true\nreferences = </Character>)\n{{\n'
+                 f'double3 xformOp:translate = ({x}, 0, 0)\nuniform token[] xformOpOrder = ["xformOp:translate"]\n}}\n'
+                 for name, x in (("One", 10), ("Two", 20))]
+    return _stage(tmp_path / "crowd.usda", 'class "Prototypes"\n{\n}\n',
+                  character.replace('def SkelRoot "Character"', 'class SkelRoot "Character"'), *instances)
+
+
+def test_skeletons_inside_instances_are_posed_as_usdskel_poses_them(tmp_path):
+    from pxr import Usd, UsdGeom, UsdSkel
+
+    source = _crowd(tmp_path)
+    outcome = run_in_process("pose", source, "--time", "5", cwd=tmp_path)
+    assert outcome.code == 0, outcome.stderr.decode()
+    stage = Usd.Stage.Open(str(source))
+    cache = UsdSkel.Cache()
+    theirs = []
+    for path in ("/One/Skel", "/Two/Skel"):
+        cache.Populate(UsdSkel.Root(stage.GetPrimAtPath(path).GetParent()), Usd.TraverseInstanceProxies())
+        # (instances share their prototype's SkeletonQuery: its skeleton
+        # space, which the instance's own world transform places)
+        prim = stage.GetPrimAtPath(path)
+        in_skel = np.array(cache.GetSkelQuery(UsdSkel.Skeleton(prim)).ComputeJointSkelTransforms(5.0))
+        theirs.append((in_skel @ np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(5.0)))[:, 3, :3])
+    np.testing.assert_allclose(_fk_positions(outcome), np.concatenate(theirs), atol=1e-6)
+    assert b"/One/Skel:a/b" in outcome.stdout and b"/Two/Skel:a/b" in outcome.stdout
+
+
+def test_meshes_inside_instances_are_posed(tmp_path):
+    from pxr import Usd, UsdGeom
+
+    source = _crowd(tmp_path)
+    out = tmp_path / "posed.usda"
+    outcome = run_in_process("mesh", source, "--time", "5", "-o", out, cwd=tmp_path)
+    assert outcome.code == 0, outcome.stderr.decode()
+    written = Usd.Stage.Open(str(out))
+    meshes = {str(p.GetPath()): np.array(UsdGeom.Mesh(p).GetPointsAttr().Get())
+              for p in written.Traverse() if p.IsA(UsdGeom.Mesh)}
+    assert len(meshes) == 2, list(meshes)
+    # every point rides joint a/b, bound at (2, 0, 0), at (0, 14, 0) at time 5, plus the instance's offset
+    for (_, points), x in zip(sorted(meshes.items()), (10, 20)):
+        np.testing.assert_allclose(points, np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]]) + [x - 2, 14, 0], atol=1e-5)

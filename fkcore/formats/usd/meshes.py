@@ -27,7 +27,7 @@ import numpy as np
 from ... import diagnostics, limits
 from ...errors import InputError
 from ...meshes import Mesh
-from .reader import numeric_array
+from .reader import numeric_array, stage_prims
 from .state import UsdMeshOrigin
 
 # A matrix whose smallest singular value is this far below its largest has
@@ -49,7 +49,7 @@ def _mesh_parts(scene) -> tuple[list[Mesh], list[str]]:
     sk = scene.skeleton
     source = scene.source
     parts, notes = [], []
-    for prim in stage.Traverse():
+    for prim in stage_prims(stage):
         if not prim.IsA(UsdGeom.Mesh):
             if prim.IsA(UsdGeom.Gprim) and prim.HasAPI(UsdSkel.BindingAPI):
                 notes.append(f"{prim.GetTypeName()} {prim.GetPath()}: skipped (fk poses Mesh prims only)")

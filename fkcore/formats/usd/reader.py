@@ -440,7 +440,7 @@ def _choose_skeletons(stage, wanted, source) -> list:
     """The Skeleton prims to read: the one at ``wanted``, else every one of the stage, in stage order."""
     from pxr import Sdf, UsdSkel
 
-    skeletons = [p for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton)]
+    skeletons = [p for p in stage_prims(stage) if p.IsA(UsdSkel.Skeleton)]
     if wanted is not None:
         prim = stage.GetPrimAtPath(Sdf.Path(str(wanted))) if Sdf.Path.IsValidPathString(str(wanted)) else None
         if not prim or not prim.IsA(UsdSkel.Skeleton):
@@ -450,6 +450,15 @@ def _choose_skeletons(stage, wanted, source) -> list:
     if not skeletons:
         raise InputError("has no UsdSkel Skeleton", source)
     return skeletons
+
+
+def stage_prims(stage):
+    """Every prim of the stage in stage order, inside instances too (their
+    instance proxies): UsdSkel poses and skins what instances hold, as the
+    prims outside them."""
+    from pxr import Usd
+
+    return stage.Traverse(Usd.TraverseInstanceProxies())
 
 
 def _tokens(attr, what: str, source: str) -> list[str]:
@@ -712,7 +721,7 @@ def describe(scene: Scene) -> dict:
     state = scene.state
     stage = state.stage
     skeletons = []
-    for prim in stage.Traverse():
+    for prim in stage_prims(stage):
         if prim.IsA(UsdSkel.Skeleton):
             skeletons.append({"path": str(prim.GetPath()), "joints": _array_length(UsdSkel.Skeleton(prim).GetJointsAttr()),
                               "chosen": state.skeleton_of(prim) is not None})
@@ -730,7 +739,7 @@ def describe(scene: Scene) -> dict:
         animations.append({"path": str(skel.animation_prim.GetPath()), "joints": _array_length(anim.GetJointsAttr()),
                            "channels": channels, "start": start, "end": end})
     meshes = []
-    for prim in stage.Traverse():
+    for prim in stage_prims(stage):
         if not prim.IsA(UsdGeom.Mesh) or not prim.HasAPI(UsdSkel.BindingAPI):
             continue
         binding = UsdSkel.BindingAPI(prim)
