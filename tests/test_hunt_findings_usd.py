@@ -224,3 +224,25 @@ def test_meshes_inside_instances_are_posed(tmp_path):
     # every point rides joint a/b, bound at (2, 0, 0), at (0, 14, 0) at time 5, plus the instance's offset
     for (_, points), x in zip(sorted(meshes.items()), (10, 20)):
         np.testing.assert_allclose(points, np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]]) + [x - 2, 14, 0], atol=1e-5)
+
+
+# -- 5: an animation of joints the skeleton lacks is refused; UsdSkel poses it ----------
+# formats/usd/reader.py::_animation_tracks refused a SkelAnimation naming a
+# joint not in the skeleton ("joint 'a/z' is not in the skeleton", exit 2).
+# UsdSkel maps the joints the two share and ignores the others (one
+# animation may drive skeletons of different joint sets: a crowd's levels
+# of detail); fk refused the whole stage.
+
+def test_animation_joints_the_skeleton_lacks_are_ignored_as_usdskel_ignores_them(tmp_path):
+    animated = ["a", "a/z", "a/b"]
+    source = _stage(tmp_path / "extra_joint.usda", _prim(
+        "SkelRoot", "Root",
+        _skeleton("Small", ["a", "a/b"], "rel skel:animationSource = </Root/Anim>"),
+        _skeleton("Large", ["a", "a/b", "a/z"], "rel skel:animationSource = </Root/Anim>"),
+        _animation("Anim", animated)))
+    outcome = run_in_process("pose", source, "--time", "5", cwd=tmp_path)
+    assert outcome.code == 0, outcome.stderr.decode()
+    theirs = np.concatenate([_usdskel_positions(source, path, 5.0) for path in ("/Root/Small", "/Root/Large")])
+    np.testing.assert_allclose(_fk_positions(outcome), theirs, atol=1e-6)
+    warning = outcome.stderr.decode()
+    assert "'a/z'" in warning and "/Root/Small" in warning and "ignored" in warning, warning

@@ -217,7 +217,7 @@ def _stage_animation(stage, reads, skeletons, source, usdskel_bindings) -> UsdAn
             continue
         skel.animation_prim = anim_prim
         skel.read_blend_shapes = functools.partial(_blend_shape_tracks, stage, anim_prim, source)
-        own = _animation_tracks(stage, anim_prim, read.joints, source, skel.first)
+        own = _animation_tracks(stage, anim_prim, read.joints, source, skel.first, str(read.prim.GetPath()))
         if own:
             skel.animation_span = (float(min(tr.times[0] for tr in own)), float(max(tr.times[-1] for tr in own)))
         else:
@@ -578,22 +578,31 @@ def _animation_source(skel_prim, source: str, bound_only: bool = False):
     return None
 
 
-def _animation_tracks(stage, prim, joints, source, first: int = 0) -> list[Track]:
+def _animation_tracks(stage, prim, joints, source, first: int = 0, skeleton_path: str = "") -> list[Track]:
     """The tracks of a SkelAnimation whose skeleton's ``joints`` are the
     scene's joints from index ``first`` on."""
+    import warnings
+
     from pxr import Usd, UsdSkel
 
     anim = UsdSkel.Animation(prim)
     where = f"animation {prim.GetPath()}"
     anim_joints = _tokens(anim.GetJointsAttr(), f"{where}: joints", source)
     index = {j: i for i, j in enumerate(joints)}
-    unknown = [j for j in anim_joints if j not in index]
-    if unknown:
-        raise InputError(f"{where}: joint {unknown[0]!r} is not in the skeleton", source)
     if len(set(anim_joints)) != len(anim_joints):
         twice = next(j for k, j in enumerate(anim_joints) if j in anim_joints[:k])
         raise InputError(f"{where}: joint {twice!r} is listed twice", source)
-    targets = [first + index[j] for j in anim_joints]
+    # As UsdSkel maps an animation onto a skeleton: the joints both have
+    # (one animation may drive skeletons of different joint sets).
+    shared = [k for k, j in enumerate(anim_joints) if j in index]
+    unknown = [j for j in anim_joints if j not in index]
+    if unknown:
+        more = f" and {len(unknown) - 1} more" if len(unknown) > 1 else ""
+        warnings.warn(InputWarning(f"{where}: joint {unknown[0]!r}{more} not in skeleton {skeleton_path}: ignored, "
+                                   "as UsdSkel ignores them", source), stacklevel=3)
+        if not shared:
+            return []
+    targets = [first + index[anim_joints[k]] for k in shared]
     held = stage.GetInterpolationType() == Usd.InterpolationTypeHeld
     interpolation = "STEP" if held else "LINEAR"
     tracks = []
@@ -604,7 +613,8 @@ def _animation_tracks(stage, prim, joints, source, first: int = 0) -> list[Track
             continue
         what = f"{where}: {path}s"
         times, samples = _sample_times(attr, len(anim_joints) * width, what, source)
-        read = SampleReader(attr, samples, len(anim_joints), width, what, source, rotation=path == "rotation")
+        read = SampleReader(attr, samples, len(anim_joints), width, what, source, rotation=path == "rotation",
+                            columns=None if len(shared) == len(anim_joints) else shared)
         storage = _SCALAR_TYPES.get(str(attr.GetTypeName()).removesuffix("[]"))
         # One track for all the animation's joints: sampled in one pass; its
         # values are read when it is first sampled.

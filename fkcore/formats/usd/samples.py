@@ -26,9 +26,11 @@ class SampleReader:
     """Reads keys of an array attribute, checked: (keys, n, width) float64.
 
     ``samples`` are the attribute's time samples ([] for a default value
-    alone); a rotation's Vt (i, j, k, real) becomes (w, x, y, z)."""
+    alone); a rotation's Vt (i, j, k, real) becomes (w, x, y, z).
+    ``columns``: the joints (of the n) kept, once all n are checked; None: all."""
 
-    def __init__(self, attr, samples: list, n: int, width: int, what: str, source: str, rotation: bool = False):
+    def __init__(self, attr, samples: list, n: int, width: int, what: str, source: str, rotation: bool = False,
+                 columns=None):
         from pxr import Usd
 
         self.attr = attr
@@ -37,6 +39,7 @@ class SampleReader:
         self.samples = samples
         self.n, self.width, self.what, self.source = n, width, what, source
         self.rotation = rotation
+        self.columns = None if columns is None else np.asarray(columns, dtype=np.int64)
 
     def __call__(self, keys=None) -> np.ndarray:
         from ... import diagnostics
@@ -53,6 +56,8 @@ class SampleReader:
         data = _stacked(values, self.n, self.width)
         if data is None:                    # ragged, missing or not numbers: say which sample
             data = self._checked_one_by_one(times, values)
+        if self.columns is not None:
+            data = data[:, self.columns]
         if self.rotation:           # (i, j, k, real) -> (w, x, y, z), and to float64, in one copy
             stored, data = data, np.empty(data.shape)
             data[..., 0] = stored[..., 3]
