@@ -246,3 +246,49 @@ def test_animation_joints_the_skeleton_lacks_are_ignored_as_usdskel_ignores_them
     np.testing.assert_allclose(_fk_positions(outcome), theirs, atol=1e-6)
     warning = outcome.stderr.decode()
     assert "'a/z'" in warning and "/Root/Small" in warning and "ignored" in warning, warning
+
+
+# -- 6: a mesh's points authored as time samples are "missing", or silently at rest ---
+# formats/usd/meshes.py::_mesh_parts read points with Get() (the default
+# time): points authored as time samples alone were refused as "points are
+# missing"; beside a default value, the samples (what USD resolves at every
+# time, and what UsdSkel skins) were silently passed over for it.
+
+def _skinned_triangle(points: str) -> str:
+    return _prim("Mesh", "Body", points, "int[] faceVertexCounts = [3]", "int[] faceVertexIndices = [0, 1, 2]",
+                 "rel skel:skeleton = </Root/Skel>",
+                 'int[] primvars:skel:jointIndices = [1, 1, 1] (interpolation = "vertex"\nelementSize = 1)',
+                 'float[] primvars:skel:jointWeights = [1, 1, 1] (interpolation = "vertex"\nelementSize = 1)', api=True)
+
+
+@pytest.mark.parametrize("with_default", [False, True])
+def test_points_of_one_time_sample_are_skinned_as_usdskel_skins_them(tmp_path, with_default):
+    from pxr import Usd, UsdGeom
+
+    from tests.test_usd_several_skeletons import usdskel_points
+
+    joints = ["a", "a/b"]
+    points = ["point3f[] points.timeSamples = { 2: [(0, 0, 3), (1, 0, 3), (0, 1, 3)] }"]
+    if with_default:
+        points.append("point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]")
+    source = _stage(tmp_path / "sampled_points.usda", _prim(
+        "SkelRoot", "Root", _skeleton("Skel", joints, "rel skel:animationSource = </Root/Anim>"),
+        _animation("Anim", joints), _skinned_triangle("\n".join(points))))
+    out = tmp_path / "posed.usda"
+    outcome = run_in_process("mesh", source, "--time", "5", "-o", out, cwd=tmp_path)
+    assert outcome.code == 0, outcome.stderr.decode()
+    written = Usd.Stage.Open(str(out))
+    ours = np.array(UsdGeom.Mesh(written.GetPrimAtPath("/Root/Body")).GetPointsAttr().Get())
+    np.testing.assert_allclose(ours, usdskel_points(source, "/Root/Body", "/Root/Skel", 5.0), atol=1e-5)
+
+
+def test_animated_points_are_said_to_be_posed_as_at_one_time(tmp_path):
+    joints = ["a", "a/b"]
+    points = "point3f[] points.timeSamples = { 0: [(0, 0, 0), (1, 0, 0), (0, 1, 0)], 10: [(0, 0, 3), (1, 0, 3), (0, 1, 3)] }"
+    source = _stage(tmp_path / "animated_points.usda", _prim(
+        "SkelRoot", "Root", _skeleton("Skel", joints, "rel skel:animationSource = </Root/Anim>"),
+        _animation("Anim", joints), _skinned_triangle(points)))
+    outcome = run_in_process("mesh", source, "--time", "5", "-o", tmp_path / "posed.usda", cwd=tmp_path)
+    assert outcome.code == 0, outcome.stderr.decode()
+    said = outcome.stderr.decode()
+    assert "/Root/Body" in said and "animated" in said and "time 0" in said, said

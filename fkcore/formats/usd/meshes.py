@@ -58,7 +58,7 @@ def _mesh_parts(scene) -> tuple[list[Mesh], list[str]]:
         bound = binding.GetInheritedSkeleton() if prim.HasAPI(UsdSkel.BindingAPI) else None
         mesh = UsdGeom.Mesh(prim)
         where = f"mesh {prim.GetPath()}"
-        points = _array(mesh.GetPointsAttr().Get(), 3, f"{where}: points", source)
+        points = _array(_points_value(mesh, where, notes), 3, f"{where}: points", source)
         counts, indices = _faces(mesh, len(points), where, source)
         part = Mesh(name=str(prim.GetPath()), positions=points, faces=_fan_triangles(counts, indices),
                     polygons=(counts, indices), path=str(prim.GetPath()), origin=UsdMeshOrigin())
@@ -99,6 +99,27 @@ def _mesh_parts(scene) -> tuple[list[Mesh], list[str]]:
             part.normals = normals
         parts.append(part)
     return parts, notes
+
+
+def _points_value(mesh, where: str, notes: list):
+    """The mesh's points as USD resolves them at the times posed: one time
+    sample is the value at every time (over a default); of several (animated
+    points, a baked cache), fk poses one set, the default or else the first
+    sample, and says so."""
+    attr = mesh.GetPointsAttr()
+    samples = attr.GetTimeSamples()
+    if not samples:
+        return attr.Get()
+    value = attr.Get() if len(samples) > 1 else None
+    if value is None:
+        value = attr.Get(samples[0])
+        at = f"time {samples[0]:g}"
+    else:
+        at = "the default time"
+    if len(samples) > 1:
+        notes.append(f"{where}: points are animated ({len(samples)} time samples); "
+                     f"fk poses them as authored at {at}")
+    return value
 
 
 def _array(value, width, what, source) -> np.ndarray:
