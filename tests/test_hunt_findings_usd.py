@@ -292,3 +292,36 @@ def test_animated_points_are_said_to_be_posed_as_at_one_time(tmp_path):
     assert outcome.code == 0, outcome.stderr.decode()
     said = outcome.stderr.decode()
     assert "/Root/Body" in said and "animated" in said and "time 0" in said, said
+
+
+# -- 7: a stage of many characters takes time quadratic in their number ----------------
+# formats/usd/state.py::UsdState.skeleton_of scanned every skeleton read,
+# comparing prims, for each skinned mesh (fk mesh, fk plot --mesh) and each
+# Skeleton (fk info): 4,000 one-joint characters took 5 s in fk info, 40,000
+# (a 10 MB text file) minutes. (Counted, not timed: prims compared per look-up.)
+
+def test_finding_the_skeleton_of_a_prim_compares_no_prims():
+    from fkcore.formats.usd.state import UsdSkeleton, UsdState
+
+    compared = []
+
+    class Prim:
+        def __init__(self, path):
+            self.path = path
+
+        def GetPath(self):
+            return self.path
+
+        def __eq__(self, other):
+            compared.append(1)
+            return self.path == other.path
+
+        __hash__ = None
+
+    prims = [Prim(f"/C{k}/Skel") for k in range(500)]
+    skeletons = [UsdSkeleton(prim=p, joints=["a"], first=k, bind=None, skel_to_world=np.eye(4))
+                 for k, p in enumerate(prims)]
+    state = UsdState(stage=None, skeletons=skeletons, time_codes_per_second=24.0)
+    assert [state.skeleton_of(Prim(p.path)) for p in prims] == list(range(500))
+    assert state.skeleton_of(Prim("/Elsewhere")) is None
+    assert len(compared) <= 2 * len(prims), len(compared)

@@ -55,9 +55,13 @@ class UsdState:
     skeletons: list                # the UsdSkeletons read, in stage order (one, or every one of the stage)
     time_codes_per_second: float
 
+    def __post_init__(self):
+        # by prim path: a stage of many characters looks one up per mesh
+        self._by_path = {str(s.prim.GetPath()): k for k, s in enumerate(self.skeletons)}
+
     def skeleton_of(self, prim) -> int | None:
         """The index in ``skeletons`` of a Skeleton prim, or None when it was not read."""
-        return next((k for k, s in enumerate(self.skeletons) if s.prim == prim), None)
+        return self._by_path.get(str(prim.GetPath()))
 
 
 @dataclass
