@@ -325,3 +325,29 @@ def test_finding_the_skeleton_of_a_prim_compares_no_prims():
     assert [state.skeleton_of(Prim(p.path)) for p in prims] == list(range(500))
     assert state.skeleton_of(Prim("/Elsewhere")) is None
     assert len(compared) <= 2 * len(prims), len(compared)
+
+
+# -- 8: time codes at the ends of the float range: an internal error, or an unclear one -
+# formats/usd/reader.py::_time_code_range counted the frames of start
+# -1e308 to end 1e308 with math.floor(inf): OverflowError, exit 3. Time
+# samples at -1e308 and 1e308 are finite, but the span between them is not:
+# interpolating between them gave NaN, refused as "joint 'a': its world
+# position is not finite", blaming the joint.
+
+def test_a_time_code_range_wider_than_a_float_is_refused_not_an_internal_error(tmp_path):
+    joints = ["a", "a/b"]
+    source = tmp_path / "wide_range.usda"
+    source.write_text("#usda 1.0\n(\nstartTimeCode = -1e308\nendTimeCode = 1e308\n)\n" + _prim(
+        "SkelRoot", "Root", _skeleton("Skel", joints, "rel skel:animationSource = </Root/Anim>"),
+        _animation("Anim", joints)))
+    line = assert_refused(run_in_process("pose", source, cwd=tmp_path), "wide_range.usda")
+    assert "time codes" in line and "--max-frames" in line, line
+
+
+def test_time_samples_whose_span_is_not_a_number_are_refused_naming_them(tmp_path):
+    joints = ["a", "a/b"]
+    animation = _animation("Anim", joints).replace("{ 0: ", "{ -1e308: ").replace(", 10: ", ", 1e308: ")
+    source = _stage(tmp_path / "wide_samples.usda", _prim(
+        "SkelRoot", "Root", _skeleton("Skel", joints, "rel skel:animationSource = </Root/Anim>"), animation))
+    line = assert_refused(run_in_process("pose", source, cwd=tmp_path), "wide_samples.usda")
+    assert "/Root/Anim: translations" in line and "-1e+308" in line, line

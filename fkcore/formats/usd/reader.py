@@ -247,7 +247,11 @@ def _time_code_range(stage, source: str) -> np.ndarray:
         raise InputError(f"startTimeCode {start:g} and endTimeCode {end:g} must be finite", source)
     if end < start:
         raise InputError(f"endTimeCode {end:g} is before startTimeCode {start:g}", source)
-    count = math.floor(end - start + 0.5) + 1
+    span = end - start                   # inf from -1e308 to 1e308: over any limit
+    if not math.isfinite(span):
+        raise InputError(f"time codes {start:g} to {end:g}: more than fk's limit of {limits.LIMITS.frames:,} frames "
+                         f"({limits.OPTIONS['frames']} raises it)", source)
+    count = math.floor(span + 0.5) + 1
     limits.check("frames", count, f"time codes {start:g} to {end:g}", source)
     return start + np.arange(count, dtype=np.float64)
 
@@ -635,6 +639,10 @@ def _sample_times(attr, per_sample: int, what: str, source: str) -> tuple[np.nda
     times = np.array(samples if samples else [0.0], dtype=np.float64)
     if not np.all(np.isfinite(times)):
         raise InputError(f"{what} have a time sample at a non-finite time", source)
+    with np.errstate(over="ignore"):
+        if not np.isfinite(times[-1] - times[0]):       # values between them would be NaN
+            raise InputError(f"{what} have time samples from {times[0]:g} to {times[-1]:g}, "
+                             "farther apart than a number holds", source)
     return times, list(samples)
 
 
