@@ -282,3 +282,30 @@ def SkelRoot "Root" (prepend apiSchemas = ["SkelBindingAPI"])
     outcome = run_in_process("convert", source, "-a", angles, "-o", tmp_path / "out.usda", cwd=tmp_path)
     line = assert_refused(outcome, "shear.usda")
     assert "glTF" not in line, line
+
+
+# -- 9: triangle shades outside 0..1, or not numbers, wrap around 8 bits ---------------
+# raster/surface.py::Canvas.triangles cast level = old * keep + shade * 255
+# to uint8 unclipped: a shade of 1.5 wrapped to a dark level, NaN (a mesh
+# scaled by 1e300: its face normals overflow, fk plot --mesh) cast with a
+# RuntimeWarning on stderr to whatever the platform gives. Strokes' colours
+# are clipped to 0..1 (surface._levels); so are shades now, and a triangle
+# whose shade is not a number draws nothing, as one whose corners are not.
+
+def test_triangle_shades_are_clipped_and_not_a_number_draws_nothing():
+    import warnings
+
+    from fkcore.raster.surface import Canvas
+
+    square = np.array([[[2, 2], [14, 2], [2, 14]], [[14, 2], [14, 14], [2, 14]]], dtype=float)
+    for shade, expected in (([1.5, 2.0, 1.0], [255, 255, 255]), ([-0.5, 0.0, 0.25], [0, 0, 64])):
+        canvas = Canvas(16, 16, (0.5, 0.5, 0.5), transparent=False)
+        canvas.triangles(square, [shade, shade])
+        assert canvas.image8()[8, 8].tolist() == expected, shade
+    canvas = Canvas(16, 16, (0.5, 0.5, 0.5), transparent=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")              # nothing said on stderr
+        canvas.triangles(square, [[np.nan, 0.2, 0.2], [0.2, 0.2, 0.2]])
+    image = canvas.image8()
+    assert image[4, 4].tolist() == [128, 128, 128]          # the NaN triangle's inside: background
+    assert image[12, 12].tolist() == [51, 51, 51]           # the other one's

@@ -32,20 +32,23 @@ def triangle_cover(points, shades, size):
 
     Each sample keeps the last triangle that covers it (``_winners``); the
     samples are box-filtered into coverage and colour (``_box_filter``).
-    Triangles with no area, or a coordinate that is not finite or beyond
+    Shades are clipped to 0..1. Triangles with no area, a shade that is
+    not finite, or a coordinate that is not finite or beyond
     TRIANGLE_FARTHEST, draw nothing; the rest are clipped to the canvas
     before any row is made, so far-off or huge ones cost only what they
     cover of it.
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3, 2)
     shades = np.asarray(shades, dtype=np.float32).reshape(-1, 3)
+    shaded = np.isfinite(shades).all(axis=1)
+    shades = np.clip(shades, 0.0, 1.0)          # as strokes' colours: 8-bit levels must not wrap around
     s = TRIANGLE_SUPERSAMPLE
     with np.errstate(invalid="ignore", over="ignore"):         # what is not finite is dropped just below
         pts = points * s                                        # canvas sample units
         p0, p1, p2 = pts[:, 0], pts[:, 1], pts[:, 2]
         twice_area = (p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1]) - (p2[:, 0] - p0[:, 0]) * (p1[:, 1] - p0[:, 1])
         near = (np.abs(pts) <= TRIANGLE_FARTHEST).all(axis=(1, 2))          # and finite: NaN compares false
-        keep = np.flatnonzero(near & (np.abs(twice_area) > 1e-12))
+        keep = np.flatnonzero(near & shaded & (np.abs(twice_area) > 1e-12))
     if not len(keep):
         return None
     canvas_w, canvas_h = size
