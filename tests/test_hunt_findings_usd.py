@@ -351,3 +351,24 @@ def test_time_samples_whose_span_is_not_a_number_are_refused_naming_them(tmp_pat
         "SkelRoot", "Root", _skeleton("Skel", joints, "rel skel:animationSource = </Root/Anim>"), animation))
     line = assert_refused(run_in_process("pose", source, cwd=tmp_path), "wide_samples.usda")
     assert "/Root/Anim: translations" in line and "-1e+308" in line, line
+
+
+# -- 9: a layer offset that maps time samples onto one time ---------------------------
+# A sublayer offset of 1e300 maps samples at 0, 1, 2... all to 1e300 (the
+# float cannot tell them apart); GetTimeSamples then lists one time many
+# times, and interpolating between them divided by zero: refused as "joint
+# 'a': its world position is not finite", blaming the joint, not the offset.
+
+def test_time_samples_a_layer_offset_maps_onto_one_time_are_refused_naming_them(tmp_path):
+    from pxr import Sdf
+
+    joints = ["a", "a/b"]
+    _stage(tmp_path / "inner.usda", _prim(
+        "SkelRoot", "Root", _skeleton("Skel", joints, "rel skel:animationSource = </Root/Anim>"),
+        _animation("Anim", joints)))
+    layer = Sdf.Layer.CreateNew(str(tmp_path / "far.usda"))
+    layer.subLayerPaths.append("inner.usda")
+    layer.subLayerOffsets[0] = Sdf.LayerOffset(1e300, 1.0)
+    layer.Save()
+    line = assert_refused(run_in_process("pose", tmp_path / "far.usda", cwd=tmp_path), "far.usda")
+    assert "/Root/Anim: translations" in line and "one time" in line and "1e+300" in line, line

@@ -643,6 +643,11 @@ def _sample_times(attr, per_sample: int, what: str, source: str) -> tuple[np.nda
         if not np.isfinite(times[-1] - times[0]):       # values between them would be NaN
             raise InputError(f"{what} have time samples from {times[0]:g} to {times[-1]:g}, "
                              "farther apart than a number holds", source)
+    same = np.flatnonzero(np.diff(times) <= 0)
+    if len(same):             # a layer offset's scale or shift maps them together: no value between them
+        k = int(same[0])
+        raise InputError(f"{what}: time samples {k} and {k + 1} fall at one time, {times[k]:g} "
+                         "(a layer offset maps them together)", source)
     return times, list(samples)
 
 
