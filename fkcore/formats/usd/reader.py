@@ -184,7 +184,7 @@ def _merged_skeleton(reads: list, several: bool, source: str) -> tuple[Skeleton,
                                    channels=USD_CHANNELS, attributes=attributes))
         skeletons.append(UsdSkeleton(prim=read.prim, joints=read.joints, first=first, bind=read.bind,
                                      skel_to_world=read.skel_to_world,
-                                     to_world=_to_world_sampler(read.prim, read.skel_to_world)))
+                                     to_world=_to_world_sampler(read.prim, read.skel_to_world, source)))
         first += len(read.joints)
     limits.check("elements", len(specs), "joints of all skeletons", source)
     sk = Skeleton.from_joints(specs, source)
@@ -217,7 +217,7 @@ def _stage_animation(stage, reads, skeletons, source, usdskel_bindings) -> UsdAn
             continue
         skel.animation_prim = anim_prim
         skel.read_blend_shapes = functools.partial(_blend_shape_tracks, stage, anim_prim, source)
-        own = _animation_tracks(stage, anim_prim, read.joints, source, skel.first)
+        own = _animation_tracks(stage, anim_prim, read.joints, source, skel.first, str(read.prim.GetPath()))
         if own:
             skel.animation_span = (float(min(tr.times[0] for tr in own)), float(max(tr.times[-1] for tr in own)))
         else:
@@ -247,7 +247,11 @@ def _time_code_range(stage, source: str) -> np.ndarray:
         raise InputError(f"startTimeCode {start:g} and endTimeCode {end:g} must be finite", source)
     if end < start:
         raise InputError(f"endTimeCode {end:g} is before startTimeCode {start:g}", source)
-    count = math.floor(end - start + 0.5) + 1
+    span = end - start                   # inf from -1e308 to 1e308: over any limit
+    if not math.isfinite(span):
+        raise InputError(f"time codes {start:g} to {end:g}: more than fk's limit of {limits.LIMITS.frames:,} frames "
+                         f"({limits.OPTIONS['frames']} raises it)", source)
+    count = math.floor(span + 0.5) + 1
     limits.check("frames", count, f"time codes {start:g} to {end:g}", source)
     return start + np.arange(count, dtype=np.float64)
 
@@ -440,7 +444,7 @@ def _choose_skeletons(stage, wanted, source) -> list:
     """The Skeleton prims to read: the one at ``wanted``, else every one of the stage, in stage order."""
     from pxr import Sdf, UsdSkel
 
-    skeletons = [p for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton)]
+    skeletons = [p for p in stage_prims(stage) if p.IsA(UsdSkel.Skeleton)]
     if wanted is not None:
         prim = stage.GetPrimAtPath(Sdf.Path(str(wanted))) if Sdf.Path.IsValidPathString(str(wanted)) else None
         if not prim or not prim.IsA(UsdSkel.Skeleton):
@@ -450,6 +454,15 @@ def _choose_skeletons(stage, wanted, source) -> list:
     if not skeletons:
         raise InputError("has no UsdSkel Skeleton", source)
     return skeletons
+
+
+def stage_prims(stage):
+    """Every prim of the stage in stage order, inside instances too (their
+    instance proxies): UsdSkel poses and skins what instances hold, as the
+    prims outside them."""
+    from pxr import Usd
+
+    return stage.Traverse(Usd.TraverseInstanceProxies())
 
 
 def _tokens(attr, what: str, source: str) -> list[str]:
@@ -533,9 +546,12 @@ def _animation_source(skel_prim, source: str, bound_only: bool = False):
     or its nearest ancestor that names one.
 
     UsdSkel honours the relationship only on a prim with SkelBindingAPI
-    applied. fk also honours it without the API (the file's author named an
-    animation; older exporters leave the API out) and warns that UsdSkel
-    shows the rest pose; ``bound_only`` follows UsdSkel instead."""
+    applied, and stops at the first such prim that authors it: a target
+    that is not a SkelAnimation, or no target, leaves the skeleton at rest
+    (an ancestor's animation is not used). fk also honours a SkelAnimation
+    named without the API (the file's author named an animation; older
+    exporters leave the API out) and warns that UsdSkel shows the rest
+    pose; ``bound_only`` follows UsdSkel instead."""
     import warnings
 
     from pxr import UsdSkel
@@ -543,38 +559,54 @@ def _animation_source(skel_prim, source: str, bound_only: bool = False):
     prim = skel_prim
     while prim and not prim.IsPseudoRoot():
         rel = prim.GetRelationship("skel:animationSource")
-        targets = rel.GetTargets() if rel else []
-        if targets:
-            target = prim.GetStage().GetPrimAtPath(targets[0])
-            if target and target.IsA(UsdSkel.Animation):
-                if prim.HasAPI(UsdSkel.BindingAPI):
+        bound = prim.HasAPI(UsdSkel.BindingAPI)
+        if rel and rel.HasAuthoredTargets():
+            targets = rel.GetTargets()
+            target = prim.GetStage().GetPrimAtPath(targets[0]) if targets else None
+            is_animation = bool(target) and target.IsA(UsdSkel.Animation)
+            if bound:
+                if is_animation:
                     return target
-                if not bound_only:
+                if targets:
                     warnings.warn(InputWarning(
-                        f"{prim.GetPath()} names the animation {target.GetPath()} by skel:animationSource "
-                        "without SkelBindingAPI applied: UsdSkel ignores it and shows the rest pose; "
-                        "fk poses the animation (--usdskel-bindings to do as UsdSkel)", source), stacklevel=2)
-                    return target
+                        f"{prim.GetPath()}: skel:animationSource names {targets[0]}, which is not a SkelAnimation: "
+                        f"skeleton {skel_prim.GetPath()} stays at rest, as in UsdSkel", source), stacklevel=2)
+                return None
+            if is_animation and not bound_only:
+                warnings.warn(InputWarning(
+                    f"{prim.GetPath()} names the animation {target.GetPath()} by skel:animationSource "
+                    "without SkelBindingAPI applied: UsdSkel ignores it and shows the rest pose; "
+                    "fk poses the animation (--usdskel-bindings to do as UsdSkel)", source), stacklevel=2)
+                return target
         prim = prim.GetParent()
     return None
 
 
-def _animation_tracks(stage, prim, joints, source, first: int = 0) -> list[Track]:
+def _animation_tracks(stage, prim, joints, source, first: int = 0, skeleton_path: str = "") -> list[Track]:
     """The tracks of a SkelAnimation whose skeleton's ``joints`` are the
     scene's joints from index ``first`` on."""
+    import warnings
+
     from pxr import Usd, UsdSkel
 
     anim = UsdSkel.Animation(prim)
     where = f"animation {prim.GetPath()}"
     anim_joints = _tokens(anim.GetJointsAttr(), f"{where}: joints", source)
     index = {j: i for i, j in enumerate(joints)}
-    unknown = [j for j in anim_joints if j not in index]
-    if unknown:
-        raise InputError(f"{where}: joint {unknown[0]!r} is not in the skeleton", source)
     if len(set(anim_joints)) != len(anim_joints):
         twice = next(j for k, j in enumerate(anim_joints) if j in anim_joints[:k])
         raise InputError(f"{where}: joint {twice!r} is listed twice", source)
-    targets = [first + index[j] for j in anim_joints]
+    # As UsdSkel maps an animation onto a skeleton: the joints both have
+    # (one animation may drive skeletons of different joint sets).
+    shared = [k for k, j in enumerate(anim_joints) if j in index]
+    unknown = [j for j in anim_joints if j not in index]
+    if unknown:
+        more = f" and {len(unknown) - 1} more" if len(unknown) > 1 else ""
+        warnings.warn(InputWarning(f"{where}: joint {unknown[0]!r}{more} not in skeleton {skeleton_path}: ignored, "
+                                   "as UsdSkel ignores them", source), stacklevel=3)
+        if not shared:
+            return []
+    targets = [first + index[anim_joints[k]] for k in shared]
     held = stage.GetInterpolationType() == Usd.InterpolationTypeHeld
     interpolation = "STEP" if held else "LINEAR"
     tracks = []
@@ -585,7 +617,8 @@ def _animation_tracks(stage, prim, joints, source, first: int = 0) -> list[Track
             continue
         what = f"{where}: {path}s"
         times, samples = _sample_times(attr, len(anim_joints) * width, what, source)
-        read = SampleReader(attr, samples, len(anim_joints), width, what, source, rotation=path == "rotation")
+        read = SampleReader(attr, samples, len(anim_joints), width, what, source, rotation=path == "rotation",
+                            columns=None if len(shared) == len(anim_joints) else shared)
         storage = _SCALAR_TYPES.get(str(attr.GetTypeName()).removesuffix("[]"))
         # One track for all the animation's joints: sampled in one pass; its
         # values are read when it is first sampled.
@@ -606,6 +639,15 @@ def _sample_times(attr, per_sample: int, what: str, source: str) -> tuple[np.nda
     times = np.array(samples if samples else [0.0], dtype=np.float64)
     if not np.all(np.isfinite(times)):
         raise InputError(f"{what} have a time sample at a non-finite time", source)
+    with np.errstate(over="ignore"):
+        if not np.isfinite(times[-1] - times[0]):       # values between them would be NaN
+            raise InputError(f"{what} have time samples from {times[0]:g} to {times[-1]:g}, "
+                             "farther apart than a number holds", source)
+    same = np.flatnonzero(np.diff(times) <= 0)
+    if len(same):             # a layer offset's scale or shift maps them together: no value between them
+        k = int(same[0])
+        raise InputError(f"{what}: time samples {k} and {k + 1} fall at one time, {times[k]:g} "
+                         "(a layer offset maps them together)", source)
     return times, list(samples)
 
 
@@ -638,7 +680,7 @@ def _blend_shape_tracks(stage, prim, source) -> dict:
             for b, name in enumerate(names)}
 
 
-def _to_world_sampler(skel_prim, at_default: np.ndarray):
+def _to_world_sampler(skel_prim, at_default: np.ndarray, source: str = ""):
     """times -> (F, 4, 4): the skeleton prim's local-to-world matrix; None
     when that is the identity at every time (nothing to fold into the roots)."""
     from pxr import UsdGeom
@@ -647,7 +689,9 @@ def _to_world_sampler(skel_prim, at_default: np.ndarray):
     prim = skel_prim
     while prim and not prim.IsPseudoRoot():
         xformable = UsdGeom.Xformable(prim)
-        if xformable and xformable.TransformMightBeTimeVarying():
+        # (one time sample does not vary, but it is not the default value
+        # either: USD resolves it at every time)
+        if xformable and (xformable.TransformMightBeTimeVarying() or xformable.GetTimeSamples()):
             varying = True
             break
         prim = prim.GetParent()
@@ -658,7 +702,12 @@ def _to_world_sampler(skel_prim, at_default: np.ndarray):
     def sample(times):
         if not varying:
             return np.broadcast_to(at_default, (len(times), 4, 4))
-        return np.array([np.array(xformable.ComputeLocalToWorldTransform(float(t))) for t in times])
+        matrices = np.array([np.array(xformable.ComputeLocalToWorldTransform(float(t))) for t in times])
+        bad = ~np.all(np.isfinite(matrices), axis=(1, 2))
+        if np.any(bad):
+            raise InputError(f"skeleton {skel_prim.GetPath()}: its world transform (xformOps of it or its ancestors) "
+                             f"is not finite at time {times[int(np.argmax(bad))]:g}", source)
+        return matrices
 
     return sample
 
@@ -678,6 +727,16 @@ def _length_unit(meters_per_unit: float) -> str:
     return f"{meters_per_unit:g} m"
 
 
+def _array_length(attr) -> int:
+    """How many elements an array attribute holds; 0 when it is unauthored
+    or holds no array (UsdSkel reads nothing from it). ``fk info`` describes
+    prims fk did not read (a skeleton --skeleton left out), never checked."""
+    value = attr.Get() if attr else None
+    if value is None or isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+        return 0
+    return len(value)
+
+
 def describe(scene: Scene) -> dict:
     """What ``fk info`` reports for a stage: skeletons, animations, skinned meshes."""
     from pxr import UsdGeom, UsdSkel
@@ -685,9 +744,9 @@ def describe(scene: Scene) -> dict:
     state = scene.state
     stage = state.stage
     skeletons = []
-    for prim in stage.Traverse():
+    for prim in stage_prims(stage):
         if prim.IsA(UsdSkel.Skeleton):
-            skeletons.append({"path": str(prim.GetPath()), "joints": len(UsdSkel.Skeleton(prim).GetJointsAttr().Get() or []),
+            skeletons.append({"path": str(prim.GetPath()), "joints": _array_length(UsdSkel.Skeleton(prim).GetJointsAttr()),
                               "chosen": state.skeleton_of(prim) is not None})
     animations = []
     for skel in state.skeletons:
@@ -700,10 +759,10 @@ def describe(scene: Scene) -> dict:
                                             ("blendShapeWeights", anim.GetBlendShapeWeightsAttr()))
                     if attr and attr.HasAuthoredValue()]
         start, end = skel.animation_span
-        animations.append({"path": str(skel.animation_prim.GetPath()), "joints": len(anim.GetJointsAttr().Get() or []),
+        animations.append({"path": str(skel.animation_prim.GetPath()), "joints": _array_length(anim.GetJointsAttr()),
                            "channels": channels, "start": start, "end": end})
     meshes = []
-    for prim in stage.Traverse():
+    for prim in stage_prims(stage):
         if not prim.IsA(UsdGeom.Mesh) or not prim.HasAPI(UsdSkel.BindingAPI):
             continue
         binding = UsdSkel.BindingAPI(prim)
@@ -712,11 +771,11 @@ def describe(scene: Scene) -> dict:
         meshes.append({
             "path": str(prim.GetPath()),
             "skeleton": str(skel.GetPrim().GetPath()) if skel else None,
-            "points": len(UsdGeom.Mesh(prim).GetPointsAttr().Get() or []),
+            "points": _array_length(UsdGeom.Mesh(prim).GetPointsAttr()),
             "influences_per_point": indices.GetElementSize() if indices else 0,
             "interpolation": str(indices.GetInterpolation()) if indices else None,
             "skinning_method": str(binding.GetSkinningMethodAttr().Get() or "classicLinear"),
-            "blend_shapes": len(binding.GetBlendShapesAttr().Get() or []),
+            "blend_shapes": _array_length(binding.GetBlendShapesAttr()),
         })
     return {"skeletons": skeletons, "skel_animations": animations, "skinned_meshes": meshes,
             "time_codes_per_second": state.time_codes_per_second}
