@@ -128,13 +128,25 @@ def write_posed(out: BinaryIO, skeleton: Skeleton, poses, spec: TableSpec, frame
     starts = list(range(0, n, step))
     if len(starts) > 1 and n - starts[-1] < 65:
         starts.pop()
-    for k, start in enumerate(starts):
-        stop = starts[k + 1] if k + 1 < len(starts) else n
-        block = poses.frames(start, stop) if len(starts) > 1 else poses
-        pose = forward if spec.space == "world" else local_transforms
-        matrices = pose(skeleton, block, first_frame=frame_offset + start)
-        write_table(out, skeleton, matrices, spec, times=block.times, frame_offset=frame_offset + start,
-                    with_header=with_header and start == 0, bulk=n_rows >= BULK_ROWS)
+    stops = starts[1:] + [n]
+    pose = forward if spec.space == "world" else local_transforms
+
+    def posed(k):
+        block = poses.frames(starts[k], stops[k]) if len(starts) > 1 else poses
+        return block, pose(skeleton, block, first_frame=frame_offset + starts[k])
+
+    # The next block is posed in a thread while this one is written (numpy
+    # and the writer release the GIL): two blocks in hand at most.
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(1) as ahead:
+        coming = ahead.submit(posed, 0)
+        for k, start in enumerate(starts):
+            block, matrices = coming.result()
+            if k + 1 < len(starts):
+                coming = ahead.submit(posed, k + 1)
+            write_table(out, skeleton, matrices, spec, times=block.times, frame_offset=frame_offset + start,
+                        with_header=with_header and start == 0, bulk=n_rows >= BULK_ROWS)
 
 
 def _require_unicode_names(skeleton: Skeleton) -> None:
