@@ -64,6 +64,29 @@ def test_every_usd_sample_agrees_with_usdskel(path):
 
 # -- generated stages ----------------------------------------------------------------
 
+def add_skinned_mesh(stage, path, skel, n_joints, n_triangles, influences, rng, method, lowest_weight=0.0):
+    """A Mesh at ``path`` of ``n_triangles`` separate random triangles,
+    bound to ``skel`` with ``influences`` random joints a point (weights
+    from ``lowest_weight`` up, normalised), skinned by ``method``."""
+    from pxr import Gf, UsdGeom, Vt
+
+    n_points = 3 * n_triangles
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    points = rng.normal(size=(n_points, 3))
+    mesh.CreatePointsAttr(Vt.Vec3fArray([Gf.Vec3f(*p) for p in points]))
+    mesh.CreateFaceVertexCountsAttr([3] * n_triangles)
+    mesh.CreateFaceVertexIndicesAttr(list(range(n_points)))
+    binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+    binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
+    idx = rng.integers(0, n_joints, size=(n_points, influences))
+    w = rng.uniform(lowest_weight, 1, size=(n_points, influences))
+    w /= w.sum(axis=1, keepdims=True)
+    binding.CreateJointIndicesPrimvar(False, influences).Set(Vt.IntArray([int(i) for i in idx.ravel()]))
+    binding.CreateJointWeightsPrimvar(False, influences).Set(Vt.FloatArray([float(x) for x in w.ravel()]))
+    binding.CreateSkinningMethodAttr().Set(method)
+    return mesh
+
+
 def random_matrix(rng, scale=True):
     q = rng.normal(size=4)
     q /= np.linalg.norm(q)

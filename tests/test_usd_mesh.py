@@ -151,7 +151,7 @@ def dqs_stage(path, seed, scale=False):
     """A random skinned stage whose mesh uses dual-quaternion skinning."""
     from pxr import Gf, Vt
 
-    from tests.test_usd import make_stage
+    from tests.test_usd import add_skinned_mesh, make_stage
 
     make_stage(path, seed)
     stage = Usd.Stage.Open(str(path))
@@ -167,19 +167,7 @@ def dqs_stage(path, seed, scale=False):
             m.Orthonormalize()
         skel.GetRestTransformsAttr().Set(Vt.Matrix4dArray(rest))
     rng = np.random.default_rng(seed)
-    mesh = UsdGeom.Mesh.Define(stage, "/World/Char/Mesh")
-    pts = rng.normal(size=(30, 3))
-    mesh.CreatePointsAttr(Vt.Vec3fArray([Gf.Vec3f(*p) for p in pts]))
-    mesh.CreateFaceVertexCountsAttr([3] * 10)
-    mesh.CreateFaceVertexIndicesAttr(list(range(30)))
-    binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
-    binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
-    idx = rng.integers(0, n, size=(30, 3))
-    w = rng.uniform(0, 1, size=(30, 3))
-    w /= w.sum(axis=1, keepdims=True)
-    binding.CreateJointIndicesPrimvar(False, 3).Set(Vt.IntArray([int(i) for i in idx.ravel()]))
-    binding.CreateJointWeightsPrimvar(False, 3).Set(Vt.FloatArray([float(x) for x in w.ravel()]))
-    binding.CreateSkinningMethodAttr().Set("dualQuaternion")
+    add_skinned_mesh(stage, "/World/Char/Mesh", skel, n, 10, 3, rng, "dualQuaternion")
     UsdSkel.BindingAPI.Apply(stage.GetPrimAtPath("/World/Char")).CreateSkeletonRel().SetTargets([skel.GetPath()])
     stage.GetRootLayer().Save()
     return path

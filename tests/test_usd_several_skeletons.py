@@ -10,7 +10,7 @@ from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
 
 import fkcore
 from tests.conftest import read_csv_table, run_fk, table_positions
-from tests.test_usd import random_matrix, usdskel_world
+from tests.test_usd import add_skinned_mesh, random_matrix, usdskel_world
 
 SKEL_A, SKEL_B = "/World/CharA/Skel", "/World/Moved/CharB/Skel"
 MESH_A, MESH_B = "/World/CharA/Mesh", "/World/Moved/CharB/Mesh"
@@ -46,19 +46,7 @@ def add_character(stage, rng, root, n_joints, codes, method, moving=False):
         # (UsdSkel poses an animation only with all three channels authored)
         anim.CreateScalesAttr().Set(Vt.Vec3hArray([Gf.Vec3h(1, 1, 1)] * len(animated)), t)
     UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
-    mesh = UsdGeom.Mesh.Define(stage, root + "/Mesh")
-    points = rng.normal(size=(24, 3))
-    mesh.CreatePointsAttr(Vt.Vec3fArray([Gf.Vec3f(*p) for p in points]))
-    mesh.CreateFaceVertexCountsAttr([3] * 8)
-    mesh.CreateFaceVertexIndicesAttr(list(range(24)))
-    binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
-    binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
-    idx = rng.integers(0, n_joints, size=(24, 2))
-    w = rng.uniform(0.1, 1, size=(24, 2))
-    w /= w.sum(axis=1, keepdims=True)
-    binding.CreateJointIndicesPrimvar(False, 2).Set(Vt.IntArray([int(i) for i in idx.ravel()]))
-    binding.CreateJointWeightsPrimvar(False, 2).Set(Vt.FloatArray([float(x) for x in w.ravel()]))
-    binding.CreateSkinningMethodAttr().Set(method)
+    add_skinned_mesh(stage, root + "/Mesh", skel, n_joints, 8, 2, rng, method, lowest_weight=0.1)
 
 
 def two_skeleton_stage(path, seed=7):
