@@ -35,11 +35,13 @@ def test_the_validator_finds_errors_where_there_are_some():
 
 
 def usdskel_points(path, mesh_path, skel_path, t):
-    """UsdSkel.SkinningQuery.ComputeSkinnedPoints, moved to world space."""
+    """UsdSkel.SkinningQuery.ComputeSkinnedPoints at time ``t``, moved to
+    world space (every SkelRoot of the stage populated)."""
     stage = Usd.Stage.Open(str(path))
     cache = UsdSkel.Cache()
-    skel_root = next(p for p in stage.Traverse() if p.IsA(UsdSkel.Root))
-    cache.Populate(UsdSkel.Root(skel_root), Usd.TraverseInstanceProxies())
+    for prim in stage.Traverse():
+        if prim.IsA(UsdSkel.Root):
+            cache.Populate(UsdSkel.Root(prim), Usd.TraverseInstanceProxies())
     skel_query = cache.GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath(skel_path)))
     skin_query = cache.GetSkinningQuery(stage.GetPrimAtPath(mesh_path))
     points = UsdGeom.Mesh(stage.GetPrimAtPath(mesh_path)).GetPointsAttr().Get(t)

@@ -11,6 +11,7 @@ from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
 import fkcore
 from tests.conftest import read_csv_table, run_fk, table_positions
 from tests.test_usd import add_skinned_mesh, random_matrix, usdskel_world
+from tests.test_usd_mesh import usdskel_points
 
 SKEL_A, SKEL_B = "/World/CharA/Skel", "/World/Moved/CharB/Skel"
 MESH_A, MESH_B = "/World/CharA/Mesh", "/World/Moved/CharB/Mesh"
@@ -115,21 +116,6 @@ def test_matrices_agree_with_usdskel_between_and_outside_samples(stage_path):
         to_world = np.array(UsdGeom.Xformable(skel.GetPrim()).ComputeLocalToWorldTransform(Usd.TimeCode.Default()))
         theirs.append(in_skel @ to_world)
     np.testing.assert_allclose(fkcore.forward(scene.skeleton)[0], np.concatenate(theirs), atol=1e-9 * 10, rtol=0)
-
-
-def usdskel_points(path, mesh_path, skel_path, t):
-    """UsdSkel's SkinningQuery.ComputeSkinnedPoints at time ``t``, in world space."""
-    stage = Usd.Stage.Open(str(path))
-    cache = UsdSkel.Cache()
-    for prim in stage.Traverse():
-        if prim.IsA(UsdSkel.Root):
-            cache.Populate(UsdSkel.Root(prim), Usd.TraverseInstanceProxies())
-    skel_query = cache.GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath(skel_path)))
-    skin_query = cache.GetSkinningQuery(stage.GetPrimAtPath(mesh_path))
-    points = UsdGeom.Mesh(stage.GetPrimAtPath(mesh_path)).GetPointsAttr().Get(t)
-    assert skin_query.ComputeSkinnedPoints(skel_query.ComputeSkinningTransforms(t), points, t)
-    to_world = np.array(UsdGeom.Xformable(stage.GetPrimAtPath(skel_path)).ComputeLocalToWorldTransform(t))
-    return np.array(points) @ to_world[:3, :3] + to_world[3, :3]
 
 
 def test_mesh_skins_each_mesh_with_its_own_skeleton(stage_path, tmp_path):
