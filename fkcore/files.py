@@ -94,14 +94,28 @@ def read_input(path, *, what: str, max_bytes: int | None = None) -> bytes:
 
 def _read_limited(stream, limit: int, what: str, source: str, raises: str) -> bytes:
     parts, total = [], 0
+    step = max(CHUNK, _regular_file_size(stream) + 1)     # a regular file in one read: no copy to join
     while True:
-        chunk = stream.read(min(CHUNK, limit + 1 - total))
+        chunk = stream.read(min(step, limit + 1 - total))
         if not chunk:
             return b"".join(parts)
         parts.append(chunk)
         total += len(chunk)
         if total > limit:
             raise InputError(f"longer than {_mib(limit)}, fk's limit for {what}{raises}", source)
+
+
+def _regular_file_size(stream) -> int:
+    """The size of the regular file behind ``stream``, or 0 (a pipe, a
+    terminal, a stream without a descriptor): a hint, as the file may grow
+    or shrink while it is read."""
+    import stat
+
+    try:
+        info = os.fstat(stream.fileno())
+    except (OSError, AttributeError, ValueError):
+        return 0
+    return info.st_size if stat.S_ISREG(info.st_mode) else 0
 
 
 def _mib(n: int) -> str:
