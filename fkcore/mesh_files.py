@@ -14,6 +14,29 @@ from .files import read_input
 from .limits import check
 
 
+def read_mesh_file(path: Path, folder: Path, allow_external: bool, suffixes: tuple, shown: str, what: str,
+                   where: str, source: str):
+    """Vertices and triangles of the mesh file at ``path`` (already confined
+    to ``folder`` by ``asset_path``), called ``shown`` in messages: a suffix
+    fk reads, a regular file, read through ``read_input`` (its size limit,
+    the record of inputs; ``what`` names it there) and decoded by ``decode``."""
+    if path.suffix.lower() not in suffixes:
+        raise InputError(f"{where}: cannot read {shown} (fk reads {', '.join(suffixes)})", source)
+    try:
+        exists = path.exists()
+    except (OSError, ValueError) as err:       # a name too long, a loop of symlinks
+        raise InputError(f"{where}: {shown} cannot be looked up ({short(err)})", source) from None
+    if not exists:
+        raise InputError(f"{where}: {shown} does not exist", source)
+    if not path.is_file():
+        raise InputError(f"{where}: {shown} is not a regular file ({kind_of(path)})", source)
+    try:
+        data = read_input(path, what=what)
+    except InputError as err:
+        raise InputError(f"{where}: {shown}: {err.message}", source) from None
+    return decode(data, path, folder, allow_external, shown, where, source)
+
+
 def decode(data: bytes, path: Path, folder: Path, allow_external: bool, shown: str, where: str, source: str):
     """(vertices (V, 3), triangles (T, 3)) of a mesh file's bytes, read by
     trimesh as ``path``'s type; ``shown`` names it in messages ("mesh file 'a.obj'")."""

@@ -133,6 +133,7 @@ def test_every_format_round_trips(tmp_path, ext):
 @pytest.mark.parametrize("geometry, message", [
     ({"shape": "mesh", "file": "../outside.obj"}, "is outside the hierarchy's folder"),
     ({"shape": "mesh", "file": "missing.obj"}, "does not exist"),
+    ({"shape": "mesh", "file": "x" * 300 + ".obj"}, "cannot be looked up ([Errno 36] File name too long"),
     ({"shape": "mesh"}, "a mesh needs \"file\""),
     ({"shape": "capsule", "radius": 1, "length": 1}, "needs a length of at least 2"),
     ({"shape": "blob"}, "geometry"),
@@ -143,7 +144,7 @@ def test_bad_geometry(tmp_path, geometry, message):
     path.write_text(json.dumps({"joints": [{"name": "a", "geometry": geometry}]}))
     (tmp_path.parent / "outside.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     r = run_fk("mesh", path, "-o", tmp_path / "x.glb")
-    assert r.returncode == 2 and message.encode() in r.stderr, r.stderr
+    assert r.returncode == 2 and message.encode() in r.stderr and r.stderr.count(b"\n") == 1, r.stderr
     assert not (tmp_path / "x.glb").exists()
 
 

@@ -25,9 +25,8 @@ import numpy as np
 
 from ... import transforms
 from ...errors import InputError
-from ...files import read_input
 from ...limits import check
-from ...mesh_files import asset_path, decode, kind_of
+from ...mesh_files import asset_path, read_mesh_file
 from ...meshes import Mesh
 from ...shapes import DEFAULT_SEGMENTS, align_z, bone_stand_ins, box, capsule, frustum, require_storable, sphere
 
@@ -120,14 +119,5 @@ def load_mesh_file(folder: Path, name: str, allow_external: bool, where: str, so
     if path is None:
         raise InputError(f"{where}: mesh file {name!r} is outside the hierarchy's folder "
                          "(--allow-external-assets to allow)", source)
-    if path.suffix.lower() not in MESH_SUFFIXES:
-        raise InputError(f"{where}: cannot read mesh file {name!r} (fk reads {', '.join(MESH_SUFFIXES)})", source)
-    if not path.exists():
-        raise InputError(f"{where}: mesh file {name!r} does not exist", source)
-    if not path.is_file():
-        raise InputError(f"{where}: mesh file {name!r} is not a regular file ({kind_of(path)})", source)
-    try:
-        data = read_input(path, what="a link mesh file")
-    except InputError as err:
-        raise InputError(f"{where}: mesh file {name!r}: {err.message}", source) from None
-    return decode(data, path, folder, allow_external, f"mesh file {name!r}", where, source)
+    return read_mesh_file(path, folder, allow_external, MESH_SUFFIXES, f"mesh file {name!r}", "a link mesh file",
+                          where, source)

@@ -18,10 +18,9 @@ from urllib.parse import unquote
 import numpy as np
 
 from ...errors import InputError
-from ...files import read_input
 from ...limits import check
 from ...meshes import Mesh
-from ...mesh_files import asset_path, decode, kind_of
+from ...mesh_files import asset_path, read_mesh_file
 from ...shapes import DEFAULT_SEGMENTS, box, frustum, require_storable, sphere
 from .reader import shorten
 
@@ -110,18 +109,8 @@ def mesh_path(filename: str, folder: Path, package_paths: dict, allow_external: 
 def load_mesh(path: Path, root: Path, name: str, allow_external: bool, where: str, source: str):
     """Vertices and triangles of a mesh file, read through ``read_input``
     and trimesh (the files it references confined like the mesh)."""
-    name = shorten(repr(name), 200)
-    if path.suffix.lower() not in MESH_SUFFIXES:
-        raise InputError(f"{where}: cannot read mesh {name} (fk reads {', '.join(MESH_SUFFIXES)})", source)
-    if not _exists(path):
-        raise InputError(f"{where}: mesh {name} does not exist (or cannot be looked up)", source)
-    if not path.is_file():
-        raise InputError(f"{where}: mesh {name} is not a regular file ({kind_of(path)})", source)
-    try:
-        data = read_input(path, what="a URDF mesh file")
-    except InputError as err:
-        raise InputError(f"{where}: mesh {name}: {err.message}", source) from None
-    return decode(data, path, root, allow_external, f"mesh {name}", where, source)
+    return read_mesh_file(path, root, allow_external, MESH_SUFFIXES, f"mesh {shorten(repr(name), 200)}",
+                          "a URDF mesh file", where, source)
 
 
 def _exists(path: Path) -> bool:
