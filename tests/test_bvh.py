@@ -243,14 +243,16 @@ def test_fps_resamples_the_motion_holding_each_frame(tmp_path):
     np.testing.assert_allclose(got[4], want[1], atol=1e-4 * np.abs(want).max())
 
 
-def test_a_scaled_joint_is_refused_before_writing(tmp_path):
-    doc = ('{"format": "fk-hierarchy", "version": 1, "joints": [{"name": "a", "parent": null, '
-           '"offset": [0, 0, 0], "rest_scale": [2, 2, 2], "rotate": "z"}, '
-           '{"name": "b", "parent": "a", "offset": [1, 0, 0]}]}')
-    source = _write(tmp_path / "h.json", doc)
+@pytest.mark.parametrize("joints, named", [
+    ('{"name": "a", "parent": null, "offset": [0, 0, 0], "rest_scale": [2, 2, 2], "rotate": "z"}, '
+     '{"name": "b", "parent": "a", "offset": [1, 0, 0]}', "scale"),        # BVH has no scale
+    ('{"name": "a b{", "parent": null, "offset": [0, 0, 0], "rotate": "z"}', "name"),  # nor such names
+])
+def test_what_bvh_cannot_hold_is_refused_before_writing(tmp_path, joints, named):
+    source = _write(tmp_path / "h.json", '{"format": "fk-hierarchy", "version": 1, "joints": [' + joints + ']}')
     before = snapshot(tmp_path)
     line = assert_refused(run_in_process("convert", source, "-o", str(tmp_path / "x.bvh")), "h.json")
-    assert "scale" in line
+    assert named in line
     assert snapshot(tmp_path) == before
 
 
@@ -489,16 +491,6 @@ def test_the_base_of_the_bad_cases_reads():
     scene = parse(SMALL, "small.bvh")
     assert scene.skeleton.names == ("a", "b", "b_end")
     assert fkcore.load(str(EXAMPLE)).skeleton.n_joints == 23
-
-
-def test_names_bvh_cannot_hold_are_refused_before_writing(tmp_path):
-    doc = ('{"format": "fk-hierarchy", "version": 1, "joints": [{"name": "a b{", "parent": null, '
-           '"offset": [0, 0, 0], "rotate": "z"}]}')
-    source = _write(tmp_path / "h.json", doc)
-    before = snapshot(tmp_path)
-    line = assert_refused(run_in_process("convert", source, "-o", str(tmp_path / "x.bvh")), "h.json")
-    assert "name" in line
-    assert snapshot(tmp_path) == before
 
 
 def test_fk_mesh_draws_a_bvh_as_stand_in_bones_on_its_posed_joints(tmp_path):
