@@ -135,6 +135,11 @@ def write_posed(out: BinaryIO, skeleton: Skeleton, poses, spec: TableSpec, frame
         block = poses.frames(starts[k], stops[k]) if len(starts) > 1 else poses
         return block, pose(skeleton, block, first_frame=frame_offset + starts[k])
 
+    if len(starts) == 1:            # a small table: no thread (nor its import) for one block
+        block, matrices = posed(0)
+        write_table(out, skeleton, matrices, spec, times=block.times, frame_offset=frame_offset,
+                    with_header=with_header, bulk=n_rows >= BULK_ROWS)
+        return
     # The next block is posed in a thread while this one is written (numpy
     # and the writer release the GIL): two blocks in hand at most.
     from concurrent.futures import ThreadPoolExecutor
