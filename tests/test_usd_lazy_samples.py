@@ -137,3 +137,30 @@ def test_samples_read_in_one_call_are_the_ones_usd_resolves(tmp_path, reads, cas
     attr = UsdSkel.Animation(opened.GetPrimAtPath(SKEL + "/Anim")).GetTranslationsAttr()
     direct = samples._authored_samples(attr, list(attr.GetTimeSamples()))
     assert (direct is not None) == (case == "stronger samples")
+
+
+@pytest.mark.parametrize("kind", ["Vec3fArray", "Vec3hArray", "Vec3dArray", "QuatfArray", "QuathArray", "QuatdArray"])
+def test_vt_arrays_are_joined_into_the_array_numpy_makes_of_them(kind):
+    from pxr import Vt
+
+    width = 4 if kind.startswith("Quat") else 3
+    rng = np.random.default_rng(3)
+    values = [getattr(Vt, kind).FromNumpy(rng.normal(size=(5, width))) for _ in range(7)]
+    joined = samples._joined(values, 5, width)
+    expected = np.array(values)
+    assert joined is not None and joined.dtype == expected.dtype
+    np.testing.assert_array_equal(joined, expected)
+    assert samples._stacked(values, 5, width).tobytes() == expected.tobytes()
+
+
+def test_vt_arrays_not_all_alike_are_left_to_numpy_and_its_checks():
+    from pxr import Vt
+
+    rows = np.ones((5, 3))
+    ragged = [Vt.Vec3fArray.FromNumpy(rows), Vt.Vec3fArray.FromNumpy(np.ones((4, 3))),
+              Vt.Vec3fArray.FromNumpy(np.ones((6, 3)))]      # 15 rows in all, as three of 5 would be
+    mixed = [Vt.Vec3fArray.FromNumpy(rows), Vt.Vec3dArray.FromNumpy(rows)]
+    for values in (ragged, mixed, [Vt.Vec3fArray.FromNumpy(rows), None], [Vt.IntArray([1, 2])] * 2, []):
+        assert samples._joined(values, 5, 3) is None
+    assert samples._stacked(ragged, 5, 3) is None                 # then each sample is checked and named
+    np.testing.assert_array_equal(samples._stacked(mixed, 5, 3), np.ones((2, 5, 3)))

@@ -108,6 +108,9 @@ def _authored_samples(attr, samples: list) -> list | None:
 def _stacked(values: list, n: int, width: int) -> np.ndarray | None:
     """The Vt arrays as one (K, n, width) numeric array, or None when they
     are not all n x width numbers."""
+    joined = _joined(values, n, width)
+    if joined is not None:
+        return joined
     try:
         data = np.array(values)
     except (TypeError, ValueError):
@@ -115,6 +118,32 @@ def _stacked(values: list, n: int, width: int) -> np.ndarray | None:
     if data.dtype.kind not in "fiu" or data.shape != (len(values), n, width):
         return None
     return data
+
+
+# Buffer formats of the Vt arrays of floats (half, float, double).
+_FLOAT_FORMATS = {"e": np.float16, "f": np.float32, "d": np.float64}
+
+
+def _joined(values: list, n: int, width: int) -> np.ndarray | None:
+    """Vt arrays of one type, each n x width floats, as one (K, n, width)
+    array from their buffers joined in one copy (np.array over a list of
+    Vt arrays asks each for its buffer and shape again: 2-3x slower). None
+    when they are not all that (np.array then decides)."""
+    if not values or len(set(map(type, values))) != 1:
+        return None
+    try:
+        view = memoryview(values[0])
+    except TypeError:
+        return None
+    if view.format not in _FLOAT_FORMATS or view.shape != (n, width) or not view.c_contiguous:
+        return None
+    # Same type, so the same format and width; the lengths must all be n.
+    if any(length != n for length in map(len, values)):
+        return None
+    data = b"".join(values)
+    if len(data) != len(values) * n * width * view.itemsize:
+        return None
+    return np.frombuffer(data, dtype=_FLOAT_FORMATS[view.format]).reshape(len(values), n, width)
 
 
 class UsdTrack(Track):
