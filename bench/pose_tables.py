@@ -33,7 +33,7 @@ import json, sys, time
 sys.path.insert(0, sys.argv[1])
 import fkcore
 from fkcore.poses import read_angles
-from fkcore.tables import TableSpec, write_table
+from fkcore.tables import TableSpec, write_posed, write_table
 skeleton = fkcore.load(sys.argv[2]).skeleton
 for _ in sys.stdin:
     t0 = time.perf_counter()
@@ -44,7 +44,12 @@ for _ in sys.stdin:
     with open(sys.argv[4], "wb") as out:
         write_table(out, skeleton, world, TableSpec())
     t3 = time.perf_counter()
-    print(json.dumps([t1 - t0, t2 - t1, t3 - t2]), flush=True)
+    del world
+    t4 = time.perf_counter()
+    with open(sys.argv[4], "wb") as out:
+        write_posed(out, skeleton, poses, TableSpec())
+    t5 = time.perf_counter()
+    print(json.dumps([t1 - t0, t2 - t1, t3 - t2, t5 - t4]), flush=True)
 """
 
 
@@ -135,11 +140,13 @@ def bench_pose_tables(n_frames: int, repeats: int, against: str | None = None) -
                "polars building the rows and write_csv (the same bytes) " + spread(times[4], 1, 2) + " s",
                speedup(times[4], times[5]) + " its time", "")
     if other is not None:
-        before_total = [a + b + c for a, b, c in zip(*times[6:9])]
-        print(f"  before ({against}): read_angles {_spread(times[6])}, forward {_spread(times[7])}, "
-              f"write_table {_spread(times[8])}; total {_spread(before_total)}; the same bytes: "
-              f"{'yes' if same_before else 'NO'}")
-        print(f"  before / now time: total {_ratio(before_total, fk_total)}, reading {_ratio(times[6], times[0])}")
+        before_total = [a + b for a, b in zip(times[6], times[9])]
+        print(f"  before ({against}): read_angles {_spread(times[6])}, write_posed {_spread(times[9])}; total "
+              f"{_spread(before_total)}; all frames at once: forward {_spread(times[7])}, write_table "
+              f"{_spread(times[8])}; the same bytes: {'yes' if same_before else 'NO'}")
+        print(f"  before / now time: total {_ratio(before_total, fk_total)}, reading {_ratio(times[6], times[0])}, "
+              f"posing and writing {_ratio(times[9], times[5])}")
+        print(f"  before / polars time: total {_ratio(before_total, polars_total)}")
 
 
 def _other_revision(revision: str, folder: Path, angles: Path, out: Path) -> subprocess.Popen:
@@ -155,8 +162,8 @@ def _other_revision(revision: str, folder: Path, angles: Path, out: Path) -> sub
 
 def _in_turn(stages, repeats: int, other=None) -> list[list[float]]:
     """Each round: every stage once, in order (then the other revision's
-    three stages); after one warm-up round. Times per stage, per round."""
-    times = [[] for _ in range(len(stages) + (3 if other else 0))]
+    four stages); after one warm-up round. Times per stage, per round."""
+    times = [[] for _ in range(len(stages) + (4 if other else 0))]
     for round_ in range(repeats + 1):
         record = []
         for stage in stages:
