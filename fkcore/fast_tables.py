@@ -21,6 +21,7 @@ Imported only for large tables (pyarrow costs ~70 ms to import).
 from __future__ import annotations
 
 import csv
+import math
 
 import numpy as np
 import orjson
@@ -30,24 +31,23 @@ import pyarrow.csv as pa_csv
 
 from . import tables
 
-_PLAIN = b"0123456789eE+-.\r\n"
-_SCAN_BYTES = 1 << 20
 
 
 # -- reading -----------------------------------------------------------------
 
 def plain_numbers(data: bytes, start: int, delimiter: str, max_rows: int) -> tuple[list[str], list] | None:
-    """(header cells, numbers: an array of each column's) of the wide table in
-    ``data[start:]`` (UTF-8) when its first line is its header and its body
-    holds only plain, finite numbers in rows as long as the header; None for
-    any other table (or more than ``max_rows`` lines), which the general
-    reader then reads."""
+    """(header cells, chunks) of the wide table in ``data[start:]`` (UTF-8)
+    when its first line is its header and its body holds only plain, finite
+    numbers in rows as long as the header; None for any other table (or more
+    than ``max_rows`` rows), which the general reader then reads. A chunk is
+    a run of rows: a list of an array of each column's values there (views
+    of Arrow's memory, read-only)."""
     end = data.find(b"\n", start)
     try:
         header = _header_cells(data[start:end].decode(), delimiter) if end >= 0 else None
     except UnicodeDecodeError:
         return None
-    if header is None or not _plain_body(data, end + 1, delimiter.encode(), max_rows):
+    if header is None or not _plain_body(data, end + 1):
         return None
     names = [f"c{i}" for i in range(len(header))]
     try:
@@ -58,14 +58,19 @@ def plain_numbers(data: bytes, start: int, delimiter: str, max_rows: int) -> tup
                                               newlines_in_values=False, ignore_empty_lines=True),
             convert_options=pa_csv.ConvertOptions(column_types={n: pa.float64() for n in names}, null_values=[],
                                                   strings_can_be_null=False, quoted_strings_can_be_null=False))
+        if table.num_rows == 0 or table.num_rows > max_rows:
+            return None
+        chunks = [[column.to_numpy(zero_copy_only=True) for column in batch.columns] for batch in table.to_batches()]
     except (pa.ArrowException, ValueError):    # a ragged row, a cell that is not a number
         return None
-    if table.num_rows == 0 or table.num_rows > max_rows or any(column.null_count for column in table.columns):
-        return None
-    columns = [column.to_numpy() for column in table.columns]
-    if not all(np.isfinite(column).all() for column in columns):
-        return None
-    return header, columns
+    return (header, chunks) if all(_finite(columns) for columns in chunks) else None
+
+
+def _finite(columns: list) -> bool:
+    """Whether every value of these arrays is finite: their sum is (inf and
+    nan carry through a sum), or, where huge values overflow it, each is."""
+    total = sum(float(np.add.reduce(column)) for column in columns)
+    return math.isfinite(total) or all(np.isfinite(column).all() for column in columns)
 
 
 def _header_cells(line: str, delimiter: str) -> list[str] | None:
@@ -81,30 +86,36 @@ def _header_cells(line: str, delimiter: str) -> list[str] | None:
     return [cell.strip() for cell in cells]
 
 
-def _plain_body(data: bytes, start: int, delimiter: bytes, max_rows: int) -> bool:
-    """Whether ``data[start:]`` holds only number characters, delimiters and
-    newlines (a carriage return only before a newline), in lines no longer
-    than the csv module's field limit and no more than ``max_rows`` of them:
-    a body both readers split into the same rows and cells."""
-    leftover = data.translate(None, _PLAIN + delimiter)
-    if len(leftover) != len(data[:start].translate(None, _PLAIN + delimiter)):
+def _plain_body(data: bytes, start: int) -> bool:
+    """Whether both readers split ``data[start:]`` into the same rows and
+    cells, as far as Arrow's parse of it does not show: ASCII (no line break
+    of Unicode's), a carriage return only before a newline, and no line
+    longer than the csv module's field limit. Arrow's float parser then
+    takes only what the general reader takes as the same finite number (or
+    inf and nan, refused as not finite): tests/test_fast_tables.py holds it
+    to that, so no byte needs to be checked here one at a time."""
+    if not data.isascii() and not data[start:].isascii():     # (a header may name joints in any script)
         return False
     if data.find(b"\r", start) >= 0 and data.count(b"\r", start) != data.count(b"\r\n", start):
         return False
-    # Lines counted and the longest measured a slice at a time (no temporary
-    # the size of the file).
-    limit, line_start, lines = csv.field_size_limit(), start, 0
-    for at in range(start, len(data), _SCAN_BYTES):
-        breaks = np.flatnonzero(np.frombuffer(data, np.uint8, min(_SCAN_BYTES, len(data) - at), at) == 10) + at
-        lines += len(breaks)
-        if lines >= max_rows:
+    return _lines_within(data, start, csv.field_size_limit())
+
+
+def _lines_within(data: bytes, start: int, limit: int) -> bool:
+    """Whether no line of ``data[start:]`` is longer than ``limit``, from a
+    probe every ``limit // 2`` bytes: a line longer than ``limit`` holds a
+    probe with no newline in the ``limit // 2`` bytes after it. (A probe
+    with none is rare: the lines are then measured.)"""
+    step = limit // 2
+    if step < 1:
+        return False
+    if all(data.find(b"\n", at, at + step + 1) >= 0 for at in range(start, len(data) - step, step)):
+        return True
+    line_start = start
+    while (at := data.find(b"\n", line_start)) >= 0:
+        if at - line_start > limit:
             return False
-        if len(breaks):
-            if max(breaks[0] - line_start, int(np.diff(breaks).max(initial=0))) > limit:
-                return False
-            line_start = int(breaks[-1]) + 1
-        elif at + _SCAN_BYTES - line_start > limit:
-            return False
+        line_start = at + 1
     return len(data) - line_start <= limit
 
 

@@ -242,6 +242,8 @@ def _alias_of(skeleton: Skeleton, name: str) -> str:
 
 def _within_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str) -> Poses:
     lo, hi = skeleton.limits[:, 0], skeleton.limits[:, 1]
+    if _all_within(poses.values, lo, hi):
+        return poses
     if not np.all(np.isfinite(poses.values)):
         f, v = np.argwhere(~np.isfinite(poses.values))[0]
         joint, k = _value_owner(skeleton, v)
@@ -260,6 +262,33 @@ def _within_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str
     raise InputError(
         f"joint {joint!r}: {label} = {shown} is outside its limits "
         f"[{lo[v] * scale:g}, {hi[v] * scale:g}] (frame {f}; --clamp clamps instead)", source)
+
+
+def _all_within(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Whether every value is finite and within its column's [lo, hi]: from
+    each column's least and greatest value (nan carries through both), two
+    reductions and no array of the values' size; False sends the caller to
+    the checks that name the first value that is not."""
+    if values.size == 0:
+        return True
+    least, greatest = _column_extremes(values)
+    return bool(np.isfinite(least).all() and np.isfinite(greatest).all()
+                and (least >= lo).all() and (greatest <= hi).all())
+
+
+def _column_extremes(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each column's min and max; the rows folded k at a time into rows k
+    times as long first (a C-ordered array: a longer inner loop, faster)."""
+    n, width = values.shape
+    k = 16 if values.flags.c_contiguous and n >= 64 else 1
+    whole = n - n % k
+    folded = values[:whole].reshape(whole // k, k * width)
+    least = folded.min(axis=0).reshape(k, width).min(axis=0)
+    greatest = folded.max(axis=0).reshape(k, width).max(axis=0)
+    if whole < n:
+        least = np.minimum(least, values[whole:].min(axis=0))
+        greatest = np.maximum(greatest, values[whole:].max(axis=0))
+    return least, greatest
 
 
 # -- reading -------------------------------------------------------------------
@@ -464,13 +493,31 @@ def _from_large_table(data: bytes, path, skeleton: Skeleton, source: str, angle_
     return _from_plain(*plain, skeleton, source, _unit_scale(angle_unit or "deg", source))
 
 
-def _from_plain(header: list[str], columns: list, skeleton: Skeleton, source: str, scale: float) -> Poses:
-    """Poses from what the bulk reader read, checked as ``_from_table``
-    checks what it reads, in its order."""
+def _from_plain(header: list[str], chunks: list, skeleton: Skeleton, source: str, scale: float) -> Poses:
+    """Poses from what the bulk reader read (runs of rows, an array per
+    column each; every value finite), checked as ``_from_table`` checks what
+    it reads, in its order."""
     targets = _column_targets(header, skeleton, source)
-    n_rows = len(columns[0])                     # the bulk reader reads a column at least
+    n_rows = sum(len(columns[0]) for columns in chunks)     # the bulk reader reads a column at least
     _check_frames(n_rows, skeleton, source)
-    return _from_columns(targets, columns, n_rows, skeleton, source, scale, lambda r, c: repr(float(columns[c][r])))
+    values = np.zeros((n_rows, skeleton.n_values))
+    scaled = [(c, target, scale if skeleton.value_is_angle[target] else 1.0)
+              for c, target in enumerate(targets) if target is not None and target != "time"]
+    start = 0
+    for columns in chunks:
+        # A few thousand rows at a time, every column into them: they stay in
+        # cache (a column at a time over all rows would touch every row's
+        # memory once per column).
+        for first in range(0, len(columns[0]), _ROWS_PER_BLOCK):
+            rows = slice(first, first + _ROWS_PER_BLOCK)
+            into = slice(start + first, start + min(len(columns[0]), first + _ROWS_PER_BLOCK))
+            for c, target, factor in scaled:
+                np.multiply(columns[c][rows], factor, out=values[into, target])
+        start += len(columns[0])
+    times = None
+    if "time" in targets:
+        times = np.concatenate([columns[targets.index("time")] for columns in chunks])
+    return Poses(values, times)
 
 
 def _from_table(text: str, skeleton: Skeleton, source: str, scale: float, delimiter: str) -> Poses:
@@ -533,7 +580,7 @@ def _column_targets(header: list[str], skeleton: Skeleton, source: str) -> list:
     return targets
 
 
-_ROWS_PER_BLOCK = 2048
+_ROWS_PER_BLOCK = 4096
 
 
 def _from_columns(targets: list, columns, n_rows: int, skeleton: Skeleton, source: str, scale: float,

@@ -253,14 +253,20 @@ def test_the_bulk_reader_takes_a_plain_table(rows, end):
     text = "frame,a.0,b" + end + "".join(",".join(r) + end for r in rows)
     taken = fast_tables.plain_numbers(text.encode(), 0, ",", 1000)
     assert taken is not None
-    header, columns = taken
+    header, chunks = taken
     assert header == ["frame", "a.0", "b"]
-    assert np.column_stack(columns).tolist() == [[float(c) for c in r] for r in rows]
+    assert np.vstack([np.column_stack(columns) for columns in chunks]).tolist() == [[float(c) for c in r] for r in rows]
 
 
 @pytest.mark.parametrize("text", [
-    "frame,a.0\n1,2\n 3,4\n",              # a space: the general reader strips it
+    "frame,a.0\n1,2\n  \n3,4\n",            # a line of spaces: the general reader skips it
+    "a.0\n1\n  \n3\n",
     "frame,a.0\n1,2\n# note\n3,4\n",       # a comment line
+    "frame,a.0\n1,2\n3,nan(1)\n",           # Arrow's nan, not a number to the general reader
+    "frame,a.0\nnan(1),2\n3,4\n",           # ... in a column no value comes from
+    "frame,a.0\n1,2\n3,1e999\n",            # a number beyond float64's range
+    "frame,a.0\n1,2\n3,\u0663\n",           # a digit of another script
+    "frame,a.0\n1,2\n3,4\x0b\n",            # a line break to str.splitlines
     "frame,a.0\n1,2\n3,nan\n",             # not finite
     "frame,a.0\n1,2\r3,4\n",               # a lone carriage return ends a line
     "# note\nframe,a.0\n1,2\n",            # the header is not the first line
@@ -274,6 +280,77 @@ def test_the_bulk_reader_leaves_other_tables_to_the_general_reader(text):
         general = read(text, "csv")
     with bulk_code_always():
         assert read(text, "csv") == general
+
+
+@pytest.mark.parametrize("text", ["frame,a.0\n1,2\n 3,4\n", "frame,a.0\n1 ,2\n3,\t4\n", "frame\ta.0\n 1\t2 \n"])
+def test_the_bulk_reader_takes_spaces_around_numbers_as_the_general_reader_does(text):
+    """Arrow trims spaces and tabs around a number as parse_number does."""
+    fmt = "tsv" if "\t" in text.split("\n")[0] else "csv"
+    assert fast_tables.plain_numbers(text.encode(), 0, "\t" if fmt == "tsv" else ",", 1000) is not None
+    with general_code_only():
+        general = read(text, fmt)
+    with bulk_code_always():
+        assert read(text, fmt) == general
+    assert general[0] == "ok"
+
+
+def _arrow_number(cell: str):
+    """The float Arrow's CSV reader makes of ``cell`` in the bulk reader's
+    options, or None where it refuses it."""
+    import pyarrow as pa
+    import pyarrow.csv as pa_csv
+
+    try:
+        table = pa_csv.read_csv(
+            pa.BufferReader(cell.encode() + b"\n"), read_options=pa_csv.ReadOptions(column_names=["a"]),
+            parse_options=pa_csv.ParseOptions(quote_char=False, escape_char=False, ignore_empty_lines=True),
+            convert_options=pa_csv.ConvertOptions(column_types={"a": pa.float64()}, null_values=[],
+                                                  strings_can_be_null=False, quoted_strings_can_be_null=False))
+    except pa.ArrowInvalid:
+        return None
+    values = table.column(0).to_pylist()
+    return values[0] if len(values) == 1 else None
+
+
+ARROW_ALPHABET = "0123456789eE+-. \tnaifINAFtyxXp_#'\"dD\x00\x0b\x0c\u0663"
+
+
+@given(st.one_of(st.text(alphabet=ARROW_ALPHABET, min_size=1, max_size=8), good_cells, bad_cells,
+                 st.sampled_from([chr(b) for b in range(256) if chr(b) not in "\r\n,"]),
+                 st.sampled_from(["nan", "-nan", "NaN", "inf", "+inf", "-Infinity", "nan(1)", "0x1p3", "1e5", ".5e-3",
+                                  "5.", "+.5", "1_0", "1d", "1f", "infinity", "INF"])))
+@settings(max_examples=2000, deadline=None)
+def test_arrows_numbers_are_the_general_readers_numbers(cell):
+    """What the bulk reader leans on (it checks no byte of the body itself):
+    a cell Arrow reads as a finite number is one parse_number reads as the
+    same number; anything else Arrow refuses, or reads as inf or nan, which
+    the bulk reader refuses."""
+    value = _arrow_number(cell)
+    if value is None or not math.isfinite(value):
+        return
+    assert poses.parse_number(cell) == value
+
+
+def test_the_bulk_reader_measures_lines_from_its_probes():
+    """A line over the csv field limit is found wherever it lies; lines just
+    within it are not refused."""
+    limit = 100
+    lines = [b"1" * 50] * 20
+    for at in range(len(lines)):
+        for length in (limit, limit + 1):
+            body = b"\n".join(lines[:at] + [b"2" * length] + lines[at + 1:])
+            for end in (b"", b"\n"):
+                assert fast_tables._lines_within(body + end, 0, limit) == (length <= limit)
+    assert fast_tables._lines_within(b"x\n" + b"1" * 101, 2, 100) is False
+    assert fast_tables._lines_within(b"x" * 500 + b"\n1\n", 501, 100) is True
+    assert fast_tables._lines_within(b"1\n", 0, 1) is False                 # no probe fits a limit of 1
+
+
+@given(st.lists(st.integers(0, 130), min_size=1, max_size=30), st.integers(2, 120), st.booleans())
+@settings(max_examples=300, deadline=None)
+def test_the_line_probes_agree_with_measuring_every_line(lengths, limit, newline_at_end):
+    body = b"\n".join(b"7" * n for n in lengths) + (b"\n" if newline_at_end else b"")
+    assert fast_tables._lines_within(body, 0, limit) == (max(lengths) <= limit)
 
 
 def test_the_bulk_reader_leaves_tables_over_the_frame_limit_to_the_general_reader():
@@ -342,3 +419,45 @@ def test_fk_pose_of_a_large_bad_angle_set_names_the_row_and_column(tmp_path):
     assert r.stderr.decode().count("\n") == 1 and "big.csv" in r.stderr.decode()
     assert "row 6001 (frame 6000): joint 'r_ankle'" in r.stderr.decode() and "not finite (nan)" in r.stderr.decode()
     assert not out.exists()
+
+
+# -- checks on the values read --------------------------------------------------
+
+@given(hnp.arrays(np.float64, st.tuples(st.integers(0, 200), st.integers(1, 6)),
+                  elements=st.one_of(st.floats(-10, 10), st.sampled_from([np.nan, np.inf, -np.inf, 1e308, -0.0]))),
+       st.sampled_from([(-5.0, 5.0), (-np.inf, np.inf), (0.0, 0.0), (-10.0, 1.0)]), st.booleans())
+@settings(max_examples=300, deadline=None)
+def test_all_within_is_finite_and_inside_the_limits(values, bounds, fortran):
+    """The one-reduction check ahead of the limits' messages agrees with
+    checking every value, for arrays in either order and of any length."""
+    if fortran:
+        values = np.asfortranarray(values)
+    lo, hi = np.full(values.shape[1], bounds[0]), np.full(values.shape[1], bounds[1])
+    exact = bool(np.isfinite(values).all() and not ((values < lo) | (values > hi)).any())
+    assert poses._all_within(values, lo, hi) == exact
+
+
+def test_read_angles_in_bulk_over_many_chunks_gives_the_general_poses(tmp_path):
+    """A file Arrow reads in several chunks (a few MB), with times: every
+    row in its place, and the limits checked on all of them."""
+    skeleton = fkcore.load(HUMANOID).skeleton
+    path = tmp_path / "big.csv"
+    _humanoid_angles(path, 12_000, times=True)
+    assert path.stat().st_size > 3 * (1 << 20)
+    with general_code_only():
+        expected = poses.read_angles(path, skeleton)
+    chunks = []
+    plain_numbers = fast_tables.plain_numbers
+    with mock.patch.object(fast_tables, "plain_numbers", lambda *a: chunks.append(plain_numbers(*a)) or chunks[-1]):
+        got = poses.read_angles(path, skeleton)
+    assert chunks[0] is not None and len(chunks[0][1]) > 2
+    assert np.array_equal(got.values, expected.values) and np.array_equal(got.times, expected.times)
+    lines = path.read_text().splitlines()
+    cells = lines[9000].split(",")
+    cells[lines[0].split(",").index("r_knee.0")] = "170"              # past its limit (150), in a later chunk
+    lines[9000] = ",".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+    with general_code_only():
+        general = outcome(lambda: poses.read_angles(path, skeleton))
+    assert general[0] == "error" and "frame 8999" in general[1]
+    assert outcome(lambda: poses.read_angles(path, skeleton)) == general
