@@ -9,9 +9,9 @@ Each side gives exactly what the general code gives, or stands aside:
   anything else: spaces, quotes, comments, blank-looking lines, non-finite
   values, ragged rows. The general reader then reads it, and names any
   error, so messages never depend on which path ran.
-* ``write_delimited`` formats numbers with orjson as
-  ``tables._format_numbers`` does (one call for a whole block, the same
-  shortest round-trip text) and lets Arrow join the cells of every row,
+* ``write_delimited`` and ``DelimitedWriter`` format numbers with orjson as
+  ``tables._format_numbers`` does (one call for a whole batch, the same
+  shortest round-trip text) and let Arrow join the cells of every row,
   instead of a Python list per row; ``delimited_rows`` is one batch of it,
   the bytes ``tables._delimited_rows`` gives.
 
@@ -21,6 +21,7 @@ Imported only for large tables (pyarrow costs ~70 ms to import).
 from __future__ import annotations
 
 import csv
+import functools
 import math
 
 import numpy as np
@@ -123,25 +124,78 @@ def _lines_within(data: bytes, start: int, limit: int) -> bool:
 
 def write_delimited(out, skeleton, matrices, spec, joints, times, first_frame, sep, frames_per_batch) -> None:
     """What ``tables.write_table`` writes for the rows of ``matrices`` (no
-    header), batch by batch. Arrow joins a batch's cells and the file takes
-    them in a thread of their own (both release the GIL) while this one
-    formats the next batch's numbers: two batches in hand at most."""
-    from concurrent.futures import ThreadPoolExecutor
+    header), batch by batch (see DelimitedWriter)."""
+    with DelimitedWriter(out, skeleton, spec, joints, sep, frames_per_batch) as writer:
+        writer.write(matrices, times, first_frame)
 
-    n_frames = matrices.shape[0]
-    pending = None
-    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="fk-table") as writer:
+
+class DelimitedWriter:
+    """The rows of one table, given in parts (``write``: all frames, or the
+    blocks ``tables.write_posed`` poses), as ``tables.write_table`` writes
+    them, a batch of rows at a time. orjson formats a batch's numbers on the
+    caller's thread (it holds the GIL); two threads cut that text into cells
+    and let Arrow join each row's cells (a batch each), and a third gives the
+    rows to the file in order (all of which release the GIL), while the next
+    batches are formatted: a few batches in hand at most. What was formatted
+    is written when the table ends early (an error), as the general writer
+    would have written it; a write error comes out of a later ``write`` or
+    ``close``, and nothing is written after it."""
+
+    IN_HAND = 3
+
+    def __init__(self, out, skeleton, spec, joints, sep: bytes, frames_per_batch: int):
+        from collections import deque
+        from concurrent.futures import ThreadPoolExecutor
+
+        self._out, self._frames_per_batch = out, frames_per_batch
+        self._table = (skeleton, spec, joints, sep)
+        self._fixed: dict = {}                   # the pieces every batch of a length shares
+        self._joiners = ThreadPoolExecutor(max_workers=2, thread_name_prefix="fk-table-join")
+        self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="fk-table-write")
+        self._in_hand = deque()
+        self._failed = False
+
+    def write(self, matrices, times, first_frame: int) -> None:
+        skeleton, spec, joints, sep = self._table
+        n = matrices.shape[0]
+        per_batch = -(-n // -(-n // self._frames_per_batch)) if n else 1     # batches of even length
+        for start in range(0, n, per_batch):
+            stop = min(n, start + per_batch)
+            pieces = row_pieces(skeleton, matrices[start:stop], spec, joints,
+                                None if times is None else times[start:stop], first_frame + start, sep, self._fixed)
+            while len(self._in_hand) >= self.IN_HAND:
+                self._in_hand.popleft().result()
+            joined = self._joiners.submit(join_rows, pieces)
+            self._in_hand.append(self._writer.submit(self._write_rows, joined))
+
+    def _write_rows(self, joined) -> None:
+        rows = joined.result()
+        if not self._failed:                     # nothing after a failed write
+            try:
+                self._out.write(rows)
+            except BaseException:
+                self._failed = True
+                raise
+
+    def close(self) -> None:
         try:
-            for start in range(0, n_frames, frames_per_batch):
-                stop = min(n_frames, start + frames_per_batch)
-                pieces = row_pieces(skeleton, matrices[start:stop], spec, joints,
-                                    None if times is None else times[start:stop], first_frame + start, sep)
-                if pending is not None:
-                    pending.result()
-                pending = writer.submit(lambda p: out.write(join_rows(p)), pieces)
+            errors = []
+            while self._in_hand:
+                try:
+                    self._in_hand.popleft().result()
+                except BaseException as err:
+                    errors.append(err)
+            if errors:
+                raise errors[0]
         finally:
-            if pending is not None:        # what was formatted is written, as the general writer would have
-                pending.result()
+            self._joiners.shutdown()
+            self._writer.shutdown()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
 def delimited_rows(skeleton, matrices, spec, joints, times, first_frame, sep) -> memoryview:
@@ -151,48 +205,88 @@ def delimited_rows(skeleton, matrices, spec, joints, times, first_frame, sep) ->
 
 
 def join_rows(pieces: list) -> memoryview:
-    """The rows whose pieces ``row_pieces`` gives, as bytes."""
-    return _contents(pc.binary_join_element_wise(*pieces, b""))
+    """The rows whose pieces ``row_pieces`` gives, as bytes: the pieces left
+    to this step made first (in the writer's thread)."""
+    arrays = [piece() if callable(piece) else piece for piece in pieces]
+    return _contents(pc.binary_join_element_wise(*arrays, b""))
 
 
-def row_pieces(skeleton, matrices, spec, joints, times, first_frame, sep) -> list:
+def row_pieces(skeleton, matrices, spec, joints, times, first_frame, sep, fixed: dict | None = None) -> list:
     """The pieces of every row, in order, to be joined with nothing between
-    them: arrays of cells (one per row) and the separators (scalars). A block
-    of numbers carries the byte after its last cell (see _number_cells)."""
-    n_frames, k = matrices.shape[0], len(joints)
+    them: binary arrays of one cell per row, each cell carrying the byte that
+    follows it (a separator, or the newline after the last), or functions
+    that make such an array from what was formatted here (``join_rows`` calls
+    them). ``fixed`` keeps the pieces that only depend on the batch's length
+    (frame and joint of each row, names, text columns) for the next batch."""
+    n_frames = matrices.shape[0]
     positions, tail = tables._blocks(matrices, spec, joints, skeleton, first_frame)
-    text = tables._text_cells(skeleton, spec, joints)
-    frame_of_row = pa.array(np.repeat(np.arange(n_frames), k))
-    joint_of_row = pa.array(np.tile(np.arange(k), n_frames))
-    frames = pa.array(np.arange(first_frame, first_frame + n_frames, dtype=np.int64)).cast(pa.string())
-    names = pa.array([tables._quote(str(skeleton.names[j]), sep) for j in joints.tolist()], pa.binary())
-    newline = b"\n"
-    last = ("tail" if tail is not None else "text" if text and text[0] else
-            "time" if times is not None else "xyz")
-    pieces = [pc.take(frames.cast(pa.binary()), frame_of_row), sep, pc.take(names, joint_of_row), sep,
-              _number_cells(positions, sep, newline if last == "xyz" else sep)]
+    key = (n_frames, times is not None, tail is not None)
+    shared = None if fixed is None else fixed.get(key)
+    if shared is None:
+        shared = _shared_pieces(skeleton, spec, joints, n_frames, times is not None, tail is not None, sep)
+        if fixed is not None:
+            fixed[key] = shared
+    frame_of_row, names, text, ends = shared
+    pieces = [functools.partial(_frame_cells, first_frame, n_frames, frame_of_row), names,
+              functools.partial(_cells, _number_text(positions), positions.shape, sep, ends["xyz"])]
     if times is not None:
         column = np.asarray(times, dtype=np.float64)[:, None] + 0.0
-        pieces.append(pc.take(_number_cells(column, sep, newline if last == "time" else sep), frame_of_row))
-    for c in range(len(text[0]) if text else 0):
-        cells = [tables._quote("" if row[c] is None else str(row[c]), sep) for row in text]
-        pieces += [pc.take(pa.array(cells, pa.binary()), joint_of_row),
-                   newline if last == "text" and c == len(text[0]) - 1 else sep]
+        pieces.append(functools.partial(_taken_cells, _number_text(column), column.shape, sep, ends["time"],
+                                        frame_of_row))
+    if text is not None:
+        pieces.append(text)
     if tail is not None:
-        pieces.append(_number_cells(tail, sep, newline))
+        pieces.append(functools.partial(_cells, _number_text(tail), tail.shape, sep, b"\n"))
     return pieces
+
+
+def _shared_pieces(skeleton, spec, joints, n_frames: int, has_times: bool, has_tail: bool, sep: bytes):
+    """(frame of each row, each row's joint name between separators, each
+    row's text cells or None, the byte after each block of numbers)."""
+    k = len(joints)
+    text = tables._text_cells(skeleton, spec, joints)
+    has_text = bool(text and text[0])
+    last = "tail" if has_tail else "text" if has_text else "time" if has_times else "xyz"
+    ends = {name: b"\n" if last == name else sep for name in ("xyz", "time", "text")}
+    joint_of_row = pa.array(np.tile(np.arange(k), n_frames))
+    names = pa.array([sep + tables._quote(str(skeleton.names[j]), sep) + sep for j in joints.tolist()], pa.binary())
+    cells = None
+    if has_text:
+        rows = [sep.join(tables._quote("" if v is None else str(v), sep) for v in row) + ends["text"] for row in text]
+        cells = pc.take(pa.array(rows, pa.binary()), joint_of_row)
+    return pa.array(np.repeat(np.arange(n_frames), k)), pc.take(names, joint_of_row), cells, ends
+
+
+def _frame_cells(first_frame: int, n_frames: int, frame_of_row: pa.Array) -> pa.Array:
+    """Each row's frame number."""
+    frames = pa.array(np.arange(first_frame, first_frame + n_frames, dtype=np.int64)).cast(pa.string())
+    return pc.take(frames.cast(pa.binary()), frame_of_row)
+
+
+def _number_text(block: np.ndarray) -> bytes:
+    """orjson's text of ``block``'s numbers, row after row, as one JSON list:
+    the shortest round-trip text of each (``tables._format_numbers``)."""
+    return orjson.dumps(np.ascontiguousarray(block).ravel(), option=orjson.OPT_SERIALIZE_NUMPY)
 
 
 def _number_cells(block: np.ndarray, sep: bytes, end: bytes) -> pa.Array:
     """One binary cell per row of ``block``: its numbers as
     ``tables._format_numbers`` writes them, joined by ``sep``, and ``end``
-    after the last. orjson writes the whole block as one JSON list; its
-    commas become the separators and the row ends, and the cells are that
-    text, cut at the row ends."""
-    n, width = block.shape
+    after the last."""
+    return _cells(_number_text(block), block.shape, sep, end)
+
+
+def _taken_cells(listing: bytes, shape, sep: bytes, end: bytes, indices: pa.Array) -> pa.Array:
+    return pc.take(_cells(listing, shape, sep, end), indices)
+
+
+def _cells(listing: bytes, shape, sep: bytes, end: bytes) -> pa.Array:
+    """The cells of ``_number_cells`` from the text ``_number_text`` gave for
+    a block of that ``shape``: its commas become the separators and the row
+    ends, and the cells are that text, cut at the row ends."""
+    n, width = shape
     if n == 0:
         return pa.array([], pa.binary())
-    listing = orjson.dumps(np.ascontiguousarray(block).ravel(), option=orjson.OPT_SERIALIZE_NUMPY)
     body = np.frombuffer(listing, np.uint8)[1:].copy()          # "a,b,...,z]"
     commas = np.flatnonzero(body == ord(","))
     if sep != b",":

@@ -141,17 +141,43 @@ def write_posed(out: BinaryIO, skeleton: Skeleton, poses, spec: TableSpec, frame
                     with_header=with_header, bulk=n_rows >= BULK_ROWS)
         return
     # The next block is posed in a thread while this one is written (numpy
-    # and the writer release the GIL): two blocks in hand at most.
+    # and the writer release the GIL): two blocks in hand at most. A bulk
+    # table is one writer's for all blocks (its threads never wait for the
+    # end of a block); it starts where write_table would have, after the
+    # first block is posed.
+    import contextlib
     from concurrent.futures import ThreadPoolExecutor
 
-    with ThreadPoolExecutor(1) as ahead:
+    bulk_table = spec.fmt in ("csv", "tsv") and spec.precision is None and n_rows >= BULK_ROWS
+    with contextlib.ExitStack() as stack:
+        ahead = stack.enter_context(ThreadPoolExecutor(1))
         coming = ahead.submit(posed, 0)
+        writer = None
         for k, start in enumerate(starts):
             block, matrices = coming.result()
             if k + 1 < len(starts):
                 coming = ahead.submit(posed, k + 1)
-            write_table(out, skeleton, matrices, spec, times=block.times, frame_offset=frame_offset + start,
-                        with_header=with_header and start == 0, bulk=n_rows >= BULK_ROWS)
+            if bulk_table and writer is None:
+                writer = stack.enter_context(_bulk_writer(out, skeleton, spec, block.times is not None, with_header))
+            if writer is not None:
+                writer.write(matrices, block.times, frame_offset + start)
+            else:
+                write_table(out, skeleton, matrices, spec, times=block.times, frame_offset=frame_offset + start,
+                            with_header=with_header and start == 0, bulk=False)
+
+
+def _bulk_writer(out, skeleton: Skeleton, spec: TableSpec, has_times: bool, with_header: bool):
+    """A fast_tables.DelimitedWriter for the rows of a CSV/TSV table at full
+    precision, after its header (when ``with_header``): what write_table
+    writes first for such a table."""
+    from .fast_tables import DelimitedWriter
+
+    joints = np.arange(skeleton.n_joints) if spec.joints is None else np.asarray(spec.joints)
+    _require_unicode_names(skeleton)
+    sep = b"," if spec.fmt == "csv" else b"\t"
+    if with_header:
+        out.write(sep.join(c.encode() for c in header(skeleton, spec, has_times)) + b"\n")
+    return DelimitedWriter(out, skeleton, spec, joints, sep, max(1, ROWS_PER_BATCH // max(1, len(joints))))
 
 
 def _require_unicode_names(skeleton: Skeleton) -> None:

@@ -151,6 +151,82 @@ def test_write_table_in_bulk_stops_where_the_general_writer_stops():
         tables.write_table(FullDisk(), skeleton, world[:30], tables.TableSpec())
 
 
+@pytest.mark.parametrize("parts", [[300], [1, 299], [120, 7, 173], [65] * 4 + [40]])
+@pytest.mark.parametrize("columns", [(), ("parent", "quat")])
+def test_a_delimited_writer_given_a_table_in_parts_writes_it_whole(parts, columns):
+    """One writer for every part (write_posed's blocks): the bytes of the
+    general writer for all frames at once, batches of even length."""
+    import io
+
+    skeleton = fkcore.load(HUMANOID).skeleton
+    rng = np.random.default_rng(3)
+    poses_ = fkcore.Poses(rng.uniform(-3, 3, (300, skeleton.n_values)), times=np.arange(300) / 7.0)
+    world = fkcore.forward(skeleton, poses_)
+    spec = tables.TableSpec(columns=columns, joints=[5, 1])
+    with general_code_only():
+        expected = io.BytesIO()
+        tables.write_table(expected, skeleton, world, spec, times=poses_.times, frame_offset=9, with_header=False)
+    out = io.BytesIO()
+    with mock.patch.object(tables, "ROWS_PER_BATCH", 64), \
+            fast_tables.DelimitedWriter(out, skeleton, spec, np.array([5, 1]), b",", 32) as writer:
+        start = 0
+        for n in parts:
+            writer.write(world[start:start + n], poses_.times[start:start + n], 9 + start)
+            start += n
+    assert out.getvalue() == expected.getvalue()
+
+
+def test_a_delimited_writer_writes_nothing_after_a_failed_write():
+    """The file's error comes out of the writer; no batch after it reaches
+    the file (the batches in hand when it failed are dropped)."""
+    import io
+
+    skeleton = fkcore.load(HUMANOID).skeleton
+    world = fkcore.forward(skeleton, fkcore.Poses(np.zeros((200, skeleton.n_values))))
+    written = []
+
+    class FailsOnce(io.BytesIO):
+        def write(self, data):
+            written.append(bytes(data))
+            if len(written) == 3:
+                raise OSError(28, "No space left on device")
+            return len(data)
+
+    with pytest.raises(OSError):
+        with fast_tables.DelimitedWriter(FailsOnce(), skeleton, tables.TableSpec(), np.arange(24), b",", 10) as w:
+            w.write(world, None, 0)
+    assert len(written) == 3
+
+
+def test_write_posed_in_bulk_stops_where_the_general_writer_stops(monkeypatch):
+    """An overflow in a later block: the rows of the blocks before it, then
+    the error, as without the bulk writer."""
+    import io
+
+    monkeypatch.setattr(tables, "BLOCK_JOINT_FRAMES", 300)            # blocks of 100 frames of three joints
+    monkeypatch.setattr(tables, "BULK_ROWS", 10)
+    rest = np.tile(np.eye(4), (3, 1, 1))
+    rest[1, 3, 0] = rest[2, 3, 0] = 1e308                           # b at 1e308 (1 + cos a) along x
+    skeleton = Skeleton(["root", "a", "b"], [-1, 0, 1], rest, [Channels(), Channels("z"), Channels()])
+    values = np.full((700, 1), np.pi)
+    values[437] = 0.0                                                 # b at 2e308: inf
+
+    def attempt():
+        out = io.BytesIO()
+        return outcome(lambda: tables.write_posed(out, skeleton, fkcore.Poses(values), tables.TableSpec())), \
+            out.getvalue()
+
+    with mock.patch.object(fast_tables.DelimitedWriter, "write", autospec=True,
+                           side_effect=fast_tables.DelimitedWriter.write) as bulk_writes:
+        bulk = attempt()
+    assert bulk_writes.call_count == 4                                 # blocks 0-3; block 4 failed to pose
+    with general_code_only():
+        general = attempt()
+    assert bulk == general
+    assert general[0][0] == "error" and "frame 437" in general[0][1]
+    assert general[1].count(b"\n") == 1 + 400 * 3
+
+
 def test_a_precision_table_stays_with_the_general_writer():
     import io
 
