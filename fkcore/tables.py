@@ -99,13 +99,16 @@ def write_table(out: BinaryIO, skeleton: Skeleton, matrices: np.ndarray, spec: T
         raise ValueError(f"unknown table format {spec.fmt!r}")
 
 
-# Joint-frames posed and written at a time by ``write_posed`` (50 MB of
-# matrices; forward's chunk of frames for a 24-joint skeleton): memory
-# bounded by a block instead of the whole run (100,000 frames of 100 joints
-# are 1.3 GB of matrices), and faster than all frames at once, whose fresh
-# pages cost more to fault in on this project's VMs than posing into them
-# (100,000 humanoid frames posed and written: 0.83 s in blocks, 1.13 s whole).
-BLOCK_JOINT_FRAMES = 393_216
+# Joint-frames posed and written at a time by ``write_posed`` (25 MB of
+# matrices, 8,192 frames of a 24-joint skeleton): memory bounded by a block
+# instead of the whole run (100,000 frames of 100 joints are 1.3 GB of
+# matrices), and faster than all frames at once, whose fresh pages cost more
+# to fault in on this project's VMs than posing into them. Below 32 MB, the
+# most glibc's malloc raises its mmap threshold to, a block's matrices reuse
+# the memory the block before them freed instead of fresh pages from the
+# kernel every block (100,000 humanoid frames posed and written: 0.37 s of
+# system time in blocks of 50 MB, 0.11 s in these).
+BLOCK_JOINT_FRAMES = 196_608
 
 
 def write_posed(out: BinaryIO, skeleton: Skeleton, poses, spec: TableSpec, frame_offset: int = 0,
