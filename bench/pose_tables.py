@@ -1,14 +1,15 @@
 """fk pose CSV -> CSV on a long humanoid angle set, beside polars.
 
 fk's library path of ``fk pose HUMANOID -a angles.csv -o table.csv``
-(``read_angles``, then ``write_posed``: ``forward`` and ``write_table`` a
-block of frames at a time; also ``forward`` and ``write_table`` of all
-frames at once, for the breakdown) against polars reading the
+(``read_angles``, then ``write_posed``: ``forward`` a block of frames at a
+time, the rows of every block written by one bulk writer; also ``forward``
+and ``write_table`` of all frames at once, for the breakdown) against
+polars reading the
 same angle set (``read_csv``) and writing the same rows (a frame, joint, x,
 y, z DataFrame of fk's positions, ``write_csv``: the same bytes), each run
 once per round, in turn. With ``against``, a git revision, that
-revision's fkcore runs the same path in a process of its own, in the same
-rounds (before/after).
+revision's fkcore runs the same stages in a process of its own, in the same
+rounds (before/after: read_angles + write_posed, as here).
 """
 
 from __future__ import annotations
