@@ -99,13 +99,16 @@ def write_table(out: BinaryIO, skeleton: Skeleton, matrices: np.ndarray, spec: T
         raise ValueError(f"unknown table format {spec.fmt!r}")
 
 
-# Joint-frames posed and written at a time by ``write_posed`` (50 MB of
-# matrices; forward's chunk of frames for a 24-joint skeleton): memory
-# bounded by a block instead of the whole run (100,000 frames of 100 joints
-# are 1.3 GB of matrices), and faster than all frames at once, whose fresh
-# pages cost more to fault in on this project's VMs than posing into them
-# (100,000 humanoid frames posed and written: 0.83 s in blocks, 1.13 s whole).
-BLOCK_JOINT_FRAMES = 393_216
+# Joint-frames posed and written at a time by ``write_posed`` (25 MB of
+# matrices, 8,192 frames of a 24-joint skeleton): memory bounded by a block
+# instead of the whole run (100,000 frames of 100 joints are 1.3 GB of
+# matrices), and faster than all frames at once, whose fresh pages cost more
+# to fault in on this project's VMs than posing into them. Below 32 MB, the
+# most glibc's malloc raises its mmap threshold to, a block's matrices reuse
+# the memory the block before them freed instead of fresh pages from the
+# kernel every block (100,000 humanoid frames posed and written: 0.37 s of
+# system time in blocks of 50 MB, 0.11 s in these).
+BLOCK_JOINT_FRAMES = 196_608
 
 
 def write_posed(out: BinaryIO, skeleton: Skeleton, poses, spec: TableSpec, frame_offset: int = 0,
@@ -141,17 +144,43 @@ def write_posed(out: BinaryIO, skeleton: Skeleton, poses, spec: TableSpec, frame
                     with_header=with_header, bulk=n_rows >= BULK_ROWS)
         return
     # The next block is posed in a thread while this one is written (numpy
-    # and the writer release the GIL): two blocks in hand at most.
+    # and the writer release the GIL): two blocks in hand at most. A bulk
+    # table is one writer's for all blocks (its threads never wait for the
+    # end of a block); it starts where write_table would have, after the
+    # first block is posed.
+    import contextlib
     from concurrent.futures import ThreadPoolExecutor
 
-    with ThreadPoolExecutor(1) as ahead:
+    bulk_table = spec.fmt in ("csv", "tsv") and spec.precision is None and n_rows >= BULK_ROWS
+    with contextlib.ExitStack() as stack:
+        ahead = stack.enter_context(ThreadPoolExecutor(1))
         coming = ahead.submit(posed, 0)
+        writer = None
         for k, start in enumerate(starts):
             block, matrices = coming.result()
             if k + 1 < len(starts):
                 coming = ahead.submit(posed, k + 1)
-            write_table(out, skeleton, matrices, spec, times=block.times, frame_offset=frame_offset + start,
-                        with_header=with_header and start == 0, bulk=n_rows >= BULK_ROWS)
+            if bulk_table and writer is None:
+                writer = stack.enter_context(_bulk_writer(out, skeleton, spec, block.times is not None, with_header))
+            if writer is not None:
+                writer.write(matrices, block.times, frame_offset + start)
+            else:
+                write_table(out, skeleton, matrices, spec, times=block.times, frame_offset=frame_offset + start,
+                            with_header=with_header and start == 0, bulk=False)
+
+
+def _bulk_writer(out, skeleton: Skeleton, spec: TableSpec, has_times: bool, with_header: bool):
+    """A fast_tables.DelimitedWriter for the rows of a CSV/TSV table at full
+    precision, after its header (when ``with_header``): what write_table
+    writes first for such a table."""
+    from .fast_tables import DelimitedWriter
+
+    joints = np.arange(skeleton.n_joints) if spec.joints is None else np.asarray(spec.joints)
+    _require_unicode_names(skeleton)
+    sep = b"," if spec.fmt == "csv" else b"\t"
+    if with_header:
+        out.write(sep.join(c.encode() for c in header(skeleton, spec, has_times)) + b"\n")
+    return DelimitedWriter(out, skeleton, spec, joints, sep, max(1, ROWS_PER_BATCH // max(1, len(joints))))
 
 
 def _require_unicode_names(skeleton: Skeleton) -> None:
