@@ -52,13 +52,16 @@ def triangle_cover(points, shades, size):
     if not len(keep):
         return None
     canvas_w, canvas_h = size
-    low, high = pts[keep].min(axis=(0, 1)) / s, pts[keep].max(axis=(0, 1)) / s
+    tri = pts[keep]
+    corners = tri.reshape(-1, 2)
+    low = np.array([corners[:, 0].min(), corners[:, 1].min()]) / s
+    high = np.array([corners[:, 0].max(), corners[:, 1].max()]) / s
     x0, y0 = (int(math.floor(min(max(v, 0.0), limit))) for v, limit in zip(low, size))
     x1 = min(canvas_w, int(math.ceil(min(max(high[0], 0.0), canvas_w))) + 1)
     y1 = min(canvas_h, int(math.ceil(min(max(high[1], 0.0), canvas_h))) + 1)
     if x0 >= x1 or y0 >= y1:
         return None
-    winner = _winners(pts[keep], keep, (x0 * s, y0 * s, x1 * s, y1 * s))
+    winner = _winners(tri, keep, (x0 * s, y0 * s, x1 * s, y1 * s))
     at, rgb, cover = _box_filter(winner.reshape((y1 - y0) * s, (x1 - x0) * s), shades, s)
     if not len(at):
         return None
@@ -76,8 +79,8 @@ def _winners(tri, ids, region):
     dtype = np.uint16 if most <= np.iinfo(np.uint16).max else np.int32 if most <= np.iinfo(np.int32).max else np.int64
     winner = np.zeros((sy1 - sy0) * columns, dtype=dtype)
     index = np.int32 if len(winner) < np.iinfo(np.int32).max else np.int64
-    for t, rows, left, right in _row_spans(tri, sy0, sy1, sx0, sx1):
-        start = ((rows - sy0) * columns - sx0 + left).astype(index)
+    for value, rows, left, right in _row_spans(tri, (ids + 1).astype(dtype), region, index):
+        start = rows * index(columns) + left
         length = right - left
         ends = np.cumsum(length)
         first = 0
@@ -85,17 +88,18 @@ def _winners(tri, ids, region):
             last = max(first + 1, int(np.searchsorted(ends, ends[first] - length[first] + TRIANGLE_BLOCK_SAMPLES,
                                                       "right")))
             n = length[first:last]
-            flat = np.repeat(start[first:last] - (np.cumsum(n) - n).astype(index), n)
+            flat = np.repeat(start[first:last] - (np.cumsum(n, dtype=index) - n), n)
             flat += np.arange(len(flat), dtype=index)
-            np.maximum.at(winner, flat, np.repeat((ids[t[first:last]] + 1).astype(dtype), n))
+            np.maximum.at(winner, flat, np.repeat(value[first:last], n))
             first = last
     return winner
 
 
-def _row_spans(tri, row_lo, row_hi, col_lo, col_hi):
-    """Blocks of (triangle, sample row, first column, end column) of the
-    spans of triangles ``tri`` (T, 3, 2) over rows [row_lo, row_hi) and
-    columns [col_lo, col_hi) in sample units (empty ones have end = first).
+def _row_spans(tri, values, region, index):
+    """Blocks of (value, sample row, first column, end column) of the spans
+    of triangles ``tri`` (T, 3, 2) over the region's rows and columns (x0,
+    y0, x1, y1 in samples), counted from its top left, as ``index`` (empty
+    spans have end = first); ``values`` (T,) are the triangles'.
 
     Sample (i, j) has its centre at (i + 0.5, j + 0.5). A triangle takes the
     rows whose centre is at or below its top and above its bottom, and on a
@@ -107,12 +111,11 @@ def _row_spans(tri, row_lo, row_hi, col_lo, col_hi):
     and below its middle vertex, each between its long edge (top to bottom)
     and one short edge.
     """
-    order = np.argsort(tri[..., 1], axis=1, kind="stable")
-    (xt, yt), (xm, ym), (xb, yb) = (np.take_along_axis(tri, order[:, k, None, None], axis=1)[:, 0].T
-                                    for k in range(3))
+    col_lo, row_lo, col_hi, row_hi = region
+    (xt, yt), (xm, ym), (xb, yb) = _top_to_bottom(tri)
 
     def first_row(y):
-        return np.clip(np.ceil(y - 0.5), row_lo, row_hi).astype(np.int64)
+        return (np.clip(np.ceil(y - 0.5), row_lo, row_hi) - row_lo).astype(index)
 
     r_top, r_mid, r_bottom = first_row(yt), first_row(ym), first_row(yb)
     # the middle vertex right of the long edge: the long edge is the left one
@@ -123,35 +126,60 @@ def _row_spans(tri, row_lo, row_hi, col_lo, col_hi):
         lower_edge = (xm, ym, (xb - xm) / (yb - ym))
     count = np.concatenate([r_mid - r_top, r_bottom - r_mid])
     starts = np.concatenate([r_top, r_mid])
-    triangle = np.tile(np.arange(len(tri)), 2)
-    short = [np.concatenate(pair) for pair in zip(upper_edge, lower_edge)]
-    along = [np.tile(v, 2) for v in long_edge]
-    on_left = np.tile(long_left, 2)
-    # top to bottom: a block of rows paints a band of the winners, not all of them (the maximum needs no order)
-    by_row = np.argsort(starts, kind="stable")
-    count, starts, triangle = count[by_row], starts[by_row], triangle[by_row]
-    left_edge = [np.where(on_left, a, b)[by_row] for a, b in zip(along, short)]
-    right_edge = [np.where(on_left, b, a)[by_row] for a, b in zip(along, short)]
-    ends = np.cumsum(count)
+    # top to bottom, so that a block of rows paints a band of the winners, not all of them; the order
+    # changes no winner (the maximum needs none), so a coarse key, sorted by radix, is enough
+    by_row = np.argsort(np.minimum(starts >> 3, np.iinfo(np.uint16).max).astype(np.uint16), kind="stable")
+    count, starts, values = count[by_row], starts[by_row], np.tile(values, 2)[by_row]
+    on_left = np.tile(long_left, 2)[by_row]
+    along = [np.tile(v, 2)[by_row] for v in long_edge]
+    short = [np.concatenate(pair)[by_row] for pair in zip(upper_edge, lower_edge)]
+    left_edge = [np.where(on_left, a, b) for a, b in zip(along, short)]          # x, y, slope
+    right_edge = [np.where(on_left, b, a) for a, b in zip(along, short)]
+    total = np.cumsum(count)
     first = 0
     while first < len(count):                           # blocks of about TRIANGLE_BLOCK_ROWS rows
-        last = max(first + 1, int(np.searchsorted(ends, ends[first] - count[first] + TRIANGLE_BLOCK_ROWS, "right")))
+        last = max(first + 1, int(np.searchsorted(total, total[first] - count[first] + TRIANGLE_BLOCK_ROWS, "right")))
         n = count[first:last]
-        rows = np.repeat(starts[first:last] - (np.cumsum(n) - n), n) + np.arange(int(n.sum()))
-        centre = rows + 0.5
-        left, right = (_first_sample_at_or_past(edge, first, last, n, centre, col_lo, col_hi)
+        row = np.repeat(starts[first:last] - (np.cumsum(n, dtype=index) - n), n)
+        row += np.arange(len(row), dtype=index)
+        centre = row + (row_lo + 0.5)
+        left, right = (_first_sample_at_or_past([np.repeat(v[first:last], n) for v in edge], centre, region, index)
                        for edge in (left_edge, right_edge))
-        yield np.repeat(triangle[first:last], n), rows, left, np.maximum(left, right)
+        yield np.repeat(values[first:last], n), row, left, np.maximum(left, right)
         first = last
 
 
-def _first_sample_at_or_past(edge, first, last, n, centre, col_lo, col_hi):
+def _top_to_bottom(tri):
+    """The corners of triangles (T, 3, 2) as ((x, y) top, middle, bottom),
+    each (T,): sorted by y, ties kept in their order, by three
+    compare-and-swaps."""
+    corners = [(tri[:, k, 0], tri[:, k, 1]) for k in range(3)]
+
+    def swap(p, q):
+        down = p[1] > q[1]
+        return ((np.where(down, q[0], p[0]), np.where(down, q[1], p[1])),
+                (np.where(down, p[0], q[0]), np.where(down, p[1], q[1])))
+
+    a, b, c = corners
+    a, b = swap(a, b)
+    b, c = swap(b, c)
+    a, b = swap(a, b)
+    return a, b, c
+
+
+def _first_sample_at_or_past(edge, centre, region, index):
     """The column of the first sample whose centre is at or right of where
-    the edges (x, y at the top end, dx / dy; trapezoids first:last, of n
-    rows each) cross the rows at ``centre``, clipped to [col_lo, col_hi]."""
-    x, y, slope = (np.repeat(v[first:last], n) for v in edge)
-    cross = x + (centre - y) * slope
-    return np.clip(np.ceil(cross - 0.5), col_lo, col_hi).astype(np.int64)
+    the edges (x, y at the top end, dx / dy) cross the rows at ``centre``,
+    clipped to the region and counted from its left."""
+    x, y, slope = edge
+    cross = centre - y
+    cross *= slope
+    cross += x                         # x + (centre - y) * slope, in this order: shared edges agree
+    cross -= 0.5
+    np.ceil(cross, out=cross)
+    np.clip(cross, region[0], region[2], out=cross)
+    cross -= region[0]
+    return cross.astype(index)
 
 
 def _box_filter(winner, shades, s):
@@ -161,19 +189,11 @@ def _box_filter(winner, shades, s):
     each pixel's s x s samples. A pixel whose samples all share one winner
     (the inside of a triangle) takes its colour as it is; the others (edges)
     add up their samples."""
-    w = winner.shape[1] // s
+    rows, columns = winner.shape
+    w = columns // s
     colour = np.concatenate([np.zeros((1, 3), np.float32), shades])      # winner 0: nothing
-    column = [winner[:, k::s] for k in range(s)]          # (h * s, w): the k-th sample column of each pixel
-    # mixed: a row of a pixel's samples differs within itself, or the first column within itself
-    row_differs = column[0] != column[1]
-    for k in range(1, s - 1):
-        row_differs |= column[k] != column[k + 1]
-    mixed = row_differs[0::s].copy()
-    for k in range(1, s):
-        mixed |= row_differs[k::s]
-    for k in range(s - 1):
-        mixed |= column[0][k::s] != column[0][k + 1::s]
-    first = column[0][0::s]
+    mixed = _mixed(winner, s)
+    first = winner[0::s, 0::s]
     at = np.flatnonzero(mixed | (first != 0))
     mixed = mixed.reshape(-1)[at]
     cover = np.ones(len(at), dtype=np.float32)
@@ -182,8 +202,30 @@ def _box_filter(winner, shades, s):
     if len(edge):
         py, px = np.divmod(at[edge], w)
         dy, dx = np.divmod(np.arange(s * s), s)
-        samples = winner[dy[:, None] + py * s, dx[:, None] + px * s]          # (s * s, n)
+        samples = np.take(winner.reshape(-1), (dy * columns + dx)[:, None] + (py * (s * columns) + px * s))  # (s * s, n)
         cover[edge] = np.count_nonzero(samples, axis=0) / np.float32(s * s)
         for ch in range(3):      # samples in a fixed order, row by row: the same sum on any machine
             rgb[edge, ch] = np.take(colour[:, ch], samples).sum(axis=0) / np.float32(s * s)
     return at, rgb, cover
+
+
+def _mixed(winner, s):
+    """(h, w): whether a pixel's s x s samples have more than one winner.
+    Whole rows at a time, not a column of samples: a sample differs from
+    the next in its row (within a pixel), or a pixel's first column differs
+    down its rows."""
+    rows, columns = winner.shape
+    step = np.empty((rows, columns), dtype=bool)
+    np.not_equal(winner[:, 1:], winner[:, :-1], out=step[:, :-1])
+    step[:, -1] = False
+    across = step.reshape(-1, s, columns)                # (h, s, columns): a pixel row's sample rows
+    anywhere = across[:, 0].copy()
+    for k in range(1, s):
+        anywhere |= across[:, k]
+    mixed = anywhere[:, 0::s].copy()                     # the steps inside a pixel: after its samples 0 .. s - 2
+    for k in range(1, s - 1):
+        mixed |= anywhere[:, k::s]
+    down = winner[:, 0::s].reshape(-1, s, columns // s)
+    for k in range(1, s):
+        mixed |= down[:, k] != down[:, 0]
+    return mixed
