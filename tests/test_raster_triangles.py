@@ -25,22 +25,29 @@ def dense(found, size):
     return cover.reshape(h, w), rgb.reshape(h, w, 3)
 
 
+def sample_winners(points, size):
+    """(H * S, W * S): 1 + the last triangle whose edge functions take each
+    sample centre (the top-left rule on edges), 0 for none."""
+    w, h = size
+    jj, ii = np.mgrid[0:h * S, 0:w * S] + 0.5
+    winner = np.zeros((h * S, w * S), dtype=np.int64)
+    for t, tri in enumerate(np.asarray(points, dtype=float) * S):
+        a, b, c = tri
+        if (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]) < 0:
+            b, c = c, b
+        inside = np.ones_like(winner, dtype=bool)
+        for p, q in ((a, b), (b, c), (c, a)):
+            edge = (q[0] - p[0]) * (jj - p[1]) - (q[1] - p[1]) * (ii - p[0])
+            inside &= (edge > 0) | ((edge == 0) & (q[1] < p[1] or (q[1] == p[1] and q[0] > p[0])))
+        winner[inside] = t + 1
+    return winner
+
+
 def brute_force(points, shades, size):
     """Every sample centre tested against every triangle with edge
     functions (the last triangle covering a sample wins), box-filtered."""
     w, h = size
-    jj, ii = np.mgrid[0:h * S, 0:w * S] + 0.5
-    winner = np.zeros((h * S, w * S), dtype=int)
-    for t, tri in enumerate(np.asarray(points, dtype=float) * S):
-        a, b, c = tri
-        if (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]) < 0:
-            b, c = c, b                              # the inside on the positive side of every edge
-        inside = np.ones_like(winner, dtype=bool)
-        for p, q in ((a, b), (b, c), (c, a)):
-            edge = (q[0] - p[0]) * (jj - p[1]) - (q[1] - p[1]) * (ii - p[0])
-            top_left = q[1] < p[1] or (q[1] == p[1] and q[0] > p[0])
-            inside &= (edge > 0) | ((edge == 0) & top_left)
-        winner[inside] = t + 1
+    winner = sample_winners(points, size)
     colour = np.concatenate([np.zeros((1, 3)), np.asarray(shades, dtype=float)])
     cover = (winner > 0).reshape(h, S, w, S).mean(axis=(1, 3))
     rgb = colour[winner].reshape(h, S, w, S, 3).mean(axis=(1, 3))
@@ -188,3 +195,100 @@ def test_the_canvas_blends_only_the_pixels_the_triangles_reach():
     assert pixels[8, 6, 3] == 255 and tuple(pixels[8, 6, :3]) == (255, 0, 0)
     edge = (pixels[..., 3] > 0) & (pixels[..., 3] < 255)
     assert edge.sum() > 20 and (pixels[edge][:, :3] == [255, 0, 0]).all()   # straight colour at soft edges
+
+
+# -- bit for bit: the fill against every sample tested, box-filtered as the fill does it ----------------
+
+def box_filtered(winner, shades, size):
+    """Coverage (H, W) and colour (H, W, 3) in float32 as the fill makes
+    them: a pixel whose S x S samples share one winner takes that colour as
+    it is; the others add their samples' colours in order, row by row."""
+    w, h = size
+    colour = np.concatenate([np.zeros((1, 3), np.float32), np.clip(np.asarray(shades, np.float32), 0, 1)])
+    samples = winner.reshape(h, S, w, S).transpose(0, 2, 1, 3).reshape(h, w, S * S)
+    pure = (samples == samples[..., :1]).all(axis=-1)
+    total = colour[samples[..., 0]].copy()
+    for k in range(1, S * S):
+        total += colour[samples[..., k]]
+    cover = np.where(pure, samples[..., 0] > 0, np.count_nonzero(samples, axis=-1) / np.float32(S * S))
+    rgb = np.where(pure[..., None], colour[samples[..., 0]], total / np.float32(S * S))
+    return cover.astype(np.float32), rgb
+
+
+def drawn(points, shades):
+    """The triangles triangle_cover draws: finite and near, of some area, finitely shaded."""
+    p = np.asarray(points, dtype=float) * S
+    with np.errstate(invalid="ignore", over="ignore"):
+        area = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 2, 0] - p[:, 0, 0]) * (p[:, 1, 1] - p[:, 0, 1])
+        return ((np.abs(p) <= triangles.TRIANGLE_FARTHEST).all(axis=(1, 2)) & (np.abs(area) > 1e-12)
+                & np.isfinite(np.asarray(shades, dtype=float)).all(axis=1))
+
+
+def mixed_scene(rng, size):
+    """Triangles of every size in two clusters far apart (bands with nothing
+    between them), slivers, one over the whole canvas and one mostly off it,
+    shades outside 0..1, and triangles that draw nothing."""
+    w, h = size
+    n = int(rng.integers(5, 30))
+    centres = np.where(rng.random((n, 1, 1)) < 0.5, [[[0.2 * w, 0.15 * h]]], [[[0.8 * w, 0.85 * h]]])
+    points = centres + rng.normal(0, rng.choice([0.4, 2.0, 8.0], (n, 1, 1)), (n, 3, 2))
+    slivers = rng.uniform(0, [w, h], (4, 3, 2))
+    slivers[:, 1] = slivers[:, 0] + rng.normal(0, 0.05, (4, 2))         # two corners a twentieth of a pixel apart
+    extra = np.array([[[-1e6, -1e6], [1e6, -1e6], [0.0, 1e6]],          # the whole canvas
+                      [[-40.0, 3.0], [w * 0.3, h * 0.5], [-15.0, h + 20.0]],
+                      [[np.nan, 1.0], [3.0, 4.0], [5.0, 1.0]],
+                      [[1e300, 0.0], [0.0, 1e300], [1e300, 1e300]],
+                      [[2.0, 2.0], [2.0, 2.0], [9.0, 4.0]]])
+    points = np.concatenate([points[: n // 2], slivers, extra[int(rng.integers(0, 2)):], points[n // 2:]])
+    shades = rng.uniform(-0.2, 1.2, (len(points), 3))
+    shades[int(rng.integers(0, len(points)))] = np.nan
+    return points, shades
+
+
+@pytest.mark.parametrize("seed", range(10))
+@pytest.mark.parametrize("band_rows", [64, 3, 1])
+def test_coverage_and_colour_are_those_of_every_sample_tested_bit_for_bit(seed, band_rows, monkeypatch):
+    # bands of 3 and 1 pixel rows: many bands, of different widths, some empty
+    monkeypatch.setattr(triangles, "TRIANGLE_BAND_ROWS", band_rows)
+    rng = np.random.default_rng(seed)
+    size = (61, 47)
+    points, shades = mixed_scene(rng, size)
+    cover, rgb = dense(triangles.triangle_cover(points, shades, size), size)
+    keep = drawn(points, shades)
+    want_cover, want_rgb = box_filtered(sample_winners(points[keep], size), shades[keep], size)
+    np.testing.assert_array_equal(cover, want_cover)
+    np.testing.assert_array_equal(rgb, want_rgb)
+
+
+def test_bands_as_wide_as_the_region_when_triangle_boxes_are_too_many(monkeypatch):
+    rng = np.random.default_rng(5)
+    size = (61, 47)
+    points, shades = mixed_scene(rng, size)
+    monkeypatch.setattr(triangles, "TRIANGLE_BAND_ROWS", 2)
+    narrow = triangles.triangle_cover(points, shades, size)
+    monkeypatch.setattr(triangles, "TRIANGLE_BAND_BOXES", 0)
+    wide = triangles.triangle_cover(points, shades, size)
+    for a, b in zip(narrow, wide):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_corners_sorted_top_to_bottom_keep_ties_in_their_order():
+    rng = np.random.default_rng(0)
+    tri = rng.integers(0, 3, (500, 3, 2)).astype(float)          # many corners level with another
+    tri[:, :, 0] += np.arange(3)                                 # tell the corners apart by x
+    order = np.argsort(tri[..., 1], axis=1, kind="stable")
+    want = np.take_along_axis(tri, order[..., None], axis=1)
+    got = np.stack([np.stack(c, axis=-1) for c in triangles._top_to_bottom(tri)], axis=1)
+    np.testing.assert_array_equal(got, want)
+
+
+def test_mixed_pixels_are_those_whose_samples_differ():
+    rng = np.random.default_rng(1)
+    h, w = 9, 11
+    # mostly uniform pixels, some with one sample changed, anywhere in the pixel
+    winner = np.repeat(np.repeat(rng.integers(0, 3, (h, w)), S, axis=0), S, axis=1).astype(np.uint16)
+    changed = rng.random((h, w)) < 0.3
+    for py, px in zip(*np.nonzero(changed)):
+        dy, dx = rng.integers(0, S, 2)
+        winner[py * S + dy, px * S + dx] += 1
+    np.testing.assert_array_equal(triangles._mixed(winner, S), changed)

@@ -5,7 +5,10 @@ box-filtered down.
 A triangle is filled row by row of samples: each row's span between its
 left and right edge, vectorised over all triangles' rows at once, so the
 work is the samples a triangle covers, not every sample of its bounding
-box. Samples follow the top-left rule (the one Direct3D specifies): a
+box. The samples kept are those of bands of pixel rows, each only as wide
+as the triangles reaching it (``_Bands``): the dense passes of the box
+filter see what the triangles reach, not the silhouette's bounding box
+(mostly empty for a figure with its arms out). Samples follow the top-left rule (the one Direct3D specifies): a
 sample centre exactly on an edge belongs to the triangle right of the
 edge, or below it when it is level, so two triangles that share an edge
 never both take a sample on it and leave none out between them.
@@ -20,6 +23,8 @@ import numpy as np
 TRIANGLE_SUPERSAMPLE = 3
 TRIANGLE_BLOCK_ROWS = 1 << 14      # triangles' rows of samples found at once
 TRIANGLE_BLOCK_SAMPLES = 1 << 18   # covered samples painted at once
+TRIANGLE_BAND_ROWS = 64            # pixel rows of a band: each band is only as wide as the triangles that reach it
+TRIANGLE_BAND_BOXES = 1 << 22      # (triangle, band) pairs beyond which every band is as wide as the region
 TRIANGLE_FARTHEST = 2.0 ** 60      # samples from the origin: any farther has no meaningful edge on the canvas
 
 
@@ -61,26 +66,68 @@ def triangle_cover(points, shades, size):
     y1 = min(canvas_h, int(math.ceil(min(max(high[1], 0.0), canvas_h))) + 1)
     if x0 >= x1 or y0 >= y1:
         return None
-    winner = _winners(tri, keep, (x0 * s, y0 * s, x1 * s, y1 * s))
-    at, rgb, cover = _box_filter(winner.reshape((y1 - y0) * s, (x1 - x0) * s), shades, s)
-    if not len(at):
-        return None
-    py, px = np.divmod(at, x1 - x0)
-    return (py + y0) * canvas_w + (px + x0), rgb, cover
+    bands = _Bands(tri, (x0, y0, x1, y1), s)
+    winner = _winners(tri, keep, bands, (x0 * s, y0 * s, x1 * s, y1 * s))
+    found = _box_filter(winner, bands, shades, s, (x0, y0, canvas_w))
+    return found if len(found[0]) else None
 
 
-def _winners(tri, ids, region):
-    """(rows * columns,) of the region's samples (x0, y0, x1, y1 in
-    samples, row by row): 1 + the id (``ids``, ascending) of the last of
-    triangles ``tri`` (T, 3, 2) covering each, 0 for none."""
-    sx0, sy0, sx1, sy1 = region
-    columns = sx1 - sx0
+class _Bands:
+    """The region (x0, y0, x1, y1 in pixels) cut into bands of
+    TRIANGLE_BAND_ROWS pixel rows, each only as wide as the boxes of the
+    triangles ``tri`` (T, 3, 2, in samples) that reach it: the samples kept
+    (a silhouette's bounding box is mostly empty) are those of the bands,
+    one band after another, row by row of samples."""
+
+    def __init__(self, tri, region, s):
+        x0, y0, x1, y1 = region
+        self.s, self.w, self.h = s, x1 - x0, y1 - y0
+        height = TRIANGLE_BAND_ROWS
+        count = -(-self.h // height)
+        low = np.floor(np.minimum(np.minimum(tri[:, 0], tri[:, 1]), tri[:, 2]) / s)      # (T, 2), in pixels
+        high = np.ceil(np.maximum(np.maximum(tri[:, 0], tri[:, 1]), tri[:, 2]) / s) + 1
+        left, right = (np.clip(v[:, 0] - x0, 0, self.w).astype(np.int64) for v in (low, high))
+        top, bottom = (np.clip(v[:, 1] - y0, 0, self.h).astype(np.int64) for v in (low, high))
+        first = top // height
+        n = np.where(bottom > top, (bottom - 1) // height + 1 - first, 0)
+        self.first = np.full(count, self.w, dtype=np.int64)     # pixel columns [first, end) of each band
+        self.end = np.zeros(count, dtype=np.int64)
+        if n.sum() > TRIANGLE_BAND_BOXES:                        # huge triangles by the thousand: whole rows
+            self.first[:], self.end[:] = 0, self.w
+        else:
+            band = np.repeat(first - (np.cumsum(n) - n), n) + np.arange(int(n.sum()))
+            np.minimum.at(self.first, band, np.repeat(left, n))
+            np.maximum.at(self.end, band, np.repeat(right, n))
+        self.width = np.maximum(self.end - self.first, 0)
+        self.first = np.where(self.width > 0, self.first, 0)
+        self.top = np.arange(count) * height                      # and pixel rows [top, top + rows)
+        self.rows = np.minimum(height, self.h - self.top)
+        size = self.rows * self.width * s * s
+        self.offset = np.cumsum(size) - size                     # of each band's first sample
+        self.samples = int(size.sum())
+        r = np.arange(self.h * s)
+        b = r // (height * s)
+        # per row of samples: where its (perhaps absent) sample at the region's column 0 would be
+        self.row_start = self.offset[b] + (r - self.top[b] * s) * (self.width[b] * s) - self.first[b] * s
+
+    def blocks(self, winner):
+        """(band, (rows * s, width * s) view of its samples) of the bands with any width."""
+        for b in np.flatnonzero(self.width):
+            size = int(self.rows[b] * self.width[b] * self.s * self.s)
+            yield b, winner[self.offset[b]:self.offset[b] + size].reshape(-1, int(self.width[b] * self.s))
+
+
+def _winners(tri, ids, bands, region):
+    """The samples of ``bands`` (a ``_Bands``): 1 + the id (``ids``,
+    ascending) of the last of triangles ``tri`` (T, 3, 2) covering each, 0
+    for none. region: x0, y0, x1, y1 in samples."""
     most = int(ids[-1]) + 1
     dtype = np.uint16 if most <= np.iinfo(np.uint16).max else np.int32 if most <= np.iinfo(np.int32).max else np.int64
-    winner = np.zeros((sy1 - sy0) * columns, dtype=dtype)
-    index = np.int32 if len(winner) < np.iinfo(np.int32).max else np.int64
+    winner = np.zeros(bands.samples, dtype=dtype)
+    index = np.int32 if bands.samples < np.iinfo(np.int32).max else np.int64
+    row_start = bands.row_start.astype(index)
     for value, rows, left, right in _row_spans(tri, (ids + 1).astype(dtype), region, index):
-        start = rows * index(columns) + left
+        start = row_start[rows] + left
         length = right - left
         ends = np.cumsum(length)
         first = 0
@@ -182,27 +229,37 @@ def _first_sample_at_or_past(edge, centre, region, index):
     return cross.astype(index)
 
 
-def _box_filter(winner, shades, s):
-    """The pixels some triangle reaches (indices into the (h, w) pixels of
-    the (h * s, w * s) winners: 1 + triangle, 0 for none), with their
+def _box_filter(winner, bands, shades, s, canvas):
+    """The pixels some triangle reaches, as indices y * width + x into a
+    canvas (x0, y0 of the region of ``bands``, width), with their
     premultiplied colour (n, 3) and coverage (n,), float32, averaged over
-    each pixel's s x s samples. A pixel whose samples all share one winner
-    (the inside of a triangle) takes its colour as it is; the others (edges)
-    add up their samples."""
-    rows, columns = winner.shape
-    w = columns // s
+    each pixel's s x s samples (``winner``: the samples of ``bands``, 1 +
+    triangle, 0 for none). A pixel whose samples all share one winner (the
+    inside of a triangle) takes its colour as it is; the others (edges) add
+    up their samples."""
+    x0, y0, width = canvas
+    index = np.int32 if len(winner) < np.iinfo(np.int32).max else np.int64
+    found = []
+    for b, block in bands.blocks(winner):
+        mixed = _mixed(block, s)
+        at = np.flatnonzero(mixed | (block[0::s, 0::s] != 0))
+        py, px = np.divmod(at.astype(index), index(bands.width[b]))
+        row = index(bands.width[b] * s)                 # samples in a row of the band
+        corner = py * (s * row) + px * s                # of each pixel's first sample, in the band
+        found.append(((py + (y0 + bands.top[b])).astype(np.intp) * width + (px + (x0 + bands.first[b])),
+                      mixed.reshape(-1)[at],
+                      np.take(block.reshape(-1), corner), corner + index(bands.offset[b]),
+                      np.full(len(at), row, dtype=index)))
+    if not found:
+        return np.zeros(0, np.int64), np.zeros((0, 3), np.float32), np.zeros(0, np.float32)
+    at, mixed, first, corner, row = (np.concatenate(v) for v in zip(*found))
     colour = np.concatenate([np.zeros((1, 3), np.float32), shades])      # winner 0: nothing
-    mixed = _mixed(winner, s)
-    first = winner[0::s, 0::s]
-    at = np.flatnonzero(mixed | (first != 0))
-    mixed = mixed.reshape(-1)[at]
     cover = np.ones(len(at), dtype=np.float32)
-    rgb = np.take(colour, np.take(first.reshape(-1), at), axis=0)
+    rgb = np.take(colour, first, axis=0)
     edge = np.flatnonzero(mixed)
     if len(edge):
-        py, px = np.divmod(at[edge], w)
-        dy, dx = np.divmod(np.arange(s * s), s)
-        samples = np.take(winner.reshape(-1), (dy * columns + dx)[:, None] + (py * (s * columns) + px * s))  # (s * s, n)
+        dy, dx = (v.astype(index)[:, None] for v in np.divmod(np.arange(s * s), s))
+        samples = np.take(winner, dy * row[edge] + dx + corner[edge])     # (s * s, n), row by row
         cover[edge] = np.count_nonzero(samples, axis=0) / np.float32(s * s)
         for ch in range(3):      # samples in a fixed order, row by row: the same sum on any machine
             rgb[edge, ch] = np.take(colour[:, ch], samples).sum(axis=0) / np.float32(s * s)
