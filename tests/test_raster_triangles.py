@@ -2,6 +2,9 @@
 checked against a brute-force test of every sample, the top-left rule on
 shared edges, and input that is degenerate, off the canvas, not finite or huge."""
 
+import platform
+import subprocess
+import sys
 import tracemalloc
 
 import numpy as np
@@ -246,10 +249,15 @@ def mixed_scene(rng, size):
 
 
 @pytest.mark.parametrize("seed", range(10))
-@pytest.mark.parametrize("band_rows", [64, 3, 1])
-def test_coverage_and_colour_are_those_of_every_sample_tested_bit_for_bit(seed, band_rows, monkeypatch):
-    # bands of 3 and 1 pixel rows: many bands, of different widths, some empty
+@pytest.mark.parametrize("band_rows, block_rows, block_samples", [(64, 1 << 14, 1 << 18), (3, 50, 40), (1, 7, 300)])
+def test_coverage_and_colour_are_those_of_every_sample_tested_bit_for_bit(seed, band_rows, block_rows, block_samples,
+                                                                         monkeypatch):
+    # bands of 3 and 1 pixel rows: many bands, of different widths, some empty; small blocks of rows and
+    # chunks of samples: trapezoids split across blocks, chunks of a few trapezoids, and one trapezoid
+    # of more samples than a chunk painted span by span
     monkeypatch.setattr(triangles, "TRIANGLE_BAND_ROWS", band_rows)
+    monkeypatch.setattr(triangles, "TRIANGLE_BLOCK_ROWS", block_rows)
+    monkeypatch.setattr(triangles, "TRIANGLE_BLOCK_SAMPLES", block_samples)
     rng = np.random.default_rng(seed)
     size = (61, 47)
     points, shades = mixed_scene(rng, size)
@@ -292,3 +300,29 @@ def test_mixed_pixels_are_those_whose_samples_differ():
         dy, dx = rng.integers(0, S, 2)
         winner[py * S + dy, px * S + dx] += 1
     np.testing.assert_array_equal(triangles._mixed(winner, S), changed)
+
+
+KEPT_MEMORY_SCRIPT = """
+import resource, sys
+import numpy as np
+from fkcore.raster import triangles
+triangles.TRIANGLE_KEPT_MEMORY = int(sys.argv[1])
+rng = np.random.default_rng(0)
+points = rng.uniform([100, 100], [900, 650], (5000, 1, 2)) + rng.normal(0, 4, (5000, 3, 2))
+shades = rng.uniform(0, 1, (5000, 3))
+for _ in range(3):
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    triangles.triangle_cover(points, shades, (1024, 768))
+print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+"""
+
+
+@pytest.mark.skipif(sys.platform != "linux" or platform.libc_ver()[0] != "glibc", reason="glibc's malloc")
+def test_fills_after_the_first_reuse_their_memory_instead_of_faulting_it_in_again():
+    # a fresh process: the third fill takes (almost) no page from the system, where without the block
+    # handed back once it takes every page of its work arrays again
+    def faults(kept):
+        done = subprocess.run([sys.executable, "-c", KEPT_MEMORY_SCRIPT, str(kept)], capture_output=True, check=True)
+        return int(done.stdout)
+    assert faults(triangles.TRIANGLE_KEPT_MEMORY) < 100
+    assert faults(0) > 500                                   # the test sees the difference it is about

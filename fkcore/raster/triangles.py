@@ -26,6 +26,7 @@ TRIANGLE_BLOCK_SAMPLES = 1 << 18   # covered samples painted at once
 TRIANGLE_BAND_ROWS = 64            # pixel rows of a band: each band is only as wide as the triangles that reach it
 TRIANGLE_BAND_BOXES = 1 << 22      # (triangle, band) pairs beyond which every band is as wide as the region
 TRIANGLE_FARTHEST = 2.0 ** 60      # samples from the origin: any farther has no meaningful edge on the canvas
+TRIANGLE_KEPT_MEMORY = 16 << 20    # bytes of one block handed back to malloc once (see _keep_freed_memory)
 
 
 def triangle_cover(points, shades, size):
@@ -66,10 +67,44 @@ def triangle_cover(points, shades, size):
     y1 = min(canvas_h, int(math.ceil(min(max(high[1], 0.0), canvas_h))) + 1)
     if x0 >= x1 or y0 >= y1:
         return None
+    _keep_freed_memory()
     bands = _Bands(tri, (x0, y0, x1, y1), s)
     winner = _winners(tri, keep, bands, (x0 * s, y0 * s, x1 * s, y1 * s))
     found = _box_filter(winner, bands, shades, s, (x0, y0, canvas_w))
     return found if len(found[0]) else None
+
+
+_COUNTS: dict = {}
+
+
+def _counting(n, dtype):
+    """0, 1, ..., n - 1 as ``dtype``, read-only, from one array kept per
+    dtype (grown as needed): a fill adds it to every chunk of samples, and
+    a fresh one a chunk is as many bytes again to write."""
+    counts = _COUNTS.get(dtype)
+    if counts is None or len(counts) < n:
+        counts = np.arange(max(n, TRIANGLE_BLOCK_SAMPLES), dtype=dtype)
+        counts.flags.writeable = False
+        _COUNTS[dtype] = counts
+    return counts[:n]
+
+
+_KEEPING = []
+
+
+def _keep_freed_memory():
+    """Once a process: a block of TRIANGLE_KEPT_MEMORY bytes allocated and
+    freed untouched. glibc's malloc gives freed memory back to the system
+    once more than twice the largest block ever freed lies unused at the
+    top of its heap; a fill's work arrays come and go by the megabyte, so
+    each fill after the first (a GIF's frames) would take every page of
+    them again from the system, a page fault apiece (on CesiumMan's
+    silhouette, a third of the fill's time). After one such block, freed
+    memory up to twice its size is kept for reuse. Other allocators: one
+    allocation, nothing else."""
+    if not _KEEPING:
+        _KEEPING.append(True)
+        np.empty(TRIANGLE_KEPT_MEMORY, dtype=np.uint8)
 
 
 class _Bands:
@@ -126,27 +161,52 @@ def _winners(tri, ids, bands, region):
     winner = np.zeros(bands.samples, dtype=dtype)
     index = np.int32 if bands.samples < np.iinfo(np.int32).max else np.int64
     row_start = bands.row_start.astype(index)
-    for value, rows, left, right in _row_spans(tri, (ids + 1).astype(dtype), region, index):
+    for (value, count), rows, left, right in _row_spans(tri, (ids + 1).astype(dtype), region, index):
         start = row_start[rows] + left
         length = right - left
-        ends = np.cumsum(length)
+        first_span = np.cumsum(count) - count                   # of each trapezoid
+        samples = np.add.reduceat(length, first_span)           # of each trapezoid
+        total = np.cumsum(samples)
         first = 0
-        while first < len(length):                      # chunks of about TRIANGLE_BLOCK_SAMPLES samples
-            last = max(first + 1, int(np.searchsorted(ends, ends[first] - length[first] + TRIANGLE_BLOCK_SAMPLES,
+        while first < len(count):                      # chunks of trapezoids, about TRIANGLE_BLOCK_SAMPLES samples
+            last = max(first + 1, int(np.searchsorted(total, total[first] - samples[first] + TRIANGLE_BLOCK_SAMPLES,
                                                       "right")))
-            n = length[first:last]
-            flat = np.repeat(start[first:last] - (np.cumsum(n, dtype=index) - n), n)
-            flat += np.arange(len(flat), dtype=index)
-            np.maximum.at(winner, flat, np.repeat(value[first:last], n))
+            spans = slice(first_span[first], first_span[last - 1] + count[last - 1])
+            if last - first == 1 and samples[first] > TRIANGLE_BLOCK_SAMPLES:          # one large trapezoid
+                _paint_spans(winner, start[spans], length[spans], value[first])
+            else:      # the value repeated trapezoid by trapezoid: np.repeat costs mostly per item repeated
+                _paint(winner, start[spans], length[spans], np.repeat(value[first:last], samples[first:last]))
             first = last
     return winner
 
 
+def _paint(winner, start, length, value):
+    """winner[start[k] + j] = max(winner[...], value[...]) for the spans'
+    samples j < length[k], in order; ``value`` (samples,): one a sample."""
+    flat = np.repeat(start - (np.cumsum(length, dtype=start.dtype) - length), length)
+    flat += _counting(len(flat), start.dtype)
+    np.maximum.at(winner, flat, value)
+
+
+def _paint_spans(winner, start, length, value):
+    """``_paint`` of spans of one ``value``, in chunks of about
+    TRIANGLE_BLOCK_SAMPLES samples."""
+    ends = np.cumsum(length)
+    first = 0
+    while first < len(length):
+        last = max(first + 1, int(np.searchsorted(ends, ends[first] - length[first] + TRIANGLE_BLOCK_SAMPLES, "right")))
+        n = length[first:last]
+        _paint(winner, start[first:last], n, np.full(int(n.sum()), value))
+        first = last
+
+
 def _row_spans(tri, values, region, index):
-    """Blocks of (value, sample row, first column, end column) of the spans
-    of triangles ``tri`` (T, 3, 2) over the region's rows and columns (x0,
-    y0, x1, y1 in samples), counted from its top left, as ``index`` (empty
-    spans have end = first); ``values`` (T,) are the triangles'.
+    """Blocks of ((value, rows) of its trapezoids, sample row, first
+    column, end column) of the spans of triangles ``tri`` (T, 3, 2) over
+    the region's rows and columns (x0, y0, x1, y1 in samples), counted from
+    its top left, as ``index`` (empty spans have end = first); ``values``
+    (T,) are the triangles'. A block's spans are its trapezoids' rows, one
+    trapezoid after another.
 
     Sample (i, j) has its centre at (i + 0.5, j + 0.5). A triangle takes the
     rows whose centre is at or below its top and above its bottom, and on a
@@ -176,6 +236,7 @@ def _row_spans(tri, values, region, index):
     # top to bottom, so that a block of rows paints a band of the winners, not all of them; the order
     # changes no winner (the maximum needs none), so a coarse key, sorted by radix, is enough
     by_row = np.argsort(np.minimum(starts >> 3, np.iinfo(np.uint16).max).astype(np.uint16), kind="stable")
+    by_row = by_row[count[by_row] > 0]                  # trapezoids with rows
     count, starts, values = count[by_row], starts[by_row], np.tile(values, 2)[by_row]
     on_left = np.tile(long_left, 2)[by_row]
     along = [np.tile(v, 2)[by_row] for v in long_edge]
@@ -192,7 +253,7 @@ def _row_spans(tri, values, region, index):
         centre = row + (row_lo + 0.5)
         left, right = (_first_sample_at_or_past([np.repeat(v[first:last], n) for v in edge], centre, region, index)
                        for edge in (left_edge, right_edge))
-        yield np.repeat(values[first:last], n), row, left, np.maximum(left, right)
+        yield (values[first:last], n), row, left, np.maximum(left, right)
         first = last
 
 
