@@ -222,7 +222,8 @@ def drawn(points, shades):
     """The triangles triangle_cover draws: finite and near, of some area, finitely shaded."""
     p = np.asarray(points, dtype=float) * S
     with np.errstate(invalid="ignore", over="ignore"):
-        area = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 2, 0] - p[:, 0, 0]) * (p[:, 1, 1] - p[:, 0, 1])
+        u, v = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+        area = u[:, 0] * v[:, 1] - v[:, 0] * u[:, 1]
         return ((np.abs(p) <= triangles.TRIANGLE_FARTHEST).all(axis=(1, 2)) & (np.abs(area) > 1e-12)
                 & np.isfinite(np.asarray(shades, dtype=float)).all(axis=1))
 

@@ -8,10 +8,11 @@ work is the samples a triangle covers, not every sample of its bounding
 box. The samples kept are those of bands of pixel rows, each only as wide
 as the triangles reaching it (``_Bands``): the dense passes of the box
 filter see what the triangles reach, not the silhouette's bounding box
-(mostly empty for a figure with its arms out). Samples follow the top-left rule (the one Direct3D specifies): a
-sample centre exactly on an edge belongs to the triangle right of the
-edge, or below it when it is level, so two triangles that share an edge
-never both take a sample on it and leave none out between them.
+(mostly empty for a figure with its arms out). Samples follow the
+top-left rule (the one Direct3D specifies): a sample centre exactly on an
+edge belongs to the triangle right of the edge, or below it when it is
+level, so two triangles that share an edge never both take a sample on it
+and leave none out between them.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ TRIANGLE_SUPERSAMPLE = 3
 TRIANGLE_BLOCK_ROWS = 1 << 14      # triangles' rows of samples found at once
 TRIANGLE_BLOCK_SAMPLES = 1 << 18   # covered samples painted at once
 TRIANGLE_BAND_ROWS = 64            # pixel rows of a band: each band is only as wide as the triangles that reach it
-TRIANGLE_BAND_BOXES = 1 << 22      # (triangle, band) pairs beyond which every band is as wide as the region
+TRIANGLE_BAND_BOXES = 1 << 20      # (triangle, band) pairs beyond which every band is as wide as the region
 TRIANGLE_FARTHEST = 2.0 ** 60      # samples from the origin: any farther has no meaningful edge on the canvas
 TRIANGLE_KEPT_MEMORY = 16 << 20    # bytes of one block handed back to malloc once (see _keep_freed_memory)
 
