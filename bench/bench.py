@@ -444,6 +444,9 @@ def bench_usd(repeats):
 
         rounds = in_turn([ours_pose, usdskel_pose, lambda: ours_open(codes), lambda: usdskel_open(codes),
                                      lambda: ours_open(one), lambda: usdskel_open(one)], repeats * 3)
+        commands = usd_commands(path, one[0])
+        whole = in_turn([lambda cmd=cmd: subprocess.run(cmd, check=True, capture_output=True)
+                         for cmd in commands.values()], repeats, warmup=2)
     print(f"\nUSD, {n} joints x 1,000 time codes (median, min-max over {repeats * 3} rounds):")
     for label, (ours, theirs) in (("posing", rounds[0:2]), ("opening the stage and posing", rounds[2:4]),
                                   ("opening the stage and posing one time (--time)", rounds[4:6])):
@@ -453,6 +456,46 @@ def bench_usd(repeats):
         report.add(f"USD, {n} joints x {k:,} time codes: {label}", spread(ours, 1e3) + " ms",
                    peer + spread(theirs, 1e3) + " ms", speedup(ours, theirs),
                    "faster than UsdSkel" if label == "posing" else "at least UsdSkel's")
+    ours, theirs = whole
+    print(f"  the whole command, `fk pose STAGE --time T` beside a UsdSkel script printing the same rows: "
+          f"fk {spread(ours, 1e3)} ms, the script {spread(theirs, 1e3)} ms; fk {speedup(ours, theirs)} as fast")
+    report.add(f"USD, {n} joints x {k:,} time codes: `fk pose STAGE --time T`, the whole command",
+               spread(ours, 1e3) + " ms", "a UsdSkel script printing the same CSV " + spread(theirs, 1e3) + " ms",
+               speedup(ours, theirs), "")
+
+
+# A user's alternative to ``fk pose STAGE --time T``: UsdSkel's own query,
+# the joints' world positions printed as fk prints them (argv: stage, time).
+_USDSKEL_SCRIPT = """
+import sys
+from pxr import Usd, UsdGeom, UsdSkel
+stage = Usd.Stage.Open(sys.argv[1])
+time = float(sys.argv[2])
+skel = next(UsdSkel.Skeleton(p) for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton))
+query = UsdSkel.Cache().GetSkelQuery(skel)
+world = query.ComputeJointWorldTransforms(UsdGeom.XformCache(time), False)
+rows = ["frame,joint,x,y,z,time,short_name"]
+for name, m in zip(query.GetJointOrder(), world):
+    t = m.ExtractTranslation()
+    rows.append(f"0,{name},{t[0]!r},{t[1]!r},{t[2]!r},{time!r},{name.rsplit('/', 1)[-1]}")
+print("\\n".join(rows))
+"""
+
+
+def usd_commands(path: str, time: float) -> dict:
+    """fk's command and the UsdSkel script, each printing the joints' rows
+    at ``time`` (checked first to name the same joints at the same places)."""
+
+    commands = {"fk": [sys.executable, "-m", "fk_cli.main", "pose", path, "--time", repr(time)],
+                "usdskel": [sys.executable, "-c", _USDSKEL_SCRIPT, path, repr(time)]}
+    outputs = {name: subprocess.run(cmd, check=True, capture_output=True, text=True, cwd=ROOT).stdout
+               for name, cmd in commands.items()}
+    rows = {name: [line.split(",") for line in text.splitlines()[1:]] for name, text in outputs.items()}
+    assert [r[1] for r in rows["fk"]] == [r[1] for r in rows["usdskel"]], "the two name other joints"
+    ours, theirs = (np.array([r[2:5] for r in rows[name]], float) for name in ("fk", "usdskel"))
+    # (between two samples USD interpolates in float, as the tests allow for)
+    np.testing.assert_allclose(ours, theirs, atol=1e-6 * float(np.abs(theirs).max()), rtol=0)
+    return commands
 
 
 def smooth_values(skeleton, n_frames: int, seed: int = 2) -> np.ndarray:

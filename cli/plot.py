@@ -151,10 +151,12 @@ def _time_labels(times, compact: bool) -> list[str]:
     that keep every time within a tenth of a step ("t = 0.04", "t = 0.06", ...)."""
     import numpy as np
 
+    from fkcore.arrays import sorted_unique
+
     if not compact:
         return [f"t = {t:g}" for t in times]
     times = np.asarray(times, dtype=np.float64)
-    steps = np.diff(np.unique(times))
+    steps = np.diff(sorted_unique(times))
     step = float(steps.min()) if len(steps) else 1.0
     decimals = next((d for d in range(7) if np.abs(np.round(times, d) - times).max() <= step / 10 + 1e-12), 6)
     return [f"t = {t:.{decimals}f}" for t in times]

@@ -211,6 +211,22 @@ def test_json_path_imports_no_heavy_library(tmp_path):
     assert out.stdout.decode().strip() == "[]"
 
 
+@pytest.mark.parametrize("args", [
+    ["pose", SAMPLES / "usd/usdwg_RiggedFigure/RiggedFigure.usdz", "--time", "7.5"],
+    ["plot", SAMPLES / "humanoid/humanoid.json", "-a", SAMPLES / "humanoid/walk.angles.json", "--grid"],
+    ["plot", SAMPLES / "gltf/CesiumMan/glTF-Binary/CesiumMan.glb", "--mesh"],
+], ids=["usd-pose-time", "plot-grid", "plot-mesh"])
+def test_commands_do_not_import_numpy_ma(tmp_path, args):
+    """numpy 2 imports numpy.ma (~10 ms) at a process's first np.unique;
+    fkcore.arrays.sorted_unique is what fk uses instead."""
+    out = tmp_path / ("out.png" if args[0] == "plot" else "out.csv")
+    argv = [str(a) for a in args] + ["-o", str(out), "-q"]
+    code = f"import sys\nfrom fk_cli.main import main\nprint(main({argv!r}), 'numpy.ma' in sys.modules)\n"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, cwd=ROOT, check=True)
+    assert result.stdout.decode().split() == ["0", "False"], result.stderr.decode()
+    assert out.stat().st_size > 0
+
+
 def test_broken_pipe_is_not_an_error():
     hierarchy = SAMPLES / "humanoid" / "humanoid.json"
     big = {"frames": [{"root": [i % 360, 0, 0, 0, 0, 0]} for i in range(3000)]}

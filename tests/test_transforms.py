@@ -99,3 +99,25 @@ def test_sincos_agrees_with_numpy():
     assert np.max(np.abs(s - np.sin(angles))) < 1e-15
     c0, s0 = tf.sincos(np.array([0.0]))
     assert c0[0] == 1.0 and s0[0] == 0.0
+
+
+def test_sorted_unique_is_numpys_unique_of_plain_arrays():
+    from fkcore.arrays import sorted_unique
+
+    rng = np.random.default_rng(5)
+    for values in (rng.integers(-3, 4, 50), rng.integers(0, 2, (4, 5)), np.round(rng.normal(size=40), 1),
+                   np.array([2.0, -0.0, 0.0, 2.0]), np.array([], dtype=np.int64), np.array([7])):
+        got, expected = sorted_unique(values), np.unique(values)
+        assert got.dtype == expected.dtype
+        np.testing.assert_array_equal(got, expected)
+
+
+def test_median_is_numpys_median():
+    from fkcore.arrays import median
+
+    rng = np.random.default_rng(6)
+    for values in (rng.normal(size=7), rng.normal(size=(3, 4)), np.array([1.0, np.nan, 2.0]), np.array([5.0]),
+                   np.array([1e308, 1e308]), rng.integers(0, 9, 10)):
+        with np.errstate(over="ignore"):
+            expected = np.median(values)
+        assert median(values) == expected or (np.isnan(median(values)) and np.isnan(expected))

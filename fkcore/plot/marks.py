@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from ..arrays import median
 from ..raster import BACKGROUND, text_width
 from .labels import LABEL_SIZE, coincident_groups, label_spots
 from .layout import View, camera
@@ -121,7 +122,7 @@ def crowded(skeleton, px: np.ndarray, width: float) -> bool:
     if not len(bones):
         return False
     lengths = np.linalg.norm(px[:, bones] - px[:, skeleton.parents[bones]], axis=-1)
-    return float(np.median(lengths)) < 6 * width
+    return median(lengths) < 6 * width
 
 
 TRACE_MARKERS = ("dot", "cross", "plus", "bar")    # tell apart traces of one chain (one colour)

@@ -9,6 +9,8 @@ import functools
 
 import numpy as np
 
+from ..arrays import sorted_unique
+
 FONT = "DroidSans"
 
 
@@ -75,7 +77,7 @@ class _Font:
             self._lookup = grown
         glyph = self._lookup[codes]
         if (glyph < 0).any():
-            for code in np.unique(codes[glyph < 0]).tolist():
+            for code in sorted_unique(codes[glyph < 0]).tolist():
                 self._lookup[code] = len(self.glyphs)
                 self.glyphs.append(_render_glyph(chr(code), self.size))
             self._tables = None

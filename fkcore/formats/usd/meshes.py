@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from ... import diagnostics, limits
+from ...arrays import sorted_unique
 from ...errors import InputError
 from ...meshes import Mesh
 from .reader import numeric_array, stage_prims
@@ -323,7 +324,7 @@ def _blend_shapes(part: Mesh, binding, prim, where, source, n_points, has_normal
             indices = np.arange(n_points)
         elif np.any(indices < 0) or np.any(indices >= n_points):
             raise InputError(f"{where}: {what} has a point index past its {n_points} points", source)
-        elif len(np.unique(indices)) != len(indices):
+        elif len(sorted_unique(indices)) != len(indices):
             raise InputError(f"{where}: {what} names a point twice in pointIndices", source)
         inbetweens = shape.GetInbetweens()
         # every sub-shape is a dense (points, 3) array: count them first

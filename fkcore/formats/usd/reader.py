@@ -43,6 +43,7 @@ import numpy as np
 
 from ... import diagnostics, limits
 from ...animation import Track
+from ...arrays import sorted_unique
 from ...errors import InputError, InputWarning
 from ...files import checked_file
 from ...scene import METERS_PER_UNIT, Scene
@@ -116,7 +117,7 @@ def _read_stage(stage, wanted, source: str, usdskel_bindings: bool = False) -> S
         if stage.HasAuthoredTimeCodeRange():
             default_times = _time_code_range(stage, source)
         else:
-            default_times = np.unique(np.concatenate([tr.times for tr in animation.tracks])) if animation.tracks else None
+            default_times = sorted_unique(np.concatenate([tr.times for tr in animation.tracks])) if animation.tracks else None
     up = str(UsdGeom.GetStageUpAxis(stage)).lower()
     if up not in ("y", "z"):
         raise InputError(f"upAxis is {up!r}; UsdGeom allows Y or Z", source)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...animation import Track
+from ...arrays import sorted_unique
 from ...errors import InputError
 
 # Attributes of up to this many numbers in all their samples are read when
@@ -185,7 +186,7 @@ class UsdTrack(Track):
         # (a few times need at most two keys each: worth looking for them)
         if self._values is None and n_keys > 2 and 4 * len(t) < n_keys:
             k = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, n_keys - 2)
-            keys = np.unique(np.concatenate([k, k + 1]))
+            keys = sorted_unique(np.concatenate([k, k + 1]))
             if 2 * len(keys) < n_keys:
                 few = Track(self.joint, self.path, self.times[keys], self._read(keys.tolist()), self.interpolation,
                             normalize=False, value_dtype=self.value_dtype)
