@@ -69,8 +69,10 @@ def plain_numbers(data: bytes, start: int, delimiter: str, max_rows: int) -> tup
 
 def _finite(columns: list) -> bool:
     """Whether every value of these arrays is finite: their sum is (inf and
-    nan carry through a sum), or, where huge values overflow it, each is."""
-    total = sum(float(np.add.reduce(column)) for column in columns)
+    nan carry through a sum), or, where huge values overflow it, each is
+    (quietly: finite values that overflow the sum are no error)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = sum(float(np.add.reduce(column)) for column in columns)
     return math.isfinite(total) or all(np.isfinite(column).all() for column in columns)
 
 
