@@ -136,12 +136,15 @@ class DelimitedWriter:
     blocks ``tables.write_posed`` poses), as ``tables.write_table`` writes
     them, a batch of rows at a time. orjson formats a batch's numbers on the
     caller's thread (it holds the GIL); two threads cut that text into cells
-    and let Arrow join each row's cells (a batch each), and a third gives the
-    rows to the file in order (all of which release the GIL), while the next
-    batches are formatted: a few batches in hand at most. What was formatted
-    is written when the table ends early (an error), as the general writer
-    would have written it; a write error comes out of a later ``write`` or
-    ``close``, and nothing is written after it."""
+    and let Arrow join each row's cells (a batch each, releasing the GIL)
+    while the next batches are formatted, and the caller's thread gives the
+    joined rows to the file in order: a few batches in hand at most. The
+    writes stay on the caller's thread so that a signal interrupts a write
+    that blocks (a pipe nobody reads) as it does the general writer's, and
+    no thread of ours is ever left waiting on the file. What was formatted
+    is written when the table ends early with an error (as the general
+    writer would have written it), nothing after a failed write, and
+    nothing more when an interruption (KeyboardInterrupt) ends it."""
 
     IN_HAND = 3
 
@@ -153,7 +156,6 @@ class DelimitedWriter:
         self._table = (skeleton, spec, joints, sep)
         self._fixed: dict = {}                   # the pieces every batch of a length shares
         self._joiners = ThreadPoolExecutor(max_workers=2, thread_name_prefix="fk-table-join")
-        self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="fk-table-write")
         self._in_hand = deque()
         self._failed = False
 
@@ -166,12 +168,11 @@ class DelimitedWriter:
             pieces = row_pieces(skeleton, matrices[start:stop], spec, joints,
                                 None if times is None else times[start:stop], first_frame + start, sep, self._fixed)
             while len(self._in_hand) >= self.IN_HAND:
-                self._in_hand.popleft().result()
-            joined = self._joiners.submit(join_rows, pieces)
-            self._in_hand.append(self._writer.submit(self._write_rows, joined))
+                self._write_oldest()
+            self._in_hand.append(self._joiners.submit(join_rows, pieces))
 
-    def _write_rows(self, joined) -> None:
-        rows = joined.result()
+    def _write_oldest(self) -> None:
+        rows = self._in_hand.popleft().result()
         if not self._failed:                     # nothing after a failed write
             try:
                 self._out.write(rows)
@@ -179,25 +180,22 @@ class DelimitedWriter:
                 self._failed = True
                 raise
 
-    def close(self) -> None:
+    def close(self, interrupted: bool = False) -> None:
+        """Write what is in hand (none of it when ``interrupted``)."""
         try:
-            errors = []
+            if interrupted:
+                self._failed = True
             while self._in_hand:
-                try:
-                    self._in_hand.popleft().result()
-                except BaseException as err:
-                    errors.append(err)
-            if errors:
-                raise errors[0]
+                self._write_oldest()
         finally:
-            self._joiners.shutdown()
-            self._writer.shutdown()
+            self._in_hand.clear()
+            self._joiners.shutdown(cancel_futures=True)
 
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, kind, value, traceback) -> None:
+        self.close(interrupted=kind is not None and not issubclass(kind, Exception))
 
 
 def delimited_rows(skeleton, matrices, spec, joints, times, first_frame, sep) -> memoryview:

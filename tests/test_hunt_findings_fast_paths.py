@@ -43,3 +43,78 @@ def test_the_bulk_reader_says_nothing_of_finite_values_whose_sum_overflows():
         assert fast_tables.plain_numbers(text.encode(), 0, ",", 1000) is not None     # the bulk path takes it
         taken = poses.parse_angles(text, READ_SKELETON, fmt="csv", source="t.csv")
     assert taken.values.tobytes() == general.values.tobytes()
+
+
+# -- bulk writer: a signal while the output blocks -------------------------------------------------
+
+def test_an_interrupted_bulk_table_is_left_at_once_with_nothing_more_written():
+    """KeyboardInterrupt while the file's first write blocks: the writer
+    thread was left blocked and close() waited for it (forever, on a pipe
+    nobody reads); now the writes are the caller's, an interruption writes
+    nothing more, and no thread of the writer is left waiting."""
+    skeleton = fkcore.load(HUMANOID).skeleton
+    world = fkcore.forward(skeleton, fkcore.Poses(np.zeros((40, skeleton.n_values))))
+    release = threading.Event()
+    writes = []
+
+    class Blocking:
+        def write(self, data):
+            writes.append(len(data))
+            release.wait(5)                      # a pipe nobody reads, for five seconds
+            return len(data)
+
+    calls = []
+    original = fast_tables.row_pieces
+
+    def interrupted_at_the_second_batch(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return original(*args, **kwargs)
+
+    start = time.monotonic()
+    try:
+        with mock.patch.object(fast_tables, "row_pieces", interrupted_at_the_second_batch), \
+                pytest.raises(KeyboardInterrupt):
+            with fast_tables.DelimitedWriter(Blocking(), skeleton, tables.TableSpec(), np.arange(24), b",", 10) as w:
+                w.write(world, None, 0)
+        took = time.monotonic() - start
+    finally:
+        release.set()
+    assert took < 2.0
+    assert writes == []
+    assert not [t for t in threading.enumerate() if t.name.startswith("fk-table") and t.is_alive()]
+
+
+def test_fk_pose_writing_to_a_pipe_nobody_reads_ends_on_one_signal(tmp_path):
+    """fk pose of a large table into a pipe that is never read, then one
+    SIGTERM: the general writer ends at once (exit 143); the bulk writer's
+    thread stayed blocked in the write and fk waited for it, hanging."""
+    angles = tmp_path / "big.csv"
+    _humanoid_angles(angles, 9000)                       # 216,000 rows: the bulk writer
+    read_end, write_end = os.pipe()
+    try:
+        child = subprocess.Popen([sys.executable, "-m", "fk_cli.main", "pose", str(HUMANOID), "-a", str(angles)],
+                                 stdout=write_end, stderr=subprocess.PIPE, cwd=ROOT, env=child_environment())
+        os.close(write_end)
+        write_end = None
+        try:
+            assert select.select([read_end], [], [], 60)[0], "fk wrote nothing"
+            time.sleep(1.0)                              # the pipe full, the write blocked
+            child.send_signal(signal.SIGTERM)
+            try:
+                code = child.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                code = None
+        finally:
+            if child.poll() is None:
+                child.kill()
+                child.wait()
+        stderr = child.stderr.read().decode()
+        child.stderr.close()
+    finally:
+        os.close(read_end)
+        if write_end is not None:
+            os.close(write_end)
+    assert code == 128 + signal.SIGTERM, "fk hung after SIGTERM"
+    assert stderr == "fk: interrupted (SIGTERM)\n"
