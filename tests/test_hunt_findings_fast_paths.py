@@ -118,3 +118,23 @@ def test_fk_pose_writing_to_a_pipe_nobody_reads_ends_on_one_signal(tmp_path):
             os.close(write_end)
     assert code == 128 + signal.SIGTERM, "fk hung after SIGTERM"
     assert stderr == "fk: interrupted (SIGTERM)\n"
+
+
+# -- raster triangle fill --------------------------------------------------------------------------
+
+def test_a_triangle_with_a_subnormal_height_is_filled_without_a_warning():
+    """An edge 1e17 pixels wide and 5e-324 high: its slope overflowed to inf
+    and numpy printed "RuntimeWarning: overflow encountered in divide" (fk
+    plot --mesh showed it on stderr); now the fill is quiet, and gives the
+    brute-force reference's pixels."""
+    points = np.array([[[1.0, 5e-324], [1e17, 0.0], [0.0, 3.0]],
+                       [[1.0, 1.0], [4.0, 1.0], [1.0, 4.0]]])
+    shades = np.array([[0.5, 0.5, 0.5], [1.0, 0.0, 0.0]])
+    size = (6, 5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cover, rgb = dense(triangles.triangle_cover(points, shades, size), size)
+    keep = drawn(points, shades)
+    want_cover, want_rgb = box_filtered(sample_winners(points[keep], size), shades[keep], size)
+    np.testing.assert_array_equal(cover, want_cover)
+    np.testing.assert_array_equal(rgb, want_rgb)

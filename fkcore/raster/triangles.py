@@ -228,7 +228,9 @@ def _row_spans(tri, values, region, index):
     r_top, r_mid, r_bottom = first_row(yt), first_row(ym), first_row(yb)
     # the middle vertex right of the long edge: the long edge is the left one
     long_left = (xb - xt) * (ym - yt) - (yb - yt) * (xm - xt) < 0
-    with np.errstate(divide="ignore", invalid="ignore"):      # level edges: never asked of a row
+    # level edges, and edges so nearly level that the slope overflows (a height of 1e-300 under a width
+    # of 1e17): never asked of a row (no row's centre lies between their ends)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         long_edge = (xt, yt, (xb - xt) / (yb - yt))
         upper_edge = (xt, yt, (xm - xt) / (ym - yt))
         lower_edge = (xm, ym, (xb - xm) / (yb - ym))
