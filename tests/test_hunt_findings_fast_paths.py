@@ -138,3 +138,21 @@ def test_a_triangle_with_a_subnormal_height_is_filled_without_a_warning():
     want_cover, want_rgb = box_filtered(sample_winners(points[keep], size), shades[keep], size)
     np.testing.assert_array_equal(cover, want_cover)
     np.testing.assert_array_equal(rgb, want_rgb)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_lone_mixed_pixel_adds_its_samples_row_by_row(seed):
+    """A canvas of one pixel, the pixel's samples of several triangles: the
+    colour was numpy's pairwise sum of the nine samples (a reduction of one
+    column), not the sum in order row by row the fill promises and the
+    reference makes: a last bit off in a third of the cases; now in order."""
+    rng = np.random.default_rng(seed)
+    size = (1, 1)
+    for _ in range(20):
+        points = rng.uniform(-1.5, 2.5, (6, 3, 2))
+        shades = rng.uniform(0, 1, (6, 3))
+        cover, rgb = dense(triangles.triangle_cover(points, shades, size), size)
+        keep = drawn(points, shades)
+        want_cover, want_rgb = box_filtered(sample_winners(points[keep], size), shades[keep], size)
+        np.testing.assert_array_equal(cover, want_cover)
+        np.testing.assert_array_equal(rgb, want_rgb)

@@ -326,7 +326,11 @@ def _box_filter(winner, bands, shades, s, canvas):
         samples = np.take(winner, dy * row[edge] + dx + corner[edge])     # (s * s, n), row by row
         cover[edge] = np.count_nonzero(samples, axis=0) / np.float32(s * s)
         for ch in range(3):      # samples in a fixed order, row by row: the same sum on any machine
-            rgb[edge, ch] = np.take(colour[:, ch], samples).sum(axis=0) / np.float32(s * s)
+            taken = np.take(colour[:, ch], samples)
+            total = taken[0].copy()
+            for k in range(1, s * s):      # not sum(axis=0): of one pixel (one column), numpy sums pairwise
+                total += taken[k]
+            rgb[edge, ch] = total / np.float32(s * s)
     return at, rgb, cover
 
 
