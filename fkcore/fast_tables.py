@@ -143,8 +143,9 @@ class DelimitedWriter:
     that blocks (a pipe nobody reads) as it does the general writer's, and
     no thread of ours is ever left waiting on the file. What was formatted
     is written when the table ends early with an error (as the general
-    writer would have written it), nothing after a failed write, and
-    nothing more when an interruption (KeyboardInterrupt) ends it."""
+    writer would have written it), nothing after a failed write or a
+    batch that failed to be joined, and nothing more when an interruption
+    (KeyboardInterrupt) ends it."""
 
     IN_HAND = 3
 
@@ -172,21 +173,23 @@ class DelimitedWriter:
             self._in_hand.append(self._joiners.submit(join_rows, pieces))
 
     def _write_oldest(self) -> None:
-        rows = self._in_hand.popleft().result()
-        if not self._failed:                     # nothing after a failed write
-            try:
+        joined = self._in_hand.popleft()
+        try:
+            rows = joined.result()
+            if not self._failed:                 # nothing after a failed write, or a batch not joined
                 self._out.write(rows)
-            except BaseException:
-                self._failed = True
-                raise
+        except BaseException:
+            self._failed = True
+            raise
 
     def close(self, interrupted: bool = False) -> None:
         """Write what is in hand (none of it when ``interrupted``)."""
         try:
             if interrupted:
                 self._failed = True
-            while self._in_hand:
-                self._write_oldest()
+            else:
+                while self._in_hand and not self._failed:
+                    self._write_oldest()
         finally:
             self._in_hand.clear()
             self._joiners.shutdown(cancel_futures=True)

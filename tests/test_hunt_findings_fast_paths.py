@@ -156,3 +156,34 @@ def test_a_lone_mixed_pixel_adds_its_samples_row_by_row(seed):
         want_cover, want_rgb = box_filtered(sample_winners(points[keep], size), shades[keep], size)
         np.testing.assert_array_equal(cover, want_cover)
         np.testing.assert_array_equal(rgb, want_rgb)
+
+
+def test_a_batch_that_fails_to_be_joined_ends_the_table_there():
+    """The second batch's rows fail to be joined (a MemoryError in Arrow,
+    say): the error came out, but the batches after it were still written,
+    leaving a hole in the table on stdout; now nothing after the first
+    batch is written, as the general writer would stop there."""
+    skeleton = fkcore.load(HUMANOID).skeleton
+    world = fkcore.forward(skeleton, fkcore.Poses(np.zeros((60, skeleton.n_values))))
+    written = []
+
+    class Collect:
+        def write(self, data):
+            written.append(bytes(data))
+            return len(data)
+
+    calls = []
+    original = fast_tables.join_rows
+
+    def fails_second(pieces):
+        calls.append(1)
+        if len(calls) == 2:
+            raise MemoryError
+        return original(pieces)
+
+    with mock.patch.object(fast_tables, "join_rows", fails_second), pytest.raises(MemoryError):
+        with fast_tables.DelimitedWriter(Collect(), skeleton, tables.TableSpec(), np.arange(24), b",", 10) as w:
+            w.write(world, None, 0)
+    assert len(calls) >= 3                         # batches after the failed one were joined
+    assert len(written) == 1 and written[0].count(b"\n") == 10 * 24
+    assert written[0].startswith(b"0,") and b"\n10," not in written[0]
