@@ -228,7 +228,9 @@ def _row_spans(tri, values, region, index):
     r_top, r_mid, r_bottom = first_row(yt), first_row(ym), first_row(yb)
     # the middle vertex right of the long edge: the long edge is the left one
     long_left = (xb - xt) * (ym - yt) - (yb - yt) * (xm - xt) < 0
-    with np.errstate(divide="ignore", invalid="ignore"):      # level edges: never asked of a row
+    # level edges, and edges so nearly level that the slope overflows (a height of 1e-300 under a width
+    # of 1e17): never asked of a row (no row's centre lies between their ends)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         long_edge = (xt, yt, (xb - xt) / (yb - yt))
         upper_edge = (xt, yt, (xm - xt) / (ym - yt))
         lower_edge = (xm, ym, (xb - xm) / (yb - ym))
@@ -324,7 +326,11 @@ def _box_filter(winner, bands, shades, s, canvas):
         samples = np.take(winner, dy * row[edge] + dx + corner[edge])     # (s * s, n), row by row
         cover[edge] = np.count_nonzero(samples, axis=0) / np.float32(s * s)
         for ch in range(3):      # samples in a fixed order, row by row: the same sum on any machine
-            rgb[edge, ch] = np.take(colour[:, ch], samples).sum(axis=0) / np.float32(s * s)
+            taken = np.take(colour[:, ch], samples)
+            total = taken[0].copy()
+            for k in range(1, s * s):      # not sum(axis=0): of one pixel (one column), numpy sums pairwise
+                total += taken[k]
+            rgb[edge, ch] = total / np.float32(s * s)
     return at, rgb, cover
 
 
