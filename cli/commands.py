@@ -25,6 +25,36 @@ class UsageError(Exception):
     """A command line argparse could not take: one error line, exit 2."""
 
 
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """argparse's formatter, sized as argparse sizes it but without shutil:
+    argparse makes a formatter at every add_argument (to check a metavar),
+    and its first one imports shutil, and bz2, lzma and zlib with it, for
+    the terminal's width: a tenth of what fk adds to numpy's start-up."""
+
+    def __init__(self, prog, indent_increment=2, max_help_position=24, width=None):
+        if width is None:
+            width = terminal_columns() - 2
+        super().__init__(prog, indent_increment, max_help_position, width)
+
+
+def terminal_columns(fallback: int = 80) -> int:
+    """``shutil.get_terminal_size().columns``: $COLUMNS, else the width of
+    the terminal on standard output, else ``fallback``."""
+    import os
+    import sys
+
+    try:
+        columns = int(os.environ["COLUMNS"])
+    except (KeyError, ValueError):
+        columns = 0
+    if columns <= 0:
+        try:
+            columns = os.get_terminal_size(sys.__stdout__.fileno()).columns or fallback
+        except (AttributeError, ValueError, OSError):
+            columns = fallback
+    return columns
+
+
 class Parser(argparse.ArgumentParser):
     """argparse as scripts want it: no abbreviated options (``--column``
     must not quietly mean ``--columns``), and errors as one line with a
@@ -32,7 +62,7 @@ class Parser(argparse.ArgumentParser):
 
     def __init__(self, *args, **kwargs):
         kwargs.setdefault("allow_abbrev", False)
-        kwargs.setdefault("formatter_class", argparse.RawDescriptionHelpFormatter)
+        kwargs.setdefault("formatter_class", HelpFormatter)
         super().__init__(*args, **kwargs)
 
     def error(self, message: str):
@@ -85,7 +115,7 @@ def full_parser() -> argparse.ArgumentParser:
     for name, (module_name, summary) in COMMANDS.items():
         module = importlib.import_module(module_name, __package__)
         configure(commands.add_parser(name, help=summary, description=module.__doc__,
-                                      formatter_class=argparse.RawDescriptionHelpFormatter), module)
+                                      formatter_class=HelpFormatter), module)
     return parser
 
 

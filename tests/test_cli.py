@@ -422,3 +422,30 @@ def test_a_rotation_that_overflows_under_a_finite_position_is_refused_in_tables(
         write_table(out := io.BytesIO(), skeleton, world[:3], TableSpec(fmt=fmt, columns=("quat",)))
         text = out.getvalue().lower()
         assert b"inf" not in text and b"nan" not in text
+
+
+@pytest.mark.parametrize("columns", [None, "57", "200", "junk"])
+def test_help_is_argparses_help_without_importing_shutil(monkeypatch, columns):
+    import argparse
+
+    from fk_cli import commands
+
+    if columns is None:
+        monkeypatch.delenv("COLUMNS", raising=False)
+    else:
+        monkeypatch.setenv("COLUMNS", columns)
+    for name in commands.COMMANDS:
+        ours, module = commands.build_parser(name)
+        theirs = argparse.ArgumentParser(prog=f"fk {name}", description=module.__doc__, allow_abbrev=False,
+                                         formatter_class=argparse.RawDescriptionHelpFormatter)
+        commands.configure(theirs, module)
+        assert ours.format_help() == theirs.format_help()
+
+
+def test_pose_does_not_import_shutil(tmp_path):
+    code = ("import sys\nfrom fk_cli.main import main\n"
+            f"main(['pose', {str(SAMPLES / 'arm4' / 'arm4.json')!r}, '-a', "
+            f"{str(SAMPLES / 'arm4' / 'arm4.angles.csv')!r}, '-o', {str(tmp_path / 'out.csv')!r}, '-q'])\n"
+            "print('shutil' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, cwd=ROOT, check=True)
+    assert out.stdout.decode().strip() == "False"
