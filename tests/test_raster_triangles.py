@@ -325,5 +325,8 @@ def test_fills_after_the_first_reuse_their_memory_instead_of_faulting_it_in_agai
     def faults(kept):
         done = subprocess.run([sys.executable, "-c", KEPT_MEMORY_SCRIPT, str(kept)], capture_output=True, check=True)
         return int(done.stdout)
-    assert faults(triangles.TRIANGLE_KEPT_MEMORY) < 100
-    assert faults(0) > 500                                   # the test sees the difference it is about
+    kept, not_kept = faults(triangles.TRIANGLE_KEPT_MEMORY), faults(0)
+    assert not_kept > 500                                    # the test sees the difference it is about
+    # (a handful in a quiet process; a few hundred after a long test run, the
+    # kernel's state differing: a ratio, not a count, so that it never flakes)
+    assert kept < not_kept / 4, (kept, not_kept)

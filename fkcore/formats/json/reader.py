@@ -69,14 +69,16 @@ def read(path, **_options) -> Scene:
 
 def parse(doc, source: str = "<hierarchy>") -> Scene:
     """Build a Scene from an already-parsed JSON document."""
-    import fastjsonschema
-
     # Numbers are checked below, where a message can say which value of
     # which joint; the walk refuses what no later step could handle.
     jsontext.check_values(doc, source, place=lambda path: _place(doc, path), finite=False)
     try:
         _validator()(doc)
-    except fastjsonschema.JsonSchemaValueException as err:
+    except ValueError as err:
+        import fastjsonschema      # only for a document that fails (see validator_code.py)
+
+        if not isinstance(err, fastjsonschema.JsonSchemaValueException):
+            raise
         raise InputError(_schema_message(err, doc), source) from None
     angle_scale = math.pi / 180.0 if doc.get("angle_unit", "deg") == "deg" else 1.0
     specs = [_joint(j, angle_scale, source) for j in doc["joints"]]

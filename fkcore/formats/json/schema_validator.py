@@ -4,7 +4,16 @@ SCHEMA_SHA256 = "a10bde828362bf7b30114fbf1c5045a5a9b0ccf00b92eba9a9fb7ee648487b5
 VERSION = "2.22.3"
 from decimal import Decimal
 import re
-from fastjsonschema import JsonSchemaValueException, JsonSchemaValuesException
+
+class JsonSchemaValueException(ValueError):
+    """Stand-in for fastjsonschema's (see validator_code.py)."""
+    def __init__(self, message, value=None, name=None, definition=None, rule=None):
+        super().__init__(message)
+        self.message, self.value, self.name, self.definition, self.rule = message, value, name, definition, rule
+
+
+class JsonSchemaValuesException(ValueError):
+    """Stand-in for fastjsonschema's (not raised: fast_fail is on)."""
 
 
 REGEX_PATTERNS = {
@@ -384,4 +393,10 @@ def validate_https___fk_invalid_schemas_hierarchy_v1_json__definitions_vec3(data
                 raise JsonSchemaValueException("" + (name_prefix or "data") + "[{data_x}]".format(**locals()) + " must be number", value=data_item, name="" + (name_prefix or "data") + "[{data_x}]".format(**locals()) + "", definition={'type': 'number'}, rule='type')
     return data
 
-validate = validate_https___fk_invalid_schemas_hierarchy_v1_json
+def validate(data):
+    try:
+        return validate_https___fk_invalid_schemas_hierarchy_v1_json(data)
+    except JsonSchemaValueException as err:
+        import fastjsonschema
+        raise fastjsonschema.JsonSchemaValueException(err.message, err.value, err.name, err.definition,
+                                                       err.rule) from None
