@@ -174,11 +174,17 @@ def test_a_batch_that_fails_to_be_joined_ends_the_table_there():
 
     calls = []
     original = fast_tables.join_rows
+    third = threading.Event()
 
     def fails_second(pieces):
         calls.append(1)
         if len(calls) == 2:
+            # fail once a later batch is being joined (the other join thread):
+            # the hole this test is about, whatever the threads' timing
+            third.wait(10)
             raise MemoryError
+        if len(calls) == 3:
+            third.set()
         return original(pieces)
 
     with mock.patch.object(fast_tables, "join_rows", fails_second), pytest.raises(MemoryError):
