@@ -31,10 +31,11 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
     and its first one imports shutil, and bz2, lzma and zlib with it, for
     the terminal's width: a tenth of what fk adds to numpy's start-up."""
 
-    def __init__(self, prog, indent_increment=2, max_help_position=24, width=None):
+    def __init__(self, prog, indent_increment=2, max_help_position=24, width=None, **later):
         if width is None:
             width = terminal_columns() - 2
-        super().__init__(prog, indent_increment, max_help_position, width)
+        # (``later``: what newer argparse versions pass, such as colour)
+        super().__init__(prog, indent_increment, max_help_position, width, **later)
 
 
 def terminal_columns(fallback: int = 80) -> int:
