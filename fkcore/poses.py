@@ -505,14 +505,7 @@ def _from_plain(header: list[str], chunks: list, skeleton: Skeleton, source: str
               for c, target in enumerate(targets) if target is not None and target != "time"]
     start = 0
     for columns in chunks:
-        # A few thousand rows at a time, every column into them: they stay in
-        # cache (a column at a time over all rows would touch every row's
-        # memory once per column).
-        for first in range(0, len(columns[0]), _ROWS_PER_BLOCK):
-            rows = slice(first, first + _ROWS_PER_BLOCK)
-            into = slice(start + first, start + min(len(columns[0]), first + _ROWS_PER_BLOCK))
-            for c, target, factor in scaled:
-                np.multiply(columns[c][rows], factor, out=values[into, target])
+        _fill_rows(values, start, columns, scaled)
         start += len(columns[0])
     times = None
     if "time" in targets:
@@ -606,14 +599,21 @@ def _from_columns(targets: list, columns, n_rows: int, skeleton: Skeleton, sourc
                                  f"{value_label(skeleton, skeleton.index[joint], k)} is not finite "
                                  f"({_cut(cell(r, c))})", source)
             scaled.append((c, target, scale if skeleton.value_is_angle[target] else 1.0))
-    # Rows a block at a time, every column into it: the block stays in cache
-    # (a column at a time over all rows would touch every row's memory once
-    # per column).
-    for start in range(0, n_rows, _ROWS_PER_BLOCK):
-        rows = slice(start, start + _ROWS_PER_BLOCK)
-        for c, target, factor in scaled:
-            np.multiply(columns[c][rows], factor, out=values[rows, target])
+    _fill_rows(values, 0, columns, scaled)
     return Poses(values, times)
+
+
+def _fill_rows(values: np.ndarray, start: int, columns, scaled: list) -> None:
+    """``values[start + r, target] = columns[c][r] * factor`` for each
+    (c, target, factor) in ``scaled``: rows a block at a time, every column
+    into it, so that the block stays in cache (a column at a time over all
+    rows would touch every row's memory once per column)."""
+    n_rows = len(columns[scaled[0][0]]) if scaled else 0
+    for first in range(0, n_rows, _ROWS_PER_BLOCK):
+        rows = slice(first, first + _ROWS_PER_BLOCK)
+        into = slice(start + first, start + min(n_rows, first + _ROWS_PER_BLOCK))
+        for c, target, factor in scaled:
+            np.multiply(columns[c][rows], factor, out=values[into, target])
 
 
 # A number as fk reads it from text (CSV cells, --set values): an optional

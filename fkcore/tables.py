@@ -67,17 +67,14 @@ def write_table(out: BinaryIO, skeleton: Skeleton, matrices: np.ndarray, spec: T
     the bulk writer may take a CSV/TSV (None: when these rows are many; a
     table written in blocks decides once for all of them).
     """
-    joints = np.arange(skeleton.n_joints) if spec.joints is None else np.asarray(spec.joints)
-    _require_unicode_names(skeleton)
+    joints = _table_joints(skeleton, spec)
     if spec.fmt == "json":
         _write_json(out, skeleton, matrices, spec, joints, times, meta or {})
         return
     n_frames = matrices.shape[0]
-    frames_per_batch = max(1, ROWS_PER_BATCH // max(1, len(joints)))
+    frames_per_batch = _frames_per_batch(joints)
     if spec.fmt in ("csv", "tsv"):
-        sep = b"," if spec.fmt == "csv" else b"\t"
-        if with_header:
-            out.write(sep.join(c.encode() for c in header(skeleton, spec, times is not None)) + b"\n")
+        sep = _delimited_start(out, skeleton, spec, times is not None, with_header)
         if bulk is None:
             bulk = n_frames * len(joints) >= BULK_ROWS
         if spec.precision is None and bulk:
@@ -175,12 +172,28 @@ def _bulk_writer(out, skeleton: Skeleton, spec: TableSpec, has_times: bool, with
     writes first for such a table."""
     from .fast_tables import DelimitedWriter
 
-    joints = np.arange(skeleton.n_joints) if spec.joints is None else np.asarray(spec.joints)
+    joints = _table_joints(skeleton, spec)
+    sep = _delimited_start(out, skeleton, spec, has_times, with_header)
+    return DelimitedWriter(out, skeleton, spec, joints, sep, _frames_per_batch(joints))
+
+
+def _table_joints(skeleton: Skeleton, spec: TableSpec) -> np.ndarray:
+    """The joints a table has rows for, once its names are known to be text."""
     _require_unicode_names(skeleton)
+    return np.arange(skeleton.n_joints) if spec.joints is None else np.asarray(spec.joints)
+
+
+def _frames_per_batch(joints: np.ndarray) -> int:
+    return max(1, ROWS_PER_BATCH // max(1, len(joints)))
+
+
+def _delimited_start(out: BinaryIO, skeleton: Skeleton, spec: TableSpec, has_times: bool, with_header: bool) -> bytes:
+    """A CSV/TSV table's separator, its header line written first when
+    ``with_header``."""
     sep = b"," if spec.fmt == "csv" else b"\t"
     if with_header:
         out.write(sep.join(c.encode() for c in header(skeleton, spec, has_times)) + b"\n")
-    return DelimitedWriter(out, skeleton, spec, joints, sep, max(1, ROWS_PER_BATCH // max(1, len(joints))))
+    return sep
 
 
 def _require_unicode_names(skeleton: Skeleton) -> None:
