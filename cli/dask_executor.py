@@ -73,7 +73,7 @@ def run_tasks(tasks, address: str | None, workers: int, on_done) -> list[tuple[i
                 warnings.simplefilter("ignore")       # its notes (a port in use) are not fk's to print
                 cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                                    dashboard_address=":0", scheduler_kwargs={"dashboard": False},
-                                                   worker_dashboard_address=None, silence_logs=logging.ERROR)
+                                                   worker_dashboard_address=None, silence_logs=logging.CRITICAL)
             client = distributed.Client(cluster)
         else:
             try:
@@ -159,11 +159,21 @@ def _terminal_signals_ignored():
     return ignored()
 
 
+_DASK_LOGGERS = ("distributed", "dask", "tornado", "bokeh")
+
+
 def _quiet(logging) -> None:
-    """Dask's own log lines (connections, cluster start-up) stay out of
-    fk's stderr, which is for its own messages."""
-    for name in ("distributed", "dask"):
-        logging.getLogger(name).setLevel(logging.ERROR)
+    """Dask's own log lines (connections, cluster start-up, a key it
+    reschedules as Ctrl-C stops the batch) stay out of fk's stderr, which is
+    for its own messages: fk reports a failed task itself, one line per
+    file. Dask's config gives some child loggers (``distributed.client``)
+    their own level and handler, so each one is set, not only the parents."""
+    quiet = logging.CRITICAL
+    for name, logger in list(logging.root.manager.loggerDict.items()):
+        if isinstance(logger, logging.Logger) and name.split(".")[0] in _DASK_LOGGERS:
+            logger.setLevel(quiet)
+    for name in _DASK_LOGGERS:
+        logging.getLogger(name).setLevel(quiet)
 
 
 # fk's state (limits, the inputs read, the output's pending files, the

@@ -211,6 +211,19 @@ def test_fk_does_not_import_dask_unless_asked():
     assert out.stdout.strip() == "[]", out.stderr
 
 
+def test_dasks_own_log_lines_stay_off_fks_stderr():
+    """Dask's config gives ``distributed.client`` its own level and handler:
+    its "Couldn't gather keys, rescheduling" warning, logged as Ctrl-C stops
+    a batch, once slipped past a level set only on the parent logger."""
+    code = ("import logging, distributed, fk_cli.dask_executor as d; d._quiet(logging); "
+            "logging.getLogger('distributed.client').warning('rescheduling'); "
+            "logging.getLogger('distributed.scheduler').error('lost'); "
+            "logging.getLogger('tornado.application').error('closed'); "
+            "logging.getLogger('distributed.worker.memory').warning('late child')")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_environment())
+    assert (out.returncode, out.stderr) == (0, "")
+
+
 def _interrupt_a_slow_batch(tmp_path, *where, to_group: bool):
     """Start a batch of slow files, send SIGINT once a worker is writing
     (to fk, or to its whole process group as a terminal does), and check
