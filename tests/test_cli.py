@@ -442,12 +442,13 @@ def test_help_is_argparses_help_without_importing_shutil(monkeypatch, columns):
         assert ours.format_help() == theirs.format_help()
 
 
-def test_pose_imports_neither_shutil_nor_fastjsonschema(tmp_path):
+def test_pose_imports_neither_shutil_nor_fastjsonschema_nor_decimal(tmp_path):
     """argparse's formatter imports shutil, and fastjsonschema's generated
-    code the whole package: fk's formatter and its compiled schema do not."""
+    code the whole package and decimal: fk's formatter and its compiled
+    schema do not."""
     code = ("import sys\nfrom fk_cli.main import main\n"
             f"main(['pose', {str(SAMPLES / 'arm4' / 'arm4.json')!r}, '-a', "
             f"{str(SAMPLES / 'arm4' / 'arm4.angles.csv')!r}, '-o', {str(tmp_path / 'out.csv')!r}, '-q'])\n"
-            "print(sorted({'shutil', 'fastjsonschema'} & set(sys.modules)))\n")
+            "print(sorted({'shutil', 'fastjsonschema', 'decimal'} & set(sys.modules)))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, cwd=ROOT, check=True)
     assert out.stdout.decode().strip() == "[]"

@@ -2,6 +2,7 @@
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -164,6 +165,41 @@ def test_the_precompiled_validator_is_of_the_shipped_schema():
 
     assert schema_validator.SCHEMA_SHA256 == validator_code.schema_digest(), \
         "schema changed: run python -m fkcore.formats.json.validator_code"
+
+
+def test_the_precompiled_validator_is_what_the_generator_writes():
+    from fkcore.formats.json import schema_validator, validator_code
+
+    assert Path(schema_validator.__file__).read_text("utf-8") == validator_code.source(), \
+        "run python -m fkcore.formats.json.validator_code"
+
+
+def test_the_precompiled_validator_takes_decimal_numbers_as_fastjsonschema_does():
+    """The compiled module does not import decimal (no Decimal can exist
+    before it is loaded): once it is, Decimals are numbers as in
+    fastjsonschema's own code, before and after the first validation."""
+    import decimal
+
+    import fastjsonschema
+
+    from fkcore.formats.json.schema_validator import validate
+
+    fresh = fastjsonschema.compile(json_hierarchy.schema())
+    docs = [{"joints": [{"name": "a", "offset": [decimal.Decimal("0.5"), 0, 1],
+                         "rest_scale": [decimal.Decimal("2"), 1, 1]}]},
+            {"joints": [{"name": "a", "rest_scale": [decimal.Decimal("-1"), 1, 1]}]},
+            {"joints": [{"name": "a", "offset": [decimal.Decimal("1"), "x", 1]}]}]
+
+    def verdict(check, doc):
+        try:
+            check(doc)
+            return None
+        except fastjsonschema.JsonSchemaValueException as err:
+            return err.message, err.rule
+
+    verdicts = [verdict(validate, doc) for doc in docs]
+    assert verdicts == [verdict(fresh, doc) for doc in docs]
+    assert verdicts[0] is None and verdicts[1] is not None and verdicts[2] is not None
 
 
 def test_the_precompiled_validator_judges_as_fastjsonschema_compiling_the_schema():

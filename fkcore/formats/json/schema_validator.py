@@ -2,7 +2,14 @@
 # flake8: noqa
 SCHEMA_SHA256 = "a10bde828362bf7b30114fbf1c5045a5a9b0ccf00b92eba9a9fb7ee648487b53"
 VERSION = "2.22.3"
-from decimal import Decimal
+import sys
+
+
+class _NoDecimalLoaded:
+    """What Decimal is while the decimal module is not loaded (see validator_code.py)."""
+
+
+Decimal = _NoDecimalLoaded
 import re
 
 class JsonSchemaValueException(ValueError):
@@ -394,6 +401,9 @@ def validate_https___fk_invalid_schemas_hierarchy_v1_json__definitions_vec3(data
     return data
 
 def validate(data):
+    global Decimal
+    loaded = sys.modules.get("decimal")
+    Decimal = _NoDecimalLoaded if loaded is None else loaded.Decimal
     try:
         return validate_https___fk_invalid_schemas_hierarchy_v1_json(data)
     except JsonSchemaValueException as err:
