@@ -48,6 +48,38 @@ def check(limit: str, wanted: int, what: str, source: str | None) -> int:
     return wanted
 
 
+class Allowance:
+    """A limit spent a request at a time (the pixels a plot's mesh fills,
+    over all frames of a GIF): ``spend`` refuses the request that would
+    take the total past ``times`` the limit, naming both."""
+
+    def __init__(self, limit: str, what: str, source: str | None = None, times: int = 1):
+        self.limit, self.what, self.source, self.times = limit, what, source, times
+        self.spent = 0
+
+    def spend(self, amount: int) -> None:
+        total = self.spent + int(amount)
+        allowed = self.times * getattr(LIMITS, self.limit)
+        if total > allowed:
+            option = OPTIONS[self.limit]
+            how = f"{option} raises it" if self.times == 1 else f"{self.times} x {option}, which raises it"
+            raise InputError(f"{self.what}: {total:,} is over fk's limit of {allowed:,} ({how})", self.source)
+        self.spent = total
+
+
+# A mesh covers some pixels several times (front and back, folds), each
+# filled anew: its fill may take this many times the pixels a plot draws.
+MESH_FILLS_PER_PIXEL = 4
+
+
+def mesh_fill(source: str | None = None) -> Allowance:
+    """What a plot's mesh silhouettes may fill, overlaps counted each time:
+    MESH_FILLS_PER_PIXEL x --max-pixels (filling takes some 20-40 ns a pixel:
+    the default allows about ten seconds)."""
+    return Allowance("pixels", "pixels filled by the mesh's triangles, each overlap counted", source,
+                     times=MESH_FILLS_PER_PIXEL)
+
+
 def check_posing(frames: int, joints: int, source: str | None) -> None:
     """Posing ``frames`` x ``joints`` makes arrays of 16 numbers per joint
     and frame (world and local matrices): counted against the element limit

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import limits
 from . import strokes, text, triangles
 
 BACKGROUND = None           # a colour that paints the background back (transparent: erases)
@@ -23,8 +24,11 @@ class Canvas:
     transparent), stored as (H * W, channels) pixels. Pixels are (x right,
     y down), pixel (i, j) covering [i, i+1) x [j, j+1)."""
 
-    def __init__(self, width: int, height: int, background, transparent: bool):
+    def __init__(self, width: int, height: int, background, transparent: bool, fill_allowance=None):
         self.w, self.h = int(width), int(height)
+        # what the triangles may fill (``limits.Allowance``): a mesh of
+        # thousands of large triangles over each other is refused, not drawn for minutes
+        self.fill_allowance = fill_allowance if fill_allowance is not None else limits.mesh_fill()
         self.transparent = transparent
         self.channels = 4 if transparent else 3
         base = (0.0, 0.0, 0.0, 0.0) if transparent else background
@@ -79,8 +83,10 @@ class Canvas:
 
     def triangles(self, points, shades) -> None:
         """Opaque flat triangles, each over the ones before it (a painter's
-        order): points (T, 3, 2) in pixels, shades (T, 3) RGB."""
-        found = triangles.triangle_cover(points, shades, (self.w, self.h))
+        order): points (T, 3, 2) in pixels, shades (T, 3) RGB. InputError
+        (before drawing) when they would fill more than the canvas's
+        ``fill_allowance`` has left."""
+        found = triangles.triangle_cover(points, shades, (self.w, self.h), spend=self.fill_allowance.spend)
         if found is None:
             return
         idx, rgb, cover = found

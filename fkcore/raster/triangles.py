@@ -30,7 +30,7 @@ TRIANGLE_FARTHEST = 2.0 ** 60      # samples from the origin: any farther has no
 TRIANGLE_KEPT_MEMORY = 16 << 20    # bytes of one block handed back to malloc once (see _keep_freed_memory)
 
 
-def triangle_cover(points, shades, size):
+def triangle_cover(points, shades, size, spend=None):
     """Opaque flat triangles, each over the ones before it (a painter's
     order), on a canvas of ``size`` (width, height): points (T, 3, 2) in
     pixels, shades (T, 3) RGB. Returns (pixels (n,) as indices y * width +
@@ -43,7 +43,8 @@ def triangle_cover(points, shades, size):
     not finite, or a coordinate that is not finite or beyond
     TRIANGLE_FARTHEST, draw nothing; the rest are clipped to the canvas
     before any row is made, so far-off or huge ones cost only what they
-    cover of it.
+    cover of it. ``spend(pixels)``, if given, is told the fill's work in
+    pixels (``fill_work``) before any row is made, and may raise to refuse it.
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3, 2)
     shades = np.asarray(shades, dtype=np.float32).reshape(-1, 3)
@@ -68,11 +69,30 @@ def triangle_cover(points, shades, size):
     y1 = min(canvas_h, int(math.ceil(min(max(high[1], 0.0), canvas_h))) + 1)
     if x0 >= x1 or y0 >= y1:
         return None
+    if spend is not None:
+        spend(fill_work(tri, size, s))
     _keep_freed_memory()
     bands = _Bands(tri, (x0, y0, x1, y1), s)
     winner = _winners(tri, keep, bands, (x0 * s, y0 * s, x1 * s, y1 * s))
     found = _box_filter(winner, bands, shades, s, (x0, y0, canvas_w))
     return found if len(found[0]) else None
+
+
+def fill_work(tri, size, s) -> int:
+    """The fill's work in pixels, about: each triangle's area on the canvas
+    (its area, or its box clipped to the canvas where that is smaller) and
+    its rows there, overlaps counted each time. Each of them is filled row
+    by row, so 10,000 large triangles over each other cost 10,000 times
+    one: this is what a limit on drawing weighs. ``tri`` (T, 3, 2) in
+    samples (``s`` a pixel), on a canvas of ``size`` pixels."""
+    width, height = size[0] * s, size[1] * s
+    low, high = tri.min(axis=1), tri.max(axis=1)
+    box_w = np.clip(high[:, 0], 0, width) - np.clip(low[:, 0], 0, width)
+    box_h = np.clip(high[:, 1], 0, height) - np.clip(low[:, 1], 0, height)
+    p0, p1, p2 = tri[:, 0], tri[:, 1], tri[:, 2]
+    area = 0.5 * np.abs((p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1]) - (p2[:, 0] - p0[:, 0]) * (p1[:, 1] - p0[:, 1]))
+    samples = np.minimum(area, box_w * box_h) + box_h
+    return int(math.ceil(float(samples.sum()) / (s * s)))
 
 
 _COUNTS: dict = {}
