@@ -312,9 +312,67 @@ def _rounded(values: list, precision: int | None) -> list:
 
 
 def _jsonl_rows(skeleton, matrices, spec, joints, times, first_frame) -> bytes:
+    """The JSON Lines rows of a batch: one object a row, keys in the
+    header's order. Each row's text is put together from pieces made once
+    (a joint's name and text cells, the keys) and the numbers' text, which
+    orjson formats for the whole batch in one call: the bytes of
+    ``orjson.dumps`` of each row's dict (``_jsonl_rows_by_dict``, which a
+    test holds this to), about six times faster."""
     import orjson
 
     positions, tail = _blocks(matrices, spec, joints, skeleton, first_frame)
+    cols = header(skeleton, spec, times is not None)
+    if len(set(cols)) != len(cols):     # a name twice: a dict keeps the first place and the last value
+        return _jsonl_rows_by_dict(skeleton, positions, tail, spec, joints, times, first_frame)
+    n_frames, k = matrices.shape[0], len(joints)
+    names = [orjson.dumps(str(skeleton.names[j])) for j in joints.tolist()]
+    heads = [b'{"frame":%d,"joint":' % (first_frame + f) + name + b',"x":' for f in range(n_frames) for name in names]
+    xyz = _json_numbers(positions, spec.precision)
+    text_names = cols[5 + (times is not None):len(cols) - (0 if tail is None else tail.shape[1])]
+    text = [b"".join(b"," + orjson.dumps(key) + b":" + orjson.dumps(value) for key, value in zip(text_names, row))
+            for row in _text_cells(skeleton, spec, joints)]
+    if times is None and tail is None and not any(text):
+        # The common case: one C-level join over every row's pieces.
+        return b"".join(itertools.chain.from_iterable(zip(
+            heads, xyz[0::3], itertools.repeat(b',"y":'), xyz[1::3], itertools.repeat(b',"z":'), xyz[2::3],
+            itertools.repeat(b"}\n"))))
+    time_cells = (None if times is None else
+                  [b',"time":' + t for t in _json_numbers(np.asarray(times, dtype=np.float64) + 0.0, spec.precision)])
+    if tail is not None:
+        keys = [b"," + orjson.dumps(name) + b":" for name in cols[len(cols) - tail.shape[1]:]]
+        width = len(keys)
+        values = _json_numbers(tail, spec.precision)
+    lines = []
+    for r in range(n_frames * k):
+        f, jj = divmod(r, k)
+        pieces = [heads[r], xyz[3 * r], b',"y":', xyz[3 * r + 1], b',"z":', xyz[3 * r + 2]]
+        if time_cells is not None:
+            pieces.append(time_cells[f])
+        pieces.append(text[jj])
+        if tail is not None:
+            pieces += itertools.chain.from_iterable(zip(keys, values[width * r:width * (r + 1)]))
+        pieces.append(b"}\n")
+        lines.append(b"".join(pieces))
+    return b"".join(lines)
+
+
+def _json_numbers(block: np.ndarray, precision: int | None) -> list[bytes]:
+    """orjson's text of each number of ``block``, in row-major order, rounded
+    to ``precision`` significant digits first (as ``_rounded``)."""
+    import orjson
+
+    flat = np.ascontiguousarray(block, dtype=np.float64).ravel()
+    if precision is not None:
+        flat = np.array(_rounded(flat.tolist(), precision), dtype=np.float64)
+    return orjson.dumps(flat, option=orjson.OPT_SERIALIZE_NUMPY)[1:-1].split(b",") if len(flat) else []
+
+
+def _jsonl_rows_by_dict(skeleton, positions, tail, spec, joints, times, first_frame) -> bytes:
+    """The JSON Lines rows, one dict a row through ``orjson.dumps``: the
+    definition ``_jsonl_rows`` keeps to, and its way for a header that
+    names a column twice."""
+    import orjson
+
     cols = header(skeleton, spec, times is not None)
     text_names = cols[5 + (times is not None):len(cols) - (0 if tail is None else tail.shape[1])]
     tail_names = cols[len(cols) - tail.shape[1]:] if tail is not None else []
