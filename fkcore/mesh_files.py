@@ -5,6 +5,7 @@ references confined to the folder it may use."""
 from __future__ import annotations
 
 import io
+import math
 from pathlib import Path
 
 import numpy as np
@@ -47,8 +48,12 @@ def decode(data: bytes, path: Path, folder: Path, allow_external: bool, shown: s
                               resolver=confined_resolver(trimesh, path, folder, allow_external))
         positions = np.asarray(loaded.vertices, dtype=np.float64)
         faces = np.asarray(loaded.faces, dtype=np.int64).reshape(-1, 3)
+        stated = getattr(loaded, "units", None) if path.suffix.lower() == ".dae" else None
     except Exception as err:  # trimesh (and pycollada) raise many kinds; all mean "unreadable"
         raise InputError(f"{where}: cannot read {shown}: {short(err)}", source) from None
+    if stated:
+        with np.errstate(over="ignore", invalid="ignore"):
+            positions = positions * _meters_per_unit(trimesh, stated, shown, where, source)
     check("elements", positions.size + faces.size, f"{where}: the numbers of {shown}", source)
     if not len(positions) or not np.all(np.isfinite(positions)):
         raise InputError(f"{where}: {shown} has no usable vertices", source)
@@ -56,6 +61,20 @@ def decode(data: bytes, path: Path, folder: Path, allow_external: bool, shown: s
         raise InputError(f"{where}: {shown} has faces whose corners are past its {len(positions)} vertices",
                          source)
     return positions, faces
+
+
+def _meters_per_unit(trimesh, stated: str, shown: str, where: str, source: str) -> float:
+    """Meters per unit of a COLLADA file's ``<asset><unit meter>`` (trimesh
+    reads it as "0.01 * meters" and leaves the vertices in that unit). URDF
+    lengths are meters, and ROS's tools (RViz, Gazebo) scale a DAE by its
+    unit: a mesh exported in millimetres is 1,000 times too large otherwise."""
+    try:
+        scale = float(trimesh.units.unit_conversion(stated, "meters"))
+    except Exception:          # trimesh's parse of the unit: any failure means "not a unit"
+        raise InputError(f"{where}: {shown}: its <unit> ({short(stated, 60)!r}) is not a length", source) from None
+    if not (math.isfinite(scale) and scale > 0):
+        raise InputError(f"{where}: {shown}: its <unit meter> is {scale:g}, not a positive length", source)
+    return scale
 
 
 def kind_of(path: Path) -> str:

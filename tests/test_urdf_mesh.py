@@ -153,3 +153,59 @@ def test_mesh_files_outside_the_folder_are_refused(robot, tmp_path):
     robot.write_text(ROBOT.replace("package://robot/meshes/part.obj", "package://robot/../../outside.stl"))
     assert_refused(run_in_process("mesh", robot, "-o", tmp_path / "y.glb"), "outside")
     assert not (tmp_path / "y.glb").exists()
+
+
+def _collada_triangle(meter: str, size: float) -> str:
+    """A COLLADA file of one triangle with legs ``size`` long in its unit,
+    ``<unit meter>`` saying how many meters that unit is."""
+    return f"""<?xml version="1.0" encoding="utf-8"?>
+<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
+  <asset><unit name="u" meter="{meter}"/><up_axis>Z_UP</up_axis></asset>
+  <library_geometries><geometry id="g"><mesh>
+    <source id="p"><float_array id="pa" count="9">0 0 0 {size} 0 0 0 {size} 0</float_array>
+      <technique_common><accessor source="#pa" count="3" stride="3"><param name="X" type="float"/>
+        <param name="Y" type="float"/><param name="Z" type="float"/></accessor></technique_common></source>
+    <vertices id="v"><input semantic="POSITION" source="#p"/></vertices>
+    <triangles count="1"><input semantic="VERTEX" source="#v" offset="0"/><p>0 1 2</p></triangles>
+  </mesh></geometry></library_geometries>
+  <library_visual_scenes><visual_scene id="s"><node id="n"><instance_geometry url="#g"/></node></visual_scene>
+  </library_visual_scenes>
+  <scene><instance_visual_scene url="#s"/></scene>
+</COLLADA>
+"""
+
+
+def _one_mesh_robot(folder, mesh_name: str):
+    folder.mkdir(exist_ok=True)
+    path = folder / f"{mesh_name}.urdf"
+    path.write_text(f"""<?xml version="1.0"?><robot name="r"><link name="base"><visual>
+      <origin xyz="0.5 0 0"/><geometry><mesh filename="{mesh_name}" scale="1 2 1"/></geometry></visual></link></robot>""")
+    return path
+
+
+def test_a_collada_meshs_unit_is_applied_as_rviz_and_gazebo_do(tmp_path):
+    """URDF lengths are meters; a DAE exported in centimetres (``<unit
+    meter="0.01">``) is scaled to them, as RViz and Gazebo read it (assimp
+    alone, as pinocchio's loader uses it, leaves it 100 times too large)."""
+    import trimesh
+
+    (tmp_path / "cm.dae").write_text(_collada_triangle("0.01", 100.0))
+    (tmp_path / "m.dae").write_text(_collada_triangle("1", 1.0))
+    trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]], process=False).export(tmp_path / "m.stl")
+    placed = {name: _posed(_one_mesh_robot(tmp_path, name), {})[2][0] for name in ("cm.dae", "m.dae", "m.stl")}
+    np.testing.assert_allclose(placed["m.stl"], [[0.5, 0, 0], [1.5, 0, 0], [0.5, 2, 0]], atol=1e-12)
+    for name in ("cm.dae", "m.dae"):
+        np.testing.assert_allclose(np.sort(placed[name], axis=0), np.sort(placed["m.stl"], axis=0), atol=1e-12)
+
+
+@pytest.mark.parametrize("meter", ["0", "-0.01", "nan", "1e400"])
+def test_a_collada_unit_that_is_no_length_is_one_line(tmp_path, meter):
+    (tmp_path / "bad.dae").write_text(_collada_triangle(meter, 1.0))
+    robot = _one_mesh_robot(tmp_path, "bad.dae")
+    out = tmp_path / "out.glb"
+    done = run_fk("mesh", robot, "-o", out)
+    assert done.returncode == 2
+    lines = done.stderr.decode().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"fk: error: {robot}: ") and "'bad.dae'" in lines[0], lines
+    assert "not a positive length" in lines[0] or "cannot read" in lines[0]
+    assert not out.exists()
