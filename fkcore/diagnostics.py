@@ -37,11 +37,9 @@ def library_output():
         finally:
             _depth[0] -= 1
         return
-    import tempfile
-
     _flush_python_stderr()
     saved = os.dup(2)
-    sink = tempfile.TemporaryFile()
+    sink = _anonymous_file()
     _depth[0] = 1
     try:
         os.dup2(sink.fileno(), 2)
@@ -56,6 +54,22 @@ def library_output():
         if SHOW_LIBRARY_OUTPUT and _last[0]:
             sys.stderr.write(_last[0])
             sys.stderr.flush()
+
+
+def _anonymous_file():
+    """A file with no name for descriptor 2 to go to: a memfd where the
+    system has one (no file system touched, and no import of tempfile, which
+    with shutil, random and the compression modules it brings was 4-10 ms of
+    ``fk pose STAGE``'s start-up), else a temporary file."""
+    create = getattr(os, "memfd_create", None)
+    if create is not None:
+        try:
+            return os.fdopen(create("fk-library-output"), "w+b")
+        except OSError:          # a kernel without memfd, or one that refuses it
+            pass
+    import tempfile
+
+    return tempfile.TemporaryFile()
 
 
 def captured() -> str:
