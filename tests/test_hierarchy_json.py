@@ -167,6 +167,17 @@ def test_the_precompiled_validator_is_of_the_shipped_schema():
         "schema changed: run python -m fkcore.formats.json.validator_code"
 
 
+def _verdict(check, doc):
+    """(message, rule) of fastjsonschema's refusal of ``doc``, or None."""
+    import fastjsonschema
+
+    try:
+        check(doc)
+        return None
+    except fastjsonschema.JsonSchemaValueException as err:
+        return err.message, err.rule
+
+
 def test_the_precompiled_validator_is_what_the_generator_writes():
     from fkcore.formats.json import schema_validator, validator_code
 
@@ -190,15 +201,8 @@ def test_the_precompiled_validator_takes_decimal_numbers_as_fastjsonschema_does(
             {"joints": [{"name": "a", "rest_scale": [decimal.Decimal("-1"), 1, 1]}]},
             {"joints": [{"name": "a", "offset": [decimal.Decimal("1"), "x", 1]}]}]
 
-    def verdict(check, doc):
-        try:
-            check(doc)
-            return None
-        except fastjsonschema.JsonSchemaValueException as err:
-            return err.message, err.rule
-
-    verdicts = [verdict(validate, doc) for doc in docs]
-    assert verdicts == [verdict(fresh, doc) for doc in docs]
+    verdicts = [_verdict(validate, doc) for doc in docs]
+    assert verdicts == [_verdict(fresh, doc) for doc in docs]
     assert verdicts[0] is None and verdicts[1] is not None and verdicts[2] is not None
 
 
@@ -215,14 +219,7 @@ def test_the_precompiled_validator_judges_as_fastjsonschema_compiling_the_schema
            {"format": "other", "joints": [{"name": "a"}]}, {"joints": [{"name": "a", "geometry": 7}]},
            {"angle_unit": "grad", "joints": [{"name": "a"}]}]
 
-    def verdict(check, doc):
-        try:
-            check(doc)
-            return None
-        except fastjsonschema.JsonSchemaValueException as err:
-            return err.message, err.rule
-
     for doc in good + bad:
-        assert verdict(validate, doc) == verdict(fresh, doc), doc
-    assert all(verdict(validate, doc) for doc in bad)
-    assert not any(verdict(validate, doc) for doc in good)
+        assert _verdict(validate, doc) == _verdict(fresh, doc), doc
+    assert all(_verdict(validate, doc) for doc in bad)
+    assert not any(_verdict(validate, doc) for doc in good)
