@@ -18,6 +18,9 @@ from ...animation import Track
 from ...arrays import sorted_unique
 from ...errors import InputError
 
+# A Vt quaternion's (i, j, k, real) as fk's (w, x, y, z).
+_WXYZ_FROM_VT = [3, 0, 1, 2]
+
 # Attributes of up to this many numbers in all their samples are read when
 # the stage is opened (well under a millisecond).
 EAGER_VALUES = 65536
@@ -59,15 +62,13 @@ class SampleReader:
             data = self._checked_one_by_one(times, values)
         if self.columns is not None:
             data = data[:, self.columns]
-        if self.rotation:           # (i, j, k, real) -> (w, x, y, z), and to float64, in one copy
-            stored, data = data, np.empty(data.shape)
-            data[..., 0] = stored[..., 3]
-            data[..., 1:] = stored[..., :3]
-        else:
-            data = data.astype(np.float64)
+        # Checked in the stored type: fewer bytes, and float64 holds every
+        # finite half or float.
         if not np.all(np.isfinite(data)):
             raise InputError(f"{self.what} hold non-finite numbers", self.source)
-        return data
+        if self.rotation:           # (i, j, k, real) -> (w, x, y, z)
+            data = data[..., _WXYZ_FROM_VT]
+        return data.astype(np.float64, copy=False)
 
     def _checked_one_by_one(self, times, values) -> np.ndarray:
         from .reader import numeric_array
@@ -98,9 +99,11 @@ def _authored_samples(attr, samples: list) -> list | None:
             if not offset.IsIdentity():
                 return None
             by_time = spec.GetInfo("timeSamples")
-            if sorted(by_time) != samples:
+            # (the dict comes from USD's ordered map, times ascending: its
+            # keys in order are the stage's samples, or it is not that layer's)
+            if list(by_time) != samples:
                 return None
-            return [by_time[t] for t in samples]
+            return list(by_time.values())
         if spec.HasInfo("default"):     # a stronger default would win: not what was resolved
             return None
     return None
@@ -139,7 +142,7 @@ def _joined(values: list, n: int, width: int) -> np.ndarray | None:
     if view.format not in _FLOAT_FORMATS or view.shape != (n, width) or not view.c_contiguous:
         return None
     # Same type, so the same format and width; the lengths must all be n.
-    if any(length != n for length in map(len, values)):
+    if set(map(len, values)) != {n}:
         return None
     data = b"".join(values)
     if len(data) != len(values) * n * width * view.itemsize:
