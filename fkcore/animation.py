@@ -241,6 +241,10 @@ class LocalMatrices(Mapping):
     def chunk_frames(self) -> int:
         return max(1, CHUNK_MATRICES // max(1, len(self.joints)))
 
+    def joint_major(self) -> np.ndarray:
+        """(len(joints), F, 4, 4): every frame's matrices, composed once (kept)."""
+        return self._composed()
+
     def _composed(self) -> np.ndarray:
         if self._all is None:
             full = np.empty((len(self.joints), self.n_frames, 4, 4))

@@ -143,7 +143,7 @@ class FewFramesProgram:
         # Motion @ Rest for every constant: the rest transform folded in once.
         self.constants = (motion @ rest[:, None]).reshape(n_joints, n_mono, 16)
         self.motion_constants = motion.reshape(n_joints, n_mono, 16)
-        self.steps = _jumps(skeleton.parents)
+        self.steps = jumps(skeleton.parents)
 
     def features(self, values: np.ndarray) -> np.ndarray:
         """(F, J, M): each joint's monomials, translation values among them."""
@@ -169,15 +169,21 @@ class FewFramesProgram:
         return local
 
     def compose(self, local: np.ndarray) -> np.ndarray:
-        """World matrices (F, J, 4, 4) from local ones, in place: after
-        step k each joint holds the product up to its 2**k-th ancestor."""
-        world = local
-        for joints, ancestors in self.steps:
-            world[:, joints] = world[:, joints] @ world[:, ancestors]
-        return world
+        """World matrices (F, J, 4, 4) from local ones, in place."""
+        return compose_by_jumps(self.steps, local)
 
 
-def _jumps(parents: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+def compose_by_jumps(steps: list, local: np.ndarray) -> np.ndarray:
+    """World matrices (F, J, 4, 4) from local ones, in place, by the
+    pointer jumping ``steps`` (``jumps``): after step k each joint holds
+    the product up to its 2**k-th ancestor."""
+    world = local
+    for joints, ancestors in steps:
+        world[:, joints] = world[:, joints] @ world[:, ancestors]
+    return world
+
+
+def jumps(parents: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
     """Pointer jumping's steps: (joints, their current ancestors) for the
     joints that still have one, then every ancestor jumps to its own."""
     ancestor = np.asarray(parents, dtype=np.intp).copy()

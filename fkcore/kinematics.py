@@ -26,7 +26,10 @@ Three ways to drive the same walk:
 * an animation with no angles on top (every value zero): each joint's local
   matrix is its animated one, so the walk is one batched matmul per joint;
   the animation is sampled and composed a chunk of frames at a time
-  (``fkcore.animation.LocalMatrices``) and walked chunk by chunk.
+  (``fkcore.animation.LocalMatrices``) and walked chunk by chunk. A few
+  frames of one (``fk pose STAGE --time T``) skip the few-frames program,
+  whose motion would be the identity: the animated matrices are composed
+  by its pointer jumping.
 
 ``walk_plan(skeleton)`` is the many-frames walk spelled out: per joint, the
 stack operations of its motion (``PrincipalRotation``, ``AxisRotation``,
@@ -45,7 +48,7 @@ import numpy as np
 from . import transforms
 from .animation import LocalMatrices
 from .errors import InputError
-from .few_frames import FewFramesProgram
+from .few_frames import FewFramesProgram, compose_by_jumps, jumps
 from .poses import Poses, as_poses
 from .skeleton import Skeleton
 from .stack import SMALL_BATCH, MatrixStack
@@ -95,12 +98,13 @@ class _Derived:
     """What the walk derives from one skeleton (``_derived``): the walk and
     its leaves at once, the rest on first use."""
 
-    __slots__ = ("walk", "leaves", "few_frames", "plan", "turns")
+    __slots__ = ("walk", "leaves", "few_frames", "jumps", "plan", "turns")
 
     def __init__(self, skeleton: Skeleton):
         self.walk = skeleton.depth_first()
         self.leaves = np.array(skeleton.end_effectors(), dtype=np.intp)
         self.few_frames: FewFramesProgram | None = None
+        self.jumps: list | None = None          # pointer jumping's steps, without the program
         self.plan: tuple[JointStep, ...] | None = None
         self.turns: dict[int, _Turn] = {}       # built with the plan
 
@@ -295,8 +299,29 @@ def _walk_animated(skeleton: Skeleton, walk, local, column: dict, world: np.ndar
 
 
 def _forward_few(skeleton: Skeleton, derived: _Derived, values: np.ndarray, base: dict) -> np.ndarray:
+    if base and not np.any(values):
+        # An animation with no angles on top (``fk pose STAGE --time T``):
+        # the program's motion would be the identity, so the local matrices
+        # are the animated ones and the rest, as ``_forward_animated`` takes
+        # them; building the program would cost more than the pose.
+        if derived.jumps is None:
+            derived.jumps = jumps(skeleton.parents)
+        return compose_by_jumps(derived.jumps, _animated_local(skeleton, values.shape[0], base))
     program = _few_frames(skeleton, derived)
     return program.compose(program.local(values, base))
+
+
+def _animated_local(skeleton: Skeleton, n_frames: int, base) -> np.ndarray:
+    """(F, J, 4, 4): each joint's animated local matrices, its rest
+    transform where it has none."""
+    local = np.empty((n_frames, skeleton.n_joints, 4, 4))
+    local[:] = skeleton.rest_local
+    if isinstance(base, LocalMatrices):
+        local[:, base.joints] = base.joint_major().transpose(1, 0, 2, 3)
+    else:
+        for j, matrices in base.items():
+            local[:, j] = matrices
+    return local
 
 
 def _forward_chunked(skeleton: Skeleton, derived: _Derived, values: np.ndarray, base: dict, threads: int | None,
