@@ -231,8 +231,10 @@ def matrix_from_quat_wxyz(quat_wxyz, normalize: bool = True, *, out=None, work=N
     n = q.size // 4
     if work is None:
         work = np.empty(15 * n)
-    components = work[:4 * n].reshape((4,) + lead)
-    np.copyto(components, np.moveaxis(q, -1, 0))
+    components = np.moveaxis(q, -1, 0)
+    if not components.flags.c_contiguous:      # (USD's keys are kept component by component)
+        components = work[:4 * n].reshape((4,) + lead)
+        np.copyto(components, np.moveaxis(q, -1, 0))
     w, x, y, z = components.reshape(4, n)
     products = work[4 * n:15 * n].reshape(11, n)
     for row, (a, b) in enumerate(((w, w), (x, x), (y, y), (z, z), (w, x), (w, y), (w, z),

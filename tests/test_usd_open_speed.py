@@ -54,3 +54,41 @@ def test_partly_animated_stages_skip_the_program_alike(tmp_path, options):
     times = list(scene.default_times[:3] + 0.4)
     world = fkcore.forward(scene.skeleton, animation_poses(scene, None, times, None))
     np.testing.assert_array_equal(world, program_world(scene, animation_poses(scene, None, times, None)))
+
+
+@pytest.mark.parametrize("dtype", [np.float16, np.float32, np.float64])
+def test_keys_are_kept_component_by_component_with_the_same_numbers(dtype):
+    from fkcore.formats.usd import samples
+
+    stored = np.random.default_rng(5).normal(size=(7, 5, 4)).astype(dtype)
+    planes = samples._component_planes(stored, samples._WXYZ_FROM_VT)
+    assert planes.dtype == np.float64 and planes.transpose(2, 1, 0).flags.c_contiguous      # (width, n, K)
+    np.testing.assert_array_equal(planes, stored[..., [3, 0, 1, 2]].astype(np.float64))
+
+
+def test_quaternions_lying_component_by_component_give_the_same_matrices():
+    from fkcore import transforms
+    from fkcore.formats.usd import samples
+
+    q = np.random.default_rng(6).normal(size=(9, 6, 4))
+    planes = samples._component_planes(q, range(4)).transpose(1, 0, 2)       # joint-major, as compose takes them
+    assert np.moveaxis(planes, -1, 0).flags.c_contiguous
+    expected = transforms.matrix_from_quat_wxyz(np.ascontiguousarray(planes), normalize=False)
+    np.testing.assert_array_equal(transforms.matrix_from_quat_wxyz(planes, normalize=False), expected)
+    before = planes.copy()
+    transforms.compose_trs(np.zeros((6, 9, 3)), planes, np.full((6, 9, 3), 2.0), normalize=False)
+    np.testing.assert_array_equal(planes, before)                           # the keys are read, not written
+
+
+def test_every_time_code_of_a_long_animation_gives_the_numbers_of_a_small_one(baked, monkeypatch):
+    """Keys read lazily (kept component by component) pose as keys read
+    when the stage opens."""
+    from fkcore.formats.usd import samples
+
+    codes = list(np.arange(1.0, 41.0)) + [3.5, 39.25]
+    eager = fkcore.load(baked)
+    expected = fkcore.forward(eager.skeleton, animation_poses(eager, None, codes, None))
+    monkeypatch.setattr(samples, "EAGER_VALUES", 0)
+    lazy = fkcore.load(baked)
+    assert all(tr._values is None for tr in lazy.animations[0].tracks)
+    np.testing.assert_array_equal(fkcore.forward(lazy.skeleton, animation_poses(lazy, None, codes, None)), expected)

@@ -66,9 +66,7 @@ class SampleReader:
         # finite half or float.
         if not np.all(np.isfinite(data)):
             raise InputError(f"{self.what} hold non-finite numbers", self.source)
-        if self.rotation:           # (i, j, k, real) -> (w, x, y, z)
-            data = data[..., _WXYZ_FROM_VT]
-        return data.astype(np.float64, copy=False)
+        return _component_planes(data, _WXYZ_FROM_VT if self.rotation else range(self.width))
 
     def _checked_one_by_one(self, times, values) -> np.ndarray:
         from .reader import numeric_array
@@ -81,6 +79,20 @@ class SampleReader:
                 raise InputError(f"{self.what} at time {t:g} hold {len(arr)} values for {self.n} joints", self.source)
             arrays.append(arr)
         return np.stack(arrays) if arrays else np.zeros((0, self.n, self.width))
+
+
+def _component_planes(data: np.ndarray, order) -> np.ndarray:
+    """``data`` (K, n, width) as float64, components in ``order``, each
+    component's (n, K) plane contiguous in memory. ``Animation.compose``
+    turns a track's values into matrices joint-major, one plane per
+    component (``matrix_from_quat_wxyz``'s layout): keys kept so need no
+    rearranging at each sampling, and the transposition is made once, in
+    the one conversion to float64."""
+    keys, n, width = data.shape
+    planes = np.empty((width, n, keys)).transpose(2, 1, 0)
+    for plane, component in enumerate(order):
+        np.copyto(planes[..., plane], data[..., component])
+    return planes
 
 
 def _authored_samples(attr, samples: list) -> list | None:
