@@ -167,7 +167,6 @@ class Animation:
         key (J, n)); all animated joints are composed in one vectorised call.
         """
         n = len(t)
-        rest_t, rest_q, rest_s = self.rest_trs
         joints = self.joints()
         composed = self.composed_joints()
         if scratch is None:
@@ -175,7 +174,6 @@ class Animation:
         out = scratch[:16 * len(composed) * n].reshape(len(composed), n, 4, 4)
         column = {j: c for c, j in enumerate(joints)}
         idx = np.array(joints, dtype=np.int64)
-        rest_of = {"translation": rest_t, "rotation": rest_q, "scale": rest_s}
         parts: dict[str, np.ndarray] = {}
         for track in self.tracks:
             cols = [column[j] for j in np.atleast_1d(track.joint).tolist()]
@@ -184,10 +182,14 @@ class Animation:
                 parts[track.path] = values          # one track covers every joint: no rest fill needed
                 continue
             if track.path not in parts:
-                parts[track.path] = np.repeat(rest_of[track.path][idx][None], n, axis=0)
+                if len(set(cols)) == len(joints):       # every joint, in another order: no rest to fill in
+                    parts[track.path] = np.empty((n, len(joints), values.shape[-1]))
+                else:
+                    parts[track.path] = np.repeat(self._rest(track.path)[idx][None], n, axis=0)
             parts[track.path][:, cols] = values
-        for path, rest in rest_of.items():
+        for path in _COMPONENTS:
             if path not in parts:
+                rest = self._rest(path)
                 parts[path] = np.broadcast_to(rest[idx][None], (n, len(joints), rest.shape[1]))
         # Sampled values are frame-major (m, Ja, n); the matrices come out
         # joint-major because fkcore.kinematics multiplies one joint's frames
@@ -202,6 +204,14 @@ class Animation:
                     local = out[c] if c < len(joints) else self.rest_local[j]
                     out[c] = local @ to_world
         return out
+
+
+    def _rest(self, path: str) -> np.ndarray:
+        """Every joint's rest value of one component (``rest_trs``'s entry)."""
+        return self.rest_trs[_COMPONENTS.index(path)]
+
+
+_COMPONENTS = ("translation", "rotation", "scale")        # rest_trs's order
 
 
 class LocalMatrices(Mapping):

@@ -92,3 +92,61 @@ def test_every_time_code_of_a_long_animation_gives_the_numbers_of_a_small_one(ba
     lazy = fkcore.load(baked)
     assert all(tr._values is None for tr in lazy.animations[0].tracks)
     np.testing.assert_array_equal(fkcore.forward(lazy.skeleton, animation_poses(lazy, None, codes, None)), expected)
+
+
+def layered_stage(tmp_path, case):
+    """A stage whose /P.v samples reach it through ``case``; (stage, attribute)."""
+    from pxr import Gf, Sdf, Usd, Vt
+
+    inner = Sdf.Layer.CreateNew(str(tmp_path / "inner.usda"))
+    inner.timeCodesPerSecond = 48 if case == "other time codes per second" else 24
+    stage = Usd.Stage.Open(inner)
+    attr = stage.DefinePrim("/P").CreateAttribute("v", Sdf.ValueTypeNames.Float3Array)
+    for t in (0.0, 10.0, 20.5, 31.0):
+        attr.Set(Vt.Vec3fArray([Gf.Vec3f(t, 0, 0)]), t)
+    inner.Save()
+    if case == "one layer":
+        stage = Usd.Stage.Open(inner.identifier)
+        return stage, stage.GetPrimAtPath("/P").GetAttribute("v")
+    outer = Sdf.Layer.CreateNew(str(tmp_path / "outer.usda"))
+    outer.timeCodesPerSecond = 24
+    if case == "scaled reference":
+        stage = Usd.Stage.Open(outer)
+        stage.DefinePrim("/P").GetReferences().AddReference(inner.identifier, "/P", Sdf.LayerOffset(5.0, 2.0))
+    else:
+        outer.subLayerPaths.append(inner.identifier)
+        if case == "offset sublayer":
+            outer.subLayerOffsets[0] = Sdf.LayerOffset(-3.0)
+        stage = Usd.Stage.Open(outer)
+        attr = stage.GetPrimAtPath("/P").GetAttribute("v")
+        if case == "stronger samples":
+            attr.Set(Vt.Vec3fArray([Gf.Vec3f(1, 2, 3)]), 7.0)
+        elif case == "stronger default":
+            attr.Set(Vt.Vec3fArray([Gf.Vec3f(1, 2, 3)]))
+    return stage, stage.GetPrimAtPath("/P").GetAttribute("v")
+
+
+@pytest.mark.parametrize("case", ["one layer", "plain sublayer", "offset sublayer", "other time codes per second",
+                                  "scaled reference", "stronger samples", "stronger default"])
+def test_time_samples_asked_of_a_layer_are_the_stages(tmp_path, case):
+    from fkcore.formats.usd import samples
+
+    stage, attr = layered_stage(tmp_path, case)
+    assert samples.time_samples(attr) == list(attr.GetTimeSamples())
+    plain = samples._plain_samples_spec(attr) is not None
+    assert plain == (case in ("one layer", "plain sublayer", "stronger samples"))
+
+
+def test_rest_components_are_decomposed_only_for_what_the_animation_leaves(baked, tmp_path):
+    from fkcore import transforms
+
+    scene = fkcore.load(baked)
+    animation = scene.animations[0]
+    fkcore.forward(scene.skeleton, animation_poses(scene, None, list(scene.default_times), None))
+    assert animation._rest_trs is None                  # every component of every animated joint is animated
+    partial = fkcore.load(make_stage(tmp_path / "partial.usda", 12, partial_channels=True))
+    animation = partial.animations[0]
+    fkcore.forward(partial.skeleton, animation_poses(partial, None, [1.5], None))
+    assert animation._rest_trs is not None
+    for ours, expected in zip(animation.rest_trs, transforms.decompose_trs(animation.rest_local)):
+        np.testing.assert_array_equal(ours, expected)

@@ -22,14 +22,28 @@ class UsdAnimation(Animation):
         roots and its world transform; skeletons whose transform is the
         identity at every time are left out.
     rest_local : (J, 4, 4) rest transforms, in each skeleton's own space
-        (for roots the animation leaves at rest).
+        (for roots the animation leaves at rest); their components
+        (``rest_trs``) are decomposed when first needed: an animation of
+        every component of every joint never needs them.
     """
 
-    def __init__(self, name: str, tracks: list, rest_trs, rest_local: np.ndarray, root_spaces: list):
-        super().__init__(name, tracks, rest_trs)
+    def __init__(self, name: str, tracks: list, rest_local: np.ndarray, root_spaces: list):
+        super().__init__(name, tracks, None)
         self.rest_local = rest_local
         self.root_spaces = [(list(roots), sampler) for roots, sampler in root_spaces if roots]
         self.roots = sorted(j for roots, _ in self.root_spaces for j in roots)
+
+    @property
+    def rest_trs(self):
+        if self._rest_trs is None:
+            from ... import transforms
+
+            self._rest_trs = transforms.decompose_trs(self.rest_local)
+        return self._rest_trs
+
+    @rest_trs.setter
+    def rest_trs(self, value) -> None:
+        self._rest_trs = value
 
     def composed_joints(self) -> list[int]:
         animated = self.joints()

@@ -49,7 +49,7 @@ from ...files import checked_file
 from ...scene import METERS_PER_UNIT, Scene
 from ...skeleton import Channels, JointSpec, Skeleton
 from .animation import UsdAnimation
-from .samples import SampleReader, UsdTrack
+from .samples import SampleReader, UsdTrack, time_samples
 from .state import UsdSkeleton, UsdState
 
 USD_CHANNELS = Channels(rotate="ypr")
@@ -229,7 +229,7 @@ def _stage_animation(stage, reads, skeletons, source, usdskel_bindings) -> UsdAn
         return None
     roots = [(skel, [skel.first + j for j, p in enumerate(read.parents) if p < 0]) for read, skel in zip(reads, skeletons)]
     rest = np.concatenate([read.rest for read in reads])
-    return UsdAnimation(", ".join(names), tracks, _rest_components(rest), rest,
+    return UsdAnimation(", ".join(names), tracks, rest,
                         [(joints, skel.to_world) for skel, joints in roots if skel.to_world is not None])
 
 
@@ -634,7 +634,7 @@ def _sample_times(attr, per_sample: int, what: str, source: str) -> tuple[np.nda
     """(times, the attribute's time samples) of an animated attribute, its
     count checked against the frame and element limits before any value is
     read; times [0] for a default value alone."""
-    samples = attr.GetTimeSamples()
+    samples = time_samples(attr)
     limits.check("frames", len(samples), f"{what}: time samples", source)
     limits.check("elements", len(samples) * per_sample, f"{what}: values in all time samples", source)
     times = np.array(samples if samples else [0.0], dtype=np.float64)
@@ -649,7 +649,7 @@ def _sample_times(attr, per_sample: int, what: str, source: str) -> tuple[np.nda
         k = int(same[0])
         raise InputError(f"{what}: time samples {k} and {k + 1} fall at one time, {times[k]:g} "
                          "(a layer offset maps them together)", source)
-    return times, list(samples)
+    return times, samples
 
 
 def _blend_shape_tracks(stage, prim, source) -> dict:
@@ -711,14 +711,6 @@ def _to_world_sampler(skel_prim, at_default: np.ndarray, source: str = ""):
         return matrices
 
     return sample
-
-
-def _rest_components(rest: np.ndarray):
-    """Translation, rotation (w, x, y, z) and scale of each rest transform,
-    for the components an animation leaves unanimated."""
-    from ... import transforms
-
-    return transforms.decompose_trs(rest)
 
 
 def _length_unit(meters_per_unit: float) -> str:

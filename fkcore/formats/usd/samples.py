@@ -12,6 +12,8 @@ made on what is read, with the same messages as when all was read at once.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ...animation import Track
@@ -95,12 +97,46 @@ def _component_planes(data: np.ndarray, order) -> np.ndarray:
     return planes
 
 
+def time_samples(attr) -> list:
+    """``attr.GetTimeSamples()``: asked of the one layer that holds them as
+    the stage has them, where there is one (a third of the time: the
+    stage's call maps every time through the composition), else of the stage."""
+    spec = _plain_samples_spec(attr)
+    if spec is not None:
+        samples = spec.layer.ListTimeSamplesForPath(spec.path)
+        # (a second look: the stage's first and last samples are the layer's)
+        if samples and _bracket(attr, -math.inf) == samples[0] and _bracket(attr, math.inf) == samples[-1]:
+            return list(samples)
+    return list(attr.GetTimeSamples())
+
+
+def _bracket(attr, time: float) -> float | None:
+    """The lower of the stage's time samples around ``time`` (the first
+    for -inf, the last for inf); None without samples."""
+    bracket = attr.GetBracketingTimeSamples(time)
+    return bracket[0] if bracket else None
+
+
 def _authored_samples(attr, samples: list) -> list | None:
     """Every time sample's value in one call (``SdfSpec.GetInfo``), where the
-    stage's value is plainly the samples one layer holds: resolved from time
-    samples, the strongest spec with a value holding them, no time offset
-    to the stage. None otherwise (value clips, splines, offsets): then each
-    sample is read with ``Get``, as USD resolves it."""
+    stage's value is plainly the samples one layer holds
+    (``_plain_samples_spec``). None otherwise (value clips, splines,
+    offsets): then each sample is read with ``Get``, as USD resolves it."""
+    spec = _plain_samples_spec(attr)
+    if spec is None:
+        return None
+    by_time = spec.GetInfo("timeSamples")
+    # (the dict comes from USD's ordered map, times ascending: its keys in
+    # order are the stage's samples, or it is not that layer's)
+    if list(by_time) != samples:
+        return None
+    return list(by_time.values())
+
+
+def _plain_samples_spec(attr):
+    """The spec whose time samples are the attribute's value on the stage as
+    they are: resolved from time samples, the strongest spec with a value
+    holding them, no time offset to the stage. None otherwise."""
     from pxr import Usd
 
     info = attr.GetResolveInfo()
@@ -108,14 +144,7 @@ def _authored_samples(attr, samples: list) -> list | None:
         return None
     for spec, offset in attr.GetPropertyStackWithLayerOffsets():
         if spec.HasInfo("timeSamples"):
-            if not offset.IsIdentity():
-                return None
-            by_time = spec.GetInfo("timeSamples")
-            # (the dict comes from USD's ordered map, times ascending: its
-            # keys in order are the stage's samples, or it is not that layer's)
-            if list(by_time) != samples:
-                return None
-            return list(by_time.values())
+            return spec if offset.IsIdentity() else None
         if spec.HasInfo("default"):     # a stronger default would win: not what was resolved
             return None
     return None
