@@ -16,6 +16,7 @@ give ``Motion_j = I``, the rest pose.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -40,7 +41,7 @@ class Channels:
     rotate: str | tuple[float, float, float] | None = None
     translate: str | tuple[float, float, float] | None = None
 
-    @property
+    @cached_property     # (a frozen dataclass: fixed, and read per joint by every skeleton built)
     def rotation_count(self) -> int:
         if self.rotate is None:
             return 0
@@ -48,13 +49,13 @@ class Channels:
             return 1
         return 3 if self.rotate == "ypr" else len(self.rotate)
 
-    @property
+    @cached_property
     def translation_count(self) -> int:
         if self.translate is None:
             return 0
         return 1 if isinstance(self.translate, tuple) else len(self.translate)
 
-    @property
+    @cached_property
     def count(self) -> int:
         return self.rotation_count + self.translation_count
 
@@ -135,10 +136,10 @@ class Skeleton:
         self.n_values = int(counts.sum())
         self.limits = (np.asarray(limits, dtype=np.float64) if limits is not None
                        else np.tile([-np.inf, np.inf], (self.n_values, 1)))
-        self.value_is_angle = np.zeros(self.n_values, dtype=bool)
-        for j, ch in enumerate(self.channels):
-            s = self.value_start[j]
-            self.value_is_angle[s:s + ch.rotation_count] = True
+        # A joint's rotation values come first among its values.
+        rotations = np.array([c.rotation_count for c in self.channels], dtype=np.int64)
+        joint_of_value = np.repeat(np.arange(len(counts)), counts)
+        self.value_is_angle = np.arange(self.n_values) - self.value_start[joint_of_value] < rotations[joint_of_value]
         self.attributes: dict[str, tuple] = dict(attributes or {})
         self.index = {name: i for i, name in enumerate(self.names)}
         # Other names a joint answers to (USD: unique short names).
@@ -280,6 +281,8 @@ def _children(parents: np.ndarray) -> tuple[tuple[int, ...], ...]:
 def _parents_first(joints: Sequence[JointSpec], by_name: dict[str, int], source) -> list[int]:
     """Stable topological order: file order wherever it already has parents first."""
     n = len(joints)
+    if all(by_name[joint.parent] < i for i, joint in enumerate(joints) if joint.parent is not None):
+        return list(range(n))          # parents first already (every reader's usual case)
     kids: list[list[int]] = [[] for _ in range(n)]
     pending = [0] * n
     for i, joint in enumerate(joints):

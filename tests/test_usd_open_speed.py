@@ -150,3 +150,24 @@ def test_rest_components_are_decomposed_only_for_what_the_animation_leaves(baked
     assert animation._rest_trs is not None
     for ours, expected in zip(animation.rest_trs, transforms.decompose_trs(animation.rest_local)):
         np.testing.assert_array_equal(ours, expected)
+
+
+def test_a_skeleton_given_parents_first_keeps_its_order_and_marks_its_angles():
+    """Joints given parents first keep their order (the topological sort is
+    skipped), as the sort keeps them; value_is_angle marks each joint's
+    rotation values, whatever its channels."""
+    from fkcore.skeleton import Channels, JointSpec, Skeleton
+
+    channels = [Channels("ypr"), Channels(None, "xz"), Channels((0.0, 0.6, 0.8), "y"), Channels(),
+                Channels("zx", (1.0, 0.0, 0.0))]
+    specs = [JointSpec(f"j{i}", None if i == 0 else f"j{(i - 1) // 2}", np.eye(4), channels[i % len(channels)])
+             for i in range(23)]
+    quick = Skeleton.from_joints(specs)
+    assert quick.names == tuple(s.name for s in specs)
+    np.testing.assert_array_equal(quick.parents, [-1] + [(i - 1) // 2 for i in range(1, 23)])
+    expected_angles = np.concatenate([[True] * ch.rotation_count + [False] * ch.translation_count
+                                      for ch in quick.channels])
+    np.testing.assert_array_equal(quick.value_is_angle, expected_angles)
+    # a child before its parent: sorted, file order kept where it can be
+    shuffled = [specs[3], specs[0], specs[1], specs[2]] + specs[4:]
+    assert Skeleton.from_joints(shuffled).names[:4] == ("j0", "j1", "j3", "j2")
