@@ -12,11 +12,16 @@ made on what is read, with the same messages as when all was read at once.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ...animation import Track
 from ...arrays import sorted_unique
 from ...errors import InputError
+
+# A Vt quaternion's (i, j, k, real) as fk's (w, x, y, z).
+_WXYZ_FROM_VT = [3, 0, 1, 2]
 
 # Attributes of up to this many numbers in all their samples are read when
 # the stage is opened (well under a millisecond).
@@ -59,15 +64,11 @@ class SampleReader:
             data = self._checked_one_by_one(times, values)
         if self.columns is not None:
             data = data[:, self.columns]
-        if self.rotation:           # (i, j, k, real) -> (w, x, y, z), and to float64, in one copy
-            stored, data = data, np.empty(data.shape)
-            data[..., 0] = stored[..., 3]
-            data[..., 1:] = stored[..., :3]
-        else:
-            data = data.astype(np.float64)
+        # Checked in the stored type: fewer bytes, and float64 holds every
+        # finite half or float.
         if not np.all(np.isfinite(data)):
             raise InputError(f"{self.what} hold non-finite numbers", self.source)
-        return data
+        return _component_planes(data, _WXYZ_FROM_VT if self.rotation else range(self.width))
 
     def _checked_one_by_one(self, times, values) -> np.ndarray:
         from .reader import numeric_array
@@ -82,12 +83,60 @@ class SampleReader:
         return np.stack(arrays) if arrays else np.zeros((0, self.n, self.width))
 
 
+def _component_planes(data: np.ndarray, order) -> np.ndarray:
+    """``data`` (K, n, width) as float64, components in ``order``, each
+    component's (n, K) plane contiguous in memory. ``Animation.compose``
+    turns a track's values into matrices joint-major, one plane per
+    component (``matrix_from_quat_wxyz``'s layout): keys kept so need no
+    rearranging at each sampling, and the transposition is made once, in
+    the one conversion to float64."""
+    keys, n, width = data.shape
+    planes = np.empty((width, n, keys)).transpose(2, 1, 0)
+    for plane, component in enumerate(order):
+        np.copyto(planes[..., plane], data[..., component])
+    return planes
+
+
+def time_samples(attr) -> list:
+    """``attr.GetTimeSamples()``: asked of the one layer that holds them as
+    the stage has them, where there is one (a third of the time: the
+    stage's call maps every time through the composition), else of the stage."""
+    spec = _plain_samples_spec(attr)
+    if spec is not None:
+        samples = spec.layer.ListTimeSamplesForPath(spec.path)
+        # (a second look: the stage's first and last samples are the layer's)
+        if samples and _bracket(attr, -math.inf) == samples[0] and _bracket(attr, math.inf) == samples[-1]:
+            return list(samples)
+    return list(attr.GetTimeSamples())
+
+
+def _bracket(attr, time: float) -> float | None:
+    """The lower of the stage's time samples around ``time`` (the first
+    for -inf, the last for inf); None without samples."""
+    bracket = attr.GetBracketingTimeSamples(time)
+    return bracket[0] if bracket else None
+
+
 def _authored_samples(attr, samples: list) -> list | None:
     """Every time sample's value in one call (``SdfSpec.GetInfo``), where the
-    stage's value is plainly the samples one layer holds: resolved from time
-    samples, the strongest spec with a value holding them, no time offset
-    to the stage. None otherwise (value clips, splines, offsets): then each
-    sample is read with ``Get``, as USD resolves it."""
+    stage's value is plainly the samples one layer holds
+    (``_plain_samples_spec``). None otherwise (value clips, splines,
+    offsets): then each sample is read with ``Get``, as USD resolves it."""
+    spec = _plain_samples_spec(attr)
+    if spec is None:
+        return None
+    by_time = spec.GetInfo("timeSamples")
+    # (the dict comes from USD's ordered map, times ascending: its keys in
+    # order are the stage's samples, or it is not that layer's)
+    if list(by_time) != samples:
+        return None
+    return list(by_time.values())
+
+
+def _plain_samples_spec(attr):
+    """The spec whose time samples are the attribute's value on the stage as
+    they are: resolved from time samples, the strongest spec with a value
+    holding them, no time offset to the stage. None otherwise."""
     from pxr import Usd
 
     info = attr.GetResolveInfo()
@@ -95,12 +144,7 @@ def _authored_samples(attr, samples: list) -> list | None:
         return None
     for spec, offset in attr.GetPropertyStackWithLayerOffsets():
         if spec.HasInfo("timeSamples"):
-            if not offset.IsIdentity():
-                return None
-            by_time = spec.GetInfo("timeSamples")
-            if sorted(by_time) != samples:
-                return None
-            return [by_time[t] for t in samples]
+            return spec if offset.IsIdentity() else None
         if spec.HasInfo("default"):     # a stronger default would win: not what was resolved
             return None
     return None
@@ -139,7 +183,7 @@ def _joined(values: list, n: int, width: int) -> np.ndarray | None:
     if view.format not in _FLOAT_FORMATS or view.shape != (n, width) or not view.c_contiguous:
         return None
     # Same type, so the same format and width; the lengths must all be n.
-    if any(length != n for length in map(len, values)):
+    if set(map(len, values)) != {n}:
         return None
     data = b"".join(values)
     if len(data) != len(values) * n * width * view.itemsize:
