@@ -44,7 +44,8 @@ def triangle_cover(points, shades, size, spend=None):
     TRIANGLE_FARTHEST, draw nothing; the rest are clipped to the canvas
     before any row is made, so far-off or huge ones cost only what they
     cover of it. ``spend(pixels)``, if given, is told the fill's work in
-    pixels (``fill_work``) before any row is made, and may raise to refuse it.
+    pixels (``fill_work``, and the pixels of the bands it keeps) before any
+    row is made, and may raise to refuse it.
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3, 2)
     shades = np.asarray(shades, dtype=np.float32).reshape(-1, 3)
@@ -69,10 +70,12 @@ def triangle_cover(points, shades, size, spend=None):
     y1 = min(canvas_h, int(math.ceil(min(max(high[1], 0.0), canvas_h))) + 1)
     if x0 >= x1 or y0 >= y1:
         return None
-    if spend is not None:
-        spend(fill_work(tri, size, s))
-    _keep_freed_memory()
     bands = _Bands(tri, (x0, y0, x1, y1), s)
+    if spend is not None:
+        # and the bands' pixels: the box filter passes over every one of them, and a needle from
+        # corner to corner (no area, a few hundred rows) makes every band as wide as the canvas
+        spend(fill_work(tri, size, s) + bands.samples // (s * s))
+    _keep_freed_memory()
     winner = _winners(tri, keep, bands, (x0 * s, y0 * s, x1 * s, y1 * s))
     found = _box_filter(winner, bands, shades, s, (x0, y0, canvas_w))
     return found if len(found[0]) else None
