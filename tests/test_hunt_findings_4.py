@@ -41,3 +41,42 @@ def test_a_mesh_of_many_needles_is_refused_not_filled_for_minutes(tmp_path):
     assert not out.exists()
     few = _urdf_of_visuals(tmp_path, [visual] * 2, "few.urdf")          # the same needles, a few: drawn
     assert run_in_process("plot", few, *options, "-o", out, "-q").code == 0 and out.stat().st_size > 0
+
+
+# -- plot --mesh: each silhouette's set-up is weighed ----------------------------------------------------------------
+
+def _small_boxes_robot(folder, parts: int, frames: int, name: str):
+    """A URDF of ``parts`` small boxes on its base and a revolute joint, and
+    ``frames`` frames of angles for it."""
+    box = '<visual><origin xyz="0 0 {z}"/><geometry><box size="0.01 0.01 0.01"/></geometry></visual>'
+    robot = folder / f"{name}.urdf"
+    robot.write_text('<robot name="r"><link name="base">' + "".join(box.format(z=k / 100) for k in range(parts))
+                     + '</link><link name="arm"/><joint name="j" type="revolute"><parent link="base"/>'
+                     '<child link="arm"/><origin xyz="0 0 1"/><axis xyz="1 0 0"/>'
+                     '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>')
+    angles = folder / f"{name}.csv"
+    angles.write_text("frame,j\n" + "".join(f"{f},{f % 10}\n" for f in range(frames)))
+    return robot, angles
+
+
+def test_many_small_parts_in_many_panels_are_refused_not_drawn_for_minutes(tmp_path):
+    """Each part in each panel is a fill of its own, some 0.45 ms whatever
+    it covers: 300 tiny boxes (a 28 kB URDF) on a contact sheet of 300
+    frames took 41 s, weighed as 3 million pixels (1,000 by 1,000: 8
+    minutes). The set-up of each is weighed now."""
+    robot, angles = _small_boxes_robot(tmp_path, 30, 30, "many")
+    out = tmp_path / "sheet.png"
+    options = ["--mesh", "--grid", "--size", "400x300", "--max-pixels", "1000000"]
+    line = assert_refused(run_in_process("plot", robot, "-a", angles, *options, "-o", out), robot)
+    assert "pixels filled by the mesh's triangles" in line and "--max-pixels" in line
+    assert not out.exists()
+    robot, angles = _small_boxes_robot(tmp_path, 3, 3, "few")           # a few of them: drawn
+    assert run_in_process("plot", robot, "-a", angles, *options, "-o", out, "-q").code == 0
+    assert out.stat().st_size > 0
+
+
+def test_a_fill_that_draws_nothing_still_spends_its_set_up():
+    spent = []
+    off_canvas = np.array([[[-50.0, -50.0], [-40.0, -50.0], [-50.0, -40.0]]])
+    assert raster_triangles.triangle_cover(off_canvas, np.ones((1, 3)), (64, 64), spend=spent.append) is None
+    assert spent == [raster_triangles.TRIANGLE_SETUP_WORK]

@@ -58,13 +58,14 @@ def test_the_fill_work_is_the_pixels_each_triangle_covers_overlaps_counted():
 
 
 def test_an_allowance_is_spent_over_several_canvases_and_refuses_before_drawing(monkeypatch):
-    monkeypatch.setattr(limits.LIMITS, "pixels", 30_000)
+    monkeypatch.setattr(limits.LIMITS, "pixels", 60_000)
     allowance = limits.mesh_fill("model.json")
     big = np.array([[[0.0, 0.0], [100.0, 0.0], [0.0, 100.0]]])          # 5,000 pixels and its rows
     first = Canvas(100, 100, (1.0, 1.0, 1.0), False, allowance)
     first.triangles(big, np.full((1, 3), 0.5))
     spent = allowance.spent
-    bands = 100 * 100                   # the box filter's pass over its bands: the whole 100 x 100 canvas
+    # the box filter's pass over its bands (the whole 100 x 100 canvas), and the call's set-up
+    bands = 100 * 100 + raster_triangles.TRIANGLE_SETUP_WORK
     assert 5_000 + bands <= spent <= 5_400 + bands
     for _ in range(6):                  # the next canvases draw on what is left of one allowance
         canvas = Canvas(100, 100, (1.0, 1.0, 1.0), False, allowance)
@@ -80,7 +81,7 @@ def test_an_allowance_is_spent_over_several_canvases_and_refuses_before_drawing(
     assert refused.value.source == "model.json"
     assert refused.value.message == (
         f"pixels filled by the mesh's triangles, each overlap counted: {7 * spent + asked:,} is over "
-        "fk's limit of 120,000 (4 x --max-pixels, which raises it)")
+        "fk's limit of 240,000 (4 x --max-pixels, which raises it)")
     assert (last.pixels == 255).all()                   # refused before anything was drawn
     assert allowance.spent == 7 * spent
 

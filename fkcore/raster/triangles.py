@@ -28,6 +28,10 @@ TRIANGLE_BAND_ROWS = 64            # pixel rows of a band: each band is only as 
 TRIANGLE_BAND_BOXES = 1 << 20      # (triangle, band) pairs beyond which every band is as wide as the region
 TRIANGLE_FARTHEST = 2.0 ** 60      # samples from the origin: any farther has no meaningful edge on the canvas
 TRIANGLE_KEPT_MEMORY = 16 << 20    # bytes of one block handed back to malloc once (see _keep_freed_memory)
+# A call's own set-up (a silhouette's projection and sort, a hundred small array passes: some 0.4 ms,
+# whatever it fills) weighs as many pixels of fill: a contact sheet's thousand panels of a thousand
+# small parts each are a million calls, refused under the limit, not drawn for minutes
+TRIANGLE_SETUP_WORK = 1 << 14
 
 
 def triangle_cover(points, shades, size, spend=None):
@@ -44,9 +48,11 @@ def triangle_cover(points, shades, size, spend=None):
     TRIANGLE_FARTHEST, draw nothing; the rest are clipped to the canvas
     before any row is made, so far-off or huge ones cost only what they
     cover of it. ``spend(pixels)``, if given, is told the fill's work in
-    pixels (``fill_work``, and the pixels of the bands it keeps) before any
+    pixels (``fill_work``, the pixels of the bands it keeps and
+    TRIANGLE_SETUP_WORK; only the last when it draws nothing) before any
     row is made, and may raise to refuse it.
     """
+    spend = spend or (lambda pixels: None)
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3, 2)
     shades = np.asarray(shades, dtype=np.float32).reshape(-1, 3)
     shaded = np.isfinite(shades).all(axis=1)
@@ -59,6 +65,7 @@ def triangle_cover(points, shades, size, spend=None):
         near = (np.abs(pts) <= TRIANGLE_FARTHEST).all(axis=(1, 2))          # and finite: NaN compares false
         keep = np.flatnonzero(near & shaded & (np.abs(twice_area) > 1e-12))
     if not len(keep):
+        spend(TRIANGLE_SETUP_WORK)
         return None
     canvas_w, canvas_h = size
     tri = pts[keep]
@@ -69,12 +76,12 @@ def triangle_cover(points, shades, size, spend=None):
     x1 = min(canvas_w, int(math.ceil(min(max(high[0], 0.0), canvas_w))) + 1)
     y1 = min(canvas_h, int(math.ceil(min(max(high[1], 0.0), canvas_h))) + 1)
     if x0 >= x1 or y0 >= y1:
+        spend(TRIANGLE_SETUP_WORK)
         return None
     bands = _Bands(tri, (x0, y0, x1, y1), s)
-    if spend is not None:
-        # and the bands' pixels: the box filter passes over every one of them, and a needle from
-        # corner to corner (no area, a few hundred rows) makes every band as wide as the canvas
-        spend(fill_work(tri, size, s) + bands.samples // (s * s))
+    # and the bands' pixels: the box filter passes over every one of them, and a needle from
+    # corner to corner (no area, a few hundred rows) makes every band as wide as the canvas
+    spend(TRIANGLE_SETUP_WORK + fill_work(tri, size, s) + bands.samples // (s * s))
     _keep_freed_memory()
     winner = _winners(tri, keep, bands, (x0 * s, y0 * s, x1 * s, y1 * s))
     found = _box_filter(winner, bands, shades, s, (x0, y0, canvas_w))
