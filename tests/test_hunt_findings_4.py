@@ -80,3 +80,22 @@ def test_a_fill_that_draws_nothing_still_spends_its_set_up():
     off_canvas = np.array([[[-50.0, -50.0], [-40.0, -50.0], [-50.0, -40.0]]])
     assert raster_triangles.triangle_cover(off_canvas, np.ones((1, 3)), (64, 64), spend=spent.append) is None
     assert spent == [raster_triangles.TRIANGLE_SETUP_WORK]
+
+
+# -- BVH: a Frame Time whose frames' times overflow ------------------------------------------------------------------
+
+def test_a_bvh_frame_time_whose_last_frame_time_is_not_finite_is_refused(tmp_path):
+    """Frame Time: 1e308 with 3 frames: the third frame's time is inf. fk
+    printed numpy's overflow warnings and wrote a time of null, exit 0."""
+    bvh = tmp_path / "huge_step.bvh"
+    bvh.write_text("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\nEnd Site\n{\nOFFSET 0 1 0\n}\n}\n"
+                   "MOTION\nFrames: 3\nFrame Time: 1e308\n1\n2\n3\n")
+    line = assert_refused(run_in_process("pose", bvh, "-o", tmp_path / "out.csv"), bvh, "line 13", "Frame Time")
+    assert "not finite" in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["huge_step.bvh"]
+    # one frame at that step has a time of 0, and a large but finite last time is kept
+    bvh.write_text(bvh.read_text().replace("Frames: 3", "Frames: 1").replace("2\n3\n", ""))
+    assert run_in_process("pose", bvh, "-o", tmp_path / "out.csv").code == 0
+    bvh.write_text(bvh.read_text().replace("Frames: 1", "Frames: 3").replace("1e308", "1e307") + "2\n3\n")
+    done = run_in_process("pose", bvh, "-o", "-")
+    assert done.code == 0 and done.stderr == b"" and b"2e+307" in done.stdout
