@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from fkcore.raster import triangles as raster_triangles
-from tests.hostile import assert_refused, run_in_process
+from tests.hostile import assert_refused, run_in_process, run_subprocess
 
 
 def _urdf_of_visuals(folder, visuals: list[str], name="robot.urdf"):
@@ -99,3 +99,27 @@ def test_a_bvh_frame_time_whose_last_frame_time_is_not_finite_is_refused(tmp_pat
     bvh.write_text(bvh.read_text().replace("Frames: 1", "Frames: 3").replace("1e308", "1e307") + "2\n3\n")
     done = run_in_process("pose", bvh, "-o", "-")
     assert done.code == 0 and done.stderr == b"" and b"2e+307" in done.stdout
+
+
+# -- BVH: a long word that is no number ------------------------------------------------------------------------------
+
+_ONE_JOINT = "HIERARCHY\nROOT a\n{{\nOFFSET {offset} 0 0\nCHANNELS 1 Xrotation\nEnd Site\n{{\nOFFSET 0 1 0\n}}\n}}\n" \
+             "MOTION\nFrames: 1\nFrame Time: 0.1\n{row}\n"
+
+
+def test_a_long_run_of_digits_that_is_no_number_is_refused_at_once(tmp_path):
+    """The number pattern split a run of digits between ``\\d+`` and
+    ``\\d*`` in every way before giving up: 30,000 digits and an x took
+    15 s in an OFFSET and 53 s in a MOTION row (quadratic: 100 kB, ten
+    minutes). The subprocess's timeout is only a guard."""
+    word = "1" * 100_000 + "x"
+    for where, text in (("line 4", _ONE_JOINT.format(offset=word, row="1")),
+                        ("line 14", _ONE_JOINT.format(offset="0", row=word))):
+        bvh = tmp_path / "digits.bvh"
+        bvh.write_text(text)
+        line = assert_refused(run_subprocess("pose", bvh, "-o", tmp_path / "out.csv", timeout=100), bvh, where)
+        assert "not a number" in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["digits.bvh"]
+    bvh.write_text(_ONE_JOINT.format(offset="1" * 300, row="1." + "5" * 10_000 + "e-1"))      # long, but numbers
+    done = run_in_process("pose", bvh, "-o", "-")
+    assert done.code == 0, done.stderr

@@ -31,8 +31,13 @@ from .state import BvhState
 
 CHANNEL_NAMES = {f"{axis}{kind}": (kind, axis.lower()) for axis in "XYZ" for kind in ("position", "rotation")}
 _CHANNELS_FOLDED = {name.lower(): name for name in CHANNEL_NAMES}
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
-_ROW = re.compile(r"[ \t]*(?:[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?(?:[ \t]+|[ \t]*$))*")
+# A number, unambiguously: ``\d+\.?\d*`` splits a run of digits between its two
+# ``\d`` in as many ways as it has digits, and a 30,000-digit word that is no
+# number took 15 s to refuse (53 s in a MOTION row): the fraction is
+# ``(?:\.\d*)?``, so a run of digits matches one way only.
+_NUMBER_PATTERN = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?"
+_NUMBER = re.compile(_NUMBER_PATTERN)
+_ROW = re.compile(r"[ \t]*(?:" + _NUMBER_PATTERN + r"(?:[ \t]+|[ \t]*$))*")
 _TOKEN = re.compile(r"[{}]|[^\s{}]+")
 MAX_DEPTH = 10_000            # nesting of JOINT blocks (a chain deeper than this is refused)
 
