@@ -621,7 +621,10 @@ def _fill_rows(values: np.ndarray, start: int, columns, scaled: list) -> None:
 # words inf, infinity and nan (read, then refused as not finite where a
 # value must be finite). Python's float() also takes "1_000", digits of other
 # scripts ("\u0663") and surrounding Unicode spaces: none of those is a number here.
-_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|[+-]?(?:inf|infinity|nan)",
+# The fraction is ``(?:\.[0-9]*)?``, not ``\.?[0-9]*``: that splits a run of
+# digits between its two ``[0-9]`` in every way before giving up, and a cell of
+# 20,000 digits and an x took 8 s to refuse (a 131,072-character cell, minutes).
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|[+-]?(?:inf|infinity|nan)",
                      re.IGNORECASE)
 _SPACE = " \t"
 

@@ -123,3 +123,20 @@ def test_a_long_run_of_digits_that_is_no_number_is_refused_at_once(tmp_path):
     bvh.write_text(_ONE_JOINT.format(offset="1" * 300, row="1." + "5" * 10_000 + "e-1"))      # long, but numbers
     done = run_in_process("pose", bvh, "-o", "-")
     assert done.code == 0, done.stderr
+
+
+def test_an_angle_set_cell_of_a_long_run_of_digits_is_refused_at_once(tmp_path):
+    """The same pattern read angle-set cells and --set values: a cell of
+    20,000 digits and an x took 8 s to refuse (the csv module allows
+    131,072 characters a cell: minutes a cell). The timeout is a guard."""
+    from tests.conftest import SAMPLES
+
+    angles = tmp_path / "digits.csv"
+    angles.write_text("frame,link0,link1,link2,link3\n0," + "1" * 100_000 + "x,0,0,0\n")
+    hierarchy = SAMPLES / "arm4" / "arm4.json"
+    line = assert_refused(run_subprocess("pose", hierarchy, "-a", angles, "-o", tmp_path / "out.csv", timeout=100),
+                          angles, "row 1, column 'link0'")
+    assert "not a number" in line and len(line) < 300
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["digits.csv"]
+    angles.write_text("frame,link0,link1,link2,link3\n0,1." + "5" * 100_000 + ",0,0,0\n")     # long, but a number
+    assert run_in_process("pose", hierarchy, "-a", angles, "-o", tmp_path / "out.csv").code == 0
