@@ -257,11 +257,13 @@ def _within_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str
     f, v = np.argwhere(outside)[0]
     joint, k = _value_owner(skeleton, v)
     unit, scale = ("deg", 180.0 / math.pi) if skeleton.value_is_angle[v] else ("", 1.0)
-    shown = f"{poses.values[f, v] * scale:g}{' ' + unit if unit else ''}"
+    # as Python floats: a limit of 1e308 rad is inf degrees, not numpy's overflow warning on stderr
+    value, low, high = (float(x) * scale for x in (poses.values[f, v], lo[v], hi[v]))
+    shown = f"{value:g}{' ' + unit if unit else ''}"
     label = value_label(skeleton, skeleton.index[joint], k)
     raise InputError(
         f"joint {joint!r}: {label} = {shown} is outside its limits "
-        f"[{lo[v] * scale:g}, {hi[v] * scale:g}] (frame {f}; --clamp clamps instead)", source)
+        f"[{low:g}, {high:g}] (frame {f}; --clamp clamps instead)", source)
 
 
 def _all_within(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:

@@ -140,3 +140,17 @@ def test_an_angle_set_cell_of_a_long_run_of_digits_is_refused_at_once(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["digits.csv"]
     angles.write_text("frame,link0,link1,link2,link3\n0,1." + "5" * 100_000 + ",0,0,0\n")     # long, but a number
     assert run_in_process("pose", hierarchy, "-a", angles, "-o", tmp_path / "out.csv").code == 0
+
+
+# -- limits: a value outside limits too large to show in degrees ------------------------------------------------------
+
+def test_a_value_outside_limits_of_1e307_radians_is_one_line(tmp_path):
+    """The message showed the limits in degrees through numpy scalars: a
+    URDF limit of 1e307 rad overflowed, and numpy's warning (two more lines)
+    went to stderr before the error."""
+    robot = tmp_path / "far.urdf"
+    robot.write_text('<robot name="r"><link name="a"/><link name="b"/><joint name="j1" type="revolute">'
+                     '<parent link="a"/><child link="b"/><limit lower="1e307" upper="1e308"/></joint></robot>')
+    line = assert_refused(run_in_process("pose", robot, "--set", "j1=1e300", "-o", tmp_path / "out.csv"),
+                          "--set", "joint 'b'", "outside its limits")
+    assert "[inf, inf]" in line
