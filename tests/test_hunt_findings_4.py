@@ -154,3 +154,15 @@ def test_a_value_outside_limits_of_1e307_radians_is_one_line(tmp_path):
     line = assert_refused(run_in_process("pose", robot, "--set", "j1=1e300", "-o", tmp_path / "out.csv"),
                           "--set", "joint 'b'", "outside its limits")
     assert "[inf, inf]" in line
+
+
+def test_a_bvh_frame_time_too_short_for_a_frame_rate_is_refused_as_the_files(tmp_path):
+    """Frame Time: 1e-320 (a denormal): its rate is inf, and fk convert
+    blamed an --fps the user never gave ("--fps: must be a positive number,
+    got inf")."""
+    bvh = tmp_path / "tiny_step.bvh"
+    bvh.write_text("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\nEnd Site\n{\nOFFSET 0 1 0\n}\n}\n"
+                   "MOTION\nFrames: 3\nFrame Time: 1e-320\n1\n2\n3\n")
+    line = assert_refused(run_in_process("convert", bvh, "-o", tmp_path / "out.bvh"), bvh, "line 13", "Frame Time")
+    assert "--fps" not in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny_step.bvh"]

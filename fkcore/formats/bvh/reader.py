@@ -278,6 +278,8 @@ def _motion(lines, motion_line, columns, skeleton, source):
         fail(f"Frame Time: must be a positive number, got {frame_time:g}", line)
     if not math.isfinite(max(n_frames - 1, 0) * frame_time):     # the last frame's time (1e308 s x 2 is inf)
         fail(f"Frame Time: {frame_time:g} s x {n_frames - 1:,} frames: the last frame's time is not finite", line)
+    if not math.isfinite(1.0 / frame_time):          # the file's frame rate (what convert writes at)
+        fail(f"Frame Time: {frame_time:g} s is too short: its frame rate (1 / Frame Time) is not finite", line)
     if n_frames > len(lines) - at:             # before allocating: a row takes a line
         fail(f"the MOTION has {counted(len(lines) - at, 'line')}; Frames: says {n_frames:,}", len(lines))
     table = np.empty((n_frames, n_columns))
