@@ -166,3 +166,17 @@ def test_a_bvh_frame_time_too_short_for_a_frame_rate_is_refused_as_the_files(tmp
     line = assert_refused(run_in_process("convert", bvh, "-o", tmp_path / "out.bvh"), bvh, "line 13", "Frame Time")
     assert "--fps" not in line
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny_step.bvh"]
+
+
+def test_a_bvh_word_or_name_of_a_huge_line_is_cut_in_the_message(tmp_path):
+    """A word and a joint name may be a whole line of the file: the
+    messages quoted them whole (a 200 kB name made a 200 kB line on stderr)."""
+    name, word = "N" * 200_000, "1" * 100_000 + "x"
+    bvh = tmp_path / "long.bvh"
+    for text in (f"HIERARCHY\nROOT {name}\n{{\nOFFSET 0 0 0\nCHANNELS 7 Xrotation\n}}\nMOTION\n",
+                 f"HIERARCHY\nROOT {name}\n{{\nOFFSET 0 0 0\nJOINT {name}\n{{\nOFFSET 0 0 0\n}}\n}}\nMOTION\n",
+                 _ONE_JOINT.format(offset=word, row="1"),
+                 f"HIERARCHY\nROOT a\n{{\nOFFSET 0 0 0\n{word}\n}}\nMOTION\n"):
+        bvh.write_text(text)
+        line = assert_refused(run_in_process("info", bvh), bvh)
+        assert len(line) < 400, line[:400]

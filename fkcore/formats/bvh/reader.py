@@ -42,6 +42,17 @@ _TOKEN = re.compile(r"[{}]|[^\s{}]+")
 MAX_DEPTH = 10_000            # nesting of JOINT blocks (a chain deeper than this is refused)
 
 
+def _cut(text: str, width: int = 80) -> str:
+    """``text`` cut to ``width`` characters for a message: a word or a name
+    may be the whole of a huge line, and the message is one line to read."""
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
+def _q(text: str) -> str:
+    """``text`` quoted (repr) and cut for a message."""
+    return _cut(repr(text))
+
+
 def read(path) -> Scene:
     source = str(path)
     data = read_input(path, what="a BVH file")
@@ -112,33 +123,33 @@ class _Hierarchy:
     def expect(self, word):
         token, line = self.take(f"'{word}'")
         if token != word:
-            self.fail(f"expected '{word}', found {token!r}", line)
+            self.fail(f"expected '{word}', found {_q(token)}", line)
         return line
 
     def number(self, what):
         token, line = self.take(what)
         if not _NUMBER.fullmatch(token):
-            self.fail(f"{what}: not a number: {token!r}", line)
+            self.fail(f"{what}: not a number: {_q(token)}", line)
         value = float(token)
         if not math.isfinite(value):
-            self.fail(f"{what}: {token!r} is not finite", line)
+            self.fail(f"{what}: {_q(token)} is not finite", line)
         return value
 
     def read(self):
         word, line = self.take("HIERARCHY")
         if word != "HIERARCHY":
-            self.fail(f"a BVH file starts with HIERARCHY, found {word!r}", line)
+            self.fail(f"a BVH file starts with HIERARCHY, found {_q(word)}", line)
         joints: list[JointSpec] = []
         columns: list[list[int]] = []       # per joint: the MOTION columns of its fk values
         while self.peek() == "ROOT":
             self._joint(joints, columns)
         if not joints:
             token = self.peek()
-            self.fail("expected ROOT" + ("" if token is None else f", found {token!r}"))
+            self.fail("expected ROOT" + ("" if token is None else f", found {_q(token)}"))
         if self.peek() != "MOTION":
             token = self.peek()
             self.fail("expected ROOT or MOTION" + (" (the file ends before its MOTION)" if token is None
-                                                    else f", found {token!r}"))
+                                                    else f", found {_q(token)}"))
         self.next_line = self.peek_line()
         return joints, columns
 
@@ -152,7 +163,7 @@ class _Hierarchy:
 
     def _add_name(self, name, line):
         if name in self.names:
-            self.fail(f"joint {name!r}: duplicate name (first on line {self.names[name]})", line)
+            self.fail(f"joint {_q(name)}: duplicate name (first on line {self.names[name]})", line)
         self.names[name] = line
         check("elements", len(self.names), "joints", self.source)
 
@@ -173,11 +184,11 @@ class _Hierarchy:
             elif word == "End":
                 self._end_site(stack[-1], line, joints, columns)
             elif word in ("ROOT", "MOTION"):
-                self.fail(f"{word} inside joint {stack[-1]!r}: a '}}' is missing", line)
+                self.fail(f"{word} inside joint {_q(stack[-1])}: a '}}' is missing", line)
             elif word in ("OFFSET", "CHANNELS"):
-                self.fail(f"joint {stack[-1]!r}: a second {word}", line)
+                self.fail(f"joint {_q(stack[-1])}: a second {word}", line)
             else:
-                self.fail(f"joint {stack[-1]!r}: unexpected {word!r} (expected JOINT, End Site or '}}')", line)
+                self.fail(f"joint {_q(stack[-1])}: unexpected {_q(word)} (expected JOINT, End Site or '}}')", line)
 
     def _open(self, parent, line, joints, columns, stack):
         """The joint whose ROOT or JOINT keyword is on ``line``, up to its
@@ -186,24 +197,24 @@ class _Hierarchy:
         self._add_name(name, line)
         self.expect("{")
         self.expect_word("OFFSET", name)
-        offset = [self.number(f"joint {name!r}: OFFSET") for _ in range(3)]
+        offset = [self.number(f"joint {_q(name)}: OFFSET") for _ in range(3)]
         names: list[str] = []
         if self.peek() == "CHANNELS":
             _, cline = self.take("CHANNELS")
-            count = self.number(f"joint {name!r}: the CHANNELS count")
+            count = self.number(f"joint {_q(name)}: the CHANNELS count")
             if count != int(count) or not 0 <= count <= 6:
-                self.fail(f"joint {name!r}: CHANNELS count must be a whole number from 0 to 6, got {count:g}", cline)
+                self.fail(f"joint {_q(name)}: CHANNELS count must be a whole number from 0 to 6, got {count:g}", cline)
             for _ in range(int(count)):
-                word, wline = self.take(f"joint {name!r}: a channel name")
+                word, wline = self.take(f"joint {_q(name)}: a channel name")
                 known = _CHANNELS_FOLDED.get(word.lower())
                 if known is None:
-                    self.fail(f"joint {name!r}: unknown channel {word!r} (BVH channels are Xposition, Yposition, "
+                    self.fail(f"joint {_q(name)}: unknown channel {_q(word)} (BVH channels are Xposition, Yposition, "
                               "Zposition, Xrotation, Yrotation, Zrotation)", wline)
                 if known in names:
-                    self.fail(f"joint {name!r}: channel {known} listed twice", wline)
+                    self.fail(f"joint {_q(name)}: channel {known} listed twice", wline)
                 names.append(known)
             if self.peek_line() == cline and self.peek() not in ("}", "{"):
-                self.fail(f"joint {name!r}: CHANNELS {int(count)} is followed by more names than it counts",
+                self.fail(f"joint {_q(name)}: CHANNELS {int(count)} is followed by more names than it counts",
                           cline)
         rotations = [i for i, n in enumerate(names) if CHANNEL_NAMES[n][0] == "rotation"]
         positions = [i for i, n in enumerate(names) if CHANNEL_NAMES[n][0] == "position"]
@@ -221,7 +232,7 @@ class _Hierarchy:
     def expect_word(self, word, name):
         token, line = self.take(word)
         if token != word:
-            self.fail(f"joint {name!r}: expected {word}, found {token!r}", line)
+            self.fail(f"joint {_q(name)}: expected {word}, found {_q(token)}", line)
 
     def _end_site(self, parent, line, joints, columns):
         word, wline = self.take("'Site'")
@@ -231,10 +242,10 @@ class _Hierarchy:
         self._add_name(name, line)
         self.expect("{")
         self.expect_word("OFFSET", name)
-        offset = [self.number(f"{parent}'s End Site: OFFSET") for _ in range(3)]
+        offset = [self.number(f"{_cut(parent)}'s End Site: OFFSET") for _ in range(3)]
         word, cline = self.take("'}' closing an End Site")
         if word != "}":
-            self.fail(f"{parent}'s End Site holds only an OFFSET (found {word!r}; a '}}' is missing?)", cline)
+            self.fail(f"{_cut(parent)}'s End Site holds only an OFFSET (found {_q(word)}; a '}}' is missing?)", cline)
         rest = np.eye(4)
         rest[3, :3] = offset
         joints.append(JointSpec(name, parent, rest, Channels()))
