@@ -180,3 +180,36 @@ def test_a_bvh_word_or_name_of_a_huge_line_is_cut_in_the_message(tmp_path):
         bvh.write_text(text)
         line = assert_refused(run_in_process("info", bvh), bvh)
         assert len(line) < 400, line[:400]
+
+
+# -- plot: colouring chains ------------------------------------------------------------------------------------------
+
+def test_chain_colours_of_a_joint_with_thousands_of_children_take_one_pass(tmp_path):
+    """Each child asked for the subtree sizes of all its siblings: a BVH
+    root with 20,000 children (600 kB) took five minutes in fk plot, and a
+    comb (a chain with a leaf at each joint) was quadratic too. The
+    subprocess's timeout is only a guard."""
+    import subprocess
+    import sys
+
+    from tests.conftest import ROOT
+
+    script = """
+import types, numpy as np
+from fkcore.plot.marks import chain_colors, GREY
+def skeleton(parents):
+    children = [[] for _ in parents]
+    for j, p in enumerate(parents):
+        if p >= 0:
+            children[p].append(j)
+    return types.SimpleNamespace(n_joints=len(parents), parents=np.array(parents), children=children,
+                                 names=[f"j{j}" for j in range(len(parents))])
+n = 30_000
+star = chain_colors(skeleton([-1] + [0] * n))
+assert star[0] == GREY and star[1] == GREY and len(set(star[2:])) == 5      # the first child is the trunk
+comb = chain_colors(skeleton([-1] + [j - 1 if j % 2 else j - 2 for j in range(1, 2 * n)]))
+assert comb[0] == GREY and comb[-2] == GREY
+print("ok")
+"""
+    done = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, timeout=120)
+    assert done.returncode == 0 and done.stdout == b"ok\n", done.stderr.decode()[-2000:]

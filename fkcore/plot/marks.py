@@ -43,36 +43,42 @@ def chain_colors(skeleton) -> list[tuple]:
             return BLUE
         return None
 
+    named = [side(name) for name in skeleton.names]
+    trunks = _trunks(skeleton, named)
     for j in range(skeleton.n_joints):
-        named = side(skeleton.names[j])
         p = int(skeleton.parents[j])
-        if named is not None:
-            colors[j] = named
+        if named[j] is not None:
+            colors[j] = named[j]
         elif p < 0:
             colors[j] = GREY
-        elif len(skeleton.children[p]) > 1 and colors[p] == GREY and not _is_trunk(skeleton, j, side):
+        elif len(skeleton.children[p]) > 1 and colors[p] == GREY and trunks[p] != j:
             colors[j] = next(next_other)
         else:
             colors[j] = colors[p]
     return colors
 
 
-def _is_trunk(skeleton, j: int, side) -> bool:
-    """The child that continues the parent's chain: of the children not named
-    left or right, the one with the largest subtree (the first, on a tie)."""
-    p = int(skeleton.parents[j])
-    candidates = [k for k in skeleton.children[p] if side(skeleton.names[k]) is None]
-    sizes = {k: _subtree_size(skeleton, k) for k in candidates}
-    return bool(sizes) and max(sizes, key=lambda k: (sizes[k], -k)) == j
-
-
-def _subtree_size(skeleton, j: int) -> int:
-    count, pending = 0, [j]
-    while pending:
-        k = pending.pop()
-        count += 1
-        pending.extend(skeleton.children[k])
-    return count
+def _trunks(skeleton, named) -> list:
+    """Per joint, the child that continues its chain: of the children not
+    named left or right (``named``: each joint's side colour or None), the
+    one with the largest subtree (the first, on a tie); None for none. All
+    subtree sizes in one pass, leaves up: asked child by child, a joint with
+    20,000 children (a 600 kB BVH) took five minutes to colour."""
+    n = skeleton.n_joints
+    order = [j for j in range(n) if skeleton.parents[j] < 0]
+    for j in order:                     # parents before children (grows as it goes)
+        order.extend(skeleton.children[j])
+    sizes = [1] * n
+    for j in reversed(order):
+        p = int(skeleton.parents[j])
+        if p >= 0:
+            sizes[p] += sizes[j]
+    trunks = [None] * n
+    for p in range(n):
+        candidates = [k for k in skeleton.children[p] if named[k] is None]
+        if candidates:
+            trunks[p] = max(candidates, key=lambda k: (sizes[k], -k))
+    return trunks
 
 
 def bones_by_color(skeleton) -> list[tuple[tuple, np.ndarray]]:
