@@ -79,7 +79,7 @@ def test_a_fill_that_draws_nothing_still_spends_its_set_up():
     spent = []
     off_canvas = np.array([[[-50.0, -50.0], [-40.0, -50.0], [-50.0, -40.0]]])
     assert raster_triangles.triangle_cover(off_canvas, np.ones((1, 3)), (64, 64), spend=spent.append) is None
-    assert spent == [raster_triangles.TRIANGLE_SETUP_WORK]
+    assert spent == [raster_triangles.TRIANGLE_SETUP_WORK + raster_triangles.TRIANGLE_WORK]
 
 
 # -- BVH: a Frame Time whose frames' times overflow ------------------------------------------------------------------
@@ -213,3 +213,38 @@ print("ok")
 """
     done = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, timeout=120)
     assert done.returncode == 0 and done.stdout == b"ok\n", done.stderr.decode()[-2000:]
+
+
+# -- plot --mesh: each triangle's own passes are weighed -------------------------------------------------------------
+
+def _specks(folder, n: int, frames: int, name: str):
+    """A JSON hierarchy whose joint carries an OBJ of ``n`` specks (triangles
+    of a thousandth of the figure, spread over it), and ``frames`` frames."""
+    import json
+
+    rng = np.random.default_rng(4)
+    corners = rng.uniform(-1, 1, (n, 1, 3)) + np.array([[0, 0, 0], [1e-3, 0, 0], [0, 1e-3, 0]])
+    lines = [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in corners.reshape(-1, 3)]
+    lines += [f"f {3 * i + 1} {3 * i + 2} {3 * i + 3}" for i in range(n)]
+    (folder / f"{name}.obj").write_text("\n".join(lines) + "\n")
+    hierarchy = folder / f"{name}.json"
+    hierarchy.write_text(json.dumps({"joints": [{"name": "root", "rotate": "y",
+                                                 "geometry": {"shape": "mesh", "file": f"{name}.obj"}}]}))
+    angles = folder / f"{name}.csv"
+    angles.write_text("frame,root\n" + "".join(f"{f},{f}\n" for f in range(frames)))
+    return hierarchy, angles
+
+
+def test_a_contact_sheet_of_a_mesh_of_many_specks_is_refused_not_drawn_for_minutes(tmp_path):
+    """Each triangle costs its passes (some 2.8 us) whatever it covers: 1,000
+    frames of a mesh of 100,000 specks would take 45 minutes, weighed as
+    0.4 pixels a speck and frame."""
+    hierarchy, angles = _specks(tmp_path, 20_000, 20, "specks")
+    out = tmp_path / "sheet.png"
+    options = ["--mesh", "--grid", "--size", "400x300", "--max-pixels", "1000000"]
+    line = assert_refused(run_in_process("plot", hierarchy, "-a", angles, *options, "-o", out), hierarchy)
+    assert "pixels filled by the mesh's triangles" in line
+    assert not out.exists()
+    hierarchy, angles = _specks(tmp_path, 200, 4, "few")                # a few specks: drawn
+    assert run_in_process("plot", hierarchy, "-a", angles, *options, "-o", out, "-q").code == 0
+    assert out.stat().st_size > 0

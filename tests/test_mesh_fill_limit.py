@@ -64,8 +64,8 @@ def test_an_allowance_is_spent_over_several_canvases_and_refuses_before_drawing(
     first = Canvas(100, 100, (1.0, 1.0, 1.0), False, allowance)
     first.triangles(big, np.full((1, 3), 0.5))
     spent = allowance.spent
-    # the box filter's pass over its bands (the whole 100 x 100 canvas), and the call's set-up
-    bands = 100 * 100 + raster_triangles.TRIANGLE_SETUP_WORK
+    # the box filter's pass over its bands (the whole 100 x 100 canvas), the call's set-up, its triangle's
+    bands = 100 * 100 + raster_triangles.TRIANGLE_SETUP_WORK + raster_triangles.TRIANGLE_WORK
     assert 5_000 + bands <= spent <= 5_400 + bands
     for _ in range(6):                  # the next canvases draw on what is left of one allowance
         canvas = Canvas(100, 100, (1.0, 1.0, 1.0), False, allowance)
@@ -74,8 +74,8 @@ def test_an_allowance_is_spent_over_several_canvases_and_refuses_before_drawing(
     last = Canvas(100, 100, (1.0, 1.0, 1.0), False, allowance)
     many = np.repeat(big, 100, axis=0)
     s = raster_triangles.TRIANGLE_SUPERSAMPLE
-    asked = raster_triangles.fill_work(many * s, (100, 100), s) + bands
-    assert 99 * (spent - bands) <= asked - bands <= 101 * (spent - bands)
+    asked = raster_triangles.fill_work(many * s, (100, 100), s) + bands + 99 * raster_triangles.TRIANGLE_WORK
+    assert 99 * (spent - bands) <= asked - bands - 99 * raster_triangles.TRIANGLE_WORK <= 101 * (spent - bands)
     with pytest.raises(InputError) as refused:
         last.triangles(many, np.full((100, 3), 0.5))
     assert refused.value.source == "model.json"

@@ -32,6 +32,10 @@ TRIANGLE_KEPT_MEMORY = 16 << 20    # bytes of one block handed back to malloc on
 # whatever it fills) weighs as many pixels of fill: a contact sheet's thousand panels of a thousand
 # small parts each are a million calls, refused under the limit, not drawn for minutes
 TRIANGLE_SETUP_WORK = 1 << 14
+# and each triangle's own passes (a silhouette's projection, shading and sort, the fill's clipping and
+# edges: some 2.8 us a triangle, whatever it covers) weigh as many pixels as half that time fills: a
+# contact sheet of 1,000 frames of a mesh of 100,000 specks took minutes weighed as a few million pixels
+TRIANGLE_WORK = 64
 
 
 def triangle_cover(points, shades, size, spend=None):
@@ -49,12 +53,13 @@ def triangle_cover(points, shades, size, spend=None):
     before any row is made, so far-off or huge ones cost only what they
     cover of it. ``spend(pixels)``, if given, is told the fill's work in
     pixels (``fill_work``, the pixels of the bands it keeps and
-    TRIANGLE_SETUP_WORK; only the last when it draws nothing) before any
-    row is made, and may raise to refuse it.
+    TRIANGLE_SETUP_WORK and TRIANGLE_WORK a triangle; only the last two when
+    it draws nothing) before any row is made, and may raise to refuse it.
     """
     spend = spend or (lambda pixels: None)
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3, 2)
     shades = np.asarray(shades, dtype=np.float32).reshape(-1, 3)
+    setup = TRIANGLE_SETUP_WORK + TRIANGLE_WORK * len(points)
     shaded = np.isfinite(shades).all(axis=1)
     shades = np.clip(shades, 0.0, 1.0)          # as strokes' colours: 8-bit levels must not wrap around
     s = TRIANGLE_SUPERSAMPLE
@@ -65,7 +70,7 @@ def triangle_cover(points, shades, size, spend=None):
         near = (np.abs(pts) <= TRIANGLE_FARTHEST).all(axis=(1, 2))          # and finite: NaN compares false
         keep = np.flatnonzero(near & shaded & (np.abs(twice_area) > 1e-12))
     if not len(keep):
-        spend(TRIANGLE_SETUP_WORK)
+        spend(setup)
         return None
     canvas_w, canvas_h = size
     tri = pts[keep]
@@ -76,12 +81,12 @@ def triangle_cover(points, shades, size, spend=None):
     x1 = min(canvas_w, int(math.ceil(min(max(high[0], 0.0), canvas_w))) + 1)
     y1 = min(canvas_h, int(math.ceil(min(max(high[1], 0.0), canvas_h))) + 1)
     if x0 >= x1 or y0 >= y1:
-        spend(TRIANGLE_SETUP_WORK)
+        spend(setup)
         return None
     bands = _Bands(tri, (x0, y0, x1, y1), s)
     # and the bands' pixels: the box filter passes over every one of them, and a needle from
     # corner to corner (no area, a few hundred rows) makes every band as wide as the canvas
-    spend(TRIANGLE_SETUP_WORK + fill_work(tri, size, s) + bands.samples // (s * s))
+    spend(setup + fill_work(tri, size, s) + bands.samples // (s * s))
     _keep_freed_memory()
     winner = _winners(tri, keep, bands, (x0 * s, y0 * s, x1 * s, y1 * s))
     found = _box_filter(winner, bands, shades, s, (x0, y0, canvas_w))
