@@ -83,11 +83,12 @@ def triangle_cover(points, shades, size, spend=None):
     if x0 >= x1 or y0 >= y1:
         spend(setup)
         return None
+    work = setup + fill_work(tri, size, s)
+    _keep_freed_memory()
     bands = _Bands(tri, (x0, y0, x1, y1), s)
     # and the bands' pixels: the box filter passes over every one of them, and a needle from
     # corner to corner (no area, a few hundred rows) makes every band as wide as the canvas
-    spend(setup + fill_work(tri, size, s) + bands.samples // (s * s))
-    _keep_freed_memory()
+    spend(work + bands.samples // (s * s))
     winner = _winners(tri, keep, bands, (x0 * s, y0 * s, x1 * s, y1 * s))
     found = _box_filter(winner, bands, shades, s, (x0, y0, canvas_w))
     return found if len(found[0]) else None
