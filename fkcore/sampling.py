@@ -20,7 +20,9 @@ def check_frame_count(count: float, request: str, source: str) -> int:
     frame limit and the option that raises it; checked before anything is
     allocated."""
     if not math.isfinite(count) or count > LIMITS.frames:
-        shown = f"{count:,.0f}" if math.isfinite(count) else "unboundedly many"
+        # (a count of 300 digits, 1e307 s at 1 fps, is shown as a power of ten)
+        shown = ("unboundedly many" if not math.isfinite(count) else
+                 f"{count:,.0f}" if count < 1e15 else f"{count:.3g}")
         raise InputError(f"{request} more than fk samples at once: {shown} frames, over fk's limit "
                          f"of {LIMITS.frames:,} ({OPTIONS['frames']} raises it)", source)
     return int(count)

@@ -166,8 +166,11 @@ class Skeleton:
         if not self.mimics:
             return values
         values = np.array(values, dtype=np.float64)
-        for target, source, multiplier, offset in self.mimics:
-            values[:, target] = values[:, source] * multiplier + offset
+        # an overflow (a multiplier of 1e308) is left to forward's check of
+        # the positions, which names the joint: no numpy warning before it
+        with np.errstate(over="ignore", invalid="ignore"):
+            for target, source, multiplier, offset in self.mimics:
+                values[:, target] = values[:, source] * multiplier + offset
         return values
 
     def depth_first(self) -> tuple[tuple[int, int], ...]:

@@ -248,3 +248,29 @@ def test_a_contact_sheet_of_a_mesh_of_many_specks_is_refused_not_drawn_for_minut
     hierarchy, angles = _specks(tmp_path, 200, 4, "few")                # a few specks: drawn
     assert run_in_process("plot", hierarchy, "-a", angles, *options, "-o", out, "-q").code == 0
     assert out.stat().st_size > 0
+
+
+# -- reported by the hunt, fixed where it lay (skeleton.py, sampling.py) --------------------------------------------
+
+def test_a_mimic_multiplier_that_overflows_is_one_line(tmp_path):
+    """A mimic of multiplier 1e308 on a leader at 150 degrees: numpy's
+    overflow warning (two lines) came before forward's error."""
+    robot = tmp_path / "mimic.urdf"
+    robot.write_text('<robot name="r"><link name="a"/><link name="b"/><link name="c"/>'
+                     '<joint name="j1" type="continuous"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint>'
+                     '<joint name="j2" type="prismatic"><parent link="b"/><child link="c"/><axis xyz="1 0 0"/>'
+                     '<limit lower="-1e308" upper="1e308" effort="1" velocity="1"/>'
+                     '<mimic joint="j1" multiplier="1e308"/></joint></robot>')
+    line = assert_refused(run_in_process("pose", robot, "--set", "j1=150", "-o", tmp_path / "out.csv"), robot)
+    assert "not finite" in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mimic.urdf"]
+
+
+def test_a_frame_count_of_hundreds_of_digits_is_shown_as_a_power_of_ten(tmp_path):
+    """Frame Time 1e307 s at --fps 1: the count of frames asked for was
+    printed whole, about 300 digits in the line."""
+    bvh = tmp_path / "slow.bvh"
+    bvh.write_text("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\nEnd Site\n{\nOFFSET 0 1 0\n}\n}\n"
+                   "MOTION\nFrames: 3\nFrame Time: 1e307\n1\n2\n3\n")
+    line = assert_refused(run_in_process("pose", bvh, "--fps", "1", "-o", tmp_path / "out.csv"), "--fps", "--max-frames")
+    assert "2e+307 frames" in line and len(line) < 300
