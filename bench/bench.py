@@ -550,6 +550,64 @@ def bench_plot(repeats):
               f"{(time.perf_counter() - start) * 1e3:.1f} ms")
 
 
+def _gif_by_openimageio(path: str, frames: list, fps: float) -> None:
+    """The peer: OpenImageIO's own GIF writer (gif.h, a dithered palette
+    per frame), as fk wrote GIFs before fkcore/gif.py."""
+    import OpenImageIO as oiio
+
+    h, w, channels = frames[0].shape
+    spec = oiio.ImageSpec(w, h, channels, oiio.UINT8)
+    spec.attribute("FramesPerSecond", oiio.TypeRational, [int(round(fps * 1000)), 1000])
+    spec.attribute("oiio:Movie", 1)
+    out = oiio.ImageOutput.create(path)
+    assert out.open(path, [spec] * len(frames))
+    for k, frame in enumerate(frames):
+        if k:
+            assert out.open(path, spec, "AppendSubimage")
+        assert out.write_image(frame)
+    assert out.close()
+
+
+def bench_gif(repeats):
+    """Writing an animated GIF of 20 frames of CesiumMan with its mesh at
+    1024x768 (what fk plot --fps 10 --mesh draws), fk's encoder beside
+    OpenImageIO's, the same rendered frames."""
+    import contextlib
+    import io
+    import tempfile
+
+    from fkcore import images
+
+    frames = []
+    original = images.write_frames
+
+    def keep(path, pixels, fps=None):
+        frames.extend(np.ascontiguousarray(p) for p in pixels)
+
+    images.write_frames = keep
+    try:
+        from fk_cli.main import main as fk_main
+
+        # (the frames are kept, not written: fk then says the file came out empty)
+        with tempfile.TemporaryDirectory() as tmp, contextlib.redirect_stderr(io.StringIO()):
+            path = ROOT / "samples" / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb"
+            fk_main(["plot", str(path), "--fps", "10", "--mesh", "-o", str(Path(tmp) / "c.gif"), "-q"])
+    finally:
+        images.write_frames = original
+    frames = frames[:20]
+    with tempfile.TemporaryDirectory() as tmp:
+        rounds = in_turn([lambda: images.write_frames(str(Path(tmp) / "ours.gif"), frames, fps=10),
+                          lambda: _gif_by_openimageio(str(Path(tmp) / "theirs.gif"), frames, 10)], repeats)
+        sizes = [(Path(tmp) / name).stat().st_size for name in ("ours.gif", "theirs.gif")]
+    ours, theirs = rounds
+    print(f"\nGIF of {len(frames)} CesiumMan frames, 1024x768: fk {spread(ours, 1e3, 0)} ms, "
+          f"OpenImageIO {spread(theirs, 1e3, 0)} ms; fk {speedup(ours, theirs)} as fast; "
+          f"{sizes[0]:,} bytes against {sizes[1]:,}")
+    report.add(f"`fk plot --mesh -o x.gif`: writing {len(frames)} CesiumMan frames at 1024x768",
+               spread(ours, 1e3, 0) + " ms", "OpenImageIO's GIF writer " + spread(theirs, 1e3, 0) + " ms",
+               speedup(ours, theirs), "")
+
+
 def silhouette_triangles():
     """The triangles (T, 3, 2) in pixels, their shades (T, 3) and the image
     size that ``fk plot CesiumMan.glb --mesh`` draws (its first frame,
@@ -751,6 +809,7 @@ def main() -> None:
     bench_usd_skinning(3 if args.quick else 5, quick=args.quick)
     bench_plot(repeats)
     bench_silhouette(repeats * 3)
+    bench_gif(repeats)
     bench_batch_and_stream(repeats)
     bench_dask(repeats)
     bench_cli(repeats * 2)

@@ -1,5 +1,6 @@
-"""Reading and writing images, with OpenImageIO (imported when first used):
-plots written as PNG or animated GIF, images read for comparison.
+"""Reading and writing images: plots written as PNG with OpenImageIO
+(imported when first used) or as animated GIF by ``fkcore.gif``, images
+read with OpenImageIO for comparison.
 
 Every step of a write is checked, and so is the written file's end: a full
 disk or a file size limit must not pass for a written image. A read refuses
@@ -35,9 +36,12 @@ def write_frames(path: str, images, fps: float | None = None) -> None:
     """Write one image, or several as the subimages of an animated GIF
     playing at ``fps``; the format follows the path's extension. OSError
     when any step fails."""
+    pixels = [np.ascontiguousarray(image, dtype=np.uint8) for image in images]
+    if os.path.splitext(path)[1].lower() == ".gif":
+        _write_gif(path, pixels, fps)
+        return
     import OpenImageIO as oiio
 
-    pixels = [np.ascontiguousarray(image, dtype=np.uint8) for image in images]
     h, w, channels = pixels[0].shape
     spec = oiio.ImageSpec(w, h, channels, oiio.UINT8)
     # plots are mostly flat colour: unfiltered rows compress smaller and faster than adaptive filters
@@ -61,6 +65,21 @@ def write_frames(path: str, images, fps: float | None = None) -> None:
     closed = out.close()
     if not ok or not closed:
         raise OSError(errno.EIO, message or out.geterror() or oiio.geterror() or "the image was not written whole")
+    _require_complete(path)
+
+
+def _write_gif(path: str, pixels: list, fps: float | None) -> None:
+    """fk's own GIF encoder (``fkcore.gif``: one palette, changed
+    rectangles), as OpenImageIO's takes 0.5-0.7 s a 1024x768 frame and
+    drops alpha; a frame's delay is whole hundredths of a second."""
+    from . import gif
+
+    h, w = pixels[0].shape[:2]
+    if max(w, h) > gif.MAX_SIDE:
+        raise OSError(errno.EINVAL, f"a GIF is at most {gif.MAX_SIDE:,} pixels a side, not {w}x{h}")
+    delay = 100 if not fps else max(1, round(100.0 / fps))
+    with open(path, "wb") as stream:
+        stream.write(gif.encode(pixels, delay))
     _require_complete(path)
 
 
