@@ -576,24 +576,26 @@ def bench_gif(repeats):
     import io
     import tempfile
 
-    from fkcore import images
+    from fkcore import gif, images
 
     frames = []
-    original = images.write_frames
+    original = gif.encode
 
-    def keep(path, pixels, fps=None):
+    def keep(pixels, delay):
         frames.extend(np.ascontiguousarray(p) for p in pixels)
+        return b""
 
-    images.write_frames = keep
+    gif.encode = keep          # looked up at each write, however fkcore.plot was imported
     try:
         from fk_cli.main import main as fk_main
 
-        # (the frames are kept, not written: fk then says the file came out empty)
+        # (the frames are kept, not encoded: fk then says the file came out empty)
         with tempfile.TemporaryDirectory() as tmp, contextlib.redirect_stderr(io.StringIO()):
             path = ROOT / "samples" / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb"
             fk_main(["plot", str(path), "--fps", "10", "--mesh", "-o", str(Path(tmp) / "c.gif"), "-q"])
     finally:
-        images.write_frames = original
+        gif.encode = original
+    assert len(frames) >= 20, len(frames)
     frames = frames[:20]
     with tempfile.TemporaryDirectory() as tmp:
         rounds = in_turn([lambda: images.write_frames(str(Path(tmp) / "ours.gif"), frames, fps=10),
