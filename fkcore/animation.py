@@ -205,7 +205,6 @@ class Animation:
                     out[c] = local @ to_world
         return out
 
-
     def _rest(self, path: str) -> np.ndarray:
         """Every joint's rest value of one component (``rest_trs``'s entry)."""
         return self.rest_trs[_COMPONENTS.index(path)]

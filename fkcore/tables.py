@@ -328,7 +328,7 @@ def _jsonl_rows(skeleton, matrices, spec, joints, times, first_frame) -> bytes:
     names = [orjson.dumps(str(skeleton.names[j])) for j in joints.tolist()]
     heads = [b'{"frame":%d,"joint":' % (first_frame + f) + name + b',"x":' for f in range(n_frames) for name in names]
     xyz = _json_numbers(positions, spec.precision)
-    text_names = cols[5 + (times is not None):len(cols) - (0 if tail is None else tail.shape[1])]
+    text_names, tail_names = _cell_and_tail_names(cols, times is not None, tail)
     text = [b"".join(b"," + orjson.dumps(key) + b":" + orjson.dumps(value) for key, value in zip(text_names, row))
             for row in _text_cells(skeleton, spec, joints)]
     if times is None and tail is None and not any(text):
@@ -339,7 +339,7 @@ def _jsonl_rows(skeleton, matrices, spec, joints, times, first_frame) -> bytes:
     time_cells = (None if times is None else
                   [b',"time":' + t for t in _json_numbers(np.asarray(times, dtype=np.float64) + 0.0, spec.precision)])
     if tail is not None:
-        keys = [b"," + orjson.dumps(name) + b":" for name in cols[len(cols) - tail.shape[1]:]]
+        keys = [b"," + orjson.dumps(name) + b":" for name in tail_names]
         width = len(keys)
         values = _json_numbers(tail, spec.precision)
     lines = []
@@ -354,6 +354,13 @@ def _jsonl_rows(skeleton, matrices, spec, joints, times, first_frame) -> bytes:
         pieces.append(b"}\n")
         lines.append(b"".join(pieces))
     return b"".join(lines)
+
+
+def _cell_and_tail_names(cols: list, has_times: bool, tail) -> tuple[list, list]:
+    """The header's names of the text cells (after frame, joint, x, y, z and
+    time) and of the numeric tail (quat, matrix: ``tail``'s columns)."""
+    width = 0 if tail is None else tail.shape[1]
+    return cols[5 + has_times:len(cols) - width], cols[len(cols) - width:]
 
 
 def _json_numbers(block: np.ndarray, precision: int | None) -> list[bytes]:
@@ -373,9 +380,7 @@ def _jsonl_rows_by_dict(skeleton, positions, tail, spec, joints, times, first_fr
     names a column twice."""
     import orjson
 
-    cols = header(skeleton, spec, times is not None)
-    text_names = cols[5 + (times is not None):len(cols) - (0 if tail is None else tail.shape[1])]
-    tail_names = cols[len(cols) - tail.shape[1]:] if tail is not None else []
+    text_names, tail_names = _cell_and_tail_names(header(skeleton, spec, times is not None), times is not None, tail)
     text = _text_cells(skeleton, spec, joints)
     tail_rows = tail.tolist() if tail is not None else None
     k = len(joints)
