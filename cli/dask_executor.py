@@ -77,7 +77,7 @@ def run_tasks(tasks, address: str | None, workers: int, on_done) -> list[tuple[i
             client = distributed.Client(cluster)
         else:
             try:
-                client = distributed.Client(address, timeout="5s")
+                client = distributed.Client(address, timeout=_connect_timeout())
             except (OSError, TimeoutError) as err:
                 from fkcore.errors import InputError
 
@@ -160,6 +160,13 @@ def _terminal_signals_ignored():
 
 
 _DASK_LOGGERS = ("distributed", "dask", "tornado", "bokeh")
+
+
+def _connect_timeout() -> str:
+    """Dask's own connect timeout when the user set one in the environment
+    (DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT); else 5 s, not Dask's 30: a
+    mistyped address should not hold a shell for half a minute."""
+    return os.environ.get("DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT") or "5s"
 
 
 def _quiet(logging) -> None:

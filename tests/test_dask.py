@@ -184,7 +184,12 @@ def test_what_cannot_reach_the_workers_is_refused(inputs, tmp_path):
 
 
 def test_an_unreachable_scheduler_is_one_line(inputs):
-    done = run_fk_subprocess("pose", *inputs, "--executor", "dask", "--scheduler", "tcp://127.0.0.1:9")
+    # the user's own Dask connect timeout is kept (fk's default is 5 s): the
+    # error comes well before the default would have let it
+    started = time.monotonic()
+    done = run_fk_subprocess("pose", *inputs, "--executor", "dask", "--scheduler", "tcp://127.0.0.1:9",
+                             env={"DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "0.3s"})
+    assert time.monotonic() - started < 4.5
     assert done.returncode == 2
     lines = done.stderr.decode().splitlines()
     assert len(lines) == 1 and lines[0].startswith("fk: error: tcp://127.0.0.1:9: cannot reach the Dask scheduler")
