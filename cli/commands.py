@@ -126,7 +126,8 @@ def add_limits(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("limits (what one input may ask of fk; raise them for big jobs)")
     helps = {"input_mib": "MiB of one input file or stream read whole", "frames": "frames posed or drawn at once",
              "elements": "vertices, points or array elements in one mesh or accessor",
-             "pixels": "pixels one plot draws (every frame of a GIF; a --mesh may fill 4 times as many)"}
+             "pixels": "pixels one plot draws (every frame of a GIF; a --mesh may fill 4 times as many, "
+                       "its strokes test twice as many)"}
     for field, option in OPTIONS.items():
         group.add_argument(option, type=int, metavar="N", dest=f"limit_{field}",
                            help=f"{helps[field]} (default {getattr(LIMITS, field):,})")

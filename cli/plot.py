@@ -115,14 +115,14 @@ def run(args) -> int:
     spec = plot.PlotSpec(width, height, views, up, background, args.transparent,
                          args.labels, args.grid, trace, args.onion, Path(scene.source).name, scene.length_unit)
     meshes = _posed_meshes(args, scene, world, poses) if args.mesh else None
-    fill = limits.mesh_fill(scene.source)           # one for all of a GIF's frames
+    work = limits.PlotWork(scene.source)           # one for all of a GIF's frames
     if suffix == ".gif":
-        frames = [plot.render(figure, positions, spec, labels, only_frame=f, meshes=meshes, fill_allowance=fill)
+        frames = [plot.render(figure, positions, spec, labels, only_frame=f, meshes=meshes, work=work)
                   for f in range(poses.n_frames)]
         with output_path(args.output, suffix) as tmp:
             plot.write_frames(tmp, frames, fps=args.gif_fps or _playback_fps(poses.times))
     else:
-        image = plot.render(figure, positions, spec, labels, meshes=meshes, fill_allowance=fill)
+        image = plot.render(figure, positions, spec, labels, meshes=meshes, work=work)
         with output_path(args.output, suffix) as tmp_png:
             plot.write_png(tmp_png, image)
     if not args.quiet and args.output != "-":

@@ -80,6 +80,37 @@ def mesh_fill(source: str | None = None) -> Allowance:
                      times=MESH_FILLS_PER_PIXEL)
 
 
+# A stroke's pixels are found by testing a window around its axis (the
+# columns along it, a few rows across), and dots by their stamps: the
+# tested samples of a plot's strokes may be this many times --max-pixels.
+# (A 1,000-frame contact sheet of a 1,000-joint chain on 8192x8192 tests
+# 16 M; CesiumMan's sheet at 30 fps 1.6 M.)
+STROKE_SAMPLES_PER_PIXEL = 2
+
+
+def stroke_reach(source: str | None = None) -> Allowance:
+    """What a plot's strokes (bones, dots, traces) may test, overlaps counted
+    each time: STROKE_SAMPLES_PER_PIXEL x --max-pixels (some 50-150 ns a
+    sample: the default allows ten to thirty seconds). A contact sheet of
+    a thousand frames of a thousand long bones is refused, not drawn for minutes."""
+    return Allowance("pixels", "pixels tested for the strokes (bones, dots, traces), each overlap counted",
+                     source, times=STROKE_SAMPLES_PER_PIXEL)
+
+
+class PlotWork:
+    """What one plot may draw, for all of a GIF's frames together: ``fill``
+    for its meshes' triangles, ``strokes`` for its bones, dots and traces,
+    ``labels`` (array elements, --max-elements) for placing joint labels."""
+
+    __slots__ = ("fill", "strokes", "labels")
+
+    def __init__(self, source: str | None = None):
+        self.fill = mesh_fill(source)
+        self.strokes = stroke_reach(source)
+        self.labels = Allowance("elements", "joint labels: the overlaps measured to place them, all frames",
+                                source)
+
+
 def check_posing(frames: int, joints: int, source: str | None) -> None:
     """Posing ``frames`` x ``joints`` makes arrays of 16 numbers per joint
     and frame (world and local matrices): counted against the element limit

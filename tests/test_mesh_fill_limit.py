@@ -59,19 +59,20 @@ def test_the_fill_work_is_the_pixels_each_triangle_covers_overlaps_counted():
 
 def test_an_allowance_is_spent_over_several_canvases_and_refuses_before_drawing(monkeypatch):
     monkeypatch.setattr(limits.LIMITS, "pixels", 60_000)
-    allowance = limits.mesh_fill("model.json")
+    work = limits.PlotWork("model.json")
+    allowance = work.fill
     big = np.array([[[0.0, 0.0], [100.0, 0.0], [0.0, 100.0]]])          # 5,000 pixels and its rows
-    first = Canvas(100, 100, (1.0, 1.0, 1.0), False, allowance)
+    first = Canvas(100, 100, (1.0, 1.0, 1.0), False, work)
     first.triangles(big, np.full((1, 3), 0.5))
     spent = allowance.spent
     # the box filter's pass over its bands (the whole 100 x 100 canvas), the call's set-up, its triangle's
     bands = 100 * 100 + raster_triangles.TRIANGLE_SETUP_WORK + raster_triangles.TRIANGLE_WORK
     assert 5_000 + bands <= spent <= 5_400 + bands
     for _ in range(6):                  # the next canvases draw on what is left of one allowance
-        canvas = Canvas(100, 100, (1.0, 1.0, 1.0), False, allowance)
+        canvas = Canvas(100, 100, (1.0, 1.0, 1.0), False, work)
         canvas.triangles(big, np.full((1, 3), 0.5))
     assert allowance.spent == 7 * spent
-    last = Canvas(100, 100, (1.0, 1.0, 1.0), False, allowance)
+    last = Canvas(100, 100, (1.0, 1.0, 1.0), False, work)
     many = np.repeat(big, 100, axis=0)
     s = raster_triangles.TRIANGLE_SUPERSAMPLE
     asked = raster_triangles.fill_work(many * s, (100, 100), s) + bands + 99 * raster_triangles.TRIANGLE_WORK

@@ -14,18 +14,19 @@ from .spec import PlotSpec
 
 
 def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None, only_frame=None,
-           meshes=None, fill_allowance=None) -> np.ndarray:
+           meshes=None, work=None) -> np.ndarray:
     """The plot as (H, W, 3) 8-bit RGB pixels ((H, W, 4) RGBA, straight
     alpha, when ``spec.transparent``), texts drawn on.
 
     positions : (F, J, 3) joint world positions. ``only_frame`` draws that
     frame alone, fitted to all frames (an animation's frame: the camera holds
     still). ``meshes`` : per frame, a list of (vertices (V, 3), triangles)
-    drawn as flat-shaded silhouettes behind the skeleton; what they fill
-    is spent from ``fill_allowance`` (``limits.Allowance``; one for the
-    whole of several renders, as a GIF's frames; default: this one's own).
+    drawn as flat-shaded silhouettes behind the skeleton. What the meshes
+    fill and the strokes test is spent from ``work`` (``limits.PlotWork``;
+    one for the whole of several renders, as a GIF's frames; default: this
+    one's own): InputError before drawing what would go past it.
     """
-    image = Canvas(spec.width, spec.height, spec.background, spec.transparent, fill_allowance)
+    image = Canvas(spec.width, spec.height, spec.background, spec.transparent, work)
     canvas = _Batch(image)           # panels do not overlap: their strokes are drawn together
     texts: list = []
     colors = marks.bones_by_color(skeleton)
@@ -180,6 +181,7 @@ class _Batch:
 
     def __init__(self, canvas: Canvas):
         self.canvas = canvas
+        self.work = canvas.work
         self.calls: dict[tuple, list] = {}
 
     def segments(self, a, b, width: float, color, opacity: float = 1.0) -> None:

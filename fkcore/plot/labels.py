@@ -27,12 +27,15 @@ def coincident_groups(points: np.ndarray, names: list[str], width: float, notes:
 
     points : (J, 2) pixels; joints closer than 1.5 stroke widths share."""
     firsts, groups = [], []
+    leaders = np.empty((len(points), 2))        # the points of ``firsts``, in order
     for j, point in enumerate(points):
-        for g, k in enumerate(firsts):
-            if np.hypot(*(point - points[k])) < width * 1.5:
-                groups[g].append(names[j])
-                break
+        # (one array operation over the groups so far: a thousand joints
+        # are a thousand of them, not half a million distances in Python)
+        near = np.flatnonzero(np.hypot(*(point - leaders[:len(firsts)]).T) < width * 1.5)
+        if len(near):
+            groups[int(near[0])].append(names[j])
         else:
+            leaders[len(firsts)] = point
             firsts.append(j)
             groups.append([names[j]])
     captions = []
@@ -43,6 +46,14 @@ def coincident_groups(points: np.ndarray, names: list[str], width: float, notes:
             notes.append(f"[{len(notes) + 1}] {', '.join(g)}")
             captions.append(f"{g[0]} +{len(g) - 1} [{len(notes)}]")
     return firsts, captions
+
+
+def labelling_work(n_joints: int, n_bones: int) -> int:
+    """Array elements that grouping and placing one frame's labels may
+    compute (``coincident_groups``, ``label_spots``): each joint is measured
+    against the groups before it, and each of its 8 spots against the other
+    joints, 4 points along every bone and the labels placed before it."""
+    return n_joints * n_joints + n_joints * 8 * (2 * n_joints + 4 * n_bones)
 
 
 def label_spots(points: np.ndarray, names: list[str], width: float, size, bones) -> list[tuple[float, float]]:

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..arrays import median
 from ..raster import BACKGROUND, text_width
-from .labels import LABEL_SIZE, coincident_groups, label_spots
+from .labels import LABEL_SIZE, coincident_groups, label_spots, labelling_work
 from .layout import View, camera
 
 # Okabe-Ito: orange, sky blue, bluish green, yellow, blue, vermillion, purple; grey
@@ -112,6 +112,8 @@ def skeletons(canvas, texts, skeleton, colors, spec, px: np.ndarray, width: floa
     canvas.discs(px[:, ends].reshape(-1, 2), width * 1.7 * ring, DARK)
     canvas.discs(px[:, ends].reshape(-1, 2), width * 0.8 * ring, BACKGROUND)
     if spec.labels:
+        # (quadratic in the joints: a thousand-joint sheet is refused, not labelled for minutes)
+        canvas.work.labels.spend(len(px) * labelling_work(skeleton.n_joints, int((parents >= 0).sum())))
         names = [n.rsplit("/", 1)[-1] for n in skeleton.names]       # USD paths: the joint's own name
         for frame in px:
             bones = frame[parents[parents >= 0]], frame[parents >= 0]

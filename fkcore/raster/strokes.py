@@ -17,11 +17,12 @@ DISC_SUBPIXELS = 4          # disc centres snap to quarter pixels (stamps per po
 BLOCK_COLUMNS = 8192        # capsule columns evaluated at once: temporaries stay in cache, blocks stay few
 
 
-def capsule_pixels(a: np.ndarray, b: np.ndarray, r: np.ndarray, size, groups=None):
+def capsule_pixels(a: np.ndarray, b: np.ndarray, r: np.ndarray, size, groups=None, spend=None):
     """Flat pixel indices and coverages (with repeats) of the capsules
     a (N, 2) -> b (N, 2) of radii r (N,) on a canvas of ``size`` (width,
     height), one (indices, coverages) per group of capsules (``groups``:
-    where each group ends; default one).
+    where each group ends; default one). ``spend(samples)``, if given, is
+    told the samples the walk will test before it starts (it may refuse).
 
     Each capsule is walked along its major axis, one pixel column (or
     row) at a time, over the pixels within reach of its axis there.
@@ -45,6 +46,8 @@ def capsule_pixels(a: np.ndarray, b: np.ndarray, r: np.ndarray, size, groups=Non
     columns = np.floor(bu + r).astype(np.int64) - u0 + 1
     segment = (au, av, bu, du, dv, u0, columns, x_major, r)
     ends = np.cumsum(columns)
+    if spend is not None and len(columns):
+        spend(int(ends[-1]) * _window_rows(float(r.max())))
     out, start = [], 0
     for group_end in groups:
         idx, cover = [np.zeros(0, dtype=np.int64)], [np.zeros(0, dtype=np.float32)]
@@ -74,12 +77,8 @@ def _capsule_block(segment, size):
     au_c, av_c = au[seg], av[seg]
     slope = np.divide(dv, du, out=np.zeros_like(du), where=du > 0)[seg]
     v_axis = np.floor(av_c + slope * (np.clip(uc, au_c, bu[seg]) - au_c))
-    # A covered pixel centre p is within R = r + 0.5 of its closest axis
-    # point q, and the axis point in p's column is at most |slope| |pu - qu|
-    # from q vertically, so |pv - v_axis| < |dv| + |slope| |du| <= sqrt(2) R
-    # (Cauchy-Schwarz, |slope| <= 1): rows within that of floor(v_axis).
-    half = int(math.ceil(0.5 + math.sqrt(2.0) * (float(r.max()) + 0.5))) - 1
-    width = 2 * half + 1
+    width = _window_rows(float(r.max()))
+    half = width // 2
     # Distance to the segment, row k of a column's window: along the
     # column both the offset across the axis (s) and the distance along
     # it (l) are linear in k, and d^2 = s^2 + (l - clip(l, 0, length))^2.
@@ -121,6 +120,21 @@ def _capsule_block(segment, size):
     np.subtract(reach, cover, out=cover)
     np.minimum(cover, f32(1), out=cover)
     return pixel.ravel()[found], cover.ravel()[found]
+
+
+def _window_rows(r: float) -> int:
+    """The rows tested across a capsule of radius ``r`` in each column: a
+    covered pixel centre p is within R = r + 0.5 of its closest axis point
+    q, and the axis point in p's column is at most |slope| |pu - qu| from q
+    vertically, so |pv - v_axis| < |dv| + |slope| |du| <= sqrt(2) R
+    (Cauchy-Schwarz, |slope| <= 1): rows within that of floor(v_axis)."""
+    half = int(math.ceil(0.5 + math.sqrt(2.0) * (r + 0.5))) - 1
+    return 2 * half + 1
+
+
+def disc_samples(count: int, radius: float) -> int:
+    """The samples ``disc_pixels`` takes for ``count`` discs of ``radius``."""
+    return count * len(_disc_stamps(float(radius))[0]) if count and radius > 0 else 0
 
 
 def disc_pixels(centres, radius: float, size):

@@ -24,11 +24,12 @@ class Canvas:
     transparent), stored as (H * W, channels) pixels. Pixels are (x right,
     y down), pixel (i, j) covering [i, i+1) x [j, j+1)."""
 
-    def __init__(self, width: int, height: int, background, transparent: bool, fill_allowance=None):
+    def __init__(self, width: int, height: int, background, transparent: bool, work=None):
         self.w, self.h = int(width), int(height)
-        # what the triangles may fill (``limits.Allowance``): a mesh of
-        # thousands of large triangles over each other is refused, not drawn for minutes
-        self.fill_allowance = fill_allowance if fill_allowance is not None else limits.mesh_fill()
+        # what the triangles may fill and the strokes test (``limits.PlotWork``):
+        # a mesh of thousands of large triangles over each other, or a
+        # sheet of a million long bones, is refused, not drawn for minutes
+        self.work = work if work is not None else limits.PlotWork()
         self.transparent = transparent
         self.channels = 4 if transparent else 3
         base = (0.0, 0.0, 0.0, 0.0) if transparent else background
@@ -55,7 +56,11 @@ class Canvas:
         opacity)`` or ``("discs", centres, radius, color, opacity)``. The
         capsules of all calls are walked together (a contact sheet's
         thousands of short bones make a few large blocks, not a small one
-        per colour), then blended call by call."""
+        per colour), then blended call by call. InputError (before drawing)
+        when they would test more samples than ``work.strokes`` has left."""
+        calls = [(c[0], np.asarray(c[1], dtype=np.float64).reshape(-1, 2), *c[2:]) if c[0] == "discs" else c
+                 for c in calls]
+        self.work.strokes.spend(sum(strokes.disc_samples(len(c[1]), c[2]) for c in calls if c[0] == "discs"))
         capsules = [c for c in calls if c[0] == "capsules"]
         pixels = []
         if capsules:
@@ -65,11 +70,14 @@ class Canvas:
             a = np.concatenate([x[:n] for x, n in zip(a, counts)])
             b = np.concatenate([x[:n] for x, n in zip(b, counts)])
             radii = np.repeat([float(c[3]) for c in capsules], counts)
-            pixels = strokes.capsule_pixels(a, b, radii, (self.w, self.h), np.cumsum(counts))
+            pixels = strokes.capsule_pixels(a, b, radii, (self.w, self.h), np.cumsum(counts),
+                                            spend=self.work.strokes.spend)
         k = 0
         for call in calls:
             if call[0] == "discs":
-                self.discs(*call[1:])
+                found = strokes.disc_pixels(call[1], call[2], (self.w, self.h))
+                if found is not None:
+                    self._blend(*found, *call[3:])
                 continue
             self._blend(*pixels[k], call[4], call[5])
             k += 1
@@ -77,16 +85,14 @@ class Canvas:
     def discs(self, centres, radius: float, color, opacity: float = 1.0) -> None:
         """Discs of ``radius`` pixels around centres (N, 2) (each moved by at
         most 1/8 pixel: see ``strokes.disc_pixels``)."""
-        found = strokes.disc_pixels(centres, radius, (self.w, self.h))
-        if found is not None:
-            self._blend(*found, color, opacity)
+        self.strokes([("discs", centres, radius, color, opacity)])
 
     def triangles(self, points, shades) -> None:
         """Opaque flat triangles, each over the ones before it (a painter's
         order): points (T, 3, 2) in pixels, shades (T, 3) RGB. InputError
         (before drawing) when they would fill more than the canvas's
-        ``fill_allowance`` has left."""
-        found = triangles.triangle_cover(points, shades, (self.w, self.h), spend=self.fill_allowance.spend)
+        ``work.fill`` has left."""
+        found = triangles.triangle_cover(points, shades, (self.w, self.h), spend=self.work.fill.spend)
         if found is None:
             return
         idx, rgb, cover = found
