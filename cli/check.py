@@ -217,6 +217,12 @@ def _parse_case_args(case: dict, where: str, source: str):
         refuse("it asks for help, not a run")
 
 
+def _case_files(case: dict, number: int, manifest) -> list[str]:
+    """The files a case reads or compares with, relative to the manifest's folder."""
+    where = f"case {number}"
+    return [case["input"], case["expected"]] + [v for _, v in _paths_in_args(case, where, True, str(manifest))]
+
+
 def _case_namespace(case: dict, number: int, args, folder: Path, out: Path):
     """The case's options as its command parses them, its paths made the
     manifest folder's (no chdir: the case runs where fk runs), writing
@@ -261,6 +267,9 @@ def run(args) -> int:
         plan([args.junit], [args.manifest])          # the report must not be written over the suite
     cases, defaults = load_manifest(args.manifest, getattr(args, "allow_outside", False))
     folder = Path(args.manifest).resolve().parent
+    if args.junit:                                   # nor over a case's files: refused before any case runs
+        plan([args.junit], [args.manifest, *(str(folder / f) for n, case in enumerate(cases, 1)
+                                             for f in _case_files(case, n, args.manifest))])
     results = []
     args.verdict = exitcodes.DIFFERENT      # until every case has run: a closed pipe must not read as a pass
     limits_of_check = dataclasses.asdict(LIMITS)
