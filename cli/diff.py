@@ -1,8 +1,9 @@
 """Compare two outputs of fk: joint tables, meshes or images.
 
-Tables (.csv, .tsv, .json, .jsonl from fk pose) are compared row by row by
-frame and joint, every numeric column both share: equal when |a - b| <=
-atol + rtol * |b| everywhere (defaults: atol 1e-9, rtol 1e-9). Meshes
+Tables (.csv, .tsv, .json, .jsonl, .parquet from fk pose) are compared row
+by row by frame and joint, every numeric column both share: equal when
+|a - b| <= atol + rtol * |b| everywhere (defaults: atol 1e-9, rtol 1e-9),
+whatever formats the two are in. Meshes
 (.glb, .gltf, .obj, .ply, .stl, .usd*) vertex by vertex, after checking the
 vertex and face counts. Images (.png, ...) pixel by pixel as OpenImageIO's
 idiff does: a pixel fails above --threshold (default 2/255), and at most

@@ -31,7 +31,7 @@ __all__ = ["DEFAULT_ATOL", "DEFAULT_FAIL_FRACTION", "DEFAULT_PIXEL_THRESHOLD", "
            "compare", "compare_images", "compare_meshes", "compare_tables", "kind_of", "read_mesh", "read_table",
            "tolerance_problem"]
 
-TABLE_SUFFIXES = (".csv", ".tsv", ".json", ".jsonl", ".ndjson")
+TABLE_SUFFIXES = (".csv", ".tsv", ".json", ".jsonl", ".ndjson", ".parquet")
 MESH_SUFFIXES = format_suffixes("meshes")          # what fk mesh writes
 IMAGE_SUFFIXES = (".png", ".gif", ".jpg", ".jpeg", ".tif", ".tiff", ".exr")
 DEFAULT_ATOL, DEFAULT_RTOL = 1e-9, 1e-9
@@ -44,7 +44,7 @@ def kind_of(path) -> str:
         if suffix in suffixes:
             return kind
     raise InputError(f"cannot compare {suffix or 'a file without extension'!r} files "
-                     "(tables .csv .tsv .json .jsonl, meshes .glb .obj .ply .stl .usd*, images .png ...)", str(path))
+                     "(tables .csv .tsv .json .jsonl .parquet, meshes .glb .obj .ply .stl .usd*, images .png ...)", str(path))
 
 
 def compare(a, b, *, atol=DEFAULT_ATOL, rtol=DEFAULT_RTOL, pixel_threshold=DEFAULT_PIXEL_THRESHOLD,
