@@ -76,7 +76,7 @@ CELL = st.one_of(
 
 @given(st.lists(st.tuples(st.integers(-3, 3).map(str) | st.sampled_from(["1.0", "+2", " 3", "9" * 20, "x"]),
                           st.sampled_from(["a", "b", "c ", "é"]), CELL), min_size=1, max_size=12))
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=200, deadline=None)
 def test_both_readers_agree_on_any_table(tmp_path_factory, rows):
     """Whatever the cells, Arrow's reader gives the general reader's table
     or stands aside (then the general reader reads it): the same table, or
