@@ -103,7 +103,7 @@ def parquet_table(data: bytes, source: str) -> Table:
             row = int(np.argmax(np.asarray(column.is_null())))
             raise InputError(f"row {row + 1}, column {name!r}: no value", source)
     joints = pc.dictionary_encode(table.column("joint")).combine_chunks()
-    builder.frames = [table.column("frame").to_numpy().astype(np.int64)]
+    builder.frames = [_frames(table.column("frame"), source)]
     builder.codes = [joints.indices.to_numpy(zero_copy_only=False).astype(np.int64)]
     builder.names = {name: code for code, name in enumerate(joints.dictionary.to_pylist())}
     # (a missing text, a root's parent, is the empty cell CSV writes for it)
@@ -111,6 +111,19 @@ def parquet_table(data: bytes, source: str) -> Table:
                           else ["" if v is None else v for v in table.column(h).to_pylist()]] for h in others}
     builder.count = table.num_rows
     return builder.table() or Table(np.zeros(0, np.int64), np.zeros(0, np.int64), [], others, {})
+
+
+def _frames(column, source: str) -> np.ndarray:
+    """The frame column as int64: a uint64 frame past int64's range is
+    refused as the CSV reader refuses it (cast, it wrapped to a negative
+    frame and matched another table's)."""
+    if column.type == pa.uint64() and len(column):
+        beyond = pc.greater(column, pa.scalar(np.iinfo(np.int64).max, pa.uint64())).to_numpy()
+        if beyond.any():
+            row = int(np.argmax(beyond))
+            raise InputError(f"row {row + 1}: frame {column[row].as_py()} is beyond what fk compares "
+                             "(a 64-bit integer)", source)
+    return column.to_numpy().astype(np.int64)
 
 
 def _short(err: Exception, width: int = 160) -> str:
