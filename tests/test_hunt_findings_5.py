@@ -39,3 +39,46 @@ def test_uint64_parquet_frames_within_int64_are_read(tmp_path):
     (tmp_path / "t.csv").write_text("frame,joint,x\n0,a,1\n9223372036854775807,a,2\n")
     outcome = run_in_process("diff", table, tmp_path / "t.csv")
     assert outcome.code == 0, outcome.stderr
+
+
+# -- Parquet text that a dictionary expands ------------------------------------------------------------------------
+
+def _dictionary_bomb(path, rows: int, name_bytes: int):
+    """``rows`` rows of one joint name of ``name_bytes`` bytes, dictionary
+    encoded: the footer counts the name once, reading it expands it per row."""
+    import numpy as np
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    joint = pa.DictionaryArray.from_arrays(pa.array(np.zeros(rows, np.int32)), pa.array(["j" * name_bytes]))
+    table = pa.table({"frame": pa.array(np.arange(rows)), "joint": joint, "x": pa.array(np.zeros(rows))})
+    pq.write_table(table, path, store_schema=False, compression="zstd")
+    return path
+
+
+def test_a_parquet_name_a_dictionary_repeats_is_counted_as_decoded(tmp_path):
+    """A 1 MB file of one 4 kB joint name on 100,000 rows (400 MB once
+    read) passed the footer's check of 16 MiB and was read whole; it is
+    refused now before its text is expanded, in a fraction of the memory."""
+    from tests.hostile import run_subprocess
+
+    bomb = _dictionary_bomb(tmp_path / "bomb.parquet", 100_000, 4000)
+    assert bomb.stat().st_size < 2 << 20
+    outcome = run_subprocess("diff", bomb, bomb, "--max-input-mib", "16", memory_mib=4096)
+    assert_refused(outcome, str(bomb), "MiB of Parquet columns once decoded", "--max-input-mib")
+    assert outcome.max_rss_mib < 300, outcome.max_rss_mib
+
+
+def test_a_parquet_name_a_dictionary_repeats_within_the_limit_is_read(tmp_path):
+    bomb = _dictionary_bomb(tmp_path / "names.parquet", 1000, 100)
+    outcome = run_in_process("diff", bomb, bomb)
+    assert outcome.code == 0 and b"1000 rows" in outcome.stdout, outcome.stderr
+
+
+@pytest.mark.parametrize("column, shown", [("struct", "struct<a: string>"), ("list", "list<element: string>")])
+def test_a_nested_parquet_text_column_is_one_line(tmp_path, column, shown):
+    import pyarrow as pa
+
+    cell = {"a": "x"} if column == "struct" else ["x"]
+    bad = _parquet(tmp_path / "nested.parquet", {"frame": [0], "joint": pa.array([cell]), "x": [1.0]})
+    assert_refused(run_in_process("diff", bad, bad), str(bad), f"column 'joint' holds {shown}, not names")

@@ -31,7 +31,7 @@ import pyarrow.csv as pa_csv
 from .. import limits
 from ..errors import InputError
 from ..fast_tables import _lines_within
-from .tables import NUMERIC_COLUMNS, Table, _Builder, _check_header, csv_field_limit
+from .tables import BATCH_ROWS, NUMERIC_COLUMNS, Table, _Builder, _check_header, csv_field_limit
 
 
 def plain_table(data: bytes, start: int, header: list[str], delimiter: str, source: str, place) -> Table | None:
@@ -76,6 +76,8 @@ def parquet_table(data: bytes, source: str) -> Table:
     try:
         file = pq.ParquetFile(io.BytesIO(data))
         meta, names = file.metadata, file.schema_arrow.names
+        # (text read as dictionaries: its decoded size is measured before it is expanded)
+        file = pq.ParquetFile(io.BytesIO(data), metadata=meta, read_dictionary=_flat_columns(file))
         decoded = sum(meta.row_group(g).column(c).total_uncompressed_size
                       for g in range(meta.num_row_groups) for c in range(meta.num_columns))
     except (pa.ArrowException, OSError, ValueError) as err:
@@ -87,7 +89,9 @@ def parquet_table(data: bytes, source: str) -> Table:
         raise limits.over("elements", meta.num_rows * builder.width, "table cells", source)
     limits.check("input_mib", -(-decoded // (1 << 20)), "MiB of Parquet columns once decoded", source)
     try:
-        table = file.read()
+        table = _read_within_limits(file, builder.allowed, builder.width, source)
+    except InputError:
+        raise
     except (pa.ArrowException, OSError, ValueError) as err:
         raise InputError(f"not a readable Parquet file ({_short(err)})", source) from None
     for name in names:
@@ -111,6 +115,46 @@ def parquet_table(data: bytes, source: str) -> Table:
                           else ["" if v is None else v for v in table.column(h).to_pylist()]] for h in others}
     builder.count = table.num_rows
     return builder.table() or Table(np.zeros(0, np.int64), np.zeros(0, np.int64), [], others, {})
+
+
+def _flat_columns(file) -> list[str]:
+    """The columns that are not nested (what read_dictionary may name)."""
+    leaves = {file.schema.column(i).path for i in range(len(file.schema))}
+    return [name for name in file.schema_arrow.names if name in leaves]
+
+
+def _read_within_limits(file, allowed_rows: int, width: int, source: str) -> pa.Table:
+    """The file's rows, read a batch at a time, its rows and decoded bytes
+    counted as they come: the footer's sizes can lie, and omit what
+    dictionary-encoded text expands to (a 1 MB file of one 10 kB joint name
+    on a million rows decoded to 10 GB)."""
+    batches, rows, decoded = [], 0, 0
+    for batch in file.iter_batches(batch_size=BATCH_ROWS):
+        rows += batch.num_rows
+        if rows > allowed_rows:
+            raise limits.over("elements", rows * width, "table cells", source)
+        decoded += sum(map(_decoded_bytes, batch.columns))
+        limits.check("input_mib", -(-decoded // (1 << 20)), "MiB of Parquet columns once decoded", source)
+        batches.append(pa.record_batch([_expanded(c) for c in batch.columns], names=batch.schema.names))
+    if not batches:
+        return pa.schema([pa.field(f.name, _expanded_type(f.type)) for f in file.schema_arrow]).empty_table()
+    return pa.Table.from_batches(batches)
+
+
+def _decoded_bytes(column) -> int:
+    """The bytes ``column`` takes once its dictionary (if any) is expanded."""
+    if not pa.types.is_dictionary(column.type):
+        return column.nbytes
+    lengths = pc.take(pc.binary_length(column.dictionary), column.indices)
+    return (pc.sum(lengths).as_py() or 0) + 4 * len(column)
+
+
+def _expanded(column):
+    return column.cast(column.type.value_type) if pa.types.is_dictionary(column.type) else column
+
+
+def _expanded_type(type_):
+    return type_.value_type if pa.types.is_dictionary(type_) else type_
 
 
 def _frames(column, source: str) -> np.ndarray:
