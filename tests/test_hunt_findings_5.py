@@ -82,3 +82,32 @@ def test_a_nested_parquet_text_column_is_one_line(tmp_path, column, shown):
     cell = {"a": "x"} if column == "struct" else ["x"]
     bad = _parquet(tmp_path / "nested.parquet", {"frame": [0], "joint": pa.array([cell]), "x": [1.0]})
     assert_refused(run_in_process("diff", bad, bad), str(bad), f"column 'joint' holds {shown}, not names")
+
+
+# -- CSV tables the Arrow reader took another way ------------------------------------------------------------------
+
+def _both_readers(path, monkeypatch):
+    """The table as the general reader reads it and as the bulk reader
+    (Arrow, from any size) does: (rows, first error) of each."""
+    from fkcore.compare import tables
+    from fkcore.errors import InputError
+
+    outcomes = []
+    for bulk in (False, True):
+        monkeypatch.setattr(tables, "ARROW_TABLE_BYTES", 0 if bulk else 1 << 62)
+        try:
+            table = tables.read_table(path)
+            outcomes.append(sorted(zip(table.frames.tolist(), table.codes.tolist(), table.values["x"].tolist())))
+        except InputError as err:
+            outcomes.append(err.message)
+    return outcomes
+
+
+def test_a_csv_header_ended_by_a_lone_cr_keeps_its_first_row(tmp_path, monkeypatch):
+    """The csv module ends the header at a lone CR; Arrow's body began at the
+    first newline, after row 0: a table over 2 MB lost its first row."""
+    path = tmp_path / "cr.csv"
+    path.write_bytes(b"frame,joint,x\r0,a,99\n1,a,1\n2,a,2\n")
+    general, bulk = _both_readers(path, monkeypatch)
+    assert general == [(0, 0, 99.0), (1, 0, 1.0), (2, 0, 2.0)]
+    assert bulk == general

@@ -260,7 +260,9 @@ def _csv_table(data: bytes, delimiter: str, source: str) -> Table | None:
         others = [k for k, name in enumerate(header) if k not in (frame_at, joint_at)]
         place = _csv_place(data, delimiter)
         body = data.find(b"\n") + 1
-        if len(data) >= ARROW_TABLE_BYTES and body and data.find(b'"', 0, body) < 0:
+        # (Arrow reads from the first newline: the header must end there, not at a lone CR)
+        header_ends = data.find(b"\r", 0, body) in (-1, body - 2)
+        if len(data) >= ARROW_TABLE_BYTES and body and data.find(b'"', 0, body) < 0 and header_ends:
             from .arrow_tables import plain_table
 
             table = plain_table(data, body, header, delimiter, source, place)
