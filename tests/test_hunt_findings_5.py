@@ -111,3 +111,15 @@ def test_a_csv_header_ended_by_a_lone_cr_keeps_its_first_row(tmp_path, monkeypat
     general, bulk = _both_readers(path, monkeypatch)
     assert general == [(0, 0, 99.0), (1, 0, 1.0), (2, 0, 2.0)]
     assert bulk == general
+
+
+@pytest.mark.parametrize("frame, x", [("0x10", "1"), ("0XFFFFFFFFFFFFFFFF", "1"), ("3", "nan(1)")])
+def test_a_cell_only_arrow_reads_as_a_number_is_refused_by_both_readers(tmp_path, monkeypatch, frame, x):
+    """Arrow read frame 0x10 as 16 (0XFFFFFFFFFFFFFFFF as -1) and nan(1) as
+    NaN, where the general reader refuses them: a table over 2 MB holding
+    one was compared, the same table under 2 MB refused."""
+    path = tmp_path / "t.csv"
+    path.write_text(f"frame,joint,x\n1,a,1\n{frame},a,{x}\n")
+    general, bulk = _both_readers(path, monkeypatch)
+    assert isinstance(general, str) and general.startswith("row 3: "), general
+    assert bulk == general

@@ -5,7 +5,8 @@ they are plainly fk's tables.
 Arrow reads the body only when both readers would split it into the same
 rows and cells: no quote character anywhere, a carriage return only before
 a newline, no line over the csv module's field limit (``fast_tables``'s
-checks). Its parse then refuses what the general reader might take another
+checks), no "0x" or "(" (hex frames and NaN payloads: numbers to Arrow
+only). Its parse then refuses what the general reader might take another
 way (a ragged row, a frame that is not plain digits, a number Python's
 float() reads but Arrow does not): the general reader then reads the table,
 and names any error. tests/test_compare_tables.py holds both readers to the
@@ -34,11 +35,19 @@ from ..fast_tables import _lines_within
 from .tables import BATCH_ROWS, NUMERIC_COLUMNS, Table, _Builder, _check_header, csv_field_limit
 
 
+# What Arrow reads as a number and Python's int() and float() refuse: hex
+# frames (0x10 as 16, 0xFFFFFFFFFFFFFFFF wrapped to -1) and NaN payloads
+# (nan(1)). A body holding any is left to the general reader.
+_ARROW_ONLY_NUMBERS = (b"0x", b"0X", b"(")
+
+
 def plain_table(data: bytes, start: int, header: list[str], delimiter: str, source: str, place) -> Table | None:
     """The table whose header is ``header`` and whose body is ``data[start:]``
     (UTF-8), or None when the general reader must read it. Repeated rows are
     refused as the general reader refuses them (``place`` names rows)."""
     if data.find(b'"', start) >= 0 or not _lines_within(data, start, csv_field_limit()):
+        return None
+    if any(data.find(text, start) >= 0 for text in _ARROW_ONLY_NUMBERS):
         return None
     if data.find(b"\r", start) >= 0 and data.count(b"\r", start) != data.count(b"\r\n", start):
         return None
