@@ -123,3 +123,17 @@ def test_a_cell_only_arrow_reads_as_a_number_is_refused_by_both_readers(tmp_path
     general, bulk = _both_readers(path, monkeypatch)
     assert isinstance(general, str) and general.startswith("row 3: "), general
     assert bulk == general
+
+
+# -- JSON Lines rows holding a Unicode line separator --------------------------------------------------------------
+
+@pytest.mark.parametrize("separator", ["\u2028", "\u2029", "\x85"])
+def test_a_json_lines_name_holding_a_unicode_line_separator_is_one_row(tmp_path, separator):
+    """JSON allows U+2028, U+2029 and U+0085 unescaped in a string, and
+    str.splitlines split the row there: "not JSON: Unterminated string"."""
+    name = f"a{separator}b"
+    (tmp_path / "t.jsonl").write_text('{"frame": 0, "joint": "%s", "x": 1}\r\n{"frame": 1, "joint": "c", "x": 2}\r'
+                                      '{"frame": 2, "joint": "c", "x": 3}\n' % name, encoding="utf-8")
+    (tmp_path / "t.csv").write_text(f"frame,joint,x\n0,{name},1\n1,c,2\n2,c,3\n", encoding="utf-8")
+    outcome = run_in_process("diff", tmp_path / "t.jsonl", tmp_path / "t.csv")
+    assert outcome.code == 0 and b"3 rows" in outcome.stdout, outcome.stderr

@@ -435,7 +435,7 @@ def _jsonl_table(text: str, source: str) -> Table | None:
 
     builder, keys, batch = None, None, None
     lines = array("q")                  # the line of each row, for messages
-    for n, line in enumerate(text.splitlines(), 1):
+    for n, line in enumerate(_json_lines(text), 1):
         if not line.strip():
             continue
         here = f"line {n}"
@@ -466,6 +466,15 @@ def _jsonl_table(text: str, source: str) -> Table | None:
     if batch[0]:
         builder.add(*batch)
     return builder.table()
+
+
+def _json_lines(text: str) -> list[str]:
+    """The lines of a JSON Lines text, split at LF, CRLF or CR only:
+    str.splitlines also splits at U+2028, U+2029 and U+0085, which a JSON
+    string may hold as they are (a joint named "a\u2028b" broke its row)."""
+    import re
+
+    return re.split(r"\r\n?|\n", text)
 
 
 # -- comparing ---------------------------------------------------------------------------------------------------
