@@ -137,3 +137,56 @@ def test_a_json_lines_name_holding_a_unicode_line_separator_is_one_row(tmp_path,
     (tmp_path / "t.csv").write_text(f"frame,joint,x\n0,{name},1\n1,c,2\n2,c,3\n", encoding="utf-8")
     outcome = run_in_process("diff", tmp_path / "t.jsonl", tmp_path / "t.csv")
     assert outcome.code == 0 and b"3 rows" in outcome.stdout, outcome.stderr
+
+
+# -- fk plot: a long joint name shortened a character at a time -----------------------------------------------------
+
+def _characters_measured(monkeypatch) -> list:
+    """Counts the characters the font lays out (text_width and the like)."""
+    from fkcore.raster import text
+
+    counted = [0]
+    original = text._Font.numbers
+
+    def numbers(self, string):
+        counted[0] += len(string)
+        return original(self, string)
+
+    monkeypatch.setattr(text._Font, "numbers", numbers)
+    return counted
+
+
+def _long_named_chain(path, length: int):
+    import json
+
+    name = "a" * length
+    path.write_text(json.dumps({"format": "fk-hierarchy", "version": 1, "name": "n", "joints": [
+        {"name": name, "parent": None, "offset": [0, 0, 0]}, {"name": "b", "parent": name, "offset": [0, 1, 0]}]}))
+    return path
+
+
+def test_a_long_joint_label_is_shortened_in_one_measure(tmp_path, monkeypatch):
+    """A 200 kB hierarchy of one 100,000-character joint name took 18 s to
+    plot with --labels: its label was cut a character at a time, each cut
+    measured whole (quadratic). Now the prefixes are measured once."""
+    hierarchy = _long_named_chain(tmp_path / "long.json", 5000)
+    counted = _characters_measured(monkeypatch)
+    outcome = run_in_process("plot", hierarchy, "--labels", "-o", tmp_path / "long.png")
+    assert outcome.code == 0, outcome.stderr
+    assert counted[0] < 20 * 5000, counted[0]
+
+
+@pytest.mark.parametrize("text, room", [("a" * 300, 100.0), ("joint, joint, joint, joint", 70.0), ("abc", 1.0),
+                                        ("abc", 1000.0), ("", 0.0), ("x, y, z, w", 30.0)])
+def test_shortened_text_is_what_cutting_a_character_at_a_time_gave(text, room):
+    from fkcore.plot.canvas import shortened
+    from fkcore.raster import text_width
+
+    def cut_one_at_a_time(text, size, room):             # the old way, the oracle
+        if text_width(text, size) <= room:
+            return text
+        while text and text_width(text + "...", size) > room:
+            text = text[:-1]
+        return text.rstrip(", ") + "..."
+
+    assert shortened(text, 13, room) == cut_one_at_a_time(text, 13, room)

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..raster import BACKGROUND, Canvas, text_width
+from ..raster import BACKGROUND, Canvas, prefix_widths, text_width
 from . import marks
 from .labels import LABEL_SIZE
 from .layout import PANEL_CAPTION, Sheet, View, camera, fit, onion_frames, stroke_width
@@ -64,11 +64,13 @@ def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None, o
 
 def shortened(text: str, size: int, room: float) -> str:
     """``text``, cut to end in "..." if it would be wider than ``room`` pixels."""
-    if text_width(text, size) <= room:
+    widths = prefix_widths(text, size)
+    if widths[-1] <= room:
         return text
-    while text and text_width(text + "...", size) > room:
-        text = text[:-1]
-    return text.rstrip(", ") + "..."
+    # the longest prefix that fits with "...", from the widths of all prefixes at once
+    # (cut a character at a time, a 100 kB joint name took 18 s to label)
+    fits = np.flatnonzero(widths + text_width("...", size) <= room)
+    return text[:int(fits[-1]) if len(fits) else 0].rstrip(", ") + "..."
 
 
 def inside(item, width: int, height: int):

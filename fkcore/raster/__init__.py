@@ -19,9 +19,10 @@ from __future__ import annotations
 
 from . import strokes, text
 from .surface import BACKGROUND, Canvas
-from .text import FONT, text_width
+from .text import FONT, prefix_widths, text_width
 
-__all__ = ["BACKGROUND", "FONT", "Canvas", "clear_glyph_and_stamp_caches", "text_width"]
+__all__ = ["BACKGROUND", "FONT", "Canvas", "clear_glyph_and_stamp_caches", "prefix_widths",
+           "text_width"]
 
 
 def clear_glyph_and_stamp_caches() -> None:

@@ -55,6 +55,17 @@ def text_width(string: str, size: int) -> int:
     return int(font.tables()[0][numbers].sum()) if len(numbers) else 0
 
 
+def prefix_widths(string: str, size: int) -> np.ndarray:
+    """(len(string) + 1,) the text_width of each prefix of ``string``:
+    string[:k] is element k wide, all found in one pass."""
+    font = _font(int(size))
+    numbers = font.numbers(string)
+    widths = np.zeros(len(numbers) + 1, dtype=np.int64)
+    if len(numbers):
+        np.cumsum(font.tables()[0][numbers], out=widths[1:])
+    return widths
+
+
 class _Font:
     """The glyphs of one size met so far, as flat tables: glyph g's coverage
     pixels are entries first[g] .. first[g] + count[g] of (xs, ys, values),
