@@ -287,6 +287,8 @@ def run(args) -> int:
                     code = running.run_command(module.run, case_args)
             finally:
                 _restore_limits(LIMITS, limits_of_check)     # a case's --max-* holds for that case only
+            if args.junit:
+                _refuse_report_over_what_was_read(args.junit, number)
             if code != 0:
                 outcome = ("error", err.getvalue().strip().splitlines()[-1] if err.getvalue().strip()
                            else f"fk {case['command']} exited {code}")
@@ -320,6 +322,21 @@ def run(args) -> int:
     if args.junit:
         _write_junit(args.junit, args.manifest, results)
     return args.verdict
+
+
+def _refuse_report_over_what_was_read(junit, number: int) -> None:
+    """The report may not replace a file case ``number`` read that its
+    manifest does not name (a glTF's buffer, a USD layer): known only once
+    the case has run, and forgotten when the next one starts, so checked
+    after each case (the report was written over a .gltf's .bin)."""
+    from fkcore.errors import InputError
+
+    from .output import plan
+
+    try:
+        plan([junit])
+    except InputError as err:
+        raise InputError(f"{err.message} (case {number} read it)", err.source) from None
 
 
 def _restore_limits(limits, values: dict) -> None:

@@ -190,3 +190,36 @@ def test_shortened_text_is_what_cutting_a_character_at_a_time_gave(text, room):
         return text.rstrip(", ") + "..."
 
     assert shortened(text, 13, room) == cut_one_at_a_time(text, 13, room)
+
+
+# -- fk check --junit over a file a case read but the manifest does not name ----------------------------------------
+
+def test_the_report_over_a_gltf_buffer_a_case_read_is_refused(tmp_path):
+    """A case posing a .gltf reads its .bin, which the manifest does not
+    name; every case forgets the last one's inputs, so by the time the
+    report was written nothing knew: --junit CesiumMan_data.bin replaced
+    the buffer with XML. Now refused after the case that read it."""
+    import shutil
+
+    from tests.conftest import SAMPLES
+    from tests.hostile import snapshot
+
+    for item in (SAMPLES / "gltf" / "CesiumMan" / "glTF").iterdir():
+        shutil.copy(item, tmp_path)
+    shutil.copy(SAMPLES / "gltf" / "CesiumMan" / "CesiumMan.expected.csv", tmp_path)
+    shutil.copytree(SAMPLES / "arm4", tmp_path / "arm4")
+    manifest = tmp_path / "suite.toml"
+    manifest.write_text('[[case]]\ncommand = "pose"\ninput = "CesiumMan.gltf"\nargs = ["--fps", "10"]\n'
+                        'expected = "CesiumMan.expected.csv"\n\n'
+                        '[[case]]\ncommand = "pose"\ninput = "arm4/arm4.json"\nargs = ["-a", "arm4/arm4.angles.csv"]\n'
+                        'expected = "arm4/arm4.expected.csv"\n')
+    buffer = tmp_path / "CesiumMan_data.bin"
+    (tmp_path / "link.bin").symlink_to(buffer.name)
+    before = snapshot(tmp_path)
+    for report in (buffer, tmp_path / "link.bin"):
+        outcome = run_in_process("check", manifest, "--junit", report)
+        assert outcome.code == 2 and outcome.error_lines[-1].startswith(f"fk: error: {report}: "), outcome.stderr
+        assert "destroy" in outcome.error_lines[-1] and "case 1 read it" in outcome.error_lines[-1]
+        assert len(outcome.error_lines) == 1
+        assert snapshot(tmp_path) == before
+    assert run_in_process("check", manifest, "--junit", tmp_path / "report.xml").code == 0
