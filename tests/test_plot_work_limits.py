@@ -173,3 +173,48 @@ def test_plots_of_real_files_stay_well_inside_the_limits(tmp_path, monkeypatch, 
     (work,) = made
     assert 0 < work.strokes.spent < limits.STROKE_SAMPLES_PER_PIXEL * limits.LIMITS.pixels / 4
     assert work.labels.spent < limits.LIMITS.elements / 4
+
+
+# -- texts: cut to what an image can show, and a bound on the glyphs rendered --------------------------------
+
+def test_a_name_of_thousands_of_distinct_characters_renders_a_bounded_number_of_glyphs(tmp_path, monkeypatch):
+    """A 120 kB hierarchy whose joint name holds 20,000 distinct CJK
+    characters took 3.6 s to label (OpenImageIO renders each new glyph, some
+    0.16 ms); a million distinct code points would take minutes."""
+    import json
+
+    from fkcore.raster import text
+
+    name = "".join(chr(0x4E00 + k) for k in range(6000))
+    hierarchy = tmp_path / "wide.json"
+    hierarchy.write_text(json.dumps({"joints": [{"name": name, "offset": [0, 0, 0]},
+                                                {"name": "b", "parent": name, "offset": [0, 1, 0]}]}))
+    rendered = []
+    original = text._render_glyph
+    monkeypatch.setattr(text, "_render_glyph", lambda char, size: rendered.append((char, size)) or
+                        original(char, size))
+    text.clear_glyphs()
+    try:
+        done = run_fk("plot", hierarchy, "--labels", "-q", "-o", tmp_path / "p.png")
+        assert done.returncode == 0, done.stderr
+    finally:
+        text.clear_glyphs()            # the stand-ins are this test's, not the next one's
+    sizes = {size for _, size in rendered}
+    # not every character of the name: at most the bound (and "?" for the rest) at each size
+    counts = [sum(1 for _, s in rendered if s == size) for size in sizes]
+    assert counts and max(counts) <= text.MAX_GLYPHS + 1 < len(name)
+
+
+def test_texts_are_measured_and_drawn_up_to_their_cut(tmp_path, monkeypatch):
+    from fkcore.raster import text
+
+    measured = []
+    original = text._Font.numbers
+    monkeypatch.setattr(text._Font, "numbers", lambda self, s: measured.append(len(s)) or original(self, s))
+    assert text.text_width("a" * 50_000, 11) == text.text_width("a" * text.MAX_TEXT_CHARS, 11)
+    assert len(text.prefix_widths("a" * 50_000, 11)) == text.MAX_TEXT_CHARS + 1
+    from fkcore.plot.canvas import shortened
+
+    cut = shortened("a" * 50_000, 11, 1e9)                 # room for all, but longer than texts are drawn
+    assert cut.endswith("...") and len(cut) <= text.MAX_TEXT_CHARS + 3
+    assert max(measured) <= text.MAX_TEXT_CHARS

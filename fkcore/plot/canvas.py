@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..raster import BACKGROUND, Canvas, prefix_widths, text_width
+from ..raster import BACKGROUND, MAX_TEXT_CHARS, Canvas, prefix_widths, text_width
 from . import marks
 from .labels import LABEL_SIZE
 from .layout import PANEL_CAPTION, Sheet, View, camera, fit, onion_frames, stroke_width
@@ -63,9 +63,10 @@ def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None, o
 
 
 def shortened(text: str, size: int, room: float) -> str:
-    """``text``, cut to end in "..." if it would be wider than ``room`` pixels."""
+    """``text``, cut to end in "..." if it would be wider than ``room`` pixels
+    (or is longer than texts are drawn)."""
     widths = prefix_widths(text, size)
-    if widths[-1] <= room:
+    if widths[-1] <= room and len(text) <= MAX_TEXT_CHARS:
         return text
     # the longest prefix that fits with "...", from the widths of all prefixes at once
     # (cut a character at a time, a 100 kB joint name took 18 s to label)

@@ -19,9 +19,9 @@ from __future__ import annotations
 
 from . import strokes, text
 from .surface import BACKGROUND, Canvas
-from .text import FONT, prefix_widths, text_width
+from .text import FONT, MAX_TEXT_CHARS, prefix_widths, text_width
 
-__all__ = ["BACKGROUND", "FONT", "Canvas", "clear_glyph_and_stamp_caches", "prefix_widths",
+__all__ = ["BACKGROUND", "FONT", "MAX_TEXT_CHARS", "Canvas", "clear_glyph_and_stamp_caches", "prefix_widths",
            "text_width"]
 
 

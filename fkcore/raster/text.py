@@ -12,6 +12,13 @@ import numpy as np
 from ..arrays import sorted_unique
 
 FONT = "DroidSans"
+# A text is drawn and measured up to this many characters (wider than any
+# image fk draws: a 100,000-character joint name is cut, not laid out whole).
+MAX_TEXT_CHARS = 4096
+# Distinct characters rendered per size (OpenImageIO takes ~0.16 ms each):
+# past them, characters show as "?" (a name of a million distinct code
+# points took minutes to label).
+MAX_GLYPHS = 4096
 
 
 def glyph_pixels(items, size):
@@ -27,7 +34,7 @@ def glyph_pixels(items, size):
         groups.setdefault(key, []).append(item)
     for (color, text_size), group in groups.items():
         font = _font(text_size)
-        strings = [item[2] for item in group]
+        strings = [item[2][:MAX_TEXT_CHARS] for item in group]
         glyph = font.numbers("".join(strings))
         lengths = np.fromiter(map(len, strings), dtype=np.int64, count=len(strings))
         if not len(glyph):
@@ -51,15 +58,16 @@ def glyph_pixels(items, size):
 def text_width(string: str, size: int) -> int:
     """Pixels the pen advances over ``string`` (as ``Canvas.texts`` lays it out)."""
     font = _font(int(size))
-    numbers = font.numbers(string)
+    numbers = font.numbers(string[:MAX_TEXT_CHARS])
     return int(font.tables()[0][numbers].sum()) if len(numbers) else 0
 
 
 def prefix_widths(string: str, size: int) -> np.ndarray:
-    """(len(string) + 1,) the text_width of each prefix of ``string``:
-    string[:k] is element k wide, all found in one pass."""
+    """(len(string) + 1,) the text_width of each prefix of ``string``
+    (at most MAX_TEXT_CHARS + 1: of the text as drawn): string[:k] is
+    element k wide, all found in one pass."""
     font = _font(int(size))
-    numbers = font.numbers(string)
+    numbers = font.numbers(string[:MAX_TEXT_CHARS])
     widths = np.zeros(len(numbers) + 1, dtype=np.int64)
     if len(numbers):
         np.cumsum(font.tables()[0][numbers], out=widths[1:])
@@ -89,11 +97,22 @@ class _Font:
         glyph = self._lookup[codes]
         if (glyph < 0).any():
             for code in sorted_unique(codes[glyph < 0]).tolist():
+                if len(self.glyphs) >= MAX_GLYPHS:
+                    self._lookup[code] = self._stand_in()
+                    continue
                 self._lookup[code] = len(self.glyphs)
                 self.glyphs.append(_render_glyph(chr(code), self.size))
             self._tables = None
             glyph = self._lookup[codes]
         return glyph
+
+    def _stand_in(self) -> int:
+        """The glyph number of "?", for characters past MAX_GLYPHS."""
+        code = ord("?")
+        if self._lookup[code] < 0:
+            self._lookup[code] = len(self.glyphs)
+            self.glyphs.append(_render_glyph("?", self.size))
+        return int(self._lookup[code])
 
     def tables(self):
         if self._tables is None:
