@@ -257,6 +257,7 @@ def run(args) -> int:
 
     from fkcore.compare import compare
     from fkcore.errors import InputError
+    from fkcore.files import inputs_read
     from fkcore.limits import LIMITS
 
     from . import commands, running
@@ -273,6 +274,7 @@ def run(args) -> int:
     results = []
     args.verdict = exitcodes.DIFFERENT      # until every case has run: a closed pipe must not read as a pass
     limits_of_check = dataclasses.asdict(LIMITS)
+    read_by_cases: set[str] = set()         # every file a case's command read: --update must not replace one
     with tempfile.TemporaryDirectory(prefix="fk-check-") as tmp:
         for number, case in enumerate(cases, 1):
             started = time.perf_counter()
@@ -287,6 +289,7 @@ def run(args) -> int:
                     code = running.run_command(module.run, case_args)
             finally:
                 _restore_limits(LIMITS, limits_of_check)     # a case's --max-* holds for that case only
+            read_by_cases.update(inputs_read())     # (the next case's run forgets them)
             if args.junit:
                 _refuse_report_over_what_was_read(args.junit, number)
             if code != 0:
@@ -305,7 +308,7 @@ def run(args) -> int:
                 except InputError as e:
                     outcome = ("error", str(e))
             if outcome[0] == "fail" and args.update and code == 0:
-                _update_expected(out, expected, args.manifest, cases)
+                _update_expected(out, expected, args.manifest, cases, read_by_cases)
                 outcome = ("updated", f"{case['expected']} rewritten ({outcome[1]})")
             results.append((case, outcome, time.perf_counter() - started))
             label = {"ok": "ok     ", "fail": "FAIL   ", "error": "ERROR  ", "updated": "UPDATED"}[outcome[0]]
@@ -344,11 +347,13 @@ def _restore_limits(limits, values: dict) -> None:
         setattr(limits, field, value)
 
 
-def _update_expected(out: Path, expected: Path, manifest, cases) -> None:
+def _update_expected(out: Path, expected: Path, manifest, cases, read_by_cases=()) -> None:
     """Write the case's output over its expected file, whole or not at all
     (through open_output). The comparison read the expected file, which
     made it an input; it is the one input --update may replace, so the
-    record starts again from the manifest and the files its cases read."""
+    record starts again from the manifest, the files its cases name and
+    the files the cases run so far read (a hierarchy's mesh file, a glTF's
+    buffer, a USD layer: one of those as an expected file is refused)."""
     import shutil
 
     from fkcore.files import forget_inputs, record_input
@@ -362,6 +367,8 @@ def _update_expected(out: Path, expected: Path, manifest, cases) -> None:
         for name in (case["input"], *case.get("args", [])):
             if (folder / name).resolve() != expected.resolve():
                 record_input(folder / name)
+    for name in read_by_cases:
+        record_input(name)
     with open_output(str(expected)) as stream, open(out, "rb") as produced:
         shutil.copyfileobj(produced, stream)
 

@@ -36,6 +36,11 @@ def input_named_by(st: os.stat_result) -> str | None:
     return _INPUTS.get((st.st_dev, st.st_ino))
 
 
+def inputs_read() -> list[str]:
+    """The inputs recorded so far, as they were named."""
+    return list(_INPUTS.values())
+
+
 def forget_inputs() -> None:
     """Start a new command's record (a batch runs many in one process)."""
     _INPUTS.clear()

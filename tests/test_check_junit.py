@@ -45,3 +45,27 @@ def test_a_report_beside_the_suite_is_written(suite):
     assert done.code == 0, done.stderr
     assert done.stdout.decode().splitlines()[-1] == "2 passed, 0 failed"
     assert report.read_text().count("<testcase ") == 2
+
+
+def test_update_never_replaces_a_file_another_case_read(tmp_path):
+    """Case "part" poses a hierarchy whose link mesh is part.obj (a file
+    the manifest does not name); case "obj" expects its own mesh in
+    part.obj. --update rewrote part.obj, the first case's input, with the
+    second's output; now it is refused and the file is left as it was."""
+    import json
+
+    (tmp_path / "part.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    (tmp_path / "linked.json").write_text(json.dumps({"joints": [
+        {"name": "root", "rotate": "y", "geometry": {"shape": "mesh", "file": "part.obj"}}]}))
+    shutil.copy(SAMPLES / "arm4" / "arm4.json", tmp_path / "arm4.json")
+    manifest = tmp_path / "suite.toml"
+    manifest.write_text('[[case]]\nname = "part"\ncommand = "mesh"\ninput = "linked.json"\nexpected = "linked.obj"\n\n'
+                        '[[case]]\nname = "obj"\ncommand = "mesh"\ninput = "arm4.json"\nexpected = "part.obj"\n')
+    from tests.conftest import run_fk
+
+    assert run_fk("mesh", tmp_path / "linked.json", "-o", tmp_path / "linked.obj").returncode == 0
+    before = (tmp_path / "part.obj").read_bytes()
+    done = run_in_process("check", manifest, "--update")
+    assert done.code == 2
+    assert "part.obj" in done.stderr.decode() and "Traceback" not in done.stderr.decode()
+    assert (tmp_path / "part.obj").read_bytes() == before
