@@ -30,6 +30,17 @@ _SURROGATE_ESCAPE = re.compile(r"\\u[dD][89a-fA-F]")
 _LONG_INTEGER = re.compile(r"\d{300,}")
 
 
+def lines(text: str) -> list[str]:
+    """The lines of a JSON Lines text, split at LF, CRLF or CR only:
+    str.splitlines also splits at U+2028, U+2029 and U+0085, which a JSON
+    string may hold as they are (orjson writes them so: a joint named
+    "a\u2028b" broke its row in two)."""
+    return _LINE_BREAK.split(text)
+
+
+_LINE_BREAK = re.compile(r"\r\n?|\n")
+
+
 def loads(text: str, source: str | None, *, place=None, finite: bool = True, object_pairs_hook=None):
     """The document in ``text``, or an InputError naming ``source`` and, where
     the parser says, the line and column; the parsed document then passes

@@ -426,7 +426,7 @@ def _is_table_row(obj: dict, skeleton: Skeleton) -> bool:
 def _from_jsonl(text: str, skeleton: Skeleton, source: str, default_scale: float) -> Poses:
     rows, times = [], []
     walk = jsontext.may_need_checking(text)
-    for lineno, line in enumerate(text.splitlines(), start=1):
+    for lineno, line in enumerate(jsontext.lines(text), start=1):
         if not line.strip():
             continue
         if len(rows) == LIMITS.frames:

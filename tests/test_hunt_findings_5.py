@@ -4,6 +4,7 @@ refuses them in one line (or reads them right), within its limits."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from tests.hostile import assert_refused, run_in_process
@@ -137,6 +138,25 @@ def test_a_json_lines_name_holding_a_unicode_line_separator_is_one_row(tmp_path,
     (tmp_path / "t.csv").write_text(f"frame,joint,x\n0,{name},1\n1,c,2\n2,c,3\n", encoding="utf-8")
     outcome = run_in_process("diff", tmp_path / "t.jsonl", tmp_path / "t.csv")
     assert outcome.code == 0 and b"3 rows" in outcome.stdout, outcome.stderr
+
+
+@pytest.mark.parametrize("separator", ["\u2028", "\u2029", "\x85"])
+def test_a_json_lines_angle_set_keyed_by_such_a_name_poses(tmp_path, separator):
+    """The same in a JSON Lines angle set: its key (a joint's name) was cut."""
+    import json
+
+    name = f"a{separator}b"
+    (tmp_path / "h.json").write_text(json.dumps({"joints": [{"name": name, "rotate": "z"},
+                                                            {"name": "tip", "parent": name, "offset": [1, 0, 0]}]}),
+                                     encoding="utf-8")
+    (tmp_path / "a.jsonl").write_text('{"%s": 90}\n{"%s": 0}\n' % (name, name), encoding="utf-8")
+    outcome = run_in_process("pose", tmp_path / "h.json", "-a", tmp_path / "a.jsonl")
+    assert outcome.code == 0, outcome.stderr
+    rows = outcome.stdout.decode().split("\n")[:-1]          # (the name's separator is no row's end)
+    assert rows[0] == "frame,joint,x,y,z" and len(rows) == 5
+    assert rows[1] == f"0,{name},0.0,0.0,0.0"
+    tips = [[float(v) for v in r.split(",")[2:4]] for r in rows if r.startswith(("0,tip", "1,tip"))]
+    assert np.allclose(tips, [[0, 1], [1, 0]], atol=1e-12)
 
 
 # -- fk plot: a long joint name shortened a character at a time -----------------------------------------------------

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import limits
+from .. import jsontext, limits
 from ..errors import InputError
 from ..files import read_input
 from .comparison import Comparison, beyond_tolerance
@@ -372,8 +372,6 @@ def _load_json(text: str, source: str, where: str = ""):
     """A JSON document of a table: not JSON, NaN or Infinity (JSON has
     neither), nesting too deep and keys given twice in one object are
     InputErrors, led by ``where`` ("line 3: ")."""
-    from .. import jsontext
-
     try:
         return jsontext.parse(text, None, object_pairs_hook=jsontext.no_duplicate_keys)
     except InputError as err:
@@ -435,7 +433,7 @@ def _jsonl_table(text: str, source: str) -> Table | None:
 
     builder, keys, batch = None, None, None
     lines = array("q")                  # the line of each row, for messages
-    for n, line in enumerate(_json_lines(text), 1):
+    for n, line in enumerate(jsontext.lines(text), 1):
         if not line.strip():
             continue
         here = f"line {n}"
@@ -466,15 +464,6 @@ def _jsonl_table(text: str, source: str) -> Table | None:
     if batch[0]:
         builder.add(*batch)
     return builder.table()
-
-
-def _json_lines(text: str) -> list[str]:
-    """The lines of a JSON Lines text, split at LF, CRLF or CR only:
-    str.splitlines also splits at U+2028, U+2029 and U+0085, which a JSON
-    string may hold as they are (a joint named "a\u2028b" broke its row)."""
-    import re
-
-    return re.split(r"\r\n?|\n", text)
 
 
 # -- comparing ---------------------------------------------------------------------------------------------------
