@@ -218,3 +218,31 @@ def test_texts_are_measured_and_drawn_up_to_their_cut(tmp_path, monkeypatch):
     cut = shortened("a" * 50_000, 11, 1e9)                 # room for all, but longer than texts are drawn
     assert cut.endswith("...") and len(cut) <= text.MAX_TEXT_CHARS + 3
     assert max(measured) <= text.MAX_TEXT_CHARS
+
+
+def test_the_drawn_joints_of_a_comb_of_undrawn_nodes_are_found_in_one_pass():
+    """A chain of 3,000 undrawn nodes, each with a drawn leaf: walking up
+    from each drawn joint to its nearest drawn ancestor was quadratic (some
+    4.5 million steps here); the parents are now looked at once each."""
+    from fkcore.plot import Figure
+
+    n = 3000
+    looked = [0]
+
+    class Counted(np.ndarray):                      # counts what is read of the parents
+        def __getitem__(self, key):
+            looked[0] += 1
+            return super().__getitem__(key)
+
+        def tolist(self):
+            looked[0] += len(self)
+            return super().tolist()
+
+    class Skeleton:                                 # what a Figure reads of a skeleton
+        names = [f"n{k}" for k in range(2 * n)]
+        n_joints = 2 * n
+        parents = np.array([-1] + [2 * ((k - 1) // 2) for k in range(1, 2 * n)]).view(Counted)
+
+    figure = Figure(Skeleton, {0} | set(range(1, 2 * n, 2)))     # the root and the leaves
+    assert figure.parents.tolist() == [-1] + [0] * n              # the spine between is not drawn
+    assert looked[0] <= 4 * n

@@ -22,12 +22,13 @@ class Figure:
         every = skeleton.parents
         self.joints = np.arange(skeleton.n_joints) if joints is None else np.array(sorted(joints), dtype=np.int64)
         place = {int(j): k for k, j in enumerate(self.joints)}
-        parents = []
-        for j in self.joints.tolist():
-            p = int(every[j])
-            while p >= 0 and p not in place:       # the nearest drawn ancestor
-                p = int(every[p])
-            parents.append(place[p] if p >= 0 else -1)
+        # each joint's nearest drawn ancestor, parents first (the skeleton's
+        # order), from its parent's: one step a joint, where walking up from
+        # each was quadratic in a comb of undrawn nodes
+        nearest = [-1] * len(every)
+        for j, p in enumerate(every.tolist()):
+            nearest[j] = -1 if p < 0 else p if p in place else nearest[p]
+        parents = [place[nearest[j]] if nearest[j] >= 0 else -1 for j in self.joints.tolist()]
         self.names = [skeleton.names[j] for j in self.joints.tolist()]
         self.parents = np.array(parents, dtype=np.int64)
         kids: list[list[int]] = [[] for _ in self.names]
