@@ -135,6 +135,24 @@ class _Builder:
             self.raise_repeat()
             raise limits.over("elements", self.count * self.width, "table cells", self.source)
 
+    # -- batches given a row or a frame at a time (the JSON layouts)
+    def new_batch(self) -> tuple[list, list, list]:
+        """Empty (frames, joints, each column's cells) lists to fill."""
+        return [], [], [[] for _ in self.columns]
+
+    def add_if_full(self, batch) -> tuple[list, list, list]:
+        """Store ``batch`` once it holds BATCH_ROWS rows; the batch to fill next."""
+        if len(batch[0]) < BATCH_ROWS:
+            return batch
+        self.add(*batch)
+        return self.new_batch()
+
+    def finish(self, batch) -> Table | None:
+        """Store what ``batch`` holds; the table (None: no rows)."""
+        if batch[0]:
+            self.add(*batch)
+        return self.table()
+
     def table(self) -> Table | None:
         if not self.count:
             return None
@@ -388,8 +406,7 @@ def _json_table(text: str, source: str) -> Table | None:
         raise InputError("not an fk joint table (a JSON object with 'joints' and 'frames' lists)", source)
     joints, frames = doc["joints"], doc["frames"]
     n = len(joints)
-    builder = None
-    batch: tuple[list, list, list] | None = None
+    builder = batch = None
     for k, fr in enumerate(frames):
         here = f"frames[{k}]"
         if not isinstance(fr, dict):
@@ -405,7 +422,7 @@ def _json_table(text: str, source: str) -> Table | None:
             # row k * n + j is frames[k]'s joint j
             builder = _Builder(columns, source, lambda p: f"frames[{p // n}] joint {p % n}", json=True)
             first_columns = columns
-            batch = ([], [], [[] for _ in columns])
+            batch = builder.new_batch()
         elif columns != first_columns:
             raise InputError(f"{here}: its columns differ from frames[0]'s "
                              f"({', '.join(sorted(set(columns) ^ set(first_columns)))})", source)
@@ -418,14 +435,8 @@ def _json_table(text: str, source: str) -> Table | None:
             at += len(cols)
         if "time" in fr:
             batch[2][at].extend([fr["time"]] * n)
-        if len(batch[0]) >= BATCH_ROWS:
-            builder.add(*batch)
-            batch = ([], [], [[] for _ in columns])
-    if builder is None:
-        return None
-    if batch[0]:
-        builder.add(*batch)
-    return builder.table()
+        batch = builder.add_if_full(batch)
+    return None if builder is None else builder.finish(batch)
 
 
 def _jsonl_table(text: str, source: str) -> Table | None:
@@ -444,7 +455,7 @@ def _jsonl_table(text: str, source: str) -> Table | None:
             keys = (set(obj), n)
             columns = [c for c in obj if c not in ("frame", "joint")]
             builder = _Builder(columns, source, lambda p: f"line {lines[p]}", json=True)
-            batch = ([], [], [[] for _ in columns])
+            batch = builder.new_batch()
         elif set(obj) != keys[0]:
             if batch[0]:
                 builder.add(*batch)               # an error in an earlier row comes first
@@ -456,14 +467,8 @@ def _jsonl_table(text: str, source: str) -> Table | None:
         for column, cells in zip(columns, batch[2]):
             cells.append(obj[column])
         lines.append(n)
-        if len(batch[0]) == BATCH_ROWS:
-            builder.add(*batch)
-            batch = ([], [], [[] for _ in columns])
-    if builder is None:
-        return None
-    if batch[0]:
-        builder.add(*batch)
-    return builder.table()
+        batch = builder.add_if_full(batch)
+    return None if builder is None else builder.finish(batch)
 
 
 # -- comparing ---------------------------------------------------------------------------------------------------
