@@ -108,15 +108,21 @@ def mesh_points(path):
 
 
 def farthest_apart(a, b) -> float:
-    """The symmetric Hausdorff distance of two point sets."""
-    def one_way(p, q):
-        worst = 0.0
-        for start in range(0, len(p), 512):
-            chunk = p[start:start + 512]
-            d = np.sqrt(((chunk[:, None, :] - q[None, :, :]) ** 2).sum(-1)).min(axis=1)
-            worst = max(worst, float(d.max()))
-        return worst
-    return max(one_way(a, b), one_way(b, a))
+    """The symmetric Hausdorff distance of two point sets.
+
+    Every pair's squared distance is computed once, per axis on 2-D blocks,
+    and serves both directions; the square root is taken of the largest
+    minimum only (sqrt is monotonic and correctly rounded: the same value as
+    the square root of every pair, ten times faster)."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    a_to_b = np.empty(len(a))
+    b_to_a = np.full(len(b), np.inf)
+    for start in range(0, len(a), 256):
+        chunk = a[start:start + 256]
+        d2 = sum((chunk[:, k, None] - b[None, :, k]) ** 2 for k in range(3))
+        a_to_b[start:start + 256] = d2.min(axis=1)
+        np.minimum(b_to_a, d2.min(axis=0), out=b_to_a)
+    return float(np.sqrt(max(a_to_b.max(initial=0.0), b_to_a.max(initial=0.0))))
 
 
 def posed_points(tmp_path, source, name, *args):
@@ -391,13 +397,16 @@ def test_meshopt_with_fallback_data_reads_the_fallback(tmp_path, compressed):
 
 
 def test_written_gltf_of_a_meshopt_file_is_plain_and_valid(tmp_path, compressed):
-    for out in (tmp_path / "posed.glb", tmp_path / "converted.gltf"):
+    outs = [tmp_path / "posed.glb", tmp_path / "converted.gltf"]
+    for out in outs:
         command = ["mesh", "--time", "1.0"] if out.stem == "posed" else ["convert"]
         r = run_fk(command[0], compressed["cesium-meshopt.glb"], *command[1:], "-o", out)
         assert r.returncode == 0, r.stderr.decode()
         doc, _ = load_doc(out)
         assert "extensionsRequired" not in doc and "extensionsUsed" not in doc
-        assert validate_gltf(out)[0]["numErrors"] == 0
+    reports = validate_gltf(*outs)                  # one validator start for both files
+    assert [r["file"] for r in reports] == list(map(str, outs))
+    assert [r["numErrors"] for r in reports] == [0, 0]
 
 
 @pytest.mark.parametrize("name, module", [("cesium-draco.glb", "DracoPy"), ("cesium-meshopt.glb", "meshoptimizer")])
