@@ -37,26 +37,29 @@ def default_limits():
 # -- the oracle written from the format's description --------------------------------------------
 
 
-def _rot(axis: str, degrees: float) -> np.ndarray:
-    a = math.radians(degrees)
-    c, s = math.cos(a), math.sin(a)
+def _rot(axis: str, degrees: np.ndarray) -> np.ndarray:
+    """Rotations (F, 4, 4) about ``axis`` by each of ``degrees`` (F,)."""
+    a = np.radians(degrees)
+    c, s = np.cos(a), np.sin(a)
     i = "XYZ".index(axis)
     j, k = (i + 1) % 3, (i + 2) % 3
-    m = np.eye(4)
-    m[j, j] = m[k, k] = c
-    m[j, k], m[k, j] = -s, s
+    m = np.tile(np.eye(4), (len(a), 1, 1))
+    m[:, j, j] = m[:, k, k] = c
+    m[:, j, k], m[:, k, j] = -s, s
     return m
 
 
-def _translate(v) -> np.ndarray:
-    m = np.eye(4)
-    m[:3, 3] = v
+def _translate(v: np.ndarray) -> np.ndarray:
+    """Translations (F, 4, 4) by each row of ``v`` (F, 3)."""
+    m = np.tile(np.eye(4), (len(v), 1, 1))
+    m[:, :3, 3] = v
     return m
 
 
 def oracle(text: str) -> tuple[list[str], np.ndarray, float]:
     """Joint names (End Sites as <parent>_end) and world positions (F, J, 3)
-    of a BVH text, by its description alone."""
+    of a BVH text, by its description alone (every frame at once, joint by
+    joint: a frame at a time took 1.5 s on the CMU take)."""
     words = re.findall(r"[{}]|[^\s{}]+", text.split("MOTION")[0])
     joints = []          # (name, parent index, offset, channels)
     stack, at = [], 1
@@ -85,19 +88,22 @@ def oracle(text: str) -> tuple[list[str], np.ndarray, float]:
     motion = text.split("MOTION")[1].strip().splitlines()
     frame_time = float(motion[1].split(":")[1])
     rows = [[float(v) for v in line.split()] for line in motion[2:] if line.strip()]
+    n_channels = sum(len(j[3]) for j in joints)
+    assert all(len(row) >= n_channels for row in rows)
+    values = np.array([row[:n_channels] for row in rows]).reshape(len(rows), n_channels)
     out = np.zeros((len(rows), len(joints), 3))
-    for f, row in enumerate(rows):
-        values = iter(row)
-        world = []
-        for name, parent, offset, channels in joints:
-            mine = {ch: next(values) for ch in channels}
-            m = _translate(np.add(offset, [mine.get(axis + "position", 0.0) for axis in "XYZ"]))
-            for ch in channels:
-                if ch.endswith("rotation"):
-                    m = m @ _rot(ch[0], mine[ch])
-            m = (world[parent] if parent >= 0 else np.eye(4)) @ m
-            world.append(m)
-            out[f, len(world) - 1] = m[:3, 3]
+    world, column = [], 0
+    for name, parent, offset, channels in joints:
+        mine = {ch: values[:, column + c] for c, ch in enumerate(channels)}
+        column += len(channels)
+        position = np.stack([mine.get(axis + "position", np.zeros(len(rows))) for axis in "XYZ"], axis=1)
+        m = _translate(np.add(offset, position))
+        for ch in channels:
+            if ch.endswith("rotation"):
+                m = m @ _rot(ch[0], mine[ch])
+        m = world[parent] @ m if parent >= 0 else m
+        world.append(m)
+        out[:, len(world) - 1] = m[:, :3, 3]
     return [j[0] for j in joints], out, frame_time
 
 
@@ -105,21 +111,35 @@ def fk_positions(*args) -> tuple[list[str], np.ndarray, np.ndarray]:
     """Names, positions (F, J, 3) and times of ``fk pose ARGS``."""
     result = run_fk("pose", *args)
     assert result.returncode == 0, result.stderr
-    rows = list(csv.DictReader(io.StringIO(result.stdout.decode())))
-    names = list(dict.fromkeys(r.get("short_name") or r["joint"] for r in rows))      # USD: short names
-    frames = sorted({int(r["frame"]) for r in rows})
-    out = np.array([[float(r[k]) for k in "xyz"] for r in rows]).reshape(len(frames), len(names), 3)
-    times = (np.array([float(r["time"]) for r in rows]).reshape(len(frames), len(names))[:, 0]
-             if rows and "time" in rows[0] else None)
+    header, *rows = csv.reader(io.StringIO(result.stdout.decode()))      # not DictReader: 3x faster
+    at = {name: k for k, name in enumerate(header)}
+    short = at.get("short_name")
+    names = list(dict.fromkeys(r[short] if short is not None and r[short] else r[at["joint"]]    # USD: short names
+                               for r in rows))
+    frames = sorted({int(r[at["frame"]]) for r in rows})
+    xyz = [at[k] for k in "xyz"]
+    out = np.array([[float(r[k]) for k in xyz] for r in rows]).reshape(len(frames), len(names), 3)
+    times = (np.array([float(r[at["time"]]) for r in rows]).reshape(len(frames), len(names))[:, 0]
+             if rows and "time" in at else None)
     return names, out, times
 
 
-def bvhio_positions(path, frames) -> tuple[list[str], np.ndarray]:
+def bvhio_positions(path, frames, folder: Path) -> tuple[list[str], np.ndarray]:
+    """Names and world positions (len(frames), J, 3) by bvhio, of the given
+    frames of a BVH file. bvhio builds every frame's pose as it reads (3 s
+    for the CMU take's 2,752 frames): it reads a copy in ``folder`` that holds
+    only those frames' lines, each as written."""
     bvhio = pytest.importorskip("bvhio")
-    root = bvhio.readAsHierarchy(str(path))
+    head, motion = path.read_text().split("MOTION", 1)
+    lines = motion.strip().splitlines()
+    declared, rows = int(lines[0].split(":")[1]), [line for line in lines[2:] if line.strip()]
+    assert lines[0].startswith("Frames:") and lines[1].startswith("Frame Time:") and len(rows) == declared
+    copy = folder / f"bvhio-{path.stem}.bvh"
+    copy.write_text(f"{head}MOTION\nFrames: {len(frames)}\n{lines[1]}\n" + "".join(rows[f] + "\n" for f in frames))
+    root = bvhio.readAsHierarchy(str(copy))
     out, names = [], None
-    for f in frames:
-        root.loadPose(f)
+    for k in range(len(frames)):
+        root.loadPose(k)
         layout = root.layout()
         names = [j.Name for j, _, _ in layout]
         out.append([list(j.PositionWorld) for j, _, _ in layout])
@@ -140,10 +160,10 @@ def test_every_frame_matches_the_description(sample):
 
 
 @pytest.mark.parametrize("sample", [EXAMPLE, CMU], ids=["bvhio-example", "cmu-01-01"])
-def test_bvhio_agrees_on_the_samples(sample):
+def test_bvhio_agrees_on_the_samples(sample, tmp_path):
     names, got, _ = fk_positions(str(sample), "--frames", "0:0.2")
     frames = range(got.shape[0])
-    io_names, io_pos = bvhio_positions(sample, frames)
+    io_names, io_pos = bvhio_positions(sample, frames, tmp_path)
     for k, name in enumerate(io_names):
         assert name in names
         np.testing.assert_allclose(io_pos[:, k], got[:, names.index(name)], atol=1e-4 * np.abs(got).max())
@@ -317,7 +337,7 @@ def test_written_bvh_keeps_every_frame_for_fk_the_oracle_and_bvhio(tmp_path, nam
     assert o_names == got_names
     np.testing.assert_allclose(o_pos, got, atol=1e-9 * size)
     frames = sorted({0, want.shape[0] // 2, want.shape[0] - 1})
-    io_names, io_pos = bvhio_positions(out, frames)      # bvhio drops End Sites
+    io_names, io_pos = bvhio_positions(out, frames, tmp_path)      # bvhio drops End Sites
     kept = [n for n in names if n in io_names]
     assert set(names) - set(kept) <= {n for n in got_names if n.endswith("_end")}
     _same_joints(kept, want[frames][:, [names.index(n) for n in kept]], io_names, io_pos, tol)
@@ -337,7 +357,7 @@ def test_leaves_keep_their_names_behind_a_zero_end_site(tmp_path):
     _convert(str(ROOT / "samples/humanoid/humanoid.json"), "-o", str(out))
     text = out.read_text()
     assert "JOINT head_top\n" in text.replace("\t", "").replace("  ", "")
-    io_names, _ = bvhio_positions(out, [0])
+    io_names, _ = bvhio_positions(out, [0], tmp_path)
     assert "head_top" in io_names
 
 
