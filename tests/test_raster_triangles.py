@@ -304,7 +304,11 @@ def test_mixed_pixels_are_those_whose_samples_differ():
 
 
 KEPT_MEMORY_SCRIPT = """
-import resource, sys
+import ctypes, resource, sys
+# no transparent huge pages (prctl PR_SET_THP_DISABLE): numpy asks for them on arrays of 4 MiB and up,
+# and where the heap happens to lie 2 MiB-aligned one fault maps 512 pages (the count without the
+# kept block was 30 once, in a run under pytest-xdist; 4,000 to 6,000 with them, 8,274 every time without)
+assert ctypes.CDLL(None, use_errno=True).prctl(41, 1, 0, 0, 0) == 0
 import numpy as np
 from fkcore.raster import triangles
 triangles.TRIANGLE_KEPT_MEMORY = int(sys.argv[1])
