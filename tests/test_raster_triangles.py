@@ -306,8 +306,7 @@ def test_mixed_pixels_are_those_whose_samples_differ():
 KEPT_MEMORY_SCRIPT = """
 import ctypes, resource, sys
 # no transparent huge pages (prctl PR_SET_THP_DISABLE): numpy asks for them on arrays of 4 MiB and up,
-# and where the heap happens to lie 2 MiB-aligned one fault maps 512 pages (the count without the
-# kept block was 30 once, in a run under pytest-xdist; 4,000 to 6,000 with them, 8,274 every time without)
+# and one fault may then map 512 pages
 assert ctypes.CDLL(None, use_errno=True).prctl(41, 1, 0, 0, 0) == 0
 import numpy as np
 from fkcore.raster import triangles
@@ -326,8 +325,12 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 def test_fills_after_the_first_reuse_their_memory_instead_of_faulting_it_in_again():
     # a fresh process: the third fill takes (almost) no page from the system, where without the block
     # handed back once it takes every page of its work arrays again
+    # -I: the child's allocations before the fills must not depend on the folder it starts in (first on
+    # sys.path) or on PYTHON* variables: with some, malloc kept the work arrays even without the block
+    # (7 faults, not 8,000: started in samples/, in /tmp at times, or from the repository root)
     def faults(kept):
-        done = subprocess.run([sys.executable, "-c", KEPT_MEMORY_SCRIPT, str(kept)], capture_output=True, check=True)
+        done = subprocess.run([sys.executable, "-I", "-c", KEPT_MEMORY_SCRIPT, str(kept)], capture_output=True,
+                              check=True)
         return int(done.stdout)
     kept, not_kept = faults(triangles.TRIANGLE_KEPT_MEMORY), faults(0)
     assert not_kept > 500                                    # the test sees the difference it is about
