@@ -2,6 +2,7 @@
 checked against a brute-force test of every sample, the top-left rule on
 shared edges, and input that is degenerate, off the canvas, not finite or huge."""
 
+import os
 import platform
 import subprocess
 import sys
@@ -324,16 +325,23 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 @pytest.mark.skipif(sys.platform != "linux" or platform.libc_ver()[0] != "glibc", reason="glibc's malloc")
 def test_fills_after_the_first_reuse_their_memory_instead_of_faulting_it_in_again():
     # a fresh process: the third fill takes (almost) no page from the system, where without the block
-    # handed back once it takes every page of its work arrays again
-    # -I: the child's allocations before the fills must not depend on the folder it starts in (first on
-    # sys.path) or on PYTHON* variables: with some, malloc kept the work arrays even without the block
-    # (7 faults, not 8,000: started in samples/, in /tmp at times, or from the repository root)
-    def faults(kept):
+    # handed back once it takes every page of its work arrays again. Whether it does without the block
+    # hangs on where small blocks happen to lie when the fills begin: that moves with what the process
+    # read before, its environment too (7,978 faults; 8 with a variable of 1,000 bytes more; pytest-xdist
+    # adds some; -I keeps out the starting folder, first on sys.path, and PYTHON* variables). Both are
+    # counted in the same environment: the first of a few, padded more each time, in which the third fill
+    # without the block does fault its pages in again.
+    def faults(kept, env):
         done = subprocess.run([sys.executable, "-I", "-c", KEPT_MEMORY_SCRIPT, str(kept)], capture_output=True,
-                              check=True)
+                              check=True, env=env)
         return int(done.stdout)
-    kept, not_kept = faults(triangles.TRIANGLE_KEPT_MEMORY), faults(0)
+    for padding in range(0, 1600, 200):
+        env = {**os.environ, "MALLOC_LAYOUT_PADDING": "x" * padding}
+        not_kept = faults(0, env)
+        if not_kept > 500:
+            break
     assert not_kept > 500                                    # the test sees the difference it is about
+    kept = faults(triangles.TRIANGLE_KEPT_MEMORY, env)
     # (a handful in a quiet process; a few hundred after a long test run, the
     # kernel's state differing: a ratio, not a count, so that it never flakes)
     assert kept < not_kept / 4, (kept, not_kept)
