@@ -84,15 +84,52 @@ def gltf_validator_path() -> Path:
     return Path(os.environ.get("FK_GLTF_VALIDATOR", ROOT / ".venv" / "npm" / "node_modules"))
 
 
+_VALIDATOR: dict = {}        # the running glTF-Validator of this test process: its Popen and stderr file
+
+
 def validate_gltf(*paths) -> list[dict]:
-    """Khronos glTF-Validator reports for the files (run with node)."""
+    """Khronos glTF-Validator reports for the files (run with node). One
+    validator process serves every call of a test process (a start is
+    0.25 s, a file some 0.05 s): it reads each path on its stdin and answers
+    a report line."""
     import json
+    import select
+    import tempfile
 
     modules = gltf_validator_path()
     if not (modules / "gltf-validator").is_dir():
         raise AssertionError(f"the Khronos glTF-Validator is not installed in {modules}: run the README's "
                              "test command (it installs it with npm), or set FK_GLTF_VALIDATOR")
-    out = subprocess.run(["node", str(ROOT / "tests" / "tools" / "validate_gltf.js"), *map(str, paths)],
-                         capture_output=True, env={**os.environ, "NODE_PATH": str(modules)}, timeout=120)
-    assert out.returncode == 0, out.stderr.decode()
-    return [json.loads(line) for line in out.stdout.decode().splitlines()]
+    proc = _VALIDATOR.get("proc")
+    if proc is None or proc.poll() is not None:
+        _VALIDATOR["stderr"] = tempfile.TemporaryFile()
+        proc = _VALIDATOR["proc"] = subprocess.Popen(
+            ["node", str(ROOT / "tests" / "tools" / "validate_gltf.js"), "-"], stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE, stderr=_VALIDATOR["stderr"], env={**os.environ, "NODE_PATH": str(modules)})
+
+    def failed(why):
+        _VALIDATOR["stderr"].seek(0)
+        return AssertionError(f"glTF-Validator {why}: {_VALIDATOR['stderr'].read().decode(errors='replace')}")
+
+    reports = []
+    for path in map(str, paths):
+        proc.stdin.write(json.dumps(path).encode() + b"\n")
+        proc.stdin.flush()
+        if not select.select([proc.stdout], [], [], 120)[0]:
+            proc.kill()
+            raise failed(f"gave no report on {path} in 120 s")
+        line = proc.stdout.readline()
+        if not line:
+            raise failed(f"ended (exit {proc.wait()}) on {path}")
+        report = json.loads(line)
+        assert "error" not in report and report["file"] == path, report
+        reports.append(report)
+    return reports
+
+
+def pytest_sessionfinish(session):
+    proc = _VALIDATOR.pop("proc", None)
+    if proc is not None:
+        proc.stdin.close()                 # the validator ends with its input
+        proc.wait(timeout=60)
+        _VALIDATOR.pop("stderr").close()
