@@ -133,3 +133,46 @@ def pytest_sessionfinish(session):
         proc.stdin.close()                 # the validator ends with its input
         proc.wait(timeout=60)
         _VALIDATOR.pop("stderr").close()
+
+
+# -- running in parallel (pytest-xdist; pyproject's addopts) ------------------------------------
+
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto``: one worker per CPU this process may run on."""
+    return len(os.sched_getaffinity(0))
+
+
+# The tests that take longest (a second or more of CPU, theirs and their
+# processes'), run first so that the workers end together on the many short
+# ones; measured serially. The xdist groups (test_dask.py and test_signals.py,
+# test_real_world.py) go first anyway: --dist loadgroup hands out the largest
+# groups first.
+SLOW_FIRST = [
+    "test_packaging.py::test_the_wheel_installs",
+    "test_cli.py::test_streaming_100k_frames_in_bounded_memory",
+    "test_hostile_readers.py::test_many_link_shapes_are_counted_together",
+    "test_hostile_readers.py::test_a_20000_joint_chain_works_in_bounded_memory_and_output",
+    "test_split_frames.py::",
+    "test_fast_tables.py::test_the_bulk_writer_gives_the_general_writers_bytes",
+    "test_fast_tables.py::test_arrows_numbers_are_the_general_readers_numbers",
+    "test_hostile_readers.py::test_random_values_in_a_",
+    "test_hunt_findings_fast_paths.py::test_fk_pose_writing_to_a_pipe_nobody_reads",
+    "test_jsonl_rows.py::test_jsonl_rows_are_orjsons_dicts_to_the_byte",
+    "test_hostile_findings.py::test_a_long_chain_to_usd_is_refused_fast",
+    "test_kinematics.py::test_chunked_threaded_walk_equals_reference",
+    "test_hostile_urdf.py::test_deeply_nested_xml_does_not_break_the_reader",
+    "test_bvh.py::test_every_frame_matches_the_description",
+    "test_fast_tables.py::test_fk_pose_of_a_large_",
+    "test_fast_tables.py::test_read_angles_in_bulk_",
+    "test_outputs.py::test_a_file_size_limit_is_a_clean_error",
+    "test_raster_triangles.py::test_triangles_sharing_edges_take_each_sample_once",
+    "test_raster_triangles.py::test_fills_after_the_first_reuse_their_memory",
+    "test_readme.py::",
+]
+
+
+def pytest_collection_modifyitems(config, items):
+    def rank(item):
+        name = item.nodeid.split("/")[-1]
+        return next((k for k, prefix in enumerate(SLOW_FIRST) if name.startswith(prefix)), len(SLOW_FIRST))
+    items.sort(key=rank)                   # stable: the rest keep their order

@@ -21,6 +21,10 @@ PLANAR = SAMPLES / "planar2" / "planar2.json"
 HUMANOID = SAMPLES / "humanoid" / "humanoid.json"
 DASK = Path(sys.executable).parent / "dask"
 
+# under pytest-xdist (--dist loadgroup), the tests that start processes and wait for them run one
+# at a time on one worker; this module's cluster is started once
+pytestmark = pytest.mark.xdist_group("processes")
+
 
 def _environment() -> dict[str, str]:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}

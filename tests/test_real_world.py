@@ -25,6 +25,9 @@ from tests.hostile import Outcome, assert_refused, snapshot
 CESIUM = SAMPLES / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb"
 RIGGED = SAMPLES / "gltf" / "RiggedSimple" / "glTF-Embedded" / "RiggedSimple.gltf"
 
+# under pytest-xdist (--dist loadgroup), on one worker: the compressed files are made once
+pytestmark = pytest.mark.xdist_group("gltf-transform")
+
 
 def gltf_transform():
     modules = gltf_validator_path()

@@ -17,6 +17,10 @@ from tests.conftest import ROOT, SAMPLES
 
 HUMANOID = SAMPLES / "humanoid" / "humanoid.json"
 
+# under pytest-xdist (--dist loadgroup), the tests that start processes and wait for them run one
+# at a time on one worker
+pytestmark = pytest.mark.xdist_group("processes")
+
 
 def start_fk(*args, cwd, stdin=subprocess.DEVNULL) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
