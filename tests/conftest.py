@@ -7,8 +7,14 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
-import pytest
+# One OpenBLAS thread in each test process and the fk processes it starts (set before numpy loads it,
+# and before pytest-xdist starts its workers, which inherit it): with a pool of one thread a CPU each,
+# the workers' idle pool threads spun on the cores the other workers needed (25 s of CPU a run).
+# A value set by the user is kept.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLES = ROOT / "samples"
