@@ -29,10 +29,13 @@ def _lzw_decoded(data: bytes) -> bytes:
     """GIF's LZW read as the GIF89a specification (appendix F) says, for
     8-bit codes: the test's own reader beside giflib's."""
     clear, end = 256, 257
-    bits, position, size = int.from_bytes(data, "little"), 0, 9
+    position, size = 0, 9
     table, previous, next_code, out = {}, None, end + 1, bytearray()
     while position + size <= 8 * len(data):
-        code = (bits >> position) & ((1 << size) - 1)
+        # a code of 12 bits at most lies in the 3 bytes from the one it starts in (shifting the whole
+        # stream read as one integer instead cost the length of the stream a code: 1 s a test)
+        window = int.from_bytes(data[position // 8:position // 8 + 3], "little")
+        code = (window >> (position % 8)) & ((1 << size) - 1)
         position += size
         if code == clear:
             table = {i: bytes([i]) for i in range(256)}
