@@ -44,12 +44,14 @@ def reference(part, world):
     points = np.empty((n_frames, len(part.positions), 3))
     blends = np.empty((n_frames, len(part.positions), 3, 3))
     joint_normals = np.empty_like(blends)
+    # each joint's inverse once (in one call), not once for every vertex it moves: the same numbers
+    inverse_t = np.swapaxes(np.linalg.inv(m[..., :3, :3]), -1, -2)
     for f in range(n_frames):
         for v, (idx, w) in enumerate(zip(part.influences, part.weights)):
             blend = sum(wk * m[f, j] for j, wk in zip(idx, w))
             points[f, v] = (np.append(part.positions[v], 1) @ blend)[:3]
             blends[f, v] = np.linalg.inv(blend[:3, :3]).T
-            joint_normals[f, v] = sum(wk * np.linalg.inv(m[f, j, :3, :3]).T for j, wk in zip(idx, w))
+            joint_normals[f, v] = sum(wk * inverse_t[f, j] for j, wk in zip(idx, w))
     matrices = joint_normals if part.normals_blend == "per_joint" else blends
     if part.normals is not None:
         moved = np.einsum("vi,fvij->fvj", part.normals, matrices)
