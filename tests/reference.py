@@ -121,6 +121,7 @@ def world_positions(doc: dict, frames: list[dict], angle_scale=np.pi / 180):
     """
     joints = {j["name"]: j for j in doc["joints"]}
     out = {name: [] for name in joints}
+    rests = {name: rest(joint, angle_scale) for name, joint in joints.items()}     # the same every frame
     for frame in frames:
         local = {}
         for name, joint in joints.items():
@@ -129,7 +130,7 @@ def world_positions(doc: dict, frames: list[dict], angle_scale=np.pi / 180):
             raw = raw if isinstance(raw, list) else [raw]
             n_rot = n - (0 if joint.get("translate") is None else (1 if not isinstance(joint["translate"], str) else len(joint["translate"])))
             vals = [x * angle_scale if i < n_rot else x for i, x in enumerate(raw)]
-            local[name] = motion(joint, vals) @ rest(joint, angle_scale)
+            local[name] = motion(joint, vals) @ rests[name]
         for name in joints:
             m = np.eye(4)
             j = name

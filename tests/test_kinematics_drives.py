@@ -57,11 +57,12 @@ def reference_world(doc: dict, skeleton, values: np.ndarray, base: dict | None =
     joints = {j["name"]: j for j in doc["joints"]}
     n_frames = values.shape[0]
     world = np.empty((n_frames, skeleton.n_joints, 4, 4))
+    rests = {name: rest_of(joint) for name, joint in joints.items()}       # the same every frame
     for f in range(n_frames):
         for j, name in enumerate(skeleton.names):          # parents first
             start = skeleton.value_start[j]
             own = values[f, start:start + skeleton.channels[j].count]
-            fixed = base[j][f] if base and j in base else rest_of(joints[name])
+            fixed = base[j][f] if base and j in base else rests[name]
             local = ref.motion(joints[name], list(own)) @ fixed
             p = skeleton.parents[j]
             world[f, j] = local if p < 0 else local @ world[f, p]
