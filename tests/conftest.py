@@ -7,8 +7,14 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
-import pytest
+# One OpenBLAS thread in each test process and the fk processes it starts (set before numpy loads it,
+# and before pytest-xdist starts its workers, which inherit it): with a pool of one thread a CPU each,
+# the workers' idle pool threads spun on the cores the other workers needed (25 s of CPU a run).
+# A value set by the user is kept.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLES = ROOT / "samples"
@@ -84,15 +90,95 @@ def gltf_validator_path() -> Path:
     return Path(os.environ.get("FK_GLTF_VALIDATOR", ROOT / ".venv" / "npm" / "node_modules"))
 
 
+_VALIDATOR: dict = {}        # the running glTF-Validator of this test process: its Popen and stderr file
+
+
 def validate_gltf(*paths) -> list[dict]:
-    """Khronos glTF-Validator reports for the files (run with node)."""
+    """Khronos glTF-Validator reports for the files (run with node). One
+    validator process serves every call of a test process (a start is
+    0.25 s, a file some 0.05 s): it reads each path on its stdin and answers
+    a report line."""
     import json
+    import select
+    import tempfile
 
     modules = gltf_validator_path()
     if not (modules / "gltf-validator").is_dir():
         raise AssertionError(f"the Khronos glTF-Validator is not installed in {modules}: run the README's "
                              "test command (it installs it with npm), or set FK_GLTF_VALIDATOR")
-    out = subprocess.run(["node", str(ROOT / "tests" / "tools" / "validate_gltf.js"), *map(str, paths)],
-                         capture_output=True, env={**os.environ, "NODE_PATH": str(modules)}, timeout=120)
-    assert out.returncode == 0, out.stderr.decode()
-    return [json.loads(line) for line in out.stdout.decode().splitlines()]
+    proc = _VALIDATOR.get("proc")
+    if proc is None or proc.poll() is not None:
+        _VALIDATOR["stderr"] = tempfile.TemporaryFile()
+        proc = _VALIDATOR["proc"] = subprocess.Popen(
+            ["node", str(ROOT / "tests" / "tools" / "validate_gltf.js"), "-"], stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE, stderr=_VALIDATOR["stderr"], env={**os.environ, "NODE_PATH": str(modules)})
+
+    def failed(why):
+        _VALIDATOR["stderr"].seek(0)
+        return AssertionError(f"glTF-Validator {why}: {_VALIDATOR['stderr'].read().decode(errors='replace')}")
+
+    reports = []
+    for path in map(str, paths):
+        proc.stdin.write(json.dumps(path).encode() + b"\n")
+        proc.stdin.flush()
+        if not select.select([proc.stdout], [], [], 120)[0]:
+            proc.kill()
+            raise failed(f"gave no report on {path} in 120 s")
+        line = proc.stdout.readline()
+        if not line:
+            raise failed(f"ended (exit {proc.wait()}) on {path}")
+        report = json.loads(line)
+        assert "error" not in report and report["file"] == path, report
+        reports.append(report)
+    return reports
+
+
+def pytest_sessionfinish(session):
+    proc = _VALIDATOR.pop("proc", None)
+    if proc is not None:
+        proc.stdin.close()                 # the validator ends with its input
+        proc.wait(timeout=60)
+        _VALIDATOR.pop("stderr").close()
+
+
+# -- running in parallel (pytest-xdist; pyproject's addopts) ------------------------------------
+
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto``: one worker per CPU this process may run on."""
+    return len(os.sched_getaffinity(0))
+
+
+# The tests that take longest (a second or more of CPU, theirs and their
+# processes'), run first so that the workers end together on the many short
+# ones; measured serially. The xdist groups (test_dask.py and test_signals.py,
+# test_real_world.py) go first anyway: --dist loadgroup hands out the largest
+# groups first.
+SLOW_FIRST = [
+    "test_packaging.py::test_the_wheel_installs",
+    "test_cli.py::test_streaming_100k_frames_in_bounded_memory",
+    "test_hostile_readers.py::test_many_link_shapes_are_counted_together",
+    "test_hostile_readers.py::test_a_20000_joint_chain_works_in_bounded_memory_and_output",
+    "test_split_frames.py::",
+    "test_fast_tables.py::test_the_bulk_writer_gives_the_general_writers_bytes",
+    "test_fast_tables.py::test_arrows_numbers_are_the_general_readers_numbers",
+    "test_hostile_readers.py::test_random_values_in_a_",
+    "test_hunt_findings_fast_paths.py::test_fk_pose_writing_to_a_pipe_nobody_reads",
+    "test_jsonl_rows.py::test_jsonl_rows_are_orjsons_dicts_to_the_byte",
+    "test_hostile_findings.py::test_a_long_chain_to_usd_is_refused_fast",
+    "test_kinematics.py::test_chunked_threaded_walk_equals_reference",
+    "test_hostile_urdf.py::test_deeply_nested_xml_does_not_break_the_reader",
+    "test_bvh.py::test_every_frame_matches_the_description",
+    "test_fast_tables.py::test_fk_pose_of_a_large_",
+    "test_fast_tables.py::test_read_angles_in_bulk_",
+    "test_outputs.py::test_a_file_size_limit_is_a_clean_error",
+    "test_raster_triangles.py::test_triangles_sharing_edges_take_each_sample_once",
+    "test_raster_triangles.py::test_fills_after_the_first_reuse_their_memory",
+    "test_readme.py::",
+]
+
+
+def pytest_collection_modifyitems(config, items):
+    def rank(item):
+        name = item.nodeid.split("/")[-1]
+        return next((k for k, prefix in enumerate(SLOW_FIRST) if name.startswith(prefix)), len(SLOW_FIRST))
+    items.sort(key=rank)                   # stable: the rest keep their order
