@@ -238,7 +238,7 @@ def test_a_large_diff_takes_memory_about_its_tables_size(tmp_path):
     done = run_subprocess("diff", table, table)
     assert done.code == 0, done.stderr
     assert b"480000 rows" in done.stdout
-    assert done.max_rss_mib < 400               # numpy, pyarrow and both tables: some 150 MB
+    assert done.max_rss_mib < 400, done.max_rss_mib     # numpy, pyarrow and both tables: some 150 MB
 
 
 def test_a_broken_large_table_is_one_line(tmp_path):
