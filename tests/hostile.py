@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import resource
 import subprocess
 import sys
 import threading
@@ -45,23 +44,46 @@ def run_in_process(*args, stdin: bytes = b"", cwd=None) -> Outcome:
     return Outcome(result.returncode, result.stdout, result.stderr, time.perf_counter() - started)
 
 
+# Runs fk in a grandchild and reports its peak memory. A child's peak
+# (wait4's ru_maxrss) counts the pages it shared with its parent before
+# exec: forked from a test worker of 400 MB, every fk "took" 400 MB. Forked
+# from this small launcher instead, its peak is fk's own.
+_LAUNCHER = """
+import os, resource, signal, sys
+limit, report, *command = sys.argv[1:]
+pid = os.fork()
+if pid == 0:
+    if int(limit):
+        resource.setrlimit(resource.RLIMIT_AS, (int(limit) << 20, int(limit) << 20))
+    os.execv(command[0], command)
+signal.signal(signal.SIGTERM, lambda *_: os.kill(pid, signal.SIGKILL))
+_, status, usage = os.wait4(pid, 0)
+with open(report, "w") as out:
+    out.write(str(usage.ru_maxrss))
+if os.WIFSIGNALED(status):
+    signal.signal(os.WTERMSIG(status), signal.SIG_DFL)
+    os.kill(os.getpid(), os.WTERMSIG(status))
+sys.exit(os.waitstatus_to_exitcode(status))
+"""
+
+
 def run_subprocess(*args, stdin: bytes | None = None, cwd=None, timeout: float = 60,
                    memory_mib: int | None = None) -> Outcome:
-    """``fk ARGS`` in a child process, timed, with its peak memory; with
+    """``fk ARGS`` in a process of its own, timed, with its peak memory; with
     ``memory_mib`` its address space is capped there (so a runaway
     allocation fails fast instead of taking the machine)."""
+    import tempfile
+
     from tests.in_process import child_environment
 
     env = child_environment({"PYTHONPATH": str(ROOT)})
-
-    def limit():
-        if memory_mib is not None:
-            resource.setrlimit(resource.RLIMIT_AS, (memory_mib << 20, memory_mib << 20))
-
+    report = tempfile.NamedTemporaryFile(prefix="fk-peak-", delete=False)
+    report.close()
     started = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "fk_cli.main", *map(str, args)], cwd=cwd or ROOT, env=env,
+    proc = subprocess.Popen([sys.executable, "-I", "-c", _LAUNCHER, str(memory_mib or 0), report.name,
+                             sys.executable, "-m", "fk_cli.main", *map(str, args)], cwd=cwd or ROOT, env=env,
                             stdin=subprocess.PIPE if stdin is not None else subprocess.DEVNULL,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=limit)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     chunks = {"out": b"", "err": b""}
 
     def drain(stream, key):
@@ -77,21 +99,18 @@ def run_subprocess(*args, stdin: bytes | None = None, cwd=None, timeout: float =
         except BrokenPipeError:
             pass
         proc.stdin.close()
-    deadline = started + timeout
-    while True:                      # wait4: this child's own peak memory, not all children's
-        pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
-        if pid:
-            break
-        if time.perf_counter() > deadline:
-            proc.kill()
-            os.wait4(proc.pid, 0)
-            raise AssertionError(f"fk {' '.join(map(str, args))} ran over {timeout} s")
-        time.sleep(0.005)
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    for reader in readers:
-        reader.join()
-    return Outcome(proc.returncode, chunks["out"], chunks["err"], time.perf_counter() - started,
-                   usage.ru_maxrss / 1024)
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.terminate()                 # the launcher kills fk, then itself
+        proc.wait()
+        raise AssertionError(f"fk {' '.join(map(str, args))} ran over {timeout} s") from None
+    finally:
+        for reader in readers:
+            reader.join()
+        peak = Path(report.name).read_text() or "0"
+        os.unlink(report.name)
+    return Outcome(proc.returncode, chunks["out"], chunks["err"], time.perf_counter() - started, int(peak) / 1024)
 
 
 def snapshot(folder) -> dict[str, tuple]:
