@@ -332,8 +332,8 @@ def test_fills_after_the_first_reuse_their_memory_instead_of_faulting_it_in_agai
     # counted in the same environment: the first of a few, padded more each time, in which the third fill
     # without the block does fault its pages in again.
     def faults(kept, env):
-        done = subprocess.run([sys.executable, "-I", "-c", KEPT_MEMORY_SCRIPT, str(kept)], capture_output=True,
-                              check=True, env=env)
+        done = subprocess.run([sys.executable, "-I", "-B", "-c", KEPT_MEMORY_SCRIPT, str(kept)],
+                              capture_output=True, check=True, env=env)      # -B: -I ignores PYTHONDONTWRITEBYTECODE
         return int(done.stdout)
     for padding in range(0, 1600, 200):
         env = {**os.environ, "MALLOC_LAYOUT_PADDING": "x" * padding}
