@@ -96,12 +96,19 @@ def run_tasks(tasks, address: str | None, workers: int, on_done) -> list[tuple[i
         finished = True
         return results
     finally:
+        worker_pids = set()
         if not finished and client is not None:
             _stop(client, futures, stop)
+            if cluster is not None:
+                worker_pids = _worker_pids(client)
         if client is not None:
             client.close()
         if cluster is not None:
             cluster.close()
+            # a task still writing when its worker is stopped leaves its
+            # temporary file: the workers are gone now, so none is in use
+            remove_temporaries_of({os.path.dirname(os.path.realpath(task[1].output)) for task in tasks
+                                   if getattr(task[1], "output", None) not in (None, "-")}, worker_pids)
 
 
 def _result(future, result, task) -> tuple[int, bytes, str]:
@@ -114,6 +121,35 @@ def _result(future, result, task) -> tuple[int, bytes, str]:
     err = result if isinstance(result, BaseException) else None
     how = f"{type(err).__name__}: {err}".strip().rstrip(":") if err is not None else future.status
     return exitcodes.BAD_INPUT, b"", f"fk: error: {task[1].hierarchy}: the Dask task running it failed ({how})\n"
+
+
+def _worker_pids(client) -> set[int]:
+    """The process ids of the cluster's workers (none when they do not answer)."""
+    import contextlib
+
+    with contextlib.suppress(Exception):
+        return set(client.run(os.getpid, timeout=STOP_WAIT_SECONDS).values())
+    return set()
+
+
+def remove_temporaries_of(folders, pids) -> None:
+    """Remove the temporary files fk's whole-or-nothing writer made in
+    ``folders`` from the processes ``pids`` (``.NAME.PID.HEX.tmp``, see
+    fkcore.output): those of a local cluster's workers that were stopped
+    mid-write. Another process's temporary file is never touched."""
+    import contextlib
+    import re
+
+    if not pids:
+        return
+    ours = re.compile(r"\A\..+\.(\d+)\.[0-9a-f]{8}\.tmp\Z")
+    for folder in folders:
+        with contextlib.suppress(OSError):
+            for name in os.listdir(folder):
+                found = ours.match(name)
+                if found and int(found.group(1)) in pids:
+                    with contextlib.suppress(OSError):
+                        os.unlink(os.path.join(folder, name))
 
 
 def _stop(client, futures, stop) -> None:
