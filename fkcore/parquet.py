@@ -78,7 +78,7 @@ def angle_columns(data: bytes, skeleton: Skeleton, source: str, max_frames: int)
         file = pq.ParquetFile(io.BytesIO(data))
         n_rows, names = file.metadata.num_rows, file.schema_arrow.names
     except (pa.ArrowException, OSError, ValueError) as err:
-        raise InputError(f"not a readable Parquet file ({_short(err)})", source) from None
+        raise InputError(f"not a readable Parquet file ({short_error(err)})", source) from None
     if n_rows > max_frames:
         raise InputError(f"{n_rows:,} frames, over the limit of {max_frames:,} (--max-frames)", source)
     if len(names) > skeleton.n_values + 2:
@@ -87,7 +87,7 @@ def angle_columns(data: bytes, skeleton: Skeleton, source: str, max_frames: int)
     try:
         table = file.read()
     except (pa.ArrowException, OSError, ValueError) as err:
-        raise InputError(f"not a readable Parquet file ({_short(err)})", source) from None
+        raise InputError(f"not a readable Parquet file ({short_error(err)})", source) from None
     values = np.empty((n_rows, len(names)))
     for c, name in enumerate(names):
         column = table.column(c)
@@ -100,6 +100,7 @@ def angle_columns(data: bytes, skeleton: Skeleton, source: str, max_frames: int)
     return names, values
 
 
-def _short(err: Exception, width: int = 160) -> str:
+def short_error(err: Exception, width: int = 160) -> str:
+    """An Arrow error's message on one line, cut to ``width``."""
     text = " ".join(str(err).split())
     return text if len(text) <= width else text[: width - 3] + "..."

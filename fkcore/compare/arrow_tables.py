@@ -32,6 +32,7 @@ import pyarrow.csv as pa_csv
 from .. import limits
 from ..errors import InputError
 from ..fast_tables import _lines_within
+from ..parquet import short_error
 from .tables import BATCH_ROWS, NUMERIC_COLUMNS, Table, _Builder, _check_header, csv_field_limit
 
 
@@ -90,7 +91,7 @@ def parquet_table(data: bytes, source: str) -> Table:
         decoded = sum(meta.row_group(g).column(c).total_uncompressed_size
                       for g in range(meta.num_row_groups) for c in range(meta.num_columns))
     except (pa.ArrowException, OSError, ValueError) as err:
-        raise InputError(f"not a readable Parquet file ({_short(err)})", source) from None
+        raise InputError(f"not a readable Parquet file ({short_error(err)})", source) from None
     _check_header(names, source)
     others = [h for h in names if h not in ("frame", "joint")]
     builder = _Builder(others, source, lambda n: f"row {n + 1}", json=False)
@@ -99,19 +100,15 @@ def parquet_table(data: bytes, source: str) -> Table:
     limits.check("input_mib", -(-decoded // (1 << 20)), "MiB of Parquet columns once decoded", source)
     try:
         table = _read_within_limits(file, builder.allowed, builder.width, source)
-    except InputError:
+    except InputError:                   # (an InputError is a ValueError: a limit's, kept as it is)
         raise
     except (pa.ArrowException, OSError, ValueError) as err:
-        raise InputError(f"not a readable Parquet file ({_short(err)})", source) from None
+        raise InputError(f"not a readable Parquet file ({short_error(err)})", source) from None
     for name in names:
         column = table.column(name)
-        wanted = (pa.types.is_integer if name == "frame" else pa.types.is_string if name == "joint" else
-                  (lambda t: pa.types.is_integer(t) or pa.types.is_floating(t)) if name in NUMERIC_COLUMNS else
-                  (lambda t: pa.types.is_string(t) or pa.types.is_integer(t) or pa.types.is_floating(t)))
-        if not wanted(column.type):
-            raise InputError(f"column {name!r} holds {column.type}, not "
-                             f"{'whole numbers' if name == 'frame' else 'names' if name == 'joint' else 'numbers' if name in NUMERIC_COLUMNS else 'text or numbers'}",
-                             source)
+        kinds, wanted = _column_kinds(name)
+        if not any(kind(column.type) for kind in kinds):
+            raise InputError(f"column {name!r} holds {column.type}, not {wanted}", source)
         if column.null_count and name in ("frame", "joint", *NUMERIC_COLUMNS):
             row = int(np.argmax(np.asarray(column.is_null())))
             raise InputError(f"row {row + 1}, column {name!r}: no value", source)
@@ -124,6 +121,18 @@ def parquet_table(data: bytes, source: str) -> Table:
                           else ["" if v is None else v for v in table.column(h).to_pylist()]] for h in others}
     builder.count = table.num_rows
     return builder.table() or Table(np.zeros(0, np.int64), np.zeros(0, np.int64), [], others, {})
+
+
+def _column_kinds(name: str) -> tuple[tuple, str]:
+    """The Arrow types a Parquet table's column may hold, and their name for messages."""
+    numbers = (pa.types.is_integer, pa.types.is_floating)
+    if name == "frame":
+        return (pa.types.is_integer,), "whole numbers"
+    if name == "joint":
+        return (pa.types.is_string,), "names"
+    if name in NUMERIC_COLUMNS:
+        return numbers, "numbers"
+    return (pa.types.is_string, *numbers), "text or numbers"
 
 
 def _flat_columns(file) -> list[str]:
@@ -177,8 +186,3 @@ def _frames(column, source: str) -> np.ndarray:
             raise InputError(f"row {row + 1}: frame {column[row].as_py()} is beyond what fk compares "
                              "(a 64-bit integer)", source)
     return column.to_numpy().astype(np.int64)
-
-
-def _short(err: Exception, width: int = 160) -> str:
-    text = " ".join(str(err).split())
-    return text if len(text) <= width else text[: width - 3] + "..."
