@@ -138,16 +138,15 @@ def remove_temporaries_of(folders, pids) -> None:
     fkcore.output): those of a local cluster's workers that were stopped
     mid-write. Another process's temporary file is never touched."""
     import contextlib
-    import re
+
+    from fkcore.output import temporary_of
 
     if not pids:
         return
-    ours = re.compile(r"\A\..+\.(\d+)\.[0-9a-f]{8}\.tmp\Z")
     for folder in folders:
         with contextlib.suppress(OSError):
             for name in os.listdir(folder):
-                found = ours.match(name)
-                if found and int(found.group(1)) in pids:
+                if temporary_of(name) in pids:
                     with contextlib.suppress(OSError):
                         os.unlink(os.path.join(folder, name))
 

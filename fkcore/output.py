@@ -379,6 +379,15 @@ def _signals_held():
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
+def temporary_of(name: str) -> int | None:
+    """The process id in a temporary file name ``_temporary_beside`` makes
+    (``.NAME.PID.HEX.tmp``), or None for any other name."""
+    import re
+
+    found = re.fullmatch(r"\..+\.(\d+)\.[0-9a-f]{8}\.tmp", name)
+    return int(found.group(1)) if found else None
+
+
 def _temporary_beside(target: Target, suffix: str = ".tmp") -> str:
     """A new hidden file next to the target's real path, created exclusively
     (tempfile.mkstemp would do, but importing it costs more than a small
