@@ -19,8 +19,8 @@ Three ways to drive the same walk:
   the same product as the walk's, composed by pointer jumping.
 * many frames: frames are cut into chunks that stay in cache, and the walk
   applies each joint's operations in place on element-major arrays that live
-  in the result array itself; chunks run on a thread pool (numpy releases the
-  GIL inside its loops), which is how both cores get used. A rotation about
+  in the result array itself; chunks run on fk's threads (``fkcore.threads``:
+  numpy releases the GIL inside its loops), which is how both cores get used. A rotation about
   an arbitrary axis is turned onto Z and back with constant products
   (``_Turn``), so it costs what a principal one does.
 * an animation with no angles on top (every value zero): each joint's local
@@ -39,7 +39,6 @@ a skeleton is built on first use and kept while the skeleton lives.
 
 from __future__ import annotations
 
-import os
 import weakref
 from typing import NamedTuple
 
@@ -52,6 +51,7 @@ from .few_frames import FewFramesProgram, compose_by_jumps, jumps
 from .poses import Poses, as_poses
 from .skeleton import Skeleton
 from .stack import SMALL_BATCH, MatrixStack
+from .threads import run_blocks
 
 # Frames per chunk of the batched walk (default of forward's chunk_frames):
 # large enough that numpy's per-call overhead is small, small enough that a
@@ -337,21 +337,9 @@ def _forward_chunked(skeleton: Skeleton, derived: _Derived, values: np.ndarray, 
         plan = [step if np.any(moving[_value_slice(skeleton, step.joint)])
                 else JointStep(step.joint, step.pops, step.angles, ()) for step in plan]
     bounds = [(s, min(s + chunk_frames, n_frames)) for s in range(0, n_frames, chunk_frames)]
-    workers = min(len(bounds), threads or os.cpu_count() or 1)
 
-    def run(bound):
-        with np.errstate(over="ignore", invalid="ignore"):      # a worker thread has numpy's default state
-            _walk_chunk(skeleton, plan, turns, values, base, by_joint, *bound)
-
-    if workers <= 1:
-        for bound in bounds:
-            run(bound)
-    else:
-        from concurrent.futures import ThreadPoolExecutor  # only for many frames: slow to import
-
-        with ThreadPoolExecutor(workers) as pool:
-            for _ in pool.map(run, bounds):
-                pass
+    # (on fk's threads, with forward's numpy error handling)
+    run_blocks(lambda bound: _walk_chunk(skeleton, plan, turns, values, base, by_joint, *bound), bounds, threads)
     return storage.transpose(3, 0, 1, 2)
 
 

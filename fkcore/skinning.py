@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import threads
+
 # Entries of one block's left matrix (vertices x 4 used joints; 8 MB) and
 # of its product (vertices x 3 frames; 64 MB, written in place when the
 # block spans every frame): large meshes or skeletons never build a whole
@@ -36,6 +38,9 @@ PRODUCT_ENTRIES = 1 << 24
 FRAMES_PER_PRODUCT = 4096
 # Vertices per block at least (a skeleton of thousands of joints).
 MIN_ROWS = 64
+# Blocks run on fk's threads (``fkcore.threads``): at least this many where
+# each still has enough rows for BLAS to run at full speed.
+MIN_BLOCKS, PARALLEL_ROWS = 8, 1024
 # The inverted blend (glTF normals): rows a product, and frames inverted at
 # once (elementwise on nine numbers a frame and row: runs that stay in cache).
 INVERTED_FRAMES, INVERTED_ROWS, INVERTED_PRODUCT_FRAMES = 16, 1024, 256
@@ -93,8 +98,12 @@ def _blend_rows(out, vectors, influences, weights, matrices, unit=False, invert_
     else:
         frames = min(n_frames, FRAMES_PER_PRODUCT)
         step = max(MIN_ROWS, min(BLOCK_ENTRIES // (d * n_joints), PRODUCT_ENTRIES // (3 * frames)))
-    for r0 in range(0, n_rows, step):
-        rows = slice(r0, min(r0 + step, n_rows))
+    # Enough blocks for each thread to take several (a busy core delays one
+    # block, not a share fixed in advance), none too small for BLAS; the
+    # same blocks on any machine, so the same sums.
+    step = min(step, max(PARALLEL_ROWS, -(-n_rows // MIN_BLOCKS)))
+
+    def blend(rows):
         used, dense = _dense_weights(influences[rows], weights[rows])
         if invert_blend:
             right = dense.T.astype(PRODUCT_DTYPE)                               # (U, R)
@@ -119,6 +128,9 @@ def _blend_rows(out, vectors, influences, weights, matrices, unit=False, invert_
                 _normalise(moved.reshape(-1, 3))
             if fc != n_frames:
                 out[rows, f0:f0 + fc] = moved
+
+    # Blocks write disjoint rows of ``out``: they run on fk's threads.
+    threads.run_blocks(blend, [slice(r0, min(r0 + step, n_rows)) for r0 in range(0, n_rows, step)])
 
 
 # 3-vectors renormalised at once: runs that stay in cache.
