@@ -32,8 +32,9 @@ def run_blocks(work, blocks: list, threads: int | None = None) -> None:
     """``work(block)`` for every block, on up to ``threads`` (default: every
     CPU) threads, the BLAS on one thread meanwhile; in this thread when
     one suffices; numpy's error handling in each block is the caller's.
-    The first exception a block raises is raised here, after the blocks
-    already running have finished."""
+    The first exception a block raises (or a signal's, while this thread
+    waits) is raised here once the blocks already running have finished;
+    the rest never start (``Executor.map`` cancels them)."""
     workers = min(len(blocks), threads or cpu_count())
     if workers <= 1:
         for block in blocks:

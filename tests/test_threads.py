@@ -3,6 +3,7 @@ meanwhile, and skinning split into blocks giving the same numbers on any
 number of threads."""
 
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -52,6 +53,23 @@ def test_a_blocks_error_is_raised_to_the_caller(monkeypatch):
 
     with pytest.raises(ValueError, match="block 3"):
         threads.run_blocks(work, list(range(6)))
+
+
+def test_after_an_error_the_blocks_not_started_never_start(monkeypatch):
+    monkeypatch.setattr(threads, "cpu_count", lambda: 2)
+    ran = []
+
+    def work(block):
+        ran.append(block)
+        if block == 0:
+            raise ValueError("block 0")
+        time.sleep(0.02)
+
+    with pytest.raises(ValueError, match="block 0"):
+        threads.run_blocks(work, list(range(200)))
+    time.sleep(0.1)
+    # (the other thread had time for a few blocks at most, not 4 s of them)
+    assert len(ran) < 20
 
 
 def test_blocks_keep_the_callers_numpy_error_handling(monkeypatch):
