@@ -285,6 +285,14 @@ def bench_table(skeleton, n_frames, repeats):
                "", "", "")
 
 
+def as_installed(drop=()) -> dict:
+    """The environment for timing fk's commands as installed: bytecode cached.
+    A session may set PYTHONDONTWRITEBYTECODE, which recompiles fk's modules
+    at every start (an editable install has no bytecode until a run writes
+    it: the warm-up runs do). ``drop``: more variables left out."""
+    return {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE" and k not in drop}
+
+
 def bench_cli(repeats):
     arm4 = ROOT / "samples" / "arm4"
     fk = [sys.executable, "-m", "fk_cli.main"]
@@ -293,9 +301,7 @@ def bench_cli(repeats):
         "fk --version": fk + ["--version"],
         "fk pose samples/arm4": fk + ["pose", str(arm4 / "arm4.json"), "-a", str(arm4 / "arm4.angles.csv")],
     }
-    # As installed: bytecode cached (a session may set PYTHONDONTWRITEBYTECODE,
-    # which would recompile fk's modules on every start; the warm-up writes them).
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env = as_installed()
     runs = in_turn([lambda cmd=cmd: subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT, env=env)
                     for cmd in commands.values()], repeats, warmup=2)
     base = runs[0]
@@ -445,7 +451,8 @@ def bench_usd(repeats):
         rounds = in_turn([ours_pose, usdskel_pose, lambda: ours_open(codes), lambda: usdskel_open(codes),
                                      lambda: ours_open(one), lambda: usdskel_open(one)], repeats * 3)
         commands = usd_commands(path, one[0])
-        whole = in_turn([lambda cmd=cmd: subprocess.run(cmd, check=True, capture_output=True)
+        env = as_installed()
+        whole = in_turn([lambda cmd=cmd: subprocess.run(cmd, check=True, capture_output=True, env=env)
                          for cmd in commands.values()], repeats, warmup=2)
     print(f"\nUSD, {n} joints x 1,000 time codes (median, min-max over {repeats * 3} rounds):")
     for label, (ours, theirs) in (("posing", rounds[0:2]), ("opening the stage and posing", rounds[2:4]),
@@ -717,7 +724,7 @@ def bench_batch_and_stream(repeats):
     frames/s streamed through stdin and stdout on the humanoid."""
     import tempfile
 
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env = as_installed()
     fk = [sys.executable, "-m", "fk_cli.main"]
     with tempfile.TemporaryDirectory() as tmp:
         files, listing, out = sample_batch(Path(tmp), 200)
@@ -755,7 +762,7 @@ def bench_dask(repeats):
     except ImportError:
         print("\ndask batches: not measured (pip install 'fkstack[dask]')")
         return
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONDONTWRITEBYTECODE", "DASK_SCHEDULER_ADDRESS")}
+    env = as_installed(drop=("DASK_SCHEDULER_ADDRESS",))
     fk = [sys.executable, "-m", "fk_cli.main"]
     n = 400
     with tempfile.TemporaryDirectory() as tmp:
