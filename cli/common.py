@@ -54,9 +54,11 @@ def add_times(parser: argparse.ArgumentParser) -> None:
                        help="sample the animation at START, START+STEP, ... up to END included (default STEP 1), "
                             "in the file's own time: seconds (glTF, BVH) or time codes (USD); not frames of an angle set")
     group.add_argument("--fps", type=float, metavar="N",
-                       help="sample the file's animation at N frames per second, end included (--animation alone "
-                            "samples at 30); fk convert and fk mesh --animate: also the rate of the written "
-                            "animation, so with an angle set on a file without animation it only times its frames")
+                       help="sample the file's animation at N frames per second of its time (a USD stage: "
+                            "timeCodesPerSecond codes a second), end included (--animation alone samples at 30); "
+                            "fk convert and fk mesh --animate: also the rate of the written animation (default: "
+                            "the frames' own rate, else 30), so with an angle set on a file without animation it "
+                            "only times its frames")
 
 
 def add_angles(parser: argparse.ArgumentParser) -> None:
@@ -141,6 +143,42 @@ def load_poses(args, scene):
     if angles is None:
         return animated
     return poses.combine(angles, animated, source=args.angles or "--set")
+
+
+def written_rate(args, scene, poses) -> float:
+    """Frames a second of the animation fk convert and fk mesh --animate
+    write (frame k at k / rate seconds): --fps; else the rate of frames the
+    file itself times, evenly spaced (a BVH's motion, a USD stage's time
+    codes, timeCodesPerSecond of them a second: a 24 codes/s stage plays as
+    long as it did); else the file's own frame rate; else 30."""
+    from fkcore import formats
+    from fkcore.sampling import DEFAULT_FPS
+
+    if args.fps is not None:
+        return check_number(args.fps, "--fps", above=0.0)
+    if formats.of(scene).samples_in_seconds:        # (glTF: sampled at 30 a second)
+        return DEFAULT_FPS
+    own_frames = args.angles is None and poses.times is not None
+    for times in ((poses.times,) if own_frames else ()) + (scene.default_times,):
+        step = even_step(times)
+        if step is not None:
+            return scene.times_per_second / step
+    return DEFAULT_FPS
+
+
+def even_step(times) -> float | None:
+    """The step between ``times`` when they are evenly spaced and rising
+    (the last step may be shorter: --fps includes the animation's end), else None."""
+    import numpy as np
+
+    if times is None or len(times) < 2:
+        return None
+    steps = np.diff(np.asarray(times, dtype=np.float64))
+    step = float(steps[0])
+    tolerance = 1e-6 * max(1.0, step)
+    if not step > 0 or np.abs(steps[:-1] - step).max(initial=0.0) > tolerance or not 0 < steps[-1] <= step + tolerance:
+        return None
+    return step
 
 
 def _held_poses(args, scene, times, angles):

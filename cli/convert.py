@@ -11,8 +11,10 @@ target holds them (JSON keeps them; glTF and USD hold full rotations), and
 the animation. The frames are the angle set given with -a (on top of the
 source's animation when --time/--frames/--fps pick one), else the source's
 own animation: glTF sampled at --fps, USD at each of its time codes. Frame
-k is written at k/fps seconds in glTF (one animation, LINEAR keys) and at
-time code k in USD (a SkelAnimation, timeCodesPerSecond = fps). JSON output
+k is written at k/rate seconds in glTF (one animation, LINEAR keys) and at
+time code k in USD (a SkelAnimation, timeCodesPerSecond = rate): --fps, else
+the frames' own rate (a BVH's, a USD stage's timeCodesPerSecond), else 30;
+a USD source written to USD keeps its time codes. JSON output
 keeps the angle set beside it, as OUT with .angles.json; JSON cannot hold a
 glTF or USD animation (it has no translation or scale keys per joint).
 A JSON hierarchy's link geometry goes into glTF and USD as rigid meshes.
@@ -139,17 +141,18 @@ def convert_one(args, source: str, target: str) -> None:
     import fkcore
     from fkcore import formats, posing
     from fkcore.formats.base import SceneExport
+    from fkcore.sampling import DEFAULT_FPS
 
     suffix = _suffix_of(args, target)
     scene = common.load_scene(args)
-    fps = common.check_number(_source_rate(scene) if args.fps is None else args.fps, "--fps", above=0.0)
     sampled_args = args
     if scene.animations and formats.of(scene).samples_in_seconds and not (args.time or args.frames or args.fps
                                                                           or args.animation):
-        sampled_args = _with(args, fps=fps)      # the whole animation, at --fps
+        sampled_args = _with(args, fps=DEFAULT_FPS)      # the whole animation, 30 frames a second
     elif not scene.animations and scene.default_times is None:
         sampled_args = _with(args, fps=None)     # nothing to sample: --fps only times the frames written
     poses = common.load_poses(sampled_args, scene)
+    fps = common.written_rate(args, scene, poses)
 
     def note(text):
         sys.stderr.write(f"fk: note: {source}: {text}\n")
@@ -170,15 +173,6 @@ def convert_one(args, source: str, target: str) -> None:
                          note=note,
                          rotation_order=getattr(args, "bvh_order", None))
     formats.writer_for(suffix, "hierarchies").write(target, export)
-
-
-def _source_rate(scene) -> float:
-    """The frames per second written without --fps: a file's own evenly
-    timed frames (a BVH's 1 / Frame Time) keep their rate; else 30."""
-    times = scene.default_times
-    if scene.animations or times is None or len(times) < 2 or not times[1] > times[0]:
-        return 30.0
-    return 1.0 / float(times[1] - times[0])
 
 
 def _with(args, **changes):

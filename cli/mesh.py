@@ -41,7 +41,8 @@ def add_arguments(parser) -> None:
                                                     + names("meshes"))
     parser.add_argument("--animate", action="store_true",
                         help=f"{names('animations')}: one file holding every frame as an animation of the joints the "
-                             "(rigid) parts hang on, frame k at k/fps seconds (glTF) or time code k (USD); skinned or "
+                             "(rigid) parts hang on, frame k at k/rate seconds (glTF) or time code k (USD), the rate --fps, "
+                             "else the frames' own (a BVH's, a stage's timeCodesPerSecond), else 30; skinned or "
                              "static meshes go to USD only, baked: their points sampled at each frame's time code "
                              "(a USD input's own codes)")
     layout = parser.add_mutually_exclusive_group()
@@ -164,7 +165,7 @@ def _animate(args, scene, parts, notes, suffix) -> int:
         raise InputError("--animate carries rigid link geometry only into this format; this file has skinned "
                          f"or static meshes (write {bakers} for a baked file, or one file per frame)", scene.source)
     poses = common.load_poses(args, scene)
-    fps = 30.0 if args.fps is None else args.fps
+    fps = common.written_rate(args, scene, poses)
     export = SceneExport(scene=scene, suffix=suffix, local_frames=fkcore.local_transforms(scene.skeleton, poses),
                          times=np.arange(poses.n_frames) / fps, fps=fps, meshes=parts, poses=poses)
     writer.write(args.output, export)
@@ -193,7 +194,7 @@ def _bake(args, scene, parts, notes, suffix) -> int:
         parts, posed = _merged(parts, posed, Path(scene.source).stem)
     export = MeshExport(suffix=suffix, up_axis=scene.up_axis, meters_per_unit=scene.meters_per_unit,
                         source=scene.source, scene=scene, times=poses.times,
-                        fps=30.0 if args.fps is None else args.fps)
+                        fps=common.written_rate(args, scene, poses))
     formats.writer_for(suffix, "animations").write_baked(args.output, parts, posed, export)
     if not args.quiet and args.output != "-":
         vertices = count(sum(len(p.positions) for p in parts), "vertex", "vertices")

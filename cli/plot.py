@@ -120,7 +120,7 @@ def run(args) -> int:
         frames = [plot.render(figure, positions, spec, labels, only_frame=f, meshes=meshes, work=work)
                   for f in range(poses.n_frames)]
         with output_path(args.output, suffix) as tmp:
-            plot.write_frames(tmp, frames, fps=args.gif_fps or _playback_fps(poses.times))
+            plot.write_frames(tmp, frames, fps=args.gif_fps or _playback_fps(poses.times, scene.times_per_second))
     else:
         image = plot.render(figure, positions, spec, labels, meshes=meshes, work=work)
         with output_path(args.output, suffix) as tmp_png:
@@ -130,21 +130,13 @@ def run(args) -> int:
     return 0
 
 
-def _playback_fps(times) -> float:
+def _playback_fps(times, times_per_second: float) -> float:
     """Frames per second that play sampled times in real time: evenly spaced
-    times at their own rate (the last step may be shorter: --fps includes the
-    animation's end; GIF's limit is 100); frames of an angle set, or uneven
-    times, at 10."""
-    import numpy as np
-
-    if times is None or len(times) < 2:
-        return 10.0
-    steps = np.diff(np.asarray(times, dtype=np.float64))
-    step = float(steps[0])
-    tolerance = 1e-6 * max(1.0, step)
-    if step <= 0 or np.abs(steps[:-1] - step).max(initial=0.0) > tolerance or not 0 < steps[-1] <= step + tolerance:
-        return 10.0
-    return min(100.0, 1.0 / step)
+    times at their own rate in seconds (USD's time codes are
+    ``times_per_second`` a second; GIF's limit is 100); frames of an angle
+    set, or uneven times, at 10."""
+    step = common.even_step(times)
+    return 10.0 if step is None else min(100.0, times_per_second / step)
 
 
 def _time_labels(times, compact: bool) -> list[str]:

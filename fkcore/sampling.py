@@ -44,7 +44,10 @@ def pick_animation(scene, wanted):
                      f"(it has: {', '.join(names)})", scene.source)
 
 
-def sample_times(animation, times, fps) -> np.ndarray:
+def sample_times(animation, times, fps, times_per_second: float = 1.0) -> np.ndarray:
+    """The times to sample ``animation`` at, in its own unit (seconds, or
+    USD's time codes, ``times_per_second`` of them a second): ``times`` as
+    given, or ``fps`` frames a second from its start to its end (included)."""
     if times:
         check_frame_count(len(times), f"{len(times):,} times are", "--time")
         t = np.array(times, dtype=np.float64)
@@ -54,11 +57,12 @@ def sample_times(animation, times, fps) -> np.ndarray:
     fps = DEFAULT_FPS if fps is None else fps
     if not (math.isfinite(fps) and fps > 0):
         raise InputError(f"must be a positive number, got {fps:g}", "--fps")
-    span = animation.duration * fps                   # inf for a huge fps: refused below
+    seconds = animation.duration / times_per_second
+    span = seconds * fps                              # inf for a huge fps: refused below
     wanted = math.floor(span + 1e-9) + 1 if math.isfinite(span) else math.inf
-    count = check_frame_count(wanted, f"{fps:g} fps over {animation.duration:g} s is", "--fps")
-    t = animation.start + np.arange(count) / fps
-    if t[-1] < animation.end - 1e-9:
+    count = check_frame_count(wanted, f"{fps:g} fps over {seconds:g} s is", "--fps")
+    t = animation.start + np.arange(count) / (fps / times_per_second)     # (seconds: k / fps, to the bit)
+    if t[-1] < animation.end - 1e-9 * times_per_second:
         t = np.append(t, animation.end)      # the end is always included
     return t
 
@@ -70,7 +74,7 @@ def animation_poses(scene, wanted, times, fps) -> Poses | None:
             return None
         times = list(scene.default_times)
     animation = pick_animation(scene, wanted)
-    t = sample_times(animation, times, fps)
+    t = sample_times(animation, times, fps, scene.times_per_second)
     from .limits import check_posing
 
     check_posing(len(t), scene.skeleton.n_joints, scene.source)

@@ -20,6 +20,9 @@ class Scene:
     animations : the file's animations (``fkcore.animation.Animation``)
     default_times : times to pose when none are asked for (USD: the stage's
         time codes when it has an animation), or None for the rest pose
+    times_per_second : units of the file's times in a second: 1 where they
+        are seconds (glTF, BVH, angle sets), timeCodesPerSecond for USD,
+        whose times are time codes; ``--fps`` counts frames per second
     meters_per_unit : metres per unit of length (USD states it; else from
         ``length_unit``, metres when unknown)
     state : the reading format's own typed record for its later steps
@@ -34,6 +37,7 @@ class Scene:
     up_axis: str = "y"
     animations: list = field(default_factory=list)
     default_times: object = None
+    times_per_second: float = 1.0
     meters_per_unit: float | None = None
     state: object = None
 

@@ -91,9 +91,21 @@ def test_animated_sources_convert_and_pose_alike(tmp_path, path, ext):
     if scene.format == "gltf":
         n = int(np.floor(anim.duration * FPS + 1e-9)) + 1
         src_times = list(anim.start + np.arange(n) / FPS) + ([anim.end] if anim.start + (n - 1) / FPS < anim.end - 1e-9 else [])
+        out_times = [k / FPS for k in range(len(src_times))] if ext in ("glb", "gltf") else list(range(len(src_times)))
     else:
+        # A stage's time codes: timeCodesPerSecond of them a second, so it
+        # plays as long once written (glTF: frame k at k / that rate), and a
+        # stage written keeps them and the rate.
         src_times = list(scene.default_times)
-    out_times = [k / FPS for k in range(len(src_times))] if ext in ("glb", "gltf") else list(range(len(src_times)))
+        rate = scene.times_per_second
+        assert rate != FPS              # (else the rate would not be seen)
+        written = fkcore.load(out)
+        if ext in ("glb", "gltf"):
+            out_times = [k / rate for k in range(len(src_times))]
+            assert written.animations[0].duration == pytest.approx((len(src_times) - 1) / rate, abs=1e-6)
+        else:
+            out_times = src_times
+            assert written.times_per_second == rate and list(written.default_times) == src_times
     original = table(path, "--time", ",".join(map(repr, map(float, src_times))))
     converted = table(out, "--time", ",".join(map(repr, map(float, out_times))))
     scale = max(1.0, max(float(np.abs(v).max()) for v in original.values()))
@@ -196,7 +208,10 @@ def test_skinned_meshes_travel_with_their_skins(tmp_path, path, ext):
     start = scene.animations[0].start if scene.format == "gltf" else float(scene.default_times[0])
     for k in (0, 7, 20):
         src_t = start + k / FPS if scene.format == "gltf" else start + k
-        out_t = k / FPS if ext in ("glb", "gltf") else k
+        if scene.format == "gltf":
+            out_t = k / FPS if ext in ("glb", "gltf") else k
+        else:       # a stage's code k: k / timeCodesPerSecond seconds in glTF, the same code in USD
+            out_t = k / scene.times_per_second if ext in ("glb", "gltf") else src_t
         original = mesh_points(path, "--time", repr(float(src_t)), "--merge", tmp_path / f"o{k}.ply")
         converted = mesh_points(out, "--time", repr(float(out_t)), "--merge", tmp_path / f"c{k}.ply")
         assert original is not None and converted is not None

@@ -63,8 +63,11 @@ class UsdFormat(FormatBase):
         from .writer import write
 
         scene = export.scene
+        codes, per_second = _own_codes(export), export.fps
+        if codes is not None:
+            per_second = scene.times_per_second
         write(target, scene.skeleton, world_rest=fkcore.forward(scene.skeleton)[0], local_frames=export.local_frames,
-              fps=export.fps, up_axis=scene.up_axis, meters_per_unit=scene.meters_per_unit, parts=export.meshes,
+              codes=codes, fps=per_second, up_axis=scene.up_axis, meters_per_unit=scene.meters_per_unit, parts=export.meshes,
               root_name=export.name, source=scene.source, suffix=export.suffix, pose=export.pose)
 
     def write_meshes(self, target: str, meshes: list, export) -> None:
@@ -87,6 +90,20 @@ class UsdFormat(FormatBase):
             codes, per_second = np.arange(len(posed[0][0]), dtype=np.float64), export.fps
         write_baked(target, meshes, posed, codes=codes, time_codes_per_second=per_second, up_axis=export.up_axis,
                     meters_per_unit=export.meters_per_unit, suffix=export.suffix)
+
+
+def _own_codes(export):
+    """A USD source's frames at their own time codes (rising), which the
+    stage written keeps with its timeCodesPerSecond, as a baked stage does;
+    None for other frames (written at code k, ``export.fps`` codes a second)."""
+    from .state import UsdState
+
+    times = None if export.poses is None else export.poses.times
+    frames = export.local_frames
+    if not isinstance(export.scene.state, UsdState) or times is None or frames is None or len(times) != len(frames):
+        return None
+    times = np.asarray(times, dtype=np.float64)
+    return times if np.all(np.diff(times) > 0) else None
 
 
 FORMAT = UsdFormat()

@@ -123,7 +123,7 @@ def _read_stage(stage, wanted, source: str, usdskel_bindings: bool = False) -> S
         raise InputError(f"upAxis is {up!r}; UsdGeom allows Y or Z", source)
     return Scene(skeleton=sk, source=source, format="usd", name=None if several else str(reads[0].prim.GetPath()),
                  length_unit=_length_unit(meters_per_unit), up_axis=up,
-                 animations=animations, default_times=default_times,
+                 animations=animations, default_times=default_times, times_per_second=codes_per_second,
                  meters_per_unit=meters_per_unit,
                  state=UsdState(stage=stage, skeletons=skeletons, time_codes_per_second=codes_per_second))
 
