@@ -69,8 +69,11 @@ def inputs(args) -> list[str]:
 
 def is_batch(args) -> bool:
     """Several inputs, a list or pattern of them, --jobs, or an output folder
-    (OUT/, with its slash: the one input's output goes inside it)."""
-    into_folder = (getattr(args, "output", None) or "").endswith("/")
+    (OUT/, with its slash: the one input's output goes inside it) or
+    pattern ({stem}: one input's output is named by it too, as in a shell
+    loop over files)."""
+    output = getattr(args, "output", None) or ""
+    into_folder = output.endswith("/") or "{stem}" in output
     return (len(args.hierarchy) > 1 or bool(args.from_list) or bool(args.glob) or args.jobs != 1 or into_folder
             or getattr(args, "executor", "local") != "local" or bool(getattr(args, "scheduler", None))
             or getattr(args, "split_frames", None) is not None)
@@ -81,6 +84,9 @@ def run(command: str, module, args) -> int:
     of the parsed options with its own input and output."""
     from fkcore.errors import InputError
 
+    if getattr(args, "explain", None) is not None:      # (a batch joins tables: the text would become rows)
+        raise InputError("prints one hierarchy's walk on stdout, not a batch's: give one file, without "
+                         "--jobs, --glob, --from-list or an output folder or {stem}", "--explain")
     paths = inputs(args)
     if not paths:
         raise InputError("no hierarchy files given", "--from-list")
@@ -143,7 +149,8 @@ def run(command: str, module, args) -> int:
             sys.stderr.write(line)
         failed += code != 0
     if failed:
-        sys.stderr.write(f"fk: {failed} of {len(results)} files failed\n")
+        if len(results) > 1:         # (one file's own error line says it all)
+            sys.stderr.write(f"fk: {failed} of {len(results)} files failed\n")
         return exitcodes.BAD_INPUT
     return exitcodes.OK
 

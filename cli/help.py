@@ -16,6 +16,8 @@ def show(words: list[str]) -> int:
     from . import exitcodes, main
 
     words = [w for w in words if w != "--debug"]
+    if words in (["-h"], ["--help"]):               # fk help --help: the help command's own
+        words = ["help"]
     if not words:
         sys.stdout.write(main._top_help())
         return exitcodes.OK

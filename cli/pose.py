@@ -43,7 +43,8 @@ def add_arguments(parser) -> None:
                      help="significant digits (default: the shortest text that reads back exactly)")
     out.add_argument("-q", "--quiet", action="store_true", help="no note on stderr after writing OUT")
     out.add_argument("--explain", metavar="JOINT",
-                     help="instead of the table: the matrix-stack operations, with each matrix, that place JOINT")
+                     help="instead of the table: the matrix-stack operations, with each matrix, that place JOINT "
+                          "(one file, not a batch)")
     out.add_argument("--frame", type=int, metavar="K", help="the frame --explain explains (default 0)")
 
 

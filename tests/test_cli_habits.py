@@ -34,6 +34,10 @@ def test_bad_option_values_are_one_line_naming_the_option():
 def test_help_and_version_spellings():
     assert run_fk("help", "pose").stdout == run_fk("pose", "--help").stdout
     assert run_fk("help").stdout == run_fk("--help").stdout
+    for spelling in ("--help", "-h"):        # the help command's own help, as every command has
+        own = run_fk("help", spelling)
+        assert own.returncode == 0 and own.stdout == run_fk("help", "help").stdout
+        assert own.stdout.startswith(b"usage: fk help")
     assert run_fk("-V").stdout == run_fk("--version").stdout
     wrong = run_fk("help", "posee")
     assert wrong.returncode == 2 and "did you mean 'pose'?" in wrong.stderr.decode()

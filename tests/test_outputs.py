@@ -330,10 +330,11 @@ def test_a_failed_stream_leaves_no_folder_it_made(tmp_path):
 
 
 @pytest.mark.parametrize("pattern", ["f_{frame:99999999999d}.ply", "f_{frame:c}.ply", "f_{frame!r}.ply",
-                                     "f_{stem}.ply", "f_{frame.real}.ply", "f_{0}.ply"])
+                                     "f_{stem}.ply", "f_{stem}_{frame:c}.ply", "f_{frame.real}.ply", "f_{0}.ply"])
 def test_frame_patterns_are_whole_numbers_of_a_sane_width(tmp_path, pattern):
     outcome = run_subprocess("mesh", ARM, "-a", ARM_ANGLES, "-o", tmp_path / pattern, memory_mib=1500)
-    assert_refused(outcome, pattern)
+    # ({stem} is the input's stem, as in a batch: what is refused is the frame pattern left)
+    assert_refused(outcome, pattern.replace("{stem}", ARM.stem))
     assert os.listdir(tmp_path) == []
 
 
