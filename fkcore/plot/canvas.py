@@ -50,12 +50,12 @@ def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None, o
             _panel(canvas, texts, skeleton, positions, colors, spec, shown, (v * pw, 0.0, pw, float(spec.height)),
                    az, el, f"{label}   {text}", panel_fit, meshes, styles, entries, lw)
     if title:
-        texts.append((8, 20, title, 15, marks.DARK))
+        texts.append((8, 20, title, 15, spec.ink))
     if only_frame is not None and n_frames > 1:     # an animation's frame: which one, at the top right
         room = spec.width - 16 - (text_width(title, 15) + 16 if title else 0)
         for counter in (f"{frame_labels[only_frame]}  ({only_frame + 1} of {n_frames})", frame_labels[only_frame]):
             if text_width(counter, 13) <= room:      # beside the title, never over it
-                texts.append((spec.width - 8 - text_width(counter, 13), 20, counter, 13, marks.DARK))
+                texts.append((spec.width - 8 - text_width(counter, 13), 20, counter, 13, spec.ink))
                 break
     canvas.flush()
     image.texts([inside(item, spec.width, spec.height) for item in texts])
@@ -134,11 +134,11 @@ def _contact_sheet(canvas, texts, skeleton, positions, colors, spec, frame_label
     marks.skeletons(canvas, texts, skeleton, colors, spec, px, width, 1.0,
                     joint_dots=not marks.crowded(skeleton, px, width))
     for f in range(n_frames):
-        texts.append((x0[f] + 4, y0[f] + sheet.caption_size + 2, frame_labels[f], sheet.caption_size, marks.DARK))
+        texts.append((x0[f] + 4, y0[f] + sheet.caption_size + 2, frame_labels[f], sheet.caption_size, spec.ink))
     if current is not None:
         left, top = x0[current] + 1, y0[current] + 1
         corners = np.array([[left, top], [left + pw - 2, top], [left + pw - 2, top + ph - 2], [left, top + ph - 2]])
-        canvas.segments(corners, np.roll(corners, -1, axis=0), 2.0, marks.DARK)
+        canvas.segments(corners, np.roll(corners, -1, axis=0), 2.0, spec.ink)
     marks.gizmo(canvas, texts, spec, az, el, (34, spec.height - 18))
     # a bar about half a figure long: a fifth would be a few pixels here
     marks.scale_bar(canvas, texts, spec, sheet_fit[0], sheet_fit[3] * 2.5, (spec.width - 20, spec.height - 18))
@@ -168,12 +168,12 @@ def _panel(canvas, texts, skeleton, positions, colors, spec, frames, box, az, el
         marks.skeletons(canvas, texts, skeleton, colors, spec, view.pixels(positions[f])[None], width, fade,
                         marks=last, notes=notes)
     if entries:
-        marks.legend(canvas, texts, entries, (x0 + pw - lw + 4, y0 + PANEL_CAPTION + 12), width)
+        marks.legend(canvas, texts, entries, (x0 + pw - lw + 4, y0 + PANEL_CAPTION + 12), width, spec.ink)
     marks.gizmo(canvas, texts, spec, az, el, (x0 + 34, y0 + ph - 34))
     marks.scale_bar(canvas, texts, spec, scale, span, (x0 + pw - 20, y0 + ph - 22))
-    texts.append((x0 + 8, y0 + 38, shortened(caption, 13, pw - 16), 13, marks.DARK))
+    texts.append((x0 + 8, y0 + 38, shortened(caption, 13, pw - 16), 13, spec.ink))
     for i, note in enumerate(reversed(notes)):           # bottom up, right of the gizmo
-        texts.append((x0 + 72, y0 + ph - 6 - i * 13, shortened(note, LABEL_SIZE, pw - 80), LABEL_SIZE, marks.DARK))
+        texts.append((x0 + 72, y0 + ph - 6 - i * 13, shortened(note, LABEL_SIZE, pw - 80), LABEL_SIZE, spec.ink))
 
 
 class _Batch:

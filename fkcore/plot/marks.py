@@ -25,6 +25,7 @@ ORANGE, SKY, GREEN, YELLOW, BLUE, VERMILLION, PURPLE = (
     (0.902, 0.624, 0.0), (0.337, 0.706, 0.914), (0.0, 0.620, 0.451), (0.941, 0.894, 0.259),
     (0.0, 0.447, 0.698), (0.835, 0.369, 0.0), (0.800, 0.475, 0.655))
 GREY, DARK = (0.45, 0.45, 0.45), (0.15, 0.15, 0.15)
+LIGHT_INK = (0.90, 0.90, 0.90)          # DARK's place on a dark background
 OTHER_CHAINS = (GREEN, VERMILLION, PURPLE, SKY, YELLOW)
 MESH_LIGHT, MESH_DARK = np.array((0.80, 0.84, 0.90)), np.array((0.45, 0.52, 0.62))
 
@@ -106,10 +107,10 @@ def skeletons(canvas, texts, skeleton, colors, spec, px: np.ndarray, width: floa
     roots = [j for j in range(skeleton.n_joints) if parents[j] < 0]
     ring = 1.0 if joint_dots else 0.8           # smaller rings on crowded figures
     if joint_dots:
-        canvas.discs(px.reshape(-1, 2), width * 1.1, DARK)
-    canvas.discs(px[:, roots].reshape(-1, 2), width * 2.0 * ring, DARK)
+        canvas.discs(px.reshape(-1, 2), width * 1.1, spec.ink)
+    canvas.discs(px[:, roots].reshape(-1, 2), width * 2.0 * ring, spec.ink)
     canvas.discs(px[:, roots].reshape(-1, 2), width * 1.0 * ring, BACKGROUND)    # a hole when transparent
-    canvas.discs(px[:, ends].reshape(-1, 2), width * 1.7 * ring, DARK)
+    canvas.discs(px[:, ends].reshape(-1, 2), width * 1.7 * ring, spec.ink)
     canvas.discs(px[:, ends].reshape(-1, 2), width * 0.8 * ring, BACKGROUND)
     if spec.labels:
         # (quadratic in the joints: a thousand-joint sheet is refused, not labelled for minutes)
@@ -120,7 +121,7 @@ def skeletons(canvas, texts, skeleton, colors, spec, px: np.ndarray, width: floa
             firsts, captions = coincident_groups(frame, names, width, notes)
             for (x, y), caption in zip(label_spots(frame[firsts], captions, width, (spec.width, spec.height), bones),
                                        captions):
-                texts.append((x, y, caption, LABEL_SIZE, DARK))
+                texts.append((x, y, caption, LABEL_SIZE, spec.ink))
 
 
 def crowded(skeleton, px: np.ndarray, width: float) -> bool:
@@ -196,10 +197,10 @@ def legend_width(entries) -> float:
     return LEGEND_SWATCH + 6 + max(text_width(label, LEGEND_SIZE) for label, *_ in entries)
 
 
-def legend(canvas, texts, entries, origin, width: float) -> None:
+def legend(canvas, texts, entries, origin, width: float, ink=DARK) -> None:
     """A column of entries [(label, colour, opacity, marker or None)], each a
-    short sample line (with its marker) and its label; ``origin`` the first
-    row's top left pixel."""
+    short sample line (with its marker) and its label in ``ink``; ``origin``
+    the first row's top left pixel."""
     x, y = origin
     line = max(1.5, width * 0.6)
     for i, (label, color, opacity, marker) in enumerate(entries):
@@ -208,7 +209,7 @@ def legend(canvas, texts, entries, origin, width: float) -> None:
         canvas.segments(a, b, width if marker is None else line, color, opacity)
         if marker is not None:
             draw_marker(canvas, (a + b) / 2, marker, line * 1.8, color)
-        texts.append((x + LEGEND_SWATCH + 6, mid + LEGEND_SIZE * 0.35, label, LEGEND_SIZE, DARK))
+        texts.append((x + LEGEND_SWATCH + 6, mid + LEGEND_SIZE * 0.35, label, LEGEND_SIZE, ink))
 
 
 def silhouette(canvas, vertices, triangles, view: View):
@@ -253,14 +254,14 @@ def scale_bar(canvas, texts, spec, scale, span, end):
     pixels = length * scale
     e = np.array(end, dtype=float)
     s = e - [pixels, 0]
-    canvas.segments(s[None], e[None], 2.0, DARK)
+    canvas.segments(s[None], e[None], 2.0, spec.ink)
     for p in (s, e):
-        canvas.segments((p - [0, 5])[None], (p + [0, 5])[None], 2.0, DARK)
+        canvas.segments((p - [0, 5])[None], (p + [0, 5])[None], 2.0, spec.ink)
     unit = f" {unit_name(spec.unit, length)}" if spec.unit else ""
     text = f"{length:g}{unit}"
     # left-aligned on the bar, unless that would run off the image
     x = min(s[0], spec.width - 4 - text_width(text, 11))
-    texts.append((x, s[1] - 9, text, 11, DARK))
+    texts.append((x, s[1] - 9, text, 11, spec.ink))
 
 
 IRREGULAR_PLURALS = {"foot": "feet", "inch": "inches"}

@@ -17,3 +17,13 @@ class PlotSpec:
         self.background, self.transparent = background, transparent
         self.labels, self.grid, self.trace, self.onion = labels, grid, list(trace), onion
         self.title, self.unit = title, unit
+
+    @property
+    def ink(self) -> tuple:
+        """The colour of texts, joint dots, rings and the scale bar: dark on
+        a light background (and a transparent one), light on a dark one."""
+        from .marks import DARK, LIGHT_INK
+
+        r, g, b = self.background
+        dark_background = not self.transparent and 0.2126 * r + 0.7152 * g + 0.0722 * b < 0.5
+        return LIGHT_INK if dark_background else DARK
