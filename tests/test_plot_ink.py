@@ -1,6 +1,7 @@
 """Texts, joint dots, rings and the scale bar stand out on any background:
 dark ink on a light one, light ink on a dark one (found in a fresh-clone
-walk-through: on --background 0.1,0.1,0.1 they were dark grey on black)."""
+walk-through: on --background 0.1,0.1,0.1 they were dark grey on black),
+and a figure with no extent is drawn at a sane scale."""
 
 import numpy as np
 import pytest
@@ -44,3 +45,22 @@ def test_ink_contrasts_with_the_background(background, dark):
 def test_a_transparent_plot_keeps_dark_ink():
     spec = plot.PlotSpec(background=(0.0, 0.0, 0.0), transparent=True)
     assert spec.ink == plot.marks.DARK
+
+
+@pytest.mark.parametrize("where", [(0.0, 0.0, 0.0), (1e6, -3e5, 2.0)])
+def test_a_figure_with_no_extent_is_shown_one_unit_across(where):
+    # one joint, or all at one spot (found in a fresh-clone walk-through:
+    # a scale bar of "2e-10 m" across the whole panel, over the axes)
+    spec = plot.PlotSpec(400, 300)
+    positions = np.array([[where, where]], dtype=float)
+    scale, cx, cy, span = layout.fit(positions, [0], spec, 0.0, 0.0, 400, 300)
+    assert span == 1.0 and (cx, cy) == pytest.approx(where[:2])
+    bar = plot.marks.nice_length(span) * scale
+    assert 20 < bar < 200
+
+
+def test_a_tiny_figure_is_still_fitted_by_its_own_extent():
+    spec = plot.PlotSpec(400, 300)
+    positions = np.array([[(0.0, 0.0, 0.0), (0.0, 2e-6, 0.0)]])     # a two-micrometre chain
+    scale, _, _, span = layout.fit(positions, [0], spec, 0.0, 0.0, 400, 300)
+    assert span == pytest.approx(2e-6) and 2e-6 * scale > 100

@@ -103,6 +103,10 @@ class View:
         return points @ self.toward
 
 
+# Extents at most this fraction of the coordinates' size are none at all.
+NO_EXTENT = 1e-9
+
+
 def fit(positions, frames, spec, az, el, pw, ph, meshes=None, top: float = PANEL_CAPTION):
     """(scale, centre x, centre y, span) fitting the frames (and meshes and
     traces) into a panel pw x ph with margins, ``top`` pixels kept for its
@@ -129,7 +133,13 @@ def fit(positions, frames, spec, az, el, pw, ph, meshes=None, top: float = PANEL
     with np.errstate(over="ignore", invalid="ignore"):
         x, y = pts @ right, pts @ img_up
         lo_x, hi_x, lo_y, hi_y = x.min(), x.max(), y.min(), y.max()
-        span = max(hi_x - lo_x, hi_y - lo_y, 1e-9)
+        if max(hi_x - lo_x, hi_y - lo_y) <= NO_EXTENT * max(1.0, float(np.abs(pts).max())):
+            # One joint, or all at one spot: shown one length unit across,
+            # not magnified until rounding noise fills the panel (and a
+            # scale bar of 2e-10 m runs across it).
+            (cx, cy) = ((lo_x + hi_x) / 2, (lo_y + hi_y) / 2)
+            lo_x, hi_x, lo_y, hi_y = cx - 0.5, cx + 0.5, cy - 0.5, cy + 0.5
+        span = max(hi_x - lo_x, hi_y - lo_y)
         margin = FIT_MARGIN
         scale = min((pw * (1 - 2 * margin)) / max(hi_x - lo_x, span * 0.05),
                     (ph * (1 - 2 * margin) - top) / max(hi_y - lo_y, span * 0.05))
