@@ -22,7 +22,11 @@ from . import exitcodes
 DEFAULT_EXTENSIONS = {"pose": ".csv", "plot": ".png", "mesh": ".glb", "info": None}   # convert: --to
 
 
-def add_arguments(parser) -> None:
+def add_arguments(parser, split_frames: bool = False) -> None:
+    """The batch options; ``split_frames`` for fk pose (the others take it
+    unlisted, so that using it says it is fk pose's)."""
+    import argparse
+
     group = parser.add_argument_group("batch")
     group.add_argument("--from-list", metavar="FILE", help="read more hierarchy paths, one per line ('-': stdin)")
     group.add_argument("--glob", metavar="PATTERN", action="append", default=[],
@@ -37,7 +41,7 @@ def add_arguments(parser) -> None:
     group.add_argument("--split-frames", type=int, metavar="N",
                        help="fk pose of one long angle set or animation: N frames a task across the workers "
                             "(--jobs, or --executor dask), joined in order into one table, the same bytes as "
-                            "without it")
+                            "without it" if split_frames else argparse.SUPPRESS)
     group.add_argument("--scheduler", metavar="ADDRESS",
                        help="--executor dask: the Dask scheduler (tcp://HOST:8786; default "
                             "$DASK_SCHEDULER_ADDRESS, else a local cluster of --jobs workers for the run)")

@@ -11,7 +11,7 @@ import importlib
 COMMANDS: dict[str, tuple[str, str]] = {
     "pose": (".pose", "compute joint positions for angle sets: write the joint coordinate table"),
     "mesh": (".mesh", "write the posed mesh: skinned and rigid meshes moved by their joints"),
-    "plot": (".plot", "draw skeletons to PNG: views, onion skins, contact sheets, joint traces"),
+    "plot": (".plot", "draw skeletons to PNG or animated GIF: views, onion skins, contact sheets, joint traces"),
     "convert": (".convert", "convert hierarchies and their animation between JSON, glTF, USD and BVH"),
     "diff": (".diff", "compare two joint tables, meshes or images within tolerances (exit 1 when they differ)"),
     "check": (".check", "run a regression suite from a manifest: commands, expected files, tolerances"),

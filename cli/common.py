@@ -7,7 +7,7 @@ import sys
 import math
 
 
-def add_hierarchy(parser: argparse.ArgumentParser, many: bool = True) -> None:
+def add_hierarchy(parser: argparse.ArgumentParser, many: bool = True, split_frames: bool = False) -> None:
     from fkcore.formats import REGISTRY
 
     kinds = ", ".join(f"{'/'.join(e.reads)} ({e.label})" for e in REGISTRY if e.reads)
@@ -18,7 +18,7 @@ def add_hierarchy(parser: argparse.ArgumentParser, many: bool = True) -> None:
     if many:
         from . import batch
 
-        batch.add_arguments(parser)
+        batch.add_arguments(parser, split_frames)
 
 
 def add_input_options(parser: argparse.ArgumentParser) -> None:
@@ -37,7 +37,8 @@ def add_input_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--input-format", choices=tuple(INPUT_FORMATS),
                        help="the format of a hierarchy read from stdin ('-'), when its content does not tell")
     group.add_argument("--allow-external-assets", action="store_true",
-                       help="USD: let sublayers, references and payloads, and JSON: link mesh files, lie outside the input's folder")
+                       help="USD: let sublayers, references and payloads, JSON: link mesh files, and URDF: mesh files lie "
+                            "outside the input's folder (URDF: their package's)")
     group.add_argument("--package-path", metavar="NAME=DIR", action="append", default=[],
                        help="URDF: the folder of package NAME, for package://NAME/... mesh files (repeatable; "
                             "default: NAME/ or the URDF's own folder)")

@@ -126,7 +126,7 @@ def target_of(args, source: str) -> str:
         return out if out == "-" else str(Path(out) / (Path(source).stem + ext))
     suffix = Path(out).suffix.lower()
     if suffix not in targets():
-        raise InputError(f"cannot write {suffix or 'a file without extension'!r} "
+        raise InputError(f"cannot write {repr(suffix) if suffix else 'a file without an extension'} "
                          f"(fk convert writes: {', '.join(targets())})", out)
     if ext is not None and ext != suffix:
         raise InputError(f"--to {args.to} does not match the extension {suffix}", out)
@@ -154,8 +154,10 @@ def convert_one(args, source: str, target: str) -> None:
     poses = common.load_poses(sampled_args, scene)
     fps = common.written_rate(args, scene, poses)
 
+    noted = []             # said once the file is written: a refusal is one line, no notes before it
+
     def note(text):
-        sys.stderr.write(f"fk: note: {source}: {text}\n")
+        noted.append(f"fk: note: {source}: {text}\n")
 
     # the meshes that travel with the skeleton: link geometry, meshes with their skins
     meshes, notes = posing.scene_meshes(scene, getattr(args, "allow_external_assets", False), stand_ins=False)
@@ -173,6 +175,7 @@ def convert_one(args, source: str, target: str) -> None:
                          note=note,
                          rotation_order=getattr(args, "bvh_order", None))
     formats.writer_for(suffix, "hierarchies").write(target, export)
+    sys.stderr.write("".join(noted))
 
 
 def _with(args, **changes):

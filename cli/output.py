@@ -37,8 +37,10 @@ def output_suffix(output: str, to: str | None, formats, command: str) -> str:
         return wanted
     suffix = Path(output).suffix.lower()
     if suffix not in formats:
-        raise InputError(f"cannot write {suffix or 'a file without extension'!r} ({command} writes: {choices})",
-                         output)
+        if not suffix and Path(output).is_dir():         # as fk pose says it
+            raise InputError("is a folder; give a file name for the output", output)
+        raise InputError(f"cannot write {repr(suffix) if suffix else 'a file without an extension'} "
+                         f"({command} writes: {choices})", output)
     if wanted is not None and wanted != suffix:
         raise InputError(f"--to {to} does not match the extension {suffix}", output)
     return suffix

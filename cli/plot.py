@@ -1,4 +1,4 @@
-"""Plot skeletons to PNG: orthographic views of the posed joints.
+"""Plot skeletons to PNG (or an animated GIF): orthographic views of the posed joints.
 
 Bones are anti-aliased lines coloured by chain (left limbs orange, right
 limbs blue, the trunk grey: the colour-blind safe Okabe-Ito palette), joints

@@ -9,7 +9,7 @@ round-trip precision unless --precision is given.
 examples:
   fk pose samples/arm4/arm4.json -a samples/arm4/arm4.angles.csv
   fk pose arm.json --set link1=30 --columns parent,quat -o pose.tsv
-  fk pose humanoid.json -a walk.json --format json -o walk.table.json
+  fk pose humanoid.json -a walk.angles.json --format json -o walk.table.json
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ EXTENSION_FORMATS = {".csv": "csv", ".tsv": "tsv", ".json": "json", ".jsonl": "j
 
 
 def add_arguments(parser) -> None:
-    common.add_hierarchy(parser)
+    common.add_hierarchy(parser, split_frames=True)
     common.add_angles(parser)
     common.add_times(parser)
     out = parser.add_argument_group("output")

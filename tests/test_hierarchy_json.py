@@ -107,7 +107,14 @@ def test_several_roots_and_any_order():
     ({"joints": [{"name": "a", "offset": [0, 1e400, 0]}]}, "joint 'a': offset holds a non-finite number"),
     ({"joints": []}, "hierarchy: joints has 0 items; it must contain at least 1 items"),
     ({"joints": [{"name": "a"}], "up": "w"}, 'hierarchy: up must be one of "x", "y", "z"; got "w"'),
-    ({"bones": []}, "hierarchy must contain ['joints'] properties"),
+    ({"bones": []}, 'hierarchy has no "joints" key (it must have one)'),
+    ({"joints": [{"offset": [0, 1, 0]}]}, 'joint 0 has no "name" key (it must have one)'),
+    # other fk documents given as the hierarchy say what they are
+    ({"root": [0, 10, 0], "l_knee": 30}, "this is an angle set, not a joint hierarchy (give the hierarchy first, "
+                                         "and this with -a)"),
+    ({"frames": [{"a": 1}], "units": "rad", "times": [0]}, "this is an angle set, not a joint hierarchy"),
+    ({"format": "fk-table", "joints": ["a"], "frames": []}, "this is a joint table (what fk pose writes), "
+                                                            "not a joint hierarchy"),
     ({"version": 2, "joints": [{"name": "a"}]}, "hierarchy: version must be 1; got 2"),
 ])
 def test_errors_name_the_joint(doc, message):

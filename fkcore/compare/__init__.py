@@ -43,7 +43,10 @@ def kind_of(path) -> str:
     for kind, suffixes in (("table", TABLE_SUFFIXES), ("mesh", MESH_SUFFIXES), ("image", IMAGE_SUFFIXES)):
         if suffix in suffixes:
             return kind
-    raise InputError(f"cannot compare {suffix or 'a file without extension'!r} files "
+    if str(path) == "-":
+        raise InputError("fk diff compares two files, not stdin: write the output to a file first "
+                         "(fk pose ... -o new.csv)", "-")
+    raise InputError(f"cannot compare {repr(suffix) + ' files' if suffix else 'a file without an extension'} "
                      "(tables .csv .tsv .json .jsonl .parquet, meshes .glb .obj .ply .stl .usd*, images .png ...)", str(path))
 
 

@@ -79,7 +79,7 @@ def parse(doc, source: str = "<hierarchy>") -> Scene:
 
         if not isinstance(err, fastjsonschema.JsonSchemaValueException):
             raise
-        raise InputError(_schema_message(err, doc), source) from None
+        raise InputError(_other_document(doc) or _schema_message(err, doc), source) from None
     angle_scale = math.pi / 180.0 if doc.get("angle_unit", "deg") == "deg" else 1.0
     specs = [_joint(j, angle_scale, source) for j in doc["joints"]]
     skeleton = Skeleton.from_joints(specs, source)
@@ -204,6 +204,27 @@ _FORMS = {
 }
 
 
+def _other_document(doc) -> str | None:
+    """What ``doc`` is, when it is plainly an angle set or a joint table given
+    as the hierarchy (no ``joints``); None otherwise."""
+    if not isinstance(doc, dict):
+        return None
+    if doc.get("format") == "fk-table":
+        return "this is a joint table (what fk pose writes), not a joint hierarchy"
+    if "joints" in doc:
+        return None
+
+    def numbers(value) -> bool:
+        return (isinstance(value, (int, float)) and not isinstance(value, bool)) or (
+            isinstance(value, list) and bool(value) and all(numbers(v) for v in value))
+
+    values = {k: v for k, v in doc.items() if k not in ("units", "angle_unit", "times", "format")}
+    if doc.get("format") == "fk-angles" or isinstance(doc.get("frames"), list) or (
+            values and all(numbers(v) for v in values.values())):
+        return "this is an angle set, not a joint hierarchy (give the hierarchy first, and this with -a)"
+    return None
+
+
 def _schema_message(err, doc) -> str:
     """Say what is wrong in the user's words, naming the joint where there is one."""
     where = err.name or "data"
@@ -301,6 +322,10 @@ def _rule_message(err, where: str, subject: str) -> str:
         return f"{subject} must be {json.dumps(err.rule_definition)}; got {_json_shown(err.value)}"
     if err.rule == "enum":
         return f"{subject} must be one of {', '.join(map(json.dumps, err.rule_definition))}; got {_json_shown(err.value)}"
+    if err.rule == "required" and isinstance(err.value, dict):
+        missing = [key for key in err.rule_definition if key not in err.value]
+        if missing:
+            return f"{subject} has no {' or '.join(map(json.dumps, missing))} key (it must have one)"
     return err.message.replace(where, subject, 1)
 
 
