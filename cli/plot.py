@@ -4,7 +4,7 @@ Bones are anti-aliased lines coloured by chain (left limbs orange, right
 limbs blue, the trunk grey: the colour-blind safe Okabe-Ito palette), joints
 dots, roots large rings, end effectors rings; each panel has its view name,
 the frame, an axis gizmo and a scale bar in the file's length unit. Several
-views sit side by side (--view front,side,top); a few frames are drawn as
+views sit side by side at one scale (--view front,side,top); a few frames are drawn as
 an onion skin (earlier frames fainter), many as a contact sheet with --grid
 (one panel per frame at one scale, one gizmo and scale bar for the sheet);
 --trace draws joints' paths over all frames. With no --view, the view is

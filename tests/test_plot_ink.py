@@ -64,3 +64,17 @@ def test_a_tiny_figure_is_still_fitted_by_its_own_extent():
     positions = np.array([[(0.0, 0.0, 0.0), (0.0, 2e-6, 0.0)]])     # a two-micrometre chain
     scale, _, _, span = layout.fit(positions, [0], spec, 0.0, 0.0, 400, 300)
     assert span == pytest.approx(2e-6) and 2e-6 * scale > 100
+
+
+def test_views_side_by_side_share_one_scale():
+    # found in a fresh-clone walk-through: front, side and top had scale
+    # bars of 0.5 m over 68 pixels, 0.5 m over 130 and 0.2 m
+    from tests.conftest import SAMPLES
+
+    scene = fkcore.load(SAMPLES / "humanoid" / "humanoid.json")
+    positions = fkcore.forward(scene.skeleton)[..., 3, :3]
+    views = plot.parse_views("front,side,top", "y")
+    image = plot.render(scene.skeleton, positions, plot.PlotSpec(960, 360, views, "y"))
+    bar_row = image[360 - 22, :, :3].max(axis=1) < 100          # the bars' dark line, one per panel
+    lengths = [int(bar_row[v * 320:(v + 1) * 320].sum()) for v in range(3)]
+    assert min(lengths) > 20 and max(lengths) - min(lengths) <= 1, lengths

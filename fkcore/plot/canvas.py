@@ -43,12 +43,16 @@ def render(skeleton, positions: np.ndarray, spec: PlotSpec, frame_labels=None, o
         pw = spec.width / len(spec.views)
         entries = _legend_entries(skeleton, spec, shown, frame_labels, styles, pw, spec.height)
         lw = marks.legend_width(entries) + 12 if entries else 0.0
-        for v, (label, az, el) in enumerate(spec.views):
-            panel_fit = fit(positions, range(n_frames), spec, az, el, pw - lw, spec.height, meshes) \
-                if only_frame is not None or meshes else None
+        # (an animation's frame, or meshes: fitted to all frames, so the camera holds still)
+        fitted = range(n_frames) if only_frame is not None or meshes else shown
+        fits = [fit(positions, fitted, spec, az, el, pw - lw, spec.height, meshes) for _, az, el in spec.views]
+        # Views side by side share one scale (and scale bar), as a drawing's
+        # views do: lengths compare across them. Each keeps its own centre.
+        scale, span = min(f[0] for f in fits), max(f[3] for f in fits)
+        for v, ((label, az, el), (_, cx, cy, _)) in enumerate(zip(spec.views, fits)):
             text = frame_labels[shown[-1]] if len(shown) == 1 else f"{frame_labels[shown[0]]} .. {frame_labels[shown[-1]]}"
             _panel(canvas, texts, skeleton, positions, colors, spec, shown, (v * pw, 0.0, pw, float(spec.height)),
-                   az, el, f"{label}   {text}", panel_fit, meshes, styles, entries, lw)
+                   az, el, f"{label}   {text}", (scale, cx, cy, span), meshes, styles, entries, lw)
     if title:
         texts.append((8, 20, title, 15, spec.ink))
     if only_frame is not None and n_frames > 1:     # an animation's frame: which one, at the top right
@@ -150,9 +154,9 @@ def _panel(canvas, texts, skeleton, positions, colors, spec, frames, box, az, el
     """One view of ``frames`` (onion skins: earlier ones fainter) in ``box``
     (x, y, width, height), with its gizmo, scale bar, caption and legend
     (``entries``, in a column ``lw`` pixels wide at the right, beside the
-    figure); fitted to ``frames`` unless ``panel_fit`` is given."""
+    figure), placed by ``panel_fit`` (``layout.fit``'s scale, centre and span)."""
     x0, y0, pw, ph = box
-    scale, cx, cy, span = panel_fit or fit(positions, frames, spec, az, el, pw - lw, ph)
+    scale, cx, cy, span = panel_fit
     view = View(camera(az, el, spec.up), (scale, cx, cy), x0 + (pw - lw) / 2, y0 + 17 + ph / 2)
     width = stroke_width(pw, ph)
     if meshes:
