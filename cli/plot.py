@@ -99,7 +99,8 @@ def run(args) -> int:
     world = fkcore.forward(skeleton, poses)
     positions = np.ascontiguousarray(world[..., 3, :3])
     if poses.times is not None:
-        labels = _time_labels(poses.times, args.grid or suffix == ".gif")
+        # (a USD stage's times are time codes, not seconds)
+        labels = _time_labels(poses.times, args.grid or suffix == ".gif", "code " if scene.times_per_second != 1 else "t = ")
     else:
         labels = [f"frame {f}" for f in range(poses.n_frames)]
     from fkcore.formats import of
@@ -139,20 +140,21 @@ def _playback_fps(times, times_per_second: float) -> float:
     return 10.0 if step is None else min(100.0, times_per_second / step)
 
 
-def _time_labels(times, compact: bool) -> list[str]:
-    """"t = 0.0416667" per frame; on a contact sheet, with the fewest decimals
-    that keep every time within a tenth of a step ("t = 0.04", "t = 0.06", ...)."""
+def _time_labels(times, compact: bool, lead: str = "t = ") -> list[str]:
+    """"t = 0.0416667" per frame (``lead``: "code " for time codes); on a
+    contact sheet, with the fewest decimals that keep every time within a
+    tenth of a step ("t = 0.04", "t = 0.06", ...)."""
     import numpy as np
 
     from fkcore.arrays import sorted_unique
 
     if not compact:
-        return [f"t = {t:g}" for t in times]
+        return [f"{lead}{t:g}" for t in times]
     times = np.asarray(times, dtype=np.float64)
     steps = np.diff(sorted_unique(times))
     step = float(steps.min()) if len(steps) else 1.0
     decimals = next((d for d in range(7) if np.abs(np.round(times, d) - times).max() <= step / 10 + 1e-12), 6)
-    return [f"t = {t:.{decimals}f}" for t in times]
+    return [f"{lead}{t:.{decimals}f}" for t in times]
 
 
 def _posed_meshes(args, scene, world, poses):

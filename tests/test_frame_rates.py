@@ -123,3 +123,15 @@ def test_fps_given_is_the_rate_written(tmp_path):
     assert run_fk("convert", LBS, "--fps", "12", "-o", out, "-q").returncode == 0
     # 16 frames (codes 1, 3, ..., 29 and the end, 30) at 12 a second
     assert glb_duration(out) == pytest.approx(15 / 12, abs=1e-6)
+
+
+def test_a_stages_frames_are_labelled_by_time_code(monkeypatch, tmp_path):
+    from fk_cli import plot as plot_command
+
+    seen = []
+    real = plot_command._time_labels
+    monkeypatch.setattr(plot_command, "_time_labels", lambda *a: seen.append(real(*a)) or seen[-1])
+    assert run_fk("plot", LBS, "--frames", "1:30:10", "-o", tmp_path / "a.png", "-q").returncode == 0
+    assert seen == [["code 1", "code 11", "code 21"]]
+    assert run_fk("plot", CMU, "--frames", "0:1:0.5", "-o", tmp_path / "b.png", "-q").returncode == 0
+    assert seen[-1] == ["t = 0", "t = 0.5", "t = 1"]
