@@ -211,6 +211,8 @@ def _target_for(output, path: str, extension: str) -> str | None:
 
     if output is None:
         return None
+    if path == "-":
+        raise InputError("stdin has no file name to put in {stem} or a folder: name the output file", output)
     stem = Path(path).stem
     if stem in ("", ".", "..") or "/" in stem or os.sep in stem or "\0" in stem:
         raise InputError("its name gives no file name to put in {stem}", path)

@@ -48,3 +48,9 @@ def test_explain_in_a_batch_is_refused_not_printed_as_rows(tmp_path, extra):
     lines = r.stderr.decode().splitlines()
     assert len(lines) == 1 and lines[0].startswith("fk: error: --explain: prints one hierarchy's walk")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_stdin_has_no_stem(tmp_path):
+    r = run_fk("pose", "-", "-o", tmp_path / "{stem}.csv", stdin=ARM4.read_bytes())
+    assert r.returncode == 2 and b"stdin has no file name to put in {stem}" in r.stderr
+    assert list(tmp_path.iterdir()) == []
