@@ -157,10 +157,12 @@ def written_rate(args, scene, poses) -> float:
 
     if args.fps is not None:
         return check_number(args.fps, "--fps", above=0.0)
-    if formats.of(scene).samples_in_seconds:        # (glTF: sampled at 30 a second)
+    picked = bool(getattr(args, "time", None) or getattr(args, "frames", None))
+    in_seconds = formats.of(scene).samples_in_seconds
+    if in_seconds and not picked:                   # (glTF: sampled at 30 a second)
         return DEFAULT_FPS
     own_frames = args.angles is None and poses.times is not None
-    for times in ((poses.times,) if own_frames else ()) + (scene.default_times,):
+    for times in ((poses.times,) if own_frames else ()) + (() if in_seconds else (scene.default_times,)):
         step = even_step(times)
         if step is not None:
             return scene.times_per_second / step

@@ -135,3 +135,13 @@ def test_a_stages_frames_are_labelled_by_time_code(monkeypatch, tmp_path):
     assert seen == [["code 1", "code 11", "code 21"]]
     assert run_fk("plot", CMU, "--frames", "0:1:0.5", "-o", tmp_path / "b.png", "-q").returncode == 0
     assert seen[-1] == ["t = 0", "t = 0.5", "t = 1"]
+
+
+def test_frames_picked_from_a_gltf_are_written_as_far_apart_as_they_were(tmp_path):
+    man = SAMPLES / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb"
+    out = tmp_path / "picked.glb"
+    assert run_fk("convert", man, "--frames", "0:1.5:0.5", "-o", out, "-q").returncode == 0
+    assert glb_duration(out) == pytest.approx(1.5, abs=1e-6)         # (written 1/30 s apart, it lasted 0.1 s)
+    whole = tmp_path / "whole.glb"
+    assert run_fk("convert", man, "-o", whole, "-q").returncode == 0   # every 30th of a second, as it was
+    assert glb_duration(whole) == pytest.approx(fkcore.load(man).animations[0].duration, abs=1 / 30)
