@@ -42,8 +42,8 @@ def gltf_transform():
 def compressed(tmp_path_factory):
     """{name: path} of compressed and quantized variants of the samples."""
     folder = tmp_path_factory.mktemp("compressed")
-    command = gltf_transform()
-    made = {}
+    gltf_transform()
+    made, commands = {}, []
     for name, source, args in [
         ("cesium-draco.glb", CESIUM, ["draco"]),
         ("cesium-draco-q8.glb", CESIUM, ["draco", "--quantize-position", "8", "--quantize-normal", "6"]),
@@ -52,11 +52,15 @@ def compressed(tmp_path_factory):
         ("cesium-meshopt-medium.glb", CESIUM, ["meshopt", "--level", "medium"]),
         ("rigged-draco.gltf", RIGGED, ["draco"]),
     ]:
-        target = folder / name
-        out = subprocess.run([*command, args[0], str(source), str(target), *args[1:]],
-                             capture_output=True, timeout=120, env={**os.environ, "NO_COLOR": "1"})
-        assert out.returncode == 0, out.stderr.decode()
-        made[name] = target
+        made[name] = folder / name
+        commands.append([args[0], str(source), str(made[name]), *args[1:]])
+    # the CLI's own commands, run in one node process (tests/tools/gltf_transform_many.mjs): the
+    # same files, byte for byte, as six starts of bin/cli.js, in a quarter of the time
+    out = subprocess.run(["node", str(ROOT / "tests" / "tools" / "gltf_transform_many.mjs"), json.dumps(commands)],
+                         capture_output=True, timeout=120,
+                         env={**os.environ, "NO_COLOR": "1", "NODE_PATH": str(gltf_validator_path())})
+    assert out.returncode == 0, out.stderr.decode()
+    assert all(path.is_file() for path in made.values()), out.stderr.decode()
     return made
 
 
