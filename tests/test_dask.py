@@ -81,15 +81,19 @@ class Cluster:
         return self
 
     def stop(self) -> None:
-        for proc in self.procs[::-1]:        # the workers, then the scheduler
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGTERM)
-        for proc in self.procs:
-            try:
-                proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(timeout=10)
+        # the workers, then the scheduler once they have ended: a worker that ran fk's tasks has a
+        # client (distributed.get_client), which, the scheduler gone first, tried to reconnect
+        # and held its worker's exit for the 20 s below (1 stop in 3)
+        for group in (self.procs[1:], self.procs[:1]):
+            for proc in group:
+                if proc.poll() is None:
+                    os.killpg(proc.pid, signal.SIGTERM)
+            for proc in group:
+                try:
+                    proc.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    os.killpg(proc.pid, signal.SIGKILL)
+                    proc.wait(timeout=10)
         groups = [proc.pid for proc in self.procs]
         _wait_for(lambda: not _groups_alive(groups), timeout=20, what="the cluster's processes to end")
 
