@@ -9,6 +9,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -237,10 +238,11 @@ def test_dasks_own_log_lines_stay_off_fks_stderr():
     assert (out.returncode, out.stderr) == (0, "")
 
 
-def _interrupt_a_slow_batch(tmp_path, *where, to_group: bool):
+def _interrupt_a_slow_batch(tmp_path, *where, to_group: bool, meanwhile=None):
     """Start a batch of slow files, send SIGINT once a worker is writing
     (to fk, or to its whole process group as a terminal does), and check
-    that fk says so, exits 130 and leaves only whole files, none later."""
+    that fk says so, exits 130 and leaves only whole files, none later
+    (``meanwhile(paths)``, if given, runs while that is watched)."""
     doc = HUMANOID.read_text()
     frames = {"frames": [{"root": [i % 360, 0, 0, 0, 0, 0]} for i in range(60_000)]}
     (tmp_path / "long.json").write_text(json.dumps(frames))
@@ -274,16 +276,36 @@ def _interrupt_a_slow_batch(tmp_path, *where, to_group: bool):
     finished = listing()
     assert len(finished) < len(paths)
     assert not any(name.endswith(".tmp") or name.startswith(".") for name in finished)
-    time.sleep(2.0)
-    assert listing() == finished       # nothing renamed into place later, no temporary file left
-    _wait_for(lambda: not _groups_alive([proc.pid]), timeout=20, what="fk's processes to end")
+    # nothing renamed into place later, no temporary file left: the folder looked at until fk's
+    # processes (a local cluster's among them) have all ended, and for 2 s at least, as a remote
+    # cluster's workers outlive fk (a task still running stops within WATCH_SECONDS)
+    helper = threading.Thread(target=meanwhile, args=(paths,)) if meanwhile else None
+    if helper:
+        helper.start()
+    try:
+        watched_until, deadline = time.monotonic() + (0 if to_group else 2.0), time.monotonic() + 60
+        while True:
+            assert listing() == finished
+            if (time.monotonic() >= watched_until and not (helper and helper.is_alive())
+                    and not _groups_alive([proc.pid])):
+                break
+            assert time.monotonic() < deadline, "timed out waiting for fk's processes to end"
+            time.sleep(0.05)
+    finally:
+        if helper:
+            helper.join()
+    assert listing() == finished
     return paths
 
 
 def test_ctrl_c_cancels_the_tasks_and_renames_nothing_afterwards(cluster, tmp_path):
-    paths = _interrupt_a_slow_batch(tmp_path, "--scheduler", cluster.address, to_group=False)
-    again = run_fk_subprocess("info", paths[0], "--executor", "dask", "--scheduler", cluster.address)
-    assert again.returncode == 0, again.stderr.decode()     # the cluster is free again
+    done = []
+
+    def again(paths):          # while the outputs are watched
+        done.append(run_fk_subprocess("info", paths[0], "--executor", "dask", "--scheduler", cluster.address))
+
+    _interrupt_a_slow_batch(tmp_path, "--scheduler", cluster.address, to_group=False, meanwhile=again)
+    assert done and done[0].returncode == 0, done and done[0].stderr.decode()    # the cluster is free again
 
 
 def test_ctrl_c_at_a_terminal_stops_a_local_cluster_in_order(tmp_path):
