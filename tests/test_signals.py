@@ -60,6 +60,21 @@ def catches(pid: int, signum: int) -> bool:
     return bool(mask >> (signum - 1) & 1)
 
 
+def in_session(sid: int) -> list[int]:
+    """The processes (not zombies) of session ``sid``: fk started in a session
+    of its own, all of its processes (fk calls no setsid)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[3]) == sid and fields[0] != "Z":
+                found.append(int(entry.name))
+    return found
+
+
 def alive(pid: int) -> bool:
     try:
         state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
@@ -112,8 +127,16 @@ def test_sigterm_to_a_batch_stops_its_workers_and_renames_nothing_afterwards(tmp
 
     finished = listing()
     assert not any(name.endswith(".tmp") or name.startswith(".") for name in finished)
-    time.sleep(1.0)
-    assert listing() == finished       # nothing renamed into place later
+    # nothing renamed into place later: the folder looked at until no process of fk's is left
+    # to rename anything (not a fixed second's sleep)
+    deadline = time.monotonic() + 20
+    while True:
+        assert listing() == finished
+        if not in_session(proc.pid):
+            break
+        assert time.monotonic() < deadline, f"fk's processes {in_session(proc.pid)} still running"
+        time.sleep(0.02)
+    assert listing() == finished
 
 
 def test_sigterm_to_fk_check_removes_its_temporary_folder(tmp_path):
@@ -165,7 +188,14 @@ def test_a_worker_that_dies_fails_its_file_and_the_batch_goes_on(tmp_path):
     """A worker killed outright (as the OOM killer does) fails the file it was
     running, its half-written file is removed, and the other files are
     written by a new worker."""
+    # the first two files, one on each worker, are slow (one of them is killed as it is written);
+    # the two after them have the root joint alone (1 row a frame, not 24): once a worker has died
+    # a new one runs them, quickly, and the slow file of the other worker was the whole wait
     inputs = slow_inputs(tmp_path, 4)
+    root_only = json.loads(HUMANOID.read_text())
+    root_only["joints"] = [joint for joint in root_only["joints"] if joint["name"] == "root"]
+    for path in inputs[2:]:
+        path.write_text(json.dumps(root_only))
     out = tmp_path / "out"
     proc = start_fk("pose", *inputs, "-a", tmp_path / "long.angles.json", "--jobs", "2",
                     "-o", out / "{stem}.csv", "-q", cwd=tmp_path)
@@ -179,3 +209,4 @@ def test_a_worker_that_dies_fails_its_file_and_the_batch_goes_on(tmp_path):
     assert lines[-1] == "fk: 1 of 4 files failed"
     names = sorted(p.name for p in out.iterdir())
     assert len(names) == 3 and not any(n.startswith(".") for n in names)
+    assert {"h2.csv", "h3.csv"} <= set(names)
