@@ -86,6 +86,33 @@ def test_an_interrupted_bulk_table_is_left_at_once_with_nothing_more_written():
     assert not [t for t in threading.enumerate() if t.name.startswith("fk-table") and t.is_alive()]
 
 
+def _wait_until_blocked_writing(pid: int, timeout: float = 60.0) -> None:
+    """Until process ``pid`` has settled with its stdout's pipe full: a thread
+    asleep in the kernel's pipe write (its wchan), none running, for 0.1 s.
+    Where the kernel does not tell wchan, a second (as this test long waited)."""
+    from pathlib import Path
+
+    started, settled = time.monotonic(), None
+    while True:
+        channels, running = [], False
+        for task in Path(f"/proc/{pid}/task").glob("*"):
+            try:
+                channels.append((task / "wchan").read_text().strip())
+                running |= (task / "stat").read_text().rsplit(")", 1)[1].split()[0] == "R"
+            except OSError:
+                pass
+        if any(channel.endswith("pipe_write") for channel in channels) and not running:
+            settled = settled or time.monotonic()
+            if time.monotonic() - settled >= 0.1:
+                return
+        else:
+            settled = None
+        if not any(channel.isidentifier() for channel in channels) and time.monotonic() - started >= 1.0:
+            return                                       # wchan hidden ("0" for every thread)
+        assert time.monotonic() - started < timeout, f"fk never blocked writing to the pipe: {channels}"
+        time.sleep(0.01)
+
+
 def test_fk_pose_writing_to_a_pipe_nobody_reads_ends_on_one_signal(tmp_path):
     """fk pose of a large table into a pipe that is never read, then one
     SIGTERM: the general writer ends at once (exit 143); the bulk writer's
@@ -100,7 +127,7 @@ def test_fk_pose_writing_to_a_pipe_nobody_reads_ends_on_one_signal(tmp_path):
         write_end = None
         try:
             assert select.select([read_end], [], [], 60)[0], "fk wrote nothing"
-            time.sleep(1.0)                              # the pipe full, the write blocked
+            _wait_until_blocked_writing(child.pid)      # the pipe full, the write blocked
             child.send_signal(signal.SIGTERM)
             try:
                 code = child.wait(timeout=20)
