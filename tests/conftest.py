@@ -13,6 +13,24 @@ from pathlib import Path
 # A value set by the user is kept.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+
+def _hypothesis_storage() -> str:
+    """Hypothesis's folder (its example database, the constants it collects
+    from fk's modules, its Unicode tables) in the system's temporary folder,
+    one per user, kept from run to run, not .hypothesis/ in the folder the
+    suite runs in (the repository): tests write only in temporary folders."""
+    import tempfile
+
+    folder = os.path.join(tempfile.gettempdir(), f"fk-tests-hypothesis-{os.getuid()}")
+    os.makedirs(folder, mode=0o700, exist_ok=True)
+    if os.lstat(folder).st_uid != os.getuid() or os.path.islink(folder):
+        raise RuntimeError(f"{folder} is not this user's own folder: set HYPOTHESIS_STORAGE_DIRECTORY")
+    return folder
+
+
+# read by Hypothesis when it first stores something; inherited by pytest-xdist's workers
+os.environ.setdefault("HYPOTHESIS_STORAGE_DIRECTORY", _hypothesis_storage())
+
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
@@ -142,6 +160,28 @@ def pytest_sessionfinish(session):
 
 
 # -- running in parallel (pytest-xdist; pyproject's addopts) ------------------------------------
+
+def pytest_configure(config):
+    """Import Hypothesis where tests run, as Python imports it (its cached
+    bytecode), before a test module does: pytest rewrites the asserts of
+    every module of a pytest plugin's distribution, Hypothesis whole, and
+    with PYTHONDONTWRITEBYTECODE set it did so in each worker on each run
+    (a second of CPU each). Assertions of the tests are rewritten as ever."""
+    if config.pluginmanager.hasplugin("dsession"):       # pytest-xdist's controller: no test runs here
+        return
+    import importlib
+
+    rewriters = [hook for hook in sys.meta_path if type(hook).__name__ == "AssertionRewritingHook"]
+    places = [sys.meta_path.index(hook) for hook in rewriters]
+    for hook in rewriters:
+        sys.meta_path.remove(hook)
+    try:
+        importlib.import_module("hypothesis")
+        importlib.import_module("hypothesis.strategies")
+    finally:
+        for place, hook in zip(places, rewriters):
+            sys.meta_path.insert(place, hook)
+
 
 def pytest_xdist_auto_num_workers(config):
     """``-n auto``: one worker per CPU this process may run on."""
