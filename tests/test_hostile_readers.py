@@ -798,7 +798,10 @@ def test_one_mesh_on_many_nodes_is_counted_once_per_node(tmp_path):
 
 
 def test_many_link_shapes_are_counted_together(tmp_path):
-    shapes = [{"shape": "sphere", "segments": 256}] * 200      # 200 x 32,514 vertices from a 7 KB file
+    # 200 x 1,986 vertices from a 7 KB file: each sphere's 5,958 numbers far under the limit, all of
+    # them 20 times over it; refused at the 11th sphere made (the same count as 256-segment spheres
+    # against 1,000,000, at a 16th of the work)
+    shapes = [{"shape": "sphere", "segments": 64}] * 200
     path = _with_geometry(tmp_path, shapes)
-    refused_in(tmp_path, "mesh", path, "--max-elements", "1000000", "-o", tmp_path / "o.glb",
+    refused_in(tmp_path, "mesh", path, "--max-elements", "60000", "-o", tmp_path / "o.glb",
                names=[str(path), "link geometry", "--max-elements"])
