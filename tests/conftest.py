@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+ROOT = Path(__file__).resolve().parent.parent
+
 # One OpenBLAS thread in each test process and the fk processes it starts (set before numpy loads it,
 # and before pytest-xdist starts its workers, which inherit it): with a pool of one thread a CPU each,
 # the workers' idle pool threads spun on the cores the other workers needed (25 s of CPU a run).
@@ -31,10 +33,65 @@ def _hypothesis_storage() -> str:
 # read by Hypothesis when it first stores something; inherited by pytest-xdist's workers
 os.environ.setdefault("HYPOTHESIS_STORAGE_DIRECTORY", _hypothesis_storage())
 
+
+def _bytecode_for_children() -> str | None:
+    """With PYTHONDONTWRITEBYTECODE set, every Python the suite starts (a
+    couple of hundred fk processes, the workers, Dask's) compiled fk's own
+    modules from source: 0.08 s of a 0.2 s start. Made here once instead: a
+    folder for PYTHONPYCACHEPREFIX, in the system's temporary folder, with
+    fk's modules (and the tests') compiled from the sources as they are now,
+    and links to the bytecode Python and the installed packages already have
+    (under a prefix Python looks nowhere else). Nothing is written while
+    the tests run: PYTHONDONTWRITEBYTECODE still holds, and a module changed
+    meanwhile is compiled from its source as before. Not when bytecode may be
+    written (Python's usual __pycache__ folders serve then), nor when
+    PYTHONPYCACHEPREFIX is the user's own (or this session's, in a worker)."""
+    import importlib.util
+    import py_compile
+    import sysconfig
+    import tempfile
+
+    if not os.environ.get("PYTHONDONTWRITEBYTECODE") or os.environ.get("PYTHONPYCACHEPREFIX"):
+        return None
+    prefix = tempfile.mkdtemp(prefix="fk-tests-bytecode-")
+    root, stdlib = str(ROOT.resolve()), os.path.realpath(sysconfig.get_paths()["stdlib"])
+    libraries = {os.path.realpath(p) for p in [stdlib, *sys.path] if os.path.isdir(p)} - {root}
+    unused = {"site-packages", "dist-packages"}         # of the stdlib's folder: on sys.path if used
+    for library in libraries:
+        for folder, subfolders, files in os.walk(library):
+            subfolders[:] = [name for name in subfolders if name not in unused and not (
+                folder == stdlib and name in ("test", "idlelib", "tkinter", "turtledemo", "lib2to3"))]
+            if os.path.basename(folder) != "__pycache__":
+                continue
+            linked = prefix + os.path.dirname(folder)          # where Python looks under the prefix
+            os.makedirs(linked, exist_ok=True)
+            for name in files:
+                if name.endswith(f".{sys.implementation.cache_tag}.pyc"):
+                    try:
+                        os.symlink(os.path.join(folder, name), os.path.join(linked, name))
+                    except FileExistsError:
+                        pass
+    ours = sys.pycache_prefix
+    sys.pycache_prefix = prefix                 # for cache_from_source's answers only
+    try:
+        for package in ("fkcore", "cli", "tests"):
+            for path in sorted((ROOT / package).rglob("*.py")):
+                try:
+                    py_compile.compile(str(path), cfile=importlib.util.cache_from_source(str(path)), doraise=True)
+                except py_compile.PyCompileError:
+                    pass                        # compiled (and refused) where it is imported, as ever
+    finally:
+        sys.pycache_prefix = ours
+    os.environ["PYTHONPYCACHEPREFIX"] = prefix                  # for every process started from here on
+    sys.pycache_prefix = prefix
+    return prefix
+
+
+_BYTECODE = _bytecode_for_children()
+
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent.parent
 SAMPLES = ROOT / "samples"
 ACTUAL = ROOT / "tests" / "actual"   # ignored by git: outputs of failing golden tests
 
@@ -149,6 +206,13 @@ def validate_gltf(*paths) -> list[dict]:
         assert "error" not in report and report["file"] == path, report
         reports.append(report)
     return reports
+
+
+def pytest_unconfigure(config):
+    if _BYTECODE is not None:                   # the process that made it
+        import shutil
+
+        shutil.rmtree(_BYTECODE, ignore_errors=True)
 
 
 def pytest_sessionfinish(session):
