@@ -60,7 +60,10 @@ class Cluster:
 
     def _start(self, *args, log: str) -> subprocess.Popen:
         out = open(self.folder / log, "wb")
-        proc = subprocess.Popen([str(DASK), *args], stdout=out, stderr=subprocess.STDOUT, env=_environment(),
+        # without Dask's statistical profiler (it samples the worker's threads every 10 ms: two thirds
+        # of an idle worker's CPU, some 2 s over this module), a diagnostic tool only
+        env = {**_environment(), "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False"}
+        proc = subprocess.Popen([str(DASK), *args], stdout=out, stderr=subprocess.STDOUT, env=env,
                                 cwd=self.folder, start_new_session=True)
         out.close()
         self.procs.append(proc)
