@@ -231,8 +231,8 @@ def pytest_configure(config):
     every module of a pytest plugin's distribution, Hypothesis whole, and
     with PYTHONDONTWRITEBYTECODE set it did so in each worker on each run
     (a second of CPU each). Assertions of the tests are rewritten as ever."""
-    if config.pluginmanager.hasplugin("dsession"):       # pytest-xdist's controller: no test runs here
-        return
+    if getattr(config.option, "numprocesses", None) and not hasattr(config, "workerinput"):
+        return                                  # pytest-xdist's controller: no test runs here
     import importlib
 
     rewriters = [hook for hook in sys.meta_path if type(hook).__name__ == "AssertionRewritingHook"]
