@@ -9,6 +9,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -59,7 +60,10 @@ class Cluster:
 
     def _start(self, *args, log: str) -> subprocess.Popen:
         out = open(self.folder / log, "wb")
-        proc = subprocess.Popen([str(DASK), *args], stdout=out, stderr=subprocess.STDOUT, env=_environment(),
+        # without Dask's statistical profiler (it samples the worker's threads every 10 ms: two thirds
+        # of an idle worker's CPU, some 2 s over this module), a diagnostic tool only
+        env = {**_environment(), "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False"}
+        proc = subprocess.Popen([str(DASK), *args], stdout=out, stderr=subprocess.STDOUT, env=env,
                                 cwd=self.folder, start_new_session=True)
         out.close()
         self.procs.append(proc)
@@ -81,15 +85,19 @@ class Cluster:
         return self
 
     def stop(self) -> None:
-        for proc in self.procs[::-1]:        # the workers, then the scheduler
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGTERM)
-        for proc in self.procs:
-            try:
-                proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(timeout=10)
+        # the workers, then the scheduler once they have ended: a worker that ran fk's tasks has a
+        # client (distributed.get_client), which, the scheduler gone first, tried to reconnect
+        # and held its worker's exit for the 20 s below (1 stop in 3)
+        for group in (self.procs[1:], self.procs[:1]):
+            for proc in group:
+                if proc.poll() is None:
+                    os.killpg(proc.pid, signal.SIGTERM)
+            for proc in group:
+                try:
+                    proc.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    os.killpg(proc.pid, signal.SIGKILL)
+                    proc.wait(timeout=10)
         groups = [proc.pid for proc in self.procs]
         _wait_for(lambda: not _groups_alive(groups), timeout=20, what="the cluster's processes to end")
 
@@ -233,10 +241,11 @@ def test_dasks_own_log_lines_stay_off_fks_stderr():
     assert (out.returncode, out.stderr) == (0, "")
 
 
-def _interrupt_a_slow_batch(tmp_path, *where, to_group: bool):
+def _interrupt_a_slow_batch(tmp_path, *where, to_group: bool, meanwhile=None):
     """Start a batch of slow files, send SIGINT once a worker is writing
     (to fk, or to its whole process group as a terminal does), and check
-    that fk says so, exits 130 and leaves only whole files, none later."""
+    that fk says so, exits 130 and leaves only whole files, none later
+    (``meanwhile(paths)``, if given, runs while that is watched)."""
     doc = HUMANOID.read_text()
     frames = {"frames": [{"root": [i % 360, 0, 0, 0, 0, 0]} for i in range(60_000)]}
     (tmp_path / "long.json").write_text(json.dumps(frames))
@@ -270,16 +279,36 @@ def _interrupt_a_slow_batch(tmp_path, *where, to_group: bool):
     finished = listing()
     assert len(finished) < len(paths)
     assert not any(name.endswith(".tmp") or name.startswith(".") for name in finished)
-    time.sleep(2.0)
-    assert listing() == finished       # nothing renamed into place later, no temporary file left
-    _wait_for(lambda: not _groups_alive([proc.pid]), timeout=20, what="fk's processes to end")
+    # nothing renamed into place later, no temporary file left: the folder looked at until fk's
+    # processes (a local cluster's among them) have all ended, and for 2 s at least, as a remote
+    # cluster's workers outlive fk (a task still running stops within WATCH_SECONDS)
+    helper = threading.Thread(target=meanwhile, args=(paths,)) if meanwhile else None
+    if helper:
+        helper.start()
+    try:
+        watched_until, deadline = time.monotonic() + (0 if to_group else 2.0), time.monotonic() + 60
+        while True:
+            assert listing() == finished
+            if (time.monotonic() >= watched_until and not (helper and helper.is_alive())
+                    and not _groups_alive([proc.pid])):
+                break
+            assert time.monotonic() < deadline, "timed out waiting for fk's processes to end"
+            time.sleep(0.05)
+    finally:
+        if helper:
+            helper.join()
+    assert listing() == finished
     return paths
 
 
 def test_ctrl_c_cancels_the_tasks_and_renames_nothing_afterwards(cluster, tmp_path):
-    paths = _interrupt_a_slow_batch(tmp_path, "--scheduler", cluster.address, to_group=False)
-    again = run_fk_subprocess("info", paths[0], "--executor", "dask", "--scheduler", cluster.address)
-    assert again.returncode == 0, again.stderr.decode()     # the cluster is free again
+    done = []
+
+    def again(paths):          # while the outputs are watched
+        done.append(run_fk_subprocess("info", paths[0], "--executor", "dask", "--scheduler", cluster.address))
+
+    _interrupt_a_slow_batch(tmp_path, "--scheduler", cluster.address, to_group=False, meanwhile=again)
+    assert done and done[0].returncode == 0, done and done[0].stderr.decode()    # the cluster is free again
 
 
 def test_ctrl_c_at_a_terminal_stops_a_local_cluster_in_order(tmp_path):
