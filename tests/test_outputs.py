@@ -258,7 +258,9 @@ def limited_file_size(nbytes):
 def test_a_file_size_limit_is_a_clean_error(tmp_path, argv, name):
     """As on a full disk: the write fails, fk says so in one line, exit 2,
     and neither the output nor a temporary file is left."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    # (and no bytecode written: under the limit Python would write a cut-off
+    # .pyc into the repository's __pycache__, which later imports fail on)
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONDONTWRITEBYTECODE": "1"}
     env.pop("PYTHONWARNINGS", None)
     target = tmp_path / name
     proc = subprocess.run([sys.executable, "-m", "fk_cli.main", *map(str, argv), "-o", str(target)],
