@@ -26,22 +26,28 @@ baseline measured in the same run, and the ratio is what to read:
   fk's triangle fill against skia-python's anti-aliased fill of the same
   triangles on a Surface of the same size.
 
-Each timing is the median of several repeats after a warm-up.
+Each timing is the median of several repeats after a warm-up. The library
+figures run as the fk command does, with numpy's huge pages off (fk's entry
+point sets NUMPY_MADVISE_HUGEPAGE=0 unless the user set it), for fk and the
+numpy baselines alike.
 """
 
 from __future__ import annotations
 
-import argparse
-import io
 import os
-import statistics
-import subprocess
-import sys
-import time
-from dataclasses import replace
-from pathlib import Path
 
-import numpy as np
+os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")     # before numpy: as cli/main.py's entry()
+
+import argparse  # noqa: E402
+import io  # noqa: E402
+import statistics  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from dataclasses import replace  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))

@@ -109,6 +109,17 @@ def _usage_error(message: str) -> int:
 
 
 def entry() -> None:
+    import os
+
+    # Before numpy is imported (it reads this once): no huge pages asked for
+    # large arrays unless the user asks. numpy madvises them, and where the
+    # kernel compacts memory for such a fault (transparent_hugepage/defrag
+    # "madvise", the usual default) a fragmented machine stalls in the
+    # kernel: fk's skinning of a stage took 1.2 s, 1.6 s of it system time,
+    # in 3 runs of 4 instead of 0.35 s (numpy issue 31590). Huge pages saved
+    # ~15 % when the kernel had them free; a pipeline gets the same time on
+    # every run instead.
+    os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
     from fkcore.errors import InputError
     from fkcore.output import checked_stdout
 
