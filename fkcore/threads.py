@@ -7,9 +7,9 @@ hands the next block to whichever thread is free: on a busy machine a
 thread kept off its core delays one block, not the whole computation.
 OpenBLAS's own threads do the opposite: each product is split in fixed
 halves and the finished thread spins (``sched_yield``) until the other is
-done, so a skinning run that takes 0.3 s on a quiet 2-core machine took
-0.9 s, with 0.7 s of system time, beside one other busy process. Inside
-the pool a multi-threaded BLAS would also oversubscribe the cores. So the
+done (skinning a stage beside one other busy process on 2 cores took
+0.55-0.58 s that way, 0.42-0.58 s on the pool). Inside the pool a
+multi-threaded BLAS would also oversubscribe the cores. So the
 BLAS runs on one thread while the pool runs (threadpoolctl, which knows
 OpenBLAS, MKL and BLIS builds; imported only here, on paths big enough to
 split).
