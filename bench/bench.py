@@ -26,28 +26,27 @@ baseline measured in the same run, and the ratio is what to read:
   fk's triangle fill against skia-python's anti-aliased fill of the same
   triangles on a Surface of the same size.
 
-Each timing is the median of several repeats after a warm-up. The library
-figures run as the fk command does, with numpy's huge pages off (fk's entry
-point sets NUMPY_MADVISE_HUGEPAGE=0 unless the user set it), for fk and the
-numpy baselines alike.
+Each timing is the median of several repeats after a warm-up. The
+forward-kinematics figures (fkcore.forward as a library caller has it) run
+with numpy's default, huge pages asked for; the figures of fk's commands
+(tables, meshes, USD, plots; their subprocesses) run as the fk command does,
+huge pages off (cli/main.py's entry() sets NUMPY_MADVISE_HUGEPAGE=0), for
+fk and its numpy-based peers alike.
 """
 
 from __future__ import annotations
 
+import argparse
+import io
 import os
+import statistics
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
 
-os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")     # before numpy: as cli/main.py's entry()
-
-import argparse  # noqa: E402
-import io  # noqa: E402
-import statistics  # noqa: E402
-import subprocess  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from dataclasses import replace  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import numpy as np  # noqa: E402
+import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -817,6 +816,10 @@ def main() -> None:
                             repeats)
     if args.kinematics:
         return
+    # From here on fk's commands' paths, as the fk command runs them (and
+    # the processes started inherit it).
+    os.environ["NUMPY_MADVISE_HUGEPAGE"] = "0"
+    np._core.multiarray._set_madvise_hugepage(False)
     bench_table(generated_tree(24), big, repeats)
     bench_pose_tables(big, repeats, args.against)
     bench_gltf(repeats)
