@@ -37,17 +37,19 @@ def wait_for(condition, timeout=30.0) -> None:
         time.sleep(0.02)
 
 
-def children_of(pid: int) -> list[int]:
-    found = []
+def _processes():
+    """(pid, the fields of /proc/PID/stat after its name: state, ppid, pgrp,
+    session, ...) of every process still there."""
     for entry in Path("/proc").iterdir():
         if entry.name.isdigit():
             try:
-                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+                yield int(entry.name), (entry / "stat").read_text().rsplit(")", 1)[1].split()
             except OSError:
                 continue
-            if int(fields[1]) == pid:
-                found.append(int(entry.name))
-    return found
+
+
+def children_of(pid: int) -> list[int]:
+    return [child for child, fields in _processes() if int(fields[1]) == pid]
 
 
 def catches(pid: int, signum: int) -> bool:
@@ -63,16 +65,7 @@ def catches(pid: int, signum: int) -> bool:
 def in_session(sid: int) -> list[int]:
     """The processes (not zombies) of session ``sid``: fk started in a session
     of its own, all of its processes (fk calls no setsid)."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[3]) == sid and fields[0] != "Z":
-                found.append(int(entry.name))
-    return found
+    return [pid for pid, fields in _processes() if int(fields[3]) == sid and fields[0] != "Z"]
 
 
 def alive(pid: int) -> bool:
