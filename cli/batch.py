@@ -77,8 +77,8 @@ def is_batch(args) -> bool:
     pattern ({stem}: one input's output is named by it too, as in a shell
     loop over files)."""
     output = getattr(args, "output", None) or ""
-    into_folder = output.endswith("/") or "{stem}" in output
-    return (len(args.hierarchy) > 1 or bool(args.from_list) or bool(args.glob) or args.jobs != 1 or into_folder
+    named_per_input = output.endswith("/") or "{stem}" in output
+    return (len(args.hierarchy) > 1 or bool(args.from_list) or bool(args.glob) or args.jobs != 1 or named_per_input
             or getattr(args, "executor", "local") != "local" or bool(getattr(args, "scheduler", None))
             or getattr(args, "split_frames", None) is not None)
 

@@ -99,8 +99,9 @@ def run(args) -> int:
     world = fkcore.forward(skeleton, poses)
     positions = np.ascontiguousarray(world[..., 3, :3])
     if poses.times is not None:
-        # (a USD stage's times are time codes, not seconds)
-        labels = _time_labels(poses.times, args.grid or suffix == ".gif", "code " if scene.times_per_second != 1 else "t = ")
+        # (a USD stage's times are time codes: seconds only at one code a second)
+        in_seconds = scene.times_per_second == 1.0
+        labels = _time_labels(poses.times, args.grid or suffix == ".gif", "t = " if in_seconds else "code ")
     else:
         labels = [f"frame {f}" for f in range(poses.n_frames)]
     from fkcore.formats import of
