@@ -124,12 +124,9 @@ def target_of(args, source: str) -> str:
             raise InputError(f"give the target format with --to to write to {what} "
                              f"({', '.join(t.lstrip('.') for t in targets())})", out)
         return out if out == "-" else str(Path(out) / (Path(source).stem + ext))
-    suffix = Path(out).suffix.lower()
-    if suffix not in targets():
-        raise InputError(f"cannot write {repr(suffix) if suffix else 'a file without an extension'} "
-                         f"(fk convert writes: {', '.join(targets())})", out)
-    if ext is not None and ext != suffix:
-        raise InputError(f"--to {args.to} does not match the extension {suffix}", out)
+    from .output import output_suffix
+
+    output_suffix(out, args.to, targets(), "fk convert")      # OUT's extension, as every command checks it
     return out
 
 
