@@ -218,9 +218,9 @@ def _other_document(doc) -> str | None:
         return (isinstance(value, (int, float)) and not isinstance(value, bool)) or (
             isinstance(value, list) and bool(value) and all(numbers(v) for v in value))
 
-    values = {k: v for k, v in doc.items() if k not in ("units", "angle_unit", "times", "format")}
-    if doc.get("format") == "fk-angles" or isinstance(doc.get("frames"), list) or (
-            values and all(numbers(v) for v in values.values())):
+    # (an angle set's own keys besides its joints: as poses.read_angles takes them)
+    values = {k: v for k, v in doc.items() if k not in ("units", "times", "format", "version")}
+    if isinstance(doc.get("frames"), list) or (values and all(numbers(v) for v in values.values())):
         return "this is an angle set, not a joint hierarchy (give the hierarchy first, and this with -a)"
     return None
 
