@@ -349,6 +349,11 @@ def _walk_chunk(skeleton, plan, turns, values, base, by_joint, start, stop):
     stack = MatrixStack(n)
     rest = skeleton.rest_local
     work = None
+    # Scratch for each joint's cosines and sines (``transforms.sincos``):
+    # its principal rotations' rows, then a turned rotation's own.
+    rows = max([0] + [a.stop - a.start for _, _, a, _ in plan if a is not None])
+    trig = np.empty(3 * (rows + 1) * n)
+    turned_trig = trig[3 * rows * n:]
     for j, pops, angles, ops in plan:
         stack.push()
         out = by_joint[j, start:stop]
@@ -373,7 +378,7 @@ def _walk_chunk(skeleton, plan, turns, values, base, by_joint, start, stop):
         if angles is not None and ops:
             # This joint's cosines and sines, computed here while in cache: a
             # principal rotation's are row ``value - angles.start``.
-            cos, sin = transforms.sincos(moves[angles])
+            cos, sin = transforms.sincos(moves[angles], work=trig)
             first = angles.start
         for op in ops:
             kind = type(op)
@@ -384,7 +389,7 @@ def _walk_chunk(skeleton, plan, turns, values, base, by_joint, start, stop):
                 if turn is None:             # a principal axis, or its negation, given as a vector
                     stack.rotate_axis_local(op.axis, moves[op.value])
                 else:
-                    stack.rotate_principal(2, *transforms.sincos(moves[op.value]), local=True)
+                    stack.rotate_principal(2, *transforms.sincos(moves[op.value], work=turned_trig), local=True)
             else:
                 offset = np.zeros((3, n))
                 for direction, v in (op.terms if turn is None else turn.terms):

@@ -230,16 +230,24 @@ class MatrixStack:
         ``out``, which then stores the top as ``keep_top_in`` does.
 
         Over element-major entries this is four matrix products (4x4 by 4xN,
-        one per column of the tops) straight into ``out``: no copy and no
+        one per column of the tops; three when both are affine) straight
+        into ``out``: no copy and no
         allocation, and none of the threading a BLAS gives one large product
         (which two walks on two threads would oversubscribe). ``out``: an
         element-major float64 (N, 4, 4) array that overlaps neither ``M`` nor
         the top.
         """
-        np.matmul(matrix, self._entries[-1].transpose(2, 1, 0), out=out.transpose(2, 1, 0))
+        tops, outs = self._entries[-1].transpose(2, 1, 0), out.transpose(2, 1, 0)
+        if self._affine[-1] and matrix[:, 3].tolist() == [0.0, 0.0, 0.0, 1.0]:
+            # Affine by affine: the last column is M's own (0, 0, 0, 1), so
+            # three of the four products suffice (the same bits in the rest).
+            np.matmul(matrix, tops[:3], out=outs[:3])
+            outs[3] = matrix[:, 3:]
+        else:
+            np.matmul(matrix, tops, out=outs)
+            self._affine[-1] = False
         self._entries[-1] = out
         self._shared[-1] = False
-        self._affine[-1] = self._affine[-1] and _is_affine(matrix)
 
     def translate_local_into(self, offset, out: np.ndarray) -> None:
         """``top = T(offset) @ top`` for one constant offset (3 numbers),
@@ -254,8 +262,10 @@ class MatrixStack:
         if terms:
             t, k = terms[0]
             row = np.multiply(top[k], t, out=dst[3])
-            for t, k in terms[1:]:
-                row += top[k] * t
+            if len(terms) > 1:
+                term, _ = self._scratch(row.shape)      # (no fresh array per joint: page faults)
+                for t, k in terms[1:]:
+                    row += np.multiply(top[k], t, out=term)
             row += top[3]
         else:
             np.copyto(dst[3], top[3])

@@ -69,7 +69,7 @@ def unit_vectors(v, axis: int = -1) -> np.ndarray:
         return np.divide(scaled, n, out=np.zeros_like(v), where=n > 0)
 
 
-def sincos(angle_rad):
+def sincos(angle_rad, *, work=None):
     """``(cos, sin)`` of angles, from one tangent of the half angle.
 
     numpy's float64 sin and cos run an order of magnitude slower than its
@@ -77,14 +77,27 @@ def sincos(angle_rad):
     ``cos = (1 - t^2) / (1 + t^2)``, ``sin = 2 t / (1 + t^2)`` with
     ``t = tan(angle / 2)`` give both from one call, within a few units in the
     last place of 1 (checked in the tests against ``np.sin``/``np.cos``).
+
+    ``work``: scratch of at least three times the angles' size; cos and sin
+    are then views of it (valid until its next use). A walk passes one
+    buffer to every joint's call: fresh arrays of a chunk's angles cost
+    more in page faults than the arithmetic (2-3x the whole call).
     """
-    t = np.multiply(angle_rad, 0.5)
-    if np.ndim(t) == 0:
+    t = np.multiply(angle_rad, 0.5) if work is None else None
+    if t is not None and np.ndim(t) == 0:
         t = np.tan(t)
         return (1.0 - t * t) / (1.0 + t * t), (t + t) / (1.0 + t * t)
+    if work is None:
+        den, cos = np.empty_like(t), np.empty_like(t)
+    else:
+        shape = np.shape(angle_rad)
+        size = int(np.prod(shape))
+        t, den, cos = (work[k * size:(k + 1) * size].reshape(shape) for k in range(3))
+        np.multiply(angle_rad, 0.5, out=t)
+    # (the same operations in the same order either way: the same bits)
     np.tan(t, out=t)
-    den = t * t                      # t^2
-    cos = np.subtract(1.0, den)      # 1 - t^2
+    np.multiply(t, t, out=den)       # t^2
+    np.subtract(1.0, den, out=cos)   # 1 - t^2
     den += 1.0                       # 1 + t^2
     cos /= den
     sin = np.add(t, t, out=t)        # 2 t

@@ -143,6 +143,25 @@ def test_the_top_kept_in_the_callers_array(n):
     np.testing.assert_array_equal(s.top(), np.broadcast_to(below, (n, 4, 4)))
 
 
+def test_a_constant_product_into_place_is_the_full_product_affine_or_not():
+    rng = np.random.default_rng(8)
+    n = 50
+    tops = np.stack([ref.axis_rotation(rng.normal(size=3), a) @ ref.t(*rng.normal(size=3))
+                     for a in rng.uniform(-3, 3, n)])            # affine
+    affine = ref.rx(0.4) @ ref.t(1, -2, 0.5)
+    projective = affine.copy()
+    projective[:, 3] = [0.1, 0.0, -0.2, 1.5]                     # last column not (0, 0, 0, 1)
+    s = MatrixStack(n)
+    s.load_matrix(tops)
+    first, second, third = (np.full((4, 4, n), np.nan).transpose(2, 0, 1) for _ in range(3))
+    s.multiply_local_constant_into(affine, first)                # affine by affine: three products
+    np.testing.assert_array_equal(first, affine @ tops)
+    s.multiply_local_constant_into(projective, second)           # the last column computed too
+    np.testing.assert_allclose(second, projective @ affine @ tops, atol=1e-12)
+    s.multiply_local_constant_into(affine, third)                # the top is no longer affine
+    np.testing.assert_allclose(third, affine @ projective @ affine @ tops, atol=1e-12)
+
+
 def test_push_keeps_the_entry_below_and_top_is_a_snapshot():
     s = MatrixStack(100)
     s.translate(1, 2, 3)

@@ -101,6 +101,20 @@ def test_sincos_agrees_with_numpy():
     assert c0[0] == 1.0 and s0[0] == 0.0
 
 
+def test_sincos_into_a_work_buffer_gives_the_same_bits():
+    rng = np.random.default_rng(4)
+    values = rng.uniform(-7, 7, (500, 6))
+    angles = values.T[1:4]                     # rows of a transposed block, as the walk passes them
+    work = np.full(3 * angles.size + 5, np.nan)
+    c, s = tf.sincos(angles, work=work)
+    c_alone, s_alone = tf.sincos(angles)
+    assert c.shape == s.shape == angles.shape
+    np.testing.assert_array_equal(c, c_alone)
+    np.testing.assert_array_equal(s, s_alone)
+    assert np.shares_memory(c, work) and np.shares_memory(s, work)
+    np.testing.assert_array_equal(values.T[1:4], angles)      # the angles themselves are left alone
+
+
 def test_sorted_unique_is_numpys_unique_of_plain_arrays():
     from fkcore.arrays import sorted_unique
 
