@@ -57,6 +57,11 @@ from .threads import run_blocks
 # large enough that numpy's per-call overhead is small, small enough that a
 # chunk's working set stays in cache.
 CHUNK_FRAMES = 16384
+# Chunks are of equal size, and at least this many while each still holds
+# MIN_SHARED_FRAMES frames: 20,000 frames in 16,384 and 3,616 kept one of
+# two threads idle most of the walk. The same chunks on every machine.
+MIN_CHUNKS = 4
+MIN_SHARED_FRAMES = 2048
 
 
 class PrincipalRotation(NamedTuple):
@@ -221,9 +226,10 @@ def forward(skeleton: Skeleton, poses=None, *, threads: int | None = None,
         Worker threads for many frames with angles; default: all cores. (An
         animation with no angles on top is posed on one thread: faster here.)
     chunk_frames : int, optional
-        Frames per chunk (the threads' unit of work) for more than
-        ``fkcore.stack.SMALL_BATCH`` frames with angles; default
-        ``CHUNK_FRAMES``. The result does not depend on it.
+        At most this many frames per chunk (the threads' unit of work,
+        ``chunk_bounds``) for more than ``fkcore.stack.SMALL_BATCH`` frames
+        with angles; default ``CHUNK_FRAMES``. The result does not depend
+        on it.
     first_frame : int, optional
         The number of the first of these frames in error messages (poses
         that are a block of a longer run).
@@ -336,11 +342,20 @@ def _forward_chunked(skeleton: Skeleton, derived: _Derived, values: np.ndarray, 
         moving = np.any(values != 0.0, axis=0)
         plan = [step if np.any(moving[_value_slice(skeleton, step.joint)])
                 else JointStep(step.joint, step.pops, step.angles, ()) for step in plan]
-    bounds = [(s, min(s + chunk_frames, n_frames)) for s in range(0, n_frames, chunk_frames)]
+    bounds = chunk_bounds(n_frames, chunk_frames)
 
     # (on fk's threads, with forward's numpy error handling)
     run_blocks(lambda bound: _walk_chunk(skeleton, plan, turns, values, base, by_joint, *bound), bounds, threads)
     return storage.transpose(3, 0, 1, 2)
+
+
+def chunk_bounds(n_frames: int, chunk_frames: int) -> list[tuple[int, int]]:
+    """[start, stop) of the walk's chunks: equal in size, at most
+    ``chunk_frames`` each, at least ``MIN_CHUNKS`` of ``MIN_SHARED_FRAMES``
+    or more where the frames allow."""
+    count = max(-(-n_frames // chunk_frames), min(MIN_CHUNKS, n_frames // MIN_SHARED_FRAMES), 1)
+    size = -(-n_frames // count)
+    return [(start, min(start + size, n_frames)) for start in range(0, n_frames, size)]
 
 
 def _walk_chunk(skeleton, plan, turns, values, base, by_joint, start, stop):

@@ -238,14 +238,22 @@ class MatrixStack:
         the top.
         """
         tops, outs = self._entries[-1].transpose(2, 1, 0), out.transpose(2, 1, 0)
-        if self._affine[-1] and matrix[:, 3].tolist() == [0.0, 0.0, 0.0, 1.0]:
+        columns = 3 if self._affine[-1] and matrix[:, 3].tolist() == [0.0, 0.0, 0.0, 1.0] else 4
+        if columns == 3:
             # Affine by affine: the last column is M's own (0, 0, 0, 1), so
             # three of the four products suffice (the same bits in the rest).
-            np.matmul(matrix, tops[:3], out=outs[:3])
             outs[3] = matrix[:, 3:]
         else:
-            np.matmul(matrix, tops, out=outs)
             self._affine[-1] = False
+        if self._n == 1:
+            # One frame: the BLAS would take its matrix-vector product, whose
+            # sums round otherwise; a frame must come out the same in any
+            # chunk of frames (--split-frames, blocks, threads).
+            pair = np.zeros((columns, 4, 2))
+            pair[..., :1] = tops[:columns]
+            outs[:columns] = np.matmul(matrix, pair)[..., :1]
+        else:
+            np.matmul(matrix, tops[:columns], out=outs[:columns])
         self._entries[-1] = out
         self._shared[-1] = False
 

@@ -100,14 +100,37 @@ def test_chunked_threaded_walk_equals_reference(doc, seed):
 
 
 def test_chunk_frames_does_not_change_the_answer_and_must_be_positive():
+    # rest rotations and an arbitrary axis: the walk's constant BLAS products
     skeleton = parse({"joints": [{"name": "a", "rotate": "ypr"},
-                                 {"name": "b", "parent": "a", "offset": [0, 1, 0], "rotate": "x"}]}).skeleton
-    poses = fkcore.Poses(np.random.default_rng(3).normal(size=(1000, skeleton.n_values)))
-    whole = fkcore.forward(skeleton, poses)
-    for chunk in (1, 7, 999, 1000, 5000):
-        np.testing.assert_array_equal(fkcore.forward(skeleton, poses, chunk_frames=chunk), whole)
+                                 {"name": "b", "parent": "a", "offset": [0, 1, 0], "rotate": "x"},
+                                 {"name": "c", "parent": "b", "offset": [0.5, 1, 0], "rest_rotation": [10, 20, 30],
+                                  "rotate": [0.3, -0.5, 0.8]},
+                                 {"name": "d", "parent": "c", "offset": [0, 0, 2], "rest_rotation": [-40, 5, 60],
+                                  "rotate": "z"}]}).skeleton
+    poses = fkcore.Poses(np.random.default_rng(3).normal(size=(1001, skeleton.n_values)))
+    whole = fkcore.forward(skeleton, poses, threads=1)
+    for chunk in (1, 2, 7, 999, 1000, 5000):       # (1: one frame a chunk, where the BLAS would take another path)
+        np.testing.assert_array_equal(fkcore.forward(skeleton, poses, chunk_frames=chunk, threads=2), whole)
+    # a frame comes out the same in any block of frames, as split runs need
+    np.testing.assert_array_equal(fkcore.forward(skeleton, fkcore.Poses(poses.values[300:1001])), whole[300:])
     with pytest.raises(ValueError, match="chunk_frames"):
         fkcore.forward(skeleton, poses, chunk_frames=0)
+
+
+@pytest.mark.parametrize("n_frames, chunk, sizes", [
+    (20_000, 16384, [5000] * 4),           # two threads (or four) share it evenly
+    (100_000, 16384, [14286] * 6 + [14284]),
+    (5000, 16384, [2500] * 2),             # chunks of 2,048 frames or more only
+    (2000, 16384, [2000]),
+    (150, 40, [38, 38, 38, 36]),
+    (3, 1, [1, 1, 1])])
+def test_chunks_are_equal_and_enough_for_the_threads(n_frames, chunk, sizes):
+    from fkcore.kinematics import chunk_bounds
+
+    bounds = chunk_bounds(n_frames, chunk)
+    assert [stop - start for start, stop in bounds] == sizes
+    assert bounds[0][0] == 0 and bounds[-1][1] == n_frames
+    assert all(a[1] == b[0] for a, b in zip(bounds, bounds[1:]))
 
 
 @SETTINGS
