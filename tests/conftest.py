@@ -216,6 +216,12 @@ def pytest_unconfigure(config):
 
 
 def pytest_sessionfinish(session):
+    import gc
+
+    # what pytest_collection_finish set aside, back in the collector's care for the interpreter's
+    # shutdown, which collects what is left as ever (nanobind, under OpenImageIO's bindings, reports
+    # the instances still alive at exit as leaks)
+    gc.unfreeze()
     proc = _VALIDATOR.pop("proc", None)
     if proc is not None:
         proc.stdin.close()                 # the validator ends with its input
@@ -286,3 +292,16 @@ def pytest_collection_modifyitems(config, items):
         name = item.nodeid.split("/")[-1]
         return next((k for k, prefix in enumerate(SLOW_FIRST) if name.startswith(prefix)), len(SLOW_FIRST))
     items.sort(key=rank)                   # stable: the rest keep their order
+
+
+def pytest_collection_finish(session):
+    """What the collection made (the test modules, their items, Hypothesis's
+    and the libraries' objects: most of a worker's heap) set aside from the
+    cyclic garbage collector, which walked all of it again in each full
+    collection while the tests ran (the workers' collections: 7.0 s of CPU a
+    run, 4.4 s now). Only what exists now, which lives until the session
+    ends anyway; the tests' own objects are collected as ever."""
+    import gc
+
+    gc.collect()
+    gc.freeze()
