@@ -238,7 +238,8 @@ def pytest_configure(config):
     with PYTHONDONTWRITEBYTECODE set it did so in each worker on each run
     (a second of CPU each). Assertions of the tests are rewritten as ever."""
     if getattr(config.option, "numprocesses", None) and not hasattr(config, "workerinput"):
-        return                                  # pytest-xdist's controller: no test runs here
+        _rewritten_tests_for_workers(config)    # pytest-xdist's controller: no test runs here
+        return
     import importlib
 
     rewriters = [hook for hook in sys.meta_path if type(hook).__name__ == "AssertionRewritingHook"]
@@ -251,6 +252,35 @@ def pytest_configure(config):
     finally:
         for place, hook in zip(places, rewriters):
             sys.meta_path.insert(place, hook)
+
+
+def _rewritten_tests_for_workers(config) -> None:
+    """The test modules and this conftest with their asserts rewritten, as
+    pytest caches them, in the session's bytecode folder (_bytecode_for_children)
+    before pytest-xdist starts its workers: under PYTHONDONTWRITEBYTECODE each
+    worker rewrote and compiled all of them again on each run (1.5 s of CPU a
+    worker). pytest's own cache, read by its own import hook, which checks the
+    source's hash: a module changed meanwhile is rewritten from its source as
+    before. Best effort (pytest's private functions): anything amiss and the
+    workers rewrite as they did."""
+    import fnmatch
+
+    if _BYTECODE is None or config.getoption("assertmode", "rewrite") != "rewrite":
+        return
+    try:
+        from _pytest.assertion import rewrite
+
+        state = config.stash[rewrite.assertstate_key]
+        patterns = config.getini("python_files")
+        for path in sorted((ROOT / "tests").rglob("*.py")):
+            if path.name != "conftest.py" and not any(fnmatch.fnmatch(path.name, p) for p in patterns):
+                continue
+            pyc = rewrite.get_cache_dir(path) / (path.name[:-3] + rewrite.PYC_TAIL)
+            source_hash, code = rewrite._rewrite_test(path, config)
+            pyc.parent.mkdir(parents=True, exist_ok=True)
+            rewrite._write_pyc(state, code, source_hash, pyc)
+    except Exception:       # noqa: BLE001 (a pytest whose private functions differ: rewritten in the workers)
+        return
 
 
 def pytest_xdist_auto_num_workers(config):
