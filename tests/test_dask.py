@@ -61,8 +61,13 @@ class Cluster:
     def _start(self, *args, log: str) -> subprocess.Popen:
         out = open(self.folder / log, "wb")
         # without Dask's statistical profiler (it samples the worker's threads every 10 ms: two thirds
-        # of an idle worker's CPU, some 2 s over this module), a diagnostic tool only
-        env = {**_environment(), "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False"}
+        # of an idle worker's CPU, some 2 s over this module), and with its event loop's watchdog tick
+        # (20 ms) and its system monitor (psutil's figures for the dashboard, 0.5 s) slowed down: the
+        # idle scheduler then took 0.04 s of CPU in 10 s instead of 0.37 s, a worker 0.11 s instead of
+        # 0.26 s. Diagnostic tools only; tasks, heartbeats and timeouts as Dask has them
+        env = {**_environment(), "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False",
+               "DASK_DISTRIBUTED__ADMIN__TICK__INTERVAL": "1s",
+               "DASK_DISTRIBUTED__ADMIN__SYSTEM_MONITOR__INTERVAL": "5s"}
         proc = subprocess.Popen([str(DASK), *args], stdout=out, stderr=subprocess.STDOUT, env=env,
                                 cwd=self.folder, start_new_session=True)
         out.close()
