@@ -37,14 +37,19 @@ os.environ.setdefault("HYPOTHESIS_STORAGE_DIRECTORY", _hypothesis_storage())
 def _bytecode_for_children() -> str | None:
     """With PYTHONDONTWRITEBYTECODE set, every Python the suite starts (a
     couple of hundred fk processes, the workers, Dask's) compiled fk's own
-    modules from source: 0.08 s of a 0.2 s start. Made here once instead: a
-    folder for PYTHONPYCACHEPREFIX, in the system's temporary folder, with
-    fk's modules (and the tests') compiled from the sources as they are now,
-    and links to the bytecode Python and the installed packages already have
-    (under a prefix Python looks nowhere else). Nothing is written while
-    the tests run: PYTHONDONTWRITEBYTECODE still holds, and a module changed
-    meanwhile is compiled from its source as before. Not when bytecode may be
-    written (Python's usual __pycache__ folders serve then), nor when
+    modules from source: 0.08 s of a 0.2 s start. Made here instead: a
+    folder for PYTHONPYCACHEPREFIX, in the system's temporary folder, one per
+    user and kept from run to run (as Hypothesis's is), with fk's modules
+    (and the tests') compiled from the sources as they are now, and links to
+    the bytecode Python and the installed packages already have (under a
+    prefix Python looks nowhere else). Each module is compiled again when its
+    source's time or size is not the one its bytecode records (what Python
+    checks), so a run compiles only what changed since the last; Python
+    itself ignores bytecode that does not match its source, and a link to a
+    file that is gone. Nothing is written while the tests run:
+    PYTHONDONTWRITEBYTECODE still holds, and a module changed meanwhile is
+    compiled from its source as before. Not when bytecode may be written
+    (Python's usual __pycache__ folders serve then), nor when
     PYTHONPYCACHEPREFIX is the user's own (or this session's, in a worker)."""
     import importlib.util
     import py_compile
@@ -53,7 +58,10 @@ def _bytecode_for_children() -> str | None:
 
     if not os.environ.get("PYTHONDONTWRITEBYTECODE") or os.environ.get("PYTHONPYCACHEPREFIX"):
         return None
-    prefix = tempfile.mkdtemp(prefix="fk-tests-bytecode-")
+    prefix = os.path.join(tempfile.gettempdir(), f"fk-tests-bytecode-{os.getuid()}")
+    os.makedirs(prefix, mode=0o700, exist_ok=True)
+    if os.lstat(prefix).st_uid != os.getuid() or os.path.islink(prefix):
+        raise RuntimeError(f"{prefix} is not this user's own folder: set PYTHONPYCACHEPREFIX")
     root, stdlib = str(ROOT.resolve()), os.path.realpath(sysconfig.get_paths()["stdlib"])
     libraries = {os.path.realpath(p) for p in [stdlib, *sys.path] if os.path.isdir(p)} - {root}
     unused = {"site-packages", "dist-packages"}         # of the stdlib's folder: on sys.path if used
@@ -76,8 +84,11 @@ def _bytecode_for_children() -> str | None:
     try:
         for package in ("fkcore", "cli", "tests"):
             for path in sorted((ROOT / package).rglob("*.py")):
+                cfile = importlib.util.cache_from_source(str(path))
+                if _compiled_from(cfile, path.stat()):
+                    continue
                 try:
-                    py_compile.compile(str(path), cfile=importlib.util.cache_from_source(str(path)), doraise=True)
+                    py_compile.compile(str(path), cfile=cfile, doraise=True)
                 except py_compile.PyCompileError:
                     pass                        # compiled (and refused) where it is imported, as ever
     finally:
@@ -85,6 +96,22 @@ def _bytecode_for_children() -> str | None:
     os.environ["PYTHONPYCACHEPREFIX"] = prefix                  # for every process started from here on
     sys.pycache_prefix = prefix
     return prefix
+
+
+def _compiled_from(cfile: str, source: os.stat_result) -> bool:
+    """Whether ``cfile`` is bytecode Python takes for a source of this time
+    and size (its header: magic number, timestamp flags, mtime, size)."""
+    import importlib.util
+
+    try:
+        with open(cfile, "rb") as pyc:
+            header = pyc.read(16)
+    except OSError:
+        return False
+    return (len(header) == 16 and header[:4] == importlib.util.MAGIC_NUMBER
+            and int.from_bytes(header[4:8], "little") == 0
+            and int.from_bytes(header[8:12], "little") == int(source.st_mtime) & 0xFFFFFFFF
+            and int.from_bytes(header[12:16], "little") == source.st_size & 0xFFFFFFFF)
 
 
 _BYTECODE = _bytecode_for_children()
@@ -208,13 +235,6 @@ def validate_gltf(*paths) -> list[dict]:
     return reports
 
 
-def pytest_unconfigure(config):
-    if _BYTECODE is not None:                   # the process that made it
-        import shutil
-
-        shutil.rmtree(_BYTECODE, ignore_errors=True)
-
-
 def pytest_sessionfinish(session):
     import gc
 
@@ -256,13 +276,14 @@ def pytest_configure(config):
 
 def _rewritten_tests_for_workers(config) -> None:
     """The test modules and this conftest with their asserts rewritten, as
-    pytest caches them, in the session's bytecode folder (_bytecode_for_children)
+    pytest caches them, in the bytecode folder (_bytecode_for_children)
     before pytest-xdist starts its workers: under PYTHONDONTWRITEBYTECODE each
     worker rewrote and compiled all of them again on each run (1.5 s of CPU a
     worker). pytest's own cache, read by its own import hook, which checks the
-    source's hash: a module changed meanwhile is rewritten from its source as
-    before. Best effort (pytest's private functions): anything amiss and the
-    workers rewrite as they did."""
+    source's hash: a module changed since is rewritten here again, one changed
+    meanwhile is rewritten from its source in the workers, as before. Best
+    effort (pytest's private functions): anything amiss and the workers
+    rewrite as they did."""
     import fnmatch
 
     if _BYTECODE is None or config.getoption("assertmode", "rewrite") != "rewrite":
@@ -276,6 +297,8 @@ def _rewritten_tests_for_workers(config) -> None:
             if path.name != "conftest.py" and not any(fnmatch.fnmatch(path.name, p) for p in patterns):
                 continue
             pyc = rewrite.get_cache_dir(path) / (path.name[:-3] + rewrite.PYC_TAIL)
+            if rewrite._read_pyc(path, pyc) is not None:
+                continue                        # rewritten by an earlier run from this very source
             source_hash, code = rewrite._rewrite_test(path, config)
             pyc.parent.mkdir(parents=True, exist_ok=True)
             rewrite._write_pyc(state, code, source_hash, pyc)
