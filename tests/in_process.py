@@ -14,8 +14,9 @@ fresh ``python -m fk_cli.main`` would have:
   the subprocess runs had it), tempfile's folder taken from that
   environment;
 - Python's default warning filters, warnings printed on stderr; numpy's
-  default floating-point error handling; logging without pytest's handlers
-  (its last resort prints warnings on stderr);
+  default floating-point error handling, and huge pages for its arrays only
+  if the environment asks (as fk's entry has numpy at import); logging
+  without pytest's handlers (its last resort prints warnings on stderr);
 - fk's process-wide state (outputs pending, limits, inputs read, --debug's
   library output, the signal received) as at import;
 - what fk registers with atexit runs when the command ends, as at its
@@ -65,7 +66,7 @@ def run(argv, stdin: bytes | None = None, cwd=None, env=None) -> subprocess.Comp
             streams = stack.enter_context(_standard_streams())
             stack.enter_context(_process(args, fk_main.__file__, cwd or ROOT, environment))
             stack.enter_context(_fresh_warnings())
-            stack.enter_context(_fresh_numpy())
+            stack.enter_context(_fresh_numpy(environment))
             stack.enter_context(_fresh_logging())
             stack.enter_context(_fk_state())
             exit_functions = stack.enter_context(_exit_functions_of_fk())
@@ -337,14 +338,26 @@ def _print_warning(message, category, filename, lineno, file=None, line=None) ->
 
 
 @contextlib.contextmanager
-def _fresh_numpy():
+def _fresh_numpy(environment: dict[str, str]):
+    """numpy's floating-point error handling as at import, and its use of
+    huge pages as fk's process has it: fk's entry sets NUMPY_MADVISE_HUGEPAGE
+    to 0 unless the environment has it, before numpy reads it at import. In
+    this process numpy was imported long before (by the suite, with its own
+    default, huge pages on), and every large array of an in-process run was
+    madvised for huge pages as no fk process's is: each huge-page fault
+    zeroed 2 MB, most of two tests' 1.85 s of system time."""
     import numpy as np
+    from numpy._core import multiarray
 
     saved_err = np.seterr(divide="warn", over="warn", invalid="warn", under="ignore")
     saved_call = np.seterrcall(None)
+    saved_hugepage = multiarray._get_madvise_hugepage()
+    with contextlib.suppress(ValueError):       # as numpy, which would refuse it at import
+        multiarray._set_madvise_hugepage(int(environment.get("NUMPY_MADVISE_HUGEPAGE", "0")))
     try:
         yield
     finally:
+        multiarray._set_madvise_hugepage(saved_hugepage)
         np.seterr(**saved_err)
         np.seterrcall(saved_call)
 
