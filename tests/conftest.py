@@ -252,15 +252,18 @@ def pytest_sessionfinish(session):
 # -- running in parallel (pytest-xdist; pyproject's addopts) ------------------------------------
 
 def pytest_configure(config):
-    """Import Hypothesis where tests run, as Python imports it (its cached
-    bytecode), before a test module does: pytest rewrites the asserts of
-    every module of a pytest plugin's distribution, Hypothesis whole, and
-    with PYTHONDONTWRITEBYTECODE set it did so in each worker on each run
-    (a second of CPU each). Assertions of the tests are rewritten as ever."""
-    if getattr(config.option, "numprocesses", None) and not hasattr(config, "workerinput"):
-        _rewritten_tests_for_workers(config)    # pytest-xdist's controller: no test runs here
-        return
+    """Import Hypothesis, as Python imports it (its cached bytecode), before
+    a test module does: pytest rewrites the asserts of every module of a
+    pytest plugin's distribution, Hypothesis whole, and with
+    PYTHONDONTWRITEBYTECODE set it did so in each worker on each run (a
+    second of CPU each). In pytest-xdist's controller too, where no test
+    runs but Hypothesis's plugin imports it for its terminal summary, at the
+    end of the run (0.5 s of CPU and wall). Assertions of the tests are
+    rewritten as ever."""
     import importlib
+
+    if getattr(config.option, "numprocesses", None) and not hasattr(config, "workerinput"):
+        _rewritten_tests_for_workers(config)    # pytest-xdist's controller, before it starts the workers
 
     rewriters = [hook for hook in sys.meta_path if type(hook).__name__ == "AssertionRewritingHook"]
     places = [sys.meta_path.index(hook) for hook in rewriters]
