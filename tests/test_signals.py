@@ -181,25 +181,24 @@ def test_a_worker_that_dies_fails_its_file_and_the_batch_goes_on(tmp_path):
     """A worker killed outright (as the OOM killer does) fails the file it was
     running, its half-written file is removed, and the other files are
     written by a new worker."""
-    # the first two files, one on each worker, are slow (one of them is killed as it is written);
-    # the two after them have the root joint alone (1 row a frame, not 24): once a worker has died
-    # a new one runs them, quickly, and the slow file of the other worker was the whole wait
+    # the first two files, one on each worker, are slow: h0 (24 rows a frame, its worker killed as it
+    # writes it) and h1 (the first 6 joints: long enough to keep its worker busy once the other has
+    # died, a quarter of the rows it took when the whole wait was its 1.44 million); the two after
+    # them have the root joint alone (1 row a frame): a new worker runs them, quickly
     inputs = slow_inputs(tmp_path, 4)
-    root_only = json.loads(HUMANOID.read_text())
-    root_only["joints"] = [joint for joint in root_only["joints"] if joint["name"] == "root"]
-    for path in inputs[2:]:
-        path.write_text(json.dumps(root_only))
+    doc = json.loads(HUMANOID.read_text())
+    for path, joints in ((inputs[1], doc["joints"][:6]), (inputs[2], doc["joints"][:1]), (inputs[3], doc["joints"][:1])):
+        path.write_text(json.dumps({**doc, "joints": joints}))
     out = tmp_path / "out"
     proc = start_fk("pose", *inputs, "-a", tmp_path / "long.angles.json", "--jobs", "2",
                     "-o", out / "{stem}.csv", "-q", cwd=tmp_path)
-    wait_for(lambda: out.is_dir() and any(p.name.endswith(".tmp") for p in out.iterdir()), timeout=60)
-    victim = int(next(p.name for p in out.iterdir() if p.name.endswith(".tmp")).split(".")[-3])
+    # h0's temporary file: .h0.csv.PID.HEX.tmp, written by the worker to kill
+    wait_for(lambda: out.is_dir() and any(p.name.startswith(".h0.csv.") for p in out.iterdir()), timeout=60)
+    victim = int(next(p.name for p in out.iterdir() if p.name.startswith(".h0.csv.")).split(".")[-3])
     os.kill(victim, signal.SIGKILL)
     _, err = proc.communicate(timeout=120)
     lines = err.decode().splitlines()
     assert proc.returncode == 2, err.decode()
     assert any("the worker running it died (killed by SIGKILL)" in line for line in lines)
     assert lines[-1] == "fk: 1 of 4 files failed"
-    names = sorted(p.name for p in out.iterdir())
-    assert len(names) == 3 and not any(n.startswith(".") for n in names)
-    assert {"h2.csv", "h3.csv"} <= set(names)
+    assert sorted(p.name for p in out.iterdir()) == ["h1.csv", "h2.csv", "h3.csv"]
