@@ -89,11 +89,19 @@ def test_a_signal_during_a_streamed_write_leaves_no_temporary_file(tmp_path, sig
     assert os.listdir(tmp_path) == []
 
 
+def long_angles(path: Path) -> Path:
+    """60,000 frames of the humanoid's root: tables of 1.44 million rows, a
+    while to write. A CSV angle set, read in bulk (fk's JSON reader takes a
+    frame at a time: 1 s of the 1.3 s a file took, in every task)."""
+    path.write_text("frame,root.0,root.1,root.2,root.3,root.4,root.5\n"
+                    + "".join(f"{i},{i % 360},0,0,0,0,0\n" for i in range(60_000)))
+    return path
+
+
 def slow_inputs(folder: Path, count: int) -> list[Path]:
     """Hierarchies whose tables take a while: each with a long angle set."""
     doc = json.loads(HUMANOID.read_text())
-    frames = {"frames": [{"root": [i % 360, 0, 0, 0, 0, 0]} for i in range(60_000)]}
-    (folder / "long.angles.json").write_text(json.dumps(frames))
+    long_angles(folder / "long.angles.csv")
     paths = []
     for k in range(count):
         path = folder / f"h{k}.json"
@@ -105,7 +113,7 @@ def slow_inputs(folder: Path, count: int) -> list[Path]:
 def test_sigterm_to_a_batch_stops_its_workers_and_renames_nothing_afterwards(tmp_path):
     inputs = slow_inputs(tmp_path, 6)
     out = tmp_path / "out"
-    proc = start_fk("pose", *inputs, "-a", tmp_path / "long.angles.json", "--jobs", "2",
+    proc = start_fk("pose", *inputs, "-a", tmp_path / "long.angles.csv", "--jobs", "2",
                     "-o", out / "{stem}.csv", "-q", cwd=tmp_path)
     wait_for(lambda: len(children_of(proc.pid)) >= 2)
     workers = children_of(proc.pid)
@@ -136,7 +144,7 @@ def test_sigterm_to_fk_check_removes_its_temporary_folder(tmp_path):
     slow_inputs(tmp_path, 1)
     (tmp_path / "h0.expected.csv").write_text("frame,joint,x,y,z\n")
     (tmp_path / "suite.toml").write_text(
-        '[[case]]\ncommand = "pose"\ninput = "h0.json"\nargs = ["-a", "long.angles.json"]\n'
+        '[[case]]\ncommand = "pose"\ninput = "h0.json"\nargs = ["-a", "long.angles.csv"]\n'
         'expected = "h0.expected.csv"\n')
     env_tmp = tmp_path / "tmp"
     env_tmp.mkdir()
@@ -190,7 +198,7 @@ def test_a_worker_that_dies_fails_its_file_and_the_batch_goes_on(tmp_path):
     for path, joints in ((inputs[1], doc["joints"][:6]), (inputs[2], doc["joints"][:1]), (inputs[3], doc["joints"][:1])):
         path.write_text(json.dumps({**doc, "joints": joints}))
     out = tmp_path / "out"
-    proc = start_fk("pose", *inputs, "-a", tmp_path / "long.angles.json", "--jobs", "2",
+    proc = start_fk("pose", *inputs, "-a", tmp_path / "long.angles.csv", "--jobs", "2",
                     "-o", out / "{stem}.csv", "-q", cwd=tmp_path)
     # h0's temporary file: .h0.csv.PID.HEX.tmp, written by the worker to kill
     wait_for(lambda: out.is_dir() and any(p.name.startswith(".h0.csv.") for p in out.iterdir()), timeout=60)
