@@ -57,11 +57,9 @@ from .threads import run_blocks
 # large enough that numpy's per-call overhead is small, small enough that a
 # chunk's working set stays in cache.
 CHUNK_FRAMES = 16384
-# Chunks are of equal size, and at least this many while each still holds
-# MIN_SHARED_FRAMES frames: 20,000 frames in 16,384 and 3,616 kept one of
-# two threads idle most of the walk. The same chunks on every machine.
-MIN_CHUNKS = 4
-MIN_SHARED_FRAMES = 2048
+# Chunks are of equal size: 20,000 frames in 16,384 and 3,616 kept one of
+# two threads idle most of the walk. (Four chunks of 5,000 were slower than
+# two of 10,000: the threads gain less than smaller chunks cost.)
 
 
 class PrincipalRotation(NamedTuple):
@@ -350,10 +348,9 @@ def _forward_chunked(skeleton: Skeleton, derived: _Derived, values: np.ndarray, 
 
 
 def chunk_bounds(n_frames: int, chunk_frames: int) -> list[tuple[int, int]]:
-    """[start, stop) of the walk's chunks: equal in size, at most
-    ``chunk_frames`` each, at least ``MIN_CHUNKS`` of ``MIN_SHARED_FRAMES``
-    or more where the frames allow."""
-    count = max(-(-n_frames // chunk_frames), min(MIN_CHUNKS, n_frames // MIN_SHARED_FRAMES), 1)
+    """[start, stop) of the walk's chunks: as few as hold at most
+    ``chunk_frames`` each, equal in size. The same on every machine."""
+    count = max(-(-n_frames // chunk_frames), 1)
     size = -(-n_frames // count)
     return [(start, min(start + size, n_frames)) for start in range(0, n_frames, size)]
 

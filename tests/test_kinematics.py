@@ -118,13 +118,12 @@ def test_chunk_frames_does_not_change_the_answer_and_must_be_positive():
 
 
 @pytest.mark.parametrize("n_frames, chunk, sizes", [
-    (20_000, 16384, [5000] * 4),           # two threads (or four) share it evenly
+    (20_000, 16384, [10000] * 2),          # two threads share it evenly (not 16,384 and 3,616)
     (100_000, 16384, [14286] * 6 + [14284]),
-    (5000, 16384, [2500] * 2),             # chunks of 2,048 frames or more only
-    (2000, 16384, [2000]),
+    (5000, 16384, [5000]),
     (150, 40, [38, 38, 38, 36]),
     (3, 1, [1, 1, 1])])
-def test_chunks_are_equal_and_enough_for_the_threads(n_frames, chunk, sizes):
+def test_chunks_are_equal_in_size(n_frames, chunk, sizes):
     from fkcore.kinematics import chunk_bounds
 
     bounds = chunk_bounds(n_frames, chunk)
