@@ -57,9 +57,6 @@ from .threads import run_blocks
 # large enough that numpy's per-call overhead is small, small enough that a
 # chunk's working set stays in cache.
 CHUNK_FRAMES = 16384
-# Chunks are of equal size: 20,000 frames in 16,384 and 3,616 kept one of
-# two threads idle most of the walk. (Four chunks of 5,000 were slower than
-# two of 10,000: the threads gain less than smaller chunks cost.)
 
 
 class PrincipalRotation(NamedTuple):
@@ -349,7 +346,10 @@ def _forward_chunked(skeleton: Skeleton, derived: _Derived, values: np.ndarray, 
 
 def chunk_bounds(n_frames: int, chunk_frames: int) -> list[tuple[int, int]]:
     """[start, stop) of the walk's chunks: as few as hold at most
-    ``chunk_frames`` each, equal in size. The same on every machine."""
+    ``chunk_frames`` each, equal in size (20,000 frames in 16,384 and 3,616
+    kept one of two threads idle most of the walk; four chunks of 5,000 were
+    slower than two of 10,000: the threads gain less than smaller chunks
+    cost). The same on every machine."""
     count = max(-(-n_frames // chunk_frames), 1)
     size = -(-n_frames // count)
     return [(start, min(start + size, n_frames)) for start in range(0, n_frames, size)]
