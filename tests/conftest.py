@@ -256,14 +256,31 @@ def pytest_configure(config):
     a test module does: pytest rewrites the asserts of every module of a
     pytest plugin's distribution, Hypothesis whole, and with
     PYTHONDONTWRITEBYTECODE set it did so in each worker on each run (a
-    second of CPU each). In pytest-xdist's controller too, where no test
-    runs but Hypothesis's plugin imports it for its terminal summary, at the
-    end of the run (0.5 s of CPU and wall). Assertions of the tests are
-    rewritten as ever."""
-    import importlib
+    second of CPU each). Assertions of the tests are rewritten as ever."""
+    if _is_xdist_controller(config):
+        _rewritten_tests_for_workers(config)    # before it starts the workers
+        return                                  # Hypothesis: once they are started (pytest_sessionstart)
+    _import_hypothesis_unrewritten()
 
-    if getattr(config.option, "numprocesses", None) and not hasattr(config, "workerinput"):
-        _rewritten_tests_for_workers(config)    # pytest-xdist's controller, before it starts the workers
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtestloop(session):
+    """pytest-xdist's controller runs no test, but Hypothesis's plugin
+    imports hypothesis there for its terminal summary, at the end of the run,
+    and pytest rewrote the whole of it (0.5 s of CPU and wall): imported here
+    as in the workers, once pytest-xdist has started them (in its
+    pytest_sessionstart), while they collect."""
+    if _is_xdist_controller(session.config):
+        _import_hypothesis_unrewritten()
+    return (yield)
+
+
+def _is_xdist_controller(config) -> bool:
+    return bool(getattr(config.option, "numprocesses", None)) and not hasattr(config, "workerinput")
+
+
+def _import_hypothesis_unrewritten() -> None:
+    import importlib
 
     rewriters = [hook for hook in sys.meta_path if type(hook).__name__ == "AssertionRewritingHook"]
     places = [sys.meta_path.index(hook) for hook in rewriters]
