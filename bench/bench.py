@@ -457,6 +457,8 @@ def bench_usd(repeats):
                                      lambda: ours_open(one), lambda: usdskel_open(one)], repeats * 3)
         commands = usd_commands(path, one[0])
         env = as_installed()
+        # the floor of any numpy-based command: its imports, before it reads a byte of the stage
+        commands["imports"] = [sys.executable, "-c", "import numpy; from pxr import Usd, UsdGeom, UsdSkel"]
         whole = in_turn([lambda cmd=cmd: subprocess.run(cmd, check=True, capture_output=True, env=env)
                          for cmd in commands.values()], repeats, warmup=2)
     print(f"\nUSD, {n} joints x 1,000 time codes (median, min-max over {repeats * 3} rounds):")
@@ -468,12 +470,17 @@ def bench_usd(repeats):
         report.add(f"USD, {n} joints x {k:,} time codes: {label}", spread(ours, 1e3) + " ms",
                    peer + spread(theirs, 1e3) + " ms", speedup(ours, theirs),
                    "faster than UsdSkel" if label == "posing" else "at least UsdSkel's")
-    ours, theirs = whole
+    ours, theirs, imports = whole
     print(f"  the whole command, `fk pose STAGE --time T` beside a UsdSkel script printing the same rows: "
           f"fk {spread(ours, 1e3)} ms, the script {spread(theirs, 1e3)} ms; fk {speedup(ours, theirs)} as fast")
+    print(f"  `import numpy` and pxr's modules alone: {spread(imports, 1e3)} ms, "
+          f"{speedup(imports, theirs)} as fast as the whole script")
     report.add(f"USD, {n} joints x {k:,} time codes: `fk pose STAGE --time T`, the whole command",
                spread(ours, 1e3) + " ms", "a UsdSkel script printing the same CSV " + spread(theirs, 1e3) + " ms",
                speedup(ours, theirs), "")
+    report.add("USD: `import numpy` and pxr's Usd, UsdGeom, UsdSkel alone (the floor of a numpy-based command)",
+               spread(imports, 1e3) + " ms", "the same UsdSkel script " + spread(theirs, 1e3) + " ms",
+               speedup(imports, theirs), "")
 
 
 # A user's alternative to ``fk pose STAGE --time T``: UsdSkel's own query,

@@ -52,6 +52,20 @@ def _groups_alive(groups: list[int]) -> list[str]:
     return found
 
 
+# The cluster's processes are killed when the test process ends, however it ends: a run killed
+# outright (a CI timeout, kill -9) skips Cluster.stop, and its scheduler and workers, each in a
+# session of its own, would wait on loopback for ever (Linux's PR_SET_PDEATHSIG, kept across the
+# exec; argv: the parent's pid, the program and its arguments).
+_ENDS_WITH_ITS_PARENT = """
+import ctypes, os, signal, sys
+if ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL) != 0:
+    sys.exit(f"prctl(PR_SET_PDEATHSIG): {os.strerror(ctypes.get_errno())}")
+if os.getppid() != int(sys.argv[1]):
+    sys.exit("the test process ended before its cluster started")
+os.execv(sys.argv[2], sys.argv[2:])
+"""
+
+
 class Cluster:
     def __init__(self, folder: Path):
         self.folder = folder
@@ -68,8 +82,9 @@ class Cluster:
         env = {**_environment(), "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False",
                "DASK_DISTRIBUTED__ADMIN__TICK__INTERVAL": "1s",
                "DASK_DISTRIBUTED__ADMIN__SYSTEM_MONITOR__INTERVAL": "5s"}
-        proc = subprocess.Popen([str(DASK), *args], stdout=out, stderr=subprocess.STDOUT, env=env,
-                                cwd=self.folder, start_new_session=True)
+        proc = subprocess.Popen([sys.executable, "-c", _ENDS_WITH_ITS_PARENT, str(os.getpid()), str(DASK), *args],
+                                stdout=out, stderr=subprocess.STDOUT, env=env, cwd=self.folder,
+                                start_new_session=True)
         out.close()
         self.procs.append(proc)
         return proc
