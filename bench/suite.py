@@ -10,8 +10,10 @@ have them), each suite as its
 ``pytest`` command runs it (its own pytest settings: serial or parallel).
 Prints each suite's wall time and CPU time (user + system, of pytest and
 every process it started) as a median (min-max) over the rounds, and the
-ratio of REV's to this tree's per round. A suite that fails stops the run:
-a time of a broken suite says nothing.
+ratio of REV's to this tree's per round. This tree's suite must pass (a
+time of a broken suite says nothing); REV's failed tests are listed and the
+run goes on, as long as pytest ran them (an old tree's tests may fail in
+today's environment: its memory bounds were set for the packages of then).
 """
 
 from __future__ import annotations
@@ -32,9 +34,10 @@ from timing import speedup, spread  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_suite(tree: Path, env: dict) -> tuple[float, float, str]:
+def run_suite(tree: Path, env: dict, must_pass: bool) -> tuple[float, float, str]:
     """(wall seconds, CPU seconds, pytest's last line) of one run of the
-    suite in ``tree``."""
+    suite in ``tree``; the tests that failed are printed, and end the run
+    when ``must_pass``."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"], cwd=tree, env=env,
@@ -43,7 +46,10 @@ def run_suite(tree: Path, env: dict) -> tuple[float, float, str]:
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     last = (proc.stdout.strip().splitlines() or [""])[-1]
     if proc.returncode != 0:
-        sys.exit(f"bench/suite.py: the suite in {tree} failed ({last})")
+        failed = [line for line in proc.stdout.splitlines() if line.startswith(("FAILED", "ERROR"))]
+        print("\n".join([f"bench/suite.py: the suite in {tree} failed ({last})", *failed]), file=sys.stderr)
+        if must_pass or not failed:
+            sys.exit(1)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     return wall, cpu, last
 
@@ -72,7 +78,7 @@ def main() -> None:
             times = {name: ([], []) for name in trees}
             for k in range(args.rounds):
                 for name, (tree, env) in trees.items():
-                    wall, cpu, last = run_suite(tree, env)
+                    wall, cpu, last = run_suite(tree, env, must_pass=tree == ROOT)
                     times[name][0].append(wall)
                     times[name][1].append(cpu)
                     print(f"round {k + 1}, {name}: {wall:.1f} s wall, {cpu:.1f} s CPU ({last})", flush=True)

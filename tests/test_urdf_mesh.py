@@ -5,7 +5,6 @@ robot converted to glTF that the Khronos validator accepts."""
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pytest
