@@ -142,20 +142,34 @@ def _playback_fps(times, times_per_second: float) -> float:
 
 
 def _time_labels(times, compact: bool, lead: str = "t = ") -> list[str]:
-    """"t = 0.0416667" per frame (``lead``: "code " for time codes); on a
-    contact sheet, with the fewest decimals that keep every time within a
-    tenth of a step ("t = 0.04", "t = 0.06", ...)."""
+    """"t = 0.0416667" per frame (``lead``: "code " for time codes), every
+    time to six significant digits, all with as many decimals as the one
+    that needs most, so that an onion skin's legend reads as one column
+    ("t = 0.0000", "t = 0.1333", "t = 0.3000"); on a contact sheet, with
+    the fewest decimals that keep every time within a tenth of a step
+    ("t = 0.04", "t = 0.06", ...)."""
     import numpy as np
 
     from fkcore.arrays import sorted_unique
 
     if not compact:
-        return [f"{lead}{t:g}" for t in times]
+        return [f"{lead}{t}" for t in _same_decimals(times)]
     times = np.asarray(times, dtype=np.float64)
     steps = np.diff(sorted_unique(times))
     step = float(steps.min()) if len(steps) else 1.0
     decimals = next((d for d in range(7) if np.abs(np.round(times, d) - times).max() <= step / 10 + 1e-12), 6)
     return [f"{lead}{t:.{decimals}f}" for t in times]
+
+
+def _same_decimals(times) -> list[str]:
+    """Each time to six significant digits (``:g``), all written with the
+    largest number of decimals among them; ``:g`` itself where one needs an
+    exponent (1e-07, 2.5e+08: no column of decimals suits those)."""
+    shortest = [f"{t:g}" for t in times]
+    if any("e" in text or "n" in text for text in shortest):      # exponents, inf, nan
+        return shortest
+    decimals = max((len(text.partition(".")[2]) for text in shortest), default=0)
+    return [f"{t:.{decimals}f}" for t in times]
 
 
 def _posed_meshes(args, scene, world, poses):

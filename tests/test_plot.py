@@ -191,7 +191,19 @@ def test_contact_sheet_times_are_short_distinct_and_close(times):
     assert len(set(labels)) == len(labels)
     assert np.abs(values - times).max() <= step / 10 + 1e-12
     assert max(len(label) for label in labels) <= len("t = 0.000")
-    assert _time_labels(times, compact=False)[0] == f"t = {times[0]:g}"
+
+
+@pytest.mark.parametrize("times", [np.arange(32) / 30, np.array([0.0, 0.1333, 0.3, 1.0333]), np.array([0.0416667]),
+                                   np.array([-0.5, 2.0, 12345.678]), np.array([3.0, 4.0])])
+def test_onion_times_are_one_column_of_decimals_each_to_six_digits(times):
+    from fk_cli.plot import _time_labels
+
+    labels = [label.removeprefix("t = ") for label in _time_labels(times, compact=False)]
+    # as many decimals in each (a legend's column reads down), none lost against six significant digits
+    assert len({len(label.partition(".")[2]) for label in labels}) == 1
+    assert all(abs(float(label) - t) <= abs(float(f"{t:g}") - t) for label, t in zip(labels, times))
+    assert min(len(label.partition(".")[2]) for label in labels) == max(
+        len(f"{t:g}".partition(".")[2]) for t in times)
 
 
 def test_contact_sheet_draws_each_frames_mesh(tmp_path):
