@@ -134,7 +134,7 @@ def test_a_stages_frames_are_labelled_by_time_code(monkeypatch, tmp_path):
     assert run_fk("plot", LBS, "--frames", "1:30:10", "-o", tmp_path / "a.png", "-q").returncode == 0
     assert seen == [["code 1", "code 11", "code 21"]]
     assert run_fk("plot", CMU, "--frames", "0:1:0.5", "-o", tmp_path / "b.png", "-q").returncode == 0
-    assert seen[-1] == ["t = 0", "t = 0.5", "t = 1"]
+    assert seen[-1] == ["t = 0.0", "t = 0.5", "t = 1.0"]     # one column of decimals
 
 
 def test_frames_picked_from_a_gltf_are_written_as_far_apart_as_they_were(tmp_path):
