@@ -89,7 +89,8 @@ def test_the_sample_suite_passes_and_writes_junit(tmp_path):
     assert suite.get("tests") == str(len(lines) - 1) and suite.get("failures") == "0"
     # every sample folder is covered by the suite
     manifest = (SAMPLES / "check.toml").read_text()
-    for name in ("arm4", "planar2", "humanoid", "SimpleSkin", "CesiumMan", "testUsdSkelBakeSkinning"):
+    for name in ("arm4", "planar2", "humanoid", "SimpleSkin", "CesiumMan", "RiggedFigure", "testUsdSkelBakeSkinning",
+                 "usdwg_RiggedFigure", "cmu_01_01", "bvhio_example", "urdf_tutorial", "kdl_parser_tests"):
         assert name in manifest
 
 
