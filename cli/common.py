@@ -50,7 +50,8 @@ def add_times(parser: argparse.ArgumentParser) -> None:
                        help="the file's animation to play (default: the first, when --time or --fps is given)")
     group.add_argument("--time", metavar="T[,T...]", action="append", default=[],
                        help="sample the animation at these times, in the file's own time: seconds (glTF, BVH) or time "
-                            "codes (USD); repeatable; not frames of an angle set (a file without animation refuses it)")
+                            "codes (USD); repeatable; not frames of an angle set (a file without animation refuses it); "
+                            "a list that starts with a negative time takes '=': --time=-1,100")
     group.add_argument("--frames", metavar="START:END[:STEP]",
                        help="sample the animation at START, START+STEP, ... up to END included (default STEP 1), "
                             "in the file's own time: seconds (glTF, BVH) or time codes (USD); not frames of an angle set")
@@ -113,13 +114,14 @@ def load_scene(args):
     return scene
 
 
-def load_poses(args, scene):
+def load_poses(args, scene, writes_animation: bool = False):
     """The Poses the angle and animation options describe (else the rest pose).
 
     An angle set applies on top of an animated pose: ``Local_j =
     Motion_j(angles) @ Animated_j(t)``. Angle-set frames pair with animation
     times one to one; either side may have a single frame, which then holds
-    for all.
+    for all. ``writes_animation``: the command writes an animation, whose
+    rate --fps also sets (fk convert, fk mesh --animate).
     """
     from fkcore import poses
     from fkcore.limits import check_posing
@@ -134,6 +136,7 @@ def load_poses(args, scene):
         angles = poses.sets_only(skeleton, args.set, angle_unit=args.angle_unit, clamp=args.clamp)
     else:
         angles = None
+    check_one_choice_of_times(args, writes_animation)
     times = parse_times(getattr(args, "time", [])) or parse_frames(getattr(args, "frames", None))
     held = _held_poses(args, scene, times, angles)
     if held is not None:
@@ -144,6 +147,22 @@ def load_poses(args, scene):
     if angles is None:
         return animated
     return poses.combine(angles, animated, source=args.angles or "--set")
+
+
+def check_one_choice_of_times(args, writes_animation: bool) -> None:
+    """--time, --frames and --fps each choose the times sampled: two of them
+    together would leave one unused without a word, so they are refused;
+    --fps beside --time or --frames only where it also sets the rate of the
+    animation written."""
+    from fkcore.errors import InputError
+
+    chosen = [option for option, given in (("--time", getattr(args, "time", None)),
+                                           ("--frames", getattr(args, "frames", None))) if given]
+    if len(chosen) > 1:
+        raise InputError("give one of --time and --frames: both choose the times sampled", "--frames")
+    if chosen and getattr(args, "fps", None) is not None and not writes_animation:
+        raise InputError(f"samples at N frames a second, and {chosen[0]} already chose the times: give one "
+                         "(fk convert and fk mesh --animate take both: --fps is then the rate written)", "--fps")
 
 
 def written_rate(args, scene, poses) -> float:

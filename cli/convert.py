@@ -148,7 +148,7 @@ def convert_one(args, source: str, target: str) -> None:
         sampled_args = _with(args, fps=DEFAULT_FPS)      # the whole animation, 30 frames a second
     elif not scene.animations and scene.default_times is None:
         sampled_args = _with(args, fps=None)     # nothing to sample: --fps only times the frames written
-    poses = common.load_poses(sampled_args, scene)
+    poses = common.load_poses(sampled_args, scene, writes_animation=True)
     fps = common.written_rate(args, scene, poses)
 
     noted = []             # said once the file is written: a refusal is one line, no notes before it

@@ -164,7 +164,7 @@ def _animate(args, scene, parts, notes, suffix) -> int:
         bakers = ", ".join(s for e in formats.REGISTRY if formats.get(e.name).bakes_meshes for s in e.animations)
         raise InputError("--animate carries rigid link geometry only into this format; this file has skinned "
                          f"or static meshes (write {bakers} for a baked file, or one file per frame)", scene.source)
-    poses = common.load_poses(args, scene)
+    poses = common.load_poses(args, scene, writes_animation=True)
     fps = common.written_rate(args, scene, poses)
     export = SceneExport(scene=scene, suffix=suffix, local_frames=fkcore.local_transforms(scene.skeleton, poses),
                          times=np.arange(poses.n_frames) / fps, fps=fps, meshes=parts, poses=poses)
@@ -183,7 +183,7 @@ def _bake(args, scene, parts, notes, suffix) -> int:
     from fkcore import formats, posing
     from fkcore.formats.base import MeshExport, require_float32
 
-    poses = common.load_poses(args, scene)
+    poses = common.load_poses(args, scene, writes_animation=True)
     for note in notes:
         sys.stderr.write(f"fk: note: {scene.source}: {note}\n")
     posed = posing.pose_meshes(scene, parts, poses, fkcore.forward(scene.skeleton, poses),

@@ -145,3 +145,32 @@ def test_frames_picked_from_a_gltf_are_written_as_far_apart_as_they_were(tmp_pat
     whole = tmp_path / "whole.glb"
     assert run_fk("convert", man, "-o", whole, "-q").returncode == 0   # every 30th of a second, as it was
     assert glb_duration(whole) == pytest.approx(fkcore.load(man).animations[0].duration, abs=1 / 30)
+
+
+MAN = SAMPLES / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb"
+
+
+@pytest.mark.parametrize("command", ["pose", "plot", "mesh"])
+@pytest.mark.parametrize("options, named", [(["--time", "1", "--frames", "0:1"], "--frames"),
+                                            (["--time", "1", "--fps", "10"], "--fps"),
+                                            (["--frames", "0:1", "--fps", "10"], "--fps")])
+def test_two_choices_of_the_times_sampled_are_refused(tmp_path, command, options, named):
+    # (each of them chooses the times: one of the two went unused without a word)
+    out = tmp_path / {"pose": "t.csv", "plot": "p.png", "mesh": "m{frame}.ply"}[command]
+    r = run_fk(command, MAN, *options, "-o", out)
+    err = r.stderr.decode()
+    assert r.returncode == 2 and err.count("\n") == 1 and err.startswith(f"fk: error: {named}: "), err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_fps_beside_chosen_times_is_the_rate_an_animation_is_written_at(tmp_path):
+    out = tmp_path / "picked.glb"
+    assert run_fk("convert", MAN, "--frames", "0:1:0.5", "--fps", "10", "-o", out, "-q").returncode == 0
+    assert glb_duration(out) == pytest.approx(0.2, abs=1e-6)     # three frames, a tenth of a second apart
+
+
+def test_a_list_of_times_starting_below_zero_is_given_with_an_equals_sign(tmp_path):
+    r = run_fk("pose", MAN, "--time=-1,100", "-q")
+    assert r.returncode == 0, r.stderr.decode()
+    rows = r.stdout.decode().splitlines()[1:]
+    assert sorted({row.split(",")[0] for row in rows}) == ["0", "1"]
