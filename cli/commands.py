@@ -81,12 +81,27 @@ def _plain(message: str, parser: argparse.ArgumentParser) -> str:
         if options:
             known = [o for action in parser._actions for o in action.option_strings]
             name = options[0].split("=", 1)[0]
+            owners = _commands_with_option(name, parser.prog.split()[-1])
+            if owners:
+                return f"{name}: an option of {' and '.join('fk ' + o for o in owners)}, not of {parser.prog}"
             return f"{name}: unknown option{did_you_mean(name, known)}"
         return f"{words[0]}: unexpected argument"
     if message.startswith("argument "):
         head, _, rest = message[len("argument "):].partition(": ")
         return f"{head.split('/')[-1]}: {rest}"
     return message
+
+
+def _commands_with_option(option: str, this: str) -> list[str]:
+    """The other subcommands that take ``option`` (``--onion`` given to fk
+    pose belongs to fk plot): their parsers are built only on this error's path."""
+    owners = []
+    for name in COMMANDS:
+        if name != this:
+            other, _ = build_parser(name)
+            if any(option in action.option_strings for action in other._actions):
+                owners.append(name)
+    return owners
 
 
 def build_parser(name: str) -> tuple[argparse.ArgumentParser, object]:

@@ -54,7 +54,10 @@ def main(argv: list[str] | None = None) -> int:
     front = argv[: _command_position(argv)]
     if not argv or "-h" in front or "--help" in front:
         sys.stdout.write(_top_help())
-        return exitcodes.OK if argv else exitcodes.BAD_INPUT
+        if argv:
+            return exitcodes.OK
+        # bare `fk`: the help for the reader, and the usage error's one line for a script's log
+        return _usage_error(f"no command given (choose from {', '.join(COMMANDS)})")
     if "--version" in front or "-V" in front:
         sys.stdout.write(f"fk {_version()}\n")
         return exitcodes.OK

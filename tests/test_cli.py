@@ -171,12 +171,18 @@ def test_bad_angles_keep_an_existing_output_untouched(tmp_path):
 
 
 def test_usage_errors_exit_2():
-    assert run_fk().returncode == 2
+    bare = run_fk()
+    # the help on stdout for the reader, the usage error's one line on stderr
+    assert bare.returncode == 2 and b"commands:" in bare.stdout
+    assert bare.stderr.decode().startswith("fk: error: no command given") and bare.stderr.count(b"\n") == 1
     assert run_fk("frobnicate").returncode == 2
     assert b"did you mean 'pose'" in run_fk("poze").stderr
     r = run_fk("pose", SAMPLES / "arm4" / "arm4.json", "--columns", "colour")
     assert r.returncode == 2 and b"unknown column set 'colour'" in r.stderr
     assert run_fk("pose").returncode == 2
+    # an option of another command says whose it is
+    r = run_fk("pose", SAMPLES / "arm4" / "arm4.json", "--onion", "3")
+    assert r.returncode == 2 and r.stderr.decode().startswith("fk: error: --onion: an option of fk plot, not of fk pose")
 
 
 def test_version_and_help():
