@@ -306,6 +306,25 @@ def _range_text(definition) -> str | None:
 _SCALE_FORMS = "a number above 0, or [sx, sy, sz]"
 
 
+def _item_count_text(definition) -> str:
+    """How many items a schema's array takes, in words ("exactly 3 items",
+    "3 or 4 items: [yaw, pitch, roll] ..., or a quaternion [w, x, y, z]"),
+    with the forms its description names."""
+    low, high = definition.get("minItems"), definition.get("maxItems")
+    if low is not None and low == high:
+        text = f"exactly {counted(low, 'item')}"
+    elif low is not None and high is not None:
+        text = f"{low} {'or' if high == low + 1 else 'to'} {high} items"
+    elif low is not None:
+        text = f"at least {counted(low, 'item')}"
+    else:
+        text = f"at most {counted(high, 'item')}"
+    forms = definition.get("description", "")
+    if forms and len(forms) <= 100 and forms.startswith("["):      # the forms themselves, not a story
+        text += f": {forms.rstrip('.')}"
+    return text
+
+
 def _rule_message(err, where: str, subject: str) -> str:
     """A schema failure of one value (at ``where``, fastjsonschema's name)
     in the user's words, led by ``subject``."""
@@ -317,7 +336,10 @@ def _rule_message(err, where: str, subject: str) -> str:
     if err.rule == "oneOf" and subject.endswith(".scale"):
         return f"{subject} must be {_SCALE_FORMS}; got {_json_shown(err.value)}"
     if err.rule in ("minItems", "maxItems") and isinstance(err.value, list):
-        return f"{subject} has {counted(len(err.value), 'item')}; it must {err.message.split(' must ', 1)[1]}"
+        return f"{subject} has {counted(len(err.value), 'item')}; it must have {_item_count_text(err.definition)}"
+    if err.rule == "minLength" and isinstance(err.value, str):
+        least = err.definition.get("minLength", 1)
+        return f"{subject} must not be empty" if least == 1 else f"{subject} must have at least {least} characters"
     if err.rule == "const":
         return f"{subject} must be {json.dumps(err.rule_definition)}; got {_json_shown(err.value)}"
     if err.rule == "enum":
