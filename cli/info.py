@@ -9,7 +9,7 @@ with --format jsonl one compact line per file.
 examples:
   fk info samples/humanoid/humanoid.json
   fk info samples/arm4/arm4.json --json | jq '.end_effectors'
-  fk info samples/*/*.json --format jsonl | jq -c '[.file, .n_joints]'
+  fk info samples/gltf/*/glTF-Embedded/*.gltf --format jsonl | jq -c '[.file, .n_joints]'
 """
 
 from __future__ import annotations

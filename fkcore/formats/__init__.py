@@ -41,7 +41,7 @@ REGISTRY: tuple[Entry, ...] = (
     Entry("usd", "USD", reads=(".usd", ".usda", ".usdc", ".usdz"), hierarchies=(".usda", ".usdc", ".usdz"),
           animations=(".usda", ".usdc", ".usdz"), meshes=(".usda", ".usdc", ".usdz"), text=(".usda",)),
     Entry("urdf", "URDF", reads=(".urdf",)),
-    Entry("bvh", "BVH (Biovision Hierarchy)", reads=(".bvh",), hierarchies=(".bvh",), text=(".bvh",)),
+    Entry("bvh", "Biovision Hierarchy", reads=(".bvh",), hierarchies=(".bvh",), text=(".bvh",)),
 )
 
 # what a hierarchy on stdin may be named as (--input-format): every suffix
