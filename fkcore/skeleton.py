@@ -142,8 +142,11 @@ class Skeleton:
         self.value_is_angle = np.arange(self.n_values) - self.value_start[joint_of_value] < rotations[joint_of_value]
         self.attributes: dict[str, tuple] = dict(attributes or {})
         self.index = {name: i for i, name in enumerate(self.names)}
-        # Other names a joint answers to (USD: unique short names).
+        # Other names a joint answers to (USD: unique short names), and
+        # names several joints would answer to (USD: a short name or joint
+        # path that two skeletons share): those are refused as ambiguous.
         self.aliases: dict[str, int] = {}
+        self.ambiguous: dict[str, tuple[int, ...]] = {}
         # Values that follow others (URDF mimic joints): (value, source
         # value, multiplier, offset), sources before what follows them;
         # ``derive`` sets them, whatever an angle set gave.
@@ -211,6 +214,11 @@ class Skeleton:
     def resolve(self, name: str, source: str | None = None) -> int:
         """Index of a joint by name or alias, or an error with a did-you-mean."""
         j = self.lookup(name)
+        if j is None and name in self.ambiguous:
+            joints = [self.names[k] for k in self.ambiguous[name]]
+            shown = ", ".join(map(repr, joints[:3])) + (f" and {len(joints) - 3} more" if len(joints) > 3 else "")
+            raise InputError(f"joint name {name!r} is ambiguous: {len(joints)} joints answer to it ({shown}); "
+                             "give the full name", source)
         if j is None:
             raise InputError(f"unknown joint {name!r}{did_you_mean(name, list(self.names) + list(self.aliases))}",
                              source)

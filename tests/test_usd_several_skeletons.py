@@ -192,6 +192,11 @@ def test_joints_are_named_by_unique_joint_paths_and_short_names(stage_path):
     assert sk.resolve(unique) == 3 + b_paths.index(unique)
     r = run_fk("pose", stage_path, "--joints", f"{SKEL_B}:j0,{SKEL_A}:j0", "--time", "2")
     assert [row[1] for row in read_csv_table(r.stdout)[1]] == [f"{SKEL_B}:j0", f"{SKEL_A}:j0"]
+    # a name both skeletons answer to is ambiguous, said as such, with each joint it could be
+    r = run_fk("pose", stage_path, "--set", "j0=0,10,0", "--time", "2")
+    err = r.stderr.decode()
+    assert r.returncode == 2 and err.count("\n") == 1, err
+    assert f"joint name 'j0' is ambiguous: 2 joints answer to it ('{SKEL_A}:j0', '{SKEL_B}:j0')" in err
 
 
 @pytest.mark.parametrize("fmt", ["jsonl", "json", "tsv"])

@@ -196,13 +196,18 @@ def _merged_skeleton(reads: list, several: bool, source: str) -> tuple[Skeleton,
         return {short, joint} if several else {short}
 
     counts = Counter(name for read in reads for joint in read.joints for name in nicknames(joint))
-    aliases = {}
+    aliases, ambiguous = {}, {}
     for read, skel in zip(reads, skeletons):
         for i, joint in enumerate(read.joints):
             for name in sorted(nicknames(joint)):
-                if counts[name] == 1 and name not in sk.index:
+                if name in sk.index:
+                    continue
+                if counts[name] == 1:
                     aliases[name] = skel.first + i
+                else:
+                    ambiguous.setdefault(name, []).append(skel.first + i)
     sk.aliases = aliases
+    sk.ambiguous = {name: tuple(joints) for name, joints in ambiguous.items()}
     return sk, skeletons
 
 
