@@ -281,6 +281,27 @@ def test_the_axis_gizmo_keeps_its_labels_inside_the_image(az, el):
             assert 0 <= x <= 320 and 0 <= y <= 200
 
 
+@pytest.mark.parametrize("az, el", [(0, 0), (90, 0), (0, 90), (180, 0), (0, -90)])
+def test_an_axis_seen_end_on_is_labelled_clear_of_the_corner_the_others_leave(az, el):
+    class Strokes:
+        def segments(self, a, b, width, color):
+            self.lines = getattr(self, "lines", []) + [(a[0], b[0])]
+
+    spec, origin = plot.PlotSpec(320, 200), np.array([60.0, 140.0])
+    texts, strokes = [], Strokes()
+    marks.gizmo(strokes, texts, spec, az, el, origin)
+    assert len(strokes.lines) == 2                      # front, side, top: one axis points at the viewer
+    right, up, _ = layout.camera(az, el, spec.up)
+    end_on = next(k for k in range(3) if abs(right[k]) < 0.1 and abs(up[k]) < 0.1)
+    x, y, name, size, _ = texts[end_on]                 # (labels in axis order: x, y, z)
+    box = (x - 1, y - 9, x + raster.text_width(name, size) + 1, y + 1)
+    # no point of either axis's first 8 pixels, the corner itself included, inside the label's box
+    for a, b in strokes.lines:
+        for f in np.linspace(0, 8 / np.linalg.norm(b - a), 9):
+            px, py = a + f * (b - a)
+            assert not (box[0] <= px <= box[2] and box[1] <= py <= box[3]), (name, (x, y), (px, py))
+
+
 def _ink_box(pixels, top=50):
     """The bounding box (w, h) of the figure's ink below the captions: pixels
     clearly off the white background."""

@@ -235,8 +235,13 @@ def gizmo(canvas, texts, spec, az, el, origin):
     right, img_up, _ = camera(az, el, spec.up)
     arrows = [(np.array([right[axis], -img_up[axis]]) * 24, color, name)
               for axis, color, name in ((0, VERMILLION, "x"), (1, GREEN, "y"), (2, BLUE, "z"))]
-    # label baselines (x, y), relative to the origin: at the tip, or beside it if seen end-on
-    spots = [(-4.0, 4.0) if np.linalg.norm(v) < 2 else (v[0] * 1.25 - 3, v[1] * 1.25 + 4) for v, _, _ in arrows]
+    # label baselines (x, y), relative to the origin: at the tip; an axis seen end-on, off the
+    # origin on the side no other axis takes (the corner where they meet stays clear)
+    seen = [v / np.linalg.norm(v) for v, _, _ in arrows if np.linalg.norm(v) >= 2]
+    away = -np.sum(seen, axis=0) if seen else np.zeros(2)
+    away = away / np.linalg.norm(away) if np.linalg.norm(away) > 1e-6 else np.array([-0.7071, 0.7071])
+    end_on = (away[0] * 11 - 3, away[1] * 11 + 4)
+    spots = [end_on if np.linalg.norm(v) < 2 else (v[0] * 1.25 - 3, v[1] * 1.25 + 4) for v, _, _ in arrows]
     xs, ys = [x for x, _ in spots], [y for _, y in spots]
     o = np.array(origin, dtype=float)
     o[0] = min(max(o[0], 4 - min(xs)), spec.width - 10 - max(xs))           # a label is about 6 pixels wide
