@@ -112,6 +112,22 @@ def test_trace_draws_the_end_effector_path(tmp_path):
     assert changed.sum() > 300      # a long curve was added
 
 
+def test_labels_keep_off_the_traced_paths_as_off_the_bones(monkeypatch):
+    scene = fkcore.load(SAMPLES / "arm4" / "arm4.json")
+    sk, n = scene.skeleton, 60
+    values = np.zeros((n, sk.n_values))
+    values[:, 0] = np.linspace(0, math.pi, n)
+    positions = fkcore.forward(sk, fkcore.Poses(values))[..., 3, :3]
+    seen = []
+    real = marks.label_spots
+    monkeypatch.setattr(marks, "label_spots", lambda points, names, width, size, bones:
+                        seen.append(len(bones[0])) or real(points, names, width, size, bones))
+    tips = [sk.index["tip2"], sk.index["tip3"]]
+    plot.render(sk, positions, plot.PlotSpec(300, 300, [("side", 90.0, 0.0)], trace=tips, labels=True, onion=3))
+    # the last frame's labels, once: its bones and each path's 59 steps
+    assert seen == [int((sk.parents >= 0).sum()) + 2 * (n - 1)]
+
+
 @pytest.mark.parametrize("args, message", [
     (["--size", "10x10"], "between 16 and 8192"),
     (["--size", "big"], "expected WIDTHxHEIGHT"),
@@ -220,6 +236,17 @@ def test_contact_sheet_draws_each_frames_mesh(tmp_path):
             if row is rows[1] and col is cols[2]:
                 continue                       # the empty sixth cell
             assert mesh[np.ix_(row, col)].sum() > 100
+
+
+def test_a_label_is_not_placed_across_a_long_bone():
+    # a long vertical bone just right of a joint, where its label would go first: the bone's
+    # length inside each spot counts, not a few points along it (which it ran between)
+    joint = np.array([[100.0, 100.0]])
+    a, b = np.array([[112.0, 0.0]]), np.array([[112.0, 200.0]])
+    (x, y), = labels.label_spots(joint, ["chest"], 2.0, (400, 300), (a, b))
+    w = raster.text_width("chest", labels.LABEL_SIZE)
+    assert not (x - 1 <= 112 <= x + w + 1), (x, y)
+    assert labels.lengths_inside(np.array([[x, y - 9, x + w, y + 3]]), a, b).sum() == 0
 
 
 def test_joint_labels_sit_beside_their_joints_without_running_together():

@@ -164,13 +164,16 @@ def _panel(canvas, texts, skeleton, positions, colors, spec, frames, box, az, el
             marks.silhouette(canvas, vertices, triangles, view)
     notes: list = []            # footnotes of labels shared by many joints
     # paths under the figures: a path's markers leave the joints' rings open
-    for joint, style in zip(spec.trace, styles):
-        marks.trace(canvas, view.pixels(positions[:, joint]), width, style)
+    paths = [view.pixels(positions[:, joint]) for joint in spec.trace]
+    for path, style in zip(paths, styles):
+        marks.trace(canvas, path, width, style)
+    # the labels keep off the paths as off the bones
+    avoid = (np.concatenate([p[:-1] for p in paths]), np.concatenate([p[1:] for p in paths])) if paths else None
     for k, f in enumerate(frames):
         last = k == len(frames) - 1
         fade = onion_fade(k, len(frames))
         marks.skeletons(canvas, texts, skeleton, colors, spec, view.pixels(positions[f])[None], width, fade,
-                        marks=last, notes=notes)
+                        marks=last, notes=notes, avoid=avoid if last else None)
     if entries:
         marks.legend(canvas, texts, entries, (x0 + pw - lw + 4, y0 + PANEL_CAPTION + 12), width, spec.ink)
     marks.gizmo(canvas, texts, spec, az, el, (x0 + 34, y0 + ph - 34))

@@ -52,7 +52,8 @@ def labelling_work(n_joints: int, n_bones: int) -> int:
     """Array elements that grouping and placing one frame's labels may
     compute (``coincident_groups``, ``label_spots``): each joint is measured
     against the groups before it, and each of its 8 spots against the other
-    joints, 4 points along every bone and the labels placed before it."""
+    joints, every bone (some four arrays of the spots by the bones: the
+    length of it inside the spot) and the labels placed before it."""
     return n_joints * n_joints + n_joints * 8 * (2 * n_joints + 4 * n_bones)
 
 
@@ -70,8 +71,6 @@ def label_spots(points: np.ndarray, names: list[str], width: float, size, bones)
     r = width * 1.2
     joints = np.column_stack([points - r, points + r])                     # (J, 4) boxes: x0, y0, x1, y1
     a, b = bones
-    along = np.concatenate([a + (b - a) * t for t in (0.2, 0.4, 0.6, 0.8)])
-    strokes = np.column_stack([along - width / 2, along + width / 2])
     frame = np.array([0.0, 0.0, float(size[0]), float(size[1])])
     placed: list[np.ndarray] = []
     spots = []
@@ -83,17 +82,43 @@ def label_spots(points: np.ndarray, names: list[str], width: float, size, bones)
                       (x - diag - w, y - diag), (x - diag - w, y + diag + ascent),
                       (x - w / 2, y - gap), (x - w / 2, y + gap + ascent)]
         boxes = np.array([[bx, by - ascent, bx + w, by + descent] for bx, by in candidates])
-        marks = np.concatenate([np.delete(joints, j, axis=0), strokes])
         # text over a bone still reads; text over text does not
-        cost = overlap_areas(boxes, marks).sum(axis=1)
+        cost = overlap_areas(boxes, np.delete(joints, j, axis=0)).sum(axis=1)
+        cost += width * lengths_inside(boxes, a, b, pad=width / 2).sum(axis=1)
         if placed:
             cost += 8 * overlap_areas(boxes, np.array(placed)).sum(axis=1)
         inside = np.clip(np.minimum(boxes[:, 2:], frame[2:]) - np.maximum(boxes[:, :2], frame[:2]), 0, None).prod(axis=1)
         cost += (w * (ascent + descent) - inside) * 16                  # what falls off the image counts most
-        best = int(np.argmin(cost))                                    # the first of the cheapest
+        # the first of the cheapest (a tolerance: the edge term's rounding, 1e-13, had ordered equal spots)
+        best = int(np.flatnonzero(cost <= cost.min() + 1e-6)[0])
         placed.append(boxes[best])
         spots.append(candidates[best])
     return spots
+
+
+def lengths_inside(boxes: np.ndarray, a: np.ndarray, b: np.ndarray, pad: float = 0.0) -> np.ndarray:
+    """Lengths (len(boxes), len(a)) of the segments a-b inside each box
+    (x0, y0, x1, y1) grown by ``pad``: the whole bone, wherever it crosses
+    a label's box, not points sampled along it (a long bone ran between
+    the samples and through a label)."""
+    if not len(a):
+        return np.zeros((len(boxes), 0))
+    t0 = np.zeros((len(boxes), len(a)))
+    t1 = np.ones((len(boxes), len(a)))
+    d = b - a
+    for axis in (0, 1):
+        lo = boxes[:, None, axis] - pad - a[None, :, axis]            # the slab, relative to a
+        hi = boxes[:, None, axis + 2] + pad - a[None, :, axis]
+        step = d[None, :, axis]
+        flat = step == 0
+        safe = np.where(flat, 1.0, step)
+        enter, leave = np.minimum(lo / safe, hi / safe), np.maximum(lo / safe, hi / safe)
+        # a segment along the slab is inside it everywhere or nowhere
+        inside = (lo <= 0) & (hi >= 0)
+        enter = np.where(flat, np.where(inside, -np.inf, np.inf), enter)
+        leave = np.where(flat, np.where(inside, np.inf, -np.inf), leave)
+        t0, t1 = np.maximum(t0, enter), np.minimum(t1, leave)
+    return np.clip(t1 - t0, 0, None) * np.linalg.norm(d, axis=1)[None, :]
 
 
 def overlap_areas(boxes: np.ndarray, others: np.ndarray) -> np.ndarray:

@@ -92,12 +92,14 @@ def bones_by_color(skeleton) -> list[tuple[tuple, np.ndarray]]:
 
 
 def skeletons(canvas, texts, skeleton, colors, spec, px: np.ndarray, width: float, fade: float,
-              marks: bool = True, joint_dots: bool = True, notes: list | None = None) -> None:
+              marks: bool = True, joint_dots: bool = True, notes: list | None = None, avoid=None) -> None:
     """Skeletons at pixels px (N, J, 2): bones by chain colour (``colors``
     from ``bones_by_color``; a chain is one stroke: its bones merge), then,
     with ``marks``, joint dots (unless ``joint_dots`` is False), root and end
     effector rings and, with ``spec.labels``, labels (``notes`` gathers the
-    footnotes of labels shared by many joints: see ``coincident_groups``)."""
+    footnotes of labels shared by many joints: see ``coincident_groups``);
+    labels keep off ``avoid`` too, segments (a (S, 2), b (S, 2)) drawn
+    beside the bones (the paths of --trace)."""
     parents = skeleton.parents
     for color, joints in colors:
         canvas.segments(px[:, parents[joints]].reshape(-1, 2), px[:, joints].reshape(-1, 2), width, color, fade)
@@ -114,10 +116,13 @@ def skeletons(canvas, texts, skeleton, colors, spec, px: np.ndarray, width: floa
     canvas.discs(px[:, ends].reshape(-1, 2), width * 0.8 * ring, BACKGROUND)
     if spec.labels:
         # (quadratic in the joints: a thousand-joint sheet is refused, not labelled for minutes)
-        canvas.work.labels.spend(len(px) * labelling_work(skeleton.n_joints, int((parents >= 0).sum())))
+        extra = (np.zeros((0, 2)), np.zeros((0, 2))) if avoid is None else avoid
+        canvas.work.labels.spend(len(px) * labelling_work(skeleton.n_joints,
+                                                          int((parents >= 0).sum()) + len(extra[0])))
         names = [n.rsplit("/", 1)[-1] for n in skeleton.names]       # USD paths: the joint's own name
         for frame in px:
-            bones = frame[parents[parents >= 0]], frame[parents >= 0]
+            bones = (np.concatenate([frame[parents[parents >= 0]], extra[0]]),
+                     np.concatenate([frame[parents >= 0], extra[1]]))
             firsts, captions = coincident_groups(frame, names, width, notes)
             for (x, y), caption in zip(label_spots(frame[firsts], captions, width, (spec.width, spec.height), bones),
                                        captions):
