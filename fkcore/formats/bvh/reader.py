@@ -34,10 +34,12 @@ _CHANNELS_FOLDED = {name.lower(): name for name in CHANNEL_NAMES}
 # A number, unambiguously: ``\d+\.?\d*`` splits a run of digits between its two
 # ``\d`` in as many ways as it has digits, and a 30,000-digit word that is no
 # number took 15 s to refuse (53 s in a MOTION row): the fraction is
-# ``(?:\.\d*)?``, so a run of digits matches one way only.
+# ``(?:\.\d*)?``, so a run of digits matches one way only. ASCII: ``\d`` of a
+# str pattern is every script's digits, which float() reads ("\u0663\u0660"
+# is 30), and a BVH number is a plain decimal.
 _NUMBER_PATTERN = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?"
-_NUMBER = re.compile(_NUMBER_PATTERN)
-_ROW = re.compile(r"[ \t]*(?:" + _NUMBER_PATTERN + r"(?:[ \t]+|[ \t]*$))*")
+_NUMBER = re.compile(_NUMBER_PATTERN, re.ASCII)
+_ROW = re.compile(r"[ \t]*(?:" + _NUMBER_PATTERN + r"(?:[ \t]+|[ \t]*$))*", re.ASCII)
 _TOKEN = re.compile(r"[{}]|[^\s{}]+")
 MAX_DEPTH = 10_000            # nesting of JOINT blocks (a chain deeper than this is refused)
 

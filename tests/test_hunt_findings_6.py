@@ -1,0 +1,39 @@
+"""Hostile inputs found in the sixth hunt (BVH and URDF numbers, streamed
+angle sets), each pinned here: fk refuses them in one line, or gives the
+same bytes however its input arrives."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.hostile import assert_refused, run_in_process
+
+_BVH = ("HIERARCHY\nROOT Hips\n{{\n  OFFSET {offset} 0 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n"
+        "  End Site\n  {{\n    OFFSET 0 1 0\n  }}\n}}\nMOTION\nFrames: {frames}\nFrame Time: 0.0333\n{row}\n")
+
+
+# -- BVH numbers in other scripts' digits -------------------------------------------------------------------------
+
+@pytest.mark.parametrize("offset, frames, row, line, shown", [
+    ("\u0661", "1", "30 0 0", 4, "'\u0661'"),             # ARABIC-INDIC DIGIT ONE in an OFFSET
+    ("1", "\u0661", "30 0 0", 12, "'\u0661'"),            # ... as the frame count
+    ("1", "1", "\u0663\u0660 0 0", 14, "'\u0663\u0660'"),  # ... in a MOTION row (read as 30)
+    ("1", "1", "\uff13 0 0", 14, "'\uff13'"),             # FULLWIDTH DIGIT THREE
+])
+def test_bvh_numbers_of_other_scripts_digits_are_refused(tmp_path, offset, frames, row, line, shown):
+    """``\\d`` of a str pattern matches every script's digits and float()
+    reads them: an OFFSET of U+0661 was 1, a MOTION cell U+0663 U+0660 was
+    30 degrees. The README's numbers are plain decimals (ASCII digits), as
+    CSV cells are."""
+    path = tmp_path / "digits.bvh"
+    path.write_text(_BVH.format(offset=offset, frames=frames, row=row), encoding="utf-8")
+    line_text = assert_refused(run_in_process("pose", path), str(path), f"line {line}:")
+    assert ("not a number" in line_text or "needs a number" in line_text) and shown in line_text, line_text
+
+
+def test_bvh_plain_numbers_are_still_read(tmp_path):
+    path = tmp_path / "plain.bvh"
+    path.write_text(_BVH.format(offset="+1.5e0", frames="1", row="30 -.5 1."), encoding="utf-8")
+    outcome = run_in_process("pose", path)
+    assert outcome.code == 0, outcome.stderr
+    assert outcome.stdout.splitlines()[1].startswith(b"0,Hips,1.5,0.0,0.0")
