@@ -37,3 +37,29 @@ def test_bvh_plain_numbers_are_still_read(tmp_path):
     outcome = run_in_process("pose", path)
     assert outcome.code == 0, outcome.stderr
     assert outcome.stdout.splitlines()[1].startswith(b"0,Hips,1.5,0.0,0.0")
+
+
+# -- URDF numbers that float() reads and URDF parsers refuse ------------------------------------------------------
+
+_URDF = ('<robot name="r"><link name="base"/><link name="arm"/>'
+         '<joint name="j" type="revolute"><parent link="base"/><child link="arm"/>'
+         '<origin xyz="{xyz}" rpy="0 0 0"/><axis xyz="0 0 1"/><limit lower="-1" upper="1"/></joint></robot>')
+
+
+@pytest.mark.parametrize("xyz", ["1_0 0 0", "\u0661 0 0", "0 \uff12 0", "1\u00a02 0"])
+def test_urdf_numbers_that_are_not_plain_decimals_are_refused(tmp_path, xyz):
+    """float() reads "1_0" as 10 and other scripts' digits as digits, and
+    str.split() splits at a no-break space: such an origin was read as a
+    number where urdfdom (what ROS loads a robot with) refuses it."""
+    path = tmp_path / "robot.urdf"
+    path.write_text(_URDF.format(xyz=xyz), encoding="utf-8")
+    line = assert_refused(run_in_process("pose", path), str(path), "xyz must be 3 finite numbers")
+    assert repr(xyz) in line, line
+
+
+def test_urdf_plain_numbers_are_still_read(tmp_path):
+    path = tmp_path / "robot.urdf"
+    path.write_text(_URDF.format(xyz=" +1.5e0\t-.5  2. "), encoding="utf-8")
+    outcome = run_in_process("pose", path)
+    assert outcome.code == 0, outcome.stderr
+    assert b"0,arm,1.5,-0.5,2.0" in outcome.stdout, outcome.stdout

@@ -37,6 +37,7 @@ from ... import transforms
 from ...errors import InputError
 from ...files import read_input
 from ...limits import check
+from ...poses import parse_number
 from ...scene import Scene
 from ...skeleton import Channels, JointSpec, Skeleton, did_you_mean
 from .state import UrdfJoint, UrdfState, Visual
@@ -372,13 +373,19 @@ def _origin(node: Node | None, fail) -> np.ndarray:
     return transforms.rotation_euler("xyz", (roll, pitch, yaw)) @ transforms.translation(xyz)
 
 
+_XML_SPACE = str.maketrans("\t\n\r", "   ")
+
+
 def _numbers(node: Node, key: str, count: int, fail, default=(0.0, 0.0, 0.0)):
     text = node.attrib.get(key)
     if text is None:
         return default
-    parts = text.split()
+    # Plain decimals between XML's spaces, as urdfdom reads them: float()
+    # alone takes "1_0" (10), other scripts' digits, and str.split() cuts at
+    # a no-break space.
+    parts = text.translate(_XML_SPACE).split(" ")
     try:
-        values = tuple(float(p) for p in parts)
+        values = tuple(parse_number(p) for p in parts if p)
     except ValueError:
         values = None
     if values is None or len(values) != count or not all(math.isfinite(v) for v in values):
