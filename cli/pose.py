@@ -179,13 +179,33 @@ def _stream(args, skeleton, spec, out) -> int:
     for poses in _angle_batches(batches, skeleton, args):
         if args.set:
             poses = angle_sets.apply_sets(poses, skeleton, args.set, angle_unit=args.angle_unit)
-        poses = angle_sets.check_limits(poses, skeleton, clamp=args.clamp, source="<stdin>")
-        matrices = (fkcore.forward(skeleton, poses) if spec.space == "world"
-                    else fkcore.local_transforms(skeleton, poses))
+        poses = angle_sets.check_limits(poses, skeleton, clamp=args.clamp, source="<stdin>", first_frame=frame)
+        matrices = _posed_batch(skeleton, poses, spec.space, frame)
         write_table(out, skeleton, matrices, spec, times=poses.times, frame_offset=frame, with_header=frame == 0)
         out.flush()
         frame += poses.n_frames
     return frame
+
+
+def _posed_batch(skeleton, poses, space: str, first_frame: int):
+    """A streamed batch's matrices, with the bits a file of these frames
+    gives at any pace. How many frames a batch holds depends on how fast
+    they came, and forward poses a few (up to SMALL_BATCH) by another drive,
+    equal only to within an ulp: a short batch is posed padded with copies
+    of its last frame to the many-frames drive, as every block of a file's
+    table is (local matrices do not depend on the count)."""
+    import numpy as np
+
+    import fkcore
+    from fkcore.stack import SMALL_BATCH
+
+    if space != "world":
+        return fkcore.local_transforms(skeleton, poses, first_frame=first_frame)
+    n = poses.n_frames
+    if n > SMALL_BATCH:
+        return fkcore.forward(skeleton, poses, first_frame=first_frame)
+    padded = np.concatenate([poses.values, np.repeat(poses.values[-1:], SMALL_BATCH + 1 - n, axis=0)])
+    return fkcore.forward(skeleton, fkcore.Poses(padded), first_frame=first_frame)[:n]
 
 
 def _angle_batches(batches, skeleton, args):

@@ -219,10 +219,11 @@ def combine(angles: Poses, animated: Poses, *, source: str) -> Poses:
     return Poses(values, times, base)
 
 
-def check_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str) -> Poses:
+def check_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str, first_frame: int = 0) -> Poses:
     """``poses`` within the joints' limits (clamped when ``clamp``), with
     mimic values derived from their leaders; a value of its own given to a
-    mimic joint (not 0, not the derived one) is an error."""
+    mimic joint (not 0, not the derived one) is an error. ``first_frame``
+    numbers the first of these frames in messages (a batch of a stream)."""
     if skeleton.mimics:
         derived = skeleton.derive(poses.values)
         for target, origin, _, _ in skeleton.mimics:
@@ -231,7 +232,7 @@ def check_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str) 
                 joint, leader = (_alias_of(skeleton, _value_owner(skeleton, v)[0]) for v in (target, origin))
                 raise InputError(f"joint {joint!r} follows joint {leader!r} (it mimics it): give {leader!r} a "
                                  "value instead", source)
-    checked = _within_limits(poses, skeleton, clamp=clamp, source=source)
+    checked = _within_limits(poses, skeleton, clamp=clamp, source=source, first_frame=first_frame)
     return Poses(skeleton.derive(checked.values), checked.times, checked.base_local) if skeleton.mimics else checked
 
 
@@ -240,7 +241,7 @@ def _alias_of(skeleton: Skeleton, name: str) -> str:
     return next((alias for alias, j in skeleton.aliases.items() if skeleton.names[j] == name), name)
 
 
-def _within_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str) -> Poses:
+def _within_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str, first_frame: int) -> Poses:
     lo, hi = skeleton.limits[:, 0], skeleton.limits[:, 1]
     if _all_within(poses.values, lo, hi):
         return poses
@@ -248,7 +249,7 @@ def _within_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str
         f, v = np.argwhere(~np.isfinite(poses.values))[0]
         joint, k = _value_owner(skeleton, v)
         label = value_label(skeleton, skeleton.index[joint], k)
-        raise InputError(f"frame {f}: joint {joint!r}: {label} is not finite ({float(poses.values[f, v])!r})", source)
+        raise InputError(f"frame {first_frame + f}: joint {joint!r}: {label} is not finite ({float(poses.values[f, v])!r})", source)
     outside = (poses.values < lo) | (poses.values > hi)
     if not outside.any():
         return poses
@@ -263,7 +264,7 @@ def _within_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str
     label = value_label(skeleton, skeleton.index[joint], k)
     raise InputError(
         f"joint {joint!r}: {label} = {shown} is outside its limits "
-        f"[{low:g}, {high:g}] (frame {f}; --clamp clamps instead)", source)
+        f"[{low:g}, {high:g}] (frame {first_frame + f}; --clamp clamps instead)", source)
 
 
 def _all_within(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:

@@ -63,3 +63,74 @@ def test_urdf_plain_numbers_are_still_read(tmp_path):
     outcome = run_in_process("pose", path)
     assert outcome.code == 0, outcome.stderr
     assert b"0,arm,1.5,-0.5,2.0" in outcome.stdout, outcome.stdout
+
+
+# -- streamed angle sets (-a -) -----------------------------------------------------------------------------------
+
+HUMANOID = "samples/humanoid/humanoid.json"      # rest offsets under ypr rotations: the drives differ in last bits
+
+
+def _humanoid_angles(n_frames: int, *, seed: int = 5, elbow_at: int | None = None) -> bytes:
+    import numpy as np
+
+    import fkcore
+    from tests.conftest import ROOT
+
+    skeleton = fkcore.load(ROOT / HUMANOID).skeleton
+    labels = list(skeleton.value_labels())
+    rows = np.random.default_rng(seed).uniform(-170, 170, size=(n_frames, len(labels)))
+    if elbow_at is not None:
+        rows[:] = 0.0
+        rows[elbow_at, next(i for i, label in enumerate(labels) if label.startswith("l_elbow"))] = 60.0
+    lines = [",".join(labels)] + [",".join(repr(float(v)) for v in row) for row in rows]
+    return ("\n".join(lines) + "\n").encode()
+
+
+def test_a_limit_broken_late_in_a_stream_is_named_by_the_streams_frame(tmp_path):
+    """The stream is posed a batch of 4,096 frames at a time, and a value
+    outside its limits in frame 4,500 was reported as 'frame 404' (its
+    place in its batch); the file gives 'frame 4500'."""
+    from tests.conftest import ROOT
+
+    data = _humanoid_angles(5000, elbow_at=4500)
+    (tmp_path / "a.csv").write_bytes(data)
+    whole = assert_refused(run_in_process("pose", ROOT / HUMANOID, "-a", tmp_path / "a.csv"), "frame 4500;")
+    streamed = run_in_process("pose", ROOT / HUMANOID, "-a", "-", stdin=data)   # (its first batch's rows are out)
+    assert streamed.code == 2 and len(streamed.error_lines) == 1, streamed.stderr
+    assert streamed.error_lines[0].replace("<stdin>", str(tmp_path / "a.csv")) == whole
+
+
+def test_a_stream_gives_the_same_bytes_at_any_pace(tmp_path):
+    """A stream is posed a batch at a time, a batch being what had arrived
+    when fk looked: a few frames (up to 64) are posed by another drive,
+    equal to within an ulp, so the bytes of a row depended on how fast its
+    line came. Rows arriving one by one, or a short last batch, now give the
+    bytes of the same frames read from a file."""
+    import subprocess
+    import sys
+    import time
+
+    from tests.conftest import ROOT
+    from tests.in_process import child_environment
+
+    data = _humanoid_angles(4100)
+    angles = tmp_path / "a.csv"
+    angles.write_bytes(data)
+    whole = run_in_process("pose", ROOT / HUMANOID, "--clamp", "-a", angles)
+    assert whole.code == 0, whole.stderr
+    # all at once: batches of 4,096 frames and one of 4
+    fast = run_in_process("pose", ROOT / HUMANOID, "--clamp", "-a", "-", stdin=data)
+    assert fast.code == 0, fast.stderr
+    assert fast.stdout == whole.stdout
+    # a slow producer: its first frames one at a time, each its own batch
+    lines = data.splitlines(keepends=True)
+    proc = subprocess.Popen([sys.executable, "-m", "fk_cli.main", "pose", str(ROOT / HUMANOID), "--clamp", "-a", "-"],
+                            cwd=ROOT, env=child_environment({"PYTHONPATH": str(ROOT)}),
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    for line in lines[:4]:
+        proc.stdin.write(line)
+        proc.stdin.flush()
+        time.sleep(0.1)
+    out, err = proc.communicate(b"".join(lines[4:]), timeout=60)
+    assert proc.returncode == 0, err
+    assert out == whole.stdout
