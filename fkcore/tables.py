@@ -74,6 +74,8 @@ def write_table(out: BinaryIO, skeleton: Skeleton, matrices: np.ndarray, spec: T
     n_frames = matrices.shape[0]
     frames_per_batch = _frames_per_batch(joints)
     if spec.fmt in ("csv", "tsv"):
+        if with_header:
+            _require_finite_columns(matrices, spec, joints, skeleton, frame_offset)
         sep = _delimited_start(out, skeleton, spec, times is not None, with_header)
         if bulk is None:
             bulk = n_frames * len(joints) >= BULK_ROWS
@@ -158,6 +160,8 @@ def write_posed(out: BinaryIO, skeleton: Skeleton, poses, spec: TableSpec, frame
             if k + 1 < len(starts):
                 coming = ahead.submit(posed, k + 1)
             if bulk_table and writer is None:
+                if with_header:
+                    _require_finite_columns(matrices, spec, _table_joints(skeleton, spec), skeleton, frame_offset)
                 writer = stack.enter_context(_bulk_writer(out, skeleton, spec, block.times is not None, with_header))
             if writer is not None:
                 writer.write(matrices, block.times, frame_offset + start)
@@ -229,6 +233,19 @@ def _blocks(matrices: np.ndarray, spec: TableSpec, joints: np.ndarray, skeleton:
     if tail is not None:
         _require_finite(tail, joints, skeleton, first_frame)
     return positions, tail
+
+
+def _require_finite_columns(matrices: np.ndarray, spec: TableSpec, joints: np.ndarray, skeleton: Skeleton,
+                            first_frame: int) -> None:
+    """The rotation columns of the first batch of rows are numbers, checked
+    before the header line is written: a table refused for them
+    (``_require_finite``) in its first batch is then refused before any of
+    its bytes, on stdout too, not after a header alone (a later batch is
+    refused after the rows before it, as ever). Only a batch with a matrix
+    that is not finite gets the columns made, to find and name it."""
+    batch = matrices[:_frames_per_batch(joints)]
+    if ("quat" in spec.columns or "matrix" in spec.columns) and not np.isfinite(batch[:, joints]).all():
+        _blocks(batch, spec, joints, skeleton, first_frame)
 
 
 def _require_finite(rows: np.ndarray, joints: np.ndarray, skeleton: Skeleton, first_frame: int) -> None:

@@ -134,3 +134,25 @@ def test_a_stream_gives_the_same_bytes_at_any_pace(tmp_path):
     out, err = proc.communicate(b"".join(lines[4:]), timeout=60)
     assert proc.returncode == 0, err
     assert out == whole.stdout
+
+
+# -- a table refused for its rotation columns ---------------------------------------------------------------------
+
+_OVERFLOWING = ('{"joints": [{"name": "r", "rotate": "z"},'
+                ' {"name": "a", "parent": "r", "rest_scale": [1e200, 1e200, 1e200]},'
+                ' {"name": "b", "parent": "a", "rest_scale": [1e200, 1e200, 1e200]}, {"name": "tip", "parent": "b"}]}')
+
+
+@pytest.mark.parametrize("fmt", ["csv", "tsv", "jsonl"])
+@pytest.mark.parametrize("frames", [1, 300, 60_000])        # (60,000: blocks, and the bulk writer)
+def test_a_table_refused_for_its_matrix_columns_writes_no_header_first(tmp_path, fmt, frames):
+    """Scales of 1e200 on two joints overflow the rotation part under finite
+    positions: forward passes them and the table refuses its matrix columns,
+    but a CSV table had written its header line on stdout by then."""
+    hierarchy = tmp_path / "big.json"
+    hierarchy.write_text(_OVERFLOWING)
+    args = ["pose", hierarchy, "--columns", "matrix", "--format", fmt]
+    if frames > 1:
+        (tmp_path / "a.csv").write_text("r\n" + "0\n" * frames)
+        args += ["-a", tmp_path / "a.csv"]
+    assert_refused(run_in_process(*args), str(hierarchy), "joint 'b': its rotation is not finite in frame 0")
