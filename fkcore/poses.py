@@ -458,10 +458,14 @@ def _from_jsonl(text: str, skeleton: Skeleton, source: str, default_scale: float
 
 def _fill_row(row: np.ndarray, frame: dict, skeleton: Skeleton, scale: float, source: str, where: str):
     """One pose object into ``row``; ``where`` leads messages ("frame 3: ", "line 4: ")."""
+    seen: dict[int, str] = {}       # a joint by its name and its alias (a URDF joint's): as a key given twice
     for name, value in frame.items():
         j = skeleton.lookup(name) if isinstance(name, str) else None
         if j is None:
             raise InputError(f"{where}unknown joint {name!r}{did_you_mean(name, skeleton.names)}", source)
+        if j in seen:
+            raise InputError(f"{where}{seen[j]!r} and {name!r} name the same joint", source)
+        seen[j] = name
         numbers = value if isinstance(value, list) else [value]
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in numbers):
             raise InputError(f"{where}joint {name!r}: values must be numbers", source)

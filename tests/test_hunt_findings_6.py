@@ -156,3 +156,26 @@ def test_a_table_refused_for_its_matrix_columns_writes_no_header_first(tmp_path,
         (tmp_path / "a.csv").write_text("r\n" + "0\n" * frames)
         args += ["-a", tmp_path / "a.csv"]
     assert_refused(run_in_process(*args), str(hierarchy), "joint 'b': its rotation is not finite in frame 0")
+
+
+# -- one joint named twice in a pose object -----------------------------------------------------------------------
+
+_WHEELS = "samples/urdf/urdf_tutorial/06-flexible.urdf"
+
+
+@pytest.mark.parametrize("name, text", [
+    ("a.json", '{"right_front_wheel_joint": 30, "right_front_wheel": 90}'),
+    ("a.jsonl", '{"right_front_wheel_joint": 30}\n{"right_front_wheel_joint": 30, "right_front_wheel": 90}\n'),
+    ("a.json", '{"frames": [{"right_front_wheel": 90, "right_front_wheel_joint": 30}]}'),
+])
+def test_a_pose_naming_one_joint_by_its_name_and_its_alias_is_refused(tmp_path, name, text):
+    """A URDF link answers to its joint's name too: a pose object giving
+    both was posed with the last one (90 degrees, the 30 dropped without a
+    word), where a CSV header with both columns, or a key given twice, is
+    refused."""
+    from tests.conftest import ROOT
+
+    angles = tmp_path / name
+    angles.write_text(text)
+    assert_refused(run_in_process("pose", ROOT / _WHEELS, "-a", angles), str(angles),
+                   "'right_front_wheel_joint'", "'right_front_wheel'", "name the same joint")
