@@ -97,6 +97,34 @@ def read_input(path, *, what: str, max_bytes: int | None = None) -> bytes:
         raise InputError(f"cannot read: {reason}", source) from None
 
 
+def read_named_file(path, *, what: str) -> bytes:
+    """The bytes of a file that another file names (an OBJ's material
+    library, a glTF's buffer), as ``read_input`` reads them, once it is
+    known to be a regular file: opening a FIFO waits for a writer, for ever
+    in a folder handed to fk, and a device may never end. (Files the user
+    names may be pipes: ``<(fk pose ...)``.) Opened without waiting, then
+    looked at, so that a name swapped for a FIFO meanwhile is no wait
+    either; an InputError names what it is instead."""
+    import stat
+
+    source = str(path)
+    try:
+        regular = stat.S_ISREG(os.stat(path).st_mode)
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0)) if regular else None
+    except FileNotFoundError:
+        raise InputError("no such file", source) from None
+    except (OSError, ValueError) as err:          # a loop of links, a NUL byte
+        raise InputError(f"cannot read: {getattr(err, 'strerror', None) or err}", source) from None
+    if fd is None:
+        raise InputError("is not a regular file", source)
+    with os.fdopen(fd, "rb") as stream:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise InputError("is not a regular file", source)
+        os.set_blocking(fd, True)
+        record_input(path)
+        return _read_limited(stream, LIMITS.input_bytes, what, source, " (--max-input-mib raises it)")
+
+
 def _read_limited(stream, limit: int, what: str, source: str, raises: str) -> bytes:
     parts, total = [], 0
     step = max(CHUNK, _regular_file_size(stream) + 1)     # a regular file in one read: no copy to join

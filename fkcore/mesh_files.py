@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .files import read_input
+from .files import read_input, read_named_file
 from .limits import check
 
 
@@ -109,7 +109,7 @@ def confined_resolver(trimesh, mesh_path: Path, folder: Path, allow_external: bo
             path = asset_path(folder, Path(self.parent) / asset.strip(), allow_external)
             if path is None:
                 raise ValueError(f"{asset!r} is outside the hierarchy's folder (--allow-external-assets to allow)")
-            return read_input(path, what="a link mesh's asset")
+            return read_named_file(path, what="a link mesh's asset")      # (a FIFO would wait)
 
     return Confined(str(mesh_path), allow_anywhere=True)
 

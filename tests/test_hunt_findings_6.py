@@ -179,3 +179,49 @@ def test_a_pose_naming_one_joint_by_its_name_and_its_alias_is_refused(tmp_path, 
     angles.write_text(text)
     assert_refused(run_in_process("pose", ROOT / _WHEELS, "-a", angles), str(angles),
                    "'right_front_wheel_joint'", "'right_front_wheel'", "name the same joint")
+
+
+# -- FIFOs named by the files fk reads ----------------------------------------------------------------------------
+
+_TRIANGLE_OBJ = "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n"
+
+
+def _obj_with_a_fifo_material(folder):
+    import os
+
+    (folder / "m.obj").write_text(_TRIANGLE_OBJ)
+    os.mkfifo(folder / "m.mtl")
+    return folder / "m.obj"
+
+
+def test_a_mesh_files_material_library_that_is_a_fifo_is_not_waited_for(tmp_path):
+    """An OBJ's ``mtllib`` naming a FIFO beside it: trimesh's loader opened
+    it through fk's resolver and waited for a writer for ever (fk diff, fk
+    mesh of a link mesh), and it swallowed the first SIGTERM's exception
+    too. A file another file names must be a regular file; the material
+    library is then left out, as trimesh leaves out one it cannot read."""
+    from tests.hostile import run_subprocess
+
+    mesh = _obj_with_a_fifo_material(tmp_path)
+    outcome = run_subprocess("diff", mesh, mesh, timeout=30)
+    assert outcome.code == 0, outcome.stderr
+    (tmp_path / "h.json").write_text('{"joints": [{"name": "a", "geometry": {"shape": "mesh", "file": "m.obj"}}]}')
+    outcome = run_subprocess("mesh", tmp_path / "h.json", "-o", tmp_path / "out.ply", "-q", timeout=30)
+    assert outcome.code == 0, outcome.stderr
+    assert (tmp_path / "out.ply").is_file()
+
+
+def test_a_gltf_buffer_that_is_a_fifo_is_refused_by_fk_diff_without_waiting(tmp_path):
+    """fk's glTF reader refuses a buffer that is not a regular file; fk
+    diff reads a .gltf through trimesh, whose resolver waited on it."""
+    import os
+    import shutil
+
+    from tests.conftest import ROOT
+    from tests.hostile import run_subprocess
+
+    shutil.copy(ROOT / "samples/gltf/CesiumMan/glTF/CesiumMan.gltf", tmp_path / "man.gltf")
+    shutil.copy(ROOT / "samples/gltf/CesiumMan/glTF/CesiumMan_img0.jpg", tmp_path)
+    os.mkfifo(tmp_path / "CesiumMan_data.bin")
+    outcome = run_subprocess("diff", tmp_path / "man.gltf", tmp_path / "man.gltf", timeout=30)
+    assert_refused(outcome, str(tmp_path / "man.gltf"), "not a regular file")

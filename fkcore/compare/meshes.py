@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import diagnostics, limits
 from ..errors import InputError
-from ..files import read_input
+from ..files import read_input, read_named_file
 from .comparison import Comparison, beyond_tolerance
 
 
@@ -108,7 +108,10 @@ def _confined_resolver(folder: Path, source: str):
             target = (folder / str(name).strip()).resolve()
             if folder not in target.parents:
                 raise InputError(f"refers to {name!r}, outside its folder", source)
-            return read_input(target, what="a file the mesh refers to")
+            try:
+                return read_named_file(target, what="a file the mesh refers to")      # (a FIFO would wait)
+            except InputError as err:
+                raise InputError(f"refers to {name!r}: {err.message}", source) from None
 
         def write(self, name, data):
             raise InputError("trimesh tried to write beside the mesh", source)

@@ -33,7 +33,7 @@ import numpy as np
 
 from ... import jsontext
 from ...errors import InputError
-from ...files import read_input
+from ...files import read_input, read_named_file
 from ...limits import check
 from ...skeleton import counted
 
@@ -550,7 +550,7 @@ class GltfFile:
                 raise self.error(f"{what}: the data: URI is not valid base64") from None
         target = self._external_path(uri, what)
         try:
-            return read_input(target, what="a glTF buffer")
+            return read_named_file(target, what="a glTF buffer")     # (checked a regular file, as it is opened)
         except InputError as err:
             raise self.error(f"{what}: {jsontext.shown(uri)}: {err.message}") from None
 
