@@ -143,6 +143,9 @@ def _check_case(case: dict, where: str, folder: Path, allow_outside: bool, sourc
         raise InputError(f"{where}: expected {case['expected']!r}: {err.message}", source) from None
     paths = [("input", case["input"]), ("expected", case["expected"])]
     paths += _paths_in_args(case, where, allow_outside, source)
+    for what, value in paths:
+        if not _a_file_or_missing(folder / value):
+            raise InputError(f"{where}: {what} {value!r} is not a regular file (a FIFO or a device)", source)
     if not allow_outside:
         for what, value in paths:
             if not _inside(folder, value):
@@ -238,6 +241,23 @@ def _case_namespace(case: dict, number: int, args, folder: Path, out: Path):
         ns.hierarchy = ns.hierarchy[0]        # a case is one input (checked when the manifest was read)
     ns.output, ns.quiet, ns.debug = str(out), True, args.debug
     return ns
+
+
+def _a_file_or_missing(path: Path) -> bool:
+    """Whether ``path`` (links followed) is a regular file, or nothing (a
+    missing expected file is a case that fails, or that --update writes),
+    or a folder (the case's run names it): a manifest names files, and
+    opening a FIFO it names (an expected file, a case's input) waits for a
+    writer for ever, a device may never end."""
+    import stat
+
+    try:
+        mode = path.stat().st_mode
+        return stat.S_ISREG(mode) or stat.S_ISDIR(mode)
+    except FileNotFoundError:
+        return True
+    except (OSError, ValueError):        # a loop of links, a name too long: the case's run names it
+        return True
 
 
 def _inside(folder: Path, value: str) -> bool:

@@ -225,3 +225,28 @@ def test_a_gltf_buffer_that_is_a_fifo_is_refused_by_fk_diff_without_waiting(tmp_
     os.mkfifo(tmp_path / "CesiumMan_data.bin")
     outcome = run_subprocess("diff", tmp_path / "man.gltf", tmp_path / "man.gltf", timeout=30)
     assert_refused(outcome, str(tmp_path / "man.gltf"), "not a regular file")
+
+
+@pytest.mark.parametrize("fifo, case", [
+    ("e.csv", 'input = "arm4.json"\nexpected = "e.csv"'),
+    ("in.json", 'input = "in.json"\nexpected = "e.csv"'),
+    ("a.csv", 'input = "arm4.json"\nargs = ["-a", "a.csv"]\nexpected = "e.csv"'),
+])
+@pytest.mark.parametrize("update", [False, True])
+def test_a_manifest_naming_a_fifo_is_refused_before_any_case_runs(tmp_path, fifo, case, update):
+    """fk check opened an expected file (or a case's input) that is a FIFO
+    and waited for a writer for ever: a suite from a checkout held CI. The
+    manifest's paths are files it names, as a layer's are."""
+    import os
+    import shutil
+
+    from tests.conftest import ROOT
+    from tests.hostile import run_subprocess, snapshot
+
+    shutil.copy(ROOT / "samples/arm4/arm4.json", tmp_path)
+    os.mkfifo(tmp_path / fifo)
+    (tmp_path / "check.toml").write_text(f'[[case]]\ncommand = "pose"\n{case}\n')
+    before = snapshot(tmp_path)
+    outcome = run_subprocess("check", tmp_path / "check.toml", *(["--update"] if update else []), timeout=30)
+    assert_refused(outcome, str(tmp_path / "check.toml"), "case 1", repr(fifo), "not a regular file")
+    assert snapshot(tmp_path) == before
