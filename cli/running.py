@@ -40,7 +40,10 @@ def run_command(run, args) -> int:
     _depth += 1
     try:
         apply_limits(args)
-        return int(run(args) or exitcodes.OK)
+        code = int(run(args) or exitcodes.OK)
+        if signals.unwinding and signals.received is not None:
+            raise Interrupted(signals.received)     # its exception was raised, and a library swallowed it
+        return code
     except InputError as err:
         _traceback_if(args.debug)
         # an error found computing on the hierarchy (an overflow) names no

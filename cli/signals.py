@@ -36,9 +36,15 @@ def install() -> None:
 
 
 def stop(signum: int):
-    """Raise the signal's Interrupted, once: no retry fires after it."""
+    """Raise the signal's Interrupted, once: no retry fires after it, and
+    nothing is committed after it (``fkcore.output.STOP_SIGNAL``), should a
+    library swallow the exception (trimesh's loaders catch BaseException):
+    ``running.run_command`` then ends the command as interrupted."""
     global unwinding
+    from fkcore import output
+
     unwinding = True
+    output.STOP_SIGNAL = signum
     cancel_retry()
     raise Interrupted(signum)
 

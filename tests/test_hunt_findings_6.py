@@ -250,3 +250,35 @@ def test_a_manifest_naming_a_fifo_is_refused_before_any_case_runs(tmp_path, fifo
     outcome = run_subprocess("check", tmp_path / "check.toml", *(["--update"] if update else []), timeout=30)
     assert_refused(outcome, str(tmp_path / "check.toml"), "case 1", repr(fifo), "not a regular file")
     assert snapshot(tmp_path) == before
+
+
+# -- a signal's exception that a library swallows -----------------------------------------------------------------
+
+def test_a_signal_whose_exception_a_library_swallows_still_stops_the_command(tmp_path, monkeypatch):
+    """The handler raises Interrupted where the program is; trimesh's
+    loaders catch BaseException around a material library's read, so a
+    SIGTERM there was dropped and the command went on, wrote its output and
+    exited 0. It is still stopped: nothing is committed once the signal's
+    exception was raised, and the command ends with 128+n."""
+    import argparse
+    import signal
+
+    from fk_cli import running, signals
+    from fkcore import output
+
+    monkeypatch.setattr(signals, "received", None)
+    monkeypatch.setattr(signals, "unwinding", False)
+    monkeypatch.setattr(output, "STOP_SIGNAL", None)
+    target = tmp_path / "out.csv"
+
+    def command(args):
+        try:
+            signals._interrupted(signal.SIGTERM, None)       # the handler, run inside the library's call
+        except BaseException:  # noqa: BLE001 - what the library does
+            pass
+        with output.open_output(str(target)) as out:
+            out.write(b"frame,joint,x,y,z\n")
+        return 0
+
+    assert running.run_command(command, argparse.Namespace(debug=False)) == 128 + signal.SIGTERM
+    assert list(tmp_path.iterdir()) == []
