@@ -246,6 +246,7 @@ def _angle_batches(batches, skeleton, args):
     rest = head if kind == "jsonl" else head[1:]
     done = 0                                       # data lines parsed so far
     any_frames = False
+    timed = None                                   # whether the stream's frames have times (its first batch's)
     for lines in _with_first(rest, batches):
         lines = [line for line in lines if line.strip()]
         if not lines:
@@ -257,6 +258,11 @@ def _angle_batches(batches, skeleton, args):
             if done:
                 err.message = f"{err.message} (in the batch of frames from {done})"
             raise
+        if timed is None:
+            timed = poses.times is not None
+        elif timed != (poses.times is not None):
+            # a batch holds itself to this; the table's columns need the whole stream to
+            raise InputError(f'frame {done}: give "time" on every line or on none', "<stdin>")
         any_frames = True
         done += len(lines)
         yield poses

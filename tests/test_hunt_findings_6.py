@@ -282,3 +282,24 @@ def test_a_signal_whose_exception_a_library_swallows_still_stops_the_command(tmp
 
     assert running.run_command(command, argparse.Namespace(debug=False)) == 128 + signal.SIGTERM
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("timed_first", [True, False])
+def test_a_json_lines_stream_whose_times_stop_or_start_in_a_later_batch_is_refused(timed_first):
+    """Each batch of a stream was held to "time on every line or on none"
+    by itself: times that stopped after the first batch of 4,096 lines made
+    a table whose header has a time column and whose later rows do not
+    (exit 0). The file is refused; so is the stream, at that frame."""
+    import json
+
+    from tests.conftest import ROOT
+
+    def line(i, timed):
+        return json.dumps({"link0": i % 90, **({"time": i / 30} if timed else {})})
+
+    lines = [line(i, timed_first) for i in range(4096)] + [line(i, not timed_first) for i in range(4096, 4099)]
+    outcome = run_in_process("pose", ROOT / "samples/arm4/arm4.json", "-a", "-", stdin="\n".join(lines).encode() + b"\n")
+    assert outcome.code == 2 and len(outcome.error_lines) == 1, outcome.stderr
+    assert outcome.error_lines[0].startswith("fk: error: <stdin>: "), outcome.error_lines
+    assert 'frame 4096: give "time" on every line or on none' in outcome.error_lines[0], outcome.error_lines
+    assert len({row.count(b",") for row in outcome.stdout.splitlines()}) == 1      # no ragged rows came out
