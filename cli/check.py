@@ -180,6 +180,7 @@ def _paths_in_args(case: dict, where: str, allow_outside: bool, source: str) -> 
         if value and value != _OUTPUT_PLACEHOLDER:
             raise InputError(f"{where}: args may not use {option} (fk check runs one input into its own output)",
                              source)
+    _refuse_lifted_limits(ns, where, source)
     if getattr(ns, "angles", None) == "-":
         raise InputError(f"{where}: args may not read stdin (-a -): a case's angle set is a file", source)
     for dest, option in OUTSIDE_OPTIONS.items():
@@ -194,6 +195,21 @@ def _paths_in_args(case: dict, where: str, allow_outside: bool, source: str) -> 
             raise InputError(f"{where}: args name more inputs ({', '.join(strings[1:])}); a case runs one", source)
         found += [(f"{'--' + dest if dest == 'angles' else 'input'}", v) for v in strings]
     return found
+
+
+def _refuse_lifted_limits(ns, where: str, source: str) -> None:
+    """A case may lower fk's --max-* limits for its run, not lift them over
+    this run's (fk check's own, or the defaults): a manifest is a file fk
+    reads, and the limits are what keeps a small file from allocating
+    gigabytes; lifting one is the choice of whoever runs fk check."""
+    from fkcore.errors import InputError
+    from fkcore.limits import LIMITS, OPTIONS
+
+    for field, option in OPTIONS.items():
+        value = getattr(ns, f"limit_{field}", None)
+        if value is not None and value > getattr(LIMITS, field):
+            raise InputError(f"{where}: args lift {option} to {value:,}, over this run's {getattr(LIMITS, field):,} "
+                             f"(give fk check {option} {value} to allow it)", source)
 
 
 def _parse_case_args(case: dict, where: str, source: str):

@@ -303,3 +303,42 @@ def test_a_json_lines_stream_whose_times_stop_or_start_in_a_later_batch_is_refus
     assert outcome.error_lines[0].startswith("fk: error: <stdin>: "), outcome.error_lines
     assert 'frame 4096: give "time" on every line or on none' in outcome.error_lines[0], outcome.error_lines
     assert len({row.count(b",") for row in outcome.stdout.splitlines()}) == 1      # no ragged rows came out
+
+
+# -- a manifest's cases may lower fk's limits, not lift them ------------------------------------------------------
+
+def _limit_manifest(tmp_path, *limit_args):
+    import shutil
+
+    from tests.conftest import ROOT
+
+    shutil.copy(ROOT / "samples/arm4/arm4.json", tmp_path)
+    (tmp_path / "a.csv").write_text("link0\n" + "1\n" * 5)
+    args = ", ".join(f'"{a}"' for a in ["-a", "a.csv", *limit_args])
+    (tmp_path / "check.toml").write_text(f'[[case]]\ncommand = "pose"\ninput = "arm4.json"\nargs = [{args}]\n'
+                                         'expected = "e.csv"\n')
+    return tmp_path / "check.toml"
+
+
+@pytest.mark.parametrize("option, value, given", [
+    ("--max-frames", "100", ["--max-frames", "4"]),       # over what fk check was given
+    ("--max-elements", "1000000000000", []),              # over the default
+    ("--max-input-mib", "1000000", []),
+    ("--max-pixels", "1000000000000", []),
+])
+def test_a_case_that_lifts_a_limit_is_refused(tmp_path, option, value, given):
+    """A case's args set its command's --max-* limits, and nothing held them
+    to fk check's own: a 1 KB manifest could lift every limit (1e12
+    elements) and have a small file allocate what it likes. A case may
+    lower a limit; lifting one is the person running fk check's choice."""
+    manifest = _limit_manifest(tmp_path, option, value)
+    assert_refused(run_in_process("check", manifest, *given), str(manifest), "case 1", option, "fk check")
+
+
+def test_a_case_may_lower_a_limit(tmp_path):
+    manifest = _limit_manifest(tmp_path, "--max-frames", "3")
+    outcome = run_in_process("check", manifest)
+    assert outcome.code == 2 and b"over fk's limit of 3" in outcome.stdout, outcome.stdout
+    manifest = _limit_manifest(tmp_path, "--max-frames", "100")
+    outcome = run_in_process("check", manifest, "--max-frames", "100")
+    assert outcome.code == 1 and b"e.csv does not exist" in outcome.stdout, outcome.stdout
