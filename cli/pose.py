@@ -176,24 +176,25 @@ def _stream(args, skeleton, spec, out) -> int:
     per_batch = max(1, min(STREAM_BATCH, LIMITS.elements // (16 * skeleton.n_joints)))
     batches = line_batches(stdin_stream(), max_lines=per_batch, max_line_bytes=LIMITS.input_bytes)
     frame = 0
-    for poses in _angle_batches(batches, skeleton, args):
+    for poses, whole in _angle_batches(batches, skeleton, args):
         if args.set:
             poses = angle_sets.apply_sets(poses, skeleton, args.set, angle_unit=args.angle_unit)
         poses = angle_sets.check_limits(poses, skeleton, clamp=args.clamp, source="<stdin>", first_frame=frame)
-        matrices = _posed_batch(skeleton, poses, spec.space, frame)
+        matrices = _posed_batch(skeleton, poses, spec.space, frame, whole)
         write_table(out, skeleton, matrices, spec, times=poses.times, frame_offset=frame, with_header=frame == 0)
         out.flush()
         frame += poses.n_frames
     return frame
 
 
-def _posed_batch(skeleton, poses, space: str, first_frame: int):
+def _posed_batch(skeleton, poses, space: str, first_frame: int, whole: bool):
     """A streamed batch's matrices, with the bits a file of these frames
     gives at any pace. How many frames a batch holds depends on how fast
     they came, and forward poses a few (up to SMALL_BATCH) by another drive,
     equal only to within an ulp: a short batch is posed padded with copies
     of its last frame to the many-frames drive, as every block of a file's
-    table is (local matrices do not depend on the count)."""
+    table is (local matrices do not depend on the count). A ``whole`` angle
+    set (a JSON document, read whole) is posed as its file is."""
     import numpy as np
 
     import fkcore
@@ -202,15 +203,16 @@ def _posed_batch(skeleton, poses, space: str, first_frame: int):
     if space != "world":
         return fkcore.local_transforms(skeleton, poses, first_frame=first_frame)
     n = poses.n_frames
-    if n > SMALL_BATCH:
+    if n > SMALL_BATCH or whole:
         return fkcore.forward(skeleton, poses, first_frame=first_frame)
     padded = np.concatenate([poses.values, np.repeat(poses.values[-1:], SMALL_BATCH + 1 - n, axis=0)])
     return fkcore.forward(skeleton, fkcore.Poses(padded), first_frame=first_frame)[:n]
 
 
 def _angle_batches(batches, skeleton, args):
-    """Poses from batches of stdin's lines: CSV/TSV (the first line is the
-    header), JSON Lines, or one JSON document (read whole)."""
+    """(poses, whether they are the whole angle set) from batches of stdin's
+    lines: CSV/TSV (the first line is the header), JSON Lines, or one JSON
+    document (read whole)."""
     import json
 
     from fkcore import poses as angle_sets
@@ -240,7 +242,7 @@ def _angle_batches(batches, skeleton, args):
                     raise InputError(f"longer than {LIMITS.input_mib} MiB, fk's limit for an angle set "
                                      "(--max-input-mib raises it)", "<stdin>")
             yield angle_sets.parse_angles(_decoded(b"".join(data), 0), skeleton, fmt="json", source="<stdin>",
-                                          angle_unit=args.angle_unit)
+                                          angle_unit=args.angle_unit), True
             return
     header = None if kind == "jsonl" else first
     rest = head if kind == "jsonl" else head[1:]
@@ -265,7 +267,7 @@ def _angle_batches(batches, skeleton, args):
             raise InputError(f'frame {done}: give "time" on every line or on none', "<stdin>")
         any_frames = True
         done += len(lines)
-        yield poses
+        yield poses, False
     if not any_frames:
         raise InputError("the angle set has a header but no frames", "<stdin>")
 

@@ -342,3 +342,24 @@ def test_a_case_may_lower_a_limit(tmp_path):
     manifest = _limit_manifest(tmp_path, "--max-frames", "100")
     outcome = run_in_process("check", manifest, "--max-frames", "100")
     assert outcome.code == 1 and b"e.csv does not exist" in outcome.stdout, outcome.stdout
+
+
+def test_a_json_document_on_stdin_is_posed_as_its_file_is(tmp_path):
+    """A JSON document on stdin is read whole, so it is no stream: a few
+    frames of it take the few-frames drive, as the file's do."""
+    import json
+
+    import numpy as np
+
+    from tests.conftest import ROOT
+
+    rng = np.random.default_rng(2)
+    frames = [{"l_shoulder": [float(v) for v in rng.uniform(-80, 80, 3)], "spine": [float(v) for v in
+                                                                                    rng.uniform(-80, 80, 3)]}
+              for _ in range(3)]
+    data = json.dumps({"frames": frames}).encode()
+    (tmp_path / "a.json").write_bytes(data)
+    whole = run_in_process("pose", ROOT / HUMANOID, "-a", tmp_path / "a.json")
+    streamed = run_in_process("pose", ROOT / HUMANOID, "-a", "-", stdin=data)
+    assert whole.code == 0 and streamed.code == 0, whole.stderr + streamed.stderr
+    assert streamed.stdout == whole.stdout
