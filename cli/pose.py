@@ -227,6 +227,8 @@ def _angle_batches(batches, skeleton, args):
     if not head:
         raise InputError("the angle set is empty", "<stdin>")
     first = head[0]
+    if first.startswith(b"\xef\xbb\xbf"):          # a UTF-8 byte order mark, which a file's reader skips too
+        first = first[3:]
     kind = "jsonl" if first.lstrip().startswith(b"{") else ("tsv" if b"\t" in first else "csv")
     if kind == "jsonl":
         try:

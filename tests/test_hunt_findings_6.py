@@ -363,3 +363,21 @@ def test_a_json_document_on_stdin_is_posed_as_its_file_is(tmp_path):
     streamed = run_in_process("pose", ROOT / HUMANOID, "-a", "-", stdin=data)
     assert whole.code == 0 and streamed.code == 0, whole.stderr + streamed.stderr
     assert streamed.stdout == whole.stdout
+
+
+@pytest.mark.parametrize("name, text", [("a.json", '{"frames": [{"link0": 30}, {"link0": 40}]}\n'),
+                                        # (over 64 frames: a stream's drive, as a file's)
+                                        ("a.jsonl", "".join('{"link0": %d}\n' % i for i in range(70))),
+                                        ("a.csv", "link0\n" + "".join(f"{i}\n" for i in range(70)))])
+def test_an_angle_set_with_a_byte_order_mark_on_stdin_reads_as_its_file(tmp_path, name, text):
+    """The file's reader skips a UTF-8 byte order mark; on stdin the mark
+    hid a JSON or JSON Lines angle set's "{", and it was read as a CSV
+    header ("column '{"link0": 30}': unknown joint")."""
+    from tests.conftest import ROOT
+
+    data = b"\xef\xbb\xbf" + text.encode()
+    (tmp_path / name).write_bytes(data)
+    whole = run_in_process("pose", ROOT / "samples/arm4/arm4.json", "-a", tmp_path / name)
+    streamed = run_in_process("pose", ROOT / "samples/arm4/arm4.json", "-a", "-", stdin=data)
+    assert whole.code == 0 and streamed.code == 0, whole.stderr + streamed.stderr
+    assert streamed.stdout == whole.stdout
