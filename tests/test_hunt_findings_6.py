@@ -381,3 +381,19 @@ def test_an_angle_set_with_a_byte_order_mark_on_stdin_reads_as_its_file(tmp_path
     streamed = run_in_process("pose", ROOT / "samples/arm4/arm4.json", "-a", "-", stdin=data)
     assert whole.code == 0 and streamed.code == 0, whole.stderr + streamed.stderr
     assert streamed.stdout == whole.stdout
+
+
+@pytest.mark.parametrize("sample", ["samples/arm4/arm4.json", "samples/gltf/RiggedSimple/glTF-Embedded/RiggedSimple.gltf",
+                                    "samples/urdf/urdf_tutorial/01-myfirst.urdf"])
+def test_a_hierarchy_with_a_byte_order_mark_on_stdin_is_told_by_its_content(tmp_path, sample):
+    """Its file is read past the mark; on stdin a JSON hierarchy or glTF
+    with one was 'cannot tell the format of the hierarchy on stdin'."""
+    from tests.conftest import ROOT
+
+    data = b"\xef\xbb\xbf" + (ROOT / sample).read_bytes()
+    path = tmp_path / f"h{(ROOT / sample).suffix}"
+    path.write_bytes(data)
+    from_file = run_in_process("pose", path)
+    from_stdin = run_in_process("pose", "-", stdin=data)
+    assert from_file.code == 0 and from_stdin.code == 0, from_file.stderr + from_stdin.stderr
+    assert from_stdin.stdout == from_file.stdout

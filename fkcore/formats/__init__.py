@@ -140,7 +140,10 @@ def load(path, **options):
 
 def sniff(data: bytes) -> str | None:
     """The format of a hierarchy from its content (an ``INPUT_FORMATS``
-    name), or None."""
+    name), or None. A UTF-8 byte order mark is looked past, as the readers
+    of JSON, glTF and URDF files read past it."""
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]
     for entry in REGISTRY:
         if entry.reads:
             suffix = importlib.import_module(entry.module).FORMAT.sniff(data)
