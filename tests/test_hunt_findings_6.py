@@ -397,3 +397,16 @@ def test_a_hierarchy_with_a_byte_order_mark_on_stdin_is_told_by_its_content(tmp_
     from_stdin = run_in_process("pose", "-", stdin=data)
     assert from_file.code == 0 and from_stdin.code == 0, from_file.stderr + from_stdin.stderr
     assert from_stdin.stdout == from_file.stdout
+
+
+def test_a_bvh_file_with_a_byte_order_mark_is_read(tmp_path):
+    """fk's JSON, glTF, URDF and angle-set readers read past a UTF-8 byte
+    order mark; the BVH reader refused one ("found '\\ufeffHIERARCHY'")."""
+    plain = _BVH.format(offset="1", frames="1", row="30 0 0").encode()
+    (tmp_path / "plain.bvh").write_bytes(plain)
+    (tmp_path / "marked.bvh").write_bytes(b"\xef\xbb\xbf" + plain)
+    expected = run_in_process("pose", tmp_path / "plain.bvh")
+    for args, stdin in (([tmp_path / "marked.bvh"], b""), (["-"], b"\xef\xbb\xbf" + plain)):
+        outcome = run_in_process("pose", *args, stdin=stdin)
+        assert outcome.code == 0, outcome.stderr
+        assert outcome.stdout == expected.stdout

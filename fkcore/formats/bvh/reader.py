@@ -58,6 +58,8 @@ def _q(text: str) -> str:
 def read(path) -> Scene:
     source = str(path)
     data = read_input(path, what="a BVH file")
+    if data.startswith(b"\xef\xbb\xbf"):      # a UTF-8 byte order mark, which fk's other text readers skip too
+        data = data[3:]
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as err:
