@@ -143,6 +143,9 @@ def _check_case(case: dict, where: str, folder: Path, allow_outside: bool, sourc
         raise InputError(f"{where}: expected {case['expected']!r}: {err.message}", source) from None
     paths = [("input", case["input"]), ("expected", case["expected"])]
     paths += _paths_in_args(case, where, allow_outside, source)
+    for what, value in paths:
+        if not _a_file_or_missing(folder / value):
+            raise InputError(f"{where}: {what} {value!r} is not a regular file (a FIFO or a device)", source)
     if not allow_outside:
         for what, value in paths:
             if not _inside(folder, value):
@@ -177,6 +180,7 @@ def _paths_in_args(case: dict, where: str, allow_outside: bool, source: str) -> 
         if value and value != _OUTPUT_PLACEHOLDER:
             raise InputError(f"{where}: args may not use {option} (fk check runs one input into its own output)",
                              source)
+    _refuse_lifted_limits(ns, where, source)
     if getattr(ns, "angles", None) == "-":
         raise InputError(f"{where}: args may not read stdin (-a -): a case's angle set is a file", source)
     for dest, option in OUTSIDE_OPTIONS.items():
@@ -191,6 +195,21 @@ def _paths_in_args(case: dict, where: str, allow_outside: bool, source: str) -> 
             raise InputError(f"{where}: args name more inputs ({', '.join(strings[1:])}); a case runs one", source)
         found += [(f"{'--' + dest if dest == 'angles' else 'input'}", v) for v in strings]
     return found
+
+
+def _refuse_lifted_limits(ns, where: str, source: str) -> None:
+    """A case may lower fk's --max-* limits for its run, not lift them over
+    this run's (fk check's own, or the defaults): a manifest is a file fk
+    reads, and the limits are what keeps a small file from allocating
+    gigabytes; lifting one is the choice of whoever runs fk check."""
+    from fkcore.errors import InputError
+    from fkcore.limits import LIMITS, OPTIONS
+
+    for field, option in OPTIONS.items():
+        value = getattr(ns, f"limit_{field}", None)
+        if value is not None and value > getattr(LIMITS, field):
+            raise InputError(f"{where}: args lift {option} to {value:,}, over this run's {getattr(LIMITS, field):,} "
+                             f"(give fk check {option} {value} to allow it)", source)
 
 
 def _parse_case_args(case: dict, where: str, source: str):
@@ -238,6 +257,23 @@ def _case_namespace(case: dict, number: int, args, folder: Path, out: Path):
         ns.hierarchy = ns.hierarchy[0]        # a case is one input (checked when the manifest was read)
     ns.output, ns.quiet, ns.debug = str(out), True, args.debug
     return ns
+
+
+def _a_file_or_missing(path: Path) -> bool:
+    """Whether ``path`` (links followed) is a regular file, or nothing (a
+    missing expected file is a case that fails, or that --update writes),
+    or a folder (the case's run names it): a manifest names files, and
+    opening a FIFO it names (an expected file, a case's input) waits for a
+    writer for ever, a device may never end."""
+    import stat
+
+    try:
+        mode = path.stat().st_mode
+        return stat.S_ISREG(mode) or stat.S_ISDIR(mode)
+    except FileNotFoundError:
+        return True
+    except (OSError, ValueError):        # a loop of links, a name too long: the case's run names it
+        return True
 
 
 def _inside(folder: Path, value: str) -> bool:
