@@ -162,7 +162,6 @@ def _stream(args, skeleton, spec, out) -> int:
     frames that have arrived whenever the input pauses (and every
     STREAM_BATCH frames), so a slow producer sees its rows at once and an
     endless stream runs in bounded memory."""
-    import fkcore
     from fkcore import poses as angle_sets
     from fkcore.files import stdin_stream
     from fkcore.limits import LIMITS
