@@ -226,6 +226,9 @@ def _angle_batches(batches, skeleton, args):
     if not head:
         raise InputError("the angle set is empty", "<stdin>")
     first = head[0]
+    if first.startswith(angle_sets.PARQUET_MAGIC):
+        raise InputError("a Parquet angle set is read from a file (-a FILE.parquet), not streamed from stdin",
+                         "<stdin>")
     if first.startswith(b"\xef\xbb\xbf"):          # a UTF-8 byte order mark, which a file's reader skips too
         first = first[3:]
     kind = "jsonl" if first.lstrip().startswith(b"{") else ("tsv" if b"\t" in first else "csv")

@@ -249,7 +249,8 @@ def _within_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str
         f, v = np.argwhere(~np.isfinite(poses.values))[0]
         joint, k = _value_owner(skeleton, v)
         label = value_label(skeleton, skeleton.index[joint], k)
-        raise InputError(f"frame {first_frame + f}: joint {joint!r}: {label} is not finite ({float(poses.values[f, v])!r})", source)
+        raise InputError(f"frame {first_frame + f}: joint {_alias_of(skeleton, joint)!r}: {label} is not finite "
+                         f"({float(poses.values[f, v])!r})", source)
     outside = (poses.values < lo) | (poses.values > hi)
     if not outside.any():
         return poses
@@ -262,8 +263,9 @@ def _within_limits(poses: Poses, skeleton: Skeleton, *, clamp: bool, source: str
     value, low, high = (float(x) * scale for x in (poses.values[f, v], lo[v], hi[v]))
     shown = f"{value:g}{' ' + unit if unit else ''}"
     label = value_label(skeleton, skeleton.index[joint], k)
+    # (named as an angle set names it: a URDF joint, not the link it moves)
     raise InputError(
-        f"joint {joint!r}: {label} = {shown} is outside its limits "
+        f"joint {_alias_of(skeleton, joint)!r}: {label} = {shown} is outside its limits "
         f"[{low:g}, {high:g}] (frame {first_frame + f}; --clamp clamps instead)", source)
 
 

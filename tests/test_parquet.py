@@ -118,3 +118,12 @@ def test_parquet_tables_refuse_text_only_options_and_stdout_batches(tmp_path):
     ok = run_in_process("pose", ARM4, HUMANOID, "-o", str(tmp_path) + "/{stem}.parquet", "-q")
     assert ok.code == 0, ok.stderr
     assert pq.read_table(tmp_path / "humanoid.parquet").num_rows == 24
+
+
+def test_a_parquet_angle_set_on_stdin_is_refused_as_such(tmp_path):
+    path = tmp_path / "a.parquet"
+    pq.write_table(pa.table({"link0": [1.0, 2.0]}), path)
+    r = run_fk("pose", ARM4, "-a", "-", stdin=path.read_bytes())
+    assert r.returncode == 2 and r.stdout == b""
+    assert r.stderr.decode() == ("fk: error: <stdin>: a Parquet angle set is read from a file (-a FILE.parquet), "
+                                 "not streamed from stdin\n")

@@ -89,6 +89,8 @@ def test_limits_come_from_the_file_in_radians_and_angle_sets_stay_in_degrees(tmp
     assert run_fk("pose", path, "--set", "left_gripper_joint=30").returncode == 0      # 0.52 rad
     r = run_fk("pose", path, "--set", "left_gripper_joint=40", "-o", tmp_path / "t.csv")
     assert r.returncode == 2 and b"limit" in r.stderr and not (tmp_path / "t.csv").exists()
+    # named as the user named it: the URDF joint, not the link it moves
+    assert r.stderr.decode().startswith("fk: error: --set: joint 'left_gripper_joint': value 1 of 1")
     # prismatic: metres
     j = sk.lookup("gripper_extension")
     np.testing.assert_allclose(sk.limits[sk.value_start[j]], (-0.38, 0.0))
