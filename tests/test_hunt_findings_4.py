@@ -152,7 +152,7 @@ def test_a_value_outside_limits_of_1e307_radians_is_one_line(tmp_path):
     robot.write_text('<robot name="r"><link name="a"/><link name="b"/><joint name="j1" type="revolute">'
                      '<parent link="a"/><child link="b"/><limit lower="1e307" upper="1e308"/></joint></robot>')
     line = assert_refused(run_in_process("pose", robot, "--set", "j1=1e300", "-o", tmp_path / "out.csv"),
-                          "--set", "joint 'b'", "outside its limits")
+                          "--set", "joint 'j1'", "outside its limits")     # (the URDF joint the user named)
     assert "[inf, inf]" in line
 
 
