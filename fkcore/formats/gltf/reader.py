@@ -217,10 +217,20 @@ def _animation(gltf: GltfFile, index: int, joint_of_node: dict, has_matrix: list
         if per_key == 3:
             values = values.reshape(len(times), 3, n)
         if path == "rotation":
+            _refuse_zero_rotation_keys(gltf, values[:, 1] if per_key == 3 else values,
+                                       f"{what}, sampler {sampler_index}")
             values = transforms.wxyz_from_xyzw(values)
         tracks.append(Track(joint, path, times, values, interpolation))
     name = anim.raw("name")
     return Animation(name if isinstance(name, str) else f"animation{index}", tracks, rest_trs)
+
+
+def _refuse_zero_rotation_keys(gltf: GltfFile, keys: np.ndarray, what: str) -> None:
+    """A zero quaternion is no rotation (a node's is refused the same way):
+    sampling it ended in an internal error where it is normalised."""
+    zero = ~np.any(keys != 0, axis=1)
+    if np.any(zero):
+        raise gltf.error(f"{what}: rotation key {int(np.argmax(zero))} has zero length")
 
 
 def channel_sampler(channel, samplers: list, where: str):

@@ -1,0 +1,41 @@
+"""Hostile inputs found in the seventh hunt (glTF animation rotations), each
+pinned here: fk refuses them in one line, exit 2, naming the file."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.gltf_builder import Builder
+from tests.hostile import assert_refused, run_in_process, snapshot
+
+# -- glTF rotation keys of zero length -------------------------------------------------------------------------
+
+
+def _rotated(tmp_path, values, interpolation="LINEAR", component=5126, normalized=False, times=(0.0, 1.0)):
+    b = Builder()
+    root = b.node(name="root")
+    arm = b.node(root, name="arm", translation=[1, 0, 0])
+    b.node(arm, name="hand", translation=[1, 0, 0])
+    b.animate(arm, "rotation", list(times), values, interpolation, component, normalized)
+    return b.write_gltf(tmp_path / "zero.gltf")
+
+
+@pytest.mark.parametrize("values, interpolation, component, normalized", [
+    ([[0, 0, 0, 0], [0, 0, 0, 1]], "LINEAR", 5126, False),
+    ([[0, 0, 0, 0], [0, 0, 0, 1]], "STEP", 5126, False),
+    ([[0, 0, 0, 0], [0, 0, 0, 32767]], "LINEAR", 5122, True),        # a normalized short key of zeros
+    ([[0, 0, 0, 0]] * 6, "CUBICSPLINE", 5126, False),
+], ids=["linear", "step", "normalized-short", "cubicspline"])
+@pytest.mark.parametrize("command", [["pose", "--fps", "10"], ["mesh", "--time", "0.5", "-o", "out.glb"],
+                                     ["convert", "-o", "out.usda"]], ids=["pose", "mesh", "convert"])
+def test_a_rotation_key_of_zero_length_is_refused(tmp_path, values, interpolation, component, normalized, command):
+    """A zero quaternion as an animation key has no rotation: it was an
+    internal error (ValueError: quaternion has zero length, exit 3) where a
+    node's zero rotation is refused naming the node."""
+    path = _rotated(tmp_path, values, interpolation, component, normalized)
+    before = snapshot(tmp_path)
+    args = [a if a not in ("out.glb", "out.usda") else str(tmp_path / a) for a in command]
+    line = assert_refused(run_in_process(args[0], path, *args[1:]), str(path), "animation 0, sampler 0",
+                          "rotation key 0", "zero length")
+    assert snapshot(tmp_path) == before, line
+
