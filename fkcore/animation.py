@@ -22,6 +22,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from . import transforms
+from .errors import InputError
 
 INTERPOLATIONS = ("STEP", "LINEAR", "CUBICSPLINE")
 # Local matrices composed per chunk of frames (8 MB): bounded memory; large,
@@ -37,9 +38,13 @@ class Track:
         (in-tangent, value, out-tangent) per key
     """
 
+    label = "a CUBICSPLINE rotation"     # subclasses that build their own values keep this
+
     def __init__(self, joint: int, path: str, times: np.ndarray, values: np.ndarray, interpolation: str,
-                 normalize: bool = True, value_dtype=None):
+                 normalize: bool = True, value_dtype=None, label: str | None = None):
         self.joint = joint
+        # how an error names the track (the reader knows its file's words)
+        self.label = label or f"the {interpolation} {path} of joint {joint}"
         self.path = path
         self.times = np.asarray(times, dtype=np.float64)
         # Read-only: ``sample`` may hand out views of the keys.
@@ -86,6 +91,8 @@ class Track:
             out = ((2 * s3 - 3 * s2 + 1) * v0 + (s3 - 2 * s2 + s) * b0
                    + (-2 * s3 + 3 * s2) * v1 + (s3 - s2) * a1)
             out = np.where(s <= 0.0, v0, np.where(s >= 1.0, v1, out))
+            if self.path == "rotation" and self.normalize:
+                _refuse_zero_rotations(out, t, self.label)
         elif self.path == "rotation":
             unit = _unit if self.normalize else (lambda q: q)
             out = slerp(unit(v0), unit(v1), s[..., 0])
@@ -283,6 +290,16 @@ def slerp(q0: np.ndarray, q1: np.ndarray, s: np.ndarray) -> np.ndarray:
     w0 = np.where(close, 1.0 - s, np.sin((1.0 - s) * theta) / sin_theta)
     w1 = np.where(close, s, np.sin(s * theta) / sin_theta)
     return w0[..., None] * q0 + w1[..., None] * q1
+
+
+def _refuse_zero_rotations(q: np.ndarray, t: np.ndarray, label: str) -> None:
+    """A cubic spline between unit keys may pass through the zero
+    quaternion (keys q and -q, zero tangents), which no rotation normalises
+    to: refused naming the time, not left to fail as an internal error."""
+    zero = ~np.all(np.any(q != 0, axis=-1).reshape(len(t), -1), axis=1)
+    if np.any(zero):
+        raise InputError(f"{label} passes through zero length at time {float(t[np.argmax(zero)]):g}, "
+                         "which no rotation normalises to")
 
 
 def _unit(q: np.ndarray) -> np.ndarray:

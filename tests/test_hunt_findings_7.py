@@ -39,3 +39,20 @@ def test_a_rotation_key_of_zero_length_is_refused(tmp_path, values, interpolatio
                           "rotation key 0", "zero length")
     assert snapshot(tmp_path) == before, line
 
+
+def test_a_cubicspline_rotation_through_zero_length_is_refused_naming_the_time(tmp_path):
+    """Unit keys q and -q with zero tangents: the Hermite curve passes
+    through the zero quaternion half way, which no rotation normalises to
+    (an internal error, exit 3, before)."""
+    values = [[0, 0, 0, 0], [0, 0, 0, 1], [0, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, -1], [0, 0, 0, 0]]
+    path = _rotated(tmp_path, values, "CUBICSPLINE")
+    line = assert_refused(run_in_process("pose", path, "--time", "0.5"), str(path), "arm", "CUBICSPLINE",
+                          "zero length", "time 0.5")
+    assert "internal" not in line
+
+
+def test_cubicspline_rotations_near_the_zero_quaternion_still_pose(tmp_path):
+    values = [[0, 0, 0, 0], [0, 0, 0, 1], [0, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, -1], [0, 0, 0, 0]]
+    path = _rotated(tmp_path, values, "CUBICSPLINE")
+    outcome = run_in_process("pose", path, "--time", "0.25,0.75,1")
+    assert outcome.code == 0, outcome.stderr

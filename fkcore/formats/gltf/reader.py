@@ -52,7 +52,8 @@ def read(path, *, scene=None, allow_external_uris: bool = False, **_options) -> 
     joint_of_node = {node: j for j, node in enumerate(nodes_in_order)}
     rest_trs = tuple(np.array([components[n][k] for n in nodes_in_order]) for k in range(3))
     has_matrix = [has_matrix_of[n] for n in nodes_in_order]
-    animations = [_animation(gltf, a, joint_of_node, has_matrix, rest_trs) for a in range(len(gltf.items("animations")))]
+    animations = [_animation(gltf, a, joint_of_node, has_matrix, rest_trs, skeleton.names)
+                  for a in range(len(gltf.items("animations")))]
     return Scene(skeleton=skeleton, source=gltf.source, format="gltf",
                  name=gltf.obj("scenes", scene_index).str("name") if scene_index is not None else None,
                  length_unit="m", up_axis="y", animations=animations,
@@ -179,7 +180,8 @@ def _rest_local(node):
     return transforms.compose_trs(t, q, s), (t, q, s)
 
 
-def _animation(gltf: GltfFile, index: int, joint_of_node: dict, has_matrix: list, rest_trs) -> Animation:
+def _animation(gltf: GltfFile, index: int, joint_of_node: dict, has_matrix: list, rest_trs,
+               joint_names) -> Animation:
     anim = gltf.obj("animations", index)
     what = anim.label
     samplers = anim.objs("samplers")
@@ -220,7 +222,8 @@ def _animation(gltf: GltfFile, index: int, joint_of_node: dict, has_matrix: list
             _refuse_zero_rotation_keys(gltf, values[:, 1] if per_key == 3 else values,
                                        f"{what}, sampler {sampler_index}")
             values = transforms.wxyz_from_xyzw(values)
-        tracks.append(Track(joint, path, times, values, interpolation))
+        label = f"{what}, sampler {sampler_index}: the {interpolation} {path} of joint {joint_names[joint]!r}"
+        tracks.append(Track(joint, path, times, values, interpolation, label=label))
     name = anim.raw("name")
     return Animation(name if isinstance(name, str) else f"animation{index}", tracks, rest_trs)
 
