@@ -56,3 +56,36 @@ def test_cubicspline_rotations_near_the_zero_quaternion_still_pose(tmp_path):
     path = _rotated(tmp_path, values, "CUBICSPLINE")
     outcome = run_in_process("pose", path, "--time", "0.25,0.75,1")
     assert outcome.code == 0, outcome.stderr
+
+
+# -- data: URIs of a buffer with another media type -----------------------------------------------------------
+
+
+def _buffer_uri(tmp_path, media: str):
+    import base64
+    import json
+
+    b = Builder()
+    root = b.node(name="root")
+    b.animate(root, "translation", [0.0, 1.0], [[0, 0, 0], [1, 0, 0]])
+    doc = b._finish(f"data:{media};base64," + base64.b64encode(bytes(b.blob)).decode())
+    path = tmp_path / "typed.gltf"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+@pytest.mark.parametrize("media", ["image/png", "", "text/plain", "application/octet-stream;charset=x"])
+def test_a_buffer_data_uri_of_another_media_type_is_refused(tmp_path, media):
+    """glTF 2.0 (3.6.1.1): a buffer's data: URI MUST be
+    application/octet-stream or application/gltf-buffer (the validator's
+    BUFFER_DATA_URI_MIME_TYPE_INVALID); fk read an image/png one as the
+    buffer's bytes."""
+    path = _buffer_uri(tmp_path, media)
+    line = assert_refused(run_in_process("pose", path, "--fps", "2"), str(path), "buffer 0", "media type")
+    assert "application/octet-stream" in line
+
+
+@pytest.mark.parametrize("media", ["application/octet-stream", "application/gltf-buffer"])
+def test_a_buffer_data_uri_of_the_two_media_types_is_read(tmp_path, media):
+    outcome = run_in_process("pose", _buffer_uri(tmp_path, media), "--fps", "2")
+    assert outcome.code == 0, outcome.stderr

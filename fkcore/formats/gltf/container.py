@@ -200,6 +200,18 @@ class Obj:
         return np.array(value, dtype=np.float64)
 
 
+# glTF 2.0, 3.6.1.1: a buffer's data: URI MUST be of one of these media types
+BUFFER_MEDIA_TYPES = ("application/octet-stream", "application/gltf-buffer")
+
+
+def _check_buffer_media_type(media: str, error, what: str) -> None:
+    """Refuse a buffer's data: URI of another media type (an image/png one
+    is a texture's bytes, not the buffer's; the validator refuses it too)."""
+    if media not in BUFFER_MEDIA_TYPES:
+        raise error(f"{what}: the data: URI's media type {jsontext.shown(media)} is not "
+                    f"{' or '.join(BUFFER_MEDIA_TYPES)}")
+
+
 def is_int(value) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
@@ -544,6 +556,7 @@ class GltfFile:
             header, comma, payload = uri.partition(",")
             if not comma or not header.endswith(";base64"):
                 raise self.error(f"{what}: only base64 data: URIs are supported")
+            _check_buffer_media_type(header[len("data:"):-len(";base64")], self.error, what)
             try:
                 return base64.b64decode(payload, validate=True)
             except ValueError:
