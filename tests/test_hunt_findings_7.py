@@ -89,3 +89,45 @@ def test_a_buffer_data_uri_of_another_media_type_is_refused(tmp_path, media):
 def test_a_buffer_data_uri_of_the_two_media_types_is_read(tmp_path, media):
     outcome = run_in_process("pose", _buffer_uri(tmp_path, media), "--fps", "2")
     assert outcome.code == 0, outcome.stderr
+
+
+# -- USD animation values beyond the SkelAnimation's float3 translations and half3 scales -----------------------
+
+_HUGE_BVH = ("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation "
+             "Yrotation\n  End Site\n  {\n    OFFSET 0 1 0\n  }\n}\nMOTION\nFrames: 2\nFrame Time: 0.0333\n"
+             "0 0 0 0 0 0\n{x} 0 0 0 0 0\n")
+
+
+@pytest.mark.parametrize("suffix", ["usda", "usdc"])
+def test_a_usd_translation_key_beyond_float3_is_refused_not_written_as_infinity(tmp_path, suffix):
+    """A SkelAnimation's translations are float3[]: a BVH root position of
+    1e300 was written as inf (exit 0), and fk refused the file it had just
+    written ('translations hold non-finite numbers')."""
+    path = tmp_path / "huge.bvh"
+    path.write_text(_HUGE_BVH.replace("{x}", "1e300"))
+    before = snapshot(tmp_path)
+    line = assert_refused(run_in_process("convert", path, "-o", tmp_path / f"out.{suffix}"), str(path), "'Hips'",
+                          "translation", "1e+300", "32-bit")
+    assert snapshot(tmp_path) == before, line
+
+
+def test_a_usd_translation_key_within_float3_is_written(tmp_path):
+    path = tmp_path / "big.bvh"
+    path.write_text(_HUGE_BVH.replace("{x}", "3e38"))
+    assert run_in_process("convert", path, "-o", tmp_path / "out.usda").code == 0
+    outcome = run_in_process("pose", tmp_path / "out.usda")
+    assert outcome.code == 0, outcome.stderr
+
+
+def test_a_usd_scale_key_beyond_half3_is_refused_not_written_as_infinity(tmp_path):
+    """A SkelAnimation's scales are half3[] (at most 65504): a glTF scale key
+    of 1e5 became inf in the written stage."""
+    b = Builder()
+    root = b.node(name="root")
+    b.node(root, name="arm", translation=[1, 0, 0])
+    b.animate(root, "scale", [0.0, 1.0], [[1, 1, 1], [1e5, 1, 1]])
+    path = b.write_gltf(tmp_path / "scaled.gltf")
+    before = snapshot(tmp_path)
+    line = assert_refused(run_in_process("convert", path, "-o", tmp_path / "out.usda", "--fps", "1"), str(path),
+                          "'root'", "scale", "half")
+    assert snapshot(tmp_path) == before, line

@@ -35,11 +35,27 @@ import re
 import numpy as np
 
 from ... import transforms
-from ..base import require_trs
+from ...errors import InputError
+from ..base import FLOAT32_MAX, require_trs
 from .stage import new_stage, prim_name, set_units, unique_prim_name
 
 
 _VALID_ELEMENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+HALF_MAX = float(np.finfo(np.float16).max)      # 65504
+
+
+def _require_fits(values: np.ndarray, limit: float, what: str, holder: str, skeleton, source: str) -> None:
+    """Refuse animation values (frames, joints, 3) the schema's types cannot
+    hold: numpy would write them as infinity, a stage fk itself refuses."""
+    with np.errstate(invalid="ignore"):
+        over = np.abs(values).max(axis=(0, 2), initial=0.0) > limit
+    if np.any(over):
+        joint = int(np.argmax(over))
+        worst = float(values[:, joint].flat[int(np.argmax(np.abs(values[:, joint])))])
+        raise InputError(f"joint {skeleton.names[joint]!r}: a {what} key {worst:g} is beyond a SkelAnimation's "
+                         f"{holder}, at most {limit:.6g} in size", source)
 
 
 def joint_elements(skeleton) -> list[str]:
@@ -116,6 +132,8 @@ def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarr
             anim = UsdSkel.Animation.Define(stage, skel.GetPath().AppendChild("Anim"))
             anim.CreateJointsAttr(Vt.TokenArray(tokens))
             t, q, s = require_trs(local_frames, source, "a SkelAnimation (translations, rotations, scales)")
+            _require_fits(t, FLOAT32_MAX, "translation", "float3 translations (32-bit floats)", skeleton, source)
+            _require_fits(s, HALF_MAX, "scale", "half3 scales (half precision)", skeleton, source)
             translations, rotations, scales = (anim.CreateTranslationsAttr(), anim.CreateRotationsAttr(),
                                                anim.CreateScalesAttr())
             for f, code in enumerate(codes):
