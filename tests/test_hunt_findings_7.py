@@ -131,3 +131,20 @@ def test_a_usd_scale_key_beyond_half3_is_refused_not_written_as_infinity(tmp_pat
     line = assert_refused(run_in_process("convert", path, "-o", tmp_path / "out.usda", "--fps", "1"), str(path),
                           "'root'", "scale", "half")
     assert snapshot(tmp_path) == before, line
+
+
+def test_a_rigid_mesh_whose_rest_extent_overflows_float3_is_refused_for_usd(tmp_path):
+    """Link geometry on a joint 6e38 from the origin: its rest points in
+    world space (the mesh's float3 extent) overflowed to inf, with numpy's
+    RuntimeWarning as a second line on stderr, exit 0; fk mesh then refused
+    the stage fk had written."""
+    import json
+
+    path = tmp_path / "far.json"
+    path.write_text(json.dumps({"format": "fk-hierarchy", "version": 1, "name": "far", "joints": [
+        {"name": "a", "parent": None, "offset": [3e38, 0, 0], "geometry": [{"shape": "sphere", "radius": 1}]},
+        {"name": "b", "parent": "a", "offset": [3e38, 0, 0], "geometry": [{"shape": "sphere", "radius": 1}]}]}))
+    before = snapshot(tmp_path)
+    line = assert_refused(run_in_process("convert", path, "-o", tmp_path / "out.usda"), str(path), "mesh",
+                          "32-bit")
+    assert snapshot(tmp_path) == before, line

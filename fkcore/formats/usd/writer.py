@@ -169,6 +169,7 @@ def write(path: str, skeleton, *, world_rest: np.ndarray, local_frames: np.ndarr
                 mb.CreateJointIndicesPrimvar(True, 1).Set(Vt.IntArray([int(part.joint)]))
                 mb.CreateJointWeightsPrimvar(True, 1).Set(Vt.FloatArray([1.0]))
                 mb.CreateGeomBindTransformAttr(Gf.Matrix4d(*bind[part.joint].ravel().tolist()))
+            _require_rest_extent(rest_world, part.name, source)
             _set_extent(mesh, rest_world)
 
 
@@ -247,6 +248,16 @@ def define_mesh(stage, path, mesh):
         prim.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(mesh.corner_normals, dtype=np.float32)))
         prim.SetNormalsInterpolation(UsdGeom.Tokens.faceVarying)
     return prim
+
+
+def _require_rest_extent(rest_world: np.ndarray, name: str, source: str) -> None:
+    """A rigid part's points sit in its joint's frame, but its extent is in
+    world space, in float3: far from the origin it would be written as inf."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        fits = np.isfinite(rest_world).all() and np.abs(rest_world).max(initial=0.0) <= FLOAT32_MAX
+    if not fits:
+        raise InputError(f"mesh {name!r}: its rest points in world space (the extent USD stores) are not finite "
+                         "or overflow 32-bit floats", source)
 
 
 def _set_extent(mesh, points) -> None:
