@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import pytest
 
+from tests.conftest import validate_gltf
 from tests.gltf_builder import Builder
 from tests.hostile import assert_refused, run_in_process, snapshot
 
@@ -148,3 +149,61 @@ def test_a_rigid_mesh_whose_rest_extent_overflows_float3_is_refused_for_usd(tmp_
     line = assert_refused(run_in_process("convert", path, "-o", tmp_path / "out.usda"), str(path), "mesh",
                           "32-bit")
     assert snapshot(tmp_path) == before, line
+
+
+# -- glTF inverse bind matrices that are not affine, or have no inverse -----------------------------------------
+
+
+def _skinned_with_ibm(tmp_path, ibm):
+    import numpy as np
+
+    b = Builder()
+    root = b.node(name="root")
+    arm = b.node(root, name="arm", translation=[1, 0, 0])
+    b.animate(arm, "rotation", [0.0, 1.0], [[0, 0, 0, 1], [0, 0, 1, 0]])
+    positions = b.accessor([[0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    joints = b.accessor([[0, 1, 0, 0]] * 3, component=5121)
+    weights = b.accessor([[0.5, 0.5, 0, 0]] * 3)
+    b.doc["meshes"] = [{"primitives": [{"attributes": {"POSITION": positions, "JOINTS_0": joints,
+                                                        "WEIGHTS_0": weights}}]}]
+    b.doc["skins"] = [{"joints": [root, arm], "inverseBindMatrices": b.accessor(np.asarray(ibm, float))}]
+    b.node(name="body", mesh=0, skin=0)
+    return b.write_gltf(tmp_path / "ibm.gltf")
+
+
+def _identities(k: int = 2):
+    import numpy as np
+
+    return np.tile(np.eye(4).reshape(1, 16), (k, 1))
+
+
+@pytest.mark.parametrize("command, out", [("convert", "out.glb"), ("convert", "out.usda"), ("mesh", "out.glb")])
+def test_an_inverse_bind_matrix_that_is_not_affine_is_refused(tmp_path, command, out):
+    """glTF requires inverse bind matrices to be affine (the validator's
+    ACCESSOR_INVALID_IBM): a zero matrix was copied into the glTF fk
+    convert wrote (which the validator refused), and fk convert to USD
+    ended in an internal error (LinAlgError: Singular matrix, exit 3)."""
+    ibm = _identities()
+    ibm[1] = 0
+    path = _skinned_with_ibm(tmp_path, ibm)
+    before = snapshot(tmp_path)
+    extra = ["--time", "0.5"] if command == "mesh" else []
+    line = assert_refused(run_in_process(command, path, *extra, "-o", tmp_path / out), str(path), "skin 0",
+                          "inverseBindMatrices[1]", "not affine")
+    assert snapshot(tmp_path) == before, line
+
+
+def test_a_singular_inverse_bind_matrix_is_refused_for_usd_which_stores_its_inverse(tmp_path):
+    """An affine but singular inverse bind matrix (a zero scale) skins in
+    glTF, but USD's bindTransforms are its inverse: an internal error
+    (LinAlgError, exit 3) before."""
+    ibm = _identities()
+    ibm[1, 0] = 0                      # the x axis collapsed
+    path = _skinned_with_ibm(tmp_path, ibm)
+    before = snapshot(tmp_path)
+    line = assert_refused(run_in_process("convert", path, "-o", tmp_path / "out.usda"), str(path), "'arm'",
+                          "singular")
+    assert snapshot(tmp_path) == before, line
+    outcome = run_in_process("convert", path, "-o", tmp_path / "out.glb")
+    assert outcome.code == 0, outcome.stderr
+    assert validate_gltf(tmp_path / "out.glb")[0]["numErrors"] == 0

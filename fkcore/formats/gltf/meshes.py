@@ -79,9 +79,23 @@ def _skin(gltf: GltfFile, index: int, joint_of_node):
         if ibm.shape != (len(nodes), 4, 4) or ibm.dtype != np.float64:
             raise gltf.error(f"skin {index}: inverseBindMatrices must be {len(nodes)} float MAT4 values, "
                              f"got shape {ibm.shape}")
+        _refuse_non_affine(gltf, ibm, index)
+        ibm = np.array(ibm)
+        ibm[:, :, 3] = (0, 0, 0, 1)                 # exactly, as written glTF must hold it
     else:
         ibm = np.broadcast_to(np.eye(4), (len(nodes), 4, 4))
     return index, joints, ibm
+
+
+def _refuse_non_affine(gltf: GltfFile, ibm: np.ndarray, index: int) -> None:
+    """glTF requires affine inverse bind matrices (the validator refuses
+    others): a zero matrix skinned nothing, was copied into written glTF and
+    had no inverse for USD's bindTransforms. (Row-vector layout: the last
+    column holds the matrix's last row.)"""
+    bad = ~np.all(np.isclose(ibm[:, :, 3], [0, 0, 0, 1], rtol=0, atol=1e-6), axis=1)
+    if np.any(bad):
+        raise gltf.error(f"skin {index}: inverseBindMatrices[{int(np.argmax(bad))}] is not affine "
+                         "(its last row must be 0, 0, 0, 1)")
 
 
 def _primitive(gltf: GltfFile, prim, where: str, name: str, joint: int, skin, node, mesh):

@@ -267,6 +267,19 @@ def _set_extent(mesh, points) -> None:
     mesh.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, points.min(0))), Gf.Vec3f(*map(float, points.max(0)))]))
 
 
+def _bind_pose(ibm: np.ndarray, name: str, source: str) -> np.ndarray:
+    """A joint's bindTransform, the inverse of its inverse bind matrix:
+    refused naming the joint when it has none (a collapsed axis skins in
+    glTF, but USD stores the inverse), not a LinAlgError."""
+    from .meshes import SINGULAR
+
+    singular = np.linalg.svd(ibm, compute_uv=False)
+    if not singular[-1] > singular[0] * SINGULAR:
+        raise InputError(f"joint {name!r}: its inverse bind matrix is singular, so USD's bindTransforms "
+                         "(its inverse) cannot hold it", source)
+    return np.linalg.inv(ibm)
+
+
 def _bind_transforms(skeleton, world_rest, parts, source) -> np.ndarray:
     """The skeleton's bindTransforms: the skinned parts' bind poses (the
     inverses of their inverse bind matrices) where they have one, else the
@@ -279,7 +292,7 @@ def _bind_transforms(skeleton, world_rest, parts, source) -> np.ndarray:
         if not part.skinned:
             continue
         for joint, ibm in zip(np.asarray(part.skin_joints).tolist(), part.inverse_bind):
-            pose = np.linalg.inv(ibm)
+            pose = _bind_pose(ibm, skeleton.names[joint], source)
             if joint in claimed and not np.allclose(claimed[joint], pose, atol=1e-6 * max(1, np.abs(pose).max())):
                 raise InputError(f"two skinned meshes bind joint {skeleton.names[joint]!r} in different poses; "
                                  "one USD skeleton cannot hold both", source)
