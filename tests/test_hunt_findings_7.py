@@ -207,3 +207,45 @@ def test_a_singular_inverse_bind_matrix_is_refused_for_usd_which_stores_its_inve
     outcome = run_in_process("convert", path, "-o", tmp_path / "out.glb")
     assert outcome.code == 0, outcome.stderr
     assert validate_gltf(tmp_path / "out.glb")[0]["numErrors"] == 0
+
+
+# -- USD skins that glTF cannot hold: weights that do not sum to 1, bind transforms that are not affine ---------
+
+
+def _usd_case(tmp_path, old: str, new: str):
+    from tests.test_hostile_usd import BASE
+
+    assert old in BASE
+    path = tmp_path / "case.usda"
+    path.write_text(BASE.replace(old, new, 1))
+    return path
+
+
+def test_usd_joint_weights_that_do_not_sum_to_1_are_refused_for_gltf(tmp_path):
+    """fk skins USD points with their weights as authored, but glTF requires
+    each vertex's to sum to 1: weights [2, 1, 1, 1] were written as they
+    are, a glTF the validator refuses (ACCESSOR_WEIGHTS_NON_NORMALIZED)."""
+    path = _usd_case(tmp_path, "float[] primvars:skel:jointWeights = [1, 1, 1, 1]",
+                     "float[] primvars:skel:jointWeights = [2, 1, 1, 1]")
+    before = snapshot(tmp_path)
+    line = assert_refused(run_in_process("convert", path, "-o", tmp_path / "out.glb"), str(path), "vertex 0",
+                          "sum to 2", "glTF")
+    assert snapshot(tmp_path) == before, line
+    outcome = run_in_process("convert", path, "-o", tmp_path / "out.usda")
+    assert outcome.code == 0, outcome.stderr
+
+
+def test_a_usd_skin_glTF_can_hold_converts_to_valid_gltf(tmp_path):
+    path = _usd_case(tmp_path, "float[] primvars:skel:jointWeights = [1, 1, 1, 1]",
+                     "float[] primvars:skel:jointWeights = [1, 1, 1, 1]")
+    outcome = run_in_process("convert", path, "-o", tmp_path / "out.glb")
+    assert outcome.code == 0, outcome.stderr
+    assert validate_gltf(tmp_path / "out.glb")[0]["numErrors"] == 0
+
+
+def test_usd_joint_weights_a_rounding_from_1_are_rescaled_into_valid_gltf(tmp_path):
+    path = _usd_case(tmp_path, "float[] primvars:skel:jointWeights = [1, 1, 1, 1]",
+                     "float[] primvars:skel:jointWeights = [1.000004, 0.999996, 1, 1]")
+    outcome = run_in_process("convert", path, "-o", tmp_path / "out.glb")
+    assert outcome.code == 0, outcome.stderr
+    assert validate_gltf(tmp_path / "out.glb")[0]["numErrors"] == 0

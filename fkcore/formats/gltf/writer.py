@@ -200,7 +200,7 @@ def _primitive(doc, buf, part) -> dict:
     if part.skinned:
         pad = -part.influences.shape[1] % 4
         influences = np.pad(part.influences, ((0, 0), (0, pad)))
-        weights = np.pad(part.weights, ((0, 0), (0, pad)))
+        weights = np.pad(_unit_weight_sums(part, buf.source), ((0, 0), (0, pad)))
         for k in range(influences.shape[1] // 4):
             attributes[f"JOINTS_{k}"] = buf.add_joints(influences[:, 4 * k:4 * k + 4])
             attributes[f"WEIGHTS_{k}"] = buf.add(weights[:, 4 * k:4 * k + 4], FLOAT, "VEC4", ARRAY_BUFFER)
@@ -210,6 +210,42 @@ def _primitive(doc, buf, part) -> dict:
         doc["materials"].append({"pbrMetallicRoughness": {"baseColorFactor": [float(c) for c in part.color]}})
         prim["material"] = len(doc["materials"]) - 1
     return prim
+
+
+# Weight sums this close to 1 are float rounding (an exporter's, a quantised
+# source's): rescaled for glTF, moving skinned points by as little.
+WEIGHT_SUM_DRIFT = 1e-5
+
+
+def _unit_weight_sums(part, source: str) -> np.ndarray:
+    """A skinned part's weights as glTF must hold them: each vertex's sum to
+    1 as the validator adds them (32-bit floats, set by set per component,
+    within 2e-7 per non-zero weight). fk skins USD points with their weights
+    as authored, so sums further from 1 than rounding are refused, not
+    rescaled (the posed points would change)."""
+    weights = np.asarray(part.weights, dtype=np.float64)
+    sums = weights.sum(axis=1)
+    bad = ~(np.abs(sums - 1.0) <= WEIGHT_SUM_DRIFT)
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        raise InputError(f"mesh {part.name!r}: the joint weights of vertex {k} sum to {float(sums[k]):g}, and glTF "
+                         "requires each vertex's to sum to 1 (convert to USD, which holds them as they are)", source)
+    if np.all(_validator_sums_ok(weights.astype(np.float32))):
+        return weights
+    return weights / sums[:, None]
+
+
+def _validator_sums_ok(weights: np.ndarray) -> np.ndarray:
+    """Per vertex, whether the Khronos validator finds its float32 weights
+    normalised (ACCESSOR_WEIGHTS_NON_NORMALIZED), adding them in its order."""
+    pad = -weights.shape[1] % 4
+    padded = np.pad(weights, ((0, 0), (0, pad)))
+    sets = padded.shape[1] // 4
+    total = np.zeros(len(weights), dtype=np.float32)
+    for component in range(4):
+        for k in range(sets):
+            total = (total + padded[:, 4 * k + component]).astype(np.float32)
+    return np.abs(total.astype(np.float64) - 1.0) <= 2e-7 * np.count_nonzero(padded, axis=1)
 
 
 def _unit_normals(normals) -> bool:
