@@ -235,6 +235,18 @@ def test_usd_joint_weights_that_do_not_sum_to_1_are_refused_for_gltf(tmp_path):
     assert outcome.code == 0, outcome.stderr
 
 
+def test_a_usd_bind_transform_that_is_not_affine_is_refused_for_gltf(tmp_path):
+    """A bindTransforms matrix whose last column is not (0, 0, 0, 1): its
+    inverse was written as an inverse bind matrix the validator refuses
+    (ACCESSOR_INVALID_IBM)."""
+    path = _usd_case(tmp_path, "((1,0,0,0),(0,1,0,0),(0,0,1,0),(0,1,0,1))]\n        rel",
+                     "((1,0,0,5),(0,1,0,0),(0,0,1,0),(0,1,0,1))]\n        rel")
+    before = snapshot(tmp_path)
+    line = assert_refused(run_in_process("convert", path, "-o", tmp_path / "out.glb"), str(path), "inverse bind",
+                          "not affine")
+    assert snapshot(tmp_path) == before, line
+
+
 def test_a_usd_skin_glTF_can_hold_converts_to_valid_gltf(tmp_path):
     path = _usd_case(tmp_path, "float[] primvars:skel:jointWeights = [1, 1, 1, 1]",
                      "float[] primvars:skel:jointWeights = [1, 1, 1, 1]")

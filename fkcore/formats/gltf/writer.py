@@ -184,7 +184,7 @@ def _meshes(doc, buf, parts) -> None:
             part = group[0]
             doc.setdefault("skins", []).append({
                 "joints": [int(j) for j in part.skin_joints],
-                "inverseBindMatrices": buf.add(np.asarray(part.inverse_bind).reshape(-1, 16), FLOAT, "MAT4",
+                "inverseBindMatrices": buf.add(_affine_ibms(part, buf.source).reshape(-1, 16), FLOAT, "MAT4",
                                                what=f"mesh {part.name!r}: an inverse bind matrix value"),
             })
             doc["nodes"][node_index]["skin"] = len(doc["skins"]) - 1
@@ -210,6 +210,19 @@ def _primitive(doc, buf, part) -> dict:
         doc["materials"].append({"pbrMetallicRoughness": {"baseColorFactor": [float(c) for c in part.color]}})
         prim["material"] = len(doc["materials"]) - 1
     return prim
+
+
+def _affine_ibms(part, source: str) -> np.ndarray:
+    """A skin's inverse bind matrices as glTF must hold them: affine, their
+    last row exactly 0, 0, 0, 1 (the validator's ACCESSOR_INVALID_IBM). A USD
+    bindTransform that is not affine has no such inverse."""
+    ibm = np.array(part.inverse_bind, dtype=np.float64)
+    bad = ~np.all(np.isclose(ibm[:, :, 3], [0, 0, 0, 1], rtol=0, atol=1e-6), axis=1)
+    if np.any(bad):
+        raise InputError(f"mesh {part.name!r}: inverse bind matrix {int(np.argmax(bad))} is not affine "
+                         "(its last row must be 0, 0, 0, 1), which glTF cannot hold", source)
+    ibm[:, :, 3] = (0, 0, 0, 1)
+    return ibm
 
 
 # Weight sums this close to 1 are float rounding (an exporter's, a quantised
