@@ -27,11 +27,15 @@ def bone_stand_ins(sk, source: str) -> list[Mesh]:
     for j in range(sk.n_joints):
         for child in sk.children[j]:
             offset = sk.rest_local[child, 3, :3]
-            length = float(np.linalg.norm(offset))
-            if length == 0.0:
-                continue
-            positions, faces = frustum(0.1 * length, 0.01 * length, length, DEFAULT_SEGMENTS)
-            positions = positions @ align_z(offset)[:3, :3]
+            # an offset of 1e300 overflows here: its vertices come out inf or
+            # NaN, which the mesh's own check refuses naming it (numpy's
+            # warnings would be lines of their own before that one)
+            with np.errstate(over="ignore", invalid="ignore"):
+                length = float(np.linalg.norm(offset))
+                if length == 0.0:
+                    continue
+                positions, faces = frustum(0.1 * length, 0.01 * length, length, DEFAULT_SEGMENTS)
+                positions = positions @ align_z(offset)[:3, :3]
             parts.append(Mesh(name=f"{sk.names[j]}->{sk.names[child]}", positions=positions, faces=faces, joint=j))
     if not parts:
         raise InputError("has no bones of any length to draw, and no geometry", source)

@@ -261,3 +261,20 @@ def test_usd_joint_weights_a_rounding_from_1_are_rescaled_into_valid_gltf(tmp_pa
     outcome = run_in_process("convert", path, "-o", tmp_path / "out.glb")
     assert outcome.code == 0, outcome.stderr
     assert validate_gltf(tmp_path / "out.glb")[0]["numErrors"] == 0
+
+
+# -- bones drawn for a BVH whose offsets overflow ----------------------------------------------------------------
+
+def test_a_bone_whose_length_overflows_is_refused_in_one_line(tmp_path):
+    """fk mesh on a BVH with an OFFSET of 1e300: numpy's RuntimeWarnings
+    (overflow in dot, invalid value in multiply and matmul) came before
+    fk's error, four lines on stderr for one."""
+    path = tmp_path / "far.bvh"
+    path.write_text("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n"
+                    "  JOINT Leg\n  {\n    OFFSET 0 1e300 0\n    CHANNELS 3 Zrotation Xrotation Yrotation\n"
+                    "    End Site\n    {\n      OFFSET 0 1 0\n    }\n  }\n}\nMOTION\nFrames: 1\n"
+                    "Frame Time: 0.0333\n0 0 0 0 0 0\n")
+    before = snapshot(tmp_path)
+    assert_refused(run_in_process("mesh", path, "-o", tmp_path / "out.glb"), str(path), "'Hips->Leg'",
+                   "not finite")
+    assert snapshot(tmp_path) == before
