@@ -278,3 +278,43 @@ def test_a_bone_whose_length_overflows_is_refused_in_one_line(tmp_path):
     assert_refused(run_in_process("mesh", path, "-o", tmp_path / "out.glb"), str(path), "'Hips->Leg'",
                    "not finite")
     assert snapshot(tmp_path) == before
+
+
+# -- plot strokes that run far off the canvas ---------------------------------------------------------------------
+
+def test_a_capsule_running_far_off_the_canvas_is_walked_over_the_canvas_only():
+    """A bone 2.9e18 pixels long (a BVH root OFFSET of -1e30 and a bone of
+    1e16 made fk plot's view so): its columns were walked all along, an
+    internal error (ValueError: array is too big, exit 3) once they passed
+    what numpy can allocate. Pixels off the canvas are never drawn: the
+    walk now covers the canvas only, pixel for pixel as before."""
+    import numpy as np
+
+    from fkcore.raster import strokes
+
+    size = (64, 48)
+    for near_a, near_b, far_a, far_b in [((-3.0, 10.3), (67.0, 10.3), (-1e18, 10.3), (1e18, 10.3)),
+                                         ((30.2, -3.0), (30.2, 51.0), (30.2, -1e18), (30.2, 1e18)),
+                                         ((-3.0, -3.0), (51.0, 51.0), (-1e5, -1e5), (1e5, 1e5))]:
+        near = strokes.capsule_pixels(np.array([near_a]), np.array([near_b]), np.array([2.4]), size)
+        far = strokes.capsule_pixels(np.array([far_a]), np.array([far_b]), np.array([2.4]), size)
+        drawn = sorted(set(near[0][0][near[0][1] > 0].tolist()))
+        assert drawn and drawn == sorted(set(far[0][0][far[0][1] > 0].tolist()))
+    spent = []                         # (a diagonal 1e18 long: where it crosses is lost to rounding, but cheap)
+    strokes.capsule_pixels(np.array([[-1e18, -1e18]]), np.array([[1e18, 1e18]]), np.array([2.4]), size,
+                           spend=spent.append)
+    assert 0 < spent[0] < 10_000
+
+
+def test_a_plot_whose_view_makes_a_bone_of_1e18_pixels_is_not_an_internal_error(tmp_path):
+    """The shipped BVH sample with its root OFFSET made -1e30 and one bone
+    1e16 long: fk plot was an internal error (exit 3)."""
+    from tests.conftest import ROOT
+
+    lines = (ROOT / "samples" / "bvh" / "bvhio_example" / "example.bvh").read_text().split("\n")
+    assert lines[4].split() == ["OFFSET", "0.00", "0.00", "0.00"] and lines[40].split()[2] == "-9.93"
+    lines[4], lines[40] = "\tOFFSET\t0.00\t-1e30\t0.00", "\t\t\t\t\t\tOFFSET\t 0.00\t1e16\t 0.00"
+    path = tmp_path / "far.bvh"
+    path.write_text("\n".join(lines))
+    outcome = run_in_process("plot", path, "-o", tmp_path / "out.png")
+    assert outcome.code in (0, 2) and len(outcome.error_lines) <= 1, outcome.stderr

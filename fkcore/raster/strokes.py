@@ -31,6 +31,7 @@ def capsule_pixels(a: np.ndarray, b: np.ndarray, r: np.ndarray, size, groups=Non
     holds capsules of one group only.
     """
     groups = [len(a)] if groups is None else [int(g) for g in groups]
+    a, b = _clipped_to_canvas(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64), r, size)
     d = b - a
     x_major = np.abs(d[:, 0]) >= np.abs(d[:, 1])
     # (u, v): (major, minor) coordinates, u increasing from a to b
@@ -60,6 +61,50 @@ def capsule_pixels(a: np.ndarray, b: np.ndarray, r: np.ndarray, size, groups=Non
             start = stop
         out.append((np.concatenate(idx), np.concatenate(cover)))
     return out
+
+
+def _clipped_to_canvas(a: np.ndarray, b: np.ndarray, r: np.ndarray, size):
+    """Segments cut to the canvas grown by their reach (r + 1): a pixel of
+    the canvas within reach of a segment has its nearest point on it inside
+    that box, so the same pixels are drawn, but the walk no longer runs
+    along columns off the canvas (a bone 1e18 pixels long, under a view a
+    far root gave, was an allocation numpy refused). Segments inside the
+    box, all of them in an ordinary plot, are returned as they are."""
+    reach = (np.asarray(r, dtype=np.float64) + 1.0)[:, None]
+    low, high = -reach + np.zeros((1, 2)), np.asarray(size, dtype=np.float64)[None, :] + reach
+    outside = ((a < low) | (a > high) | (b < low) | (b > high)).any(axis=1)
+    if not np.any(outside):
+        return a, b
+    a, b = a.copy(), b.copy()
+    pa, pb, lo, hi = a[outside], b[outside], low[outside], high[outside]
+    # along each segment's major axis (u; v the other), by slopes: a
+    # parameter t in [0, 1] has no resolution left on a segment of 1e18
+    u_of = np.where(np.abs(pb[:, 0] - pa[:, 0]) >= np.abs(pb[:, 1] - pa[:, 1]), 0, 1)
+    rows = np.arange(len(pa))
+    v_of = 1 - u_of
+    au, bu = pa[rows, u_of], pb[rows, u_of]
+    av, bv = pa[rows, v_of], pb[rows, v_of]
+    flip = au > bu
+    au, bu, av, bv = np.where(flip, bu, au), np.where(flip, au, bu), np.where(flip, bv, av), np.where(flip, av, bv)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        slope = np.where(bu > au, (bv - av) / (bu - au), 0.0)          # |slope| <= 1
+        u0, u1 = np.maximum(au, lo[rows, u_of]), np.minimum(bu, hi[rows, u_of])
+        # where v crosses its band (slope 0: everywhere or nowhere)
+        v_lo, v_hi = lo[rows, v_of], hi[rows, v_of]
+        cross_a, cross_b = au + (v_lo - av) / slope, au + (v_hi - av) / slope
+        sloped = slope != 0
+        u0 = np.where(sloped, np.maximum(u0, np.minimum(cross_a, cross_b)), u0)
+        u1 = np.where(sloped, np.minimum(u1, np.maximum(cross_a, cross_b)), u1)
+        flat_out = ~sloped & ((av < v_lo) | (av > v_hi))
+        gone = flat_out | ~(u0 <= u1)
+        cv0, cv1 = av + (u0 - au) * slope, av + (u1 - au) * slope
+    ca, cb = np.empty_like(pa), np.empty_like(pb)
+    ca[rows, u_of], ca[rows, v_of] = u0, cv0
+    cb[rows, u_of], cb[rows, v_of] = u1, cv1
+    # a segment that misses the box: a point off the canvas, drawing nothing
+    ca[gone], cb[gone] = lo[gone] - 1.0, lo[gone] - 1.0
+    a[outside], b[outside] = ca, cb
+    return a, b
 
 
 def _capsule_block(segment, size):
@@ -146,6 +191,13 @@ def disc_pixels(centres, radius: float, size):
     if not len(centres) or radius <= 0:
         return None
     w, h = size
+    # discs wholly off the canvas draw nothing; far ones (1e18 pixels) would
+    # not even cast to int64 cells
+    near = np.all((centres > -radius - 1.0) & (centres < np.array([w, h]) + radius + 1.0), axis=1)
+    if not np.all(near):
+        centres = centres[near]
+        if not len(centres):
+            return None
     offsets, stamps = _disc_stamps(float(radius))
     q = DISC_SUBPIXELS
     cell = np.floor(centres * q).astype(np.int64)
