@@ -318,3 +318,18 @@ def test_a_plot_whose_view_makes_a_bone_of_1e18_pixels_is_not_an_internal_error(
     path.write_text("\n".join(lines))
     outcome = run_in_process("plot", path, "-o", tmp_path / "out.png")
     assert outcome.code in (0, 2) and len(outcome.error_lines) <= 1, outcome.stderr
+
+
+# -- glTF key times that 32-bit floats cannot keep apart ----------------------------------------------------------
+
+def test_key_times_that_round_to_one_float_are_refused_for_gltf(tmp_path):
+    """A BVH of Frame Time 1e-300: frame 1 at 1e-300 s is 0 as a 32-bit
+    float, so fk convert wrote key times 0, 0, a glTF the validator refuses
+    (ACCESSOR_ANIMATION_INPUT_NON_INCREASING)."""
+    path = tmp_path / "fast.bvh"
+    path.write_text(_HUGE_BVH.replace("{x}", "1").replace("Frame Time: 0.0333", "Frame Time: 1e-300"))
+    before = snapshot(tmp_path)
+    line = assert_refused(run_in_process("convert", path, "-o", tmp_path / "out.glb"), str(path), "key times",
+                          "32-bit")
+    assert snapshot(tmp_path) == before, line
+    assert run_in_process("convert", path, "-o", tmp_path / "out.usda").code == 0

@@ -268,6 +268,19 @@ def _unit_normals(normals) -> bool:
         return bool(np.all(np.abs(np.linalg.norm(normals, axis=1) - 1.0) < 1e-4))
 
 
+def _require_distinct_float32_times(times: np.ndarray, source: str) -> None:
+    """glTF key times must increase strictly as stored, in 32-bit floats: a
+    frame rate of 1e300 (a BVH Frame Time of 1e-300) puts frames 0 and 1 at
+    one float time, a file the validator refuses."""
+    with np.errstate(over="ignore"):
+        stored = np.asarray(times, dtype=np.float32)
+    same = ~(np.diff(stored) > 0)
+    if np.any(same):
+        k = int(np.argmax(same))
+        raise InputError(f"key times {float(times[k]):g} and {float(times[k + 1]):g} s are one time as glTF's "
+                         "32-bit floats (a slower --fps keeps them apart; USD holds time codes as doubles)", source)
+
+
 def _animation(doc, buf, local_frames, times, rest, source):
     t, q, s = require_trs(local_frames, source)                   # (F, J, ...)
     rest_t, rest_q, rest_s = rest
@@ -276,7 +289,8 @@ def _animation(doc, buf, local_frames, times, rest, source):
     if len(q) > 1:
         turns = np.where(np.sum(q[1:] * q[:-1], axis=-1) < 0, -1.0, 1.0)      # (F - 1, J)
         q[1:] *= np.cumprod(turns, axis=0)[..., None]
-    key_times = buf.add(times[:, None], FLOAT, "SCALAR", minmax=True, what="a key time")
+    key_times = buf.add(times[:, None], FLOAT, "SCALAR", minmax=True, what="a key time")   # (refuses beyond float32)
+    _require_distinct_float32_times(times, source)
     channels, samplers = [], []
     for j in range(local_frames.shape[1]):
         for path, values, at_rest, kind in (
