@@ -255,12 +255,21 @@ def test_a_usd_skin_glTF_can_hold_converts_to_valid_gltf(tmp_path):
     assert validate_gltf(tmp_path / "out.glb")[0]["numErrors"] == 0
 
 
-def test_usd_joint_weights_a_rounding_from_1_are_rescaled_into_valid_gltf(tmp_path):
+@pytest.mark.parametrize("weights", ["[1.000004, 0.999996, 1, 1]", "[0.996, 1.004, 0.992, 1]"])
+def test_usd_joint_weights_a_rounding_from_1_are_rescaled_into_valid_gltf(tmp_path, weights):
+    # (float drift, and what 8-bit weights are often off by: a few 255ths)
     path = _usd_case(tmp_path, "float[] primvars:skel:jointWeights = [1, 1, 1, 1]",
-                     "float[] primvars:skel:jointWeights = [1.000004, 0.999996, 1, 1]")
+                     f"float[] primvars:skel:jointWeights = {weights}")
     outcome = run_in_process("convert", path, "-o", tmp_path / "out.glb")
     assert outcome.code == 0, outcome.stderr
     assert validate_gltf(tmp_path / "out.glb")[0]["numErrors"] == 0
+
+
+def test_usd_joint_weights_further_from_1_than_rounding_are_refused_for_gltf(tmp_path):
+    path = _usd_case(tmp_path, "float[] primvars:skel:jointWeights = [1, 1, 1, 1]",
+                     "float[] primvars:skel:jointWeights = [0.98, 1, 1, 1]")
+    assert_refused(run_in_process("convert", path, "-o", tmp_path / "out.glb"), str(path), "vertex 0",
+                   "sum to 0.98", "glTF")
 
 
 # -- bones drawn for a BVH whose offsets overflow ----------------------------------------------------------------

@@ -225,9 +225,11 @@ def _affine_ibms(part, source: str) -> np.ndarray:
     return ibm
 
 
-# Weight sums this close to 1 are float rounding (an exporter's, a quantised
-# source's): rescaled for glTF, moving skinned points by as little.
-WEIGHT_SUM_DRIFT = 1e-5
+# Weight sums this close to 1 are rounding (an exporter's floats, or weights
+# quantised to 8 bits: up to 4 x 0.5/255 off, which many files are): rescaled
+# for glTF, moving skinned points by as little; further off, they were meant
+# as they are and glTF cannot hold them.
+WEIGHT_SUM_DRIFT = 1e-2
 
 
 def _unit_weight_sums(part, source: str) -> np.ndarray:
