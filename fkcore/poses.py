@@ -464,7 +464,8 @@ def _fill_row(row: np.ndarray, frame: dict, skeleton: Skeleton, scale: float, so
     for name, value in frame.items():
         j = skeleton.lookup(name) if isinstance(name, str) else None
         if j is None:
-            raise InputError(f"{where}unknown joint {name!r}{did_you_mean(name, skeleton.names)}", source)
+            text = skeleton.not_found(name) if isinstance(name, str) else f"unknown joint {name!r}"
+            raise InputError(f"{where}{text}", source)
         if j in seen:
             raise InputError(f"{where}{seen[j]!r} and {name!r} name the same joint", source)
         seen[j] = name
@@ -702,6 +703,8 @@ def _column_value(col: str, skeleton: Skeleton, source: str) -> int:
                          f"{col}.0 ... {col}.{count - 1}", source)
     name, dot, suffix = col.rpartition(".")
     if not dot or skeleton.lookup(name) is None:
+        if (name or col) in skeleton.ambiguous:
+            raise InputError(f"column {col!r}: {skeleton.not_found(name or col)}", source)
         raise InputError(f"column {col!r}: unknown joint{did_you_mean(name or col, skeleton.names)}", source)
     j = skeleton.lookup(name)
     ch = skeleton.channels[j]

@@ -214,15 +214,18 @@ class Skeleton:
     def resolve(self, name: str, source: str | None = None) -> int:
         """Index of a joint by name or alias, or an error with a did-you-mean."""
         j = self.lookup(name)
-        if j is None and name in self.ambiguous:
+        if j is None:
+            raise InputError(self.not_found(name), source)
+        return j
+
+    def not_found(self, name: str) -> str:
+        """Why ``name`` names no joint: ambiguous (the joints it could be),
+        or unknown (with a did-you-mean)."""
+        if name in self.ambiguous:
             joints = [self.names[k] for k in self.ambiguous[name]]
             shown = ", ".join(map(repr, joints[:3])) + (f" and {len(joints) - 3} more" if len(joints) > 3 else "")
-            raise InputError(f"joint name {name!r} is ambiguous: {len(joints)} joints answer to it ({shown}); "
-                             "give the full name", source)
-        if j is None:
-            raise InputError(f"unknown joint {name!r}{did_you_mean(name, list(self.names) + list(self.aliases))}",
-                             source)
-        return j
+            return f"joint name {name!r} is ambiguous: {len(joints)} joints answer to it ({shown}); give the full name"
+        return f"unknown joint {name!r}{did_you_mean(name, list(self.names) + list(self.aliases))}"
 
     def resolve_list(self, names, option: str | None = None) -> list[int]:
         """Indices of the joints a comma-separated list names (``"a, b"``, or

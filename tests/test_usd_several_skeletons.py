@@ -197,6 +197,11 @@ def test_joints_are_named_by_unique_joint_paths_and_short_names(stage_path):
     err = r.stderr.decode()
     assert r.returncode == 2 and err.count("\n") == 1, err
     assert f"joint name 'j0' is ambiguous: 2 joints answer to it ('{SKEL_A}:j0', '{SKEL_B}:j0')" in err
+    # so in an angle set's pose objects and columns
+    for name, text in (("a.json", '{"j0": [0, 10, 0]}'), ("a.csv", "j0.0,j0.1,j0.2\n0,10,0\n")):
+        (stage_path.parent / name).write_text(text)
+        r = run_fk("pose", stage_path, "-a", stage_path.parent / name)
+        assert r.returncode == 2 and "joint name 'j0' is ambiguous" in r.stderr.decode(), r.stderr
 
 
 @pytest.mark.parametrize("fmt", ["jsonl", "json", "tsv"])
