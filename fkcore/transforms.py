@@ -349,6 +349,26 @@ def decompose_trs(matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return m[..., 3, :3].copy(), quat_wxyz_from_matrix(m), vector_norm(m[..., :3, :3])
 
 
+# How far an affine matrix's last column may stray from (0, 0, 0, 1): float32
+# sources (glTF's matrices) hold it to about 1e-7; a projective one strays far.
+AFFINE_ATOL = 1e-6
+
+
+def not_affine(matrices) -> np.ndarray:
+    """Per row-vector matrix (..., 4, 4), whether its last column (a
+    column-vector matrix's last row) is not (0, 0, 0, 1) within AFFINE_ATOL."""
+    m = np.asarray(matrices, dtype=np.float64)
+    return ~np.all(np.abs(m[..., :, 3] - (0.0, 0.0, 0.0, 1.0)) <= AFFINE_ATOL, axis=-1)
+
+
+def exactly_affine(matrices) -> np.ndarray:
+    """A copy of ``matrices`` with their last column exactly (0, 0, 0, 1):
+    what glTF must hold (its validator checks it exactly)."""
+    m = np.array(matrices, dtype=np.float64)
+    m[..., :, 3] = (0.0, 0.0, 0.0, 1.0)
+    return m
+
+
 def trs_problem(matrix) -> str | None:
     """Why ``matrix`` (..., 4, 4) is not translation, rotation and positive
     scale (so TRS files such as glTF cannot hold it exactly): "overflow",

@@ -135,3 +135,12 @@ def test_median_is_numpys_median():
         with np.errstate(over="ignore"):
             expected = np.median(values)
         assert median(values) == expected or (np.isnan(median(values)) and np.isnan(expected))
+
+
+def test_affine_is_judged_by_the_last_column_and_made_exact():
+    m = np.tile(np.eye(4), (3, 1, 1))
+    m[1, 2, 3] = 5e-7                      # float32 drift: affine
+    m[2, 0, 3] = 1e-3                      # projective
+    assert tf.not_affine(m).tolist() == [False, False, True]
+    exact = tf.exactly_affine(m)
+    assert np.array_equal(exact[..., :, 3], np.tile([0.0, 0.0, 0.0, 1.0], (3, 1))) and m[1, 2, 3] == 5e-7

@@ -13,6 +13,7 @@ import re
 
 import numpy as np
 
+from ... import transforms
 from ...animation import INTERPOLATIONS, Track
 from ...limits import check
 from ...meshes import Mesh
@@ -80,8 +81,7 @@ def _skin(gltf: GltfFile, index: int, joint_of_node):
             raise gltf.error(f"skin {index}: inverseBindMatrices must be {len(nodes)} float MAT4 values, "
                              f"got shape {ibm.shape}")
         _refuse_non_affine(gltf, ibm, index)
-        ibm = np.array(ibm)
-        ibm[:, :, 3] = (0, 0, 0, 1)                 # exactly, as written glTF must hold it
+        ibm = transforms.exactly_affine(ibm)        # as written glTF must hold it
     else:
         ibm = np.broadcast_to(np.eye(4), (len(nodes), 4, 4))
     return index, joints, ibm
@@ -92,7 +92,7 @@ def _refuse_non_affine(gltf: GltfFile, ibm: np.ndarray, index: int) -> None:
     others): a zero matrix skinned nothing, was copied into written glTF and
     had no inverse for USD's bindTransforms. (Row-vector layout: the last
     column holds the matrix's last row.)"""
-    bad = ~np.all(np.isclose(ibm[:, :, 3], [0, 0, 0, 1], rtol=0, atol=1e-6), axis=1)
+    bad = transforms.not_affine(ibm)
     if np.any(bad):
         raise gltf.error(f"skin {index}: inverseBindMatrices[{int(np.argmax(bad))}] is not affine "
                          "(its last row must be 0, 0, 0, 1)")

@@ -161,9 +161,9 @@ def _rest_local(node):
     what = node.label
     if node.has("matrix"):
         local = node.numbers("matrix", 16).reshape(4, 4)   # column-major for column vectors = row-major for row vectors
-        if not np.allclose(local[:, 3], [0, 0, 0, 1], atol=1e-6):
+        if transforms.not_affine(local):
             raise node.gltf.error(f"{what}: matrix is not affine (its last row must be 0, 0, 0, 1)")
-        local[:, 3] = (0, 0, 0, 1)
+        local = transforms.exactly_affine(local)
         trs = transforms.decompose_trs(local)
         if not all(np.all(np.isfinite(c)) for c in trs):
             raise node.gltf.error(f"{what}: matrix is too large to take apart into translation, rotation, scale")

@@ -216,13 +216,11 @@ def _affine_ibms(part, source: str) -> np.ndarray:
     """A skin's inverse bind matrices as glTF must hold them: affine, their
     last row exactly 0, 0, 0, 1 (the validator's ACCESSOR_INVALID_IBM). A USD
     bindTransform that is not affine has no such inverse."""
-    ibm = np.array(part.inverse_bind, dtype=np.float64)
-    bad = ~np.all(np.isclose(ibm[:, :, 3], [0, 0, 0, 1], rtol=0, atol=1e-6), axis=1)
+    bad = transforms.not_affine(part.inverse_bind)
     if np.any(bad):
         raise InputError(f"mesh {part.name!r}: inverse bind matrix {int(np.argmax(bad))} is not affine "
                          "(its last row must be 0, 0, 0, 1), which glTF cannot hold", source)
-    ibm[:, :, 3] = (0, 0, 0, 1)
-    return ibm
+    return transforms.exactly_affine(part.inverse_bind)
 
 
 # Weight sums this close to 1 are rounding (an exporter's floats, or weights
