@@ -269,11 +269,9 @@ def _a_file_or_missing(path: Path) -> bool:
 
     try:
         mode = path.stat().st_mode
-        return stat.S_ISREG(mode) or stat.S_ISDIR(mode)
-    except FileNotFoundError:
+    except (OSError, ValueError):        # missing, a loop of links, a name too long: the case's run names it
         return True
-    except (OSError, ValueError):        # a loop of links, a name too long: the case's run names it
-        return True
+    return stat.S_ISREG(mode) or stat.S_ISDIR(mode)
 
 
 def _inside(folder: Path, value: str) -> bool:
